@@ -1,0 +1,402 @@
+"""The HCT-ROV model: cables, thrusters and vehicle, loaded from a ROS parameters file.
+
+The parameter names below are a user contract (README, "Config reference"). The number of
+cables m and thrusters p is whatever the file says.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from hct_rov_control.exceptions import ConfigFileError, ModelError
+
+FloatArray = np.ndarray
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One model parameter: its dotted name, meaning and unit."""
+
+    name: str
+    description: str
+    optional: bool = False
+
+
+#: The shared-model schema, in the order of the README's config reference.
+MODEL_PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec('frame_id', 'World frame of anchors, poses and goals (REP-103, z up).'),
+    ParameterSpec('cables.names', 'Cable names, one per winch; m = their count.'),
+    ParameterSpec('cables.anchors', 'Anchor points A_i in the world frame, flat x,y,z per cable [m].'),
+    ParameterSpec('cables.attachments', 'Attachment points B_i in base_link, flat x,y,z per cable [m].'),
+    ParameterSpec('cables.tension_min', 'Minimum tension, scalar or one per cable [N]; > 0 keeps cables taut.'),
+    ParameterSpec('cables.tension_max', 'Maximum tension, scalar or one per cable [N].'),
+    ParameterSpec('thrusters.names', 'Thruster names; p = their count.'),
+    ParameterSpec('thrusters.positions', 'Thruster positions C_j in base_link, flat x,y,z per thruster [m].'),
+    ParameterSpec('thrusters.directions', 'Unit thrust directions in base_link, flat x,y,z per thruster.'),
+    ParameterSpec('thrusters.force_min', 'Minimum (most reverse) thrust, scalar or one per thruster [N].'),
+    ParameterSpec('thrusters.force_max', 'Maximum thrust, scalar or one per thruster [N].'),
+    ParameterSpec('vehicle.mass', 'Dry mass [kg].'),
+    ParameterSpec('vehicle.inertia', 'Inertia about the COM in base_link, [Ixx, Iyy, Izz, Ixy, Ixz, Iyz] [kg m^2].'),
+    ParameterSpec('vehicle.gripper', 'Payload attachment point in base_link [m].'),
+    ParameterSpec('vehicle.displaced_mass', 'Mass of displaced water [kg]; = mass for neutral buoyancy.', True),
+    ParameterSpec('vehicle.com', 'Centre of mass in base_link [m].', True),
+    ParameterSpec('vehicle.cob', 'Centre of buoyancy in base_link [m].', True),
+    ParameterSpec('vehicle.added_mass', 'Added mass: 6 diagonal terms or a row-major 6x6 [kg, kg m^2].', True),
+    ParameterSpec('vehicle.damping_linear', 'Linear damping per body axis [N s/m, N m s/rad].', True),
+    ParameterSpec('vehicle.damping_quadratic', 'Quadratic damping per body axis [N s^2/m^2, N m s^2/rad^2].', True),
+    ParameterSpec('environment.gravity', 'Gravitational acceleration [m/s^2].', True),
+    ParameterSpec('mission.home', 'Home pose [X, Y, Z, roll, pitch, yaw] in the world frame [m, rad].'),
+)
+
+_OPTIONAL_DEFAULTS: dict[str, Any] = {
+    'vehicle.com': [0.0, 0.0, 0.0],
+    'vehicle.cob': [0.0, 0.0, 0.0],
+    'vehicle.added_mass': [0.0] * 6,
+    'vehicle.damping_linear': [0.0] * 6,
+    'vehicle.damping_quadratic': [0.0] * 6,
+    'environment.gravity': 9.81,
+}
+
+#: Below this relative error a direction counts as unit length; above it, it is normalised.
+_UNIT_TOLERANCE = 1e-4
+
+
+@dataclass(frozen=True)
+class CableSet:
+    """The m cables: anchors in the world frame, attachments in the body frame."""
+
+    names: tuple[str, ...]
+    anchors: FloatArray        #: (m, 3) A_i, world [m]
+    attachments: FloatArray    #: (m, 3) B_i, body [m]
+    tension_min: FloatArray    #: (m,) [N]
+    tension_max: FloatArray    #: (m,) [N]
+
+    @property
+    def count(self) -> int:
+        return len(self.names)
+
+
+@dataclass(frozen=True)
+class ThrusterSet:
+    """The p thrusters, in the body frame."""
+
+    names: tuple[str, ...]
+    positions: FloatArray      #: (p, 3) C_j, body [m]
+    directions: FloatArray     #: (p, 3) unit v_j, body
+    force_min: FloatArray      #: (p,) [N]
+    force_max: FloatArray      #: (p,) [N]
+
+    @property
+    def count(self) -> int:
+        return len(self.names)
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """Rigid-body and hydrostatic parameters of the vehicle."""
+
+    mass: float                 #: dry mass [kg]
+    inertia: FloatArray         #: (3, 3) about the COM, body axes [kg m^2]
+    gripper: FloatArray         #: (3,) payload point, body [m]
+    displaced_mass: float       #: [kg]
+    com: FloatArray             #: (3,) body [m]
+    cob: FloatArray             #: (3,) body [m]
+    added_mass: FloatArray      #: (6, 6) body axes
+    damping_linear: FloatArray  #: (6,)
+    damping_quadratic: FloatArray  #: (6,)
+
+
+@dataclass(frozen=True)
+class HctRovModel:
+    """Everything the core needs to know about one vehicle in one pool."""
+
+    frame_id: str
+    cables: CableSet
+    thrusters: ThrusterSet
+    vehicle: Vehicle
+    gravity: float              #: [m/s^2]
+    home: FloatArray            #: (6,) [X, Y, Z, roll, pitch, yaw] [m, rad]
+    parameters: Mapping[str, Any] = field(repr=False, compare=False, default_factory=dict)
+
+    @property
+    def m(self) -> int:
+        """Number of cables."""
+        return self.cables.count
+
+    @property
+    def p(self) -> int:
+        """Number of thrusters."""
+        return self.thrusters.count
+
+
+# --------------------------------------------------------------------------------------------
+# Parameters files
+
+
+def default_config_path() -> Path:
+    """The bundled LIRMM configuration: in the source tree, or in the ament share directory."""
+    here = Path(__file__).resolve().parent.parent / 'config' / 'lirmm_pool.yaml'
+    if here.is_file():
+        return here
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return Path(get_package_share_directory('hct_rov')) / 'config' / 'lirmm_pool.yaml'
+    except Exception:  # noqa: BLE001 - not installed through ament: fall back to the guess
+        return here
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
+    """Nested YAML mappings to ROS-style dotted parameter names."""
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, Mapping):
+            flat.update(flatten(value, name + '.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+def read_parameters_file(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
+    """Read a ROS 2 parameters file and return the dotted parameters for one node.
+
+    The ``/**`` block is read first, then the block of `node_name` (with or without a leading
+    slash or namespace wildcard) overrides it, as rcl does.
+
+    Raises:
+        ConfigFileError: the file is missing, is not YAML, or has no ``ros__parameters``.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigFileError('config', str(path), f'cannot read file: {exc.strerror}') from exc
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        raise ConfigFileError('config', str(path), f'malformed YAML{where}') from exc
+    if not isinstance(doc, Mapping):
+        raise ConfigFileError('config', str(path), 'expected a mapping of node names to '
+                              '{ros__parameters: ...}')
+    params: dict[str, Any] = {}
+    keys = ['/**']
+    if node_name:
+        bare = node_name.lstrip('/')
+        keys += [bare, '/' + bare, '/**/' + bare]
+    found = False
+    for key in keys:
+        block = doc.get(key)
+        if block is None:
+            continue
+        if not isinstance(block, Mapping) or not isinstance(block.get('ros__parameters'), Mapping):
+            raise ConfigFileError(f'{key}.ros__parameters', block,
+                                  f'{path}: node block has no ros__parameters mapping')
+        params.update(flatten(block['ros__parameters']))
+        found = True
+    if not found:
+        raise ConfigFileError('config', str(path),
+                              f'no "/**" block{" or " + repr(node_name) if node_name else ""} '
+                              'with ros__parameters')
+    return params
+
+
+def load_model(path: str | Path | None = None) -> HctRovModel:
+    """Load and validate the shared model from a parameters file (default: LIRMM pool)."""
+    return model_from_parameters(read_parameters_file(path or default_config_path()))
+
+
+# --------------------------------------------------------------------------------------------
+# Validation
+
+
+def _number(params: Mapping[str, Any], name: str, *, positive: bool = False,
+            nonnegative: bool = False) -> float:
+    value = _get(params, name)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ModelError(name, value, 'expected a number')
+    x = float(value)
+    if not math.isfinite(x):
+        raise ModelError(name, value, 'must be finite')
+    if positive and x <= 0:
+        raise ModelError(name, value, 'must be > 0')
+    if nonnegative and x < 0:
+        raise ModelError(name, value, 'must be >= 0')
+    return x
+
+
+def _vector(params: Mapping[str, Any], name: str, length: int | None = None,
+            what: str = '') -> FloatArray:
+    value = _get(params, name)
+    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
+        raise ModelError(name, value, 'expected a list of numbers')
+    items = list(value)
+    for k, item in enumerate(items):
+        if isinstance(item, bool) or not isinstance(item, (int, float, np.floating, np.integer)):
+            raise ModelError(name, value, f'element {k} is not a number: {item!r}')
+    arr = np.asarray(items, dtype=float)
+    if length is not None and arr.size != length:
+        raise ModelError(name, value, f'expected {length} numbers{what}, got {arr.size}')
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.flatnonzero(~np.isfinite(arr))[0])
+        raise ModelError(name, value, f'element {bad} is not finite')
+    return arr
+
+
+def _names(params: Mapping[str, Any], name: str) -> tuple[str, ...]:
+    value = _get(params, name)
+    if isinstance(value, str) or not isinstance(value, Sequence) or \
+            not all(isinstance(v, str) and v for v in value):
+        raise ModelError(name, value, 'expected a list of non-empty names')
+    if len(set(value)) != len(value):
+        dup = next(v for v in value if list(value).count(v) > 1)
+        raise ModelError(name, value, f'duplicate name {dup!r}')
+    return tuple(value)
+
+
+def _points(params: Mapping[str, Any], name: str, count: int, owner: str) -> FloatArray:
+    return _vector(params, name, 3 * count,
+                   f' (x,y,z for each of the {count} {owner})').reshape(count, 3)
+
+
+def _limits(params: Mapping[str, Any], lo: str, hi: str, count: int,
+            owner: str) -> tuple[FloatArray, FloatArray]:
+    def one(name: str) -> FloatArray:
+        value = _get(params, name)
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return np.full(count, _number(params, name))
+        return _vector(params, name, count, f' (a scalar or one per {owner})')
+    low, high = one(lo), one(hi)
+    for k in range(count):
+        if low[k] > high[k]:
+            raise ModelError(lo, low.tolist(), f'min {low[k]} > max {high[k]} ({hi}) '
+                             f'for {owner} {k + 1}')
+    return low, high
+
+
+def _get(params: Mapping[str, Any], name: str) -> Any:
+    if name in params:
+        return params[name]
+    if name in _OPTIONAL_DEFAULTS:
+        return _OPTIONAL_DEFAULTS[name]
+    raise ModelError(name, None, 'missing')
+
+
+def _inertia(params: Mapping[str, Any]) -> FloatArray:
+    ixx, iyy, izz, ixy, ixz, iyz = _vector(params, 'vehicle.inertia', 6,
+                                           ' [Ixx, Iyy, Izz, Ixy, Ixz, Iyz]')
+    inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    eig = np.linalg.eigvalsh(inertia)
+    if eig[0] <= 0:
+        raise ModelError('vehicle.inertia', inertia.tolist(),
+                         f'not positive definite (smallest eigenvalue {eig[0]:.4g})')
+    # Principal moments of a real body obey the triangle inequality.
+    if eig[2] > eig[0] + eig[1] + 1e-9 * eig[2]:
+        raise ModelError('vehicle.inertia', inertia.tolist(),
+                         'principal moments violate the triangle inequality')
+    return inertia
+
+
+def _added_mass(params: Mapping[str, Any]) -> FloatArray:
+    value = _get(params, 'vehicle.added_mass')
+    size = len(value) if isinstance(value, Sequence) else -1
+    if size == 36:
+        ma = _vector(params, 'vehicle.added_mass', 36).reshape(6, 6)
+    else:
+        ma = np.diag(_vector(params, 'vehicle.added_mass', 6, ' (diagonal) or 36 (row-major 6x6)'))
+    if not np.allclose(ma, ma.T, atol=1e-9):
+        raise ModelError('vehicle.added_mass', value, 'must be symmetric')
+    if np.linalg.eigvalsh(ma)[0] < -1e-9:
+        raise ModelError('vehicle.added_mass', value, 'must be positive semi-definite')
+    return ma
+
+
+def _directions(params: Mapping[str, Any], count: int) -> FloatArray:
+    name = 'thrusters.directions'
+    dirs = _points(params, name, count, 'thrusters')
+    norms = np.linalg.norm(dirs, axis=1)
+    for j, n in enumerate(norms):
+        if n < 1e-9:
+            raise ModelError(name, dirs.tolist(), f'thruster {j + 1} has a zero direction')
+        if abs(n - 1.0) > _UNIT_TOLERANCE:
+            warnings.warn(f'{name}: thruster {j + 1} direction has norm {n:.6g}; normalised',
+                          stacklevel=3)
+    return dirs / norms[:, None]
+
+
+def model_from_parameters(params: Mapping[str, Any]) -> HctRovModel:
+    """Validate dotted parameters (as a node or `read_parameters_file` has them) into a model.
+
+    Raises:
+        ModelError: naming the first parameter that is missing, malformed or non-physical.
+    """
+    frame_id = _get(params, 'frame_id')
+    if not isinstance(frame_id, str) or not frame_id:
+        raise ModelError('frame_id', frame_id, 'expected a non-empty frame name')
+
+    cable_names = _names(params, 'cables.names')
+    m = len(cable_names)
+    anchors = _points(params, 'cables.anchors', m, 'cables')
+    attachments = _points(params, 'cables.attachments', m, 'cables')
+    t_min, t_max = _limits(params, 'cables.tension_min', 'cables.tension_max', m, 'cable')
+    if np.any(t_min < 0):
+        raise ModelError('cables.tension_min', t_min.tolist(), 'a cable cannot push: must be >= 0')
+    for i in range(m):
+        for k in range(i):
+            if np.linalg.norm(anchors[i] - anchors[k]) < 1e-6:
+                raise ModelError('cables.anchors', anchors.tolist(),
+                                 f'cables {k + 1} and {i + 1} share an anchor')
+
+    thruster_names = _names(params, 'thrusters.names')
+    p = len(thruster_names)
+    if p == 0 and m == 0:
+        raise ModelError('thrusters.names', [], 'the vehicle has neither cables nor thrusters')
+    positions = _points(params, 'thrusters.positions', p, 'thrusters')
+    directions = _directions(params, p)
+    f_min, f_max = _limits(params, 'thrusters.force_min', 'thrusters.force_max', p, 'thruster')
+    # The wrench map's rank does not depend on the pose, so check it in the body frame.
+    wt = np.vstack([directions.T, np.cross(positions, directions).T]) if p else np.zeros((6, 0))
+    rank = int(np.linalg.matrix_rank(wt, tol=1e-6))
+    if rank < 6:
+        raise ModelError('thrusters.directions', directions.tolist(),
+                         f'the thrusters span only {rank} of the 6 wrench axes; the vehicle '
+                         'must be fully actuated by thrusters alone (rov mode)')
+
+    mass = _number(params, 'vehicle.mass', positive=True)
+    vehicle = Vehicle(
+        mass=mass,
+        inertia=_inertia(params),
+        gripper=_vector(params, 'vehicle.gripper', 3),
+        displaced_mass=_number(params, 'vehicle.displaced_mass', nonnegative=True)
+        if 'vehicle.displaced_mass' in params else mass,
+        com=_vector(params, 'vehicle.com', 3),
+        cob=_vector(params, 'vehicle.cob', 3),
+        added_mass=_added_mass(params),
+        damping_linear=_vector(params, 'vehicle.damping_linear', 6),
+        damping_quadratic=_vector(params, 'vehicle.damping_quadratic', 6),
+    )
+    for name in ('vehicle.damping_linear', 'vehicle.damping_quadratic'):
+        if np.any(_vector(params, name, 6) < 0):
+            raise ModelError(name, params.get(name), 'damping must be >= 0 (it cannot add energy)')
+
+    model = HctRovModel(
+        frame_id=frame_id,
+        cables=CableSet(cable_names, anchors, attachments, t_min, t_max),
+        thrusters=ThrusterSet(thruster_names, positions, directions, f_min, f_max),
+        vehicle=vehicle,
+        gravity=_number(params, 'environment.gravity', nonnegative=True),
+        home=_vector(params, 'mission.home', 6, ' [X, Y, Z, roll, pitch, yaw]'),
+        parameters=dict(params),
+    )
+    for arr in (anchors, attachments, positions, directions, t_min, t_max, f_min, f_max):
+        arr.setflags(write=False)
+    return model

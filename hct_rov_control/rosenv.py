@@ -1,0 +1,49 @@
+"""The environment every ROS process started by the suite runs with (no rclpy here).
+
+FastDDS discovery leaves the machine unless `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`, so that
+is the default for the launcher, the tests and the demo; each run also takes a ROS_DOMAIN_ID of
+its own so that concurrent runs do not see each other, and keeps ROS logs in the repository.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+#: Domain ids handed to tests; the ./hct-rov wrapper uses 1..100 for interactive runs.
+TEST_DOMAINS = range(101, 201)
+_next = itertools.count()
+
+
+def fresh_domain_id() -> int:
+    """A domain id no other test of this process has used yet (cycles after 100)."""
+    k = next(_next)
+    return TEST_DOMAINS.start + (os.getpid() + k) % len(TEST_DOMAINS)
+
+
+def ros_environment(domain_id: int, *, network: bool = False,
+                    base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """A copy of `base` (default: os.environ) set up for one ROS run.
+
+    Args:
+        domain_id: ROS_DOMAIN_ID for every process of the run (0..232).
+        network: True lifts the localhost-only discovery, for a vehicle/topside deployment.
+    """
+    if not 0 <= domain_id <= 232:
+        raise ValueError(f'ROS_DOMAIN_ID must be in 0..232, got {domain_id}')
+    env = dict(os.environ if base is None else base)
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    if network:
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'
+    else:
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        env.pop('ROS_STATIC_PEERS', None)
+    build = REPO / 'build'
+    env.setdefault('ROS_LOG_DIR', str(build / 'ros_log'))
+    env.setdefault('ROS_HOME', str(build / 'ros_home'))
+    env.setdefault('MPLCONFIGDIR', str(build / 'matplotlib'))
+    env['PYTHONUNBUFFERED'] = '1'
+    return env

@@ -1,0 +1,11 @@
+# A reference sample of the planned trajectory. Twist and accel are in world axes
+# (frame_id of the header), linear first, angular second [m/s, rad/s, m/s^2, rad/s^2].
+std_msgs/Header header
+geometry_msgs/Pose pose
+geometry_msgs/Twist twist
+geometry_msgs/Accel accel
+# Progress through the current segment in [0, 1], and the segment index in the mission.
+float64 progress
+uint32 segment
+# True when the trajectory has arrived and is holding its last pose.
+bool holding

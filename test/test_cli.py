@@ -1,0 +1,59 @@
+"""`hct-rov` as a user runs it: JSON on stdout, one-line errors on stderr, no tracebacks."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import REPO
+
+
+def hct_rov(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', *args], cwd=REPO,
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_model_at_home_prints_four_lengths_of_about_3_06_m():
+    proc = hct_rov('model', '--config', 'config/lirmm_pool.yaml', '--pose',
+                   '1.6', '2.211', '1.0', '0', '0', '-0.322645', '--json')
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    assert len(report['cable_lengths']) == 4
+    np.testing.assert_allclose(report['cable_lengths'], 3.06, atol=0.005)
+    assert np.array(report['W_c']).shape == (6, 4)
+    assert np.array(report['W_t']).shape == (6, 8)
+    assert np.array(report['unit_vectors']).shape == (4, 3)
+    np.testing.assert_allclose(np.linalg.norm(report['unit_vectors'], axis=1), 1.0)
+
+
+def test_model_defaults_to_home_and_a_readable_table():
+    proc = hct_rov('model')
+    assert proc.returncode == 0, proc.stderr
+    assert 'cable1' in proc.stdout and '3.0588' in proc.stdout
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--pose', '1', '2', '3'], 'expected 6 argument'),
+    (['--pose', '1', '2', 'nan', '0', '0', '0'], "not finite: 'nan'"),
+    (['--config', 'does/not/exist.yaml'], 'config: cannot read file'),
+])
+def test_model_errors_are_one_line_without_traceback(args, message):
+    proc = hct_rov('model', *args)
+    assert proc.returncode == 2
+    assert message in proc.stderr
+    assert 'Traceback' not in proc.stderr
+
+
+def test_bad_config_value_names_the_parameter(tmp_path):
+    text = (REPO / 'config' / 'lirmm_pool.yaml').read_text().replace(
+        'tension_max: 1000.0', 'tension_max: -3.0')
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(text)
+    proc = hct_rov('model', '--config', str(bad))
+    assert proc.returncode == 2
+    assert proc.stderr.strip().startswith('hct-rov model: error: cables.tension_min: min 5.0 > max -3.0')
+    assert 'Traceback' not in proc.stderr

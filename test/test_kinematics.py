@@ -1,0 +1,147 @@
+"""Cable and thruster kinematics: hand-worked numbers, Jacobians, invariances."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hct_rov_control.kinematics import (cable_geometry, length_jacobian, pose_to_se3, rotation,
+                                        rpy_from_rotation, se3_to_pose, wrench_matrices)
+from hct_rov_control.model import model_from_parameters, read_parameters_file
+
+from conftest import REPO
+
+RNG = np.random.default_rng(7)
+
+
+def simple_model(**overrides):
+    """Two cables straight up from a unit cube's top corners; four planar thrusters + two."""
+    params = read_parameters_file(REPO / 'config' / 'lirmm_pool.yaml')
+    params.update({
+        'cables.names': ['left', 'right'],
+        'cables.anchors': [-1.0, 0.0, 3.0, 1.0, 0.0, 3.0],
+        'cables.attachments': [-1.0, 0.0, 1.0, 1.0, 0.0, 1.0],
+        'thrusters.names': ['x', 'y', 'z', 'roll', 'pitch', 'yaw'],
+        'thrusters.positions': [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1, 1, 0, 0],
+        'thrusters.directions': [1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 0, 1, 0],
+    })
+    params.update(overrides)
+    return model_from_parameters(params)
+
+
+def random_pose():
+    return np.concatenate([RNG.uniform([0.5, 0.5, 0.2], [2.7, 3.9, 1.0]),
+                           RNG.uniform(-0.4, 0.4, 2), RNG.uniform(-np.pi, np.pi, 1)])
+
+
+def test_hand_worked_lengths_and_units():
+    model = simple_model()
+    geometry = cable_geometry(model, np.zeros(6))
+    np.testing.assert_allclose(geometry.lengths, [2.0, 2.0])
+    np.testing.assert_allclose(geometry.units, [[0, 0, 1], [0, 0, 1]])
+    # Raised 0.5 m and yawed 90 deg: attachments move to (0, -1, 1.5) and (0, 1, 1.5).
+    geometry = cable_geometry(model, [0, 0, 0.5, 0, 0, np.pi / 2])
+    d = np.array([[-1.0, 1.0, 1.5], [1.0, -1.0, 1.5]])
+    np.testing.assert_allclose(geometry.lengths, np.linalg.norm(d, axis=1))
+    np.testing.assert_allclose(geometry.units, d / np.linalg.norm(d, axis=1)[:, None])
+
+
+def test_hand_worked_wrench_matrices():
+    model = simple_model()
+    _, W_c, W_t = wrench_matrices(model, np.zeros(6))
+    # Cable at (-1, 0, 1) pulling up: force +z, moment r x f = (0, 1, 0)... (-1,0,1)x(0,0,1).
+    np.testing.assert_allclose(W_c[:, 0], [0, 0, 1, 0, 1, 0], atol=1e-12)
+    np.testing.assert_allclose(W_c[:, 1], [0, 0, 1, 0, -1, 0], atol=1e-12)
+    np.testing.assert_allclose(W_t[:3, 0], [1, 0, 0])
+    # Thruster 'roll' at (0, 1, 0) pushing +z makes a +x moment.
+    np.testing.assert_allclose(W_t[:, 3], [0, 0, 1, 1, 0, 0], atol=1e-12)
+    # Yawed by 90 deg, the surge thruster pushes along world +y.
+    _, _, W_t = wrench_matrices(model, [0, 0, 0, 0, 0, np.pi / 2])
+    np.testing.assert_allclose(W_t[:3, 0], [0, 1, 0], atol=1e-12)
+
+
+def test_lirmm_home_lengths(lirmm):
+    geometry = cable_geometry(lirmm, lirmm.home)
+    np.testing.assert_allclose(geometry.lengths, [3.0588, 3.0588, 3.0576, 3.0576], atol=2e-4)
+    # At home yaw each attachment points horizontally at its anchor (ARCHITECTURE.md §2).
+    R = rotation(lirmm.home[3:])
+    for i in range(lirmm.m):
+        to_anchor = lirmm.cables.anchors[i, :2] - lirmm.home[:2]
+        lever = (R @ lirmm.cables.attachments[i])[:2]
+        cos = to_anchor @ lever / np.linalg.norm(to_anchor) / np.linalg.norm(lever)
+        assert cos == pytest.approx(1.0, abs=1e-4)
+
+
+@pytest.mark.parametrize('trial', range(20))
+def test_length_jacobian_matches_finite_differences(lirmm, trial):
+    pose = random_pose()
+    J = length_jacobian(lirmm, pose)
+    h = 1e-6
+    J_fd = np.empty_like(J)
+    for k in range(6):
+        dp = np.zeros(6)
+        dp[k] = h
+        J_fd[:, k] = (cable_geometry(lirmm, pose + dp).lengths
+                      - cable_geometry(lirmm, pose - dp).lengths) / (2 * h)
+    np.testing.assert_allclose(J, J_fd, atol=1e-8)
+
+
+@pytest.mark.parametrize('trial', range(10))
+def test_wrench_matrices_match_the_cross_product_definition(lirmm, trial):
+    pose = random_pose()
+    geometry, W_c, W_t = wrench_matrices(lirmm, pose)
+    R = rotation(pose[3:])
+    for i in range(lirmm.m):
+        b = pose[:3] + R @ lirmm.cables.attachments[i]
+        u = (lirmm.cables.anchors[i] - b) / np.linalg.norm(lirmm.cables.anchors[i] - b)
+        np.testing.assert_allclose(W_c[:, i], np.r_[u, np.cross(b - pose[:3], u)], atol=1e-12)
+    for j in range(lirmm.p):
+        v = R @ lirmm.thrusters.directions[j]
+        c = R @ lirmm.thrusters.positions[j]
+        np.testing.assert_allclose(W_t[:, j], np.r_[v, np.cross(c, v)], atol=1e-12)
+
+
+def test_translating_anchors_and_pose_together_changes_nothing(lirmm):
+    pose = random_pose()
+    shift = np.array([10.0, -3.0, 2.5])
+    params = dict(lirmm.parameters)
+    params['cables.anchors'] = (lirmm.cables.anchors + shift).ravel().tolist()
+    moved = model_from_parameters(params)
+    g0, Wc0, Wt0 = wrench_matrices(lirmm, pose)
+    g1, Wc1, Wt1 = wrench_matrices(moved, pose + np.r_[shift, 0, 0, 0])
+    np.testing.assert_allclose(g1.lengths, g0.lengths, atol=1e-12)
+    np.testing.assert_allclose(Wc1, Wc0, atol=1e-12)
+    np.testing.assert_allclose(Wt1, Wt0, atol=1e-12)
+
+
+def test_rotating_the_world_about_z_rotates_the_wrenches(lirmm):
+    pose = random_pose()
+    angle = 0.7
+    Rz = rotation([0, 0, angle])
+    params = dict(lirmm.parameters)
+    params['cables.anchors'] = (lirmm.cables.anchors @ Rz.T).ravel().tolist()
+    turned = model_from_parameters(params)
+    pose_t = np.r_[Rz @ pose[:3], pose[3:5], pose[5] + angle]
+    g0, Wc0, Wt0 = wrench_matrices(lirmm, pose)
+    g1, Wc1, Wt1 = wrench_matrices(turned, pose_t)
+    np.testing.assert_allclose(g1.lengths, g0.lengths, atol=1e-12)
+    blk = np.kron(np.eye(2), Rz)
+    np.testing.assert_allclose(Wc1, blk @ Wc0, atol=1e-12)
+    np.testing.assert_allclose(Wt1, blk @ Wt0, atol=1e-12)
+
+
+def test_se3_round_trip():
+    pose = np.array([1.0, 2.0, 0.5, 0.3, -0.2, 2.9])
+    np.testing.assert_allclose(se3_to_pose(pose_to_se3(pose)), pose, atol=1e-12)
+    np.testing.assert_allclose(rpy_from_rotation(rotation(pose[3:])), pose[3:], atol=1e-12)
+    # R = Rz(yaw) Ry(pitch) Rx(roll), as the paper writes it.
+    r, p, y = pose[3:]
+    Rx = np.array([[1, 0, 0], [0, np.cos(r), -np.sin(r)], [0, np.sin(r), np.cos(r)]])
+    Ry = np.array([[np.cos(p), 0, np.sin(p)], [0, 1, 0], [-np.sin(p), 0, np.cos(p)]])
+    Rz = np.array([[np.cos(y), -np.sin(y), 0], [np.sin(y), np.cos(y), 0], [0, 0, 1]])
+    np.testing.assert_allclose(rotation(pose[3:]), Rz @ Ry @ Rx, atol=1e-12)
+
+
+def test_lirmm_thrusters_alone_span_every_wrench_axis(lirmm):
+    _, _, W_t = wrench_matrices(lirmm, lirmm.home)
+    assert np.linalg.matrix_rank(W_t) == 6
