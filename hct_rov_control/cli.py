@@ -90,6 +90,77 @@ def cmd_model(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------------------------
+# allocate
+
+
+def _vector(value: Any, size: int, name: str) -> list[float]:
+    if not isinstance(value, list) or len(value) != size or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            for v in value):
+        raise CliError(f'{name}: expected {size} finite numbers, got {value!r}')
+    return [float(v) for v in value]
+
+
+def allocate_one(allocators: dict[str, Any], pose: Sequence[float], wrench: Sequence[float],
+                 payload_kg: float, mode: str) -> dict[str, Any]:
+    """One allocation: `wrench` plus the support of `payload_kg` (in water) at the gripper."""
+    import numpy as np
+
+    from hct_rov_control.dynamics import Payload, payload_wrench
+    from hct_rov_control.kinematics import rotation
+
+    if mode not in allocators:
+        raise CliError(f'mode: expected "hct" or "rov", got {mode!r}')
+    if not math.isfinite(payload_kg) or payload_kg < 0:
+        raise CliError(f'payload: expected a finite mass >= 0 [kg], got {payload_kg!r}')
+    allocator = allocators[mode]
+    gamma = np.asarray(pose, dtype=float)
+    w = np.asarray(wrench, dtype=float) - payload_wrench(
+        allocator.model, rotation(gamma[3:]), Payload(mass_in_water=payload_kg))
+    return allocator.solve(gamma, w).as_dict()
+
+
+def cmd_allocate(args: argparse.Namespace) -> int:
+    from hct_rov_control.allocation import AllocationSettings, Allocator
+    from hct_rov_control.model import default_config_path, read_parameters_file, model_from_parameters
+
+    params = read_parameters_file(args.config or default_config_path(), 'allocator_node')
+    model = model_from_parameters(params)
+    settings = AllocationSettings.from_parameters(model, params)
+    allocators = {mode: Allocator(model, settings, mode) for mode in ('hct', 'rov')}
+    if args.batch is not None:
+        lines = (sys.stdin if str(args.batch) == '-' else open(args.batch)).read().splitlines()
+        for number, line in enumerate(lines, 1):
+            if not line.strip():
+                continue
+            try:
+                item = json.loads(line)
+                if not isinstance(item, dict):
+                    raise CliError('expected a JSON object')
+                out = allocate_one(allocators, _vector(item.get('pose'), 6, 'pose'),
+                                   _vector(item.get('wrench', [0.0] * 6), 6, 'wrench'),
+                                   float(item.get('payload', 0.0)), item.get('mode', 'hct'))
+            except (json.JSONDecodeError, CliError, TypeError, ValueError) as exc:
+                raise CliError(f'{args.batch}: line {number}: {exc}') from None
+            print(json.dumps(out))
+        return 0
+    if args.pose is None:
+        raise CliError('--pose is required without --batch')
+    out = allocate_one(allocators, args.pose, args.wrench, args.payload, args.mode)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f'status: {out["status"]}   mode: {out["mode"]}   solver: {out["solver"]} '
+              f'({out["iterations"]} iterations, {out["solve_time_s"] * 1e6:.0f} us)')
+        print('tensions [N]:  ' + ' '.join(f'{t:8.2f}' for t in out['tensions']))
+        print('thrusts  [N]:  ' + ' '.join(f'{f:8.2f}' for f in out['thrusts']))
+        print('wrench error:  ' + ' '.join(f'{e:8.3g}' for e in out['wrench_error']))
+        if out['saturated']:
+            print('saturated:     ' + ', '.join(out['saturated']))
+    return 0
+
+
+# --------------------------------------------------------------------------------------------
 # demo (the README's main job)
 
 
@@ -114,6 +185,22 @@ def _configure_model(p: argparse.ArgumentParser) -> None:
     p.add_argument('--json', action='store_true', help='print one JSON object')
 
 
+def _configure_allocate(p: argparse.ArgumentParser) -> None:
+    _add_config(p)
+    p.add_argument('--pose', type=finite_float, nargs=6, metavar=('X', 'Y', 'Z', 'ROLL', 'PITCH', 'YAW'),
+                   help='vehicle pose [m, rad]')
+    p.add_argument('--wrench', type=finite_float, nargs=6, default=[0.0] * 6,
+                   metavar=('FX', 'FY', 'FZ', 'MX', 'MY', 'MZ'),
+                   help='wrench the actuators must apply, world axes, moment about the body '
+                        'origin [N, N m] (default 0)')
+    p.add_argument('--mode', choices=('hct', 'rov'), default='hct')
+    p.add_argument('--payload', type=finite_float, default=0.0, metavar='KG',
+                   help='also support a payload of this mass in water at the gripper [kg]')
+    p.add_argument('--batch', type=Path, metavar='FILE.jsonl',
+                   help='one {"pose", "wrench", "payload", "mode"} object per line ("-": stdin)')
+    p.add_argument('--json', action='store_true', help='print one JSON object')
+
+
 def _configure_demo(p: argparse.ArgumentParser) -> None:
     _add_config(p)
     p.add_argument('--out', default='out/demo', help='output directory (default: out/demo)')
@@ -123,6 +210,8 @@ def _configure_demo(p: argparse.ArgumentParser) -> None:
 COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
                           Callable[[argparse.Namespace], int]]] = {
     'model': ('cable lengths, unit vectors, W_c and W_t at a pose', _configure_model, cmd_model),
+    'allocate': ('split a wrench between cable tensions and thruster forces (QP)',
+                 _configure_allocate, cmd_allocate),
     'demo': ('the main job: the model at home for now; the full mission as it lands',
              _configure_demo, cmd_demo),
 }

@@ -57,26 +57,41 @@ class CableGeometry:
     lever_arms: FloatArray
 
 
+def _cross_columns(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Column-wise a x b for (3, k) arrays (np.cross costs ~10 us of overhead per call)."""
+    return np.array([a[1] * b[2] - a[2] * b[1],
+                     a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def cable_geometry(model: HctRovModel, pose: FloatArray, R: FloatArray | None = None) -> CableGeometry:
     """Cable lengths (eq. 2) and unit vectors (eq. 7, sign corrected) at `pose` (6,)."""
     pose = np.asarray(pose, dtype=float)
     R = rotation(pose[3:6]) if R is None else R
-    lever = model.cables.attachments @ R.T
-    d = model.cables.anchors - pose[0:3] - lever
-    lengths = np.linalg.norm(d, axis=1)
-    return CableGeometry(lengths=lengths, units=d / lengths[:, None], lever_arms=lever)
+    lever = R @ model.cables.attachments.T                      # (3, m)
+    d = model.cables.anchors.T - pose[0:3, None] - lever        # (3, m)
+    lengths = np.sqrt((d * d).sum(axis=0))
+    return CableGeometry(lengths=lengths, units=(d / lengths).T, lever_arms=lever.T)
 
 
 def cable_wrench_matrix(geometry: CableGeometry) -> FloatArray:
     """W_c (6, m): column i is [u_i ; (R b_i) x u_i] (eq. 5)."""
-    return np.vstack([geometry.units.T, np.cross(geometry.lever_arms, geometry.units).T])
+    u = geometry.units.T
+    return np.vstack([u, _cross_columns(geometry.lever_arms.T, u)])
 
 
 def thruster_wrench_matrix(model: HctRovModel, R: FloatArray) -> FloatArray:
-    """W_t (6, p): column j is [R v_j ; (R c_j) x (R v_j)] (eq. 6, as it should read)."""
-    v = model.thrusters.directions @ R.T
-    c = model.thrusters.positions @ R.T
-    return np.vstack([v.T, np.cross(c, v).T])
+    """W_t (6, p): column j is [R v_j ; (R c_j) x (R v_j)] (eq. 6, as it should read).
+
+    (R c) x (R v) = R (c x v), so the body-frame columns are rotated, not recomputed.
+    """
+    return rotate_wrench(R, model.thrusters.body_wrench)
+
+
+def rotate_wrench(R: FloatArray, wrench: FloatArray) -> FloatArray:
+    """Re-express a body-axes wrench (6,) or wrench matrix (6, k) in world axes; the moment
+    stays about the body origin."""
+    return np.concatenate([R @ wrench[:3], R @ wrench[3:]])
 
 
 def wrench_matrices(model: HctRovModel, pose: FloatArray) -> tuple[CableGeometry, FloatArray, FloatArray]:

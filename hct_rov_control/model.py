@@ -93,6 +93,8 @@ class ThrusterSet:
     directions: FloatArray     #: (p, 3) unit v_j, body
     force_min: FloatArray      #: (p,) [N]
     force_max: FloatArray      #: (p,) [N]
+    #: (6, p) columns [v_j ; c_j x v_j] in body axes; W_t is this rotated into the world.
+    body_wrench: FloatArray = field(default_factory=lambda: np.zeros((6, 0)))
 
     @property
     def count(self) -> int:
@@ -391,12 +393,12 @@ def model_from_parameters(params: Mapping[str, Any]) -> HctRovModel:
     model = HctRovModel(
         frame_id=frame_id,
         cables=CableSet(cable_names, anchors, attachments, t_min, t_max),
-        thrusters=ThrusterSet(thruster_names, positions, directions, f_min, f_max),
+        thrusters=ThrusterSet(thruster_names, positions, directions, f_min, f_max, wt),
         vehicle=vehicle,
         gravity=_number(params, 'environment.gravity', nonnegative=True),
         home=_vector(params, 'mission.home', 6, ' [X, Y, Z, roll, pitch, yaw]'),
         parameters=dict(params),
     )
-    for arr in (anchors, attachments, positions, directions, t_min, t_max, f_min, f_max):
+    for arr in (anchors, attachments, positions, directions, t_min, t_max, f_min, f_max, wt):
         arr.setflags(write=False)
     return model

@@ -1,0 +1,350 @@
+"""Inverse kinetostatics: split a wanted wrench between cable tensions and thruster forces.
+
+The bounded, weighted QP of the paper (eq. 11-13), with a wrench slack so that a wrench no
+actuator set can make gives the closest achievable one instead of no answer. Over
+z = [x; s], x = [t; f]:
+
+    min  1/2 x'Hx + 1/2 rho |s|^2 + 1/2 lambda |x - x_prev|^2
+    s.t. [W_c W_t] x - s = w,   x_min <= x <= x_max.
+
+One proxsuite dense QP object is kept alive: the Hessian changes only with the weights, the mode
+or the masks; each step updates the equality matrix (the pose), its right-hand side (the wrench)
+and warm-starts from the previous solution.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+import numpy as np
+import proxsuite
+from scipy.optimize import lsq_linear
+
+from hct_rov_control.exceptions import HctRovError, ModelError
+from hct_rov_control.kinematics import wrench_matrices
+from hct_rov_control.model import HctRovModel
+
+FloatArray = np.ndarray
+
+#: Solver tolerance; proxsuite's default 1e-3 is far too lax for forces of hundreds of newtons.
+EPS_ABS = 1e-9
+#: Bounds on the slack, which is free in the formulation; proxsuite wants finite boxes.
+_SLACK_BOX = 1e12
+#: Feasible steps converge in under 30 inner iterations. A wrench far out of reach makes the
+#: slack's multiplier rho*|s| ~ 1e11, which proxsuite's augmented Lagrangian needs ~1e4
+#: iterations (50 ms) to reach; past these caps the same objective goes to bounded least squares.
+MAX_ITER = 25
+MAX_ITER_IN = 40
+
+
+class Mode(str, Enum):
+    """Which actuators carry the wrench."""
+
+    HCT = 'hct'  #: cables and thrusters
+    ROV = 'rov'  #: thrusters only, cables commanded slack
+
+
+class Status(str, Enum):
+    OK = 'ok'
+    SATURATED = 'saturated'                        #: an actuator sits at a capacity limit
+    INFEASIBLE_BEST_EFFORT = 'infeasible_best_effort'  #: the wanted wrench is out of reach
+
+
+class SolverError(HctRovError):
+    """proxsuite did not solve the allocation QP (a numerical failure, not infeasibility)."""
+
+    def __init__(self, status: str, iterations: int) -> None:
+        self.status = status
+        self.iterations = iterations
+        super().__init__(f'allocation QP not solved: {status} after {iterations} iterations')
+
+
+@dataclass(frozen=True)
+class AllocationSettings:
+    """Weights and tolerances of the allocation QP.
+
+    Attributes:
+        cable_weight: H diagonal for each cable [1/N^2 scale] (m,).
+        thruster_weight: H diagonal for each thruster (p,); well above the cables' so that the
+            cables carry the load.
+        slack_weight: rho, the price of wrench error; large.
+        smoothing_weight: lambda, pull toward the previous solution (0 disables it).
+        wrench_tolerance: largest wrench error component for which the wanted wrench counts as
+            achieved [N, N m]. The slack of a feasible solve is about (multiplier / rho), about
+            1e-5 with the default rho: lower rho only together with a larger tolerance.
+    """
+
+    cable_weight: FloatArray
+    thruster_weight: FloatArray
+    slack_weight: float = 1e8
+    smoothing_weight: float = 0.0
+    wrench_tolerance: float = 1e-3
+
+    @staticmethod
+    def from_parameters(model: HctRovModel, params: Mapping[str, Any]) -> 'AllocationSettings':
+        """Read `allocation.*` parameters (scalars or per-actuator lists); defaults as in the paper."""
+        def weights(name: str, count: int, default: float) -> FloatArray:
+            value = params.get(name, default)
+            arr = np.atleast_1d(np.asarray(value, dtype=float))
+            if arr.size == 1:
+                arr = np.full(count, arr[0])
+            if arr.size != count:
+                raise ModelError(name, value, f'expected a scalar or {count} weights, got {arr.size}')
+            if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+                raise ModelError(name, value, 'weights must be finite and > 0')
+            return arr
+
+        def scalar(name: str, default: float, lowest: float) -> float:
+            value = params.get(name, default)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not np.isfinite(value) or value < lowest:
+                raise ModelError(name, value, f'expected a finite number >= {lowest}')
+            return float(value)
+
+        return AllocationSettings(
+            cable_weight=weights('allocation.cable_weight', model.m, 1.0),
+            thruster_weight=weights('allocation.thruster_weight', model.p, 100.0),
+            slack_weight=scalar('allocation.slack_weight', 1e8, 1.0),
+            smoothing_weight=scalar('allocation.smoothing_weight', 0.0, 0.0),
+            wrench_tolerance=scalar('allocation.wrench_tolerance', 1e-3, 0.0),
+        )
+
+
+@dataclass(frozen=True)
+class Allocation:
+    """One allocation step.
+
+    Attributes:
+        tensions: cable tensions [N] (m,); 0 for disabled cables and in rov mode.
+        thrusts: thruster forces [N] (p,); 0 for disabled thrusters.
+        cable_lengths: cable lengths at the pose (inverse kinematics) [m] (m,).
+        wrench_wanted, wrench_achieved, wrench_error: world axes, moment about the body origin
+            [N, N m] (6,); error = wanted - achieved.
+        status: ok, saturated or infeasible_best_effort.
+        saturated: names of actuators at a capacity limit (t_max, f_min, f_max).
+        disabled: names of disabled actuators (masks, or the cables in rov mode).
+        solve_time: proxsuite solve wall time [s].
+        iterations: proxsuite iterations.
+        max_bound_violation: largest excursion of the raw solution beyond a bound [N], before
+            it is projected back into the box.
+        solver: 'proxsuite', or 'bvls' when the step fell back to bounded least squares.
+    """
+
+    mode: Mode
+    tensions: FloatArray
+    thrusts: FloatArray
+    cable_lengths: FloatArray
+    wrench_wanted: FloatArray
+    wrench_achieved: FloatArray
+    wrench_error: FloatArray
+    status: Status
+    saturated: tuple[str, ...]
+    disabled: tuple[str, ...]
+    solve_time: float
+    iterations: int
+    max_bound_violation: float
+    solver: str = 'proxsuite'
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            'mode': self.mode.value, 'status': self.status.value,
+            'tensions': self.tensions.tolist(), 'thrusts': self.thrusts.tolist(),
+            'cable_lengths': self.cable_lengths.tolist(),
+            'wanted_wrench': self.wrench_wanted.tolist(),
+            'achieved_wrench': self.wrench_achieved.tolist(),
+            'wrench_error': self.wrench_error.tolist(),
+            'saturated': list(self.saturated), 'disabled': list(self.disabled),
+            'solve_time_s': self.solve_time, 'iterations': self.iterations,
+            'solver': self.solver,
+        }
+
+
+class Allocator:
+    """The allocation QP for one model, kept alive across steps.
+
+    Args:
+        model: the vehicle and pool.
+        settings: weights and tolerances (default: `AllocationSettings.from_parameters(model, {})`).
+        mode: hct or rov.
+    """
+
+    def __init__(self, model: HctRovModel, settings: AllocationSettings | None = None,
+                 mode: Mode | str = Mode.HCT) -> None:
+        self.model = model
+        self.settings = settings or AllocationSettings.from_parameters(model, {})
+        self._m, self._p = model.m, model.p
+        self._n = self._m + self._p
+        self._names = model.cables.names + model.thrusters.names
+        self._mode = Mode(mode)
+        self._enabled = np.ones(self._n, dtype=bool)
+        self._x_min_model = np.r_[model.cables.tension_min, model.thrusters.force_min]
+        self._x_max_model = np.r_[model.cables.tension_max, model.thrusters.force_max]
+        self._A = np.zeros((6, self._n + 6))
+        self._A[:, self._n:] = -np.eye(6)
+        self._qp: Any = None
+        self._x_prev = np.zeros(self._n)
+        self._rebuild()
+
+    # -- configuration ------------------------------------------------------------------------
+
+    @property
+    def mode(self) -> Mode:
+        return self._mode
+
+    def set_mode(self, mode: Mode | str) -> None:
+        self._mode = Mode(mode)
+        self._rebuild()
+
+    def set_settings(self, settings: AllocationSettings) -> None:
+        self.settings = settings
+        self._rebuild()
+
+    def set_enabled(self, name: str, enabled: bool) -> None:
+        """Enable or disable one actuator (a failed thruster, a broken cable) by name."""
+        if name not in self._names:
+            raise ModelError('actuator', name, f'unknown actuator; known: {", ".join(self._names)}')
+        self._enabled[self._names.index(name)] = enabled
+        self._rebuild()
+
+    def set_disabled(self, names: Iterable[str]) -> None:
+        """Disable exactly these actuators and enable all others."""
+        names = list(names)
+        unknown = [n for n in names if n not in self._names]
+        if unknown:
+            raise ModelError('actuator', unknown, f'unknown actuator; known: {", ".join(self._names)}')
+        self._enabled = np.array([n not in names for n in self._names])
+        self._rebuild()
+
+    @property
+    def disabled(self) -> tuple[str, ...]:
+        active = self._active()
+        return tuple(n for n, a in zip(self._names, active) if not a)
+
+    def _active(self) -> np.ndarray:
+        active = self._enabled.copy()
+        if self._mode is Mode.ROV:
+            active[: self._m] = False
+        return active
+
+    def _rebuild(self) -> None:
+        """New Hessian and boxes: a fresh QP object (only on mode, mask or weight changes)."""
+        s = self.settings
+        N = self._n + 6
+        active = self._active()
+        self._x_min = np.where(active, self._x_min_model, 0.0)
+        self._x_max = np.where(active, self._x_max_model, 0.0)
+        self._box_min = np.r_[self._x_min, np.full(6, -_SLACK_BOX)]
+        self._box_max = np.r_[self._x_max, np.full(6, _SLACK_BOX)]
+        self._H = np.diag(np.r_[np.r_[s.cable_weight, s.thruster_weight] + s.smoothing_weight,
+                                np.full(6, s.slack_weight)])
+        self._g = np.zeros(N)
+        qp = proxsuite.proxqp.dense.QP(N, 6, 0, True)
+        qp.settings.eps_abs = EPS_ABS
+        qp.settings.eps_rel = 1e-10
+        qp.settings.verbose = False
+        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        qp.settings.max_iter = MAX_ITER
+        qp.settings.max_iter_in = MAX_ITER_IN
+        self._qp = qp
+        # The fallback's stacked least squares: rho |A x - w|^2 + x'Hx = |[sqrt(rho) A; H^1/2] x - [sqrt(rho) w; 0]|^2.
+        self._sqrt_h = np.sqrt(np.diag(self._H)[: self._n])
+        self._initialised = False
+        self._x_prev = np.clip(self._x_prev, self._x_min, self._x_max)
+
+    # -- solving ------------------------------------------------------------------------------
+
+    def solve(self, pose: Sequence[float] | FloatArray, wrench: Sequence[float] | FloatArray) -> Allocation:
+        """Allocate `wrench` (world axes, moment about the body origin [N, N m]) at `pose`."""
+        geometry, W_c, W_t = wrench_matrices(self.model, np.asarray(pose, dtype=float))
+        return self.solve_matrices(W_c, W_t, np.asarray(wrench, dtype=float), geometry.lengths)
+
+    def solve_matrices(self, W_c: FloatArray, W_t: FloatArray, wrench: FloatArray,
+                       cable_lengths: FloatArray) -> Allocation:
+        """Allocate with precomputed wrench matrices W_c (6, m) and W_t (6, p)."""
+        m, n = self._m, self._n
+        A = self._A
+        A[:, :m] = W_c
+        A[:, m:n] = W_t
+        lam = self.settings.smoothing_weight
+        if lam > 0.0:
+            self._g[:n] = -lam * self._x_prev
+        qp = self._qp
+        if self._initialised:
+            qp.update(g=self._g if lam > 0.0 else None, A=A, b=wrench)
+        else:
+            qp.init(self._H, self._g, A, wrench, None, None, None, self._box_min, self._box_max)
+            self._initialised = True
+        t0 = time.perf_counter()
+        qp.solve()
+        info = qp.results.info
+        if info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
+            raw = qp.results.x[:n]
+            iterations, solver = int(info.iter), 'proxsuite'
+        else:
+            raw, iterations = self._least_squares(A[:, :n], wrench)
+            solver = 'bvls'
+        solve_time = time.perf_counter() - t0
+        violation = float(max(np.max(self._x_min - raw), np.max(raw - self._x_max), 0.0))
+        x = np.clip(raw, self._x_min, self._x_max)
+        self._x_prev = x
+        return self._result(x, A[:, :n], wrench, cable_lengths, solve_time, iterations, violation,
+                            solver)
+
+    def _least_squares(self, W: FloatArray, wrench: FloatArray) -> tuple[FloatArray, int]:
+        """The same objective with the slack eliminated, by bounded-variable least squares."""
+        s = self.settings
+        root_rho = np.sqrt(s.slack_weight)
+        M = np.vstack([root_rho * W, np.diag(self._sqrt_h)])
+        rhs = np.r_[root_rho * wrench, np.zeros(self._n)]
+        if s.smoothing_weight > 0.0:
+            rhs[6:] = s.smoothing_weight * self._x_prev / self._sqrt_h
+        fixed = self._x_min >= self._x_max
+        x = self._x_min.copy()
+        free = ~fixed
+        if np.any(free):
+            sol = lsq_linear(M[:, free], rhs - M[:, fixed] @ x[fixed], bounds=(
+                self._x_min[free], self._x_max[free]), method='bvls', tol=1e-12)
+            if not sol.success:
+                raise SolverError(f'bvls: {sol.message}', int(sol.nit))
+            x[free] = sol.x
+            return x, MAX_ITER + int(sol.nit)
+        return x, MAX_ITER
+
+    def _result(self, x: FloatArray, W: FloatArray, wrench: FloatArray, lengths: FloatArray,
+                solve_time: float, iterations: int, violation: float, solver: str) -> Allocation:
+        achieved = W @ x
+        error = wrench - achieved
+        active = self._active()
+        span = np.maximum(self._x_max_model - self._x_min_model, 1.0)
+        near = 1e-6 * span
+        at_capacity = active & ((x >= self._x_max - near) |
+                                ((x <= self._x_min + near) & (np.arange(self._n) >= self._m)))
+        saturated = tuple(n for n, s in zip(self._names, at_capacity) if s)
+        if np.max(np.abs(error)) > self.settings.wrench_tolerance:
+            status = Status.INFEASIBLE_BEST_EFFORT
+        elif saturated:
+            status = Status.SATURATED
+        else:
+            status = Status.OK
+        return Allocation(
+            mode=self._mode, tensions=x[: self._m].copy(), thrusts=x[self._m:].copy(),
+            cable_lengths=np.asarray(lengths, dtype=float).copy(), wrench_wanted=wrench.copy(),
+            wrench_achieved=achieved, wrench_error=error, status=status, saturated=saturated,
+            disabled=tuple(n for n, a in zip(self._names, active) if not a),
+            solve_time=solve_time, iterations=iterations, max_bound_violation=violation,
+            solver=solver)
+
+    # -- the identical QP, for independent solvers --------------------------------------------
+
+    def qp_matrices(self, W_c: FloatArray, W_t: FloatArray, wrench: FloatArray
+                    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """(H, g, A, b, lb, ub) of the QP that `solve_matrices` hands to proxsuite."""
+        A = self._A.copy()
+        A[:, : self._m] = W_c
+        A[:, self._m: self._n] = W_t
+        return (self._H.copy(), self._g.copy(), A, np.asarray(wrench, dtype=float).copy(),
+                self._box_min.copy(), self._box_max.copy())

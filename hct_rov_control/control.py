@@ -1,0 +1,94 @@
+"""The control law: model feedforward plus PD on the pose error taken on SE(3).
+
+    a_cmd = a_ref + Kd (v_ref - v) + Kp e,   e = [p_ref - p ; log3(R_ref R')]
+    tau_a = required_wrench(a_cmd)           (hct_rov_control.dynamics)
+
+All vectors are world axes. The gains act on accelerations, so they are natural frequencies
+squared and damping rates [1/s^2, 1/s] independent of the vehicle's mass.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody, required_wrench
+from hct_rov_control.exceptions import ModelError
+from hct_rov_control.model import HctRovModel
+
+FloatArray = np.ndarray
+
+
+@dataclass(frozen=True)
+class Gains:
+    """PD gains per world axis [x, y, z, rx, ry, rz]: kp [1/s^2], kd [1/s]."""
+
+    kp: FloatArray
+    kd: FloatArray
+
+    @staticmethod
+    def from_parameters(params: Mapping[str, Any]) -> 'Gains':
+        """`control.kp` and `control.kd` (scalars or 6 values); default: critically damped at
+        1.5 rad/s (kp 2.25, kd 3.0)."""
+        def six(name: str, default: float) -> FloatArray:
+            value = params.get(name, default)
+            arr = np.atleast_1d(np.asarray(value, dtype=float))
+            if arr.size == 1:
+                arr = np.full(6, arr[0])
+            if arr.size != 6 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+                raise ModelError(name, value, 'expected a scalar or 6 finite gains >= 0')
+            return arr
+        return Gains(kp=six('control.kp', 2.25), kd=six('control.kd', 3.0))
+
+
+@dataclass(frozen=True)
+class TrackingError:
+    """Reference minus estimate: position [m] and rotation vector [rad] (world axes), and the
+    twist error [m/s, rad/s]."""
+
+    pose: FloatArray
+    twist: FloatArray
+
+    @property
+    def position_norm(self) -> float:
+        return float(np.linalg.norm(self.pose[:3]))
+
+    @property
+    def angle(self) -> float:
+        return float(np.linalg.norm(self.pose[3:]))
+
+
+def pose_error(oMref: pin.SE3, oMb: pin.SE3) -> FloatArray:
+    """[p_ref - p ; log3(R_ref R')] (6,): world-axes translation and rotation vector."""
+    return np.r_[oMref.translation - oMb.translation,
+                 pin.log3(oMref.rotation @ oMb.rotation.T)]
+
+
+class ControlLaw:
+    """Wrench command from a reference and a state estimate."""
+
+    def __init__(self, model: HctRovModel, gains: Gains | None = None,
+                 payload: Payload = NO_PAYLOAD) -> None:
+        self.model = model
+        self.gains = gains or Gains.from_parameters({})
+        self.body = RigidBody(model, payload)
+
+    @property
+    def payload(self) -> Payload:
+        return self.body.payload
+
+    def set_payload(self, payload: Payload) -> None:
+        if payload != self.body.payload:
+            self.body = RigidBody(self.model, payload)
+
+    def wrench(self, oMb: pin.SE3, twist: FloatArray, oMref: pin.SE3, ref_twist: FloatArray,
+               ref_accel: FloatArray) -> tuple[FloatArray, TrackingError]:
+        """tau_a (6,) [N, N m] and the tracking error at this instant."""
+        e = pose_error(oMref, oMb)
+        de = np.asarray(ref_twist, dtype=float) - np.asarray(twist, dtype=float)
+        a_cmd = np.asarray(ref_accel, dtype=float) + self.gains.kd * de + self.gains.kp * e
+        return required_wrench(self.body, oMb, twist, a_cmd), TrackingError(e, de)

@@ -1,0 +1,153 @@
+"""Rigid-body and hydrostatic terms of eq. 1, on a pinocchio free-flyer.
+
+    M nu_dot + C(nu) nu + D(nu) nu + g(gamma) = tau_a + tau_ext
+
+Sign convention, kept here and nowhere else: `required_wrench` returns tau_a, the wrench the
+actuators must apply, in world axes with the moment about the body origin [N, N m]:
+
+    tau_a = M a + C(v) v + D(v) v + g(gamma) - w_ext,
+
+where g(gamma) is minus the weight-and-buoyancy wrench and w_ext holds the payload's weight in
+water at the gripper and any disturbance. Twists and accelerations passed in are world axes:
+[linear velocity of the body origin; angular velocity] and their classical time derivatives.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from hct_rov_control.kinematics import rotate_wrench
+from hct_rov_control.model import HctRovModel
+
+FloatArray = np.ndarray
+_Z = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class Payload:
+    """An object held at the gripper.
+
+    Attributes:
+        mass_in_water: weight in water divided by g [kg] (the paper's 15 kg and 250 kg).
+        inertial_mass: mass that resists acceleration [kg] (dry mass plus entrained water);
+            the paper neglects it, so the default is 0.
+    """
+
+    mass_in_water: float = 0.0
+    inertial_mass: float = 0.0
+
+
+NO_PAYLOAD = Payload()
+
+
+def free_flyer(model: HctRovModel, payload: Payload = NO_PAYLOAD) -> pin.Model:
+    """A pinocchio free-flyer whose body frame is `base_link`, with the vehicle's inertia
+    (Table 1) at its COM and the payload's inertial mass as a point at the gripper."""
+    fm = pin.Model()
+    fm.name = 'hct_rov'
+    joint = fm.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), 'base_link')
+    v = model.vehicle
+    inertia = pin.Inertia(v.mass, v.com.copy(), v.inertia.copy())
+    if payload.inertial_mass > 0.0:
+        inertia = inertia + pin.Inertia(payload.inertial_mass, v.gripper.copy(), np.zeros((3, 3)))
+    fm.appendBodyToJoint(joint, inertia, pin.SE3.Identity())
+    fm.gravity = pin.Motion.Zero()  # weight and buoyancy are applied at their own points
+    return fm
+
+
+def configuration(oMb: pin.SE3) -> FloatArray:
+    """Free-flyer q (7,) [x, y, z, qx, qy, qz, qw] of a body placement."""
+    return pin.SE3ToXYZQUAT(oMb)
+
+
+def local_velocity(R: FloatArray, twist: FloatArray) -> FloatArray:
+    """Body-frame twist nu (6,) from a world-axes twist [v; omega]."""
+    return np.r_[R.T @ twist[:3], R.T @ twist[3:]]
+
+
+def local_acceleration(R: FloatArray, twist: FloatArray, accel: FloatArray) -> FloatArray:
+    """Body-frame nu_dot (6,) (pinocchio's spatial acceleration) from world-axes classical
+    accelerations: the linear part loses the omega x v term of a rotating frame."""
+    nu = local_velocity(R, twist)
+    return np.r_[R.T @ accel[:3] - np.cross(nu[3:], nu[:3]), R.T @ accel[3:]]
+
+
+class RigidBody:
+    """Inertial, Coriolis and damping terms of the vehicle (and payload) in body coordinates."""
+
+    def __init__(self, model: HctRovModel, payload: Payload = NO_PAYLOAD) -> None:
+        self.model = model
+        self.payload = payload
+        self.pin_model = free_flyer(model, payload)
+        self.pin_data = self.pin_model.createData()
+        v = model.vehicle
+        self.added_mass = v.added_mass
+        self._has_added_mass = bool(np.any(v.added_mass))
+        self._damping_linear = v.damping_linear
+        self._damping_quadratic = v.damping_quadratic
+        self._has_damping = bool(np.any(v.damping_linear) or np.any(v.damping_quadratic))
+
+    def mass_matrix(self, q: FloatArray) -> FloatArray:
+        """M (6, 6) in body coordinates, rigid body plus added mass."""
+        M = pin.crba(self.pin_model, self.pin_data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        return M + self.added_mass
+
+    def body_forces(self, q: FloatArray, nu: FloatArray, nu_dot: FloatArray) -> FloatArray:
+        """M nu_dot + C(nu) nu + D(nu) nu in body coordinates (6,)."""
+        tau = pin.rnea(self.pin_model, self.pin_data, q, nu, nu_dot).copy()
+        if self._has_added_mass:
+            tau += self.added_mass @ nu_dot + added_mass_coriolis(self.added_mass, nu)
+        if self._has_damping:
+            tau += self.damping(nu)
+        return tau
+
+    def damping(self, nu: FloatArray) -> FloatArray:
+        """D(nu) nu (6,): linear plus quadratic, body axes, opposing the motion."""
+        return (self._damping_linear + self._damping_quadratic * np.abs(nu)) * nu
+
+
+def added_mass_coriolis(M_A: FloatArray, nu: FloatArray) -> FloatArray:
+    """C_A(nu) nu for added mass M_A (Fossen 2011, eq. 6.43): [w x p1; v x p1 + w x p2]."""
+    p = M_A @ nu
+    v, w = nu[:3], nu[3:]
+    return np.r_[np.cross(w, p[:3]), np.cross(v, p[:3]) + np.cross(w, p[3:])]
+
+
+def hydrostatic_wrench(model: HctRovModel, R: FloatArray) -> FloatArray:
+    """Weight at the COM plus buoyancy at the COB, world axes, about the body origin (6,)."""
+    v = model.vehicle
+    weight = -v.mass * model.gravity * _Z
+    buoyancy = v.displaced_mass * model.gravity * _Z
+    return np.r_[weight + buoyancy, np.cross(R @ v.com, weight) + np.cross(R @ v.cob, buoyancy)]
+
+
+def payload_wrench(model: HctRovModel, R: FloatArray, payload: Payload) -> FloatArray:
+    """The payload's weight in water acting at the gripper, world axes, about the body origin."""
+    force = -payload.mass_in_water * model.gravity * _Z
+    return np.r_[force, np.cross(R @ model.vehicle.gripper, force)]
+
+
+def required_wrench(body: RigidBody, oMb: pin.SE3, twist: FloatArray, accel: FloatArray,
+                    disturbance: FloatArray | None = None) -> FloatArray:
+    """tau_a (6,): the actuator wrench that gives the vehicle `accel` at `oMb` moving at `twist`.
+
+    Args:
+        body: rigid body with the current payload.
+        oMb: body placement.
+        twist: world-axes twist [v; omega] [m/s, rad/s].
+        accel: world-axes classical acceleration [m/s^2, rad/s^2].
+        disturbance: known external wrench (world axes, about the body origin), if any.
+    """
+    R = oMb.rotation
+    q = configuration(oMb)
+    nu = local_velocity(R, twist)
+    nu_dot = local_acceleration(R, twist, accel)
+    tau = rotate_wrench(R, body.body_forces(q, nu, nu_dot))
+    w_ext = payload_wrench(body.model, R, body.payload)
+    if disturbance is not None:
+        w_ext = w_ext + disturbance
+    return tau - hydrostatic_wrench(body.model, R) - w_ext

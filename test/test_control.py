@@ -1,0 +1,87 @@
+"""Feedforward (eq. 1 on a pinocchio free-flyer) and the SE(3) PD of the control law."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hct_rov_control.control import ControlLaw, Gains, pose_error
+from hct_rov_control.dynamics import Payload, RigidBody, required_wrench
+from hct_rov_control.kinematics import pose_to_se3, rotation
+from hct_rov_control.model import model_from_parameters
+
+ZERO = np.zeros(6)
+
+
+def test_neutral_vehicle_at_rest_needs_no_wrench(lirmm):
+    w = required_wrench(RigidBody(lirmm), pose_to_se3(lirmm.home), ZERO, ZERO)
+    np.testing.assert_allclose(w, 0.0, atol=1e-9)
+
+
+def test_payload_weight_is_supported_at_the_gripper(lirmm):
+    pose = lirmm.home.copy()
+    pose[3] = 0.2  # rolled: the gripper is off the vertical through the origin
+    oMb = pose_to_se3(pose)
+    w = required_wrench(RigidBody(lirmm, Payload(15.0)), oMb, ZERO, ZERO)
+    force = np.r_[0.0, 0.0, 15.0 * 9.81]
+    np.testing.assert_allclose(w[:3], force)
+    np.testing.assert_allclose(w[3:], np.cross(oMb.rotation @ lirmm.vehicle.gripper, force))
+
+
+def test_linear_and_angular_acceleration_go_through_the_full_inertia(lirmm):
+    oMb = pose_to_se3(lirmm.home)
+    body = RigidBody(lirmm)
+    w = required_wrench(body, oMb, ZERO, np.r_[0.3, -0.2, 0.1, 0, 0, 0])
+    np.testing.assert_allclose(w[:3], 76.35 * np.r_[0.3, -0.2, 0.1])
+    np.testing.assert_allclose(w[3:], 0.0, atol=1e-9)
+    alpha = np.r_[0.1, 0.2, -0.3]
+    w = required_wrench(body, oMb, ZERO, np.r_[0, 0, 0, alpha])
+    R = oMb.rotation
+    np.testing.assert_allclose(w[3:], R @ lirmm.vehicle.inertia @ R.T @ alpha, atol=1e-9)
+
+
+def test_spinning_body_needs_the_gyroscopic_moment(lirmm):
+    oMb = pose_to_se3(lirmm.home)
+    omega = np.r_[0.3, 0.0, 0.5]
+    w = required_wrench(RigidBody(lirmm), oMb, np.r_[0, 0, 0, omega], ZERO)
+    I_w = oMb.rotation @ lirmm.vehicle.inertia @ oMb.rotation.T
+    np.testing.assert_allclose(w[3:], np.cross(omega, I_w @ omega), atol=1e-9)
+
+
+def test_buoyancy_and_com_offsets_make_a_righting_moment(lirmm):
+    params = dict(lirmm.parameters)
+    params['vehicle.com'] = [0.0, 0.0, -0.05]
+    params['vehicle.displaced_mass'] = 80.0
+    model = model_from_parameters(params)
+    w = required_wrench(RigidBody(model), pose_to_se3([1, 1, 0.5, 0.3, 0, 0]), ZERO, ZERO)
+    # Net buoyancy 3.65 kg up: the actuators must push down.
+    assert w[2] == pytest.approx(-(80.0 - 76.35) * 9.81)
+    # Rolled +0.3 with the COM below the origin: gravity rights it (negative x moment), so the
+    # actuators must hold it with a positive one.
+    assert w[3] > 0
+
+
+def test_pd_on_se3_pushes_toward_the_reference(lirmm):
+    law = ControlLaw(lirmm, Gains(kp=np.full(6, 2.0), kd=np.full(6, 3.0)))
+    oMb = pose_to_se3(lirmm.home)
+    ref = pose_to_se3(lirmm.home + np.r_[0.1, 0, 0, 0, 0, 0])
+    w, err = law.wrench(oMb, ZERO, ref, ZERO, ZERO)
+    np.testing.assert_allclose(w[:3], 76.35 * 2.0 * np.r_[0.1, 0, 0], atol=1e-9)
+    assert err.position_norm == pytest.approx(0.1)
+
+
+def test_yaw_error_across_pi_takes_the_short_way():
+    a = pin.SE3(rotation([0, 0, np.pi - 0.05]), np.zeros(3))
+    b = pin.SE3(rotation([0, 0, -np.pi + 0.05]), np.zeros(3))
+    e = pose_error(b, a)
+    np.testing.assert_allclose(e[3:], [0, 0, 0.1], atol=1e-12)
+
+
+def test_payload_change_at_run_time(lirmm):
+    law = ControlLaw(lirmm)
+    oMb = pose_to_se3(lirmm.home)
+    w0, _ = law.wrench(oMb, ZERO, oMb, ZERO, ZERO)
+    law.set_payload(Payload(250.0))
+    w1, _ = law.wrench(oMb, ZERO, oMb, ZERO, ZERO)
+    assert w1[2] - w0[2] == pytest.approx(250 * 9.81)
