@@ -25,7 +25,7 @@ import proxsuite
 from scipy.optimize import lsq_linear
 
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.kinematics import wrench_matrices
+from hct_rov_control.kinematics import fill_wrench_matrix
 from hct_rov_control.model import HctRovModel
 
 FloatArray = np.ndarray
@@ -34,11 +34,15 @@ FloatArray = np.ndarray
 EPS_ABS = 1e-9
 #: Bounds on the slack, which is free in the formulation; proxsuite wants finite boxes.
 _SLACK_BOX = 1e12
-#: Feasible steps converge in under 30 inner iterations. A wrench far out of reach makes the
-#: slack's multiplier rho*|s| ~ 1e11, which proxsuite's augmented Lagrangian needs ~1e4
-#: iterations (50 ms) to reach; past these caps the same objective goes to bounded least squares.
-MAX_ITER = 25
-MAX_ITER_IN = 40
+#: Feasible steps converge in 2-6 iterations (99 % of random ones within 10 x 15). A wrench far out of reach makes the slack's
+#: multiplier rho*|s| ~ 1e11, which proxsuite's augmented Lagrangian needs ~1e4 iterations
+#: (50 ms) to reach. Past these caps the step goes to a second QP whose slack weight is
+#: `slack_weight_best_effort` (multipliers 1000x smaller: ~15 iterations), and to bounded
+#: least squares on the original objective when that one says the wrench is nearly achievable.
+MAX_ITER = 10
+MAX_ITER_IN = 15
+BEST_EFFORT_MAX_ITER = 200
+BEST_EFFORT_MAX_ITER_IN = 50
 
 
 class Mode(str, Enum):
@@ -72,6 +76,8 @@ class AllocationSettings:
         thruster_weight: H diagonal for each thruster (p,); well above the cables' so that the
             cables carry the load.
         slack_weight: rho, the price of wrench error; large.
+        slack_weight_best_effort: rho of the second QP that answers wrenches out of reach; its
+            closest wrench is within about |x'H| / rho_be of the exact one (~1 N at 1e5).
         smoothing_weight: lambda, pull toward the previous solution (0 disables it).
         wrench_tolerance: largest wrench error component for which the wanted wrench counts as
             achieved [N, N m]. The slack of a feasible solve is about (multiplier / rho), about
@@ -81,6 +87,7 @@ class AllocationSettings:
     cable_weight: FloatArray
     thruster_weight: FloatArray
     slack_weight: float = 1e8
+    slack_weight_best_effort: float = 1e5
     smoothing_weight: float = 0.0
     wrench_tolerance: float = 1e-3
 
@@ -109,6 +116,7 @@ class AllocationSettings:
             cable_weight=weights('allocation.cable_weight', model.m, 1.0),
             thruster_weight=weights('allocation.thruster_weight', model.p, 100.0),
             slack_weight=scalar('allocation.slack_weight', 1e8, 1.0),
+            slack_weight_best_effort=scalar('allocation.slack_weight_best_effort', 1e5, 1.0),
             smoothing_weight=scalar('allocation.smoothing_weight', 0.0, 0.0),
             wrench_tolerance=scalar('allocation.wrench_tolerance', 1e-3, 0.0),
         )
@@ -131,7 +139,8 @@ class Allocation:
         iterations: proxsuite iterations.
         max_bound_violation: largest excursion of the raw solution beyond a bound [N], before
             it is projected back into the box.
-        solver: 'proxsuite', or 'bvls' when the step fell back to bounded least squares.
+        solver: 'proxsuite'; 'proxsuite_best_effort' when the wrench was out of reach and the
+            second QP answered; 'bvls' when bounded least squares did.
     """
 
     mode: Mode
@@ -183,8 +192,7 @@ class Allocator:
         self._enabled = np.ones(self._n, dtype=bool)
         self._x_min_model = np.r_[model.cables.tension_min, model.thrusters.force_min]
         self._x_max_model = np.r_[model.cables.tension_max, model.thrusters.force_max]
-        self._A = np.zeros((6, self._n + 6))
-        self._A[:, self._n:] = -np.eye(6)
+        self._W = np.zeros((6, self._n))  # [W_c W_t] of the current pose, every actuator
         self._qp: Any = None
         self._x_prev = np.zeros(self._n)
         self._rebuild()
@@ -231,110 +239,123 @@ class Allocator:
         return active
 
     def _rebuild(self) -> None:
-        """New Hessian and boxes: a fresh QP object (only on mode, mask or weight changes)."""
+        """A fresh QP over the active actuators only (on mode, mask or weight changes).
+
+        Disabled actuators leave the QP rather than getting equal bounds: proxsuite's box
+        handling returns NaN for l == u.
+        """
         s = self.settings
-        N = self._n + 6
         active = self._active()
+        self._cols = np.flatnonzero(active)
+        k = len(self._cols)
         self._x_min = np.where(active, self._x_min_model, 0.0)
         self._x_max = np.where(active, self._x_max_model, 0.0)
-        self._box_min = np.r_[self._x_min, np.full(6, -_SLACK_BOX)]
-        self._box_max = np.r_[self._x_max, np.full(6, _SLACK_BOX)]
-        self._H = np.diag(np.r_[np.r_[s.cable_weight, s.thruster_weight] + s.smoothing_weight,
-                                np.full(6, s.slack_weight)])
-        self._g = np.zeros(N)
-        qp = proxsuite.proxqp.dense.QP(N, 6, 0, True)
-        qp.settings.eps_abs = EPS_ABS
-        qp.settings.eps_rel = 1e-10
-        qp.settings.verbose = False
-        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-        qp.settings.max_iter = MAX_ITER
-        qp.settings.max_iter_in = MAX_ITER_IN
-        self._qp = qp
-        # The fallback's stacked least squares: rho |A x - w|^2 + x'Hx = |[sqrt(rho) A; H^1/2] x - [sqrt(rho) w; 0]|^2.
-        self._sqrt_h = np.sqrt(np.diag(self._H)[: self._n])
-        self._initialised = False
+        self._box_min = np.r_[self._x_min[self._cols], np.full(6, -_SLACK_BOX)]
+        self._box_max = np.r_[self._x_max[self._cols], np.full(6, _SLACK_BOX)]
+        weights = np.r_[s.cable_weight, s.thruster_weight][self._cols] + s.smoothing_weight
+        self._H = np.diag(np.r_[weights, np.full(6, s.slack_weight)])
+        self._H_best_effort = np.diag(np.r_[weights, np.full(6, s.slack_weight_best_effort)])
+        self._g = np.zeros(k + 6)
+        self._A = np.zeros((6, k + 6))
+        self._A[:, k:] = -np.eye(6)
+        # What `_result` needs on every step, computed once per configuration.
+        self._near = 1e-6 * np.maximum(self._x_max_model - self._x_min_model, 1.0)
+        self._low_is_capacity = active & (np.arange(self._n) >= self._m)  # thrusters only
+        self._high_is_capacity = active
+        self._disabled_names = tuple(n for n, a in zip(self._names, active) if not a)
+        # The exact fallback's stacked least squares:
+        # rho |A x - w|^2 + x'Hx = |[sqrt(rho) A; H^1/2] x - [sqrt(rho) w; 0]|^2.
+        self._sqrt_h = np.sqrt(weights)
+        # The best-effort QP's slack on an achievable wrench is at most about
+        # (largest multiplier) / rho_be ~ max(H) max|x| / rho_be: below that, "out of reach"
+        # is not established and the exact least squares decides.
+        bound = np.max(np.abs(np.r_[self._x_min, self._x_max])) if k else 0.0
+        self._best_effort_resolution = max(float(weights.max(initial=0.0)) * bound /
+                                           s.slack_weight_best_effort, s.wrench_tolerance)
+        self._qp = _QpSlot(self._H, k, MAX_ITER, MAX_ITER_IN)
+        self._qp_best_effort = _QpSlot(self._H_best_effort, k, BEST_EFFORT_MAX_ITER,
+                                       BEST_EFFORT_MAX_ITER_IN)
         self._x_prev = np.clip(self._x_prev, self._x_min, self._x_max)
 
     # -- solving ------------------------------------------------------------------------------
 
     def solve(self, pose: Sequence[float] | FloatArray, wrench: Sequence[float] | FloatArray) -> Allocation:
-        """Allocate `wrench` (world axes, moment about the body origin [N, N m]) at `pose`."""
-        geometry, W_c, W_t = wrench_matrices(self.model, np.asarray(pose, dtype=float))
-        return self.solve_matrices(W_c, W_t, np.asarray(wrench, dtype=float), geometry.lengths)
+        """Allocate `wrench` (world axes, moment about the body origin [N, N m]) at `pose` (6,)."""
+        lengths = fill_wrench_matrix(self.model, np.asarray(pose, dtype=float), self._W)
+        return self._solve(np.asarray(wrench, dtype=float), lengths)
 
     def solve_matrices(self, W_c: FloatArray, W_t: FloatArray, wrench: FloatArray,
                        cable_lengths: FloatArray) -> Allocation:
         """Allocate with precomputed wrench matrices W_c (6, m) and W_t (6, p)."""
-        m, n = self._m, self._n
-        A = self._A
-        A[:, :m] = W_c
-        A[:, m:n] = W_t
-        lam = self.settings.smoothing_weight
-        if lam > 0.0:
-            self._g[:n] = -lam * self._x_prev
-        qp = self._qp
-        if self._initialised:
-            qp.update(g=self._g if lam > 0.0 else None, A=A, b=wrench)
-        else:
-            qp.init(self._H, self._g, A, wrench, None, None, None, self._box_min, self._box_max)
-            self._initialised = True
-        t0 = time.perf_counter()
-        qp.solve()
-        info = qp.results.info
-        if info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
-            raw = qp.results.x[:n]
-            iterations, solver = int(info.iter), 'proxsuite'
-        else:
-            raw, iterations = self._least_squares(A[:, :n], wrench)
-            solver = 'bvls'
-        solve_time = time.perf_counter() - t0
-        violation = float(max(np.max(self._x_min - raw), np.max(raw - self._x_max), 0.0))
-        x = np.clip(raw, self._x_min, self._x_max)
-        self._x_prev = x
-        return self._result(x, A[:, :n], wrench, cable_lengths, solve_time, iterations, violation,
-                            solver)
+        self._W[:, : self._m] = W_c
+        self._W[:, self._m:] = W_t
+        return self._solve(np.asarray(wrench, dtype=float), cable_lengths)
 
-    def _least_squares(self, W: FloatArray, wrench: FloatArray) -> tuple[FloatArray, int]:
+    def _solve(self, wrench: FloatArray, cable_lengths: FloatArray) -> Allocation:
+        cols = self._cols
+        k = len(cols)
+        A = self._A
+        A[:, :k] = self._W[:, cols]
+        lam = self.settings.smoothing_weight
+        g = None
+        if lam > 0.0:
+            self._g[:k] = -lam * self._x_prev[cols]
+            g = self._g
+        t0 = time.perf_counter()
+        x = np.zeros(self._n)
+        boxes = (self._box_min, self._box_max)
+        solved, z, iterations = self._qp.solve(g if g is not None else self._g, A, wrench, *boxes)
+        solver = 'proxsuite'
+        if not solved:
+            solved, z, more = self._qp_best_effort.solve(
+                g if g is not None else self._g, A, wrench, *boxes)
+            iterations += more
+            solver = 'proxsuite_best_effort'
+            near = solved and np.max(np.abs(z[k:])) <= self._best_effort_resolution
+            if not solved or near:
+                # Nearly achievable (or no answer): the exact objective by least squares, so
+                # that "achieved" is not misreported as "best effort".
+                z = np.r_[self._least_squares(A[:, :k], wrench), np.zeros(6)]
+                solver = 'bvls'
+        x[cols] = z[:k]
+        solve_time = time.perf_counter() - t0
+        violation = max(float((self._x_min - x).max()), float((x - self._x_max).max()), 0.0)
+        x = np.minimum(np.maximum(x, self._x_min), self._x_max)
+        self._x_prev = x
+        return self._result(x, wrench, cable_lengths, solve_time, iterations, violation, solver)
+
+    def _least_squares(self, A_x: FloatArray, wrench: FloatArray) -> FloatArray:
         """The same objective with the slack eliminated, by bounded-variable least squares."""
         s = self.settings
+        cols = self._cols
         root_rho = np.sqrt(s.slack_weight)
-        M = np.vstack([root_rho * W, np.diag(self._sqrt_h)])
-        rhs = np.r_[root_rho * wrench, np.zeros(self._n)]
+        M = np.vstack([root_rho * A_x, np.diag(self._sqrt_h)])
+        rhs = np.r_[root_rho * wrench, np.zeros(len(cols))]
         if s.smoothing_weight > 0.0:
-            rhs[6:] = s.smoothing_weight * self._x_prev / self._sqrt_h
-        fixed = self._x_min >= self._x_max
-        x = self._x_min.copy()
-        free = ~fixed
-        if np.any(free):
-            sol = lsq_linear(M[:, free], rhs - M[:, fixed] @ x[fixed], bounds=(
-                self._x_min[free], self._x_max[free]), method='bvls', tol=1e-12)
-            if not sol.success:
-                raise SolverError(f'bvls: {sol.message}', int(sol.nit))
-            x[free] = sol.x
-            return x, MAX_ITER + int(sol.nit)
-        return x, MAX_ITER
+            rhs[6:] = s.smoothing_weight * self._x_prev[cols] / self._sqrt_h
+        sol = lsq_linear(M, rhs, bounds=(self._x_min[cols], self._x_max[cols]), method='bvls',
+                         tol=1e-12, max_iter=50 * len(cols))
+        if not sol.success:
+            raise SolverError(f'bvls: {sol.message}', int(sol.nit))
+        return sol.x
 
-    def _result(self, x: FloatArray, W: FloatArray, wrench: FloatArray, lengths: FloatArray,
-                solve_time: float, iterations: int, violation: float, solver: str) -> Allocation:
-        achieved = W @ x
+    def _result(self, x: FloatArray, wrench: FloatArray, lengths: FloatArray, solve_time: float,
+                iterations: int, violation: float, solver: str) -> Allocation:
+        achieved = self._W @ x
         error = wrench - achieved
-        active = self._active()
-        span = np.maximum(self._x_max_model - self._x_min_model, 1.0)
-        near = 1e-6 * span
-        at_capacity = active & ((x >= self._x_max - near) |
-                                ((x <= self._x_min + near) & (np.arange(self._n) >= self._m)))
-        saturated = tuple(n for n, s in zip(self._names, at_capacity) if s)
-        if np.max(np.abs(error)) > self.settings.wrench_tolerance:
+        at_capacity = (self._high_is_capacity & (x >= self._x_max - self._near)) | \
+            (self._low_is_capacity & (x <= self._x_min + self._near))
+        saturated = tuple(self._names[k] for k in np.flatnonzero(at_capacity))
+        if float(np.abs(error).max()) > self.settings.wrench_tolerance:
             status = Status.INFEASIBLE_BEST_EFFORT
         elif saturated:
             status = Status.SATURATED
         else:
             status = Status.OK
         return Allocation(
-            mode=self._mode, tensions=x[: self._m].copy(), thrusts=x[self._m:].copy(),
-            cable_lengths=np.asarray(lengths, dtype=float).copy(), wrench_wanted=wrench.copy(),
-            wrench_achieved=achieved, wrench_error=error, status=status, saturated=saturated,
-            disabled=tuple(n for n, a in zip(self._names, active) if not a),
+            mode=self._mode, tensions=x[: self._m], thrusts=x[self._m:],
+            cable_lengths=lengths, wrench_wanted=wrench, wrench_achieved=achieved,
+            wrench_error=error, status=status, saturated=saturated, disabled=self._disabled_names,
             solve_time=solve_time, iterations=iterations, max_bound_violation=violation,
             solver=solver)
 
@@ -342,9 +363,47 @@ class Allocator:
 
     def qp_matrices(self, W_c: FloatArray, W_t: FloatArray, wrench: FloatArray
                     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-        """(H, g, A, b, lb, ub) of the QP that `solve_matrices` hands to proxsuite."""
+        """(H, g, A, b, lb, ub) of the QP that `solve_matrices` hands to proxsuite, over
+        z = [x_active; s]; `active_columns` maps z's first entries back to [t; f]."""
         A = self._A.copy()
-        A[:, : self._m] = W_c
-        A[:, self._m: self._n] = W_t
+        A[:, : len(self._cols)] = np.hstack([W_c, W_t])[:, self._cols]
         return (self._H.copy(), self._g.copy(), A, np.asarray(wrench, dtype=float).copy(),
                 self._box_min.copy(), self._box_max.copy())
+
+    @property
+    def active_columns(self) -> FloatArray:
+        """Indices into [t; f] of the actuators in the QP."""
+        return self._cols.copy()
+
+
+class _QpSlot:
+    """One proxsuite dense QP of the allocator's shape, initialised on first use, then
+    updated and warm-started; a step that does not converge leaves it to start afresh."""
+
+    def __init__(self, H: FloatArray, k: int, max_iter: int, max_iter_in: int) -> None:
+        self.H = H
+        qp = proxsuite.proxqp.dense.QP(k + 6, 6, 0, True, proxsuite.proxqp.dense.HessianType.Diagonal)
+        qp.settings.eps_abs = EPS_ABS
+        qp.settings.eps_rel = 0.0
+        qp.settings.verbose = False
+        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        qp.settings.max_iter = max_iter
+        qp.settings.max_iter_in = max_iter_in
+        self.qp = qp
+        self.ready = False
+
+    def solve(self, g: FloatArray, A: FloatArray, b: FloatArray, lb: FloatArray,
+              ub: FloatArray) -> tuple[bool, FloatArray, int]:
+        """(converged, z, iterations) for min 1/2 z'Hz + g'z, Az = b, lb <= z <= ub."""
+        qp = self.qp
+        if self.ready:
+            qp.update(g=g, A=A, b=b)
+        else:
+            qp.init(self.H, g, A, b, None, None, None, lb, ub)
+            self.ready = True
+        qp.solve()
+        info = qp.results.info
+        solved = info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+        if not solved:
+            self.ready = False
+        return solved, qp.results.x, int(info.iter)

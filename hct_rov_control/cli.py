@@ -161,6 +161,23 @@ def cmd_allocate(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------------------------
+# bench
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from hct_rov_control.model import load_model
+
+    model = load_model(args.config)
+    if args.target == 'allocation':
+        from hct_rov_control.benchmarks import allocation as bench
+        report = bench.run(model, size=args.problems)
+    else:  # argparse restricts the choices
+        raise CliError(f'unknown benchmark {args.target!r}')
+    print(json.dumps(report) if args.json else bench.format_table(report))
+    return 0
+
+
+# --------------------------------------------------------------------------------------------
 # demo (the README's main job)
 
 
@@ -201,6 +218,13 @@ def _configure_allocate(p: argparse.ArgumentParser) -> None:
     p.add_argument('--json', action='store_true', help='print one JSON object')
 
 
+def _configure_bench(p: argparse.ArgumentParser) -> None:
+    p.add_argument('target', choices=('allocation',), help='what to benchmark')
+    _add_config(p)
+    p.add_argument('--problems', type=int, default=10_000, help='problem count (default 10000)')
+    p.add_argument('--json', action='store_true', help='print one JSON object')
+
+
 def _configure_demo(p: argparse.ArgumentParser) -> None:
     _add_config(p)
     p.add_argument('--out', default='out/demo', help='output directory (default: out/demo)')
@@ -212,6 +236,8 @@ COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
     'model': ('cable lengths, unit vectors, W_c and W_t at a pose', _configure_model, cmd_model),
     'allocate': ('split a wrench between cable tensions and thruster forces (QP)',
                  _configure_allocate, cmd_allocate),
+    'bench': ('benchmarks against the alternatives, measured in the same run',
+              _configure_bench, cmd_bench),
     'demo': ('the main job: the model at home for now; the full mission as it lands',
              _configure_demo, cmd_demo),
 }

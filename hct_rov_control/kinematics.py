@@ -49,57 +49,53 @@ class CableGeometry:
     Attributes:
         lengths: l_i = |a_i - (p + R b_i)| [m] (m,).
         units: u_i, unit pull directions from the vehicle to the anchors (m, 3).
-        lever_arms: R b_i, attachment points relative to the body origin, world axes [m] (m, 3).
     """
 
     lengths: FloatArray
     units: FloatArray
-    lever_arms: FloatArray
 
 
-def _cross_columns(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Column-wise a x b for (3, k) arrays (np.cross costs ~10 us of overhead per call)."""
-    return np.array([a[1] * b[2] - a[2] * b[1],
-                     a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
+def fill_wrench_matrix(model: HctRovModel, pose: FloatArray, W: FloatArray) -> FloatArray:
+    """Write [W_c W_t] (6, m + p) at `pose` into `W` and return the cable lengths [m] (m,).
 
-
-def cable_geometry(model: HctRovModel, pose: FloatArray, R: FloatArray | None = None) -> CableGeometry:
-    """Cable lengths (eq. 2) and unit vectors (eq. 7, sign corrected) at `pose` (6,)."""
-    pose = np.asarray(pose, dtype=float)
-    R = rotation(pose[3:6]) if R is None else R
-    lever = R @ model.cables.attachments.T                      # (3, m)
-    d = model.cables.anchors.T - pose[0:3, None] - lever        # (3, m)
-    lengths = np.sqrt((d * d).sum(axis=0))
-    return CableGeometry(lengths=lengths, units=(d / lengths).T, lever_arms=lever.T)
-
-
-def cable_wrench_matrix(geometry: CableGeometry) -> FloatArray:
-    """W_c (6, m): column i is [u_i ; (R b_i) x u_i] (eq. 5)."""
-    u = geometry.units.T
-    return np.vstack([u, _cross_columns(geometry.lever_arms.T, u)])
-
-
-def thruster_wrench_matrix(model: HctRovModel, R: FloatArray) -> FloatArray:
-    """W_t (6, p): column j is [R v_j ; (R c_j) x (R v_j)] (eq. 6, as it should read).
-
-    (R c) x (R v) = R (c x v), so the body-frame columns are rotated, not recomputed.
+    Column i < m is [u_i ; (R b_i) x u_i] (eq. 5, with eq. 7's sign fixed: u_i points from the
+    vehicle to the anchor); column m + j is [R v_j ; (R c_j) x (R v_j)] (eq. 6 as it should
+    read), which is the constant body-axes column rotated, since (R c) x (R v) = R (c x v).
+    This is the allocator's hot path: it writes in place and avoids np.cross's overhead.
     """
-    return rotate_wrench(R, model.thrusters.body_wrench)
+    m = model.m
+    R = rotation(pose[3:6])
+    lever = R @ model.cables.attachments.T                      # (3, m) R b_i
+    d = model.cables.anchors.T - pose[0:3, None] - lever        # (3, m)
+    lengths = np.sqrt(np.einsum('ij,ij->j', d, d))
+    u = W[0:3, :m]
+    np.divide(d, lengths, out=u)
+    W[3, :m] = lever[1] * u[2] - lever[2] * u[1]
+    W[4, :m] = lever[2] * u[0] - lever[0] * u[2]
+    W[5, :m] = lever[0] * u[1] - lever[1] * u[0]
+    body = model.thrusters.body_wrench
+    np.matmul(R, body[0:3], out=W[0:3, m:])
+    np.matmul(R, body[3:6], out=W[3:6, m:])
+    return lengths
+
+
+def wrench_matrices(model: HctRovModel, pose: FloatArray) -> tuple[CableGeometry, FloatArray, FloatArray]:
+    """Cable geometry, W_c (6, m) and W_t (6, p) at `pose` (6,)."""
+    W = np.empty((6, model.m + model.p))
+    lengths = fill_wrench_matrix(model, np.asarray(pose, dtype=float), W)
+    units = W[0:3, : model.m].T.copy()
+    return CableGeometry(lengths, units), W[:, : model.m], W[:, model.m:]
+
+
+def cable_geometry(model: HctRovModel, pose: FloatArray) -> CableGeometry:
+    """Cable lengths (eq. 2) and unit vectors (eq. 7, sign corrected) at `pose` (6,)."""
+    return wrench_matrices(model, pose)[0]
 
 
 def rotate_wrench(R: FloatArray, wrench: FloatArray) -> FloatArray:
     """Re-express a body-axes wrench (6,) or wrench matrix (6, k) in world axes; the moment
     stays about the body origin."""
     return np.concatenate([R @ wrench[:3], R @ wrench[3:]])
-
-
-def wrench_matrices(model: HctRovModel, pose: FloatArray) -> tuple[CableGeometry, FloatArray, FloatArray]:
-    """Cable geometry, W_c and W_t at `pose`, sharing one rotation."""
-    pose = np.asarray(pose, dtype=float)
-    R = rotation(pose[3:6])
-    geometry = cable_geometry(model, pose, R)
-    return geometry, cable_wrench_matrix(geometry), thruster_wrench_matrix(model, R)
 
 
 def length_jacobian_twist(W_c: FloatArray) -> FloatArray:

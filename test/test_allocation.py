@@ -111,7 +111,9 @@ def test_agrees_with_quadprog_on_the_identical_qp(lirmm, mode):
             continue
         feasible += 1
         z = quadprog_solve(*allocator.qp_matrices(W_c, W_t, w))
-        x_ref = z[:lirmm.m + lirmm.p]
+        cols = allocator.active_columns
+        x_ref = np.zeros(lirmm.m + lirmm.p)
+        x_ref[cols] = z[:len(cols)]
         x = np.r_[result.tensions, result.thrusts]
         scale = max(1.0, np.max(np.abs(x_ref)))
         assert np.max(np.abs(x - x_ref)) / scale <= 1e-6
@@ -241,3 +243,24 @@ def test_cli_allocate_json_and_batch(lirmm):
                          text=True, cwd=REPO)
     assert bad.returncode == 2
     assert 'line 1: pose: expected 6 finite numbers' in bad.stderr
+
+
+def test_bench_allocation_json_schema_and_quality():
+    """The benchmark runs and reports every method; numbers of quality, never of speed."""
+    proc = subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', 'bench', 'allocation',
+                           '--problems', '200', '--json'], capture_output=True, text=True,
+                          cwd=REPO, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    assert report['problems'] == 200
+    methods = report['methods']
+    assert {'hct_rov', 'qpsolvers_quadprog', 'qpsolvers_daqp', 'scipy_slsqp',
+            'pinv_clip_thrusters', 'pinv_clip_hybrid'} <= set(methods)
+    for entry in methods.values():
+        assert {'median_us', 'p99_us', 'max_wrench_error', 'max_bound_violation'} <= set(entry)
+    ours = methods['hct_rov']
+    assert ours['max_bound_violation'] <= 1e-9
+    assert ours['max_wrench_error'] <= 1e-3
+    # The same QP through quadprog reaches the same wrench; clipping does not.
+    assert methods['qpsolvers_quadprog']['max_wrench_error'] <= 1e-3
+    assert methods['pinv_clip_thrusters']['max_wrench_error'] > 100.0
