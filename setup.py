@@ -9,6 +9,7 @@ PACKAGE = 'hct_rov'
 # Node executables: `ros2 run hct_rov <name>`. The launcher's node table
 # (hct_rov_control/launcher/nodes.py) and launch/hct_rov.launch.py refer to these names.
 NODES = {
+    'allocator_node': 'hct_rov_control.nodes.allocator_node:main',
 }
 
 setup(

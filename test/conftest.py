@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -13,6 +15,10 @@ from hct_rov_control.rosenv import fresh_domain_id, ros_environment
 
 REPO = Path(__file__).resolve().parent.parent
 HELPERS = Path(__file__).resolve().parent / 'helpers'
+
+# rclpy in this process (test peers) never discovers beyond the machine either.
+os.environ.update({k: v for k, v in ros_environment(fresh_domain_id()).items()
+                   if k.startswith(('ROS_', 'MPL'))})
 
 
 @pytest.fixture(scope='session')
@@ -24,6 +30,38 @@ def lirmm() -> HctRovModel:
 def ros_env() -> dict[str, str]:
     """Environment for one test's ROS processes: LOCALHOST discovery, a fresh ROS_DOMAIN_ID."""
     return ros_environment(fresh_domain_id())
+
+
+class Peer:
+    """An rclpy node inside the test process, in the test's own ROS domain."""
+
+    def __init__(self, domain_id: int) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node('test_peer', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def spin_until(self, predicate, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return predicate()
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
 
 
 class Processes:
@@ -43,6 +81,11 @@ class Processes:
     def helper(self, name: str, *args: str) -> subprocess.Popen:
         return self.python(str(HELPERS / name), *args)
 
+    def node(self, module: str, *ros_args: str) -> subprocess.Popen:
+        """Run a node's main() as its own process with the LIRMM parameters file."""
+        return self.python('-m', module, '--ros-args', '--params-file',
+                           str(REPO / 'config' / 'lirmm_pool.yaml'), *ros_args)
+
     def stop_all(self) -> None:
         for proc in self.started:
             if proc.poll() is None:
@@ -60,3 +103,10 @@ def processes(ros_env):
     procs = Processes(ros_env)
     yield procs
     procs.stop_all()
+
+
+@pytest.fixture
+def peer(ros_env):
+    p = Peer(int(ros_env['ROS_DOMAIN_ID']))
+    yield p
+    p.close()

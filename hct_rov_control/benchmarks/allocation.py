@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -150,20 +150,6 @@ def methods(model: HctRovModel) -> dict[str, Callable[[Problem], FloatArray]]:
     }
 
 
-def _timed(step: Callable[[Problem], FloatArray], problems: list[Problem]) -> MethodResult:
-    out = MethodResult([], [])
-    for pr in problems:
-        t0 = time.perf_counter()
-        x = step(pr)
-        out.times.append(time.perf_counter() - t0)
-        out.x.append(x)
-    return out
-
-
-def _every(problems: list[Problem], k: int) -> Iterator[int]:
-    return iter(range(0, len(problems), k))
-
-
 def run(model: HctRovModel, size: int = 10_000, slsqp_every: int = 10) -> dict:
     """Run every method; SLSQP (milliseconds per solve) on every `slsqp_every`-th problem."""
     problems = problem_set(model, size)
@@ -175,13 +161,24 @@ def run(model: HctRovModel, size: int = 10_000, slsqp_every: int = 10) -> dict:
     thr_lo, thr_hi = np.r_[np.zeros(model.m), model.thrusters.force_min], \
         np.r_[np.zeros(model.m), model.thrusters.force_max]
     report: dict = {'problems': len(problems), 'feasible': int(feasible.sum()), 'methods': {}}
-    for name, step in methods(model).items():
-        idx = list(_every(problems, slsqp_every)) if name == 'scipy_slsqp' else \
+    steps = methods(model)
+    results = {name: MethodResult([], []) for name in steps}
+    # Interleaved, problem by problem, so that machine noise hits every method alike; each
+    # method keeps its own warm-start state across the sequence.
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)  # SLSQP's "clipping to bounds"
+        for i, pr in enumerate(problems):
+            for name, step in steps.items():
+                if name == 'scipy_slsqp' and i % slsqp_every:
+                    continue
+                t0 = time.perf_counter()
+                x = step(pr)
+                results[name].times.append(time.perf_counter() - t0)
+                results[name].x.append(x)
+    for name, res in results.items():
+        idx = list(range(0, len(problems), slsqp_every)) if name == 'scipy_slsqp' else \
             list(range(len(problems)))
         subset = [problems[i] for i in idx]
-        with warnings.catch_warnings():
-            warnings.simplefilter('ignore', RuntimeWarning)  # SLSQP's "clipping to bounds"
-            res = _timed(step, subset)
         X = np.array(res.x)
         W_err, viol = [], []
         for pr, x in zip(subset, X):

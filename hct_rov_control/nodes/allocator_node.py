@@ -1,0 +1,299 @@
+"""allocator_node: control law + QP allocation at a fixed rate.
+
+Subscribes:  reference (hct_rov_msgs/TrajectorySetpoint), estimated_pose
+             (geometry_msgs/PoseWithCovarianceStamped), odom (nav_msgs/Odometry, for the twist),
+             payload (std_msgs/Float64, mass in water [kg]).
+Publishes:   thrusters/command, winches/command, allocation, wrench_command, markers,
+             /diagnostics.
+
+Without a fresh reference and pose it commands the safe hold: thrusters at zero, winches
+holding their length.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+from std_msgs.msg import Float64
+from visualization_msgs.msg import MarkerArray
+
+from hct_rov_control.allocation import AllocationSettings, Allocator, Mode, Status
+from hct_rov_control.control import ControlLaw, Gains
+from hct_rov_control.dynamics import Payload
+from hct_rov_control.exceptions import HctRovError, ModelError
+from hct_rov_control.kinematics import se3_to_pose, wrench_matrices
+from hct_rov_control.nodes.common import (ERROR, OK, WARN, array_to_wrench, declare, declare_model,
+                                          diagnostic, pose_msg_to_se3, twist_to_array,
+                                          validated_update)
+from hct_rov_control.nodes.markers import actuator_markers
+from hct_rov_msgs.msg import AllocationResult, ThrusterCommand, TrajectorySetpoint, WinchCommand
+
+_STATUS = {Status.OK: AllocationResult.STATUS_OK, Status.SATURATED: AllocationResult.STATUS_SATURATED,
+           Status.INFEASIBLE_BEST_EFFORT: AllocationResult.STATUS_INFEASIBLE_BEST_EFFORT}
+
+
+class AllocatorNode(Node):
+
+    def __init__(self) -> None:
+        super().__init__('allocator_node')
+        self.model = declare_model(self)
+        rate = declare(self, 'rate', 100.0, 'Control and allocation rate [Hz].', read_only=True)
+        if not (isinstance(rate, float) and math.isfinite(rate) and 0.0 < rate <= 2000.0):
+            raise ModelError('rate', rate, 'expected a rate in (0, 2000] Hz')
+        self.input_timeout = declare(
+            self, 'input_timeout', 0.5,
+            'Reference, pose or odom older than this commands the safe hold [s].')
+        declare(self, 'mode', 'hct', 'Actuation: "hct" (cables + thrusters) or "rov" (thrusters '
+                'only, cables slack).')
+        declare(self, 'disabled_actuators', [''], 'Cable or thruster names to leave out of the '
+                'allocation (a failed thruster, a broken cable); [""] for none.')
+        defaults = AllocationSettings.from_parameters(self.model, {})
+        for name, default, text in (
+                ('allocation.cable_weight', 1.0, 'H weight of each cable (scalar or one per cable).'),
+                ('allocation.thruster_weight', 100.0, 'H weight of each thruster (scalar or one per thruster).'),
+                ('allocation.slack_weight', defaults.slack_weight, 'rho, price of wrench error.'),
+                ('allocation.slack_weight_best_effort', defaults.slack_weight_best_effort,
+                 'rho of the QP that answers wrenches out of reach.'),
+                ('allocation.smoothing_weight', defaults.smoothing_weight,
+                 'lambda, pull toward the previous solution (0: off).'),
+                ('allocation.wrench_tolerance', defaults.wrench_tolerance,
+                 'Largest wrench error component counted as achieved [N, N m].'),
+                ('control.kp', [2.25] * 6, 'Pose gains per world axis [1/s^2].'),
+                ('control.kd', [3.0] * 6, 'Velocity gains per world axis [1/s].')):
+            declare(self, name, default, text, dynamic_typing=True)
+        self.allocator = Allocator(self.model)
+        self.law = ControlLaw(self.model)
+        self._configure(self._current_parameters())()
+        validated_update(self, self._configure)
+
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.reference: TrajectorySetpoint | None = None
+        self.pose_msg: PoseWithCovarianceStamped | None = None
+        self.odom: Odometry | None = None
+        self._received: dict[str, Time] = {}
+        self.create_subscription(TrajectorySetpoint, 'reference', self._on('reference'), qos)
+        self.create_subscription(PoseWithCovarianceStamped, 'estimated_pose',
+                                 self._on('pose_msg'), qos)
+        self.create_subscription(Odometry, 'odom', self._on('odom'), qos)
+        self.create_subscription(Float64, 'payload', self._on_payload, qos)
+        self.pub_thrusters = self.create_publisher(ThrusterCommand, 'thrusters/command', qos)
+        self.pub_winches = self.create_publisher(WinchCommand, 'winches/command', qos)
+        self.pub_allocation = self.create_publisher(AllocationResult, 'allocation', qos)
+        self.pub_wrench = self.create_publisher(WrenchStamped, 'wrench_command', qos)
+        self.pub_markers = self.create_publisher(MarkerArray, 'markers', 10)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.hold_lengths: np.ndarray | None = None
+        self._last_state = ''
+        self._ticks = 0
+        self.create_timer(1.0 / rate, self._step)
+        self.get_logger().info(f'allocating {self.model.m} cables and {self.model.p} thrusters '
+                               f'at {rate:g} Hz, mode {self.allocator.mode.value}')
+
+    # -- parameters ---------------------------------------------------------------------------
+
+    def _current_parameters(self) -> dict:
+        names = self.list_parameters([], 0).names
+        return {p.name: p.value for p in self.get_parameters(names)}
+
+    def _configure(self, values):
+        """Validate mode, masks, weights and gains; return the step that applies them."""
+        mode = values['mode']
+        if mode not in ('hct', 'rov'):
+            raise ModelError('mode', mode, 'expected "hct" or "rov"')
+        disabled = [n for n in values['disabled_actuators'] if n]
+        known = self.model.cables.names + self.model.thrusters.names
+        unknown = [n for n in disabled if n not in known]
+        if unknown:
+            raise ModelError('disabled_actuators', unknown, 'unknown actuator; known: '
+                             + ', '.join(known))
+        timeout = values['input_timeout']
+        if not (isinstance(timeout, float) and math.isfinite(timeout) and timeout > 0):
+            raise ModelError('input_timeout', timeout, 'expected a time > 0 [s]')
+        settings = AllocationSettings.from_parameters(self.model, values)
+        gains = Gains.from_parameters(values)
+
+        def commit() -> None:
+            self.input_timeout = timeout
+            self.law.gains = gains
+            self.allocator.set_settings(settings)
+            self.allocator.set_mode(Mode(mode))
+            self.allocator.set_disabled(disabled)
+        return commit
+
+    # -- inputs -------------------------------------------------------------------------------
+
+    def _on(self, slot: str):
+        def store(msg) -> None:
+            setattr(self, slot, msg)
+            self._received[slot] = self.get_clock().now()
+        return store
+
+    def _on_payload(self, msg: Float64) -> None:
+        if not (math.isfinite(msg.data) and msg.data >= 0.0):
+            self._report(WARN, f'payload rejected: mass in water must be finite and >= 0 '
+                               f'[kg], got {msg.data}')
+            return
+        self.law.set_payload(Payload(mass_in_water=msg.data))
+        self.get_logger().info(f'payload now {msg.data:g} kg in water')
+
+    def _stale_input(self) -> str:
+        now = self.get_clock().now()
+        for slot, label in (('reference', 'reference'), ('pose_msg', 'estimated_pose')):
+            if getattr(self, slot) is None:
+                return f'no {label} received yet'
+            age = (now - self._received[slot]).nanoseconds * 1e-9
+            if age > self.input_timeout:
+                return f'{label} is stale ({age:.2f} s old, timeout {self.input_timeout:g} s)'
+        return ''
+
+    # -- the step -----------------------------------------------------------------------------
+
+    def _step(self) -> None:
+        self._ticks += 1
+        reason = self._stale_input()
+        if reason:
+            self._safe_hold(reason)
+            return
+        try:
+            oMb = pose_msg_to_se3(self.pose_msg.pose.pose)
+            oMref = pose_msg_to_se3(self.reference.pose)
+            fresh_odom = self.odom is not None and (self.get_clock().now() - self._received[
+                'odom']).nanoseconds * 1e-9 <= self.input_timeout
+            twist = twist_to_array(self.odom.twist.twist) if fresh_odom else np.zeros(6)
+            ref_twist = twist_to_array(self.reference.twist)
+            ref_accel = twist_to_array(self.reference.accel)
+            for label, v in (('estimated_pose', oMb.translation), ('reference', oMref.translation),
+                             ('odom twist', twist), ('reference twist', ref_twist),
+                             ('reference accel', ref_accel)):
+                if not np.all(np.isfinite(v)):
+                    raise ValueError(f'{label} is not finite: {np.asarray(v).tolist()}')
+            wrench, error = self.law.wrench(oMb, twist, oMref, ref_twist, ref_accel)
+            pose = se3_to_pose(oMb)
+            result = self.allocator.solve(pose, wrench)
+        except (HctRovError, ValueError) as exc:
+            self._safe_hold(f'allocation failed: {exc}', level=ERROR)
+            return
+        stamp = self.get_clock().now().to_msg()
+        ref_lengths = wrench_matrices(self.model, se3_to_pose(oMref))[0].lengths
+        self._publish_thrusters(stamp, result.thrusts)
+        if result.mode is Mode.HCT:
+            modes = [WinchCommand.MODE_TENSION if n not in result.disabled else
+                     WinchCommand.MODE_SLACK for n in self.model.cables.names]
+        else:
+            modes = [WinchCommand.MODE_SLACK] * self.model.m
+        self._publish_winches(stamp, modes, ref_lengths, result.tensions)
+        self.hold_lengths = result.cable_lengths
+        self._publish_allocation(stamp, result, '' if result.status is Status.OK else
+                                 ', '.join(result.saturated))
+        ws = WrenchStamped()
+        ws.header.stamp = stamp
+        ws.header.frame_id = self.model.frame_id
+        array_to_wrench(wrench, ws.wrench)
+        self.pub_wrench.publish(ws)
+        if self._ticks % 10 == 0:
+            self.pub_markers.publish(actuator_markers(self.model, oMb, result.tensions,
+                                                      result.thrusts, stamp, 'allocator'))
+        level = OK if result.status is Status.OK else WARN
+        self._report(level, f'{result.status.value} ({result.mode.value})', {
+            'position_error_m': f'{error.position_norm:.4f}',
+            'max_thrust_N': f'{np.max(np.abs(result.thrusts)):.2f}',
+            'max_tension_N': f'{np.max(result.tensions, initial=0.0):.1f}',
+            'wrench_error': f'{np.max(np.abs(result.wrench_error)):.3g}',
+            'solve_time_us': f'{result.solve_time * 1e6:.0f}',
+            'saturated': ','.join(result.saturated), 'disabled': ','.join(result.disabled)})
+
+    def _safe_hold(self, reason: str, level: int = WARN) -> None:
+        stamp = self.get_clock().now().to_msg()
+        self._publish_thrusters(stamp, np.zeros(self.model.p))
+        lengths = self.hold_lengths if self.hold_lengths is not None else np.zeros(self.model.m)
+        self._publish_winches(stamp, [WinchCommand.MODE_HOLD] * self.model.m, lengths,
+                              np.zeros(self.model.m))
+        msg = AllocationResult(mode=self.allocator.mode.value,
+                               status=AllocationResult.STATUS_SAFE_HOLD,
+                               status_text=f'safe_hold: {reason}')
+        msg.header.stamp = stamp
+        msg.header.frame_id = self.model.frame_id
+        msg.cable_names = list(self.model.cables.names)
+        msg.thruster_names = list(self.model.thrusters.names)
+        msg.tensions = [0.0] * self.model.m
+        msg.cable_lengths = [float(v) for v in lengths]
+        msg.thrusts = [0.0] * self.model.p
+        self.pub_allocation.publish(msg)
+        self._report(level, f'safe hold: {reason}')
+
+    def _report(self, level: int, message: str, values: dict | None = None) -> None:
+        state = f'{level}:{message.split(" (")[0]}'
+        if state != self._last_state:
+            log = self.get_logger().warning if level else self.get_logger().info
+            log(message)
+            self._last_state = state
+        if level or self._ticks % 10 == 0:
+            self.pub_diagnostics.publish(diagnostic(self, level, message, values))
+
+    # -- outputs ------------------------------------------------------------------------------
+
+    def _publish_thrusters(self, stamp, forces) -> None:
+        msg = ThrusterCommand(names=list(self.model.thrusters.names),
+                              force=[float(f) for f in forces])
+        msg.header.stamp = stamp
+        msg.header.frame_id = 'base_link'
+        self.pub_thrusters.publish(msg)
+
+    def _publish_winches(self, stamp, modes, lengths, tensions) -> None:
+        msg = WinchCommand(names=list(self.model.cables.names), mode=list(modes),
+                           length=[float(v) for v in lengths],
+                           tension=[float(t) for t in tensions])
+        msg.header.stamp = stamp
+        msg.header.frame_id = self.model.frame_id
+        self.pub_winches.publish(msg)
+
+    def _publish_allocation(self, stamp, result, text: str) -> None:
+        msg = AllocationResult(mode=result.mode.value, status=_STATUS[result.status],
+                               status_text=result.status.value + (f': {text}' if text else ''),
+                               wrench_error_norm=float(np.linalg.norm(result.wrench_error)),
+                               solve_time=float(result.solve_time),
+                               iterations=int(result.iterations))
+        msg.header.stamp = stamp
+        msg.header.frame_id = self.model.frame_id
+        array_to_wrench(result.wrench_wanted, msg.wrench_wanted)
+        array_to_wrench(result.wrench_achieved, msg.wrench_achieved)
+        msg.cable_names = list(self.model.cables.names)
+        msg.thruster_names = list(self.model.thrusters.names)
+        msg.saturated = list(result.saturated)
+        msg.disabled = list(result.disabled)
+        msg.tensions = [float(t) for t in result.tensions]
+        msg.cable_lengths = [float(v) for v in result.cable_lengths]
+        msg.thrusts = [float(f) for f in result.thrusts]
+        self.pub_allocation.publish(msg)
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = AllocatorNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ModelError, InvalidParameterTypeException, InvalidParameterValueException) as exc:
+        # A bad configuration: say which parameter and stop, never run half-configured.
+        rclpy.logging.get_logger('allocator_node').fatal(f'configuration error: {exc}')
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,157 @@
+"""What every hct_rov node shares: parameter declaration, message conversions, diagnostics.
+
+Nodes stay thin: they declare parameters here, hand the values to the core, and convert
+between ROS messages and numpy arrays with the functions below.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Pose, Twist, Wrench
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from hct_rov_control.exceptions import HctRovError
+from hct_rov_control.model import (MODEL_PARAMETERS, HctRovModel, default_config_path,
+                                   model_from_parameters, read_parameters_file)
+
+FloatArray = np.ndarray
+
+OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
+                          DiagnosticStatus.STALE)
+
+
+# -- parameters ------------------------------------------------------------------------------
+
+
+def _ros_value(value: Any) -> Any:
+    # ROS parameters are typed: YAML ints in float lists must become floats.
+    if isinstance(value, (list, tuple)):
+        if value and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value) \
+                and any(isinstance(v, float) for v in value):
+            return [float(v) for v in value]
+        return list(value)
+    return value
+
+
+def declare(node: Node, name: str, default: Any, description: str, *,
+            read_only: bool = False, dynamic_typing: bool = False) -> Any:
+    """Declare one parameter with a default and a description; return its value."""
+    descriptor = ParameterDescriptor(description=description, read_only=read_only,
+                                     dynamic_typing=dynamic_typing)
+    return node.declare_parameter(name, _ros_value(default), descriptor).value
+
+
+def declare_model(node: Node) -> HctRovModel:
+    """Declare the shared model (read-only; defaults: the bundled LIRMM file) and validate it.
+
+    Raises:
+        ModelError: naming the first bad parameter; the node must not start half-configured.
+    """
+    defaults = read_parameters_file(default_config_path())
+    values = {}
+    for spec in MODEL_PARAMETERS:
+        if spec.name not in defaults:
+            continue
+        values[spec.name] = declare(node, spec.name, defaults[spec.name], spec.description,
+                                    read_only=True, dynamic_typing=True)
+    return model_from_parameters(values)
+
+
+def parameter_values(node: Node, prefix: str) -> dict[str, Any]:
+    """Every declared parameter under `prefix.` as {dotted name: value}."""
+    return {f'{prefix}.{k}': v.value for k, v in node.get_parameters_by_prefix(prefix).items()}
+
+
+def validated_update(node: Node, apply: Callable[[Mapping[str, Any]], Callable[[], None]]
+                     ) -> None:
+    """Install parameter callbacks: `apply(new values)` validates and returns a commit step.
+
+    The change is rejected with the error's text (naming the parameter and value) when `apply`
+    raises HctRovError or ValueError, and nothing changes; otherwise the commit step runs after
+    the parameters are set.
+    """
+    pending: list[Callable[[], None]] = []
+
+    def on_set(params: list[Parameter]) -> SetParametersResult:
+        names = node.list_parameters([], 0).names
+        merged = {p.name: p.value for p in node.get_parameters(names)}
+        merged.update({p.name: p.value for p in params})
+        try:
+            pending.append(apply(merged))
+        except (HctRovError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def on_post_set(_params: list[Parameter]) -> None:
+        while pending:
+            pending.pop(0)()
+
+    node.add_on_set_parameters_callback(on_set)
+    node.add_post_set_parameters_callback(on_post_set)
+
+
+# -- conversions -----------------------------------------------------------------------------
+
+
+def pose_msg_to_se3(msg: Pose) -> pin.SE3:
+    """oMb from a geometry_msgs/Pose (the quaternion is normalised)."""
+    q = msg.orientation
+    quat = pin.Quaternion(q.w, q.x, q.y, q.z)
+    norm = quat.norm()
+    if not np.isfinite(norm) or norm < 1e-9:
+        raise ValueError(f'orientation: not a rotation quaternion {(q.x, q.y, q.z, q.w)}')
+    quat.normalize()
+    p = msg.position
+    return pin.SE3(quat.matrix(), np.array([p.x, p.y, p.z]))
+
+
+def se3_to_pose_msg(oMb: pin.SE3, msg: Pose | None = None) -> Pose:
+    msg = msg or Pose()
+    t = oMb.translation
+    q = pin.Quaternion(oMb.rotation)
+    msg.position.x, msg.position.y, msg.position.z = float(t[0]), float(t[1]), float(t[2])
+    msg.orientation.x, msg.orientation.y = float(q.x), float(q.y)
+    msg.orientation.z, msg.orientation.w = float(q.z), float(q.w)
+    return msg
+
+
+def twist_to_array(msg: Twist) -> FloatArray:
+    return np.array([msg.linear.x, msg.linear.y, msg.linear.z,
+                     msg.angular.x, msg.angular.y, msg.angular.z])
+
+
+def array_to_twist(v: Sequence[float], msg: Any | None = None) -> Any:
+    """Fill a Twist or Accel (same field names) from [linear; angular]."""
+    msg = msg if msg is not None else Twist()
+    msg.linear.x, msg.linear.y, msg.linear.z = (float(x) for x in v[:3])
+    msg.angular.x, msg.angular.y, msg.angular.z = (float(x) for x in v[3:6])
+    return msg
+
+
+def array_to_wrench(w: Sequence[float], msg: Wrench | None = None) -> Wrench:
+    msg = msg or Wrench()
+    msg.force.x, msg.force.y, msg.force.z = (float(x) for x in w[:3])
+    msg.torque.x, msg.torque.y, msg.torque.z = (float(x) for x in w[3:6])
+    return msg
+
+
+# -- diagnostics -----------------------------------------------------------------------------
+
+
+def diagnostic(node: Node, level: int, message: str,
+               values: Mapping[str, Any] | None = None) -> DiagnosticArray:
+    """A one-status DiagnosticArray named after the node."""
+    status = DiagnosticStatus(level=level, name=node.get_fully_qualified_name(),
+                              message=message, hardware_id='hct_rov')
+    status.values = [KeyValue(key=str(k), value=str(v)) for k, v in (values or {}).items()]
+    out = DiagnosticArray()
+    out.header.stamp = node.get_clock().now().to_msg()
+    out.status = [status]
+    return out

@@ -1,0 +1,124 @@
+"""allocator_node as a real process: commands arrive, stay in limits, and hold when inputs stop."""
+
+from __future__ import annotations
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from std_msgs.msg import Float64
+
+from hct_rov_control.kinematics import pose_to_se3
+from hct_rov_control.nodes.common import se3_to_pose_msg
+from hct_rov_msgs.msg import AllocationResult, ThrusterCommand, TrajectorySetpoint, WinchCommand
+
+from conftest import REPO
+
+
+def test_allocator_node_commands_then_safe_hold(processes, peer, lirmm):
+    node = processes.node('hct_rov_control.nodes.allocator_node', '-r', '__ns:=/hct_rov',
+                          '-p', 'input_timeout:=0.3')
+    n = peer.node
+    thrusters, winches, allocations, diagnostics = [], [], [], []
+    n.create_subscription(ThrusterCommand, '/hct_rov/thrusters/command', thrusters.append, 50)
+    n.create_subscription(WinchCommand, '/hct_rov/winches/command', winches.append, 50)
+    n.create_subscription(AllocationResult, '/hct_rov/allocation', allocations.append, 50)
+    n.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 50)
+    pub_ref = n.create_publisher(TrajectorySetpoint, '/hct_rov/reference', 10)
+    pub_pose = n.create_publisher(PoseWithCovarianceStamped, '/hct_rov/estimated_pose', 10)
+    pub_payload = n.create_publisher(Float64, '/hct_rov/payload', 10)
+
+    ref = TrajectorySetpoint()
+    ref.header.frame_id = 'pool'
+    se3_to_pose_msg(pose_to_se3(lirmm.home), ref.pose)
+    est = PoseWithCovarianceStamped()
+    est.header.frame_id = 'pool'
+    se3_to_pose_msg(pose_to_se3(lirmm.home), est.pose.pose)
+
+    def feed():
+        pub_ref.publish(ref)
+        pub_pose.publish(est)
+
+    timer = n.create_timer(0.02, feed)
+    # Before anything arrives it holds; then it allocates.
+    assert peer.spin_until(lambda: any(w.mode and w.mode[0] == WinchCommand.MODE_TENSION
+                                       for w in winches), timeout=30), node.stderr
+    for _ in range(20):
+        pub_payload.publish(Float64(data=15.0))
+        peer.spin_for(0.05)
+    thrusters.clear(); winches.clear(); allocations.clear()
+    peer.spin_for(1.0)
+    active = [a for a in allocations if a.status != AllocationResult.STATUS_SAFE_HOLD]
+    assert len(active) > 30
+    last = active[-1]
+    assert last.status == AllocationResult.STATUS_OK
+    # 15 kg at home: the cables take it, the thrusters stay under 1 N.
+    assert max(abs(f) for f in last.thrusts) < 1.0
+    assert sum(last.tensions) > 150.0
+    for cmd in thrusters:
+        f = np.array(cmd.force)
+        assert np.all(np.isfinite(f)) and np.all(f >= -70.0 - 1e-9) and np.all(f <= 60.0 + 1e-9)
+    for cmd in winches:
+        t = np.array(cmd.tension)
+        assert np.all(t >= 0.0) and np.all(t <= 1000.0 + 1e-9)
+        assert list(cmd.names) == list(lirmm.cables.names)
+
+    # Inputs stop: within the timeout plus a few ticks, thrusters at zero and winches holding.
+    n.destroy_timer(timer)
+    diagnostics.clear()
+    assert peer.spin_until(lambda: winches and winches[-1].mode[0] == WinchCommand.MODE_HOLD,
+                           timeout=3.0)
+    peer.spin_for(0.2)
+    assert all(f == 0.0 for f in thrusters[-1].force)
+    assert all(m == WinchCommand.MODE_HOLD for m in winches[-1].mode)
+    assert peer.spin_until(lambda: any('stale' in s.message for d in diagnostics
+                                       for s in d.status), timeout=3.0)
+    assert node.poll() is None  # still running
+
+
+def test_allocator_node_rejects_bad_parameters_and_keeps_running(processes, peer):
+    node = processes.node('hct_rov_control.nodes.allocator_node', '-r', '__ns:=/hct_rov')
+    client = peer.node.create_client(SetParameters, '/hct_rov/allocator_node/set_parameters')
+    assert peer.spin_until(client.service_is_ready, timeout=30), node.stderr
+
+    def set_param(name, value: ParameterValue):
+        future = client.call_async(SetParameters.Request(
+            parameters=[ParameterMsg(name=name, value=value)]))
+        assert peer.spin_until(future.done, timeout=10)
+        return future.result().results[0]
+
+    bad = set_param('mode', ParameterValue(type=ParameterType.PARAMETER_STRING,
+                                           string_value='submarine'))
+    assert not bad.successful
+    assert 'mode' in bad.reason and 'submarine' in bad.reason
+    bad = set_param('disabled_actuators', ParameterValue(
+        type=ParameterType.PARAMETER_STRING_ARRAY, string_array_value=['t9']))
+    assert not bad.successful and "t9" in bad.reason
+    bad = set_param('allocation.slack_weight', ParameterValue(
+        type=ParameterType.PARAMETER_DOUBLE, double_value=-5.0))
+    assert not bad.successful and 'allocation.slack_weight' in bad.reason
+    read_only = set_param('vehicle.mass', ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                        double_value=10.0))
+    assert not read_only.successful
+    good = set_param('mode', ParameterValue(type=ParameterType.PARAMETER_STRING,
+                                            string_value='rov'))
+    assert good.successful
+    good = set_param('disabled_actuators', ParameterValue(
+        type=ParameterType.PARAMETER_STRING_ARRAY, string_array_value=['t5']))
+    assert good.successful
+    assert node.poll() is None
+
+
+def test_allocator_node_refuses_a_bad_config(processes, tmp_path):
+    text = (REPO / 'config' / 'lirmm_pool.yaml').read_text().replace(
+        'mass: 76.35', 'mass: -76.35')
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(text)
+    proc = processes.python('-m', 'hct_rov_control.nodes.allocator_node', '--ros-args',
+                            '--params-file', str(bad))
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 2
+    assert 'vehicle.mass: must be > 0' in err + out
+    assert 'Traceback' not in err
