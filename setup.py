@@ -10,6 +10,7 @@ PACKAGE = 'hct_rov'
 # (hct_rov_control/launcher/nodes.py) and launch/hct_rov.launch.py refer to these names.
 NODES = {
     'allocator_node': 'hct_rov_control.nodes.allocator_node:main',
+    'trajectory_node': 'hct_rov_control.nodes.trajectory_node:main',
 }
 
 setup(

@@ -74,6 +74,21 @@
     environment:
       gravity: 9.81  # [m/s^2]
 
+    workspace:
+      # Box the vehicle origin may be sent to, in `pool` [m]: 0.3 m clear of the frame's
+      # sides, from the floor to 0.5 m above the surface.  # assumed
+      min: [0.3, 0.3, 0.0]
+      max: [2.9, 4.12, 1.5]
+      max_roll_pitch: 0.35  # [rad]  # assumed
+
+    trajectory:
+      # Limits for the shortest quintic duration.  # assumed
+      max_linear_velocity: 0.1        # [m/s]
+      max_angular_velocity: 0.2       # [rad/s]
+      max_linear_acceleration: 0.05   # [m/s^2]
+      max_angular_acceleration: 0.1   # [rad/s^2]
+      min_duration: 1.0               # [s]
+
     mission:
       # Home pose [X, Y, Z, roll, pitch, yaw] in `pool` [m, rad] (paper, section 3.1).
       home: [1.6, 2.211, 1.0, 0.0, 0.0, -0.322645]

@@ -161,6 +161,57 @@ def cmd_allocate(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------------------------
+# plan and goal
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from hct_rov_control.model import default_config_path, model_from_parameters, read_parameters_file
+    from hct_rov_control.exceptions import GoalRejected
+    from hct_rov_control.trajectory import Limits, Segment, check_goal, shortest_duration
+
+    params = read_parameters_file(args.config or default_config_path(), 'trajectory_node')
+    model = model_from_parameters(params)
+    limits = Limits.from_parameters(params)
+    try:
+        start = check_goal(args.start, model.frame_id, model, limits)
+    except GoalRejected as exc:
+        raise CliError(f'--from: {exc.field}: {exc.reason} (got {exc.value})') from None
+    try:
+        goal = check_goal(args.to, model.frame_id, model, limits)
+    except GoalRejected as exc:
+        raise CliError(f'--to: {exc.field}: {exc.reason} (got {exc.value})') from None
+    if args.duration is not None and args.duration <= 0:
+        raise CliError(f'--duration: must be > 0 [s], got {args.duration}')
+    if not 0 < args.rate <= 10_000:
+        raise CliError(f'--rate: must be in (0, 10000] Hz, got {args.rate}')
+    T = args.duration or shortest_duration(start, goal, limits)
+    seg = Segment(start, goal, T)
+    times = np.linspace(0.0, T, max(2, int(round(T * args.rate)) + 1))
+    samples = [seg.sample(float(t)) for t in times]
+    if args.csv:
+        cols = ['t', 'x', 'y', 'z', 'roll', 'pitch', 'yaw', 'vx', 'vy', 'vz', 'wx', 'wy', 'wz',
+                'ax', 'ay', 'az', 'alpha_x', 'alpha_y', 'alpha_z']
+        print(','.join(cols))
+        for sp in samples:
+            print(','.join(f'{v:.9g}' for v in [sp.t, *sp.pose, *sp.twist, *sp.accel]))
+    else:
+        print(json.dumps({'duration': T, 't': times.tolist(),
+                          'pose': [sp.pose.tolist() for sp in samples],
+                          'twist': [sp.twist.tolist() for sp in samples],
+                          'accel': [sp.accel.tolist() for sp in samples]}))
+    return 0
+
+
+def cmd_goal(args: argparse.Namespace) -> int:
+    from hct_rov_control.nodes.goal_client import send_goal
+
+    return send_goal(args.pose, args.duration, args.wait, args.timeout, args.namespace,
+                     args.frame_id)
+
+
+# --------------------------------------------------------------------------------------------
 # bench
 
 
@@ -218,6 +269,36 @@ def _configure_allocate(p: argparse.ArgumentParser) -> None:
     p.add_argument('--json', action='store_true', help='print one JSON object')
 
 
+def _six(p: argparse.ArgumentParser, flag: str, dest: str, text: str, required: bool) -> None:
+    p.add_argument(flag, dest=dest, type=finite_float, nargs=6, required=required,
+                   metavar=('X', 'Y', 'Z', 'ROLL', 'PITCH', 'YAW'), help=text)
+
+
+def _configure_plan(p: argparse.ArgumentParser) -> None:
+    _add_config(p)
+    _six(p, '--from', 'start', 'start pose [m, rad]', True)
+    _six(p, '--to', 'to', 'goal pose [m, rad]', True)
+    p.add_argument('--duration', type=finite_float, help='segment duration [s] (default: the '
+                   'shortest within the limits)')
+    p.add_argument('--rate', type=finite_float, default=10.0, help='samples per second (10)')
+    fmt = p.add_mutually_exclusive_group(required=True)
+    fmt.add_argument('--csv', action='store_true', help='a header row, then one row per sample')
+    fmt.add_argument('--json', action='store_true', help='one JSON object')
+
+
+def _configure_goal(p: argparse.ArgumentParser) -> None:
+    p.add_argument('pose', type=finite_float, nargs=6, metavar=('X', 'Y', 'Z', 'ROLL', 'PITCH', 'YAW'),
+                   help='goal pose in the world frame [m, rad]')
+    p.add_argument('--duration', type=finite_float, default=0.0,
+                   help='move duration [s] (0: the shortest within the limits)')
+    p.add_argument('--wait', action='store_true', help='use the MoveTo action, print progress, '
+                   'exit 0 only on arrival')
+    p.add_argument('--timeout', type=finite_float, default=300.0,
+                   help='give up after this long [s] (300)')
+    p.add_argument('--namespace', default='/hct_rov', help='graph namespace (/hct_rov)')
+    p.add_argument('--frame-id', dest='frame_id', default='pool', help='goal frame (pool)')
+
+
 def _configure_bench(p: argparse.ArgumentParser) -> None:
     p.add_argument('target', choices=('allocation',), help='what to benchmark')
     _add_config(p)
@@ -236,6 +317,8 @@ COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
     'model': ('cable lengths, unit vectors, W_c and W_t at a pose', _configure_model, cmd_model),
     'allocate': ('split a wrench between cable tensions and thruster forces (QP)',
                  _configure_allocate, cmd_allocate),
+    'plan': ('sample a quintic plan offline (CSV or JSON)', _configure_plan, cmd_plan),
+    'goal': ('send a goal pose to the running graph', _configure_goal, cmd_goal),
     'bench': ('benchmarks against the alternatives, measured in the same run',
               _configure_bench, cmd_bench),
     'demo': ('the main job: the model at home for now; the full mission as it lands',
@@ -263,6 +346,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # Output piped into `head` and the like: stop quietly, as Unix tools do.
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == '__main__':

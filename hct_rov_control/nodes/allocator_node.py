@@ -15,12 +15,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
@@ -32,9 +29,9 @@ from hct_rov_control.control import ControlLaw, Gains
 from hct_rov_control.dynamics import Payload
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.kinematics import se3_to_pose, wrench_matrices
-from hct_rov_control.nodes.common import (ERROR, OK, WARN, array_to_wrench, declare, declare_model,
-                                          diagnostic, pose_msg_to_se3, twist_to_array,
-                                          validated_update)
+from hct_rov_control.nodes.common import (ERROR, OK, WARN, all_parameters, array_to_wrench,
+                                          declare, declare_model, diagnostic, pose_msg_to_se3,
+                                          run, twist_to_array, validated_update)
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import AllocationResult, ThrusterCommand, TrajectorySetpoint, WinchCommand
 
@@ -43,6 +40,8 @@ _STATUS = {Status.OK: AllocationResult.STATUS_OK, Status.SATURATED: AllocationRe
 
 
 class AllocatorNode(Node):
+
+    NODE_NAME = 'allocator_node'
 
     def __init__(self) -> None:
         super().__init__('allocator_node')
@@ -73,7 +72,7 @@ class AllocatorNode(Node):
             declare(self, name, default, text, dynamic_typing=True)
         self.allocator = Allocator(self.model)
         self.law = ControlLaw(self.model)
-        self._configure(self._current_parameters())()
+        self._configure(all_parameters(self))()
         validated_update(self, self._configure)
 
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -100,10 +99,6 @@ class AllocatorNode(Node):
                                f'at {rate:g} Hz, mode {self.allocator.mode.value}')
 
     # -- parameters ---------------------------------------------------------------------------
-
-    def _current_parameters(self) -> dict:
-        names = self.list_parameters([], 0).names
-        return {p.name: p.value for p in self.get_parameters(names)}
 
     def _configure(self, values):
         """Validate mode, masks, weights and gains; return the step that applies them."""
@@ -278,21 +273,7 @@ class AllocatorNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = AllocatorNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ModelError, InvalidParameterTypeException, InvalidParameterValueException) as exc:
-        # A bad configuration: say which parameter and stop, never run half-configured.
-        rclpy.logging.get_logger('allocator_node').fatal(f'configuration error: {exc}')
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run(AllocatorNode, args)
 
 
 if __name__ == '__main__':

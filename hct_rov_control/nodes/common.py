@@ -14,6 +14,7 @@ import pinocchio as pin
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, Twist, Wrench
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -69,6 +70,12 @@ def parameter_values(node: Node, prefix: str) -> dict[str, Any]:
     return {f'{prefix}.{k}': v.value for k, v in node.get_parameters_by_prefix(prefix).items()}
 
 
+def all_parameters(node: Node) -> dict[str, Any]:
+    """Every declared parameter of `node` as {name: value}."""
+    names = node.list_parameters([], 0).names
+    return {p.name: p.value for p in node.get_parameters(names)}
+
+
 def validated_update(node: Node, apply: Callable[[Mapping[str, Any]], Callable[[], None]]
                      ) -> None:
     """Install parameter callbacks: `apply(new values)` validates and returns a commit step.
@@ -80,8 +87,7 @@ def validated_update(node: Node, apply: Callable[[Mapping[str, Any]], Callable[[
     pending: list[Callable[[], None]] = []
 
     def on_set(params: list[Parameter]) -> SetParametersResult:
-        names = node.list_parameters([], 0).names
-        merged = {p.name: p.value for p in node.get_parameters(names)}
+        merged = all_parameters(node)
         merged.update({p.name: p.value for p in params})
         try:
             pending.append(apply(merged))
@@ -95,6 +101,41 @@ def validated_update(node: Node, apply: Callable[[Mapping[str, Any]], Callable[[
 
     node.add_on_set_parameters_callback(on_set)
     node.add_post_set_parameters_callback(on_post_set)
+
+
+def run(node_class: Callable[[], Node], args: list[str] | None = None, *,
+        threads: int = 1) -> None:
+    """The console-script body of every node: spin until Ctrl-C or shutdown, then clean up.
+
+    A configuration error (a `ModelError`, or a parameter of the wrong type) is logged with the
+    parameter's name and ends the process with exit code 2: no node runs half-configured.
+    """
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+
+    from hct_rov_control.exceptions import GoalRejected, ModelError
+
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_class()
+        if threads > 1:
+            executor = MultiThreadedExecutor(num_threads=threads)
+            executor.add_node(node)
+            executor.spin()
+        else:
+            rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ModelError, GoalRejected, InvalidParameterTypeException,
+            InvalidParameterValueException) as exc:
+        name = getattr(node_class, 'NODE_NAME', node_class.__name__)
+        rclpy.logging.get_logger(name).fatal(f'configuration error: {exc}')
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
 
 
 # -- conversions -----------------------------------------------------------------------------

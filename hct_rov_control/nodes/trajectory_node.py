@@ -1,0 +1,291 @@
+"""trajectory_node: quintic plans to goal poses, published as a reference stream.
+
+Goals:      goal_pose (geometry_msgs/PoseStamped, as RViz's tool sends), the MoveTo action
+            (hct_rov_msgs/action/MoveTo), or a mission file (parameter `mission_file`).
+Publishes:  reference (hct_rov_msgs/TrajectorySetpoint) at `rate`, path (nav_msgs/Path),
+            payload (std_msgs/Float64) at mission events, /diagnostics.
+Subscribes: payload (for the feasibility check), estimated_pose (for the final error).
+
+Every new goal is planned from the current reference, with its velocity and acceleration, so
+it pre-empts the running move without a jump; after arrival the last pose is held.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+import pinocchio as pin
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
+from nav_msgs.msg import Path
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64
+
+from hct_rov_control.allocation import Allocator, Mode
+from hct_rov_control.dynamics import Payload, RigidBody
+from hct_rov_control.exceptions import GoalRejected, HctRovError, ModelError
+from hct_rov_control.kinematics import pose_to_se3
+from hct_rov_control.nodes.common import (OK, WARN, all_parameters, array_to_twist, declare,
+                                          declare_model, diagnostic, pose_msg_to_se3, run,
+                                          se3_to_pose_msg, validated_update)
+from hct_rov_control.trajectory import (Limits, Plan, Segment, Setpoint, check_goal,
+                                        check_wrench_feasible, goal_from_quaternion_pose,
+                                        load_mission, segment_from)
+from hct_rov_msgs.action import MoveTo
+from hct_rov_msgs.msg import TrajectorySetpoint
+
+LIMIT_PARAMETERS = (
+    ('trajectory.max_linear_velocity', 'Speed limit of planned moves [m/s].'),
+    ('trajectory.max_angular_velocity', 'Rotation rate limit [rad/s].'),
+    ('trajectory.max_linear_acceleration', 'Acceleration limit [m/s^2].'),
+    ('trajectory.max_angular_acceleration', 'Angular acceleration limit [rad/s^2].'),
+    ('trajectory.min_duration', 'Shortest move [s].'),
+    ('workspace.min', 'Lower corner of the goal box in the world frame [m].'),
+    ('workspace.max', 'Upper corner of the goal box in the world frame [m].'),
+    ('workspace.max_roll_pitch', 'Largest goal roll and pitch [rad].'),
+)
+
+
+class TrajectoryNode(Node):
+
+    NODE_NAME = 'trajectory_node'
+
+    def __init__(self) -> None:
+        super().__init__('trajectory_node')
+        self.model = declare_model(self)
+        defaults = Limits()
+        default_values = {
+            'trajectory.max_linear_velocity': defaults.max_linear_velocity,
+            'trajectory.max_angular_velocity': defaults.max_angular_velocity,
+            'trajectory.max_linear_acceleration': defaults.max_linear_acceleration,
+            'trajectory.max_angular_acceleration': defaults.max_angular_acceleration,
+            'trajectory.min_duration': defaults.min_duration,
+            'workspace.min': defaults.workspace_min.tolist(),
+            'workspace.max': defaults.workspace_max.tolist(),
+            'workspace.max_roll_pitch': defaults.max_roll_pitch,
+        }
+        for name, text in LIMIT_PARAMETERS:
+            declare(self, name, default_values[name], text, dynamic_typing=True)
+        rate = declare(self, 'rate', 50.0, 'Reference publication rate [Hz].', read_only=True)
+        if not (isinstance(rate, float) and math.isfinite(rate) and 0.0 < rate <= 1000.0):
+            raise ModelError('rate', rate, 'expected a rate in (0, 1000] Hz')
+        declare(self, 'mission_file', '', 'Mission YAML to fly at start ("" for none).',
+                read_only=True)
+        declare(self, 'mission_payload_kg', -1.0, 'Override of the mission file\'s payload_kg '
+                '[kg]; < 0 keeps the file\'s.', read_only=True)
+        declare(self, 'feasibility_mode', 'hct', 'Actuation assumed by the goal wrench check: '
+                '"hct", "rov" or "off".')
+        declare(self, 'path_points', 50, 'Poses in the published path.')
+        self.limits = Limits.from_parameters(all_parameters(self))
+        self.feasibility_mode = self.get_parameter('feasibility_mode').value
+        validated_update(self, self._configure)
+
+        self._lock = threading.Lock()
+        self.payload = Payload()
+        self.estimated = None
+        self.plan: Plan = Plan([Segment(self.model.home, self.model.home, 1.0, self._now())], [])
+        self._events_done = 0
+        self._goal_serial = 0
+        self.group = ReentrantCallbackGroup()
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub_reference = self.create_publisher(TrajectorySetpoint, 'reference', qos)
+        self.pub_path = self.create_publisher(Path, 'path', latched)
+        self.pub_payload = self.create_publisher(Float64, 'payload', latched)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal_pose, qos,
+                                 callback_group=self.group)
+        self.create_subscription(Float64, 'payload', self._on_payload, qos)
+        self.create_subscription(PoseWithCovarianceStamped, 'estimated_pose',
+                                 lambda m: setattr(self, 'estimated', m), qos)
+        self.action = ActionServer(self, MoveTo, 'move_to', self._execute,
+                                   goal_callback=lambda _g: GoalResponse.ACCEPT,
+                                   cancel_callback=lambda _g: CancelResponse.ACCEPT,
+                                   callback_group=self.group)
+        self._ticks = 0
+        self._diagnostics_every = max(1, int(rate))  # about 1 Hz
+        self.create_timer(1.0 / rate, self._publish, callback_group=self.group)
+        mission = self.get_parameter('mission_file').value
+        if mission:
+            override = self.get_parameter('mission_payload_kg').value
+            plan = load_mission(mission, self.model, self.limits,
+                                override if override >= 0 else None)
+            start = self._now()
+            for seg in plan.segments:
+                seg.t0 += start
+            plan.events = [type(e)(e.t + start, e.kind, e.mass_in_water) for e in plan.events]
+            self._install(plan)
+            self.get_logger().info(f'flying mission {mission}: {plan.duration - start:.1f} s, '
+                                   f'{len(plan.events)} events')
+
+    # -- parameters ---------------------------------------------------------------------------
+
+    def _configure(self, values):
+        limits = Limits.from_parameters(values)
+        mode = values['feasibility_mode']
+        if mode not in ('hct', 'rov', 'off'):
+            raise ModelError('feasibility_mode', mode, 'expected "hct", "rov" or "off"')
+        points = values['path_points']
+        if not isinstance(points, int) or not 2 <= points <= 10000:
+            raise ModelError('path_points', points, 'expected an integer in [2, 10000]')
+
+        def commit() -> None:
+            self.limits = limits
+            self.feasibility_mode = mode
+        return commit
+
+    # -- time ---------------------------------------------------------------------------------
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # -- goals --------------------------------------------------------------------------------
+
+    def _on_payload(self, msg: Float64) -> None:
+        if math.isfinite(msg.data) and msg.data >= 0:
+            self.payload = Payload(mass_in_water=msg.data)
+
+    def _current(self) -> Setpoint:
+        return self.plan.sample(self._now())
+
+    def plan_to(self, goal: np.ndarray, frame_id: str, duration: float = 0.0) -> Segment:
+        """Validate `goal` and replace the running plan by a move to it.
+
+        Raises:
+            GoalRejected: the goal (or the path to it) is not acceptable; the plan is unchanged.
+        """
+        goal = check_goal(goal, frame_id, self.model, self.limits)
+        if not (math.isfinite(duration) and duration >= 0):
+            raise GoalRejected('duration', duration, 'must be finite and >= 0 (0: shortest)')
+        with self._lock:
+            current = self._current()
+            seg = segment_from(current, goal, self.limits, duration or None,
+                               index=current.segment + 1)
+        if self.feasibility_mode != 'off':
+            check_wrench_feasible(seg, Allocator(self.model, mode=Mode(self.feasibility_mode)),
+                                  RigidBody(self.model, self.payload))
+        with self._lock:
+            self._install(Plan([seg], []))
+            self._goal_serial += 1
+        self.get_logger().info(
+            f'new goal {np.round(goal, 3).tolist()} in {seg.T:.1f} s (pre-empts the running move)')
+        return seg
+
+    def _install(self, plan: Plan) -> None:
+        self.plan = plan
+        self._events_done = 0
+        self._publish_path()
+
+    def _on_goal_pose(self, msg: PoseStamped) -> None:
+        p, q = msg.pose.position, msg.pose.orientation
+        try:
+            goal = goal_from_quaternion_pose([p.x, p.y, p.z], [q.x, q.y, q.z, q.w])
+            self.plan_to(goal, msg.header.frame_id)
+        except HctRovError as exc:
+            self.get_logger().warning(str(exc))
+            self.pub_diagnostics.publish(diagnostic(self, WARN, str(exc)))
+
+    def _execute(self, handle) -> MoveTo.Result:
+        target = handle.request.target
+        p, q = target.pose.position, target.pose.orientation
+        try:
+            goal = goal_from_quaternion_pose([p.x, p.y, p.z], [q.x, q.y, q.z, q.w])
+            seg = self.plan_to(goal, target.header.frame_id, handle.request.duration)
+        except HctRovError as exc:
+            self.get_logger().warning(str(exc))
+            self.pub_diagnostics.publish(diagnostic(self, WARN, str(exc)))
+            handle.abort()
+            return MoveTo.Result(success=False, message=str(exc))
+        serial = self._goal_serial
+        oMgoal = pose_to_se3(goal)
+        while rclpy.ok():
+            if handle.is_cancel_requested:
+                handle.canceled()
+                return self._result(oMgoal, False, 'canceled')
+            if serial != self._goal_serial:
+                handle.abort()
+                return self._result(oMgoal, False, 'pre-empted by a newer goal')
+            sp = self._current()
+            gap = distance_to_goal(sp.oMb, oMgoal)
+            handle.publish_feedback(MoveTo.Feedback(
+                progress=float(sp.progress), distance_to_go=gap[0], angle_to_go=gap[1],
+                time_to_go=float(max(seg.t_end - self._now(), 0.0))))
+            if sp.holding:
+                break
+            time.sleep(0.1)
+        handle.succeed()
+        return self._result(oMgoal, True, 'arrived')
+
+    def _result(self, oMgoal, success: bool, message: str) -> MoveTo.Result:
+        # The final error is the estimate's when there is one, else the reference's.
+        if self.estimated is not None:
+            oMb = pose_msg_to_se3(self.estimated.pose.pose)
+            source = 'estimated pose'
+        else:
+            oMb = self._current().oMb
+            source = 'reference'
+        position_error, orientation_error = distance_to_goal(oMb, oMgoal)
+        return MoveTo.Result(success=success, message=f'{message} (error from the {source})',
+                             position_error=position_error, orientation_error=orientation_error)
+
+    # -- output -------------------------------------------------------------------------------
+
+    def _publish(self) -> None:
+        with self._lock:
+            now = self._now()
+            sp = self.plan.sample(now)
+            due = [e for e in self.plan.events[self._events_done:] if e.t <= now]
+            self._events_done += len(due)
+        for event in due:
+            mass = event.mass_in_water if event.kind == 'attach_payload' else 0.0
+            self.payload = Payload(mass_in_water=mass)
+            self.pub_payload.publish(Float64(data=mass))
+            self.get_logger().info(f'mission event {event.kind}: payload {mass:g} kg in water')
+        msg = TrajectorySetpoint(progress=float(sp.progress), segment=int(sp.segment),
+                                 holding=bool(sp.holding))
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self.model.frame_id
+        se3_to_pose_msg(sp.oMb, msg.pose)
+        array_to_twist(sp.twist, msg.twist)
+        array_to_twist(sp.accel, msg.accel)
+        self.pub_reference.publish(msg)
+        self._ticks += 1
+        if self._ticks % self._diagnostics_every == 0:
+            self.pub_diagnostics.publish(diagnostic(
+                self, OK, 'holding' if sp.holding else 'moving',
+                {'segment': sp.segment, 'progress': f'{sp.progress:.3f}',
+                 'payload_kg': self.payload.mass_in_water}))
+
+    def _publish_path(self) -> None:
+        path = Path()
+        path.header.stamp = self.get_clock().now().to_msg()
+        path.header.frame_id = self.model.frame_id
+        n = self.get_parameter('path_points').value
+        for t in np.linspace(self.plan.segments[0].t0, self.plan.duration, n):
+            ps = PoseStamped()
+            ps.header = path.header
+            se3_to_pose_msg(self.plan.sample(float(t)).oMb, ps.pose)
+            path.poses.append(ps)
+        self.pub_path.publish(path)
+
+
+def distance_to_goal(oMb: pin.SE3, oMgoal: pin.SE3) -> tuple[float, float]:
+    """Distance [m] and rotation angle [rad] from a placement to the goal."""
+    return (float(np.linalg.norm(oMb.translation - oMgoal.translation)),
+            float(np.linalg.norm(pin.log3(oMgoal.rotation.T @ oMb.rotation))))
+
+
+def main(args=None) -> None:
+    run(TrajectoryNode, args, threads=4)
+
+
+if __name__ == '__main__':
+    main()

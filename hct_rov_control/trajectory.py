@@ -1,0 +1,411 @@
+"""Quintic trajectories on SE(3) (paper eq. 14-16), limits, missions and goal checks.
+
+A segment moves the position along a straight line and the orientation along the shortest
+rotation, both with the quintic time scaling s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5,
+tau = t / T, so it starts and ends at rest. A segment that pre-empts a moving reference starts
+with that reference's velocity and acceleration instead (the general quintic with those
+boundary values), so the reference never jumps.
+
+Poses are [X, Y, Z, roll, pitch, yaw] [m, rad]; twists and accelerations are world axes,
+linear then angular [m/s, rad/s, m/s^2, rad/s^2].
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import yaml
+
+from hct_rov_control.exceptions import GoalRejected, ModelError
+from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
+from hct_rov_control.model import HctRovModel
+
+FloatArray = np.ndarray
+
+#: Peak |s'(tau)| and |s''(tau)| of the rest-to-rest quintic scaling.
+PEAK_VELOCITY = 15.0 / 8.0
+PEAK_ACCELERATION = 10.0 / math.sqrt(3.0)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Planning limits: velocity and acceleration bounds, workspace box, tilt bound."""
+
+    max_linear_velocity: float = 0.1        #: [m/s]
+    max_angular_velocity: float = 0.2       #: [rad/s]
+    max_linear_acceleration: float = 0.05   #: [m/s^2]
+    max_angular_acceleration: float = 0.1   #: [rad/s^2]
+    min_duration: float = 1.0               #: [s]
+    workspace_min: FloatArray = field(default_factory=lambda: np.array([0.3, 0.3, 0.0]))
+    workspace_max: FloatArray = field(default_factory=lambda: np.array([2.9, 4.12, 1.5]))
+    max_roll_pitch: float = 0.35            #: [rad]
+
+    @staticmethod
+    def from_parameters(params: Mapping[str, Any]) -> 'Limits':
+        """`trajectory.*` and `workspace.*` parameters; defaults above."""
+        d = Limits()
+
+        def positive(name: str, default: float) -> float:
+            value = params.get(name, default)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not math.isfinite(value) or value <= 0:
+                raise ModelError(name, value, 'expected a finite number > 0')
+            return float(value)
+
+        def point(name: str, default: FloatArray) -> FloatArray:
+            value = params.get(name, default)
+            arr = np.asarray(value, dtype=float) if isinstance(value, (list, tuple, np.ndarray)) \
+                else None
+            if arr is None or arr.shape != (3,) or not np.all(np.isfinite(arr)):
+                raise ModelError(name, value, 'expected 3 finite numbers [x, y, z] [m]')
+            return arr
+
+        lo = point('workspace.min', d.workspace_min)
+        hi = point('workspace.max', d.workspace_max)
+        if np.any(lo >= hi):
+            raise ModelError('workspace.min', lo.tolist(), f'must be below workspace.max {hi.tolist()}')
+        return Limits(
+            max_linear_velocity=positive('trajectory.max_linear_velocity', d.max_linear_velocity),
+            max_angular_velocity=positive('trajectory.max_angular_velocity', d.max_angular_velocity),
+            max_linear_acceleration=positive('trajectory.max_linear_acceleration',
+                                             d.max_linear_acceleration),
+            max_angular_acceleration=positive('trajectory.max_angular_acceleration',
+                                              d.max_angular_acceleration),
+            min_duration=positive('trajectory.min_duration', d.min_duration),
+            workspace_min=lo, workspace_max=hi,
+            max_roll_pitch=positive('workspace.max_roll_pitch', d.max_roll_pitch))
+
+
+def quintic(tau: float) -> tuple[float, float, float]:
+    """s, ds/dtau, d2s/dtau2 of the rest-to-rest scaling at tau in [0, 1]."""
+    t = min(max(tau, 0.0), 1.0)
+    return (t**3 * (10 - 15 * t + 6 * t * t), 30 * t * t * (1 - t) ** 2,
+            60 * t * (1 - t) * (1 - 2 * t))
+
+
+def shortest_duration(start: FloatArray, end: FloatArray, limits: Limits) -> float:
+    """The shortest rest-to-rest duration within the limits [s], in closed form.
+
+    Peak speed is distance * 15/8 / T and peak acceleration distance * 10/sqrt(3) / T^2, for
+    the translation and for the rotation angle alike.
+    """
+    oM0, oM1 = pose_to_se3(start), pose_to_se3(end)
+    distance = float(np.linalg.norm(oM1.translation - oM0.translation))
+    angle = float(np.linalg.norm(pin.log3(oM0.rotation.T @ oM1.rotation)))
+    return max(limits.min_duration,
+               PEAK_VELOCITY * distance / limits.max_linear_velocity,
+               PEAK_VELOCITY * angle / limits.max_angular_velocity,
+               math.sqrt(PEAK_ACCELERATION * distance / limits.max_linear_acceleration),
+               math.sqrt(PEAK_ACCELERATION * angle / limits.max_angular_acceleration))
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """A reference sample. pose (6,), twist (6,), accel (6,) as in the module docstring."""
+
+    t: float
+    pose: FloatArray
+    twist: FloatArray
+    accel: FloatArray
+    segment: int
+    progress: float
+    holding: bool
+
+    @property
+    def oMb(self) -> pin.SE3:
+        return pose_to_se3(self.pose)
+
+
+def _quintic_coefficients(q0: FloatArray, v0: FloatArray, a0: FloatArray, q1: FloatArray,
+                          T: float) -> FloatArray:
+    """(6, k) coefficients in tau of q(0)=q0, q'(0)=v0, q''(0)=a0, q(1)=q1, q'(1)=q''(1)=0."""
+    c1, c2 = v0 * T, 0.5 * a0 * T * T
+    h = q1 - q0
+    return np.array([q0, c1, c2, 10 * h - 6 * c1 - 3 * c2, -15 * h + 8 * c1 + 3 * c2,
+                     6 * h - 3 * c1 - c2])
+
+
+class Segment:
+    """One quintic move from `start` to `end` in `duration` [s], starting at time `t0` [s].
+
+    With `start_twist`/`start_accel` (world axes) it leaves a moving reference smoothly;
+    otherwise it is the rest-to-rest segment of the paper.
+    """
+
+    def __init__(self, start: Sequence[float], end: Sequence[float], duration: float,
+                 t0: float = 0.0, start_twist: Sequence[float] | None = None,
+                 start_accel: Sequence[float] | None = None, index: int = 0) -> None:
+        if not (math.isfinite(duration) and duration > 0):
+            raise ValueError(f'duration must be finite and > 0, got {duration}')
+        self.start = np.asarray(start, dtype=float)
+        self.end = np.asarray(end, dtype=float)
+        self.T = float(duration)
+        self.t0 = float(t0)
+        self.index = index
+        self.oM0 = pose_to_se3(self.start)
+        self.oM1 = pose_to_se3(self.end)
+        R0 = self.oM0.rotation
+        v0 = np.zeros(6) if start_twist is None else np.asarray(start_twist, dtype=float)
+        a0 = np.zeros(6) if start_accel is None else np.asarray(start_accel, dtype=float)
+        # The rotation is r(t) in R0's axes: R(t) = R0 exp(r); at r = 0, r' is the body rate.
+        rot_end = pin.log3(R0.T @ self.oM1.rotation)
+        q0 = np.zeros(6)
+        q0[:3] = self.oM0.translation
+        q1 = np.r_[self.oM1.translation, rot_end]
+        self._c = _quintic_coefficients(q0, np.r_[v0[:3], R0.T @ v0[3:]],
+                                        np.r_[a0[:3], R0.T @ a0[3:]], q1, self.T)
+
+    @property
+    def t_end(self) -> float:
+        return self.t0 + self.T
+
+    def _q(self, tau: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        c = self._c
+        powers = np.array([1.0, tau, tau**2, tau**3, tau**4, tau**5])
+        d1 = np.array([0.0, 1.0, 2 * tau, 3 * tau**2, 4 * tau**3, 5 * tau**4])
+        d2 = np.array([0.0, 0.0, 2.0, 6 * tau, 12 * tau**2, 20 * tau**3])
+        return powers @ c, (d1 @ c) / self.T, (d2 @ c) / self.T**2
+
+    def _omega(self, r: FloatArray, dr: FloatArray) -> FloatArray:
+        # d/dt exp(r) = exp(r) [Jr(r) r']x, so the world rate is R(t) Jr(r) r'.
+        return self.oM0.rotation @ pin.exp3(r) @ pin.Jexp3(r) @ dr
+
+    def sample(self, t: float) -> Setpoint:
+        """The reference at absolute time `t` [s] (held at the ends outside the segment)."""
+        tau = min(max((t - self.t0) / self.T, 0.0), 1.0)
+        q, dq, ddq = self._q(tau)
+        r = q[3:]
+        R = self.oM0.rotation @ pin.exp3(r)
+        if 0.0 < tau < 1.0:
+            omega = self._omega(r, dq[3:])
+            # Angular acceleration: the exact derivative of `_omega` needs d/dt Jr; a central
+            # difference on the closed-form rate is accurate to ~1e-9 here.
+            h = 1e-5 * self.T
+            qa, dqa, _ = self._q(min(tau + h / self.T, 1.0))
+            qb, dqb, _ = self._q(max(tau - h / self.T, 0.0))
+            alpha = (self._omega(qa[3:], dqa[3:]) - self._omega(qb[3:], dqb[3:])) / (2 * h)
+            twist = np.r_[dq[:3], omega]
+            accel = np.r_[ddq[:3], alpha]
+        else:
+            twist = np.zeros(6)
+            accel = np.zeros(6)
+            if tau == 0.0:
+                twist = np.r_[dq[:3], self._omega(r, dq[3:])]
+                accel = np.r_[ddq[:3], self.oM0.rotation @ ddq[3:]]
+        pose = se3_to_pose(pin.SE3(R, q[:3].copy()))
+        return Setpoint(t=t, pose=pose, twist=twist, accel=accel, segment=self.index,
+                        progress=tau, holding=tau >= 1.0)
+
+
+def within_limits(segment: Segment, limits: Limits, samples: int = 201) -> bool:
+    """True when sampled speeds and accelerations stay within the limits (1e-6 relative)."""
+    tol = 1.0 + 1e-6
+    for t in np.linspace(segment.t0, segment.t_end, samples):
+        sp = segment.sample(float(t))
+        if (np.linalg.norm(sp.twist[:3]) > limits.max_linear_velocity * tol or
+                np.linalg.norm(sp.twist[3:]) > limits.max_angular_velocity * tol or
+                np.linalg.norm(sp.accel[:3]) > limits.max_linear_acceleration * tol or
+                np.linalg.norm(sp.accel[3:]) > limits.max_angular_acceleration * tol):
+            return False
+    return True
+
+
+def segment_from(current: Setpoint, goal: Sequence[float], limits: Limits,
+                 duration: float | None = None, index: int = 0) -> Segment:
+    """A segment that leaves the reference `current` (possibly moving) for `goal`.
+
+    Without `duration`, the shortest rest-to-rest duration, stretched by 25 % steps until the
+    sampled motion respects the limits (a moving start can need more time).
+    """
+    moving = bool(np.any(current.twist) or np.any(current.accel))
+    if duration is not None:
+        return Segment(current.pose, goal, duration, current.t, current.twist, current.accel, index)
+    T = shortest_duration(current.pose, goal, limits)
+    seg = Segment(current.pose, goal, T, current.t, current.twist, current.accel, index)
+    for _ in range(30):
+        if not moving or within_limits(seg, limits):
+            break
+        T *= 1.25
+        seg = Segment(current.pose, goal, T, current.t, current.twist, current.accel, index)
+    return seg
+
+
+# --------------------------------------------------------------------------------------------
+# Goal checks
+
+
+def check_goal(pose: Sequence[float], frame_id: str, model: HctRovModel, limits: Limits) -> FloatArray:
+    """Validate a goal pose; return it as an array.
+
+    Raises:
+        GoalRejected: naming the field: non-finite values, the wrong frame, outside the
+            workspace box, roll or pitch beyond `max_roll_pitch`.
+    """
+    goal = np.asarray(pose, dtype=float)
+    names = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
+    if goal.shape != (6,):
+        raise GoalRejected('pose', list(pose), 'expected [x, y, z, roll, pitch, yaw]')
+    for k, name in enumerate(names):
+        if not math.isfinite(goal[k]):
+            raise GoalRejected(name, float(goal[k]), 'must be finite')
+    if frame_id != model.frame_id:
+        raise GoalRejected('frame_id', frame_id, f'goals must be in "{model.frame_id}"')
+    for k, name in enumerate(names[:3]):
+        lo, hi = limits.workspace_min[k], limits.workspace_max[k]
+        if not lo <= goal[k] <= hi:
+            raise GoalRejected(name, float(goal[k]),
+                               f'outside the workspace box [{lo:g}, {hi:g}] m')
+    for k, name in ((3, 'roll'), (4, 'pitch')):
+        if abs(goal[k]) > limits.max_roll_pitch:
+            raise GoalRejected(name, float(goal[k]),
+                               f'beyond the tilt limit +-{limits.max_roll_pitch:g} rad')
+    return goal
+
+
+def goal_from_quaternion_pose(position: Sequence[float], quaternion_xyzw: Sequence[float]) -> FloatArray:
+    """[x, y, z, roll, pitch, yaw] from a position and an (x, y, z, w) quaternion."""
+    values = [*position, *quaternion_xyzw]
+    if not all(math.isfinite(v) for v in values):
+        raise GoalRejected('pose', values, 'must be finite')
+    x, y, z, w = quaternion_xyzw
+    quat = pin.Quaternion(w, x, y, z)
+    if quat.norm() < 1e-9:
+        raise GoalRejected('orientation', list(quaternion_xyzw), 'zero quaternion')
+    quat.normalize()
+    return se3_to_pose(pin.SE3(quat.matrix(), np.asarray(position, dtype=float)))
+
+
+def check_wrench_feasible(segment: Segment, allocator: Any, body: Any, samples: int = 21) -> None:
+    """Reject a segment whose feedforward wrench the actuators cannot make somewhere.
+
+    Args:
+        segment: the planned move.
+        allocator: an `Allocator` of its own (its warm start is disturbed).
+        body: a `RigidBody` with the current payload.
+
+    Raises:
+        GoalRejected: naming the first infeasible point (time and pose) and the wrench error.
+    """
+    from hct_rov_control.allocation import Status
+    from hct_rov_control.dynamics import required_wrench
+
+    for t in np.linspace(segment.t0, segment.t_end, samples):
+        sp = segment.sample(float(t))
+        wrench = required_wrench(body, sp.oMb, sp.twist, sp.accel)
+        result = allocator.solve(sp.pose, wrench)
+        if result.status is Status.INFEASIBLE_BEST_EFFORT:
+            where = 'at the goal' if t >= segment.t_end else f'{t - segment.t0:.1f} s into the move'
+            raise GoalRejected('pose', [round(float(v), 4) for v in sp.pose],
+                               f'not wrench-feasible {where} with a {body.payload.mass_in_water:g} '
+                               f'kg payload in {result.mode.value} mode: missing '
+                               f'{np.max(np.abs(result.wrench_error)):.1f} N (N m); saturated: '
+                               f'{", ".join(result.saturated) or "none"}')
+
+
+# --------------------------------------------------------------------------------------------
+# Missions
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happens at time `t` [s] of a mission, e.g. attach_payload."""
+
+    t: float
+    kind: str
+    mass_in_water: float = 0.0
+
+
+@dataclass
+class Plan:
+    """Segments laid end to end, with dwells between them and events at given times."""
+
+    segments: list[Segment]
+    events: list[Event]
+
+    @property
+    def duration(self) -> float:
+        return self.segments[-1].t_end if self.segments else 0.0
+
+    def sample(self, t: float) -> Setpoint:
+        for seg in self.segments:
+            if t < seg.t_end:
+                if t < seg.t0:  # dwelling before this segment: hold its start
+                    out = seg.sample(seg.t0)
+                    return Setpoint(t, out.pose, np.zeros(6), np.zeros(6), seg.index, 0.0, True)
+                return seg.sample(t)
+        last = self.segments[-1].sample(self.segments[-1].t_end)
+        return Setpoint(t, last.pose, np.zeros(6), np.zeros(6), last.segment, 1.0, True)
+
+
+EVENT_KINDS = ('attach_payload', 'detach_payload')
+
+
+def load_mission(path: str | Path, model: HctRovModel, limits: Limits,
+                 payload_kg: float | None = None) -> Plan:
+    """Read a mission file (see config/missions/paper.yaml) into a plan starting at home.
+
+    Steps, in order: ``{goto: POSE|home, duration: S}`` or ``{goto: ..., until: T}`` (arrive at
+    absolute time T) or ``{goto: ...}`` (the shortest duration); ``{dwell: S}``;
+    ``{event: attach_payload}`` or ``{event: detach_payload}``. `payload_kg` overrides the file's
+    ``payload_kg``.
+
+    Raises:
+        ModelError: naming the step and field that is wrong.
+        GoalRejected: a waypoint outside the workspace or tilt limits.
+    """
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ModelError('mission', str(path), f'cannot read mission file: {exc}') from exc
+    if not isinstance(doc, Mapping) or not isinstance(doc.get('steps'), list):
+        raise ModelError('mission.steps', None, f'{path}: expected a mapping with a "steps" list')
+    mass = doc.get('payload_kg', 0.0) if payload_kg is None else payload_kg
+    if isinstance(mass, bool) or not isinstance(mass, (int, float)) or not math.isfinite(mass) \
+            or mass < 0:
+        raise ModelError('mission.payload_kg', mass, 'expected a mass in water >= 0 [kg]')
+    pose = model.home.copy()
+    t = 0.0
+    segments: list[Segment] = []
+    events: list[Event] = []
+    for k, step in enumerate(doc['steps']):
+        where = f'mission.steps[{k}]'
+        if not isinstance(step, Mapping):
+            raise ModelError(where, step, 'expected a mapping')
+        if 'goto' in step:
+            target = model.home.copy() if step['goto'] == 'home' else step['goto']
+            if not isinstance(target, (list, tuple, np.ndarray)) or len(target) != 6:
+                raise ModelError(f'{where}.goto', step['goto'],
+                                 'expected "home" or [x, y, z, roll, pitch, yaw]')
+            goal = check_goal(target, model.frame_id, model, limits)
+            if 'until' in step:
+                duration = float(step['until']) - t
+                if not math.isfinite(duration) or duration <= 0:
+                    raise ModelError(f'{where}.until', step['until'], f'must be after t = {t:g} s')
+            else:
+                duration = float(step.get('duration', shortest_duration(pose, goal, limits)))
+                if not math.isfinite(duration) or duration <= 0:
+                    raise ModelError(f'{where}.duration', step.get('duration'), 'must be > 0 [s]')
+            segments.append(Segment(pose, goal, duration, t, index=len(segments)))
+            pose, t = goal, t + duration
+        elif 'dwell' in step:
+            dwell = step['dwell']
+            if isinstance(dwell, bool) or not isinstance(dwell, (int, float)) or dwell < 0:
+                raise ModelError(f'{where}.dwell', dwell, 'expected a time >= 0 [s]')
+            t += float(dwell)  # Plan.sample holds the previous pose until the next segment
+        elif 'event' in step:
+            if step['event'] not in EVENT_KINDS:
+                raise ModelError(f'{where}.event', step['event'], f'expected one of {EVENT_KINDS}')
+            events.append(Event(t, step['event'],
+                                float(mass) if step['event'] == 'attach_payload' else 0.0))
+        else:
+            raise ModelError(where, dict(step), 'expected a goto, dwell or event step')
+    if not segments:
+        raise ModelError('mission.steps', doc['steps'], 'the mission has no goto step')
+    return Plan(segments, events)

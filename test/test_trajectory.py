@@ -1,0 +1,187 @@
+"""Quintic segments on SE(3), limits, pre-emption, goal checks and missions."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hct_rov_control.allocation import Allocator
+from hct_rov_control.dynamics import Payload, RigidBody
+from hct_rov_control.exceptions import GoalRejected, ModelError
+from hct_rov_control.kinematics import pose_to_se3
+from hct_rov_control.trajectory import (PEAK_ACCELERATION, PEAK_VELOCITY, Limits, Segment,
+                                        check_goal, check_wrench_feasible, load_mission,
+                                        quintic, shortest_duration)
+
+from conftest import REPO
+
+RNG = np.random.default_rng(11)
+LIMITS = Limits()
+
+
+def random_pose():
+    return np.r_[RNG.uniform([0.5, 0.5, 0.1], [2.7, 3.9, 1.2]), RNG.uniform(-0.3, 0.3, 2),
+                 RNG.uniform(-math.pi, math.pi)]
+
+
+def dense(segment, n=801):
+    return [segment.sample(t) for t in np.linspace(segment.t0, segment.t_end, n)]
+
+
+def test_scaling_peaks_are_the_closed_form_values():
+    taus = np.linspace(0, 1, 100001)
+    ds = [quintic(t)[1] for t in taus]
+    dds = [abs(quintic(t)[2]) for t in taus]
+    assert max(ds) == pytest.approx(PEAK_VELOCITY, rel=1e-8)
+    assert max(dds) == pytest.approx(PEAK_ACCELERATION, rel=1e-6)
+    assert quintic(0.0)[:3] == (0.0, 0.0, 0.0) and quintic(1.0) == (1.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize('trial', range(15))
+def test_random_segments_start_and_end_at_rest_on_the_poses(trial):
+    a, b = random_pose(), random_pose()
+    seg = Segment(a, b, shortest_duration(a, b, LIMITS), t0=3.0)
+    start, end = seg.sample(seg.t0), seg.sample(seg.t_end)
+    for sp, pose in ((start, a), (end, b)):
+        err = pin.log6(pose_to_se3(pose).actInv(sp.oMb)).vector
+        assert np.max(np.abs(err)) < 1e-9
+        np.testing.assert_allclose(sp.twist, 0.0, atol=1e-12)
+        np.testing.assert_allclose(sp.accel, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize('trial', range(15))
+def test_shortest_duration_respects_and_reaches_the_limits(trial):
+    a, b = random_pose(), random_pose()
+    seg = Segment(a, b, shortest_duration(a, b, LIMITS))
+    samples = dense(seg)
+    v = max(np.linalg.norm(s.twist[:3]) for s in samples)
+    w = max(np.linalg.norm(s.twist[3:]) for s in samples)
+    acc = max(np.linalg.norm(s.accel[:3]) for s in samples)
+    alpha = max(np.linalg.norm(s.accel[3:]) for s in samples)
+    tol = 1 + 1e-6
+    assert v <= LIMITS.max_linear_velocity * tol
+    assert w <= LIMITS.max_angular_velocity * tol
+    assert acc <= LIMITS.max_linear_acceleration * tol
+    assert alpha <= LIMITS.max_angular_acceleration * tol
+    # Shortest: one of the four limits is reached (to the sampling resolution).
+    ratios = [v / LIMITS.max_linear_velocity, w / LIMITS.max_angular_velocity,
+              acc / LIMITS.max_linear_acceleration, alpha / LIMITS.max_angular_acceleration]
+    assert max(ratios) > 0.999 or seg.T == LIMITS.min_duration
+
+
+@pytest.mark.parametrize('trial', range(8))
+def test_twist_and_accel_are_the_derivatives_of_the_pose(trial):
+    a, b = random_pose(), random_pose()
+    seg = Segment(a, b, 30.0)
+    h = 1e-4
+    for t in RNG.uniform(0.5, 29.5, 5):
+        p0, p1 = seg.sample(t - h), seg.sample(t + h)
+        mid = seg.sample(t)
+        np.testing.assert_allclose(mid.twist[:3], (p1.pose[:3] - p0.pose[:3]) / (2 * h), atol=1e-7)
+        omega = pin.log3(p1.oMb.rotation @ p0.oMb.rotation.T) / (2 * h)  # world axes
+        np.testing.assert_allclose(mid.twist[3:], omega, atol=1e-7)
+        np.testing.assert_allclose(mid.accel, (p1.twist - p0.twist) / (2 * h), atol=1e-6)
+
+
+def test_yaw_takes_the_short_way_across_pi():
+    a = np.array([1.6, 2.2, 0.5, 0.0, 0.0, math.pi - 0.1])
+    b = np.array([1.6, 2.2, 0.5, 0.0, 0.0, -math.pi + 0.1])
+    seg = Segment(a, b, 10.0)
+    yaws = np.unwrap([s.pose[5] for s in dense(seg, 101)])
+    assert abs(yaws[-1] - yaws[0]) == pytest.approx(0.2, abs=1e-9)
+    assert shortest_duration(a, b, LIMITS) == pytest.approx(
+        max(LIMITS.min_duration, PEAK_VELOCITY * 0.2 / LIMITS.max_angular_velocity,
+            math.sqrt(PEAK_ACCELERATION * 0.2 / LIMITS.max_angular_acceleration)))
+
+
+def test_orientation_follows_the_geodesic_not_raw_rpy():
+    a = np.array([1.0, 1.0, 0.5, 0.3, 0.0, 0.0])
+    b = np.array([1.0, 1.0, 0.5, 0.0, 0.3, 1.2])
+    seg = Segment(a, b, 10.0)
+    R0, R1 = pose_to_se3(a).rotation, pose_to_se3(b).rotation
+    axis = pin.log3(R0.T @ R1)
+    for sp in dense(seg, 11):
+        rel = pin.log3(R0.T @ sp.oMb.rotation)
+        # Every intermediate rotation lies on the one axis from R0 to R1.
+        assert np.linalg.norm(np.cross(rel, axis)) < 1e-9
+
+
+@pytest.mark.parametrize('trial', range(10))
+def test_pre_emption_is_continuous_in_pose_twist_and_accel(trial):
+    a, b, c = random_pose(), random_pose(), random_pose()
+    first = Segment(a, b, 30.0)
+    t_switch = RNG.uniform(2.0, 28.0)
+    now = first.sample(t_switch)
+    second = Segment(now.pose, c, 40.0, t0=t_switch, start_twist=now.twist,
+                     start_accel=now.accel, index=1)
+    after = second.sample(t_switch)
+    err = pin.log6(now.oMb.actInv(after.oMb)).vector
+    assert np.max(np.abs(err)) < 1e-9
+    np.testing.assert_allclose(after.twist, now.twist, atol=1e-8)
+    np.testing.assert_allclose(after.accel, now.accel, atol=1e-6)
+    end = second.sample(second.t_end)
+    assert np.max(np.abs(pin.log6(pose_to_se3(c).actInv(end.oMb)).vector)) < 1e-9
+    np.testing.assert_allclose(end.twist, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize('pose, frame, field, message', [
+    ([1.6, 2.2, float('nan'), 0, 0, 0], 'pool', 'z', 'must be finite'),
+    ([1.6, 2.2, 0.5, 0, 0, float('inf')], 'pool', 'yaw', 'must be finite'),
+    ([1.6, 2.2, 0.5, 0, 0, 0], 'map', 'frame_id', 'goals must be in "pool"'),
+    ([5.0, 2.2, 0.5, 0, 0, 0], 'pool', 'x', 'outside the workspace box'),
+    ([1.6, 2.2, -0.5, 0, 0, 0], 'pool', 'z', 'outside the workspace box'),
+    ([1.6, 2.2, 0.5, 0.6, 0, 0], 'pool', 'roll', 'beyond the tilt limit'),
+    ([1.6, 2.2, 0.5, 0, -0.5, 0], 'pool', 'pitch', 'beyond the tilt limit'),
+])
+def test_bad_goals_are_rejected_naming_the_problem(lirmm, pose, frame, field, message):
+    with pytest.raises(GoalRejected) as err:
+        check_goal(pose, frame, lirmm, LIMITS)
+    assert err.value.field == field
+    assert message in str(err.value)
+
+
+def test_wrench_infeasible_goal_names_the_first_infeasible_point(lirmm):
+    goal = lirmm.home.copy()
+    goal[2] = 0.0
+    seg = Segment(lirmm.home, goal, 40.0)
+    check_wrench_feasible(seg, Allocator(lirmm), RigidBody(lirmm, Payload(250.0)))  # hct: fine
+    with pytest.raises(GoalRejected, match=r'not wrench-feasible 0\.0 s into the move with a 250 '
+                                           r'kg payload in rov mode: missing 2212\.5'):
+        check_wrench_feasible(seg, Allocator(lirmm, mode='rov'), RigidBody(lirmm, Payload(250.0)))
+
+
+def test_paper_mission_file(lirmm):
+    plan = load_mission(REPO / 'config' / 'missions' / 'paper.yaml', lirmm, LIMITS)
+    assert plan.duration == pytest.approx(80.0)
+    assert [(e.t, e.kind, e.mass_in_water) for e in plan.events] == [(40.0, 'attach_payload', 15.0)]
+    assert plan.sample(40.0).pose[2] == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(plan.sample(80.0).pose, lirmm.home, atol=1e-12)
+    assert plan.sample(100.0).holding
+    heavy = load_mission(REPO / 'config' / 'missions' / 'paper.yaml', lirmm, LIMITS, 250.0)
+    assert heavy.events[0].mass_in_water == 250.0
+
+
+@pytest.mark.parametrize('text, name', [
+    ('steps: [{goto: [1, 2, 3]}]', 'mission.steps[0].goto'),
+    ('steps: [{goto: home, until: -1}]', 'mission.steps[0].until'),
+    ('steps: [{event: explode}]', 'mission.steps[0].event'),
+    ('steps: [{fly: home}]', 'mission.steps[0]'),
+    ('payload_kg: -3\nsteps: [{goto: home}]', 'mission.payload_kg'),
+    ('nothing: here', 'mission.steps'),
+])
+def test_bad_mission_files_name_the_step(lirmm, tmp_path, text, name):
+    path = tmp_path / 'm.yaml'
+    path.write_text(text)
+    with pytest.raises(ModelError) as err:
+        load_mission(path, lirmm, LIMITS)
+    assert err.value.parameter == name
+
+
+def test_limits_parameters_are_validated():
+    with pytest.raises(ModelError, match='trajectory.max_linear_velocity'):
+        Limits.from_parameters({'trajectory.max_linear_velocity': 0.0})
+    with pytest.raises(ModelError, match='workspace.min'):
+        Limits.from_parameters({'workspace.min': [0, 0, 2.0]})

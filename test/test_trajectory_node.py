@@ -1,0 +1,141 @@
+"""trajectory_node as a real process: goals from another process, a reference that ends there."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+
+from hct_rov_control.kinematics import pose_to_se3
+from hct_rov_control.nodes.common import pose_msg_to_se3, se3_to_pose_msg
+from hct_rov_msgs.msg import TrajectorySetpoint
+
+from conftest import REPO
+
+
+def position(msg: TrajectorySetpoint) -> np.ndarray:
+    p = msg.pose.position
+    return np.array([p.x, p.y, p.z])
+
+
+def start_node(processes, peer, *extra):
+    node = processes.node('hct_rov_control.nodes.trajectory_node', '-r', '__ns:=/hct_rov', *extra)
+    refs: list[TrajectorySetpoint] = []
+    peer.node.create_subscription(TrajectorySetpoint, '/hct_rov/reference', refs.append, 100)
+    assert peer.spin_until(lambda: len(refs) > 3, timeout=30), node.stderr
+    return node, refs
+
+
+def cli(env, *args, timeout=60):
+    return subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', *args], env=env, cwd=REPO,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_goal_from_another_process_gives_a_reference_that_ends_there(processes, peer, lirmm):
+    node, refs = start_node(processes, peer)
+    # The reference starts at home and holds.
+    np.testing.assert_allclose(position(refs[-1]), lirmm.home[:3], atol=1e-9)
+    goal = [1.5, 2.0, 0.6, 0.0, 0.0, 0.3]
+    client = processes.python('-m', 'hct_rov_control.cli', 'goal', *map(str, goal), '--duration',
+                              '3', '--wait', '--timeout', '60')
+    assert peer.spin_until(lambda: client.poll() is not None, timeout=60)
+    out, err = client.communicate()
+    assert client.returncode == 0, err
+    assert 'progress' in out and 'arrived' in out
+    peer.spin_for(0.5)
+    last = refs[-1]
+    assert last.holding
+    oMgoal = pose_to_se3(goal)
+    oMref = pose_msg_to_se3(last.pose)
+    assert np.linalg.norm(oMref.translation - oMgoal.translation) < 1e-9
+    steps = [np.linalg.norm(position(b) - position(a)) for a, b in zip(refs, refs[1:])]
+    assert max(steps) < 0.01  # 50 Hz at < 0.5 m/s: no jumps
+    assert node.poll() is None
+
+
+def test_pre_emption_over_ros_keeps_the_reference_continuous(processes, peer, lirmm):
+    _, refs = start_node(processes, peer)
+    pub = peer.node.create_publisher(PoseStamped, '/hct_rov/goal_pose', 10)
+    assert peer.spin_until(lambda: pub.get_subscription_count() > 0, timeout=20)
+
+    def send(goal):
+        msg = PoseStamped()
+        msg.header.frame_id = 'pool'
+        se3_to_pose_msg(pose_to_se3(goal), msg.pose)
+        pub.publish(msg)
+
+    send([1.6, 2.211, 0.2, 0.0, 0.0, -0.322645])
+    peer.spin_for(3.0)
+    refs.clear()
+    send([1.2, 2.6, 0.8, 0.0, 0.0, 0.5])  # mid-move
+    peer.spin_for(3.0)
+    vel = np.array([[r.twist.linear.x, r.twist.linear.y, r.twist.linear.z] for r in refs])
+    assert len(vel) > 100
+    dv = np.max(np.linalg.norm(np.diff(vel, axis=0), axis=1))
+    assert dv < 2e-3  # 50 Hz at <= 0.05 m/s^2 is 1e-3 m/s per tick: continuous
+    assert np.max(np.linalg.norm(vel, axis=1)) > 0.01  # it is moving
+
+
+def test_bad_goals_are_rejected_with_the_reason(processes, peer, lirmm):
+    node, refs = start_node(processes, peer)
+    diagnostics: list[DiagnosticArray] = []
+    peer.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 50)
+    bad = processes.python('-m', 'hct_rov_control.cli', 'goal', '5', '2', '0.5', '0', '0', '0',
+                           '--wait', '--timeout', '30')
+    assert peer.spin_until(lambda: bad.poll() is not None, timeout=40)
+    _, err = bad.communicate()
+    assert bad.returncode == 1
+    assert 'x: outside the workspace box' in err
+    pub = peer.node.create_publisher(PoseStamped, '/hct_rov/goal_pose', 10)
+    assert peer.spin_until(lambda: pub.get_subscription_count() > 0, timeout=20)
+    msg = PoseStamped()
+    msg.header.frame_id = 'map'
+    msg.pose.position.z = 0.5
+    msg.pose.orientation.w = 1.0
+    pub.publish(msg)
+    assert peer.spin_until(lambda: any('frame_id' in s.message for d in diagnostics
+                                       for s in d.status), timeout=10)
+    msg.header.frame_id = 'pool'
+    msg.pose.position.x = math.nan
+    pub.publish(msg)
+    assert peer.spin_until(lambda: any('must be finite' in s.message for d in diagnostics
+                                       for s in d.status), timeout=10)
+    # Nothing moved: still holding home.
+    peer.spin_for(0.3)
+    np.testing.assert_allclose(position(refs[-1]), lirmm.home[:3], atol=1e-9)
+    assert node.poll() is None
+
+
+def test_mission_file_emits_the_payload_event(processes, peer, tmp_path):
+    mission = tmp_path / 'short.yaml'
+    mission.write_text('payload_kg: 15.0\nsteps:\n'
+                       '  - {goto: [1.6, 2.211, 0.9, 0.0, 0.0, -0.322645], duration: 1.0}\n'
+                       '  - {event: attach_payload}\n  - {goto: home, duration: 1.0}\n')
+    from std_msgs.msg import Float64
+    payloads: list[Float64] = []
+    peer.node.create_subscription(Float64, '/hct_rov/payload', payloads.append, 10)
+    _, refs = start_node(processes, peer, '-p', f'mission_file:={mission}')
+    assert peer.spin_until(lambda: any(p.data == 15.0 for p in payloads), timeout=10)
+    assert peer.spin_until(lambda: refs[-1].holding and refs[-1].segment == 1, timeout=10)
+
+
+def test_plan_cli_json_schema_and_rejection():
+    env = None
+    proc = cli(env, 'plan', '--from', '1.6', '2.211', '1', '0', '0', '-0.322645', '--to', '1.6',
+               '2.211', '0', '0', '0', '-0.322645', '--duration', '40', '--rate', '2', '--json')
+    assert proc.returncode == 0, proc.stderr
+    import json
+    plan = json.loads(proc.stdout)
+    assert plan['duration'] == 40.0
+    assert len(plan['t']) == len(plan['pose']) == len(plan['twist']) == len(plan['accel']) == 81
+    assert plan['pose'][-1][2] == 0.0 and plan['twist'][-1] == [0.0] * 6
+    assert max(abs(v[2]) for v in plan['twist']) == 1.0 / 40 * 15 / 8
+    bad = cli(env, 'plan', '--from', '1.6', '2.211', '1', '0', '0', '0', '--to', '1.6', '2.211',
+              '-3', '0', '0', '0', '--json')
+    assert bad.returncode == 2
+    assert bad.stderr.strip() == ('hct-rov plan: error: --to: z: outside the workspace box '
+                                  '[0, 1.5] m (got -3.0)')
