@@ -92,3 +92,48 @@
     mission:
       # Home pose [X, Y, Z, roll, pitch, yaw] in `pool` [m, rad] (paper, section 3.1).
       home: [1.6, 2.211, 1.0, 0.0, 0.0, -0.322645]
+      # A scenario succeeds when the vehicle gets this close to the goal and home [m].
+      tolerance: 0.05
+
+    control:
+      # PD on the SE(3) pose error, acceleration gains per world axis [x y z rx ry rz]:
+      # critically damped at 3 rad/s.  # assumed
+      kp: [9.0, 9.0, 9.0, 9.0, 9.0, 9.0]     # [1/s^2]
+      kd: [6.0, 6.0, 6.0, 6.0, 6.0, 6.0]     # [1/s]
+
+    allocation:
+      cable_weight: 1.0        # H diagonal per cable
+      thruster_weight: 100.0   # H diagonal per thruster: the cables carry the load
+      slack_weight: 1.0e+8      # rho: price of wrench error
+      slack_weight_best_effort: 1.0e+5
+      smoothing_weight: 0.0    # lambda: pull toward the previous solution
+      wrench_tolerance: 1.0e-3 # [N, N m]
+
+    sim:
+      dt: 0.001                # plant step [s] (1 kHz)
+      control_rate: 100.0      # in-process control loop [Hz]
+      settle_time: 5.0         # simulated after the mission [s]
+      # Environment: the paper's simplifications (still water, no disturbance).
+      current: [0.0, 0.0, 0.0]                          # [m/s], world
+      disturbance: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]       # [N, N m], world
+      wave_amplitude: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]    # [N, N m]
+      wave_period: 4.0                                  # [s]
+      floor_z: -0.5            # stiff floor for the body origin [m]  # assumed
+      # Actuators.  # assumed (no T200 or winch data in the paper)
+      thruster_time_constant: 0.05   # [s]
+      thruster_deadband: 0.5         # [N]
+      cable_axial_stiffness: 1.2e+6   # EA [N], 4 mm Dyneema-like
+      cable_damping_ratio: 0.02
+      winch_bandwidth: 20.0          # tension/length loop [Hz]
+      winch_max_speed: 0.5           # [m/s]
+      winch_max_acceleration: 2.0    # [m/s^2]
+      winch_slack_margin: 0.2        # [m]
+      noise:  # standard deviations  # assumed
+        encoder_resolution: 1.5e-4   # [m] per count
+        encoder_noise: 1.0e-4        # [m]
+        load_cell_noise: 2.0         # [N], 0.2 % of 1 kN
+        load_cell_bias: 0.0          # [N]
+        imu_angle_noise: 1.75e-3     # [rad], 0.1 deg
+        imu_rate_noise: 2.0e-3       # [rad/s]
+        depth_noise: 2.0e-3          # [m]
+        seed: 1

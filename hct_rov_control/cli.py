@@ -212,6 +212,34 @@ def cmd_goal(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------------------------
+# scenario
+
+
+def cmd_scenario(args: argparse.Namespace) -> int:
+    from hct_rov_control.model import default_config_path, model_from_parameters, read_parameters_file
+    from hct_rov_sim.closed_loop import run_scenario
+    from hct_rov_sim.plots import write_plots
+
+    if not args.offline:
+        raise CliError('only --offline exists so far (the ROS-graph run is issue 7\'s --through-ros)')
+    if not math.isfinite(args.payload) or args.payload < 0:
+        raise CliError(f'--payload: expected a mass in water >= 0 [kg], got {args.payload}')
+    params = read_parameters_file(args.config or default_config_path())
+    model = model_from_parameters(params)
+    mission = args.mission or default_config_path().parent / 'missions' / 'paper.yaml'
+    result = run_scenario(model, params, args.mode, args.payload, mission)
+    out = Path(args.out)
+    result.write(out)
+    plots = write_plots(result.columns, result.rows, out / 'plots',
+                        f'{args.mode.upper()} {args.payload:g} kg')
+    s = result.summary
+    print(json.dumps(s, indent=2))
+    print(f'\nwrote {out / "timeseries.csv"}, {out / "summary.json"} and {len(plots)} plots in '
+          f'{out / "plots"}', file=sys.stderr)
+    return 0 if s['success'] or args.allow_failure else 1
+
+
+# --------------------------------------------------------------------------------------------
 # bench
 
 
@@ -233,14 +261,33 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    """The main job: the paper's HCT-ROV 250 kg scenario (offline until the ROS-graph run lands)."""
+    from hct_rov_control.model import default_config_path, model_from_parameters, read_parameters_file
+    from hct_rov_sim.closed_loop import run_scenario
+    from hct_rov_sim.plots import write_plots
+
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    report = model_report(args.config, None)
-    (out / 'model_at_home.json').write_text(json.dumps(report, indent=2) + '\n')
-    print('HCT-ROV model at the home pose (LIRMM pool):')
-    _print_model(report)
-    print(f'\nwrote {out / "model_at_home.json"}')
-    return 0
+    params = read_parameters_file(args.config or default_config_path())
+    model = model_from_parameters(params)
+    mission = default_config_path().parent / 'missions' / 'paper.yaml'
+    print('HCT-ROV, 250 kg, the paper\'s mission (home -> 1 m deeper in 40 s, grasp, home by '
+          '80 s), in-process loop on the simulated vehicle ...', flush=True)
+    result = run_scenario(model, params, 'hct', 250.0, mission)
+    result.write(out)
+    plots = write_plots(result.columns, result.rows, out / 'plots', 'HCT 250 kg')
+    s = result.summary
+    print(f"success: {s['success']}{'' if s['success'] else ' (' + s['failure_reason'] + ')'}")
+    print(f"position error: {s['rms_position_error_m'] * 1000:.1f} mm RMS, "
+          f"{s['max_position_error_m'] * 1000:.1f} mm max; goal reached at "
+          f"{s['goal_reached_s']:.1f} s, home at {s['home_reached_s']:.1f} s"
+          if s['success'] else '')
+    print(f"peak thrust {s['max_abs_thrust_N']:.1f} N, peak tension {s['max_tension_N']:.0f} N, "
+          f"{s['limit_violations']} limit violations; {s['sim_time_s']:.0f} s simulated in "
+          f"{s['wall_time_s']:.1f} s")
+    print(f'summary:    {out / "summary.json"}')
+    print(f'timeseries: {out / "timeseries.csv"}')
+    print(f'plots:      {", ".join(str(p) for p in plots)}')
+    return 0 if s['success'] else 1
 
 
 # --------------------------------------------------------------------------------------------
@@ -299,6 +346,19 @@ def _configure_goal(p: argparse.ArgumentParser) -> None:
     p.add_argument('--frame-id', dest='frame_id', default='pool', help='goal frame (pool)')
 
 
+def _configure_scenario(p: argparse.ArgumentParser) -> None:
+    _add_config(p)
+    p.add_argument('--mode', choices=('rov', 'hct'), required=True)
+    p.add_argument('--payload', type=finite_float, required=True, metavar='KG',
+                   help='mass in water of the object attached at the goal [kg]')
+    p.add_argument('--mission', type=Path, help='mission file (default: config/missions/paper.yaml)')
+    p.add_argument('--offline', action='store_true',
+                   help='the in-process loop: planner, control law, allocator and plant, no ROS')
+    p.add_argument('--out', required=True, help='output directory')
+    p.add_argument('--allow-failure', action='store_true',
+                   help='exit 0 even when the scenario fails (rov with 250 kg does)')
+
+
 def _configure_bench(p: argparse.ArgumentParser) -> None:
     p.add_argument('target', choices=('allocation',), help='what to benchmark')
     _add_config(p)
@@ -319,9 +379,11 @@ COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
                  _configure_allocate, cmd_allocate),
     'plan': ('sample a quintic plan offline (CSV or JSON)', _configure_plan, cmd_plan),
     'goal': ('send a goal pose to the running graph', _configure_goal, cmd_goal),
+    'scenario': ('fly a mission and write timeseries.csv, summary.json and plots',
+                 _configure_scenario, cmd_scenario),
     'bench': ('benchmarks against the alternatives, measured in the same run',
               _configure_bench, cmd_bench),
-    'demo': ('the main job: the model at home for now; the full mission as it lands',
+    'demo': ('the main job: the paper\'s HCT 250 kg mission, with summary and plots',
              _configure_demo, cmd_demo),
 }
 

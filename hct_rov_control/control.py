@@ -33,7 +33,7 @@ class Gains:
     @staticmethod
     def from_parameters(params: Mapping[str, Any]) -> 'Gains':
         """`control.kp` and `control.kd` (scalars or 6 values); default: critically damped at
-        1.5 rad/s (kp 2.25, kd 3.0)."""
+        3 rad/s (kp 9, kd 6)."""
         def six(name: str, default: float) -> FloatArray:
             value = params.get(name, default)
             arr = np.atleast_1d(np.asarray(value, dtype=float))
@@ -42,7 +42,7 @@ class Gains:
             if arr.size != 6 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
                 raise ModelError(name, value, 'expected a scalar or 6 finite gains >= 0')
             return arr
-        return Gains(kp=six('control.kp', 2.25), kd=six('control.kd', 3.0))
+        return Gains(kp=six('control.kp', 9.0), kd=six('control.kd', 6.0))
 
 
 @dataclass(frozen=True)
@@ -64,8 +64,8 @@ class TrackingError:
 
 def pose_error(oMref: pin.SE3, oMb: pin.SE3) -> FloatArray:
     """[p_ref - p ; log3(R_ref R')] (6,): world-axes translation and rotation vector."""
-    return np.r_[oMref.translation - oMb.translation,
-                 pin.log3(oMref.rotation @ oMb.rotation.T)]
+    return np.concatenate([oMref.translation - oMb.translation,
+                           pin.log3(oMref.rotation @ oMb.rotation.T)])
 
 
 class ControlLaw:

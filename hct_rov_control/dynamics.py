@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from hct_rov_control.kinematics import rotate_wrench
+from hct_rov_control.kinematics import cross3, rotate_wrench
 from hct_rov_control.model import HctRovModel
 
 FloatArray = np.ndarray
@@ -65,14 +65,14 @@ def configuration(oMb: pin.SE3) -> FloatArray:
 
 def local_velocity(R: FloatArray, twist: FloatArray) -> FloatArray:
     """Body-frame twist nu (6,) from a world-axes twist [v; omega]."""
-    return np.r_[R.T @ twist[:3], R.T @ twist[3:]]
+    return np.concatenate([R.T @ twist[:3], R.T @ twist[3:]])
 
 
 def local_acceleration(R: FloatArray, twist: FloatArray, accel: FloatArray) -> FloatArray:
     """Body-frame nu_dot (6,) (pinocchio's spatial acceleration) from world-axes classical
     accelerations: the linear part loses the omega x v term of a rotating frame."""
     nu = local_velocity(R, twist)
-    return np.r_[R.T @ accel[:3] - np.cross(nu[3:], nu[:3]), R.T @ accel[3:]]
+    return np.concatenate([R.T @ accel[:3] - cross3(nu[3:], nu[:3]), R.T @ accel[3:]])
 
 
 class RigidBody:
@@ -89,12 +89,24 @@ class RigidBody:
         self._damping_linear = v.damping_linear
         self._damping_quadratic = v.damping_quadratic
         self._has_damping = bool(np.any(v.damping_linear) or np.any(v.damping_quadratic))
+        self._mass_matrix: FloatArray | None = None
+        self._q0 = pin.neutral(self.pin_model)
+        self._zero = np.zeros(6)
 
-    def mass_matrix(self, q: FloatArray) -> FloatArray:
-        """M (6, 6) in body coordinates, rigid body plus added mass."""
-        M = pin.crba(self.pin_model, self.pin_data, q)
-        M = np.triu(M) + np.triu(M, 1).T
-        return M + self.added_mass
+    def mass_matrix(self, q: FloatArray | None = None) -> FloatArray:
+        """M (6, 6) in body coordinates, rigid body plus added mass.
+
+        For a single free body it does not depend on the configuration q; it is computed once.
+        """
+        if self._mass_matrix is None:
+            M = pin.crba(self.pin_model, self.pin_data, pin.neutral(self.pin_model))
+            self._mass_matrix = np.triu(M) + np.triu(M, 1).T + self.added_mass
+            self._mass_matrix.setflags(write=False)
+        return self._mass_matrix
+
+    def coriolis(self, nu: FloatArray) -> FloatArray:
+        """C_RB(nu) nu (6,) of the rigid body, body coordinates (configuration-free too)."""
+        return pin.rnea(self.pin_model, self.pin_data, self._q0, nu, self._zero)
 
     def body_forces(self, q: FloatArray, nu: FloatArray, nu_dot: FloatArray) -> FloatArray:
         """M nu_dot + C(nu) nu + D(nu) nu in body coordinates (6,)."""
@@ -105,6 +117,15 @@ class RigidBody:
             tau += self.damping(nu)
         return tau
 
+    def hydrodynamics(self, nu_r: FloatArray) -> FloatArray:
+        """C_A(nu_r) nu_r + D(nu_r) nu_r (6,), or zeros without added mass and damping."""
+        out = self._zero
+        if self._has_added_mass:
+            out = out + added_mass_coriolis(self.added_mass, nu_r)
+        if self._has_damping:
+            out = out + self.damping(nu_r)
+        return out
+
     def damping(self, nu: FloatArray) -> FloatArray:
         """D(nu) nu (6,): linear plus quadratic, body axes, opposing the motion."""
         return (self._damping_linear + self._damping_quadratic * np.abs(nu)) * nu
@@ -114,7 +135,7 @@ def added_mass_coriolis(M_A: FloatArray, nu: FloatArray) -> FloatArray:
     """C_A(nu) nu for added mass M_A (Fossen 2011, eq. 6.43): [w x p1; v x p1 + w x p2]."""
     p = M_A @ nu
     v, w = nu[:3], nu[3:]
-    return np.r_[np.cross(w, p[:3]), np.cross(v, p[:3]) + np.cross(w, p[3:])]
+    return np.concatenate([cross3(w, p[:3]), cross3(v, p[:3]) + cross3(w, p[3:])])
 
 
 def hydrostatic_wrench(model: HctRovModel, R: FloatArray) -> FloatArray:
@@ -122,13 +143,14 @@ def hydrostatic_wrench(model: HctRovModel, R: FloatArray) -> FloatArray:
     v = model.vehicle
     weight = -v.mass * model.gravity * _Z
     buoyancy = v.displaced_mass * model.gravity * _Z
-    return np.r_[weight + buoyancy, np.cross(R @ v.com, weight) + np.cross(R @ v.cob, buoyancy)]
+    return np.concatenate([weight + buoyancy,
+                           cross3(R @ v.com, weight) + cross3(R @ v.cob, buoyancy)])
 
 
 def payload_wrench(model: HctRovModel, R: FloatArray, payload: Payload) -> FloatArray:
     """The payload's weight in water acting at the gripper, world axes, about the body origin."""
     force = -payload.mass_in_water * model.gravity * _Z
-    return np.r_[force, np.cross(R @ model.vehicle.gripper, force)]
+    return np.concatenate([force, cross3(R @ model.vehicle.gripper, force)])
 
 
 def required_wrench(body: RigidBody, oMb: pin.SE3, twist: FloatArray, accel: FloatArray,

@@ -55,6 +55,16 @@ class CableGeometry:
     units: FloatArray
 
 
+def cross3(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a x b for 3-vectors, or column-wise for (3, k) arrays.
+
+    np.cross costs ~10 us of argument handling per call; this is the hot-path replacement.
+    """
+    return np.array([a[1] * b[2] - a[2] * b[1],
+                     a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def fill_wrench_matrix(model: HctRovModel, pose: FloatArray, W: FloatArray) -> FloatArray:
     """Write [W_c W_t] (6, m + p) at `pose` into `W` and return the cable lengths [m] (m,).
 
@@ -63,16 +73,18 @@ def fill_wrench_matrix(model: HctRovModel, pose: FloatArray, W: FloatArray) -> F
     read), which is the constant body-axes column rotated, since (R c) x (R v) = R (c x v).
     This is the allocator's hot path: it writes in place and avoids np.cross's overhead.
     """
+    return fill_wrench_matrix_at(model, pose[0:3], rotation(pose[3:6]), W)
+
+
+def fill_wrench_matrix_at(model: HctRovModel, p: FloatArray, R: FloatArray, W: FloatArray) -> FloatArray:
+    """`fill_wrench_matrix` for a position p (3,) and rotation R (3, 3), as the simulator has them."""
     m = model.m
-    R = rotation(pose[3:6])
     lever = R @ model.cables.attachments.T                      # (3, m) R b_i
-    d = model.cables.anchors.T - pose[0:3, None] - lever        # (3, m)
+    d = model.cables.anchors.T - p[:, None] - lever             # (3, m)
     lengths = np.sqrt(np.einsum('ij,ij->j', d, d))
     u = W[0:3, :m]
     np.divide(d, lengths, out=u)
-    W[3, :m] = lever[1] * u[2] - lever[2] * u[1]
-    W[4, :m] = lever[2] * u[0] - lever[0] * u[2]
-    W[5, :m] = lever[0] * u[1] - lever[1] * u[0]
+    W[3:6, :m] = cross3(lever, u)
     body = model.thrusters.body_wrench
     np.matmul(R, body[0:3], out=W[0:3, m:])
     np.matmul(R, body[3:6], out=W[3:6, m:])

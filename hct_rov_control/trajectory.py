@@ -190,8 +190,8 @@ class Segment:
             qa, dqa, _ = self._q(min(tau + h / self.T, 1.0))
             qb, dqb, _ = self._q(max(tau - h / self.T, 0.0))
             alpha = (self._omega(qa[3:], dqa[3:]) - self._omega(qb[3:], dqb[3:])) / (2 * h)
-            twist = np.r_[dq[:3], omega]
-            accel = np.r_[ddq[:3], alpha]
+            twist = np.concatenate([dq[:3], omega])
+            accel = np.concatenate([ddq[:3], alpha])
         else:
             twist = np.zeros(6)
             accel = np.zeros(6)
@@ -327,6 +327,27 @@ class Plan:
 
     segments: list[Segment]
     events: list[Event]
+    #: Time over which an attach or detach transfers the payload's weight [s]: the object leaves
+    #: the floor (or is set down) progressively, not in one control tick.
+    payload_ramp: float = 1.0
+
+    def payload_at(self, t: float) -> float:
+        """Mass in water held at the gripper at time t [s], ramping at each event."""
+        mass = 0.0
+        for event in self.events:
+            if t <= event.t:
+                break
+            target = event.mass_in_water if event.kind == 'attach_payload' else 0.0
+            fraction = min(1.0, (t - event.t) / self.payload_ramp) if self.payload_ramp > 0 else 1.0
+            mass = mass + (target - mass) * fraction
+        return mass
+
+    def shifted(self, t0: float) -> 'Plan':
+        """The same plan starting at time t0 [s] instead of 0 (a node's clock)."""
+        for seg in self.segments:
+            seg.t0 += t0
+        return Plan(self.segments, [Event(e.t + t0, e.kind, e.mass_in_water) for e in self.events],
+                    self.payload_ramp)
 
     @property
     def duration(self) -> float:
@@ -353,7 +374,7 @@ def load_mission(path: str | Path, model: HctRovModel, limits: Limits,
     Steps, in order: ``{goto: POSE|home, duration: S}`` or ``{goto: ..., until: T}`` (arrive at
     absolute time T) or ``{goto: ...}`` (the shortest duration); ``{dwell: S}``;
     ``{event: attach_payload}`` or ``{event: detach_payload}``. `payload_kg` overrides the file's
-    ``payload_kg``.
+    ``payload_kg``; ``payload_ramp_s`` (default 1 s) is how long an attach or detach takes.
 
     Raises:
         ModelError: naming the step and field that is wrong.
@@ -367,6 +388,10 @@ def load_mission(path: str | Path, model: HctRovModel, limits: Limits,
     if not isinstance(doc, Mapping) or not isinstance(doc.get('steps'), list):
         raise ModelError('mission.steps', None, f'{path}: expected a mapping with a "steps" list')
     mass = doc.get('payload_kg', 0.0) if payload_kg is None else payload_kg
+    ramp = doc.get('payload_ramp_s', 1.0)
+    if isinstance(ramp, bool) or not isinstance(ramp, (int, float)) or not math.isfinite(ramp) \
+            or ramp < 0:
+        raise ModelError('mission.payload_ramp_s', ramp, 'expected a time >= 0 [s]')
     if isinstance(mass, bool) or not isinstance(mass, (int, float)) or not math.isfinite(mass) \
             or mass < 0:
         raise ModelError('mission.payload_kg', mass, 'expected a mass in water >= 0 [kg]')
@@ -408,4 +433,4 @@ def load_mission(path: str | Path, model: HctRovModel, limits: Limits,
             raise ModelError(where, dict(step), 'expected a goto, dwell or event step')
     if not segments:
         raise ModelError('mission.steps', doc['steps'], 'the mission has no goto step')
-    return Plan(segments, events)
+    return Plan(segments, events, float(ramp))

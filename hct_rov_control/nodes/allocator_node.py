@@ -57,6 +57,7 @@ class AllocatorNode(Node):
         declare(self, 'disabled_actuators', [''], 'Cable or thruster names to leave out of the '
                 'allocation (a failed thruster, a broken cable); [""] for none.')
         defaults = AllocationSettings.from_parameters(self.model, {})
+        gains = Gains.from_parameters({})
         for name, default, text in (
                 ('allocation.cable_weight', 1.0, 'H weight of each cable (scalar or one per cable).'),
                 ('allocation.thruster_weight', 100.0, 'H weight of each thruster (scalar or one per thruster).'),
@@ -67,8 +68,8 @@ class AllocatorNode(Node):
                  'lambda, pull toward the previous solution (0: off).'),
                 ('allocation.wrench_tolerance', defaults.wrench_tolerance,
                  'Largest wrench error component counted as achieved [N, N m].'),
-                ('control.kp', [2.25] * 6, 'Pose gains per world axis [1/s^2].'),
-                ('control.kd', [3.0] * 6, 'Velocity gains per world axis [1/s].')):
+                ('control.kp', gains.kp.tolist(), 'Pose gains per world axis [1/s^2].'),
+                ('control.kd', gains.kd.tolist(), 'Velocity gains per world axis [1/s].')):
             declare(self, name, default, text, dynamic_typing=True)
         self.allocator = Allocator(self.model)
         self.law = ControlLaw(self.model)

@@ -119,10 +119,7 @@ class TrajectoryNode(Node):
             plan = load_mission(mission, self.model, self.limits,
                                 override if override >= 0 else None)
             start = self._now()
-            for seg in plan.segments:
-                seg.t0 += start
-            plan.events = [type(e)(e.t + start, e.kind, e.mass_in_water) for e in plan.events]
-            self._install(plan)
+            self._install(plan.shifted(start))
             self.get_logger().info(f'flying mission {mission}: {plan.duration - start:.1f} s, '
                                    f'{len(plan.events)} events')
 
@@ -244,11 +241,14 @@ class TrajectoryNode(Node):
             sp = self.plan.sample(now)
             due = [e for e in self.plan.events[self._events_done:] if e.t <= now]
             self._events_done += len(due)
+            mass = self.plan.payload_at(now) if self.plan.events else None
         for event in due:
-            mass = event.mass_in_water if event.kind == 'attach_payload' else 0.0
+            self.get_logger().info(f'mission event {event.kind} ({event.mass_in_water:g} kg in '
+                                   f'water, over {self.plan.payload_ramp:g} s)')
+        if mass is not None and mass != self.payload.mass_in_water:
+            # The mission's payload profile, ramps included, is the one everyone follows.
             self.payload = Payload(mass_in_water=mass)
             self.pub_payload.publish(Float64(data=mass))
-            self.get_logger().info(f'mission event {event.kind}: payload {mass:g} kg in water')
         msg = TrajectorySetpoint(progress=float(sp.progress), segment=int(sp.segment),
                                  holding=bool(sp.holding))
         msg.header.stamp = self.get_clock().now().to_msg()

@@ -1,0 +1,189 @@
+"""Actuator models behind the mock hardware: T200 thrusters and cable winches.
+
+Numbers the paper does not give are ours and marked assumed in config/lirmm_pool.yaml
+(`sim.*`): the T200's lag and deadband, the winches' bandwidth, speed and acceleration limits,
+and the cables' axial stiffness EA.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hct_rov_control.exceptions import ModelError
+from hct_rov_control.model import HctRovModel
+
+FloatArray = np.ndarray
+
+MODE_TENSION, MODE_LENGTH, MODE_HOLD, MODE_SLACK = 0, 1, 2, 3  # as hct_rov_msgs/WinchCommand
+
+
+def _positive(params: Mapping[str, Any], name: str, default: float, allow_zero: bool = False) -> float:
+    value = params.get(name, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or value < 0 or (value == 0 and not allow_zero):
+        raise ModelError(name, value, 'expected a finite number ' + ('>= 0' if allow_zero else '> 0'))
+    return float(value)
+
+
+@dataclass(frozen=True)
+class ThrusterSettings:
+    time_constant: float = 0.05   #: first-order lag [s]
+    deadband: float = 0.5         #: |command| below this gives no thrust [N]
+
+    @staticmethod
+    def from_parameters(params: Mapping[str, Any]) -> 'ThrusterSettings':
+        return ThrusterSettings(_positive(params, 'sim.thruster_time_constant', 0.05),
+                                _positive(params, 'sim.thruster_deadband', 0.5, allow_zero=True))
+
+
+class Thrusters:
+    """p T200s: deadband, saturation at force_min..force_max, first-order lag, stuck-at-zero."""
+
+    def __init__(self, model: HctRovModel, settings: ThrusterSettings | None = None) -> None:
+        self.model = model
+        self.settings = settings or ThrusterSettings()
+        self.force = np.zeros(model.p)
+        self.command = np.zeros(model.p)
+        self.failed = np.zeros(model.p, dtype=bool)
+
+    def set_command(self, forces: FloatArray) -> None:
+        f = np.asarray(forces, dtype=float)
+        f = np.where(np.isfinite(f), f, 0.0)  # a NaN command is no thrust, never NaN thrust
+        f = np.where(np.abs(f) < self.settings.deadband, 0.0, f)
+        self.command = np.clip(f, self.model.thrusters.force_min, self.model.thrusters.force_max)
+
+    def fail(self, index: int) -> None:
+        """Thruster `index` (0-based) stops for good."""
+        self.failed[index] = True
+
+    def step(self, dt: float) -> FloatArray:
+        alpha = 1.0 - math.exp(-dt / self.settings.time_constant)
+        self.force += alpha * (self.command - self.force)
+        self.force[self.failed] = 0.0
+        return self.force
+
+
+@dataclass(frozen=True)
+class WinchSettings:
+    axial_stiffness: float = 1.2e6   #: EA of the cable [N] (4 mm Dyneema-like)
+    damping_ratio: float = 0.02      #: cable damping as a fraction of critical (per metre) [-]
+    bandwidth: float = 20.0          #: tension/length loop bandwidth [Hz]
+    max_speed: float = 0.5           #: reel speed limit [m/s]
+    max_acceleration: float = 2.0    #: reel acceleration limit [m/s^2]
+    slack_margin: float = 0.2        #: cable paid out beyond the distance in slack mode [m]
+
+    @staticmethod
+    def from_parameters(params: Mapping[str, Any]) -> 'WinchSettings':
+        d = WinchSettings()
+        return WinchSettings(
+            _positive(params, 'sim.cable_axial_stiffness', d.axial_stiffness),
+            _positive(params, 'sim.cable_damping_ratio', d.damping_ratio, allow_zero=True),
+            _positive(params, 'sim.winch_bandwidth', d.bandwidth),
+            _positive(params, 'sim.winch_max_speed', d.max_speed),
+            _positive(params, 'sim.winch_max_acceleration', d.max_acceleration),
+            _positive(params, 'sim.winch_slack_margin', d.slack_margin))
+
+
+class Winches:
+    """m winches, each reeling an elastic cable that can only pull.
+
+    The state of winch i is its paid-out (unstretched) length L_i [m] and reel speed [m/s].
+    The tension is EA (l_i - L_i) / L_i plus a little damping when the cable is stretched
+    (l_i > L_i, l_i the anchor-attachment distance) and exactly zero otherwise: a cable paid
+    out past the geometric distance goes slack. Modes, as in hct_rov_msgs/WinchCommand:
+    tension (track the commanded tension within the bandwidth), length (servo L to the
+    commanded length), hold (lock the drum), slack (keep `slack_margin` of cable paid out beyond
+    the distance, so the cable carries nothing unless the vehicle outruns the reel).
+    """
+
+    def __init__(self, model: HctRovModel, lengths: FloatArray,
+                 settings: WinchSettings | None = None) -> None:
+        self.model = model
+        self.settings = settings or WinchSettings()
+        self.paid_out = np.asarray(lengths, dtype=float).copy()
+        self.speed = np.zeros(model.m)
+        self.mode = np.full(model.m, MODE_HOLD)
+        self.length_cmd = self.paid_out.copy()
+        self.tension_cmd = np.zeros(model.m)
+        self.tension = np.zeros(model.m)
+        self.broken = np.zeros(model.m, dtype=bool)
+        self._geometric_rate = np.zeros(model.m)
+        self._last_geometric: FloatArray | None = None
+        self._masks = None
+
+    def set_command(self, modes, lengths, tensions) -> None:
+        modes = np.asarray(modes, dtype=int)
+        lengths = np.asarray(lengths, dtype=float)
+        tensions = np.asarray(tensions, dtype=float)
+        bad = ~np.isfinite(lengths) | ~np.isfinite(tensions) | ~np.isin(modes, (0, 1, 2, 3))
+        # A malformed entry holds that winch rather than doing something unspecified.
+        self.mode = np.where(bad, MODE_HOLD, modes)
+        self._masks = None
+        self.length_cmd = np.where(bad, self.paid_out, lengths)
+        self.tension_cmd = np.where(bad, 0.0, np.clip(tensions, 0.0, self.model.cables.tension_max))
+
+    def hold(self) -> None:
+        self.mode[:] = MODE_HOLD
+        self._masks = None
+
+    def _mode_masks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        # Modes change at the command rate, the reels step at the plant rate: cache the masks.
+        if self._masks is None:
+            m = self.mode
+            self._masks = (m == MODE_TENSION, m == MODE_LENGTH, m == MODE_SLACK, m == MODE_HOLD)
+        return self._masks
+
+    def break_cable(self, index: int) -> None:
+        self.broken[index] = True
+
+    def compute_tension(self, geometric: FloatArray, dt: float) -> FloatArray:
+        """Tensions [N] for the given anchor-attachment distances [m]."""
+        s = self.settings
+        if self._last_geometric is None:
+            self._last_geometric = geometric.copy()
+        stretch = geometric - self.paid_out
+        self._geometric_rate = (geometric - self._last_geometric) / dt
+        rate = self._geometric_rate - self.speed
+        self._last_geometric = geometric.copy()
+        k = s.axial_stiffness / np.maximum(self.paid_out, 1e-3)
+        # Damping as a fraction of the critical value for the vehicle's mass on this spring.
+        c = 2.0 * s.damping_ratio * np.sqrt(k * self.model.vehicle.mass)
+        tension = np.where(stretch > 0.0, np.maximum(k * stretch + c * rate, 0.0), 0.0)
+        tension[self.broken] = 0.0
+        self.tension = tension
+        return tension
+
+    def step(self, dt: float) -> None:
+        """Advance the reels by dt [s] toward their commands."""
+        s = self.settings
+        wc = 2.0 * math.pi * s.bandwidth
+        tension_mode, length_mode, slack_mode, hold_mode = self._mode_masks()
+        # Tension control, as a torque-controlled drum does it: follow the cable's own motion
+        # (the rate of the anchor-attachment distance) and correct the tension error at the
+        # loop bandwidth (dT/dt = k (dl/dt - dL/dt) = -wc (T - T_cmd)).
+        k = s.axial_stiffness / np.maximum(self.paid_out, 1e-3)
+        wanted = np.where(tension_mode,
+                          self._geometric_rate + (self.tension - self.tension_cmd) * wc / k,
+                          np.where(length_mode, wc * (self.length_cmd - self.paid_out),
+                                   np.where(slack_mode, self._geometric_rate + wc * (
+                                       self._last_geometric + s.slack_margin - self.paid_out)
+                                       if self._last_geometric is not None else s.max_speed,
+                                       0.0)))
+        wanted = np.minimum(np.maximum(wanted, -s.max_speed), s.max_speed)
+        step = s.max_acceleration * dt
+        speed = self.speed + np.minimum(np.maximum(wanted - self.speed, -step), step)
+        speed[hold_mode] = 0.0
+        self.speed = speed
+        self.paid_out = np.maximum(self.paid_out + speed * dt, 0.01)
+
+    @staticmethod
+    def initial_lengths(geometric: FloatArray, tensions: FloatArray,
+                        settings: WinchSettings) -> FloatArray:
+        """Paid-out lengths that give `tensions` at the distances `geometric`."""
+        # T = EA (l - L) / L  =>  L = l EA / (EA + T)
+        return geometric * settings.axial_stiffness / (settings.axial_stiffness + tensions)

@@ -1,0 +1,219 @@
+"""The in-process closed loop: planner, control law, allocator and plant, without ROS.
+
+Deterministic (seeded sensors, fixed steps) and much faster than real time. The control loop
+runs at `control_rate` on the true state; the forward-kinetostatics estimator joins it when it
+lands (issue 6). Returns the time series of everything and the scenario summary.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hct_rov_control.allocation import AllocationSettings, Allocator, Mode, Status
+from hct_rov_control.control import ControlLaw, Gains
+from hct_rov_control.dynamics import Payload
+from hct_rov_control.exceptions import ModelError
+from hct_rov_control.kinematics import fill_wrench_matrix, fill_wrench_matrix_at
+from hct_rov_control.model import HctRovModel
+from hct_rov_control.trajectory import Limits, Plan, load_mission
+from hct_rov_sim.actuators import (MODE_SLACK, MODE_TENSION, ThrusterSettings, Thrusters,
+                                   Winches, WinchSettings)
+from hct_rov_sim.plant import Environment, Plant
+
+FloatArray = np.ndarray
+
+STATUS_CODE = {Status.OK: 0, Status.SATURATED: 1, Status.INFEASIBLE_BEST_EFFORT: 2}
+
+
+@dataclass(frozen=True)
+class ScenarioSettings:
+    dt: float = 1e-3                  #: plant step [s]
+    control_rate: float = 100.0       #: control and allocation rate [Hz]
+    settle_time: float = 5.0          #: simulated time after the mission's end [s]
+    tolerance: float = 0.05           #: position tolerance of success [m]
+
+    @staticmethod
+    def from_parameters(params: Mapping[str, Any]) -> 'ScenarioSettings':
+        d = ScenarioSettings()
+        out = {}
+        for name, key in (('dt', 'sim.dt'), ('control_rate', 'sim.control_rate'),
+                          ('settle_time', 'sim.settle_time'), ('tolerance', 'mission.tolerance')):
+            value = params.get(key, getattr(d, name))
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not math.isfinite(value) or value <= 0:
+                raise ModelError(key, value, 'expected a finite number > 0')
+            out[name] = float(value)
+        return ScenarioSettings(**out)
+
+
+@dataclass
+class ScenarioResult:
+    columns: list[str]
+    rows: np.ndarray          #: (samples, columns) at the control rate
+    summary: dict[str, Any]
+
+    def column(self, name: str) -> np.ndarray:
+        return self.rows[:, self.columns.index(name)]
+
+    def write(self, out: Path) -> None:
+        import json
+        out.mkdir(parents=True, exist_ok=True)
+        with (out / 'timeseries.csv').open('w', newline='') as f:
+            writer = csv.writer(f)
+            writer.writerow(self.columns)
+            writer.writerows(np.round(self.rows, 9).tolist())
+        (out / 'summary.json').write_text(json.dumps(self.summary, indent=2) + '\n')
+
+
+def _columns(model: HctRovModel) -> list[str]:
+    axes = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
+    rates = ('vx', 'vy', 'vz', 'wx', 'wy', 'wz')
+    cols = ['t']
+    cols += [f'ref_{a}' for a in axes] + [f'true_{a}' for a in axes]
+    cols += [f'ref_{a}' for a in rates] + [f'true_{a}' for a in rates]
+    cols += [f'ref_a{a}' for a in ('x', 'y', 'z')] + [f'ref_alpha_{a}' for a in ('x', 'y', 'z')]
+    cols += [f'wrench_{a}' for a in ('fx', 'fy', 'fz', 'mx', 'my', 'mz')]
+    cols += [f'tension_cmd_{n}' for n in model.cables.names]
+    cols += [f'tension_{n}' for n in model.cables.names]
+    cols += [f'thrust_cmd_{n}' for n in model.thrusters.names]
+    cols += [f'thrust_{n}' for n in model.thrusters.names]
+    cols += ['payload_kg', 'allocation_status', 'position_error']
+    return cols
+
+
+def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, payload_kg: float,
+                 mission: str | Path) -> ScenarioResult:
+    """Fly `mission` in `mode` ("hct" or "rov") with `payload_kg` attached at its event."""
+    if mode not in ('hct', 'rov'):
+        raise ModelError('mode', mode, 'expected "hct" or "rov"')
+    if not (math.isfinite(payload_kg) and payload_kg >= 0):
+        raise ModelError('payload', payload_kg, 'expected a mass in water >= 0 [kg]')
+    wall0 = time.perf_counter()
+    settings = ScenarioSettings.from_parameters(params)
+    plan: Plan = load_mission(mission, model, Limits.from_parameters(params), payload_kg)
+    allocator = Allocator(model, AllocationSettings.from_parameters(model, params), Mode(mode))
+    law = ControlLaw(model, Gains.from_parameters(params))
+    plant = Plant(model, Environment.from_parameters(params), plan.sample(0.0).pose)
+    thrusters = Thrusters(model, ThrusterSettings.from_parameters(params))
+    winch_settings = WinchSettings.from_parameters(params)
+    W = np.empty((6, model.m + model.p))
+    geometric = fill_wrench_matrix(model, plant.pose, W)
+    first = allocator.solve(plant.pose, law.wrench(plant.oMb, np.zeros(6), plant.oMb,
+                                                   np.zeros(6), np.zeros(6))[0])
+    if mode == 'hct':  # start pre-tensioned at the first allocation, as after homing
+        start_lengths = Winches.initial_lengths(geometric, first.tensions, winch_settings)
+    else:
+        start_lengths = geometric + 0.05
+    winches = Winches(model, start_lengths, winch_settings)
+
+    steps_per_tick = max(1, int(round(1.0 / (settings.control_rate * settings.dt))))
+    end = plan.duration + settings.settle_time
+    n_ticks = int(end * settings.control_rate) + 1
+    columns = _columns(model)
+    rows = np.zeros((n_ticks, len(columns)))
+    violations = 0
+    worst_missing = 0.0
+    first_infeasible = None
+    lo_f, hi_f = model.thrusters.force_min, model.thrusters.force_max
+    for tick in range(n_ticks):
+        t = tick * steps_per_tick * settings.dt
+        mass = plan.payload_at(t)
+        if mass != plant.payload.mass_in_water:
+            payload = Payload(mass_in_water=mass)
+            plant.set_payload(payload)
+            law.set_payload(payload)
+        ref = plan.sample(t)
+        twist = plant.twist_world
+        wrench, error = law.wrench(plant.oMb, twist, ref.oMb, ref.twist, ref.accel)
+        result = allocator.solve(plant.pose, wrench)
+        if result.status is Status.INFEASIBLE_BEST_EFFORT:
+            missing = float(np.max(np.abs(result.wrench_error)))
+            worst_missing = max(worst_missing, missing)
+            if first_infeasible is None:
+                first_infeasible = t
+        thrusters.set_command(result.thrusts)
+        if mode == 'hct':
+            modes = [MODE_SLACK if n in result.disabled else MODE_TENSION
+                     for n in model.cables.names]
+        else:
+            modes = [MODE_SLACK] * model.m
+        winches.set_command(modes, result.cable_lengths, result.tensions)
+        violations += int(np.sum(result.thrusts < lo_f - 1e-9) + np.sum(result.thrusts > hi_f + 1e-9)
+                          + np.sum(result.tensions > model.cables.tension_max + 1e-9)
+                          + np.sum(result.tensions < -1e-9)
+                          + (0 if np.isfinite(result.thrusts).all() and
+                             np.isfinite(result.tensions).all() else 1))
+        rows[tick] = np.concatenate([
+            (t,), ref.pose, plant.pose, ref.twist, twist, ref.accel, wrench, result.tensions,
+            winches.tension, result.thrusts, thrusters.force,
+            (plant.payload.mass_in_water, STATUS_CODE[result.status], error.position_norm)])
+        for _ in range(steps_per_tick):
+            geometric = fill_wrench_matrix_at(model, plant.oMb.translation, plant.oMb.rotation, W)
+            tension = winches.compute_tension(geometric, settings.dt)
+            force = thrusters.step(settings.dt)
+            plant.step(settings.dt, W[:, :model.m] @ tension + W[:, model.m:] @ force)
+            winches.step(settings.dt)
+        if not np.all(np.isfinite(plant.pose)):
+            raise ModelError('sim.dt', settings.dt, f'the simulation diverged at t = {t:.3f} s')
+    summary = _summary(model, plan, mode, payload_kg, columns, rows, settings, violations,
+                       worst_missing, first_infeasible, plant.t, time.perf_counter() - wall0)
+    return ScenarioResult(columns, rows, summary)
+
+
+def _summary(model, plan, mode, payload_kg, columns, rows, settings, violations, worst_missing,
+             first_infeasible, sim_time, wall_time) -> dict[str, Any]:
+    c = {name: k for k, name in enumerate(columns)}
+    t = rows[:, c['t']]
+    true_p = rows[:, [c['true_x'], c['true_y'], c['true_z']]]
+    err = rows[:, c['position_error']]
+    goal = plan.segments[0].end[:3]
+    home = plan.segments[-1].end[:3]
+    attach_t = next((e.t for e in plan.events if e.kind == 'attach_payload'), 0.0)
+    tol = settings.tolerance
+    near_goal = np.flatnonzero(np.linalg.norm(true_p - goal, axis=1) <= tol)
+    after = t >= attach_t
+    near_home = np.flatnonzero(after & (np.linalg.norm(true_p - home, axis=1) <= tol) &
+                               (t >= plan.segments[-1].t0 + 1e-9))
+    goal_reached = float(t[near_goal[0]]) if near_goal.size else None
+    home_reached = float(t[near_home[0]]) if near_home.size else None
+    final_gap = float(np.linalg.norm(true_p[-1] - home))
+    thrust_cols = [c[f'thrust_cmd_{n}'] for n in model.thrusters.names]
+    tension_cols = [c[f'tension_{n}'] for n in model.cables.names]
+    status = rows[:, c['allocation_status']]
+    success = bool(goal_reached is not None and home_reached is not None and final_gap <= tol
+                   and violations == 0 and float(np.max(err)) <= tol)
+    reason = ''
+    if not success:
+        parts = []
+        if first_infeasible is not None:
+            parts.append(f'thrusters saturated, cannot lift: from t = {first_infeasible:.1f} s '
+                         f'the actuators miss up to {worst_missing:.0f} N of the wanted wrench')
+        if goal_reached is None:
+            parts.append(f'never within {tol:g} m of the goal')
+        if home_reached is None or final_gap > tol:
+            parts.append(f'ends {final_gap:.3f} m from home')
+        if float(np.max(err)) > tol:
+            parts.append(f'tracking error up to {float(np.max(err)):.3f} m')
+        if violations:
+            parts.append(f'{violations} actuator limit violations')
+        reason = '; '.join(parts)
+    return {
+        'mode': mode, 'payload_kg': payload_kg, 'success': success, 'failure_reason': reason,
+        'max_abs_thrust_N': float(np.max(np.abs(rows[:, thrust_cols]))),
+        'max_tension_N': float(np.max(rows[:, tension_cols])) if tension_cols else 0.0,
+        'rms_position_error_m': float(np.sqrt(np.mean(err**2))),
+        'max_position_error_m': float(np.max(err)),
+        'goal_reached_s': goal_reached, 'home_reached_s': home_reached,
+        'saturation_fraction': float(np.mean(status > 0)),
+        'limit_violations': int(violations),
+        'sim_time_s': float(sim_time), 'wall_time_s': float(wall_time),
+        'estimator': 'ground_truth',
+    }

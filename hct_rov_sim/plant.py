@@ -1,0 +1,169 @@
+"""The vehicle's rigid-body dynamics (paper eq. 1) integrated on SE(3) with pinocchio.
+
+    M nu_r_dot + C(nu_r) nu_r + D(nu_r) nu_r + g(gamma) = tau_a + tau_ext
+
+M is the free-flyer's rigid-body inertia (Table 1, plus the payload's inertial mass at the
+gripper) plus the 6x6 added mass; nu is the body-frame twist, nu_r = nu - (water current in
+body axes). tau_ext holds the payload's weight in water, a configurable disturbance (constant
+plus sinusoidal waves) and a stiff contact with the pool floor. The defaults are the paper's
+simplifications: neutral buoyancy, no damping, no added mass, no current.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from hct_rov_control.dynamics import (NO_PAYLOAD, Payload, RigidBody, configuration,
+                                      hydrostatic_wrench, payload_wrench)
+from hct_rov_control.exceptions import ModelError
+from hct_rov_control.kinematics import pose_to_se3, rotate_wrench, se3_to_pose
+from hct_rov_control.model import HctRovModel
+
+FloatArray = np.ndarray
+_NO_WRENCH = np.zeros(6)
+_NO_WRENCH.setflags(write=False)
+
+
+@dataclass(frozen=True)
+class Environment:
+    """What the water and the pool do to the vehicle.
+
+    Attributes:
+        current: water velocity in the world frame [m/s] (3,).
+        disturbance: constant external wrench, world axes about the body origin [N, N m] (6,).
+        wave_amplitude: amplitude of a sinusoidal wrench, world axes [N, N m] (6,).
+        wave_period: its period [s].
+        floor_z: height of the stiff floor contact for the body origin [m].
+        floor_stiffness: [N/m]; floor_damping: [N s/m].
+    """
+
+    current: FloatArray = field(default_factory=lambda: np.zeros(3))
+    disturbance: FloatArray = field(default_factory=lambda: np.zeros(6))
+    wave_amplitude: FloatArray = field(default_factory=lambda: np.zeros(6))
+    wave_period: float = 4.0
+    floor_z: float = -0.5
+    floor_stiffness: float = 2e5
+    floor_damping: float = 5e3
+
+    @staticmethod
+    def from_parameters(params: Mapping[str, Any]) -> 'Environment':
+        d = Environment()
+
+        def vec(name: str, default: FloatArray) -> FloatArray:
+            value = params.get(name, default)
+            arr = np.asarray(value, dtype=float) if isinstance(value, (list, tuple, np.ndarray)) \
+                else None
+            if arr is None or arr.shape != default.shape or not np.all(np.isfinite(arr)):
+                raise ModelError(name, value, f'expected {default.size} finite numbers')
+            return arr
+
+        def num(name: str, default: float, positive: bool = False) -> float:
+            value = params.get(name, default)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not math.isfinite(value) or (positive and value <= 0):
+                raise ModelError(name, value, 'expected a finite number' + (' > 0' if positive else ''))
+            return float(value)
+
+        return Environment(
+            current=vec('sim.current', d.current),
+            disturbance=vec('sim.disturbance', d.disturbance),
+            wave_amplitude=vec('sim.wave_amplitude', d.wave_amplitude),
+            wave_period=num('sim.wave_period', d.wave_period, positive=True),
+            floor_z=num('sim.floor_z', d.floor_z),
+            floor_stiffness=num('sim.floor_stiffness', d.floor_stiffness, positive=True),
+            floor_damping=num('sim.floor_damping', d.floor_damping))
+
+    def external_wrench(self, t: float) -> FloatArray:
+        """Disturbance plus waves at time t [s] (world axes, about the body origin)."""
+        if not self.wave_amplitude.any():
+            return self.disturbance
+        return self.disturbance + self.wave_amplitude * math.sin(2 * math.pi * t / self.wave_period)
+
+
+class Plant:
+    """State and integration of the vehicle.
+
+    Attributes:
+        oMb: body placement (pinocchio SE3).
+        nu: body-frame twist [v; omega] [m/s, rad/s].
+        t: simulated time [s].
+    """
+
+    def __init__(self, model: HctRovModel, environment: Environment | None = None,
+                 pose: FloatArray | None = None) -> None:
+        self.model = model
+        self.env = environment or Environment()
+        self.set_payload(NO_PAYLOAD)
+        self.oMb = pose_to_se3(model.home if pose is None else pose)
+        self.nu = np.zeros(6)
+        self.t = 0.0
+        self.nu_dot = np.zeros(6)
+
+    body: RigidBody
+
+    @property
+    def payload(self) -> Payload:
+        return self.body.payload
+
+    def set_payload(self, payload: Payload) -> None:
+        """Attach (or detach, with `Payload()`) an object at the gripper."""
+        self.body = RigidBody(self.model, payload)
+        self._M_inv = np.linalg.inv(self.body.mass_matrix())
+
+    @property
+    def pose(self) -> FloatArray:
+        return se3_to_pose(self.oMb)
+
+    @property
+    def twist_world(self) -> FloatArray:
+        """[v; omega] of the body origin in world axes."""
+        R = self.oMb.rotation
+        return rotate_wrench(R, self.nu)  # the same re-expression as for a wrench
+
+    def energy(self) -> float:
+        """Kinetic (rigid body plus added mass) plus potential (weight minus buoyancy) [J]."""
+        q = configuration(self.oMb)
+        M = self.body.mass_matrix(q)
+        v = self.model.vehicle
+        com = self.oMb.act(v.com)
+        cob = self.oMb.act(v.cob)
+        g = self.model.gravity
+        potential = g * (v.mass * com[2] - v.displaced_mass * cob[2] +
+                         self.payload.mass_in_water * self.oMb.act(v.gripper)[2])
+        return 0.5 * float(self.nu @ M @ self.nu) + potential
+
+    def floor_wrench(self) -> FloatArray:
+        """Unilateral stiff contact keeping the body origin above `floor_z`."""
+        depth = self.env.floor_z - self.oMb.translation[2]
+        if depth <= 0.0:
+            return _NO_WRENCH
+        vz = self.twist_world[2]
+        force = max(0.0, self.env.floor_stiffness * depth - self.env.floor_damping * vz)
+        return np.r_[0.0, 0.0, force, 0.0, 0.0, 0.0]
+
+    def step(self, dt: float, actuator_wrench: FloatArray) -> None:
+        """Advance by dt [s] under the actuators' wrench (world axes, about the body origin).
+
+        Semi-implicit Euler on the Lie group: nu_{k+1} = nu_k + dt nu_dot(q_k, nu_k), then
+        q_{k+1} = integrate(q_k, dt nu_{k+1}) with `pin.integrate`.
+        """
+        R = self.oMb.rotation
+        external = hydrostatic_wrench(self.model, R) + \
+            payload_wrench(self.model, R, self.payload) + \
+            self.env.external_wrench(self.t) + self.floor_wrench() + actuator_wrench
+        tau = rotate_wrench(R.T, external)
+        body = self.body
+        # Hydrodynamic terms act on the velocity relative to the water.
+        nu_r = self.nu.copy()
+        nu_r[:3] -= R.T @ self.env.current
+        self.nu_dot = self._M_inv @ (tau - body.coriolis(self.nu) - body.hydrodynamics(nu_r))
+        self.nu = self.nu + dt * self.nu_dot
+        q_next = pin.integrate(body.pin_model, configuration(self.oMb), self.nu * dt)
+        self.oMb = pin.XYZQUATToSE3(q_next)
+        self.t += dt

@@ -1,0 +1,88 @@
+"""Sensor models: winch encoders, load cells, IMU, depth. Seeded, so runs repeat.
+
+Noise figures (standard deviations) come from `sim.noise.*`; the defaults are ours, chosen for
+the hardware class (marked assumed in config/lirmm_pool.yaml): a 4096-count encoder on a
+0.1 m drum (0.15 mm per count), a 1 kN load cell at 0.2 % of full scale, a MEMS AHRS at 0.1
+degree and a Bar30-class depth sensor at 2 mm.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from hct_rov_control.exceptions import ModelError
+
+FloatArray = np.ndarray
+
+
+@dataclass(frozen=True)
+class NoiseSettings:
+    encoder_resolution: float = 1.5e-4   #: [m] per count
+    encoder_noise: float = 1e-4          #: [m]
+    load_cell_noise: float = 2.0         #: [N]
+    load_cell_bias: float = 0.0          #: [N], the same on every cell
+    imu_angle_noise: float = 1.75e-3     #: [rad] (0.1 deg)
+    imu_rate_noise: float = 2e-3         #: [rad/s]
+    depth_noise: float = 2e-3            #: [m]
+    seed: int = 1
+
+    @staticmethod
+    def from_parameters(params: Mapping[str, Any]) -> 'NoiseSettings':
+        d = NoiseSettings()
+        values = {}
+        for name in ('encoder_resolution', 'encoder_noise', 'load_cell_noise', 'load_cell_bias',
+                     'imu_angle_noise', 'imu_rate_noise', 'depth_noise'):
+            key = f'sim.noise.{name}'
+            value = params.get(key, getattr(d, name))
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not math.isfinite(value) or (value < 0 and name != 'load_cell_bias'):
+                raise ModelError(key, value, 'expected a finite number >= 0')
+            values[name] = float(value)
+        seed = params.get('sim.noise.seed', d.seed)
+        if isinstance(seed, bool) or not isinstance(seed, int):
+            raise ModelError('sim.noise.seed', seed, 'expected an integer')
+        return NoiseSettings(**values, seed=seed)
+
+    @staticmethod
+    def noiseless() -> 'NoiseSettings':
+        return NoiseSettings(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+class Sensors:
+    """Turns the true state into measurements."""
+
+    def __init__(self, settings: NoiseSettings) -> None:
+        self.s = settings
+        self.rng = np.random.default_rng(settings.seed)
+
+    def encoders(self, paid_out: FloatArray) -> FloatArray:
+        """Paid-out cable lengths [m], quantised to the encoder resolution, with noise."""
+        noisy = paid_out + self.rng.normal(0.0, self.s.encoder_noise, paid_out.shape) \
+            if self.s.encoder_noise else paid_out.copy()
+        res = self.s.encoder_resolution
+        return np.round(noisy / res) * res if res else noisy
+
+    def load_cells(self, tensions: FloatArray) -> FloatArray:
+        """Tensions [N] with bias and noise."""
+        noise = self.rng.normal(0.0, self.s.load_cell_noise, tensions.shape) \
+            if self.s.load_cell_noise else 0.0
+        return tensions + self.s.load_cell_bias + noise
+
+    def imu(self, oMb: pin.SE3, omega_body: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Orientation (a rotation matrix, perturbed by a small random rotation) and body rate."""
+        R = oMb.rotation
+        if self.s.imu_angle_noise:
+            R = R @ pin.exp3(self.rng.normal(0.0, self.s.imu_angle_noise, 3))
+        rate = omega_body + (self.rng.normal(0.0, self.s.imu_rate_noise, 3)
+                             if self.s.imu_rate_noise else 0.0)
+        return R, rate
+
+    def depth(self, z: float) -> float:
+        """Height of the body origin [m] from a pressure sensor."""
+        return z + (float(self.rng.normal(0.0, self.s.depth_noise)) if self.s.depth_noise else 0.0)

@@ -1,0 +1,111 @@
+"""The in-process closed loop reproduces the paper's four outcomes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from hct_rov_control.model import model_from_parameters, read_parameters_file
+from hct_rov_sim.closed_loop import run_scenario
+
+from conftest import REPO
+
+PAPER = REPO / 'config' / 'missions' / 'paper.yaml'
+
+
+@pytest.fixture(scope='module')
+def params():
+    return read_parameters_file(REPO / 'config' / 'lirmm_pool.yaml')
+
+
+@pytest.fixture(scope='module')
+def outcomes(params):
+    model = model_from_parameters(params)
+    return {(mode, kg): run_scenario(model, params, mode, kg, PAPER).summary
+            for mode in ('rov', 'hct') for kg in (15.0, 250.0)}
+
+
+REQUIRED = {'mode', 'payload_kg', 'success', 'failure_reason', 'max_abs_thrust_N',
+            'max_tension_N', 'rms_position_error_m', 'max_position_error_m', 'goal_reached_s',
+            'home_reached_s', 'saturation_fraction', 'limit_violations', 'sim_time_s',
+            'wall_time_s'}
+
+
+def test_summaries_have_every_key_and_no_limit_violation(outcomes):
+    for summary in outcomes.values():
+        assert REQUIRED <= set(summary)
+        assert summary['limit_violations'] == 0
+        assert summary['sim_time_s'] == pytest.approx(85.0, abs=0.05)
+
+
+def test_rov_15kg_succeeds_on_thrusters_alone(outcomes):
+    s = outcomes[('rov', 15.0)]
+    assert s['success'], s['failure_reason']
+    assert s['max_tension_N'] == 0.0  # the cables stay slack
+    assert 36.0 < s['max_abs_thrust_N'] <= 60.0
+    assert s['goal_reached_s'] < 40.0 < s['home_reached_s'] <= 80.0
+
+
+def test_rov_250kg_fails_and_says_why(outcomes):
+    s = outcomes[('rov', 250.0)]
+    assert not s['success']
+    assert s['failure_reason'].startswith('thrusters saturated, cannot lift')
+    assert 'from t = 40.' in s['failure_reason']
+    assert s['max_abs_thrust_N'] == pytest.approx(60.0)
+    assert s['home_reached_s'] is None
+    assert s['saturation_fraction'] > 0.4
+
+
+@pytest.mark.parametrize('kg', [15.0, 250.0])
+def test_hct_succeeds_with_both_payloads(outcomes, kg):
+    s = outcomes[('hct', kg)]
+    assert s['success'], s['failure_reason']
+    assert s['max_position_error_m'] < 0.05
+    assert s['rms_position_error_m'] < 0.005
+    assert s['max_tension_N'] <= 1000.0
+    assert s['max_abs_thrust_N'] < 15.0
+
+
+def test_hct_cuts_the_peak_thrust_of_the_15kg_mission(outcomes):
+    rov, hct = outcomes[('rov', 15.0)], outcomes[('hct', 15.0)]
+    reduction = 1 - hct['max_abs_thrust_N'] / rov['max_abs_thrust_N']
+    # 5 N minimum tension on four cables needs ~3.3 N of downward thrust before the grasp.
+    assert reduction > 0.85
+
+
+def test_runs_repeat_exactly(params, tmp_path):
+    mission = tmp_path / 'short.yaml'
+    mission.write_text('payload_kg: 15\nsteps:\n  - {goto: [1.6, 2.211, 0.8, 0, 0, -0.3], '
+                       'duration: 3}\n  - {event: attach_payload}\n  - {goto: home, duration: 3}\n')
+    model = model_from_parameters(params)
+    params = dict(params, **{'sim.settle_time': 0.5})
+    a = run_scenario(model, params, 'hct', 15.0, mission)
+    b = run_scenario(model, params, 'hct', 15.0, mission)
+    np.testing.assert_array_equal(a.rows, b.rows)
+
+
+def test_scenario_cli_writes_csv_summary_and_plots(tmp_path):
+    mission = tmp_path / 'short.yaml'
+    mission.write_text('payload_kg: 15\nsteps:\n  - {goto: [1.6, 2.211, 0.8, 0, 0, -0.322645], '
+                       'duration: 3}\n  - {event: attach_payload}\n  - {goto: home, until: 6}\n')
+    out = tmp_path / 'run'
+    proc = subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', 'scenario', '--mode', 'hct',
+                           '--payload', '15', '--mission', str(mission), '--offline', '--out',
+                           str(out)], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['success'] and REQUIRED <= set(summary)
+    header = (out / 'timeseries.csv').read_text().splitlines()[0].split(',')
+    assert header[:4] == ['t', 'ref_x', 'ref_y', 'ref_z']
+    assert {'tension_cable1', 'thrust_t8', 'payload_kg', 'position_error'} <= set(header)
+    assert sorted(p.name for p in (out / 'plots').glob('*.png')) == [
+        'pose.png', 'tensions.png', 'thrusters.png', 'tracking_error.png',
+        'velocity_acceleration.png']
+    bad = subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', 'scenario', '--mode', 'hct',
+                          '--payload', '-1', '--offline', '--out', str(out)], cwd=REPO,
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and '--payload: expected a mass in water >= 0' in bad.stderr

@@ -1,0 +1,164 @@
+"""Physics of the simulated vehicle, thrusters, winches and sensors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hct_rov_control.dynamics import Payload
+from hct_rov_control.kinematics import cable_geometry
+from hct_rov_control.model import model_from_parameters
+from hct_rov_sim.actuators import (MODE_HOLD, MODE_SLACK, MODE_TENSION, ThrusterSettings,
+                                   Thrusters, Winches, WinchSettings)
+from hct_rov_sim.plant import Environment, Plant
+from hct_rov_sim.sensors import NoiseSettings, Sensors
+
+DT = 1e-3
+
+
+def run(plant, seconds, wrench=np.zeros(6)):
+    for _ in range(int(round(seconds / DT))):
+        plant.step(DT, wrench)
+
+
+def test_neutral_vehicle_without_actuation_stays_at_rest(lirmm):
+    plant = Plant(lirmm)
+    run(plant, 5.0)
+    np.testing.assert_allclose(plant.pose, lirmm.home, atol=1e-12)
+    np.testing.assert_allclose(plant.nu, 0.0, atol=1e-12)
+
+
+def test_energy_is_conserved_without_damping(lirmm):
+    plant = Plant(lirmm)
+    plant.nu = np.array([0.2, -0.1, 0.05, 0.3, -0.2, 0.4])
+    e0 = plant.energy()
+    run(plant, 5.0)
+    assert abs(plant.energy() - e0) / e0 < 2e-3
+    # Angular momentum about the COM is conserved too (no external moment).
+    assert plant.pose[0] != pytest.approx(lirmm.home[0])  # it did move
+
+
+def test_energy_drift_shrinks_with_the_step(lirmm):
+    drifts = []
+    for dt in (2e-3, 1e-3, 5e-4):
+        plant = Plant(lirmm)
+        plant.nu = np.array([0.0, 0.0, 0.0, 0.3, -0.2, 0.4])
+        e0 = plant.energy()
+        for _ in range(int(2.0 / dt)):
+            plant.step(dt, np.zeros(6))
+        drifts.append(abs(plant.energy() - e0))
+    assert drifts[0] > drifts[1] > drifts[2]
+
+
+def test_constant_wrench_accelerates_through_the_full_inertia(lirmm):
+    plant = Plant(lirmm, pose=np.r_[lirmm.home[:3], 0.1, -0.05, 0.3])
+    wrench = np.array([10.0, -5.0, 3.0, 1.0, 2.0, -1.5])
+    plant.step(DT, wrench)
+    R = plant.oMb.rotation
+    # At rest there is no Coriolis term: nu_dot = M^-1 tau in body axes.
+    f_body, m_body = R.T @ wrench[:3], R.T @ wrench[3:]
+    expected = np.linalg.solve(plant.body.mass_matrix(pin.SE3ToXYZQUAT(plant.oMb)),
+                               np.r_[f_body, m_body])
+    np.testing.assert_allclose(plant.nu_dot, expected, rtol=1e-3)
+    np.testing.assert_allclose(plant.nu_dot[:3], f_body / lirmm.vehicle.mass, rtol=1e-3)
+    np.testing.assert_allclose(plant.nu_dot[3:], np.linalg.solve(lirmm.vehicle.inertia, m_body),
+                               rtol=1e-3)
+
+
+@pytest.mark.parametrize('inertial', [0.0, 15.0])
+def test_unsupported_payload_sinks_at_the_right_rate(lirmm, inertial):
+    plant = Plant(lirmm)
+    plant.set_payload(Payload(mass_in_water=15.0, inertial_mass=inertial))
+    run(plant, 1.0)
+    a = 15.0 * 9.81 / (lirmm.vehicle.mass + inertial)
+    # The payload hangs below the origin on the z axis: it pulls straight down, no tilt.
+    # Semi-implicit Euler falls a (T^2 + T dt) / 2: within dt / T = 1e-3 of the exact drop.
+    assert lirmm.home[2] - plant.pose[2] == pytest.approx(0.5 * a * 1.0**2, rel=1.5e-3)
+    np.testing.assert_allclose(plant.pose[3:5], 0.0, atol=1e-9)
+
+
+def test_floor_contact_stops_a_sinking_vehicle(lirmm):
+    plant = Plant(lirmm, Environment(floor_z=0.5))
+    plant.set_payload(Payload(mass_in_water=250.0))
+    run(plant, 4.0)
+    assert plant.pose[2] == pytest.approx(0.5 - 250 * 9.81 / 2e5, abs=2e-3)
+
+
+def test_damping_slows_a_moving_vehicle(lirmm):
+    params = dict(lirmm.parameters)
+    params['vehicle.damping_linear'] = [50.0] * 6
+    model = model_from_parameters(params)
+    plant = Plant(model)
+    plant.nu = np.array([0.2, 0, 0, 0, 0, 0])
+    run(plant, 1.0)
+    assert plant.nu[0] == pytest.approx(0.2 * np.exp(-50.0 / 76.35), rel=2e-3)
+
+
+def test_current_drags_a_damped_vehicle_along(lirmm):
+    params = dict(lirmm.parameters)
+    params['vehicle.damping_linear'] = [100.0] * 6
+    plant = Plant(model_from_parameters(params), Environment(current=np.array([0.1, 0, 0])))
+    run(plant, 10.0)
+    assert plant.twist_world[0] == pytest.approx(0.1, rel=1e-3)
+
+
+def test_thruster_lag_saturation_deadband_and_failure(lirmm):
+    thrusters = Thrusters(lirmm, ThrusterSettings(time_constant=0.05, deadband=0.5))
+    thrusters.set_command(np.r_[100.0, -100.0, 0.3, 10.0, np.nan, 0, 0, 0])
+    np.testing.assert_allclose(thrusters.command[:5], [60.0, -70.0, 0.0, 10.0, 0.0])
+    for _ in range(50):  # one time constant
+        f = thrusters.step(DT)
+    assert f[3] == pytest.approx(10.0 * (1 - np.exp(-1.0)), rel=1e-3)
+    thrusters.fail(3)
+    assert thrusters.step(DT)[3] == 0.0
+
+
+def test_winch_tension_mode_tracks_the_command(lirmm):
+    geometric = cable_geometry(lirmm, lirmm.home).lengths
+    settings = WinchSettings()
+    winches = Winches(lirmm, Winches.initial_lengths(geometric, np.full(4, 50.0), settings),
+                      settings)
+    np.testing.assert_allclose(winches.compute_tension(geometric, DT), 50.0, rtol=1e-9)
+    winches.set_command([MODE_TENSION] * 4, geometric, [200.0] * 4)
+    for _ in range(1000):
+        winches.compute_tension(geometric, DT)
+        winches.step(DT)
+    np.testing.assert_allclose(winches.tension, 200.0, rtol=1e-3)
+    assert np.all(winches.paid_out < geometric)
+
+
+def test_slack_cable_carries_nothing_and_a_broken_cable_stays_broken(lirmm):
+    geometric = cable_geometry(lirmm, lirmm.home).lengths
+    winches = Winches(lirmm, geometric + 0.01)  # paid out past the distance
+    np.testing.assert_allclose(winches.compute_tension(geometric, DT), 0.0)
+    winches = Winches(lirmm, Winches.initial_lengths(geometric, np.full(4, 300.0), WinchSettings()))
+    winches.set_command([MODE_SLACK] * 4, geometric, [0.0] * 4)
+    for _ in range(500):
+        winches.compute_tension(geometric, DT)
+        winches.step(DT)
+    np.testing.assert_allclose(winches.tension, 0.0)
+    winches = Winches(lirmm, Winches.initial_lengths(geometric, np.full(4, 300.0), WinchSettings()))
+    winches.set_command([MODE_HOLD] * 4, geometric, [0.0] * 4)
+    winches.break_cable(1)
+    t = winches.compute_tension(geometric, DT)
+    assert t[1] == 0.0 and t[0] == pytest.approx(300.0)
+
+
+def test_malformed_winch_command_holds(lirmm):
+    winches = Winches(lirmm, np.full(4, 3.0))
+    winches.set_command([MODE_TENSION, 7, MODE_TENSION, MODE_TENSION], [3.0, 3.0, np.nan, 3.0],
+                        [100.0] * 4)
+    assert list(winches.mode) == [MODE_TENSION, MODE_HOLD, MODE_HOLD, MODE_TENSION]
+
+
+def test_sensors_are_seeded_and_quantised():
+    a, b = Sensors(NoiseSettings(seed=4)), Sensors(NoiseSettings(seed=4))
+    lengths = np.array([3.0, 3.1, 3.2, 3.3])
+    np.testing.assert_array_equal(a.encoders(lengths), b.encoders(lengths))
+    counts = a.encoders(lengths) / 1.5e-4
+    np.testing.assert_allclose(counts, np.round(counts), atol=1e-6)
+    clean = Sensors(NoiseSettings.noiseless())
+    np.testing.assert_array_equal(clean.encoders(lengths), lengths)
+    noisy = np.array([a.load_cells(np.zeros(4)) for _ in range(2000)])
+    assert noisy.std() == pytest.approx(2.0, rel=0.1)
