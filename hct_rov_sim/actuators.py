@@ -97,8 +97,8 @@ class Winches:
     (l_i > L_i, l_i the anchor-attachment distance) and exactly zero otherwise: a cable paid
     out past the geometric distance goes slack. Modes, as in hct_rov_msgs/WinchCommand:
     tension (track the commanded tension within the bandwidth), length (servo L to the
-    commanded length), hold (lock the drum), slack (keep `slack_margin` of cable paid out beyond
-    the distance, so the cable carries nothing unless the vehicle outruns the reel).
+    commanded length), hold (lock the drum), slack (free-spool: `slack_margin` of cable beyond
+    the distance, so the cable carries nothing).
     """
 
     def __init__(self, model: HctRovModel, lengths: FloatArray,
@@ -169,17 +169,18 @@ class Winches:
         k = s.axial_stiffness / np.maximum(self.paid_out, 1e-3)
         wanted = np.where(tension_mode,
                           self._geometric_rate + (self.tension - self.tension_cmd) * wc / k,
-                          np.where(length_mode, wc * (self.length_cmd - self.paid_out),
-                                   np.where(slack_mode, self._geometric_rate + wc * (
-                                       self._last_geometric + s.slack_margin - self.paid_out)
-                                       if self._last_geometric is not None else s.max_speed,
-                                       0.0)))
+                          np.where(length_mode, wc * (self.length_cmd - self.paid_out), 0.0))
         wanted = np.minimum(np.maximum(wanted, -s.max_speed), s.max_speed)
         step = s.max_acceleration * dt
         speed = self.speed + np.minimum(np.maximum(wanted - self.speed, -step), step)
-        speed[hold_mode] = 0.0
+        speed[hold_mode | slack_mode] = 0.0
         self.speed = speed
         self.paid_out = np.maximum(self.paid_out + speed * dt, 0.01)
+        if self._last_geometric is not None and slack_mode.any():
+            # Slack: the brake is off and the drum free-spools, so the cable never holds the
+            # vehicle back; it keeps `slack_margin` beyond the distance.
+            free = np.maximum(self.paid_out, self._last_geometric + s.slack_margin)
+            self.paid_out = np.where(slack_mode, free, self.paid_out)
 
     @staticmethod
     def initial_lengths(geometric: FloatArray, tensions: FloatArray,
