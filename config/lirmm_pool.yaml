@@ -109,6 +109,13 @@
       smoothing_weight: 0.0    # lambda: pull toward the previous solution
       wrench_tolerance: 1.0e-3 # [N, N m]
 
+    esc:
+      # Thrust -> ESC pulse width for a real T200 driver (hct_rov_control/esc.py).
+      # assumed placeholder, NOT T200 data: replace with Blue Robotics' published curve at
+      # your supply voltage.
+      force_N: [-70.0, 0.0, 0.0, 60.0]
+      pwm_us: [1100.0, 1475.0, 1525.0, 1900.0]
+
     sim:
       dt: 0.001                # plant step [s] (1 kHz)
       control_rate: 100.0      # in-process control loop [Hz]

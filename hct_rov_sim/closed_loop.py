@@ -21,12 +21,10 @@ from hct_rov_control.allocation import AllocationSettings, Allocator, Mode, Stat
 from hct_rov_control.control import ControlLaw, Gains
 from hct_rov_control.dynamics import Payload
 from hct_rov_control.exceptions import ModelError
-from hct_rov_control.kinematics import fill_wrench_matrix, fill_wrench_matrix_at
 from hct_rov_control.model import HctRovModel
 from hct_rov_control.trajectory import Limits, Plan, load_mission
-from hct_rov_sim.actuators import (MODE_SLACK, MODE_TENSION, ThrusterSettings, Thrusters,
-                                   Winches, WinchSettings)
-from hct_rov_sim.plant import Environment, Plant
+from hct_rov_sim.actuators import MODE_SLACK, MODE_TENSION
+from hct_rov_sim.hardware import SimulatedHardware
 
 FloatArray = np.ndarray
 
@@ -101,18 +99,12 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
     plan: Plan = load_mission(mission, model, Limits.from_parameters(params), payload_kg)
     allocator = Allocator(model, AllocationSettings.from_parameters(model, params), Mode(mode))
     law = ControlLaw(model, Gains.from_parameters(params))
-    plant = Plant(model, Environment.from_parameters(params), plan.sample(0.0).pose)
-    thrusters = Thrusters(model, ThrusterSettings.from_parameters(params))
-    winch_settings = WinchSettings.from_parameters(params)
-    W = np.empty((6, model.m + model.p))
-    geometric = fill_wrench_matrix(model, plant.pose, W)
-    first = allocator.solve(plant.pose, law.wrench(plant.oMb, np.zeros(6), plant.oMb,
+    start = plan.sample(0.0)
+    first = allocator.solve(start.pose, law.wrench(start.oMb, np.zeros(6), start.oMb,
                                                    np.zeros(6), np.zeros(6))[0])
-    if mode == 'hct':  # start pre-tensioned at the first allocation, as after homing
-        start_lengths = Winches.initial_lengths(geometric, first.tensions, winch_settings)
-    else:
-        start_lengths = geometric + 0.05
-    winches = Winches(model, start_lengths, winch_settings)
+    # Start as after homing: pre-tensioned at the first allocation (rov: slack).
+    hardware = SimulatedHardware(model, params, start.pose, first.tensions)
+    plant, thrusters, winches = hardware.plant, hardware.thrusters, hardware.winches
 
     steps_per_tick = max(1, int(round(1.0 / (settings.control_rate * settings.dt))))
     end = plan.duration + settings.settle_time
@@ -127,9 +119,8 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
         t = tick * steps_per_tick * settings.dt
         mass = plan.payload_at(t)
         if mass != plant.payload.mass_in_water:
-            payload = Payload(mass_in_water=mass)
-            plant.set_payload(payload)
-            law.set_payload(payload)
+            hardware.set_payload(mass)
+            law.set_payload(Payload(mass_in_water=mass))
         ref = plan.sample(t)
         twist = plant.twist_world
         wrench, error = law.wrench(plant.oMb, twist, ref.oMb, ref.twist, ref.accel)
@@ -156,12 +147,8 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
             winches.tension, result.thrusts, thrusters.force,
             (plant.payload.mass_in_water, STATUS_CODE[result.status], error.position_norm)])
         for _ in range(steps_per_tick):
-            geometric = fill_wrench_matrix_at(model, plant.oMb.translation, plant.oMb.rotation, W)
-            tension = winches.compute_tension(geometric, settings.dt)
-            force = thrusters.step(settings.dt)
-            plant.step(settings.dt, W[:, :model.m] @ tension + W[:, model.m:] @ force)
-            winches.step(settings.dt)
-        if not np.all(np.isfinite(plant.pose)):
+            hardware.step(settings.dt)
+        if not np.all(np.isfinite(plant.oMb.translation)):
             raise ModelError('sim.dt', settings.dt, f'the simulation diverged at t = {t:.3f} s')
     summary = _summary(model, plan, mode, payload_kg, columns, rows, settings, violations,
                        worst_missing, first_infeasible, plant.t, time.perf_counter() - wall0)

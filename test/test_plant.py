@@ -162,3 +162,16 @@ def test_sensors_are_seeded_and_quantised():
     np.testing.assert_array_equal(clean.encoders(lengths), lengths)
     noisy = np.array([a.load_cells(np.zeros(4)) for _ in range(2000)])
     assert noisy.std() == pytest.approx(2.0, rel=0.1)
+
+
+def test_force_to_pwm_table(lirmm):
+    from hct_rov_control.esc import ForceToPwm
+    from hct_rov_control.exceptions import ModelError
+    table = ForceToPwm.from_parameters(lirmm.parameters)
+    np.testing.assert_allclose(table(np.array([-70.0, 0.0, 60.0, 100.0, -100.0])),
+                               [1100.0, 1500.0, 1900.0, 1900.0, 1100.0])
+    assert 1525.0 < table(np.array([30.0]))[0] < 1900.0
+    with pytest.raises(ModelError, match='esc.pwm_us'):
+        ForceToPwm([0.0, 1.0], [1500.0, 1400.0])
+    with pytest.raises(ModelError, match='esc.force_N'):
+        ForceToPwm([0.0, 1.0, 2.0], [1500.0, 1600.0])

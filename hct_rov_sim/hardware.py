@@ -1,0 +1,101 @@
+"""The simulated hardware: plant, T200s, winches and sensors stepped together (no rclpy).
+
+This is what the mock hardware node wraps and what the in-process closed loop drives, so both
+run the same physics. A real winch or ESC driver replaces it by speaking the same topics (see
+the README's real-hardware contract).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from hct_rov_control.dynamics import Payload
+from hct_rov_control.kinematics import fill_wrench_matrix_at
+from hct_rov_control.model import HctRovModel
+from hct_rov_sim.actuators import ThrusterSettings, Thrusters, Winches, WinchSettings
+from hct_rov_sim.plant import Environment, Plant
+from hct_rov_sim.sensors import NoiseSettings, Sensors
+
+FloatArray = np.ndarray
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """One sample of every sensor, plus the ground truth (for evaluation only)."""
+
+    t: float
+    encoders: FloatArray        #: paid-out cable lengths [m] (m,)
+    load_cells: FloatArray      #: tensions [N] (m,)
+    imu_rotation: FloatArray    #: oRb (3, 3)
+    imu_rate: FloatArray        #: body angular rate [rad/s] (3,)
+    depth: float                #: height of the body origin [m]
+    true_pose: pin.SE3
+    true_twist: FloatArray      #: world axes [m/s, rad/s] (6,)
+    true_tensions: FloatArray   #: [N] (m,)
+    true_thrusts: FloatArray    #: [N] (p,)
+
+
+class SimulatedHardware:
+    """Everything below the command topics, stepped at a fixed dt."""
+
+    def __init__(self, model: HctRovModel, params: Mapping[str, Any], pose: FloatArray,
+                 initial_tensions: FloatArray | None = None, noise: NoiseSettings | None = None) -> None:
+        self.model = model
+        self.plant = Plant(model, Environment.from_parameters(params), pose)
+        self.thrusters = Thrusters(model, ThrusterSettings.from_parameters(params))
+        settings = WinchSettings.from_parameters(params)
+        self._W = np.empty((6, model.m + model.p))
+        geometric = self._geometry()
+        tensions = model.cables.tension_min if initial_tensions is None else initial_tensions
+        self.winches = Winches(model, Winches.initial_lengths(geometric, tensions, settings),
+                               settings)
+        self.winches.compute_tension(geometric, 1e-3)
+        self.sensors = Sensors(noise or NoiseSettings.from_parameters(params))
+
+    def _geometry(self) -> FloatArray:
+        oMb = self.plant.oMb
+        return fill_wrench_matrix_at(self.model, oMb.translation, oMb.rotation, self._W)
+
+    @property
+    def t(self) -> float:
+        return self.plant.t
+
+    def command_thrusters(self, forces: FloatArray) -> None:
+        self.thrusters.set_command(forces)
+
+    def command_winches(self, modes, lengths, tensions) -> None:
+        self.winches.set_command(modes, lengths, tensions)
+
+    def safe_state(self) -> None:
+        """Thrusters at zero, winches holding their length."""
+        self.thrusters.set_command(np.zeros(self.model.p))
+        self.winches.hold()
+
+    def set_payload(self, mass_in_water: float, inertial_mass: float = 0.0) -> None:
+        if mass_in_water != self.plant.payload.mass_in_water:
+            self.plant.set_payload(Payload(mass_in_water, inertial_mass))
+
+    def step(self, dt: float) -> None:
+        """Advance everything by dt [s]: cable tensions at the current pose, thrust lag, the
+        rigid body, then the reels."""
+        m = self.model.m
+        geometric = self._geometry()
+        tension = self.winches.compute_tension(geometric, dt)
+        force = self.thrusters.step(dt)
+        self.plant.step(dt, self._W[:, :m] @ tension + self._W[:, m:] @ force)
+        self.winches.step(dt)
+
+    def measure(self) -> Measurements:
+        p = self.plant
+        R, rate = self.sensors.imu(p.oMb, p.nu[3:])
+        return Measurements(
+            t=p.t, encoders=self.sensors.encoders(self.winches.paid_out),
+            load_cells=self.sensors.load_cells(self.winches.tension), imu_rotation=R,
+            imu_rate=rate, depth=self.sensors.depth(float(p.oMb.translation[2])),
+            true_pose=p.oMb.copy(), true_twist=p.twist_world,
+            true_tensions=self.winches.tension.copy(), true_thrusts=self.thrusters.force.copy())

@@ -1,0 +1,75 @@
+"""mock_hardware_node as a real process: commands in, sensor topics that move as physics says."""
+
+from __future__ import annotations
+
+import numpy as np
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64
+
+from hct_rov_msgs.msg import ThrusterCommand, WinchCommand
+
+
+def test_mock_hardware_follows_commands_and_holds_without_them(processes, peer, lirmm):
+    node = processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov')
+    n = peer.node
+    got = {'encoders': [], 'load_cells': [], 'imu': [], 'depth': [], 'truth': []}
+    n.create_subscription(JointState, '/hct_rov/winches/encoders', got['encoders'].append, 50)
+    n.create_subscription(JointState, '/hct_rov/winches/load_cells', got['load_cells'].append, 50)
+    n.create_subscription(Imu, '/hct_rov/imu', got['imu'].append, 50)
+    n.create_subscription(Float64, '/hct_rov/depth', got['depth'].append, 50)
+    n.create_subscription(Odometry, '/hct_rov/ground_truth', got['truth'].append, 50)
+    assert peer.spin_until(lambda: all(len(v) > 5 for v in got.values()), timeout=30), node.stderr
+
+    # At rest, holding: the vehicle stays at home on just-taut cables.
+    assert got['encoders'][-1].name == list(lirmm.cables.names)
+    np.testing.assert_allclose(got['load_cells'][-1].effort, 0.0, atol=8.0)
+    z0 = got['depth'][-1].data
+    assert abs(z0 - lirmm.home[2]) < 0.01
+
+    # Slack cables and 20 N up on each vertical thruster: the vehicle rises at 80 N / 76.35 kg.
+    pub_t = n.create_publisher(ThrusterCommand, '/hct_rov/thrusters/command', 10)
+    pub_w = n.create_publisher(WinchCommand, '/hct_rov/winches/command', 10)
+    thrust = ThrusterCommand(names=list(lirmm.thrusters.names), force=[0.0] * 4 + [20.0] * 4)
+    slack = WinchCommand(names=list(lirmm.cables.names), mode=[WinchCommand.MODE_SLACK] * 4,
+                         length=[3.0] * 4, tension=[0.0] * 4)
+
+    def feed():
+        pub_t.publish(thrust)
+        pub_w.publish(slack)
+
+    timer = n.create_timer(0.05, feed)
+    for v in got.values():
+        v.clear()
+    peer.spin_for(2.0)
+    z = np.array([d.data for d in got['depth']])
+    vz = np.array([t.twist.twist.linear.z for t in got['truth']])
+    assert z[-1] - z[0] > 0.05
+    assert np.all(np.diff(vz[5:]) > -1e-3)  # accelerating upward
+    acc = (vz[-1] - vz[len(vz) // 2]) / (len(vz) - len(vz) // 2) * 100.0  # 100 Hz samples
+    assert 0.5 < acc < 1.3  # ~1.05 m/s^2, less the T200 lag and clock jitter
+    np.testing.assert_allclose(got['load_cells'][-1].effort, 0.0, atol=8.0)  # slack: noise only
+
+    # Commands stop: within the timeout the thrusters go to zero and the speed stops growing.
+    n.destroy_timer(timer)
+    peer.spin_for(1.5)
+    for v in got.values():
+        v.clear()
+    peer.spin_for(1.0)
+    vz = np.array([t.twist.twist.linear.z for t in got['truth']])
+    assert abs(vz[-1] - vz[0]) < 0.02
+    assert node.poll() is None
+
+
+def test_mock_hardware_ignores_a_command_with_unknown_names(processes, peer, lirmm):
+    node = processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov')
+    truth = []
+    peer.node.create_subscription(Odometry, '/hct_rov/ground_truth', truth.append, 50)
+    pub = peer.node.create_publisher(ThrusterCommand, '/hct_rov/thrusters/command', 10)
+    assert peer.spin_until(lambda: len(truth) > 5, timeout=30), node.stderr
+    bad = ThrusterCommand(names=['a'] * 8, force=[60.0] * 8)
+    for _ in range(20):
+        pub.publish(bad)
+        peer.spin_for(0.05)
+    assert abs(truth[-1].twist.twist.linear.z) < 1e-3
+    assert node.poll() is None
