@@ -250,9 +250,27 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.target == 'allocation':
         from hct_rov_control.benchmarks import allocation as bench
         report = bench.run(model, size=args.problems)
-    else:  # argparse restricts the choices
-        raise CliError(f'unknown benchmark {args.target!r}')
-    print(json.dumps(report) if args.json else bench.format_table(report))
+        print(json.dumps(report) if args.json else bench.format_table(report))
+        return 0
+    # scenario: the in-process loop's speed against real time, for the paper's four.
+    from hct_rov_control.model import default_config_path, read_parameters_file
+    from hct_rov_sim.closed_loop import run_scenario
+
+    params = read_parameters_file(args.config or default_config_path())
+    mission = default_config_path().parent / 'missions' / 'paper.yaml'
+    rows = {}
+    for mode, kg in (('rov', 15.0), ('rov', 250.0), ('hct', 15.0), ('hct', 250.0)):
+        s = run_scenario(model, params, mode, kg, mission).summary
+        rows[f'{mode}_{kg:g}kg'] = {'sim_time_s': s['sim_time_s'], 'wall_time_s': s['wall_time_s'],
+                                    'wall_over_sim': s['wall_time_s'] / s['sim_time_s'],
+                                    'success': s['success']}
+    if args.json:
+        print(json.dumps({'scenarios': rows}))
+    else:
+        print('| scenario | simulated [s] | wall [s] | wall / simulated |\n| --- | ---: | ---: | ---: |')
+        for name, r in rows.items():
+            print(f"| {name} | {r['sim_time_s']:.1f} | {r['wall_time_s']:.2f} | "
+                  f"{r['wall_over_sim']:.3f} |")
     return 0
 
 
@@ -360,7 +378,9 @@ def _configure_scenario(p: argparse.ArgumentParser) -> None:
 
 
 def _configure_bench(p: argparse.ArgumentParser) -> None:
-    p.add_argument('target', choices=('allocation',), help='what to benchmark')
+    p.add_argument('target', choices=('allocation', 'scenario'),
+                   help='allocation: the QP against the alternatives; scenario: the in-process '
+                        'loop against real time')
     _add_config(p)
     p.add_argument('--problems', type=int, default=10_000, help='problem count (default 10000)')
     p.add_argument('--json', action='store_true', help='print one JSON object')

@@ -115,6 +115,16 @@ class Plant:
         """Attach (or detach, with `Payload()`) an object at the gripper."""
         self.body = RigidBody(self.model, payload)
         self._M_inv = np.linalg.inv(self.body.mass_matrix())
+        # Weight, buoyancy and the payload all act along world z at body-fixed points, so their
+        # wrench is [F z ; (R v) x z] with F and v = sum f_i r_i fixed per payload: the same
+        # as hydrostatic_wrench + payload_wrench, without three cross products per step.
+        check = hydrostatic_wrench(self.model, np.eye(3)) + \
+            payload_wrench(self.model, np.eye(3), payload)
+        v = self.model.vehicle
+        g = self.model.gravity
+        self._vertical_force = float(check[2])
+        self._lever_sum = (-v.mass * g * v.com + v.displaced_mass * g * v.cob
+                           - payload.mass_in_water * g * v.gripper)
 
     @property
     def pose(self) -> FloatArray:
@@ -154,9 +164,10 @@ class Plant:
         q_{k+1} = integrate(q_k, dt nu_{k+1}) with `pin.integrate`.
         """
         R = self.oMb.rotation
-        external = hydrostatic_wrench(self.model, R) + \
-            payload_wrench(self.model, R, self.payload) + \
-            self.env.external_wrench(self.t) + self.floor_wrench() + actuator_wrench
+        r = R @ self._lever_sum
+        static = np.array([0.0, 0.0, self._vertical_force, r[1], -r[0], 0.0])  # (R v) x z
+        external = static + self.env.external_wrench(self.t) + self.floor_wrench() + \
+            actuator_wrench
         tau = rotate_wrench(R.T, external)
         body = self.body
         # Hydrodynamic terms act on the velocity relative to the water.

@@ -175,3 +175,17 @@ def test_force_to_pwm_table(lirmm):
         ForceToPwm([0.0, 1.0], [1500.0, 1400.0])
     with pytest.raises(ModelError, match='esc.force_N'):
         ForceToPwm([0.0, 1.0, 2.0], [1500.0, 1600.0])
+
+
+def test_plant_gravity_shortcut_matches_the_dynamics_functions(lirmm):
+    from hct_rov_control.dynamics import hydrostatic_wrench, payload_wrench
+    params = dict(lirmm.parameters)
+    params.update({'vehicle.com': [0.01, -0.02, -0.05], 'vehicle.cob': [0.0, 0.01, 0.04],
+                   'vehicle.displaced_mass': 78.0})
+    model = model_from_parameters(params)
+    plant = Plant(model, pose=np.r_[1.0, 1.0, 0.5, 0.2, -0.3, 1.1])
+    plant.set_payload(Payload(mass_in_water=15.0))
+    R = plant.oMb.rotation
+    expected = hydrostatic_wrench(model, R) + payload_wrench(model, R, plant.payload)
+    r = R @ plant._lever_sum
+    np.testing.assert_allclose([0, 0, plant._vertical_force, r[1], -r[0], 0], expected, atol=1e-9)
