@@ -236,6 +236,8 @@ class TrajectoryNode(Node):
     # -- output -------------------------------------------------------------------------------
 
     def _publish(self) -> None:
+        if not rclpy.ok(context=self.context):
+            return  # shutting down: a worker thread may still be in this callback
         with self._lock:
             now = self._now()
             sp = self.plan.sample(now)
