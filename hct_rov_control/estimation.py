@@ -1,0 +1,358 @@
+"""Forward kinetostatics: the vehicle pose from winch encoders and load cells (paper eq. 10,
+done as a weighted nonlinear least squares with analytic Jacobians).
+
+Unknowns: the pose oMb (updated on SE(3): p += dp, R = exp(dtheta) R, world axes), the cable
+tensions t and the thruster forces f. Residuals, each divided by its sensor's noise:
+
+- cable lengths:  l_i(pose) - L_i (1 + t_i / EA)   (encoders give the paid-out, unstretched L_i)
+- equilibrium:    W(pose) [t; f] - tau_a(pose)      (tau_a from `dynamics.required_wrench`)
+- priors:         t - t_load_cells,  f - f_commanded
+- optional:       log3(R_imu' R) (IMU), z - z_depth (depth sensor)
+
+With 4 cables the lengths fix only 4 of the 6 pose coordinates; the equilibrium (which ties the
+tensions' directions to the geometry) and the IMU close the gap. Levenberg-Marquardt, warm
+started from the previous estimate.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody, required_wrench
+from hct_rov_control.exceptions import ModelError
+from hct_rov_control.kinematics import fill_wrench_matrix_at, pose_to_se3, se3_to_pose
+from hct_rov_control.model import HctRovModel
+
+FloatArray = np.ndarray
+
+
+def _skew(v: FloatArray) -> FloatArray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+class EstimateStatus(str, Enum):
+    OK = 'ok'
+    ILL_CONDITIONED = 'ill_conditioned'
+    SLACK_CABLE_EXCLUDED = 'slack_cable_excluded'
+    DIVERGED = 'diverged'
+
+
+@dataclass(frozen=True)
+class EstimatorSettings:
+    """Noise (one standard deviation) of each residual, and solver settings."""
+
+    encoder_sigma: float = 1.2e-4        #: [m] noise and quantisation of the encoders
+    load_cell_sigma: float = 2.0         #: [N]
+    thrust_sigma: float = 1.0            #: [N] commanded vs produced thrust
+    force_sigma: float = 2.0             #: [N] unmodelled force in the equilibrium
+    moment_sigma: float = 0.5            #: [N m] unmodelled moment
+    imu_sigma: float = 1.75e-3           #: [rad]
+    depth_sigma: float = 2e-3            #: [m]
+    axial_stiffness: float = 1.2e6       #: cable EA [N]; inf ignores the stretch
+    slack_tension: float = 2.0           #: below this load-cell reading a cable is slack [N]
+    max_iterations: int = 20
+    tolerance: float = 1e-9              #: on the step's norm, relative to the unknowns'
+    ill_conditioned: float = 1e8         #: condition number of the weighted pose Jacobian
+
+    @staticmethod
+    def from_parameters(params: Mapping[str, Any]) -> 'EstimatorSettings':
+        d = EstimatorSettings()
+        values = {}
+        for name in ('encoder_sigma', 'load_cell_sigma', 'thrust_sigma', 'force_sigma',
+                     'moment_sigma', 'imu_sigma', 'depth_sigma', 'axial_stiffness',
+                     'slack_tension', 'tolerance', 'ill_conditioned'):
+            key = f'estimator.{name}'
+            value = params.get(key, getattr(d, name))
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    math.isnan(value) or value <= 0:
+                raise ModelError(key, value, 'expected a number > 0')
+            values[name] = float(value)
+        iterations = params.get('estimator.max_iterations', d.max_iterations)
+        if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+            raise ModelError('estimator.max_iterations', iterations, 'expected an integer >= 1')
+        return EstimatorSettings(**values, max_iterations=iterations)
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What the estimator gets at one instant.
+
+    Attributes:
+        lengths: paid-out cable lengths from the encoders [m] (m,).
+        tensions: load cells [N] (m,).
+        thrusts: commanded thruster forces [N] (p,).
+        payload_kg: mass in water at the gripper [kg].
+        imu_rpy: orientation from the IMU [rad] (3,), or None.
+        imu_rotation: the same as a rotation matrix, or None (takes precedence).
+        depth: height of the body origin [m], or None.
+        twist, accel: world-axes velocity and acceleration for the inertial term (default 0).
+    """
+
+    lengths: FloatArray
+    tensions: FloatArray
+    thrusts: FloatArray
+    payload_kg: float = 0.0
+    imu_rpy: FloatArray | None = None
+    imu_rotation: FloatArray | None = None
+    depth: float | None = None
+    twist: FloatArray | None = None
+    accel: FloatArray | None = None
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """The solution: pose (6,) [m, rad], its 6x6 covariance (world-axes position and rotation
+    vector), tensions and thrusts, residual norm (weighted), iterations, condition number of
+    the pose block, status and the cables whose length was excluded (slack)."""
+
+    pose: FloatArray
+    covariance: FloatArray
+    tensions: FloatArray
+    thrusts: FloatArray
+    residual: float
+    iterations: int
+    condition_number: float
+    status: EstimateStatus
+    excluded_cables: tuple[str, ...]
+
+    def as_dict(self) -> dict[str, Any]:
+        return {'pose': self.pose.tolist(), 'covariance': self.covariance.tolist(),
+                'status': self.status.value, 'iterations': self.iterations,
+                'residual': self.residual, 'condition_number': self.condition_number,
+                'tensions': self.tensions.tolist(), 'thrusts': self.thrusts.tolist(),
+                'excluded_cables': list(self.excluded_cables)}
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """One measurement, prepared for repeated residual evaluations."""
+
+    L: FloatArray
+    t_meas: FloatArray
+    f_cmd: FloatArray
+    taut: np.ndarray
+    excluded: tuple[str, ...]
+    R_imu: FloatArray | None
+    depth: float | None
+    stretch: float
+    lever_sum: FloatArray
+    vertical: float
+    inertial: FloatArray
+    prior_rows: FloatArray
+    depth_row: FloatArray
+    w_eq: FloatArray
+
+
+class Estimator:
+    """Levenberg-Marquardt on the kinetostatic residuals, warm-started from the last pose."""
+
+    def __init__(self, model: HctRovModel, settings: EstimatorSettings | None = None,
+                 initial_pose: Sequence[float] | None = None) -> None:
+        self.model = model
+        self.s = settings or EstimatorSettings()
+        self.oMb = pose_to_se3(model.home if initial_pose is None else initial_pose)
+        self._bodies: dict[float, RigidBody] = {}
+        self._W = np.empty((6, model.m + model.p))
+
+    def reset(self, pose: Sequence[float]) -> None:
+        self.oMb = pose_to_se3(pose)
+
+    def _body(self, kg: float) -> RigidBody:
+        body = self._bodies.get(kg)
+        if body is None:
+            self._bodies = {kg: RigidBody(self.model, Payload(mass_in_water=kg)
+                                          if kg else NO_PAYLOAD)}
+            body = self._bodies[kg]
+        return body
+
+    def _validate(self, z: Measurement) -> None:
+        m, p = self.model.m, self.model.p
+        for name, value, size in (('lengths', z.lengths, m), ('tensions', z.tensions, m),
+                                  ('thrusts', z.thrusts, p)):
+            arr = np.asarray(value, dtype=float)
+            if arr.shape != (size,):
+                raise ModelError(name, list(np.ravel(value)), f'expected {size} numbers')
+            if not np.all(np.isfinite(arr)):
+                raise ModelError(name, arr.tolist(), 'must be finite')
+        if not (math.isfinite(z.payload_kg) and z.payload_kg >= 0):
+            raise ModelError('payload', z.payload_kg, 'expected a mass in water >= 0 [kg]')
+        if z.imu_rpy is not None and (np.shape(z.imu_rpy) != (3,) or
+                                      not np.all(np.isfinite(z.imu_rpy))):
+            raise ModelError('imu_rpy', z.imu_rpy, 'expected 3 finite angles [rad]')
+        if z.depth is not None and not math.isfinite(z.depth):
+            raise ModelError('depth', z.depth, 'must be finite')
+
+    def prepare(self, z: Measurement) -> '_Problem':
+        """Validate a measurement and precompute what every residual evaluation needs."""
+        self._validate(z)
+        model, s = self.model, self.s
+        t_meas = np.asarray(z.tensions, dtype=float)
+        taut = t_meas >= s.slack_tension
+        R_imu = z.imu_rotation if z.imu_rotation is not None else (
+            pin.rpy.rpyToMatrix(np.asarray(z.imu_rpy, dtype=float)) if z.imu_rpy is not None
+            else None)
+        v = model.vehicle
+        g = model.gravity
+        m, p = model.m, model.p
+        body = self._body(float(z.payload_kg))
+        twist = np.zeros(6) if z.twist is None else np.asarray(z.twist, dtype=float)
+        accel = np.zeros(6) if z.accel is None else np.asarray(z.accel, dtype=float)
+        lever_sum = (-v.mass * g * v.com + v.displaced_mass * g * v.cob - z.payload_kg * g * v.gripper)
+        vertical = (v.mass - v.displaced_mass + z.payload_kg) * g
+        # The inertial part of tau (M a + C v + D v) at the starting guess; it hardly changes
+        # over the few millimetres an estimate moves, and is zero at rest.
+        inertial = np.zeros(6)
+        if twist.any() or accel.any():
+            static = np.array([0.0, 0.0, vertical, *(_Z_SKEW @ (self.oMb.rotation @ lever_sum))])
+            inertial = required_wrench(body, self.oMb, twist, accel) - static
+        prior = np.zeros((m + p, 6 + m + p))
+        prior[:m, 6:6 + m] = np.eye(m) / s.load_cell_sigma
+        prior[m:, 6 + m:] = np.eye(p) / s.thrust_sigma
+        depth_row = np.zeros((1, 6 + m + p))
+        depth_row[0, 2] = 1.0 / s.depth_sigma
+        return _Problem(
+            L=np.asarray(z.lengths, dtype=float), t_meas=t_meas,
+            f_cmd=np.asarray(z.thrusts, dtype=float), taut=taut,
+            excluded=tuple(n for n, k in zip(model.cables.names, taut) if not k),
+            R_imu=R_imu, depth=z.depth,
+            stretch=0.0 if math.isinf(s.axial_stiffness) else 1.0 / s.axial_stiffness,
+            # Static forces act along z at body points: their moment is z x (R v).
+            lever_sum=lever_sum, vertical=vertical, inertial=inertial, prior_rows=prior,
+            depth_row=depth_row,
+            w_eq=np.r_[np.full(3, 1.0 / s.force_sigma), np.full(3, 1.0 / s.moment_sigma)])
+
+    def residuals(self, q: '_Problem', oMb: pin.SE3, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Weighted residuals r and their Jacobian J with respect to [dp; dtheta; dt; df]."""
+        s, model = self.s, self.model
+        m, p = model.m, model.p
+        W = self._W
+        R = oMb.rotation
+        l = fill_wrench_matrix_at(model, oMb.translation, R, W)
+        t, f = x[:m], x[m:]
+        # tau = the static wrench (exact in R) + the inertial part from the first guess.
+        rz = R @ q.lever_sum
+        tau = q.inertial + np.array([0.0, 0.0, q.vertical, -rz[1], rz[0], 0.0])
+        blocks = [((l - q.L * (1.0 + t * q.stretch)) / s.encoder_sigma)[q.taut],
+                  (W @ x - tau) * q.w_eq,
+                  (t - q.t_meas) / s.load_cell_sigma,
+                  (f - q.f_cmd) / s.thrust_sigma]
+        rows = [self._length_rows(W, q.L, q.stretch, q.taut),
+                self._equilibrium_rows(W, oMb, x, l, q.lever_sum) * q.w_eq[:, None]]
+        rows.append(q.prior_rows)
+        if q.R_imu is not None:
+            E = q.R_imu.T @ R
+            blocks.append(pin.log3(E) / s.imu_sigma)
+            J = np.zeros((3, 6 + m + p))
+            J[:, 3:6] = pin.Jlog3(E) @ R.T / s.imu_sigma
+            rows.append(J)
+        if q.depth is not None:
+            blocks.append(np.array([(oMb.translation[2] - q.depth) / s.depth_sigma]))
+            rows.append(q.depth_row)
+        return np.concatenate(blocks), np.vstack(rows)
+
+    def estimate(self, z: Measurement) -> Estimate:
+        """Solve for the pose from one measurement, starting from the previous estimate."""
+        q = self.prepare(z)
+        s, model = self.s, self.model
+        m = model.m
+        lo = np.r_[np.zeros(m), model.thrusters.force_min]
+        hi = np.r_[model.cables.tension_max, model.thrusters.force_max]
+        oMb = self.oMb.copy()
+        x = np.clip(np.r_[q.t_meas, q.f_cmd], lo, hi)
+        r, J = self.residuals(q, oMb, x)
+        cost = float(r @ r)
+        mu = 1e-3
+        iterations = 0
+        converged = False
+        for iterations in range(1, s.max_iterations + 1):
+            H = J.T @ J
+            step = np.linalg.solve(H + mu * np.diag(np.diag(H) + 1e-12), -(J.T @ r))
+            cand_oMb = pin.SE3(pin.exp3(step[3:6]) @ oMb.rotation, oMb.translation + step[:3])
+            cand_x = np.clip(x + step[6:], lo, hi)
+            r_new, J_new = self.residuals(q, cand_oMb, cand_x)
+            new_cost = float(r_new @ r_new)
+            if new_cost <= cost:
+                small_gain = cost - new_cost <= 1e-10 * cost
+                oMb, x, r, J, cost = cand_oMb, cand_x, r_new, J_new, new_cost
+                mu = max(mu / 3.0, 1e-9)
+                if np.linalg.norm(step) < s.tolerance * (1.0 + np.linalg.norm(x)) or \
+                        small_gain or cost < 1e-24:
+                    converged = True
+                    break
+            else:
+                mu *= 4.0
+                if mu > 1e8:
+                    break
+        try:
+            covariance = np.linalg.inv(J.T @ J)[:6, :6]
+        except np.linalg.LinAlgError:
+            covariance = np.full((6, 6), np.inf)
+        sv = np.linalg.svd(J[:, :6], compute_uv=False)
+        cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
+        pose = se3_to_pose(oMb)
+        if not np.all(np.isfinite(pose)) or (not converged and cost > 1e6):
+            status = EstimateStatus.DIVERGED
+        elif cond > s.ill_conditioned:
+            status = EstimateStatus.ILL_CONDITIONED
+        elif q.excluded:
+            status = EstimateStatus.SLACK_CABLE_EXCLUDED
+        else:
+            status = EstimateStatus.OK
+        if status is not EstimateStatus.DIVERGED:
+            self.oMb = oMb
+        return Estimate(pose=pose, covariance=covariance, tensions=x[:m].copy(),
+                        thrusts=x[m:].copy(), residual=math.sqrt(cost), iterations=iterations,
+                        condition_number=cond, status=status, excluded_cables=q.excluded)
+
+    # -- Jacobian blocks ----------------------------------------------------------------------
+
+    def _length_rows(self, W: FloatArray, L: FloatArray, stretch: float,
+                     taut: np.ndarray) -> FloatArray:
+        m, p = self.model.m, self.model.p
+        J = np.zeros((m, 6 + m + p))
+        J[:, :6] = -W[:, :m].T          # dl/d[dp; dtheta] (virtual work)
+        J[:, 6:6 + m] = -np.diag(L * stretch)
+        return J[taut] / self.s.encoder_sigma
+
+    def _equilibrium_rows(self, W: FloatArray, oMb: pin.SE3, x: FloatArray, lengths: FloatArray,
+                          lever_sum: FloatArray) -> FloatArray:
+        """d(W x - tau)/d[dp; dtheta; t; f] (6, 6 + m + p), static part of tau exact.
+
+        Cable i pulls t_i u_i at r_i = R b_i: du/dp = -P_i, du/dtheta = P_i [r_i]x with
+        P_i = (I - u_i u_i') / l_i; its moment r_i x t_i u_i also turns with r_i
+        ([t_i u_i]x [r_i]x). A thruster's world column only rotates: d(R w)/dtheta = -[R w]x.
+        """
+        model = self.model
+        m = model.m
+        R = oMb.rotation
+        J = np.zeros((6, W.shape[1] + 6))
+        J[:, 6:] = W
+        U = W[:3, :m]                                            # (3, m) u_i
+        Mc = W[3:, :m]                                           # (3, m) r_i x u_i
+        r = R @ model.cables.attachments.T                       # (3, m) r_i = R b_i
+        t = x[:m]
+        c = t / lengths
+        # The sums over cables of t_i P_i, t_i P_i [r]x, t_i [r]x P_i and the moment terms,
+        # in closed form ([r]x^2 = r r' - |r|^2 I, u'[r]x = -(r x u)'), so no per-cable loop.
+        eye = np.eye(3)
+        J[:3, 0:3] = (U * c) @ U.T - c.sum() * eye
+        J[:3, 3:6] = _skew(r @ c) + (U * c) @ Mc.T
+        J[3:, 0:3] = (Mc * c) @ U.T - _skew(r @ c)
+        J[3:, 3:6] = ((r * c) @ r.T + (Mc * c) @ Mc.T + (r * t) @ U.T
+                      - (c @ (r * r).sum(axis=0) + t @ (U * r).sum(axis=0)) * eye)
+        thrust = W[:, m:] @ x[m:]                                # the thrusters' wrench
+        J[:3, 3:6] -= _skew(thrust[:3])
+        J[3:, 3:6] -= _skew(thrust[3:])
+        # The static moment of tau is z x (R v), v = lever_sum; d/dtheta of -tau is [z]x [R v]x.
+        J[3:, 3:6] += _Z_SKEW @ _skew(R @ lever_sum)
+        return J
+
+
+_Z_SKEW = _skew(np.array([0.0, 0.0, 1.0]))

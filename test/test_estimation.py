@@ -1,0 +1,113 @@
+"""Forward kinetostatics: exact recovery from consistent measurements, Jacobians, statuses."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hct_rov_control.allocation import Allocator, Status
+from hct_rov_control.dynamics import Payload, RigidBody, required_wrench
+from hct_rov_control.estimation import (Estimator, EstimatorSettings, EstimateStatus,
+                                        Measurement)
+from hct_rov_control.exceptions import ModelError
+from hct_rov_control.kinematics import cable_geometry, pose_to_se3
+
+RNG = np.random.default_rng(5)
+EA = EstimatorSettings().axial_stiffness
+
+
+def random_pose(model):
+    pose = model.home.copy()
+    pose[:3] += RNG.uniform([-0.5, -0.7, -0.9], [0.5, 0.7, 0.0])
+    pose[3:5] = RNG.uniform(-0.1, 0.1, 2)
+    pose[5] += RNG.uniform(-0.3, 0.3)
+    return pose
+
+
+def consistent(model, pose, kg=15.0, imu=True, depth=True):
+    """Noise-free measurements of a vehicle in equilibrium at `pose` (redrawn, in place, while
+    the actuators cannot hold that pose: such data would be inconsistent)."""
+    while True:
+        tau = required_wrench(RigidBody(model, Payload(kg)), pose_to_se3(pose), np.zeros(6),
+                              np.zeros(6))
+        alloc = Allocator(model).solve(pose, tau)
+        if alloc.status is not Status.INFEASIBLE_BEST_EFFORT:
+            break
+        pose[:] = random_pose(model)
+    l = cable_geometry(model, pose).lengths
+    return Measurement(lengths=l / (1.0 + alloc.tensions / EA), tensions=alloc.tensions,
+                       thrusts=alloc.thrusts, payload_kg=kg,
+                       imu_rpy=pose[3:] if imu else None, depth=pose[2] if depth else None)
+
+
+def pose_error(a, b):
+    e = pin.log6(pose_to_se3(a).actInv(pose_to_se3(b))).vector
+    return np.linalg.norm(pose_to_se3(a).translation - pose_to_se3(b).translation), \
+        np.linalg.norm(e[3:])
+
+
+@pytest.mark.parametrize('trial', range(10))
+def test_noise_free_inputs_recover_the_pose_exactly(lirmm, trial):
+    truth = random_pose(lirmm)
+    z = consistent(lirmm, truth)
+    guess = truth + np.r_[RNG.normal(0, 0.02, 3), RNG.normal(0, 0.02, 3)]
+    est = Estimator(lirmm, initial_pose=guess).estimate(z)
+    dp, da = pose_error(est.pose, truth)
+    assert dp < 1e-6 and da < 1e-6, (dp, da, est.status, est.iterations)
+    assert est.status is EstimateStatus.OK
+
+
+@pytest.mark.parametrize('trial', range(5))
+def test_without_imu_and_depth_the_equilibrium_closes_the_gap(lirmm, trial):
+    truth = random_pose(lirmm)
+    z = consistent(lirmm, truth, kg=60.0, imu=False, depth=False)
+    guess = truth + np.r_[RNG.normal(0, 0.01, 3), RNG.normal(0, 0.01, 3)]
+    est = Estimator(lirmm, initial_pose=guess).estimate(z)
+    dp, da = pose_error(est.pose, truth)
+    assert dp < 1e-5 and da < 1e-5, (dp, da, est.status)
+
+
+@pytest.mark.parametrize('imu', [True, False])
+def test_jacobian_matches_finite_differences(lirmm, imu):
+    truth = random_pose(lirmm)
+    z = consistent(lirmm, truth, kg=60.0, imu=imu)
+    est = Estimator(lirmm)
+    problem = est.prepare(z)
+    # Off the solution, so that every block is non-trivial.
+    oMb = pose_to_se3(truth + np.r_[0.01, -0.02, 0.01, 0.02, -0.01, 0.03])
+    x = np.r_[z.tensions + 3.0, z.thrusts - 0.5]
+    r0, J = est.residuals(problem, oMb, x)
+    h = 1e-6
+    J_fd = np.zeros_like(J)
+    for k in range(J.shape[1]):
+        d = np.zeros(J.shape[1])
+        d[k] = h
+        oM = pin.SE3(pin.exp3(d[3:6]) @ oMb.rotation, oMb.translation + d[:3])
+        J_fd[:, k] = (est.residuals(problem, oM, x + d[6:])[0] - r0) / h
+    scale = np.maximum(np.abs(J).max(axis=1, keepdims=True), 1.0)
+    np.testing.assert_allclose(J / scale, J_fd / scale, atol=2e-4)
+
+
+def test_slack_cable_is_excluded_and_said(lirmm):
+    truth = random_pose(lirmm)
+    z = consistent(lirmm, truth)
+    tensions = z.tensions.copy()
+    tensions[1] = 0.5
+    z = Measurement(z.lengths, tensions, z.thrusts, z.payload_kg, z.imu_rpy, depth=z.depth)
+    est = Estimator(lirmm, initial_pose=truth).estimate(z)
+    assert est.status is EstimateStatus.SLACK_CABLE_EXCLUDED
+    assert est.excluded_cables == ('cable2',)
+
+
+@pytest.mark.parametrize('field, value, message', [
+    ('lengths', [3.0] * 3, 'expected 4 numbers'),
+    ('tensions', [1.0, np.nan, 1.0, 1.0], 'must be finite'),
+    ('payload_kg', -1.0, 'expected a mass in water'),
+])
+def test_bad_measurements_name_the_field(lirmm, field, value, message):
+    z = consistent(lirmm, lirmm.home)
+    kwargs = dict(lengths=z.lengths, tensions=z.tensions, thrusts=z.thrusts, payload_kg=15.0)
+    kwargs[field] = value
+    with pytest.raises(ModelError, match=message):
+        Estimator(lirmm).estimate(Measurement(**kwargs))
