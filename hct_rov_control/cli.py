@@ -101,6 +101,29 @@ def _vector(value: Any, size: int, name: str) -> list[float]:
     return [float(v) for v in value]
 
 
+def run_batch(source: Path, handle: Callable[[dict], dict]) -> int:
+    """One JSON object in per line of `source` ("-": stdin), one JSON line out, in order.
+
+    A bad line stops the run with an error naming the line; the lines before it are printed.
+    """
+    try:
+        text = sys.stdin.read() if str(source) == '-' else Path(source).read_text()
+    except OSError as exc:
+        raise CliError(f'{source}: cannot read: {exc.strerror}') from None
+    for number, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            item = json.loads(line)
+            if not isinstance(item, dict):
+                raise CliError('expected a JSON object')
+            out = handle(item)
+        except (json.JSONDecodeError, HctRovError, TypeError, ValueError) as exc:
+            raise CliError(f'{source}: line {number}: {exc}') from None
+        print(json.dumps(out), flush=True)
+    return 0
+
+
 def allocate_one(allocators: dict[str, Any], pose: Sequence[float], wrench: Sequence[float],
                  payload_kg: float, mode: str) -> dict[str, Any]:
     """One allocation: `wrench` plus the support of `payload_kg` (in water) at the gripper."""
@@ -129,21 +152,10 @@ def cmd_allocate(args: argparse.Namespace) -> int:
     settings = AllocationSettings.from_parameters(model, params)
     allocators = {mode: Allocator(model, settings, mode) for mode in ('hct', 'rov')}
     if args.batch is not None:
-        lines = (sys.stdin if str(args.batch) == '-' else open(args.batch)).read().splitlines()
-        for number, line in enumerate(lines, 1):
-            if not line.strip():
-                continue
-            try:
-                item = json.loads(line)
-                if not isinstance(item, dict):
-                    raise CliError('expected a JSON object')
-                out = allocate_one(allocators, _vector(item.get('pose'), 6, 'pose'),
-                                   _vector(item.get('wrench', [0.0] * 6), 6, 'wrench'),
-                                   float(item.get('payload', 0.0)), item.get('mode', 'hct'))
-            except (json.JSONDecodeError, CliError, TypeError, ValueError) as exc:
-                raise CliError(f'{args.batch}: line {number}: {exc}') from None
-            print(json.dumps(out))
-        return 0
+        return run_batch(args.batch, lambda item: allocate_one(
+            allocators, _vector(item.get('pose'), 6, 'pose'),
+            _vector(item.get('wrench', [0.0] * 6), 6, 'wrench'),
+            float(item.get('payload', 0.0)), item.get('mode', 'hct')))
     if args.pose is None:
         raise CliError('--pose is required without --batch')
     out = allocate_one(allocators, args.pose, args.wrench, args.payload, args.mode)
@@ -209,6 +221,64 @@ def cmd_goal(args: argparse.Namespace) -> int:
 
     return send_goal(args.pose, args.duration, args.wait, args.timeout, args.namespace,
                      args.frame_id)
+
+
+# --------------------------------------------------------------------------------------------
+# estimate
+
+
+def _measurement(item: dict, m: int, p: int) -> Any:
+    from hct_rov_control.estimation import Measurement
+
+    unknown = set(item) - {'lengths', 'tensions', 'thrusts', 'payload', 'imu_rpy', 'depth',
+                           'initial_pose'}
+    if unknown:
+        raise CliError(f'unknown keys {sorted(unknown)}')
+    for key in ('lengths', 'tensions', 'thrusts'):
+        if key not in item:
+            raise CliError(f'{key}: missing')
+    imu = item.get('imu_rpy')
+    return Measurement(lengths=_vector(item['lengths'], m, 'lengths'),
+                       tensions=_vector(item['tensions'], m, 'tensions'),
+                       thrusts=_vector(item['thrusts'], p, 'thrusts'),
+                       payload_kg=float(item.get('payload', 0.0)),
+                       imu_rpy=None if imu is None else _vector(imu, 3, 'imu_rpy'),
+                       depth=None if item.get('depth') is None else float(item['depth']))
+
+
+def cmd_estimate(args: argparse.Namespace) -> int:
+    from hct_rov_control.estimation import Estimator, EstimatorSettings
+    from hct_rov_control.model import default_config_path, model_from_parameters, read_parameters_file
+
+    params = read_parameters_file(args.config or default_config_path(), 'estimator_node')
+    model = model_from_parameters(params)
+    estimator = Estimator(model, EstimatorSettings.from_parameters(params))
+
+    def one(item: dict) -> dict:
+        if item.get('initial_pose') is not None:
+            estimator.reset(_vector(item['initial_pose'], 6, 'initial_pose'))
+        out = estimator.estimate(_measurement(item, model.m, model.p)).as_dict()
+        return {k: out[k] for k in ('pose', 'covariance', 'status', 'iterations', 'residual',
+                                    'condition_number', 'tensions', 'thrusts', 'excluded_cables')}
+
+    if args.batch is not None:
+        return run_batch(args.batch, one)
+    if args.lengths is None or args.tensions is None or args.thrusts is None:
+        raise CliError('--lengths, --tensions and --thrusts are required without --batch')
+    item = {'lengths': args.lengths, 'tensions': args.tensions, 'thrusts': args.thrusts,
+            'payload': args.payload, 'imu_rpy': args.imu_rpy, 'depth': args.depth,
+            'initial_pose': args.initial_pose}
+    out = one(item)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        x, y, z, r, p, yaw = out['pose']
+        sd = [math.sqrt(max(out['covariance'][k][k], 0.0)) for k in range(6)]
+        print(f"status: {out['status']}   {out['iterations']} iterations, residual "
+              f"{out['residual']:.3g}, condition number {out['condition_number']:.3g}")
+        print(f'pose: x={x:.4f} y={y:.4f} z={z:.4f} roll={r:.4f} pitch={p:.4f} yaw={yaw:.4f}')
+        print('1-sigma [m, rad]: ' + ' '.join(f'{v:.2e}' for v in sd))
+    return 0
 
 
 # --------------------------------------------------------------------------------------------
@@ -364,6 +434,24 @@ def _configure_goal(p: argparse.ArgumentParser) -> None:
     p.add_argument('--frame-id', dest='frame_id', default='pool', help='goal frame (pool)')
 
 
+def _configure_estimate(p: argparse.ArgumentParser) -> None:
+    _add_config(p)
+    p.add_argument('--lengths', type=finite_float, nargs='+', help='encoders: paid-out lengths [m]')
+    p.add_argument('--tensions', type=finite_float, nargs='+', help='load cells [N]')
+    p.add_argument('--thrusts', type=finite_float, nargs='+', help='commanded thrusts [N]')
+    p.add_argument('--payload', type=finite_float, default=0.0, metavar='KG',
+                   help='mass in water at the gripper [kg]')
+    p.add_argument('--imu-rpy', dest='imu_rpy', type=finite_float, nargs=3,
+                   metavar=('ROLL', 'PITCH', 'YAW'), help='IMU orientation [rad]')
+    p.add_argument('--depth', type=finite_float, help='height of the body origin [m]')
+    _six(p, '--initial-pose', 'initial_pose', 'starting guess [m, rad] (default: mission.home)',
+         False)
+    p.add_argument('--batch', type=Path, metavar='FILE.jsonl',
+                   help='one {"lengths", "tensions", "thrusts", "payload", "imu_rpy", "depth", '
+                        '"initial_pose"} object per line ("-": stdin); each warm-starts the next')
+    p.add_argument('--json', action='store_true', help='print one JSON object')
+
+
 def _configure_scenario(p: argparse.ArgumentParser) -> None:
     _add_config(p)
     p.add_argument('--mode', choices=('rov', 'hct'), required=True)
@@ -399,6 +487,8 @@ COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
                  _configure_allocate, cmd_allocate),
     'plan': ('sample a quintic plan offline (CSV or JSON)', _configure_plan, cmd_plan),
     'goal': ('send a goal pose to the running graph', _configure_goal, cmd_goal),
+    'estimate': ('the pose from encoders and load cells (forward kinetostatics)',
+                 _configure_estimate, cmd_estimate),
     'scenario': ('fly a mission and write timeseries.csv, summary.json and plots',
                  _configure_scenario, cmd_scenario),
     'bench': ('benchmarks against the alternatives, measured in the same run',

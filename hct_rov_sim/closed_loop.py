@@ -16,11 +16,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from hct_rov_control.allocation import AllocationSettings, Allocator, Mode, Status
-from hct_rov_control.control import ControlLaw, Gains
+from hct_rov_control.control import ControlLaw, Gains, TrackingError
 from hct_rov_control.dynamics import Payload
+from hct_rov_control.estimation import Estimator, EstimatorSettings, Measurement
 from hct_rov_control.exceptions import ModelError
+from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
 from hct_rov_control.model import HctRovModel
 from hct_rov_control.trajectory import Limits, Plan, load_mission
 from hct_rov_sim.actuators import MODE_SLACK, MODE_TENSION
@@ -88,8 +91,16 @@ def _columns(model: HctRovModel) -> list[str]:
 
 
 def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, payload_kg: float,
-                 mission: str | Path) -> ScenarioResult:
-    """Fly `mission` in `mode` ("hct" or "rov") with `payload_kg` attached at its event."""
+                 mission: str | Path, estimator: str = 'ground_truth',
+                 use_imu: bool = True) -> ScenarioResult:
+    """Fly `mission` in `mode` ("hct" or "rov") with `payload_kg` attached at its event.
+
+    `estimator`: "ground_truth" feeds the control law the true state; "kinetostatic" feeds it
+    the forward-kinetostatics estimate from the noisy encoders, load cells (and the IMU and
+    depth sensor when `use_imu`), with the twist from a filtered difference of estimates.
+    """
+    if estimator not in ('ground_truth', 'kinetostatic'):
+        raise ModelError('estimator', estimator, 'expected "ground_truth" or "kinetostatic"')
     if mode not in ('hct', 'rov'):
         raise ModelError('mode', mode, 'expected "hct" or "rov"')
     if not (math.isfinite(payload_kg) and payload_kg >= 0):
@@ -105,6 +116,13 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
     # Start as after homing: pre-tensioned at the first allocation (rov: slack).
     hardware = SimulatedHardware(model, params, start.pose, first.tensions)
     plant, thrusters, winches = hardware.plant, hardware.thrusters, hardware.winches
+    fk = Estimator(model, EstimatorSettings.from_parameters(params), start.pose) \
+        if estimator == 'kinetostatic' else None
+    est_twist = np.zeros(6)
+    last_oMb = start.oMb
+    est_errors: list[float] = []
+    last_thrusts = np.zeros(model.p)
+    alpha = 1.0 - math.exp(-2 * math.pi * 5.0 / settings.control_rate)  # 5 Hz twist filter
 
     steps_per_tick = max(1, int(round(1.0 / (settings.control_rate * settings.dt))))
     end = plan.duration + settings.settle_time
@@ -122,9 +140,28 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
             hardware.set_payload(mass)
             law.set_payload(Payload(mass_in_water=mass))
         ref = plan.sample(t)
-        twist = plant.twist_world
-        wrench, error = law.wrench(plant.oMb, twist, ref.oMb, ref.twist, ref.accel)
-        result = allocator.solve(plant.pose, wrench)
+        if fk is None:
+            oMb, twist = plant.oMb, plant.twist_world
+        else:
+            z = hardware.measure()
+            est = fk.estimate(Measurement(
+                lengths=z.encoders, tensions=z.load_cells, thrusts=last_thrusts,
+                payload_kg=plant.payload.mass_in_water,
+                imu_rotation=z.imu_rotation if use_imu else None,
+                depth=z.depth if use_imu else None))
+            oMb = pose_to_se3(est.pose)
+            dt_c = steps_per_tick * settings.dt
+            raw = np.concatenate([(oMb.translation - last_oMb.translation) / dt_c,
+                                  pin.log3(oMb.rotation @ last_oMb.rotation.T) / dt_c])
+            est_twist = est_twist + alpha * (raw - est_twist)
+            twist = est_twist
+            last_oMb = oMb
+            est_errors.append(float(np.linalg.norm(oMb.translation - plant.oMb.translation)))
+        wrench, error = law.wrench(oMb, twist, ref.oMb, ref.twist, ref.accel)
+        error = TrackingError(np.concatenate([ref.oMb.translation - plant.oMb.translation,
+                                              np.zeros(3)]), np.zeros(6))  # truth, for scoring
+        result = allocator.solve(se3_to_pose(oMb), wrench)
+        last_thrusts = result.thrusts
         if result.status is Status.INFEASIBLE_BEST_EFFORT:
             missing = float(np.max(np.abs(result.wrench_error)))
             worst_missing = max(worst_missing, missing)
@@ -143,7 +180,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
                           + (0 if np.isfinite(result.thrusts).all() and
                              np.isfinite(result.tensions).all() else 1))
         rows[tick] = np.concatenate([
-            (t,), ref.pose, plant.pose, ref.twist, twist, ref.accel, wrench, result.tensions,
+            (t,), ref.pose, plant.pose, ref.twist, plant.twist_world, ref.accel, wrench, result.tensions,
             winches.tension, result.thrusts, thrusters.force,
             (plant.payload.mass_in_water, STATUS_CODE[result.status], error.position_norm)])
         for _ in range(steps_per_tick):
@@ -152,6 +189,12 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
             raise ModelError('sim.dt', settings.dt, f'the simulation diverged at t = {t:.3f} s')
     summary = _summary(model, plan, mode, payload_kg, columns, rows, settings, violations,
                        worst_missing, first_infeasible, plant.t, time.perf_counter() - wall0)
+    summary['estimator'] = estimator if fk is None else \
+        f'kinetostatic ({"with" if use_imu else "without"} IMU and depth)'
+    if est_errors:
+        e = np.asarray(est_errors)
+        summary['estimation_rms_position_error_m'] = float(np.sqrt(np.mean(e**2)))
+        summary['estimation_max_position_error_m'] = float(np.max(e))
     return ScenarioResult(columns, rows, summary)
 
 

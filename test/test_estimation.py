@@ -111,3 +111,34 @@ def test_bad_measurements_name_the_field(lirmm, field, value, message):
     kwargs[field] = value
     with pytest.raises(ModelError, match=message):
         Estimator(lirmm).estimate(Measurement(**kwargs))
+
+
+def test_estimate_cli_single_and_batch(lirmm):
+    import json
+    import subprocess
+    import sys
+
+    from conftest import REPO
+    truth = lirmm.home.copy()
+    z = consistent(lirmm, truth)
+    base = [sys.executable, '-m', 'hct_rov_control.cli', 'estimate']
+    proc = subprocess.run(base + ['--lengths', *map(str, z.lengths), '--tensions',
+                                  *map(str, z.tensions), '--thrusts', *map(str, z.thrusts),
+                                  '--payload', '15', '--imu-rpy', *map(str, truth[3:]),
+                                  '--depth', str(truth[2]), '--json'],
+                          capture_output=True, text=True, cwd=REPO, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert {'pose', 'covariance', 'status', 'iterations', 'residual'} <= set(out)
+    np.testing.assert_allclose(out['pose'], truth, atol=1e-6)
+    assert out['status'] == 'ok' and np.array(out['covariance']).shape == (6, 6)
+    item = {'lengths': z.lengths.tolist(), 'tensions': z.tensions.tolist(),
+            'thrusts': z.thrusts.tolist(), 'payload': 15.0, 'imu_rpy': truth[3:].tolist()}
+    batch = '\n'.join(json.dumps(item) for _ in range(3))
+    proc = subprocess.run(base + ['--batch', '-'], input=batch, capture_output=True, text=True,
+                          cwd=REPO, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert len(proc.stdout.splitlines()) == 3
+    bad = subprocess.run(base + ['--batch', '-'], input=json.dumps(dict(item, lengths=[1, 2])),
+                         capture_output=True, text=True, cwd=REPO, timeout=60)
+    assert bad.returncode == 2 and 'line 1: lengths: expected 4 finite numbers' in bad.stderr
