@@ -317,9 +317,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from hct_rov_control.model import load_model
 
     model = load_model(args.config)
-    if args.target == 'allocation':
-        from hct_rov_control.benchmarks import allocation as bench
-        report = bench.run(model, size=args.problems)
+    if args.target in ('allocation', 'estimation'):
+        if args.target == 'allocation':
+            from hct_rov_control.benchmarks import allocation as bench
+            report = bench.run(model, size=args.problems or 10_000)
+        else:
+            from hct_rov_control.benchmarks import estimation as bench
+            report = bench.run(model, count=args.problems or 200)
         print(json.dumps(report) if args.json else bench.format_table(report))
         return 0
     # scenario: the in-process loop's speed against real time, for the paper's four.
@@ -466,11 +470,12 @@ def _configure_scenario(p: argparse.ArgumentParser) -> None:
 
 
 def _configure_bench(p: argparse.ArgumentParser) -> None:
-    p.add_argument('target', choices=('allocation', 'scenario'),
-                   help='allocation: the QP against the alternatives; scenario: the in-process '
-                        'loop against real time')
+    p.add_argument('target', choices=('allocation', 'estimation', 'scenario'),
+                   help='allocation: the QP against the alternatives; estimation: ours against '
+                        'scipy least_squares; scenario: the in-process loop against real time')
     _add_config(p)
-    p.add_argument('--problems', type=int, default=10_000, help='problem count (default 10000)')
+    p.add_argument('--problems', type=int, default=None,
+                   help='problem count (allocation 10000, estimation 200)')
     p.add_argument('--json', action='store_true', help='print one JSON object')
 
 

@@ -142,3 +142,23 @@ def test_estimate_cli_single_and_batch(lirmm):
     bad = subprocess.run(base + ['--batch', '-'], input=json.dumps(dict(item, lengths=[1, 2])),
                          capture_output=True, text=True, cwd=REPO, timeout=60)
     assert bad.returncode == 2 and 'line 1: lengths: expected 4 finite numbers' in bad.stderr
+
+
+def test_bench_estimation_json_schema_and_equal_accuracy():
+    import json
+    import subprocess
+    import sys
+
+    from conftest import REPO
+    proc = subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', 'bench', 'estimation',
+                           '--problems', '8', '--json'], capture_output=True, text=True,
+                          cwd=REPO, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    assert report['problems'] == 8
+    ours, scipy = report['methods']['hct_rov'], report['methods']['scipy_least_squares']
+    for entry in (ours, scipy):
+        assert {'median_us', 'p99_us', 'max_position_error_m', 'max_angle_error_rad'} <= set(entry)
+    assert ours['noise_free']['max_position_error_m'] < 1e-6
+    assert ours['noise_free']['max_angle_error_rad'] < 1e-6
+    assert ours['noisy']['max_position_error_m'] <= scipy['noisy']['max_position_error_m'] + 1e-6
