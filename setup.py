@@ -11,6 +11,7 @@ PACKAGE = 'hct_rov'
 NODES = {
     'allocator_node': 'hct_rov_control.nodes.allocator_node:main',
     'trajectory_node': 'hct_rov_control.nodes.trajectory_node:main',
+    'estimator_node': 'hct_rov_control.nodes.estimator_node:main',
     'mock_hardware_node': 'hct_rov_sim.mock_hardware_node:main',
 }
 

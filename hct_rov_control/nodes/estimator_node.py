@@ -1,0 +1,196 @@
+"""estimator_node: the vehicle pose from winch encoders and load cells (forward kinetostatics).
+
+Subscribes: winches/encoders, winches/load_cells (sensor_msgs/JointState), thrusters/command
+            (hct_rov_msgs/ThrusterCommand), imu (sensor_msgs/Imu), depth (std_msgs/Float64),
+            payload (std_msgs/Float64).
+Publishes:  estimated_pose (geometry_msgs/PoseWithCovarianceStamped), odom (nav_msgs/Odometry,
+            with a low-pass differenced twist in world axes), /diagnostics.
+
+It uses the latest sample of each input. Without fresh encoders or load cells it publishes no
+estimate and says why; without a fresh IMU, depth or thruster command it estimates without
+them and says that the estimate is degraded.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64
+
+from hct_rov_control.estimation import Estimator, EstimatorSettings, EstimateStatus, Measurement
+from hct_rov_control.exceptions import HctRovError, ModelError
+from hct_rov_control.nodes.common import (ERROR, OK, WARN, all_parameters, array_to_twist,
+                                          declare, declare_model, diagnostic, run,
+                                          se3_to_pose_msg)
+from hct_rov_control.kinematics import pose_to_se3
+from hct_rov_msgs.msg import ThrusterCommand
+
+SETTINGS = EstimatorSettings()
+
+
+class EstimatorNode(Node):
+
+    NODE_NAME = 'estimator_node'
+
+    def __init__(self) -> None:
+        super().__init__(self.NODE_NAME)
+        self.model = declare_model(self)
+        rate = declare(self, 'rate', 50.0, 'Estimation rate [Hz].', read_only=True)
+        self.timeout = declare(self, 'input_timeout', 0.3, 'Inputs older than this are not '
+                               'used [s].', read_only=True)
+        self.twist_cutoff = declare(self, 'twist_cutoff', 3.0, 'Low-pass cutoff of the '
+                                    'differenced twist [Hz].', read_only=True)
+        for name, value in (('rate', rate), ('input_timeout', self.timeout),
+                            ('twist_cutoff', self.twist_cutoff)):
+            if not (isinstance(value, float) and math.isfinite(value) and value > 0):
+                raise ModelError(name, value, 'expected a finite number > 0')
+        for name in ('encoder_sigma', 'load_cell_sigma', 'thrust_sigma', 'force_sigma',
+                     'moment_sigma', 'imu_sigma', 'depth_sigma', 'axial_stiffness',
+                     'slack_tension'):
+            declare(self, f'estimator.{name}', getattr(SETTINGS, name),
+                    f'Estimator noise/model figure {name} (README, "Pose estimation").',
+                    read_only=True)
+        settings = EstimatorSettings.from_parameters(all_parameters(self))
+        self.estimator = Estimator(self.model, settings)
+        self.dt = 1.0 / rate
+
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.latest: dict[str, tuple[Time, object]] = {}
+        for topic, kind in (('winches/encoders', JointState), ('winches/load_cells', JointState),
+                            ('thrusters/command', ThrusterCommand), ('imu', Imu),
+                            ('depth', Float64)):
+            self.create_subscription(kind, topic, self._store(topic), qos)
+        self.payload = 0.0
+        self.create_subscription(Float64, 'payload', self._on_payload, qos)
+        self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, 'estimated_pose', qos)
+        self.pub_odom = self.create_publisher(Odometry, 'odom', qos)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.last_oMb: pin.SE3 | None = None
+        self.twist = np.zeros(6)
+        self._ticks = 0
+        self._last_message = ''
+        self.create_timer(self.dt, self._step)
+
+    def _store(self, topic: str):
+        def store(msg) -> None:
+            self.latest[topic] = (self.get_clock().now(), msg)
+        return store
+
+    def _on_payload(self, msg: Float64) -> None:
+        if math.isfinite(msg.data) and msg.data >= 0:
+            self.payload = float(msg.data)
+
+    def _fresh(self, topic: str):
+        item = self.latest.get(topic)
+        if item is None:
+            return None
+        age = (self.get_clock().now() - item[0]).nanoseconds * 1e-9
+        return item[1] if 0.0 <= age <= self.timeout else None
+
+    @staticmethod
+    def _by_name(msg, field: str, names, topic: str) -> np.ndarray:
+        """`field` of `msg` in the model's actuator order (JointState or ThrusterCommand)."""
+        order = list(msg.name) if isinstance(msg, JointState) else list(msg.names)
+        values = list(getattr(msg, field))
+        if sorted(order) != sorted(names) or len(values) != len(names):
+            raise ModelError(topic, order, f'expected {field} for {list(names)}')
+        return np.array([values[order.index(n)] for n in names], dtype=float)
+
+    def _step(self) -> None:
+        self._ticks += 1
+        enc, cells = self._fresh('winches/encoders'), self._fresh('winches/load_cells')
+        if enc is None or cells is None:
+            missing = [t for t, v in (('winches/encoders', enc), ('winches/load_cells', cells))
+                       if v is None]
+            self._report(ERROR, f'no estimate: {" and ".join(missing)} missing or older than '
+                                f'{self.timeout:g} s')
+            return
+        degraded = []
+        try:
+            lengths = self._by_name(enc, 'position', self.model.cables.names, 'winches/encoders')
+            tensions = self._by_name(cells, 'effort', self.model.cables.names,
+                                     'winches/load_cells')
+            cmd = self._fresh('thrusters/command')
+            if cmd is None:
+                thrusts = np.zeros(self.model.p)
+                degraded.append('no thruster command (assumed 0 N)')
+            else:
+                thrusts = self._by_name(cmd, 'force', self.model.thrusters.names,
+                                        'thrusters/command')
+            imu = self._fresh('imu')
+            R_imu = None
+            if imu is None:
+                degraded.append('no IMU')
+            else:
+                q = imu.orientation
+                quat = pin.Quaternion(q.w, q.x, q.y, q.z)
+                if not math.isfinite(quat.norm()) or quat.norm() < 1e-6:
+                    degraded.append('IMU orientation invalid')
+                else:
+                    quat.normalize()
+                    R_imu = quat.matrix()
+            depth_msg = self._fresh('depth')
+            depth = None if depth_msg is None or not math.isfinite(depth_msg.data) \
+                else float(depth_msg.data)
+            if depth is None:
+                degraded.append('no depth')
+            est = self.estimator.estimate(Measurement(
+                lengths=lengths, tensions=tensions, thrusts=thrusts, payload_kg=self.payload,
+                imu_rotation=R_imu, depth=depth))
+        except HctRovError as exc:
+            self._report(ERROR, f'no estimate: {exc}')
+            return
+        if est.status is EstimateStatus.DIVERGED:
+            self._report(ERROR, f'estimate diverged (residual {est.residual:.3g}); not published')
+            return
+        oMb = pose_to_se3(est.pose)
+        if self.last_oMb is not None:
+            raw = np.concatenate([(oMb.translation - self.last_oMb.translation) / self.dt,
+                                  pin.log3(oMb.rotation @ self.last_oMb.rotation.T) / self.dt])
+            alpha = 1.0 - math.exp(-2 * math.pi * self.twist_cutoff * self.dt)
+            self.twist = self.twist + alpha * (raw - self.twist)
+        self.last_oMb = oMb
+        stamp = self.get_clock().now().to_msg()
+        msg = PoseWithCovarianceStamped()
+        msg.header.stamp = stamp
+        msg.header.frame_id = self.model.frame_id
+        se3_to_pose_msg(oMb, msg.pose.pose)
+        cov = np.where(np.isfinite(est.covariance), est.covariance, 1e6)
+        msg.pose.covariance = [float(v) for v in cov.ravel()]
+        self.pub_pose.publish(msg)
+        odom = Odometry()
+        odom.header = msg.header
+        odom.child_frame_id = 'base_link'
+        odom.pose = msg.pose
+        array_to_twist(self.twist, odom.twist.twist)
+        self.pub_odom.publish(odom)
+        status = est.status.value + (f', degraded: {", ".join(degraded)}' if degraded else '')
+        level = OK if est.status is EstimateStatus.OK and not degraded else WARN
+        self._report(level, status, {'iterations': est.iterations,
+                                     'residual': f'{est.residual:.3g}',
+                                     'condition_number': f'{est.condition_number:.3g}',
+                                     'excluded_cables': ','.join(est.excluded_cables)})
+
+    def _report(self, level: int, message: str, values: dict | None = None) -> None:
+        if message != self._last_message:
+            (self.get_logger().warning if level else self.get_logger().info)(message)
+            self._last_message = message
+        if level or self._ticks % 50 == 0:
+            self.pub_diagnostics.publish(diagnostic(self, level, message, values))
+
+
+def main(args=None) -> None:
+    run(EstimatorNode, args)
+
+
+if __name__ == '__main__':
+    main()
