@@ -297,7 +297,9 @@ def cmd_scenario(args: argparse.Namespace) -> int:
     params = read_parameters_file(args.config or default_config_path())
     model = model_from_parameters(params)
     mission = args.mission or default_config_path().parent / 'missions' / 'paper.yaml'
-    result = run_scenario(model, params, args.mode, args.payload, mission)
+    result = run_scenario(model, params, args.mode, args.payload, mission,
+                          'kinetostatic' if args.estimator != 'ground_truth' else 'ground_truth',
+                          use_imu=args.estimator != 'kinetostatic_no_imu')
     out = Path(args.out)
     result.write(out)
     plots = write_plots(result.columns, result.rows, out / 'plots',
@@ -465,6 +467,11 @@ def _configure_scenario(p: argparse.ArgumentParser) -> None:
     p.add_argument('--offline', action='store_true',
                    help='the in-process loop: planner, control law, allocator and plant, no ROS')
     p.add_argument('--out', required=True, help='output directory')
+    p.add_argument('--estimator', choices=('ground_truth', 'kinetostatic', 'kinetostatic_no_imu'),
+                   default='ground_truth',
+                   help='what the control law sees: the true state (default, fastest), or the '
+                        'forward-kinetostatics estimate from the noisy sensors, with or without '
+                        'the IMU and depth sensor')
     p.add_argument('--allow-failure', action='store_true',
                    help='exit 0 even when the scenario fails (rov with 250 kg does)')
 

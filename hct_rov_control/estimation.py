@@ -51,12 +51,12 @@ class EstimatorSettings:
     encoder_sigma: float = 1.2e-4        #: [m] noise and quantisation of the encoders
     load_cell_sigma: float = 2.0         #: [N]
     thrust_sigma: float = 1.0            #: [N] commanded vs produced thrust
-    force_sigma: float = 2.0             #: [N] unmodelled force in the equilibrium
-    moment_sigma: float = 0.5            #: [N m] unmodelled moment
+    force_sigma: float = 20.0            #: [N] unmodelled force (dynamics, lag) in the equilibrium
+    moment_sigma: float = 5.0            #: [N m] unmodelled moment
     imu_sigma: float = 1.75e-3           #: [rad]
     depth_sigma: float = 2e-3            #: [m]
     axial_stiffness: float = 1.2e6       #: cable EA [N]; inf ignores the stretch
-    slack_tension: float = 2.0           #: below this load-cell reading a cable is slack [N]
+    slack_tension: float = 0.5           #: below this load-cell reading a cable is slack [N]
     max_iterations: int = 20
     tolerance: float = 1e-9              #: on the step's norm, relative to the unknowns'
     ill_conditioned: float = 1e8         #: condition number of the weighted pose Jacobian
@@ -297,7 +297,7 @@ class Estimator:
         sv = np.linalg.svd(J[:, :6], compute_uv=False)
         cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
         pose = se3_to_pose(oMb)
-        if not np.all(np.isfinite(pose)) or (not converged and cost > 1e6):
+        if not np.all(np.isfinite(pose)) or not converged:
             status = EstimateStatus.DIVERGED
         elif cond > s.ill_conditioned:
             status = EstimateStatus.ILL_CONDITIONED

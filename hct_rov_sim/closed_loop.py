@@ -21,7 +21,8 @@ import pinocchio as pin
 from hct_rov_control.allocation import AllocationSettings, Allocator, Mode, Status
 from hct_rov_control.control import ControlLaw, Gains, TrackingError
 from hct_rov_control.dynamics import Payload
-from hct_rov_control.estimation import Estimator, EstimatorSettings, Measurement
+from hct_rov_control.estimation import (Estimator, EstimatorSettings, EstimateStatus,
+                                        Measurement)
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
 from hct_rov_control.model import HctRovModel
@@ -149,7 +150,8 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
                 payload_kg=plant.payload.mass_in_water,
                 imu_rotation=z.imu_rotation if use_imu else None,
                 depth=z.depth if use_imu else None))
-            oMb = pose_to_se3(est.pose)
+            # A diverged estimate is not used: the previous one stands in for it.
+            oMb = pose_to_se3(est.pose) if est.status is not EstimateStatus.DIVERGED else last_oMb
             dt_c = steps_per_tick * settings.dt
             raw = np.concatenate([(oMb.translation - last_oMb.translation) / dt_c,
                                   pin.log3(oMb.rotation @ last_oMb.rotation.T) / dt_c])

@@ -93,7 +93,7 @@ def test_slack_cable_is_excluded_and_said(lirmm):
     truth = random_pose(lirmm)
     z = consistent(lirmm, truth)
     tensions = z.tensions.copy()
-    tensions[1] = 0.5
+    tensions[1] = 0.2
     z = Measurement(z.lengths, tensions, z.thrusts, z.payload_kg, z.imu_rpy, depth=z.depth)
     est = Estimator(lirmm, initial_pose=truth).estimate(z)
     assert est.status is EstimateStatus.SLACK_CABLE_EXCLUDED
