@@ -109,3 +109,13 @@ def test_scenario_cli_writes_csv_summary_and_plots(tmp_path):
                           '--payload', '-1', '--offline', '--out', str(out)], cwd=REPO,
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and '--payload: expected a mass in water >= 0' in bad.stderr
+
+
+def test_hct_250kg_on_the_estimate_from_noisy_sensors(params):
+    """The loop closed on the forward-kinetostatics estimate (default noise, IMU and depth)."""
+    model = model_from_parameters(params)
+    s = run_scenario(model, params, 'hct', 250.0, PAPER, 'kinetostatic').summary
+    assert s['success'], s['failure_reason']
+    assert s['estimation_rms_position_error_m'] <= 0.005
+    assert s['estimator'] == 'kinetostatic (with IMU and depth)'
+    assert s['limit_violations'] == 0
