@@ -312,6 +312,28 @@ def cmd_scenario(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------------------------
+# launch
+
+
+def cmd_launch(args: argparse.Namespace) -> int:
+    import os
+
+    from hct_rov_control.launcher import Launcher
+    from hct_rov_control.model import default_config_path, load_model
+
+    config = args.config or default_config_path()
+    load_model(config)  # refuse a bad configuration before starting anything
+    domain = int(os.environ.get('ROS_DOMAIN_ID', '0'))
+    launcher = Launcher(config, args.namespace, args.mission, args.use_sim_time, args.network,
+                        domain, mock_hardware=not args.no_mock_hardware,
+                        respawn_limit=args.respawn)
+    launcher.say('launcher', f'ROS_DOMAIN_ID={domain}, discovery '
+                             f'{"SUBNET" if args.network else "LOCALHOST"}, namespace '
+                             f'{args.namespace}; Ctrl-C stops everything')
+    return launcher.run(args.duration)
+
+
+# --------------------------------------------------------------------------------------------
 # bench
 
 
@@ -476,6 +498,19 @@ def _configure_scenario(p: argparse.ArgumentParser) -> None:
                    help='exit 0 even when the scenario fails (rov with 250 kg does)')
 
 
+def _configure_launch(p: argparse.ArgumentParser) -> None:
+    _add_config(p)
+    p.add_argument('--namespace', default='/hct_rov', help='graph namespace (/hct_rov)')
+    p.add_argument('--mission', type=Path, help='mission file for trajectory_node to fly')
+    p.add_argument('--use-sim-time', action='store_true', help='nodes follow /clock')
+    p.add_argument('--network', action='store_true',
+                   help='discover beyond this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET)')
+    p.add_argument('--no-mock-hardware', action='store_true',
+                   help='leave out mock_hardware_node: real winch and ESC drivers run instead')
+    p.add_argument('--respawn', type=int, default=3, help='restarts per crashed node (3)')
+    p.add_argument('--duration', type=finite_float, help='stop after this long [s]')
+
+
 def _configure_bench(p: argparse.ArgumentParser) -> None:
     p.add_argument('target', choices=('allocation', 'estimation', 'scenario'),
                    help='allocation: the QP against the alternatives; estimation: ours against '
@@ -503,6 +538,8 @@ COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
                  _configure_estimate, cmd_estimate),
     'scenario': ('fly a mission and write timeseries.csv, summary.json and plots',
                  _configure_scenario, cmd_scenario),
+    'launch': ('every node as its own process, with respawn and clean Ctrl-C',
+               _configure_launch, cmd_launch),
     'bench': ('benchmarks against the alternatives, measured in the same run',
               _configure_bench, cmd_bench),
     'demo': ('the main job: the paper\'s HCT 250 kg mission, with summary and plots',

@@ -4,7 +4,8 @@ done as a weighted nonlinear least squares with analytic Jacobians).
 Unknowns: the pose oMb (updated on SE(3): p += dp, R = exp(dtheta) R, world axes), the cable
 tensions t and the thruster forces f. Residuals, each divided by its sensor's noise:
 
-- cable lengths:  l_i(pose) - L_i (1 + t_i / EA)   (encoders give the paid-out, unstretched L_i)
+- cable lengths:  l_i(pose) - L_i (1 + t_i / EA)   (encoders give the paid-out, unstretched L_i);
+                  for a cable whose load cell reads slack, only the excess l_i > L_i counts
 - equilibrium:    W(pose) [t; f] - tau_a(pose)      (tau_a from `dynamics.required_wrench`)
 - priors:         t - t_load_cells,  f - f_commanded
 - optional:       log3(R_imu' R) (IMU), z - z_depth (depth sensor)
@@ -239,11 +240,15 @@ class Estimator:
         # tau = the static wrench (exact in R) + the inertial part from the first guess.
         rz = R @ q.lever_sum
         tau = q.inertial + np.array([0.0, 0.0, q.vertical, -rz[1], rz[0], 0.0])
-        blocks = [((l - q.L * (1.0 + t * q.stretch)) / s.encoder_sigma)[q.taut],
+        # A taut cable's length is a measurement; a slack one's only bounds the distance from
+        # above (the cable is at least as long as the gap), so only an excess counts.
+        gap = l - q.L * (1.0 + t * q.stretch)
+        active = q.taut | (gap > 0.0)
+        blocks = [np.where(active, gap, 0.0) / s.encoder_sigma,
                   (W @ x - tau) * q.w_eq,
                   (t - q.t_meas) / s.load_cell_sigma,
                   (f - q.f_cmd) / s.thrust_sigma]
-        rows = [self._length_rows(W, q.L, q.stretch, q.taut),
+        rows = [self._length_rows(W, q.L, q.stretch, active),
                 self._equilibrium_rows(W, oMb, x, l, q.lever_sum) * q.w_eq[:, None]]
         rows.append(q.prior_rows)
         if q.R_imu is not None:
@@ -297,7 +302,9 @@ class Estimator:
         sv = np.linalg.svd(J[:, :6], compute_uv=False)
         cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
         pose = se3_to_pose(oMb)
-        if not np.all(np.isfinite(pose)) or not converged:
+        # Unconverged with a residual far beyond its noise (chi-square ~ one per residual) is a
+        # failure; unconverged near the noise floor is a flat valley (slack cables), not one.
+        if not np.all(np.isfinite(pose)) or (not converged and cost > 25.0 * len(r)):
             status = EstimateStatus.DIVERGED
         elif cond > s.ill_conditioned:
             status = EstimateStatus.ILL_CONDITIONED
@@ -314,12 +321,13 @@ class Estimator:
     # -- Jacobian blocks ----------------------------------------------------------------------
 
     def _length_rows(self, W: FloatArray, L: FloatArray, stretch: float,
-                     taut: np.ndarray) -> FloatArray:
+                     active: np.ndarray) -> FloatArray:
         m, p = self.model.m, self.model.p
         J = np.zeros((m, 6 + m + p))
         J[:, :6] = -W[:, :m].T          # dl/d[dp; dtheta] (virtual work)
         J[:, 6:6 + m] = -np.diag(L * stretch)
-        return J[taut] / self.s.encoder_sigma
+        J[~active] = 0.0
+        return J / self.s.encoder_sigma
 
     def _equilibrium_rows(self, W: FloatArray, oMb: pin.SE3, x: FloatArray, lengths: FloatArray,
                           lever_sum: FloatArray) -> FloatArray:

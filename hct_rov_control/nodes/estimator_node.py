@@ -78,6 +78,7 @@ class EstimatorNode(Node):
         self.twist = np.zeros(6)
         self._ticks = 0
         self._last_message = ''
+        self._last_log = -1e9
         self.create_timer(self.dt, self._step)
 
     def _store(self, topic: str):
@@ -181,9 +182,12 @@ class EstimatorNode(Node):
                                      'excluded_cables': ','.join(est.excluded_cables)})
 
     def _report(self, level: int, message: str, values: dict | None = None) -> None:
-        if message != self._last_message:
+        # Log changes of state, at most once a second (slack flicker at low tension is normal).
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if message != self._last_message and now - self._last_log >= 1.0:
             (self.get_logger().warning if level else self.get_logger().info)(message)
             self._last_message = message
+            self._last_log = now
         if level or self._ticks % 50 == 0:
             self.pub_diagnostics.publish(diagnostic(self, level, message, values))
 

@@ -1,0 +1,143 @@
+"""`hct-rov launch`: every node as its own process, the way `ros2 launch` would (no rclpy here).
+
+`NODES` is the one place that lists the graph: launch/hct_rov.launch.py imports it on a real
+ROS install, so the two cannot drift.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+from hct_rov_control.rosenv import ros_environment
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node: its executable (`ros2 run hct_rov <executable>`), the module whose main() it
+    is, and whether it is the mock hardware (left out when real drivers run instead)."""
+
+    executable: str
+    module: str
+    mock_hardware: bool = False
+
+
+NODES: tuple[NodeSpec, ...] = (
+    NodeSpec('mock_hardware_node', 'hct_rov_sim.mock_hardware_node', mock_hardware=True),
+    NodeSpec('estimator_node', 'hct_rov_control.nodes.estimator_node'),
+    NodeSpec('allocator_node', 'hct_rov_control.nodes.allocator_node'),
+    NodeSpec('trajectory_node', 'hct_rov_control.nodes.trajectory_node'),
+)
+
+
+def node_parameters(spec: NodeSpec, mission: Path | None, use_sim_time: bool) -> dict[str, object]:
+    """Per-node parameters on top of the parameters file (the launch file uses this too)."""
+    params: dict[str, object] = {}
+    if use_sim_time:
+        params['use_sim_time'] = True
+    if mission is not None and spec.executable == 'trajectory_node':
+        params['mission_file'] = str(mission)
+    return params
+
+
+class Launcher:
+    """Starts the nodes, prefixes their output, respawns crashed ones, stops them all."""
+
+    def __init__(self, config: Path, namespace: str = '/hct_rov', mission: Path | None = None,
+                 use_sim_time: bool = False, network: bool = False, domain_id: int = 0,
+                 mock_hardware: bool = True, respawn_limit: int = 3,
+                 out: TextIO = sys.stdout) -> None:
+        self.config = Path(config).resolve()
+        self.namespace = namespace
+        self.mission = Path(mission).resolve() if mission else None
+        self.use_sim_time = use_sim_time
+        self.env = ros_environment(domain_id, network=network)
+        self.specs = [s for s in NODES if mock_hardware or not s.mock_hardware]
+        self.respawn_limit = respawn_limit
+        self.out = out
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.restarts = {s.executable: 0 for s in self.specs}
+        self._gave_up: set[str] = set()
+        self._lock = threading.Lock()
+        self._stopping = False
+
+    def say(self, name: str, line: str) -> None:
+        with self._lock:
+            self.out.write(f'[{name}] {line}\n')
+            self.out.flush()
+
+    def _start(self, spec: NodeSpec) -> None:
+        ros_args = ['--ros-args', '--params-file', str(self.config), '-r', f'__ns:={self.namespace}']
+        for name, value in node_parameters(spec, self.mission, self.use_sim_time).items():
+            ros_args += ['-p', f'{name}:={str(value).lower() if isinstance(value, bool) else value}']
+        proc = subprocess.Popen([sys.executable, '-m', spec.module, *ros_args], env=self.env,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                bufsize=1, start_new_session=True)
+        self.procs[spec.executable] = proc
+        threading.Thread(target=self._pump, args=(spec.executable, proc), daemon=True).start()
+        self.say('launcher', f'started {spec.executable} (pid {proc.pid})')
+
+    def _pump(self, name: str, proc: subprocess.Popen) -> None:
+        for line in proc.stdout:
+            self.say(name, line.rstrip('\n'))
+
+    def start(self) -> None:
+        for spec in self.specs:
+            self._start(spec)
+
+    def supervise_once(self) -> None:
+        """Respawn a node that died, up to the limit, and say so either way."""
+        for spec in self.specs:
+            name = spec.executable
+            code = self.procs[name].poll()
+            if code is None or self._stopping or name in self._gave_up:
+                continue
+            if self.restarts[name] < self.respawn_limit:
+                self.restarts[name] += 1
+                self.say('launcher', f'{name} exited with {code}; respawning '
+                                     f'({self.restarts[name]}/{self.respawn_limit})')
+                self._start(spec)
+            else:
+                self._gave_up.add(name)
+                self.say('launcher', f'{name} exited with {code}; respawn limit '
+                                     f'{self.respawn_limit} reached, not restarting')
+
+    def stop(self, timeout: float = 10.0) -> None:
+        """SIGINT every node, as Ctrl-C does, then SIGKILL what is left after `timeout` [s]."""
+        self._stopping = True
+        for proc in self.procs.values():
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + timeout
+        for name, proc in self.procs.items():
+            try:
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                self.say('launcher', f'{name} did not stop within {timeout:g} s; killing it')
+                proc.kill()
+                proc.wait()
+        self.say('launcher', 'all nodes stopped')
+
+    def run(self, duration: float | None = None) -> int:
+        """Start, supervise until Ctrl-C, SIGTERM or `duration` [s], then stop everything."""
+        def terminate(_signum, _frame):
+            raise KeyboardInterrupt
+        previous = signal.signal(signal.SIGTERM, terminate)
+        self.start()
+        end = None if duration is None else time.monotonic() + duration
+        try:
+            while end is None or time.monotonic() < end:
+                self.supervise_once()
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            self.say('launcher', 'stopping')
+        finally:
+            self.stop()
+            signal.signal(signal.SIGTERM, previous)
+        return 0

@@ -1,0 +1,39 @@
+"""ros2 launch hct_rov hct_rov.launch.py [use_mock_hardware:=true] [params_file:=...]
+[namespace:=/hct_rov] [mission_file:=...] [use_sim_time:=false]
+
+The node table is hct_rov_control.launcher.NODES, the one `hct-rov launch` uses.
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+from hct_rov_control.launcher import NODES, node_parameters
+
+
+def _nodes(context):
+    config = LaunchConfiguration('params_file').perform(context)
+    mock = LaunchConfiguration('use_mock_hardware').perform(context).lower() == 'true'
+    mission = LaunchConfiguration('mission_file').perform(context) or None
+    sim_time = LaunchConfiguration('use_sim_time').perform(context).lower() == 'true'
+    namespace = LaunchConfiguration('namespace').perform(context)
+    return [Node(package='hct_rov', executable=spec.executable, namespace=namespace,
+                 parameters=[config, node_parameters(spec, mission, sim_time)], output='screen',
+                 respawn=True, respawn_delay=1.0)
+            for spec in NODES if mock or not spec.mock_hardware]
+
+
+def generate_launch_description():
+    share = get_package_share_directory('hct_rov')
+    return LaunchDescription([
+        DeclareLaunchArgument('params_file', default_value=os.path.join(share, 'config', 'lirmm_pool.yaml')),
+        DeclareLaunchArgument('use_mock_hardware', default_value='true'),
+        DeclareLaunchArgument('mission_file', default_value=''),
+        DeclareLaunchArgument('use_sim_time', default_value='false'),
+        DeclareLaunchArgument('namespace', default_value='/hct_rov'),
+        OpaqueFunction(function=_nodes),
+    ])
