@@ -13,6 +13,7 @@ NODES = {
     'trajectory_node': 'hct_rov_control.nodes.trajectory_node:main',
     'estimator_node': 'hct_rov_control.nodes.estimator_node:main',
     'mock_hardware_node': 'hct_rov_sim.mock_hardware_node:main',
+    'recorder_node': 'hct_rov_control.nodes.recorder_node:main',
 }
 
 setup(

@@ -324,13 +324,30 @@ def cmd_launch(args: argparse.Namespace) -> int:
     config = args.config or default_config_path()
     load_model(config)  # refuse a bad configuration before starting anything
     domain = int(os.environ.get('ROS_DOMAIN_ID', '0'))
+    if args.record is not None and Path(args.record).exists():
+        raise CliError(f'--record: {args.record} exists; rosbag2 will not overwrite a bag')
     launcher = Launcher(config, args.namespace, args.mission, args.use_sim_time, args.network,
                         domain, mock_hardware=not args.no_mock_hardware,
-                        respawn_limit=args.respawn)
+                        respawn_limit=args.respawn, record=args.record)
     launcher.say('launcher', f'ROS_DOMAIN_ID={domain}, discovery '
                              f'{"SUBNET" if args.network else "LOCALHOST"}, namespace '
                              f'{args.namespace}; Ctrl-C stops everything')
     return launcher.run(args.duration)
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    import subprocess
+
+    out = Path(args.out)
+    if out.exists():
+        raise CliError(f'--out: {out} exists; rosbag2 will not overwrite a bag')
+    topics = args.topics or ['']
+    cmd = [sys.executable, '-m', 'hct_rov_control.nodes.recorder_node', '--ros-args',
+           '-p', f'output:={out.resolve()}', '-p', f'topics:=[{",".join(repr(t) for t in topics)}]']
+    try:
+        return subprocess.call(cmd)
+    except KeyboardInterrupt:
+        return 0
 
 
 # --------------------------------------------------------------------------------------------
@@ -509,6 +526,13 @@ def _configure_launch(p: argparse.ArgumentParser) -> None:
                    help='leave out mock_hardware_node: real winch and ESC drivers run instead')
     p.add_argument('--respawn', type=int, default=3, help='restarts per crashed node (3)')
     p.add_argument('--duration', type=finite_float, help='stop after this long [s]')
+    p.add_argument('--record', type=Path, metavar='DIR',
+                   help='also record every topic into this rosbag2 MCAP bag')
+
+
+def _configure_record(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--out', required=True, help='bag directory to create (rosbag2, MCAP)')
+    p.add_argument('topics', nargs='*', metavar='TOPIC', help='topics to record (default: all)')
 
 
 def _configure_bench(p: argparse.ArgumentParser) -> None:
@@ -540,6 +564,8 @@ COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
                  _configure_scenario, cmd_scenario),
     'launch': ('every node as its own process, with respawn and clean Ctrl-C',
                _configure_launch, cmd_launch),
+    'record': ('record topics into a rosbag2 MCAP bag (Ctrl-C closes it)', _configure_record,
+               cmd_record),
     'bench': ('benchmarks against the alternatives, measured in the same run',
               _configure_bench, cmd_bench),
     'demo': ('the main job: the paper\'s HCT 250 kg mission, with summary and plots',

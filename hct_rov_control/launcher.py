@@ -36,6 +36,10 @@ NODES: tuple[NodeSpec, ...] = (
 )
 
 
+#: Started by `--record`; it records every topic, so it starts first and stops last.
+RECORDER = NodeSpec('recorder_node', 'hct_rov_control.nodes.recorder_node')
+
+
 def node_parameters(spec: NodeSpec, mission: Path | None, use_sim_time: bool) -> dict[str, object]:
     """Per-node parameters on top of the parameters file (the launch file uses this too)."""
     params: dict[str, object] = {}
@@ -52,13 +56,16 @@ class Launcher:
     def __init__(self, config: Path, namespace: str = '/hct_rov', mission: Path | None = None,
                  use_sim_time: bool = False, network: bool = False, domain_id: int = 0,
                  mock_hardware: bool = True, respawn_limit: int = 3,
-                 out: TextIO = sys.stdout) -> None:
+                 out: TextIO = sys.stdout, record: Path | None = None) -> None:
         self.config = Path(config).resolve()
         self.namespace = namespace
         self.mission = Path(mission).resolve() if mission else None
         self.use_sim_time = use_sim_time
         self.env = ros_environment(domain_id, network=network)
         self.specs = [s for s in NODES if mock_hardware or not s.mock_hardware]
+        self.record = Path(record).resolve() if record else None
+        if self.record is not None:
+            self.specs.append(RECORDER)
         self.respawn_limit = respawn_limit
         self.out = out
         self.procs: dict[str, subprocess.Popen] = {}
@@ -74,7 +81,10 @@ class Launcher:
 
     def _start(self, spec: NodeSpec) -> None:
         ros_args = ['--ros-args', '--params-file', str(self.config), '-r', f'__ns:={self.namespace}']
-        for name, value in node_parameters(spec, self.mission, self.use_sim_time).items():
+        params = node_parameters(spec, self.mission, self.use_sim_time)
+        if spec is RECORDER:
+            params['output'] = str(self.record)
+        for name, value in params.items():
             ros_args += ['-p', f'{name}:={str(value).lower() if isinstance(value, bool) else value}']
         proc = subprocess.Popen([sys.executable, '-m', spec.module, *ros_args], env=self.env,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
@@ -111,11 +121,15 @@ class Launcher:
     def stop(self, timeout: float = 10.0) -> None:
         """SIGINT every node, as Ctrl-C does, then SIGKILL what is left after `timeout` [s]."""
         self._stopping = True
-        for proc in self.procs.values():
+        # The recorder goes last, so that it sees the others' final messages.
+        order = sorted(self.procs.items(), key=lambda item: item[0] == RECORDER.executable)
+        for name, proc in order:
+            if name == RECORDER.executable:
+                time.sleep(0.5)
             if proc.poll() is None:
                 proc.send_signal(signal.SIGINT)
         deadline = time.monotonic() + timeout
-        for name, proc in self.procs.items():
+        for name, proc in order:
             try:
                 proc.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:

@@ -1,0 +1,84 @@
+"""recorder_node: record topics into a rosbag2 MCAP bag (`hct-rov record`, launcher --record).
+
+Without topics it records every topic it discovers, including ones that appear later.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from hct_rov_control.exceptions import ModelError
+from hct_rov_control.nodes.common import declare, run
+from hct_rov_control.recording import BagWriter
+
+
+class RecorderNode(Node):
+
+    NODE_NAME = 'recorder_node'
+
+    def __init__(self) -> None:
+        super().__init__(self.NODE_NAME)
+        out = declare(self, 'output', '', 'Bag directory to create.', read_only=True)
+        self.topics = [t for t in declare(self, 'topics', [''], 'Topics to record; [""] for '
+                                          'all.', read_only=True) if t]
+        scan = declare(self, 'discovery_period', 0.5, 'How often to look for new topics [s].',
+                       read_only=True)
+        if not out:
+            raise ModelError('output', out, 'a bag directory is required')
+        if not (isinstance(scan, float) and math.isfinite(scan) and scan > 0):
+            raise ModelError('discovery_period', scan, 'expected a time > 0 [s]')
+        self.bag = BagWriter(out)
+        self.subscribed: set[str] = set()
+        self.create_timer(scan, self._discover)
+        self._discover()
+        self.get_logger().info(f'recording {"all topics" if not self.topics else self.topics} '
+                               f'into {out}')
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subscribed or (self.topics and topic not in self.topics):
+                continue
+            if topic.startswith('/rosout') or topic.endswith('/_action/status') or \
+                    '/_action/' in topic or topic.startswith('/parameter_events'):
+                continue
+            msgtype = types[0]
+            try:
+                self.bag.add_topic(topic, msgtype)
+            except Exception as exc:  # noqa: BLE001 - an unknown type is skipped, not fatal
+                self.get_logger().warning(f'not recording {topic} ({msgtype}): {exc}')
+                self.subscribed.add(topic)
+                continue
+            qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+            self.create_subscription(_type_of(msgtype), topic, self._writer(topic), qos, raw=True)
+            self.subscribed.add(topic)
+
+    def _writer(self, topic: str):
+        def write(data: bytes) -> None:
+            self.bag.write(topic, self.get_clock().now().nanoseconds, data)
+        return write
+
+    def destroy_node(self) -> None:
+        self.bag.close()
+        counts = ', '.join(f'{t}: {n}' for t, n in sorted(self.bag.counts.items()))
+        # Plain stderr: after Ctrl-C the context, and with it /rosout, is already shut down.
+        print(f'[recorder_node] bag closed: {self.bag.path} ({counts})', file=sys.stderr,
+              flush=True)
+        super().destroy_node()
+
+
+def _type_of(name: str):
+    import importlib
+    pkg, kind, cls = name.split('/')
+    return getattr(importlib.import_module(f'{pkg}.{kind}'), cls)
+
+
+def main(args=None) -> None:
+    run(RecorderNode, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,53 @@
+"""Bags: the launcher's --record writes rosbag2 MCAP that rosbags and the mcap library read back."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import yaml
+from mcap.reader import make_reader
+from rclpy.serialization import deserialize_message
+from rosbags.rosbag2 import Reader
+
+from hct_rov_control.recording import typestore
+from hct_rov_msgs.msg import AllocationResult
+
+from conftest import REPO
+
+
+def test_launch_record_writes_a_readable_bag(processes, tmp_path):
+    bag = tmp_path / 'bag'
+    proc = subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', 'launch', '--record',
+                           str(bag), '--duration', '8'], env=processes.env, cwd=REPO,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout[-3000:]
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['storage_identifier'] == 'mcap'
+    counts = {t['topic_metadata']['name']: t['message_count']
+              for t in meta['topics_with_message_count']}
+    for topic in ('/hct_rov/allocation', '/hct_rov/reference', '/hct_rov/estimated_pose',
+                  '/hct_rov/winches/encoders', '/hct_rov/ground_truth', '/diagnostics'):
+        assert counts.get(topic, 0) > 10, (topic, counts)
+
+    # rosbags: the same topics and counts; custom messages decode with rclpy's CDR.
+    with Reader(bag) as reader:
+        seen = {c.topic: c.msgcount for c in reader.connections}
+        assert seen == {t: n for t, n in counts.items() if n or t in seen}
+        alloc = [c for c in reader.connections if c.topic == '/hct_rov/allocation']
+        assert alloc[0].msgtype == 'hct_rov_msgs/msg/AllocationResult'
+        raws = [raw for _, _, raw in reader.messages(connections=alloc)]
+    msgs = [deserialize_message(raw, AllocationResult) for raw in raws]
+    assert any(m.status == AllocationResult.STATUS_OK for m in msgs)
+    assert all(len(m.tensions) == 4 and len(m.thrusts) == 8 for m in msgs)
+    # rosbags' own decoder too, for a message layout that keeps both decoders in agreement.
+    decoded = typestore().deserialize_cdr(raws[-1], 'hct_rov_msgs/msg/AllocationResult')
+    assert list(decoded.cable_names) == ['cable1', 'cable2', 'cable3', 'cable4']
+
+    # The mcap library, independently: schemas embedded, the same message count.
+    with open(next(bag.glob('*.mcap')), 'rb') as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        schemas = {s.name for s in summary.schemas.values()}
+        assert 'hct_rov_msgs/msg/AllocationResult' in schemas
+        assert sum(summary.statistics.channel_message_counts.values()) == meta['message_count']
