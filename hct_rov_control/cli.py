@@ -350,6 +350,49 @@ def cmd_record(args: argparse.Namespace) -> int:
         return 0
 
 
+def cmd_paper(args: argparse.Namespace) -> int:
+    """The paper's four scenarios (rov/hct x 15/250 kg) and their comparison."""
+    from hct_rov_control.model import default_config_path, model_from_parameters, read_parameters_file
+    from hct_rov_sim.closed_loop import run_scenario
+    from hct_rov_sim.plots import write_plots
+
+    if args.through_ros:
+        raise CliError('--through-ros is not there yet: only the in-process loop runs the four')
+    params = read_parameters_file(args.config or default_config_path())
+    model = model_from_parameters(params)
+    mission = args.mission or default_config_path().parent / 'missions' / 'paper.yaml'
+    out = Path(args.out)
+    comparison: dict[str, Any] = {'scenarios': {}}
+    for mode in ('rov', 'hct'):
+        for kg in (15.0, 250.0):
+            name = f'{mode}_{kg:g}kg'
+            print(f'{name} ...', file=sys.stderr, flush=True)
+            result = run_scenario(model, params, mode, kg, mission)
+            result.write(out / name)
+            write_plots(result.columns, result.rows, out / name / 'plots', f'{mode.upper()} {kg:g} kg')
+            comparison['scenarios'][name] = result.summary
+    runs = comparison['scenarios']
+    comparison['thrust_reduction_15kg'] = 1.0 - runs['hct_15kg']['max_abs_thrust_N'] / \
+        runs['rov_15kg']['max_abs_thrust_N']
+    comparison['paper_thrust_reduction_15kg'] = 0.7273
+    (out / 'comparison.json').write_text(json.dumps(comparison, indent=2) + '\n')
+    lines = ['| scenario | success | peak thrust [N] | peak tension [N] | RMS / max error [mm] | '
+             'reason |', '| --- | --- | ---: | ---: | ---: | --- |']
+    for name, s in runs.items():
+        lines.append(f"| {name} | {'yes' if s['success'] else 'no'} | {s['max_abs_thrust_N']:.1f} | "
+                     f"{s['max_tension_N']:.0f} | {s['rms_position_error_m'] * 1e3:.1f} / "
+                     f"{s['max_position_error_m'] * 1e3:.1f} | {s['failure_reason']} |")
+    lines.append('')
+    lines.append(f"Peak-thrust reduction with 15 kg (1 - hct / rov): "
+                 f"{comparison['thrust_reduction_15kg'] * 100:.1f} % (the paper: 72.73 %).")
+    text = '\n'.join(lines) + '\n'
+    (out / 'comparison.md').write_text(text)
+    print(text)
+    print(f'wrote {out / "comparison.md"}, {out / "comparison.json"} and a folder per scenario',
+          file=sys.stderr)
+    return 0
+
+
 # --------------------------------------------------------------------------------------------
 # bench
 
@@ -535,6 +578,13 @@ def _configure_record(p: argparse.ArgumentParser) -> None:
     p.add_argument('topics', nargs='*', metavar='TOPIC', help='topics to record (default: all)')
 
 
+def _configure_paper(p: argparse.ArgumentParser) -> None:
+    _add_config(p)
+    p.add_argument('--mission', type=Path, help='mission file (default: config/missions/paper.yaml)')
+    p.add_argument('--through-ros', action='store_true', help='through the ROS graph (not yet)')
+    p.add_argument('--out', required=True, help='output directory')
+
+
 def _configure_bench(p: argparse.ArgumentParser) -> None:
     p.add_argument('target', choices=('allocation', 'estimation', 'scenario'),
                    help='allocation: the QP against the alternatives; estimation: ours against '
@@ -566,6 +616,7 @@ COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
                _configure_launch, cmd_launch),
     'record': ('record topics into a rosbag2 MCAP bag (Ctrl-C closes it)', _configure_record,
                cmd_record),
+    'paper': ('the paper\'s four scenarios and comparison.md/json', _configure_paper, cmd_paper),
     'bench': ('benchmarks against the alternatives, measured in the same run',
               _configure_bench, cmd_bench),
     'demo': ('the main job: the paper\'s HCT 250 kg mission, with summary and plots',

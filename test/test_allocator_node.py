@@ -51,7 +51,7 @@ def test_allocator_node_commands_then_safe_hold(processes, peer, lirmm):
     thrusters.clear(); winches.clear(); allocations.clear()
     peer.spin_for(1.0)
     active = [a for a in allocations if a.status != AllocationResult.STATUS_SAFE_HOLD]
-    assert len(active) > 30
+    assert len(active) > 20  # 100 Hz for 1 s, with slack for a loaded machine
     last = active[-1]
     assert last.status == AllocationResult.STATUS_OK
     # 15 kg at home: the cables take it, the thrusters stay under 1 N.

@@ -119,3 +119,24 @@ def test_hct_250kg_on_the_estimate_from_noisy_sensors(params):
     assert s['estimation_rms_position_error_m'] <= 0.005
     assert s['estimator'] == 'kinetostatic (with IMU and depth)'
     assert s['limit_violations'] == 0
+
+
+def test_paper_command_writes_the_comparison(tmp_path):
+    mission = tmp_path / 'short.yaml'
+    mission.write_text('payload_kg: 15\nsteps:\n  - {goto: [1.6, 2.211, 0.8, 0, 0, -0.322645], '
+                       'duration: 3}\n  - {event: attach_payload}\n  - {goto: home, until: 6}\n')
+    out = tmp_path / 'paper'
+    proc = subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', 'paper', '--mission',
+                           str(mission), '--out', str(out)], cwd=REPO, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    comparison = json.loads((out / 'comparison.json').read_text())
+    assert set(comparison['scenarios']) == {'rov_15kg', 'rov_250kg', 'hct_15kg', 'hct_250kg'}
+    runs = comparison['scenarios']
+    assert not runs['rov_250kg']['success']
+    assert runs['rov_250kg']['failure_reason'].startswith('thrusters saturated, cannot lift')
+    assert runs['hct_250kg']['success'] and runs['rov_15kg']['success']
+    expected = 1 - runs['hct_15kg']['max_abs_thrust_N'] / runs['rov_15kg']['max_abs_thrust_N']
+    assert comparison['thrust_reduction_15kg'] == expected
+    assert '| hct_250kg | yes |' in (out / 'comparison.md').read_text()
+    assert (out / 'hct_250kg' / 'plots' / 'pose.png').is_file()

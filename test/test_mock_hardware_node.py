@@ -44,10 +44,12 @@ def test_mock_hardware_follows_commands_and_holds_without_them(processes, peer, 
     peer.spin_for(2.0)
     z = np.array([d.data for d in got['depth']])
     vz = np.array([t.twist.twist.linear.z for t in got['truth']])
+    stamps = np.array([t.header.stamp.sec + t.header.stamp.nanosec * 1e-9 for t in got['truth']])
     assert z[-1] - z[0] > 0.05
     assert np.all(np.diff(vz[5:]) > -1e-3)  # accelerating upward
-    acc = (vz[-1] - vz[len(vz) // 2]) / (len(vz) - len(vz) // 2) * 100.0  # 100 Hz samples
-    assert 0.5 < acc < 1.3  # ~1.05 m/s^2, less the T200 lag and clock jitter
+    half = len(vz) // 2
+    acc = (vz[-1] - vz[half]) / (stamps[-1] - stamps[half])  # by the messages' own clock
+    assert 0.7 < acc < 1.3  # 80 N / 76.35 kg = 1.05 m/s^2
     np.testing.assert_allclose(got['load_cells'][-1].effort, 0.0, atol=8.0)  # slack: noise only
 
     # Commands stop: within the timeout the thrusters go to zero and the speed stops growing.

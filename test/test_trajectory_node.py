@@ -75,8 +75,11 @@ def test_pre_emption_over_ros_keeps_the_reference_continuous(processes, peer, li
     peer.spin_for(3.0)
     vel = np.array([[r.twist.linear.x, r.twist.linear.y, r.twist.linear.z] for r in refs])
     assert len(vel) > 100
-    dv = np.max(np.linalg.norm(np.diff(vel, axis=0), axis=1))
-    assert dv < 2e-3  # 50 Hz at <= 0.05 m/s^2 is 1e-3 m/s per tick: continuous
+    stamps = np.array([r.header.stamp.sec + r.header.stamp.nanosec * 1e-9 for r in refs])
+    accel = np.linalg.norm(np.diff(vel, axis=0), axis=1) / np.maximum(np.diff(stamps), 1e-3)
+    # Continuous: the velocity never changes faster than the 0.05 m/s^2 limit allows (a jump
+    # of the reference would show as a huge rate); stamps absorb a loaded machine's jitter.
+    assert np.max(accel) < 0.1
     assert np.max(np.linalg.norm(vel, axis=1)) > 0.01  # it is moving
 
 
