@@ -284,13 +284,6 @@ class Allocator:
         lengths = fill_wrench_matrix(self.model, np.asarray(pose, dtype=float), self._W)
         return self._solve(np.asarray(wrench, dtype=float), lengths)
 
-    def solve_matrices(self, W_c: FloatArray, W_t: FloatArray, wrench: FloatArray,
-                       cable_lengths: FloatArray) -> Allocation:
-        """Allocate with precomputed wrench matrices W_c (6, m) and W_t (6, p)."""
-        self._W[:, : self._m] = W_c
-        self._W[:, self._m:] = W_t
-        return self._solve(np.asarray(wrench, dtype=float), cable_lengths)
-
     def _solve(self, wrench: FloatArray, cable_lengths: FloatArray) -> Allocation:
         cols = self._cols
         k = len(cols)
@@ -363,7 +356,7 @@ class Allocator:
 
     def qp_matrices(self, W_c: FloatArray, W_t: FloatArray, wrench: FloatArray
                     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-        """(H, g, A, b, lb, ub) of the QP that `solve_matrices` hands to proxsuite, over
+        """(H, g, A, b, lb, ub) of the QP that `solve` hands to proxsuite at these W_c, W_t, over
         z = [x_active; s]; `active_columns` maps z's first entries back to [t; f]."""
         A = self._A.copy()
         A[:, : len(self._cols)] = np.hstack([W_c, W_t])[:, self._cols]

@@ -21,6 +21,13 @@ os.environ.update({k: v for k, v in ros_environment(fresh_domain_id()).items()
                    if k.startswith(('ROS_', 'MPL'))})
 
 
+def hct_rov(*args: str, input: str | None = None, env: dict[str, str] | None = None,
+            timeout: float = 300) -> subprocess.CompletedProcess:
+    """Run the CLI as a user does: its own process, text output captured."""
+    return subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', *args], cwd=REPO,
+                          env=env, input=input, capture_output=True, text=True, timeout=timeout)
+
+
 @pytest.fixture(scope='session')
 def lirmm() -> HctRovModel:
     return load_model(REPO / 'config' / 'lirmm_pool.yaml')

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -14,7 +12,7 @@ from hct_rov_control.allocation import AllocationSettings, Allocator, Mode, Stat
 from hct_rov_control.dynamics import Payload, payload_wrench
 from hct_rov_control.kinematics import rotation, wrench_matrices
 
-from conftest import REPO
+from conftest import hct_rov
 
 RNG = np.random.default_rng(3)
 
@@ -220,11 +218,10 @@ def test_bad_weights_are_rejected_naming_the_parameter(lirmm, name, value):
 
 
 def test_cli_allocate_json_and_batch(lirmm):
-    base = [sys.executable, '-m', 'hct_rov_control.cli', 'allocate']
     pose = ['1.6', '2.211', '1.0', '0', '0', '-0.322645']
-    out = subprocess.run(base + ['--pose', *pose, '--payload', '250', '--mode', 'rov', '--json'],
-                         capture_output=True, text=True, cwd=REPO, check=True).stdout
-    result = json.loads(out)
+    proc = hct_rov('allocate', '--pose', *pose, '--payload', '250', '--mode', 'rov', '--json')
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
     assert {'status', 'tensions', 'thrusts', 'cable_lengths', 'achieved_wrench',
             'wrench_error'} <= set(result)
     assert result['status'] == 'infeasible_best_effort'
@@ -233,23 +230,19 @@ def test_cli_allocate_json_and_batch(lirmm):
         {'pose': lirmm.home.tolist(), 'payload': 15},
         {'pose': lirmm.home.tolist(), 'wrench': [0, 0, 100, 0, 0, 0]},
     ])
-    proc = subprocess.run(base + ['--batch', '-'], input=lines, capture_output=True, text=True,
-                          cwd=REPO)
+    proc = hct_rov('allocate', '--batch', '-', input=lines)
     assert proc.returncode == 0, proc.stderr
     results = [json.loads(line) for line in proc.stdout.splitlines()]
     assert [r['mode'] for r in results] == ['rov', 'hct', 'hct']
     assert max(map(abs, results[1]['thrusts'])) < 0.05 * max(map(abs, results[0]['thrusts']))
-    bad = subprocess.run(base + ['--batch', '-'], input='{"pose": [1, 2]}\n', capture_output=True,
-                         text=True, cwd=REPO)
+    bad = hct_rov('allocate', '--batch', '-', input='{"pose": [1, 2]}\n')
     assert bad.returncode == 2
     assert 'line 1: pose: expected 6 finite numbers' in bad.stderr
 
 
 def test_bench_allocation_json_schema_and_quality():
     """The benchmark runs and reports every method; numbers of quality, never of speed."""
-    proc = subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', 'bench', 'allocation',
-                           '--problems', '200', '--json'], capture_output=True, text=True,
-                          cwd=REPO, timeout=300)
+    proc = hct_rov('bench', 'allocation', '--problems', '200', '--json')
     assert proc.returncode == 0, proc.stderr
     report = json.loads(proc.stdout)
     assert report['problems'] == 200

@@ -3,18 +3,12 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from conftest import REPO
+from conftest import REPO, hct_rov
 
-
-def hct_rov(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', *args], cwd=REPO,
-                          capture_output=True, text=True, timeout=120)
 
 
 def test_model_at_home_prints_four_lengths_of_about_3_06_m():

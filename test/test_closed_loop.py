@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -12,7 +10,7 @@ import pytest
 from hct_rov_control.model import model_from_parameters, read_parameters_file
 from hct_rov_sim.closed_loop import run_scenario
 
-from conftest import REPO
+from conftest import REPO, hct_rov
 
 PAPER = REPO / 'config' / 'missions' / 'paper.yaml'
 
@@ -93,9 +91,8 @@ def test_scenario_cli_writes_csv_summary_and_plots(tmp_path):
     mission.write_text('payload_kg: 15\nsteps:\n  - {goto: [1.6, 2.211, 0.8, 0, 0, -0.322645], '
                        'duration: 3}\n  - {event: attach_payload}\n  - {goto: home, until: 6}\n')
     out = tmp_path / 'run'
-    proc = subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', 'scenario', '--mode', 'hct',
-                           '--payload', '15', '--mission', str(mission), '--offline', '--out',
-                           str(out)], cwd=REPO, capture_output=True, text=True, timeout=300)
+    proc = hct_rov('scenario', '--mode', 'hct', '--payload', '15', '--mission', str(mission),
+                   '--offline', '--out', str(out))
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['success'] and REQUIRED <= set(summary)
@@ -105,9 +102,7 @@ def test_scenario_cli_writes_csv_summary_and_plots(tmp_path):
     assert sorted(p.name for p in (out / 'plots').glob('*.png')) == [
         'pose.png', 'tensions.png', 'thrusters.png', 'tracking_error.png',
         'velocity_acceleration.png']
-    bad = subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', 'scenario', '--mode', 'hct',
-                          '--payload', '-1', '--offline', '--out', str(out)], cwd=REPO,
-                         capture_output=True, text=True, timeout=60)
+    bad = hct_rov('scenario', '--mode', 'hct', '--payload', '-1', '--offline', '--out', str(out))
     assert bad.returncode == 2 and '--payload: expected a mass in water >= 0' in bad.stderr
 
 
@@ -126,9 +121,7 @@ def test_paper_command_writes_the_comparison(tmp_path):
     mission.write_text('payload_kg: 15\nsteps:\n  - {goto: [1.6, 2.211, 0.8, 0, 0, -0.322645], '
                        'duration: 3}\n  - {event: attach_payload}\n  - {goto: home, until: 6}\n')
     out = tmp_path / 'paper'
-    proc = subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', 'paper', '--mission',
-                           str(mission), '--out', str(out)], cwd=REPO, capture_output=True,
-                          text=True, timeout=600)
+    proc = hct_rov('paper', '--mission', str(mission), '--out', str(out), timeout=600)
     assert proc.returncode == 0, proc.stderr
     comparison = json.loads((out / 'comparison.json').read_text())
     assert set(comparison['scenarios']) == {'rov_15kg', 'rov_250kg', 'hct_15kg', 'hct_250kg'}

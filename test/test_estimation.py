@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -12,6 +14,8 @@ from hct_rov_control.estimation import (Estimator, EstimatorSettings, EstimateSt
                                         Measurement)
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.kinematics import cable_geometry, pose_to_se3
+
+from conftest import hct_rov
 
 RNG = np.random.default_rng(5)
 EA = EstimatorSettings().axial_stiffness
@@ -114,19 +118,11 @@ def test_bad_measurements_name_the_field(lirmm, field, value, message):
 
 
 def test_estimate_cli_single_and_batch(lirmm):
-    import json
-    import subprocess
-    import sys
-
-    from conftest import REPO
     truth = lirmm.home.copy()
     z = consistent(lirmm, truth)
-    base = [sys.executable, '-m', 'hct_rov_control.cli', 'estimate']
-    proc = subprocess.run(base + ['--lengths', *map(str, z.lengths), '--tensions',
-                                  *map(str, z.tensions), '--thrusts', *map(str, z.thrusts),
-                                  '--payload', '15', '--imu-rpy', *map(str, truth[3:]),
-                                  '--depth', str(truth[2]), '--json'],
-                          capture_output=True, text=True, cwd=REPO, timeout=60)
+    proc = hct_rov('estimate', '--lengths', *map(str, z.lengths), '--tensions',
+                   *map(str, z.tensions), '--thrusts', *map(str, z.thrusts), '--payload', '15',
+                   '--imu-rpy', *map(str, truth[3:]), '--depth', str(truth[2]), '--json')
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
     assert {'pose', 'covariance', 'status', 'iterations', 'residual'} <= set(out)
@@ -135,24 +131,15 @@ def test_estimate_cli_single_and_batch(lirmm):
     item = {'lengths': z.lengths.tolist(), 'tensions': z.tensions.tolist(),
             'thrusts': z.thrusts.tolist(), 'payload': 15.0, 'imu_rpy': truth[3:].tolist()}
     batch = '\n'.join(json.dumps(item) for _ in range(3))
-    proc = subprocess.run(base + ['--batch', '-'], input=batch, capture_output=True, text=True,
-                          cwd=REPO, timeout=60)
+    proc = hct_rov('estimate', '--batch', '-', input=batch)
     assert proc.returncode == 0, proc.stderr
     assert len(proc.stdout.splitlines()) == 3
-    bad = subprocess.run(base + ['--batch', '-'], input=json.dumps(dict(item, lengths=[1, 2])),
-                         capture_output=True, text=True, cwd=REPO, timeout=60)
+    bad = hct_rov('estimate', '--batch', '-', input=json.dumps(dict(item, lengths=[1, 2])))
     assert bad.returncode == 2 and 'line 1: lengths: expected 4 finite numbers' in bad.stderr
 
 
 def test_bench_estimation_json_schema_and_equal_accuracy():
-    import json
-    import subprocess
-    import sys
-
-    from conftest import REPO
-    proc = subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', 'bench', 'estimation',
-                           '--problems', '8', '--json'], capture_output=True, text=True,
-                          cwd=REPO, timeout=300)
+    proc = hct_rov('bench', 'estimation', '--problems', '8', '--json')
     assert proc.returncode == 0, proc.stderr
     report = json.loads(proc.stdout)
     assert report['problems'] == 8

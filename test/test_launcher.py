@@ -15,7 +15,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from hct_rov_control.launcher import NODES
 from hct_rov_msgs.msg import AllocationResult
 
-from conftest import REPO
+from conftest import REPO, hct_rov
 
 
 def alive(pid: int) -> bool:
@@ -94,9 +94,7 @@ def test_launch_refuses_a_bad_config(tmp_path):
     bad = tmp_path / 'bad.yaml'
     bad.write_text((REPO / 'config' / 'lirmm_pool.yaml').read_text().replace(
         'force_max: 60.0', 'force_max: -80.0'))
-    proc = subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', 'launch', '--config',
-                           str(bad), '--duration', '1'], cwd=REPO, capture_output=True,
-                          text=True, timeout=60)
+    proc = hct_rov('launch', '--config', str(bad), '--duration', '1')
     assert proc.returncode == 2
     assert 'thrusters.force_min: min -70.0 > max -80.0' in proc.stderr
     assert 'started' not in proc.stdout

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 
 import yaml
 from mcap.reader import make_reader
@@ -13,14 +11,12 @@ from rosbags.rosbag2 import Reader
 from hct_rov_control.recording import typestore
 from hct_rov_msgs.msg import AllocationResult
 
-from conftest import REPO
+from conftest import hct_rov
 
 
 def test_launch_record_writes_a_readable_bag(processes, tmp_path):
     bag = tmp_path / 'bag'
-    proc = subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', 'launch', '--record',
-                           str(bag), '--duration', '8'], env=processes.env, cwd=REPO,
-                          capture_output=True, text=True, timeout=120)
+    proc = hct_rov('launch', '--record', str(bag), '--duration', '8', env=processes.env)
     assert proc.returncode == 0, proc.stdout[-3000:]
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert meta['storage_identifier'] == 'mcap'

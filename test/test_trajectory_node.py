@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
+import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -14,7 +13,7 @@ from hct_rov_control.kinematics import pose_to_se3
 from hct_rov_control.nodes.common import pose_msg_to_se3, se3_to_pose_msg
 from hct_rov_msgs.msg import TrajectorySetpoint
 
-from conftest import REPO
+from conftest import hct_rov
 
 
 def position(msg: TrajectorySetpoint) -> np.ndarray:
@@ -29,10 +28,6 @@ def start_node(processes, peer, *extra):
     assert peer.spin_until(lambda: len(refs) > 3, timeout=30), node.stderr
     return node, refs
 
-
-def cli(env, *args, timeout=60):
-    return subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', *args], env=env, cwd=REPO,
-                          capture_output=True, text=True, timeout=timeout)
 
 
 def test_goal_from_another_process_gives_a_reference_that_ends_there(processes, peer, lirmm):
@@ -127,17 +122,15 @@ def test_mission_file_emits_the_payload_event(processes, peer, tmp_path):
 
 
 def test_plan_cli_json_schema_and_rejection():
-    env = None
-    proc = cli(env, 'plan', '--from', '1.6', '2.211', '1', '0', '0', '-0.322645', '--to', '1.6',
+    proc = hct_rov('plan', '--from', '1.6', '2.211', '1', '0', '0', '-0.322645', '--to', '1.6',
                '2.211', '0', '0', '0', '-0.322645', '--duration', '40', '--rate', '2', '--json')
     assert proc.returncode == 0, proc.stderr
-    import json
     plan = json.loads(proc.stdout)
     assert plan['duration'] == 40.0
     assert len(plan['t']) == len(plan['pose']) == len(plan['twist']) == len(plan['accel']) == 81
     assert plan['pose'][-1][2] == 0.0 and plan['twist'][-1] == [0.0] * 6
     assert max(abs(v[2]) for v in plan['twist']) == 1.0 / 40 * 15 / 8
-    bad = cli(env, 'plan', '--from', '1.6', '2.211', '1', '0', '0', '0', '--to', '1.6', '2.211',
+    bad = hct_rov('plan', '--from', '1.6', '2.211', '1', '0', '0', '0', '--to', '1.6', '2.211',
               '-3', '0', '0', '0', '--json')
     assert bad.returncode == 2
     assert bad.stderr.strip() == ('hct-rov plan: error: --to: z: outside the workspace box '
