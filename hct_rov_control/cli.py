@@ -285,29 +285,58 @@ def cmd_estimate(args: argparse.Namespace) -> int:
 # scenario
 
 
-def cmd_scenario(args: argparse.Namespace) -> int:
+def _scenario_inputs(args: argparse.Namespace):
     from hct_rov_control.model import default_config_path, model_from_parameters, read_parameters_file
-    from hct_rov_sim.closed_loop import run_scenario
+
+    config = Path(args.config or default_config_path())
+    params = read_parameters_file(config)
+    mission = Path(args.mission or default_config_path().parent / 'missions' / 'paper.yaml')
+    return config, params, model_from_parameters(params), mission
+
+
+def fly(args: argparse.Namespace, mode: str, payload: float, out: Path, through_ros: bool,
+        estimator: str) -> dict[str, Any]:
+    """One scenario, offline or through the ROS graph: write it under `out`, return its summary.
+
+    `estimator`: ground_truth, kinetostatic or kinetostatic_no_imu (offline only).
+    """
+    import os
+
     from hct_rov_sim.plots import write_plots
 
-    if not args.offline:
-        raise CliError('only --offline exists so far (the ROS-graph run is issue 7\'s --through-ros)')
-    if not math.isfinite(args.payload) or args.payload < 0:
-        raise CliError(f'--payload: expected a mass in water >= 0 [kg], got {args.payload}')
-    params = read_parameters_file(args.config or default_config_path())
-    model = model_from_parameters(params)
-    mission = args.mission or default_config_path().parent / 'missions' / 'paper.yaml'
-    result = run_scenario(model, params, args.mode, args.payload, mission,
-                          'kinetostatic' if args.estimator != 'ground_truth' else 'ground_truth',
-                          use_imu=args.estimator != 'kinetostatic_no_imu')
-    out = Path(args.out)
+    if not math.isfinite(payload) or payload < 0:
+        raise CliError(f'--payload: expected a mass in water >= 0 [kg], got {payload}')
+    config, params, model, mission = _scenario_inputs(args)
+    if through_ros:
+        from hct_rov_sim.graph_scenario import run_through_ros
+
+        if estimator == 'kinetostatic_no_imu':
+            raise CliError('--estimator kinetostatic_no_imu: only --offline has it (estimator_node '
+                           'always fuses the IMU and depth it receives)')
+        domain = int(os.environ.get('ROS_DOMAIN_ID', '0'))
+        result = run_through_ros(model, config, params, mode, payload, mission, out, domain,
+                                 estimator)
+    else:
+        from hct_rov_sim.closed_loop import run_scenario
+
+        result = run_scenario(model, params, mode, payload, mission,
+                              'ground_truth' if estimator == 'ground_truth' else 'kinetostatic',
+                              use_imu=estimator != 'kinetostatic_no_imu')
+        result.summary['through'] = 'offline'
+    result.summary['plots'] = [str(p) for p in write_plots(
+        result.columns, result.rows, out / 'plots',
+        f'{mode.upper()} {payload:g} kg ({"ROS graph" if through_ros else "offline"})')]
     result.write(out)
-    plots = write_plots(result.columns, result.rows, out / 'plots',
-                        f'{args.mode.upper()} {args.payload:g} kg')
-    s = result.summary
+    return result.summary
+
+
+def cmd_scenario(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    s = fly(args, args.mode, args.payload, out, args.through_ros, args.estimator)
     print(json.dumps(s, indent=2))
-    print(f'\nwrote {out / "timeseries.csv"}, {out / "summary.json"} and {len(plots)} plots in '
-          f'{out / "plots"}', file=sys.stderr)
+    print(f'\nwrote {out / "timeseries.csv"}, {out / "summary.json"} and {len(s["plots"])} plots '
+          f'in {out / "plots"}' + (f', the bag in {s["bag"]}' if 'bag' in s else ''),
+          file=sys.stderr)
     return 0 if s['success'] or args.allow_failure else 1
 
 
@@ -352,45 +381,50 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 def cmd_paper(args: argparse.Namespace) -> int:
     """The paper's four scenarios (rov/hct x 15/250 kg) and their comparison."""
-    from hct_rov_control.model import default_config_path, model_from_parameters, read_parameters_file
-    from hct_rov_sim.closed_loop import run_scenario
-    from hct_rov_sim.plots import write_plots
-
-    if args.through_ros:
-        raise CliError('--through-ros is not there yet: only the in-process loop runs the four')
-    params = read_parameters_file(args.config or default_config_path())
-    model = model_from_parameters(params)
-    mission = args.mission or default_config_path().parent / 'missions' / 'paper.yaml'
     out = Path(args.out)
-    comparison: dict[str, Any] = {'scenarios': {}}
+    comparison: dict[str, Any] = {'through': 'ros' if args.through_ros else 'offline',
+                                  'scenarios': {}}
     for mode in ('rov', 'hct'):
         for kg in (15.0, 250.0):
             name = f'{mode}_{kg:g}kg'
             print(f'{name} ...', file=sys.stderr, flush=True)
-            result = run_scenario(model, params, mode, kg, mission)
-            result.write(out / name)
-            write_plots(result.columns, result.rows, out / name / 'plots', f'{mode.upper()} {kg:g} kg')
-            comparison['scenarios'][name] = result.summary
+            # The pose is known, as in the paper: the comparison is about load sharing, and
+            # the ROV-only vehicle's slack cables could not give it anyway.
+            comparison['scenarios'][name] = fly(args, mode, kg, out / name, args.through_ros,
+                                                'ground_truth')
     runs = comparison['scenarios']
     comparison['thrust_reduction_15kg'] = 1.0 - runs['hct_15kg']['max_abs_thrust_N'] / \
         runs['rov_15kg']['max_abs_thrust_N']
+    comparison['thrust_reduction_15kg_carrying'] = 1.0 - \
+        runs['hct_15kg']['max_abs_thrust_carrying_N'] / runs['rov_15kg']['max_abs_thrust_carrying_N']
     comparison['paper_thrust_reduction_15kg'] = 0.7273
     (out / 'comparison.json').write_text(json.dumps(comparison, indent=2) + '\n')
-    lines = ['| scenario | success | peak thrust [N] | peak tension [N] | RMS / max error [mm] | '
-             'reason |', '| --- | --- | ---: | ---: | ---: | --- |']
-    for name, s in runs.items():
-        lines.append(f"| {name} | {'yes' if s['success'] else 'no'} | {s['max_abs_thrust_N']:.1f} | "
-                     f"{s['max_tension_N']:.0f} | {s['rms_position_error_m'] * 1e3:.1f} / "
-                     f"{s['max_position_error_m'] * 1e3:.1f} | {s['failure_reason']} |")
-    lines.append('')
-    lines.append(f"Peak-thrust reduction with 15 kg (1 - hct / rov): "
-                 f"{comparison['thrust_reduction_15kg'] * 100:.1f} % (the paper: 72.73 %).")
-    text = '\n'.join(lines) + '\n'
+    text = comparison_table(comparison)
     (out / 'comparison.md').write_text(text)
     print(text)
     print(f'wrote {out / "comparison.md"}, {out / "comparison.json"} and a folder per scenario',
           file=sys.stderr)
     return 0
+
+
+def comparison_table(comparison: dict[str, Any]) -> str:
+    """comparison.md: one row per scenario, then the thrust reduction against the paper's."""
+    lines = [f"Through: {comparison['through']}.", '',
+             '| scenario | success | positioning | peak thrust [N] | peak thrust carrying [N] | '
+             'peak tension [N] | RMS / max error [mm] | reason |',
+             '| --- | --- | --- | ---: | ---: | ---: | ---: | --- |']
+    for name, s in comparison['scenarios'].items():
+        lines.append(f"| {name} | {'yes' if s['success'] else 'no'} | {s['estimator'].split()[0]} | "
+                     f"{s['max_abs_thrust_N']:.1f} | {s['max_abs_thrust_carrying_N']:.1f} | "
+                     f"{s['max_tension_N']:.0f} | {s['rms_position_error_m'] * 1e3:.1f} / "
+                     f"{s['max_position_error_m'] * 1e3:.1f} | {s['failure_reason']} |")
+    lines.append('')
+    lines.append(f"Peak-thrust reduction with 15 kg (1 - hct / rov), whole run: "
+                 f"{comparison['thrust_reduction_15kg'] * 100:.1f} %; while carrying the object: "
+                 f"{comparison['thrust_reduction_15kg_carrying'] * 100:.1f} % (the paper: 72.73 %).")
+    lines.append('Before the grasp the neutral ROV-only vehicle needs no thrust, while the HCT-ROV '
+                 'pushes down against its cables\' minimum tension (cables.tension_min).')
+    return '\n'.join(lines) + '\n'
 
 
 # --------------------------------------------------------------------------------------------
@@ -437,33 +471,33 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """The main job: the paper's HCT-ROV 250 kg scenario (offline until the ROS-graph run lands)."""
-    from hct_rov_control.model import default_config_path, model_from_parameters, read_parameters_file
-    from hct_rov_sim.closed_loop import run_scenario
-    from hct_rov_sim.plots import write_plots
-
+    """The main job: the paper's HCT-ROV 250 kg mission through the whole node graph on the
+    mock hardware, recorded, plotted and summarised, next to the same mission offline."""
     out = Path(args.out)
-    params = read_parameters_file(args.config or default_config_path())
-    model = model_from_parameters(params)
-    mission = default_config_path().parent / 'missions' / 'paper.yaml'
+    if (out / 'ros' / 'bag').exists():
+        raise CliError(f'--out: {out / "ros" / "bag"} exists; rosbag2 will not overwrite a bag '
+                       f'(remove {out} or pass another --out)')
     print('HCT-ROV, 250 kg, the paper\'s mission (home -> 1 m deeper in 40 s, grasp, home by '
-          '80 s), in-process loop on the simulated vehicle ...', flush=True)
-    result = run_scenario(model, params, 'hct', 250.0, mission)
-    result.write(out)
-    plots = write_plots(result.columns, result.rows, out / 'plots', 'HCT 250 kg')
-    s = result.summary
-    print(f"success: {s['success']}{'' if s['success'] else ' (' + s['failure_reason'] + ')'}")
-    print(f"position error: {s['rms_position_error_m'] * 1000:.1f} mm RMS, "
-          f"{s['max_position_error_m'] * 1000:.1f} mm max; goal reached at "
-          f"{s['goal_reached_s']:.1f} s, home at {s['home_reached_s']:.1f} s"
-          if s['success'] else '')
-    print(f"peak thrust {s['max_abs_thrust_N']:.1f} N, peak tension {s['max_tension_N']:.0f} N, "
-          f"{s['limit_violations']} limit violations; {s['sim_time_s']:.0f} s simulated in "
-          f"{s['wall_time_s']:.1f} s")
-    print(f'summary:    {out / "summary.json"}')
-    print(f'timeseries: {out / "timeseries.csv"}')
-    print(f'plots:      {", ".join(str(p) for p in plots)}')
-    return 0 if s['success'] else 1
+          '80 s): every node as its own process on the mock hardware, in simulated time, '
+          'recorded ...', flush=True)
+    ros = fly(args, 'hct', 250.0, out / 'ros', True, 'kinetostatic')
+    print('... and the same mission in the in-process loop, for comparison ...', flush=True)
+    offline = fly(args, 'hct', 250.0, out / 'offline', False, 'kinetostatic')
+    for label, s in (('ROS graph', ros), ('offline', offline)):
+        print(f"\n{label}: success {s['success']}"
+              + ('' if s['success'] else f" ({s['failure_reason']})"))
+        print(f"  position error {s['rms_position_error_m'] * 1e3:.1f} mm RMS, "
+              f"{s['max_position_error_m'] * 1e3:.1f} mm max; estimate off by "
+              f"{s.get('estimation_rms_position_error_m', 0.0) * 1e3:.2f} mm RMS")
+        print(f"  peak thrust {s['max_abs_thrust_N']:.1f} N, peak tension "
+              f"{s['max_tension_N']:.0f} N, {s['limit_violations']} limit violations; "
+              f"{s['sim_time_s']:.0f} s simulated in {s['wall_time_s']:.0f} s")
+    print(f"\nbag:        {ros['bag']}")
+    print(f"summary:    {out / 'ros' / 'summary.json'}  (offline: {out / 'offline' / 'summary.json'})")
+    print(f"timeseries: {out / 'ros' / 'timeseries.csv'}")
+    print(f"plots:      {out / 'ros' / 'plots'}/ ({', '.join(Path(p).stem for p in ros['plots'])})")
+    print(f"launch log: {out / 'ros' / 'launch.log'}")
+    return 0 if ros['success'] else 1
 
 
 # --------------------------------------------------------------------------------------------
@@ -546,14 +580,19 @@ def _configure_scenario(p: argparse.ArgumentParser) -> None:
     p.add_argument('--payload', type=finite_float, required=True, metavar='KG',
                    help='mass in water of the object attached at the goal [kg]')
     p.add_argument('--mission', type=Path, help='mission file (default: config/missions/paper.yaml)')
-    p.add_argument('--offline', action='store_true',
-                   help='the in-process loop: planner, control law, allocator and plant, no ROS')
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument('--offline', action='store_true',
+                       help='the in-process loop: planner, control law, allocator and plant, no ROS')
+    where.add_argument('--through-ros', action='store_true',
+                       help='every node as its own process on the mock hardware, in simulated '
+                            'time; also records the bag into OUT/bag')
     p.add_argument('--out', required=True, help='output directory')
     p.add_argument('--estimator', choices=('ground_truth', 'kinetostatic', 'kinetostatic_no_imu'),
                    default='ground_truth',
-                   help='what the control law sees: the true state (default, fastest), or the '
+                   help='what the control law sees: the true state (default, fastest; through '
+                        'ROS the mock hardware publishes it in place of estimator_node), or the '
                         'forward-kinetostatics estimate from the noisy sensors, with or without '
-                        'the IMU and depth sensor')
+                        'the IMU and depth sensor (without: --offline only)')
     p.add_argument('--allow-failure', action='store_true',
                    help='exit 0 even when the scenario fails (rov with 250 kg does)')
 
@@ -581,7 +620,8 @@ def _configure_record(p: argparse.ArgumentParser) -> None:
 def _configure_paper(p: argparse.ArgumentParser) -> None:
     _add_config(p)
     p.add_argument('--mission', type=Path, help='mission file (default: config/missions/paper.yaml)')
-    p.add_argument('--through-ros', action='store_true', help='through the ROS graph (not yet)')
+    p.add_argument('--through-ros', action='store_true',
+                   help='through the ROS graph on the mock hardware (a bag per scenario)')
     p.add_argument('--out', required=True, help='output directory')
 
 
@@ -619,7 +659,8 @@ COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
     'paper': ('the paper\'s four scenarios and comparison.md/json', _configure_paper, cmd_paper),
     'bench': ('benchmarks against the alternatives, measured in the same run',
               _configure_bench, cmd_bench),
-    'demo': ('the main job: the paper\'s HCT 250 kg mission, with summary and plots',
+    'demo': ('the main job: the paper\'s HCT 250 kg mission through the ROS graph, with a bag, '
+             'plots and a summary',
              _configure_demo, cmd_demo),
 }
 

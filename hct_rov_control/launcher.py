@@ -36,18 +36,37 @@ NODES: tuple[NodeSpec, ...] = (
 )
 
 
+#: Nodes that exit with 0 only when asked to finish (a simulated duration, a mission flown):
+#: their end is the launch's end.
+SHUTDOWN_ON_EXIT = ('mock_hardware_node', 'trajectory_node')
+
 #: Started by `--record`; it records every topic, so it starts first and stops last.
 RECORDER = NodeSpec('recorder_node', 'hct_rov_control.nodes.recorder_node')
 
 
 def node_parameters(spec: NodeSpec, mission: Path | None, use_sim_time: bool) -> dict[str, object]:
-    """Per-node parameters on top of the parameters file (the launch file uses this too)."""
+    """Per-node parameters on top of the parameters file (the launch file uses this too).
+
+    With `use_sim_time` the mock hardware is the /clock source and every other node follows it.
+    """
     params: dict[str, object] = {}
     if use_sim_time:
-        params['use_sim_time'] = True
+        params['publish_clock' if spec.mock_hardware else 'use_sim_time'] = True
     if mission is not None and spec.executable == 'trajectory_node':
         params['mission_file'] = str(mission)
     return params
+
+
+def _die_with_parent() -> None:
+    """In the child before exec: SIGINT it when the launcher dies, however it dies (SIGKILL
+    included), so that no node outlives it and keeps talking on the domain (Linux; elsewhere
+    the launcher's own stop() is the only guard)."""
+    try:
+        import ctypes
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGINT)
+    except (OSError, AttributeError):
+        pass
 
 
 class Launcher:
@@ -56,13 +75,23 @@ class Launcher:
     def __init__(self, config: Path, namespace: str = '/hct_rov', mission: Path | None = None,
                  use_sim_time: bool = False, network: bool = False, domain_id: int = 0,
                  mock_hardware: bool = True, respawn_limit: int = 3,
-                 out: TextIO = sys.stdout, record: Path | None = None) -> None:
+                 out: TextIO = sys.stdout, record: Path | None = None,
+                 overrides: dict[str, dict[str, object]] | None = None,
+                 without: tuple[str, ...] = (), stop_on_failure: bool = False) -> None:
+        """`overrides`: extra parameters per executable, on top of node_parameters();
+        `without`: executables to leave out (a scenario without estimator_node);
+        `stop_on_failure`: end the launch when a node fails past its respawn limit."""
         self.config = Path(config).resolve()
         self.namespace = namespace
         self.mission = Path(mission).resolve() if mission else None
         self.use_sim_time = use_sim_time
         self.env = ros_environment(domain_id, network=network)
-        self.specs = [s for s in NODES if mock_hardware or not s.mock_hardware]
+        unknown = set(without) - {s.executable for s in NODES}
+        if unknown:
+            raise ValueError(f'without: unknown node(s) {sorted(unknown)}')
+        self.specs = [s for s in NODES if (mock_hardware or not s.mock_hardware)
+                      and s.executable not in without]
+        self.overrides = overrides or {}
         self.record = Path(record).resolve() if record else None
         if self.record is not None:
             self.specs.append(RECORDER)
@@ -71,6 +100,9 @@ class Launcher:
         self.procs: dict[str, subprocess.Popen] = {}
         self.restarts = {s.executable: 0 for s in self.specs}
         self._gave_up: set[str] = set()
+        self.finished: set[str] = set()   #: nodes that exited with 0
+        self.failed: dict[str, int] = {}  #: nodes past their respawn limit: exit code
+        self.stop_on_failure = stop_on_failure
         self._lock = threading.Lock()
         self._stopping = False
 
@@ -84,11 +116,13 @@ class Launcher:
         params = node_parameters(spec, self.mission, self.use_sim_time)
         if spec is RECORDER:
             params['output'] = str(self.record)
+        params.update(self.overrides.get(spec.executable, {}))
         for name, value in params.items():
             ros_args += ['-p', f'{name}:={str(value).lower() if isinstance(value, bool) else value}']
         proc = subprocess.Popen([sys.executable, '-m', spec.module, *ros_args], env=self.env,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                bufsize=1, start_new_session=True)
+                                bufsize=1, start_new_session=True,
+                                preexec_fn=_die_with_parent)
         self.procs[spec.executable] = proc
         threading.Thread(target=self._pump, args=(spec.executable, proc), daemon=True).start()
         self.say('launcher', f'started {spec.executable} (pid {proc.pid})')
@@ -101,12 +135,26 @@ class Launcher:
         for spec in self.specs:
             self._start(spec)
 
-    def supervise_once(self) -> None:
-        """Respawn a node that died, up to the limit, and say so either way."""
+    def supervise_once(self) -> bool:
+        """Respawn a node that died, up to the limit, and say so either way.
+
+        A node that exits with 0 has finished and is not respawned. Returns False when the
+        launch is over: a node of `SHUTDOWN_ON_EXIT` finished (the mock hardware's
+        `sim_duration`, trajectory_node's `exit_after_mission`), as `on_exit=Shutdown()` in
+        ros2 launch.
+        """
         for spec in self.specs:
             name = spec.executable
             code = self.procs[name].poll()
             if code is None or self._stopping or name in self._gave_up:
+                continue
+            if code == 0:
+                self._gave_up.add(name)
+                self.finished.add(name)
+                if name in SHUTDOWN_ON_EXIT:
+                    self.say('launcher', f'{name} finished: stopping the launch')
+                    return False
+                self.say('launcher', f'{name} finished (exit 0); not restarting it')
                 continue
             if self.restarts[name] < self.respawn_limit:
                 self.restarts[name] += 1
@@ -115,8 +163,12 @@ class Launcher:
                 self._start(spec)
             else:
                 self._gave_up.add(name)
+                self.failed[name] = code
                 self.say('launcher', f'{name} exited with {code}; respawn limit '
                                      f'{self.respawn_limit} reached, not restarting')
+                if self.stop_on_failure:
+                    return False
+        return True
 
     def stop(self, timeout: float = 10.0) -> None:
         """SIGINT every node, as Ctrl-C does, then SIGKILL what is left after `timeout` [s]."""
@@ -139,15 +191,15 @@ class Launcher:
         self.say('launcher', 'all nodes stopped')
 
     def run(self, duration: float | None = None) -> int:
-        """Start, supervise until Ctrl-C, SIGTERM or `duration` [s], then stop everything."""
+        """Start, supervise until Ctrl-C, SIGTERM, `duration` [s] or the end of the simulation,
+        then stop everything."""
         def terminate(_signum, _frame):
             raise KeyboardInterrupt
         previous = signal.signal(signal.SIGTERM, terminate)
         self.start()
         end = None if duration is None else time.monotonic() + duration
         try:
-            while end is None or time.monotonic() < end:
-                self.supervise_once()
+            while (end is None or time.monotonic() < end) and self.supervise_once():
                 time.sleep(0.2)
         except KeyboardInterrupt:
             self.say('launcher', 'stopping')

@@ -75,7 +75,8 @@ class ScenarioResult:
         (out / 'summary.json').write_text(json.dumps(self.summary, indent=2) + '\n')
 
 
-def _columns(model: HctRovModel) -> list[str]:
+def columns_of(model: HctRovModel) -> list[str]:
+    """The time-series columns of a scenario, offline or through ROS (one row per control tick)."""
     axes = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
     rates = ('vx', 'vy', 'vz', 'wx', 'wy', 'wz')
     cols = ['t']
@@ -128,12 +129,11 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
     steps_per_tick = max(1, int(round(1.0 / (settings.control_rate * settings.dt))))
     end = plan.duration + settings.settle_time
     n_ticks = int(end * settings.control_rate) + 1
-    columns = _columns(model)
+    columns = columns_of(model)
     rows = np.zeros((n_ticks, len(columns)))
     violations = 0
     worst_missing = 0.0
     first_infeasible = None
-    lo_f, hi_f = model.thrusters.force_min, model.thrusters.force_max
     for tick in range(n_ticks):
         t = tick * steps_per_tick * settings.dt
         mass = plan.payload_at(t)
@@ -176,11 +176,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
         else:
             modes = [MODE_SLACK] * model.m
         winches.set_command(modes, result.cable_lengths, result.tensions)
-        violations += int(np.sum(result.thrusts < lo_f - 1e-9) + np.sum(result.thrusts > hi_f + 1e-9)
-                          + np.sum(result.tensions > model.cables.tension_max + 1e-9)
-                          + np.sum(result.tensions < -1e-9)
-                          + (0 if np.isfinite(result.thrusts).all() and
-                             np.isfinite(result.tensions).all() else 1))
+        violations += limit_violations(model, result.tensions, result.thrusts)
         rows[tick] = np.concatenate([
             (t,), ref.pose, plant.pose, ref.twist, plant.twist_world, ref.accel, wrench, result.tensions,
             winches.tension, result.thrusts, thrusters.force,
@@ -189,7 +185,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
             hardware.step(settings.dt)
         if not np.all(np.isfinite(plant.oMb.translation)):
             raise ModelError('sim.dt', settings.dt, f'the simulation diverged at t = {t:.3f} s')
-    summary = _summary(model, plan, mode, payload_kg, columns, rows, settings, violations,
+    summary = summarize(model, plan, mode, payload_kg, columns, rows, settings, violations,
                        worst_missing, first_infeasible, plant.t, time.perf_counter() - wall0)
     summary['estimator'] = estimator if fk is None else \
         f'kinetostatic ({"with" if use_imu else "without"} IMU and depth)'
@@ -200,8 +196,21 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
     return ScenarioResult(columns, rows, summary)
 
 
-def _summary(model, plan, mode, payload_kg, columns, rows, settings, violations, worst_missing,
-             first_infeasible, sim_time, wall_time) -> dict[str, Any]:
+def limit_violations(model: HctRovModel, tensions: FloatArray, thrusts: FloatArray) -> int:
+    """Commanded values outside the actuators' limits, or not finite (any shape of rows)."""
+    lo_f, hi_f = model.thrusters.force_min, model.thrusters.force_max
+    t, f = np.asarray(tensions), np.asarray(thrusts)
+    with np.errstate(invalid='ignore'):
+        out = int(np.sum(f < lo_f - 1e-9) + np.sum(f > hi_f + 1e-9)
+                  + np.sum(t > model.cables.tension_max + 1e-9) + np.sum(t < -1e-9))
+    return out + int(np.sum(~np.isfinite(t))) + int(np.sum(~np.isfinite(f)))
+
+
+def summarize(model: HctRovModel, plan: Plan, mode: str, payload_kg: float,
+              columns: list[str], rows: np.ndarray, settings: ScenarioSettings, violations: int,
+              worst_missing: float, first_infeasible: float | None, sim_time: float,
+              wall_time: float) -> dict[str, Any]:
+    """The scenario summary from its time series (`t` from the mission start, plan unshifted)."""
     c = {name: k for k, name in enumerate(columns)}
     t = rows[:, c['t']]
     true_p = rows[:, [c['true_x'], c['true_y'], c['true_z']]]
@@ -240,6 +249,9 @@ def _summary(model, plan, mode, payload_kg, columns, rows, settings, violations,
     return {
         'mode': mode, 'payload_kg': payload_kg, 'success': success, 'failure_reason': reason,
         'max_abs_thrust_N': float(np.max(np.abs(rows[:, thrust_cols]))),
+        # Once the object hangs (after its ramp): the load sharing the paper is about.
+        'max_abs_thrust_carrying_N': float(np.max(np.abs(
+            rows[t >= attach_t + plan.payload_ramp][:, thrust_cols]), initial=0.0)),
         'max_tension_N': float(np.max(rows[:, tension_cols])) if tension_cols else 0.0,
         'rms_position_error_m': float(np.sqrt(np.mean(err**2))),
         'max_position_error_m': float(np.max(err)),

@@ -6,23 +6,40 @@ Subscribes: winches/command (hct_rov_msgs/WinchCommand), thrusters/command
 Publishes:  winches/encoders (sensor_msgs/JointState, position = paid-out length [m]),
             winches/load_cells (sensor_msgs/JointState, effort = tension [N]), imu
             (sensor_msgs/Imu), depth (std_msgs/Float64, height of the body origin [m]),
-            ground_truth (nav_msgs/Odometry, evaluation only), markers, /diagnostics.
+            ground_truth (nav_msgs/Odometry, evaluation only), ground_truth/actuators
+            (sensor_msgs/JointState, effort = the true tension [N] of each cable and force [N]
+            of each thruster, evaluation only), markers, /diagnostics; with `publish_clock`,
+            /clock; with `publish_positioning`, estimated_pose and odom from the truth (a
+            perfect external positioning system: motion capture, USBL) for graphs without
+            estimator_node.
 
-The plant steps at `sim.dt` following the node clock (wall time, or /clock with
-use_sim_time). Until the first command, or when commands stop for `command_timeout`, the
-winches hold and the thrusters stay at zero.
+Time: by default the plant follows the node clock (wall time, or /clock with use_sim_time).
+With `publish_clock` this node is the clock, as Gazebo is: it advances simulated time one
+sensor period at a time, and only once both command topics have answered the last period
+(lockstep), so the control loop runs at its nominal rate however loaded the machine is, and
+as fast as the graph can go (or at most `real_time_factor` times real time).
+
+Until the first command, or when commands stop for `command_timeout`, the winches hold and
+the thrusters stay at zero. With `sim_duration` > 0 the node exits (code 0) when the simulated
+time reaches it, which ends a launch that waits for the simulation.
 """
 
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pinocchio as pin
+import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
@@ -32,12 +49,18 @@ from hct_rov_control.model import default_config_path, read_parameters_file
 from hct_rov_control.nodes.common import (OK, WARN, array_to_twist, declare, declare_model,
                                           diagnostic, run, se3_to_pose_msg)
 from hct_rov_control.nodes.markers import actuator_markers
-from hct_rov_msgs.msg import ThrusterCommand, WinchCommand
+from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint, WinchCommand
 from hct_rov_sim.hardware import SimulatedHardware
 
 #: At most this much simulated time per timer callback [s]: a stalled process catches up by
 #: skipping, not by a burst of thousands of steps.
 MAX_CATCH_UP = 0.1
+
+#: What the clock can wait for (with publish_clock), and the message type of each.
+LOCKSTEP_TYPES = {'thrusters/command': ThrusterCommand, 'winches/command': WinchCommand,
+                  'reference': TrajectorySetpoint, 'estimated_pose': PoseWithCovarianceStamped,
+                  'odom': Odometry}
+LOCKSTEP_DEFAULT = ('thrusters/command', 'winches/command')
 
 
 class MockHardwareNode(Node):
@@ -51,19 +74,52 @@ class MockHardwareNode(Node):
         sim = {name: declare(self, name, value, f'Simulation parameter (README, "Simulation"); '
                              f'default {value!r}.', read_only=True, dynamic_typing=True)
                for name, value in defaults.items() if name.startswith('sim.')}
-        self.publish_rate = declare(self, 'publish_rate', 100.0, 'Sensor publication rate [Hz].',
-                                    read_only=True)
+        self.publish_rate = declare(self, 'publish_rate', 100.0, 'Sensor publication rate [Hz]; '
+                                    'with publish_clock, the simulated-time step.', read_only=True)
         self.command_timeout = declare(self, 'command_timeout', 0.5, 'Commands older than this '
                                        'make the hardware hold [s].', read_only=True)
         pose = declare(self, 'initial_pose', self.model.home.tolist(), 'Start pose [x, y, z, '
                        'roll, pitch, yaw] [m, rad].', read_only=True)
-        for name, value in (('publish_rate', self.publish_rate),
-                            ('command_timeout', self.command_timeout)):
-            if not (isinstance(value, float) and math.isfinite(value) and value > 0):
+        self.publish_clock = declare(self, 'publish_clock', False, 'Be the /clock source, in '
+                                     'lockstep with the commands (the other nodes then run with '
+                                     'use_sim_time).', read_only=True)
+        self.real_time_factor = declare(self, 'real_time_factor', 0.0, 'With publish_clock: at '
+                                        'most this many simulated seconds per wall second; 0 for '
+                                        'as fast as the graph answers.', read_only=True)
+        self.lockstep_timeout = declare(self, 'lockstep_timeout', 0.25, 'With publish_clock: '
+                                        'step anyway when the commands have not answered the '
+                                        'last step within this wall time [s].', read_only=True)
+        self.sim_duration = declare(self, 'sim_duration', 0.0, 'Exit (code 0) once the '
+                                    'simulated time reaches this [s]; 0 for never.',
+                                    read_only=True)
+        self.lockstep_topics = declare(self, 'lockstep_topics', list(LOCKSTEP_DEFAULT),
+                                       'With publish_clock: the topics whose latest header stamp '
+                                       'must reach the current step before the next one; any of '
+                                       + ', '.join(LOCKSTEP_TYPES) + '.', read_only=True)
+        unknown = [t for t in self.lockstep_topics if t not in LOCKSTEP_TYPES]
+        if unknown or not self.lockstep_topics:
+            raise ModelError('lockstep_topics', self.lockstep_topics,
+                             'expected a non-empty list of ' + ', '.join(LOCKSTEP_TYPES))
+        self.publish_positioning = declare(self, 'publish_positioning', False, 'Also publish '
+                                           'the true pose as estimated_pose and odom (a perfect '
+                                           'external positioning system).', read_only=True)
+        for name, value, low in (('publish_rate', self.publish_rate, 0.0),
+                                 ('command_timeout', self.command_timeout, 0.0),
+                                 ('lockstep_timeout', self.lockstep_timeout, 0.0)):
+            if not (isinstance(value, float) and math.isfinite(value) and value > low):
                 raise ModelError(name, value, 'expected a finite number > 0')
+        for name, value in (('real_time_factor', self.real_time_factor),
+                            ('sim_duration', self.sim_duration)):
+            if not (isinstance(value, float) and math.isfinite(value) and value >= 0):
+                raise ModelError(name, value, 'expected a finite number >= 0')
         if len(pose) != 6 or not all(math.isfinite(v) for v in pose):
             raise ModelError('initial_pose', pose, 'expected 6 finite numbers')
         self.dt = float(sim.get('sim.dt', 1e-3))
+        self.steps_per_period = int(round(1.0 / (self.publish_rate * self.dt)))
+        if self.publish_clock and (self.steps_per_period < 1 or abs(
+                self.steps_per_period * self.dt * self.publish_rate - 1.0) > 1e-9):
+            raise ModelError('publish_rate', self.publish_rate, f'with publish_clock the sensor '
+                             f'period must be a whole number of sim.dt = {self.dt:g} s steps')
         # Start at rest: cables just taut (no tension to unbalance the neutral vehicle).
         self.hw = SimulatedHardware(self.model, sim, np.asarray(pose, dtype=float),
                                     np.zeros(self.model.m))
@@ -78,20 +134,47 @@ class MockHardwareNode(Node):
         self.pub_imu = self.create_publisher(Imu, 'imu', qos)
         self.pub_depth = self.create_publisher(Float64, 'depth', qos)
         self.pub_truth = self.create_publisher(Odometry, 'ground_truth', qos)
+        self.pub_actuators = self.create_publisher(JointState, 'ground_truth/actuators', qos)
+        if self.publish_positioning:
+            self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, 'estimated_pose', qos)
+            self.pub_odom = self.create_publisher(Odometry, 'odom', qos)
         self.pub_markers = self.create_publisher(MarkerArray, 'markers', 10)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._last_time: float | None = None
         self._pending = 0.0
-        self._last_command = {'winches': None, 'thrusters': None}
+        self._last_command: dict[str, float | None] = {'winches': None, 'thrusters': None}
         self._holding_reason = 'no command received yet'
         self._ticks = 0
-        self.create_timer(1.0 / self.publish_rate, self._tick)
-        self.get_logger().info(f'mock hardware: {self.model.m} winches, {self.model.p} T200s, '
-                               f'plant at {1.0 / self.dt:g} Hz')
+        if self.publish_clock:
+            self._sim_ns = 0
+            self._answered_ns = {topic: -1 for topic in self.lockstep_topics}
+            self._positioning_due = False
+            for topic in self.lockstep_topics:
+                if topic not in ('winches/command', 'thrusters/command'):
+                    self.create_subscription(LOCKSTEP_TYPES[topic], topic,
+                                             self._stamped(topic), qos)
+            self._late_steps = 0
+            self._step_wall = time.monotonic()
+            self._wall0 = self._step_wall
+            self.pub_clock = self.create_publisher(ClockMsg, '/clock', 10)
+            # The steady timer paces real_time_factor and steps when the commands are late.
+            period = 1.0 / (self.publish_rate * self.real_time_factor) if \
+                self.real_time_factor > 0 else self.lockstep_timeout / 5
+            self.create_timer(period, self._clock_timer,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self._publish_time()
+        else:
+            self.create_timer(1.0 / self.publish_rate, self._tick)
+        self.get_logger().info(
+            f'mock hardware: {self.model.m} winches, {self.model.p} T200s, plant at '
+            f'{1.0 / self.dt:g} Hz' + (', publishing /clock in lockstep with the commands'
+                                       if self.publish_clock else ''))
 
     # -- commands -----------------------------------------------------------------------------
 
     def _now(self) -> float:
+        if self.publish_clock:
+            return self._sim_ns * 1e-9
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_winches(self, msg: WinchCommand) -> None:
@@ -100,14 +183,27 @@ class MockHardwareNode(Node):
             return
         self.hw.command_winches(np.asarray(msg.mode)[order], np.asarray(msg.length)[order],
                                 np.asarray(msg.tension)[order])
-        self._last_command['winches'] = self._now()
+        self._commanded('winches', 'winches/command', msg)
 
     def _on_thrusters(self, msg: ThrusterCommand) -> None:
         order = self._order(msg.names, self.model.thrusters.names, 'thrusters/command')
         if order is None or len(msg.force) != len(order):
             return
         self.hw.command_thrusters(np.asarray(msg.force)[order])
-        self._last_command['thrusters'] = self._now()
+        self._commanded('thrusters', 'thrusters/command', msg)
+
+    def _commanded(self, kind: str, topic: str, msg) -> None:
+        self._last_command[kind] = self._now()
+        if self.publish_clock and topic in self._answered_ns:
+            self._stamped(topic)(msg)
+
+    def _stamped(self, topic: str):
+        def answered(msg) -> None:
+            self._answered_ns[topic] = Time.from_msg(msg.header.stamp).nanoseconds
+            self._maybe_publish_positioning()
+            if self.real_time_factor == 0 and self._answered():
+                self._advance()
+        return answered
 
     def _order(self, names, known, topic: str):
         """Indices that put the message's entries in the model's order, or None (reported)."""
@@ -120,7 +216,7 @@ class MockHardwareNode(Node):
         if math.isfinite(msg.data) and msg.data >= 0:
             self.hw.set_payload(float(msg.data))
 
-    # -- the loop -----------------------------------------------------------------------------
+    # -- the loop, following the node clock -----------------------------------------------------
 
     def _tick(self) -> None:
         now = self._now()
@@ -136,6 +232,62 @@ class MockHardwareNode(Node):
         for _ in range(steps):
             self.hw.step(self.dt)
         self._publish()
+
+    # -- the loop, as the clock -----------------------------------------------------------------
+
+    def _answered(self) -> bool:
+        """Every lockstep topic has answered the current step."""
+        return min(self._answered_ns.values()) >= self._sim_ns
+
+    def _clock_timer(self) -> None:
+        late = time.monotonic() - self._step_wall > self.lockstep_timeout
+        if self.real_time_factor > 0:
+            due = self._wall0 + (self._sim_ns * 1e-9 + 1.0 / self.publish_rate) / \
+                self.real_time_factor
+            if time.monotonic() < due or not (late or self._answered()):
+                return
+        elif not late:
+            return
+        if late:
+            self._late_steps += 1
+            if self._late_steps in (1, 10, 100) or self._late_steps % 1000 == 0:
+                late_topics = [t for t, ns in self._answered_ns.items() if ns < self._sim_ns]
+                self.get_logger().info(
+                    f'{", ".join(late_topics)} did not answer t = {self._sim_ns * 1e-9:.2f} s '
+                    f'within {self.lockstep_timeout:g} s of wall time: stepping without it '
+                    f'({self._late_steps} such steps so far)')
+        self._advance()
+
+    def _advance(self) -> None:
+        """One sensor period of simulated time: the plant, /clock, then the sensors."""
+        self._watchdog(self._now())
+        for _ in range(self.steps_per_period):
+            self.hw.step(self.dt)
+        self._sim_ns += int(round(1e9 / self.publish_rate))
+        self._step_wall = time.monotonic()
+        self._publish_time()
+
+    def _publish_time(self) -> None:
+        # Sensors before the clock: a node's timer for this step then finds this step's data.
+        # The positioning after it: an allocator stepping on it then has this step's clock,
+        # and the reference of this step follows it.
+        self._publish()
+        self.pub_clock.publish(ClockMsg(clock=Time(nanoseconds=self._sim_ns).to_msg()))
+        self._positioning_due = self.publish_positioning
+        self._maybe_publish_positioning()
+
+    def _maybe_publish_positioning(self) -> None:
+        # The perfect fix goes out once this step's reference has (when the clock waits for
+        # it), as estimator_node's estimate would: the allocator then works from the pose, the
+        # reference and the payload of one instant, whatever order the topics arrive in.
+        if self._positioning_due and self._answered_ns.get('reference', self._sim_ns) >= self._sim_ns:
+            self._positioning_due = False
+            self._publish_positioning()
+
+    def _stamp(self):
+        if self.publish_clock:
+            return Time(nanoseconds=self._sim_ns).to_msg()
+        return self.get_clock().now().to_msg()
 
     def _watchdog(self, now: float) -> None:
         stale = [name for name, t in self._last_command.items()
@@ -156,7 +308,7 @@ class MockHardwareNode(Node):
     def _publish(self) -> None:
         self._ticks += 1
         m = self.hw.measure()
-        stamp = self.get_clock().now().to_msg()
+        stamp = self._stamp()
         cables = list(self.model.cables.names)
         enc = JointState(name=cables, position=[float(v) for v in m.encoders])
         enc.header.stamp = stamp
@@ -182,6 +334,14 @@ class MockHardwareNode(Node):
         se3_to_pose_msg(m.true_pose, truth.pose.pose)
         array_to_twist(m.true_twist, truth.twist.twist)  # world axes, as the suite's twists
         self.pub_truth.publish(truth)
+        actuators = JointState(name=cables + list(self.model.thrusters.names),
+                               effort=[float(v) for v in np.concatenate([m.true_tensions,
+                                                                         m.true_thrusts])])
+        actuators.header.stamp = stamp
+        self.pub_actuators.publish(actuators)
+        self._truth = truth
+        if self.publish_positioning and not self.publish_clock:
+            self._publish_positioning()
         if self._ticks % 10 == 0:
             self.pub_markers.publish(actuator_markers(self.model, m.true_pose, m.true_tensions,
                                                       m.true_thrusts, stamp, 'mock_hardware'))
@@ -190,9 +350,21 @@ class MockHardwareNode(Node):
                          {'sim_time_s': f'{m.t:.2f}',
                           'max_tension_N': f'{np.max(m.true_tensions, initial=0):.1f}',
                           'payload_kg': self.hw.plant.payload.mass_in_water})
+        if self.sim_duration and m.t >= self.sim_duration - 1e-9:
+            self.get_logger().info(f'simulated {m.t:.2f} s (sim_duration): done')
+            self.sim_duration = 0.0
+            rclpy.try_shutdown(context=self.context)  # ends spin() in run(): exit code 0
+
+    def _publish_positioning(self) -> None:
+        pose = PoseWithCovarianceStamped(header=self._truth.header)
+        pose.pose.pose = self._truth.pose.pose
+        self.pub_odom.publish(self._truth)  # before the pose, as estimator_node does
+        self.pub_pose.publish(pose)
 
     def _report(self, level: int, message: str, values: dict | None = None) -> None:
-        self.pub_diagnostics.publish(diagnostic(self, level, message, values))
+        diag = diagnostic(self, level, message, values)
+        diag.header.stamp = self._stamp()
+        self.pub_diagnostics.publish(diag)
 
 
 def main(args=None) -> None:

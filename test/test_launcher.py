@@ -68,7 +68,10 @@ def test_launch_runs_the_graph_respawns_and_stops_cleanly(processes, peer):
     assert peer.spin_until(lambda: (read(), ok())[1], timeout=30)
 
     launcher.send_signal(signal.SIGINT)
-    launcher.wait(timeout=30)
+    deadline = time.monotonic() + 30
+    while launcher.poll() is None and time.monotonic() < deadline:
+        read()  # keep draining: a full pipe would block the launcher's own output
+        time.sleep(0.05)
     read()
     assert launcher.returncode == 0
     assert any('all nodes stopped' in line for line in lines)
@@ -98,3 +101,67 @@ def test_launch_refuses_a_bad_config(tmp_path):
     assert proc.returncode == 2
     assert 'thrusters.force_min: min -70.0 > max -80.0' in proc.stderr
     assert 'started' not in proc.stdout
+
+
+def test_every_process_the_wrapper_starts_discovers_on_localhost_only(tmp_path, ros_env):
+    """From ./hct-rov down to each node: LOCALHOST discovery even when the caller's shell does
+    not set it (the guarantee that no discovery packet leaves loopback), and one domain id.
+    The test's own domain is passed in: the checkout's default one may be running a demo."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_STATIC_PEERS')}
+    env['ROS_DOMAIN_ID'] = ros_env['ROS_DOMAIN_ID']
+    proc = subprocess.Popen(['bash', str(REPO / 'hct-rov'), 'launch', '--duration', '8'], env=env,
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+    seen = {}
+    try:
+        for line in proc.stdout:
+            m = re.match(r'\[launcher\] started (\w+) \(pid (\d+)\)', line)
+            if m:
+                for _ in range(50):  # until the child has exec'd its node
+                    if b'hct_rov' in open(f'/proc/{m.group(2)}/cmdline', 'rb').read():
+                        break
+                    time.sleep(0.05)
+                environ = open(f'/proc/{m.group(2)}/environ', 'rb').read().split(b'\0')
+                seen[m.group(1)] = dict(e.decode().split('=', 1) for e in environ if b'=' in e)
+            if len(seen) == len(NODES):
+                break
+    finally:
+        proc.wait(timeout=60)
+    assert set(seen) == {n.executable for n in NODES}
+    for name, child in seen.items():
+        assert child.get('ROS_AUTOMATIC_DISCOVERY_RANGE') == 'LOCALHOST', (name, sorted(child))
+        assert child['ROS_DOMAIN_ID'] == ros_env['ROS_DOMAIN_ID'], name
+        assert 'ROS_STATIC_PEERS' not in child, name
+    assert proc.returncode == 0
+
+
+def test_no_node_outlives_a_killed_launcher(processes):
+    """SIGKILL gives the launcher no chance to stop its nodes: the kernel does (PDEATHSIG)."""
+    launcher = subprocess.Popen([sys.executable, '-m', 'hct_rov_control.cli', 'launch'],
+                                env=processes.env, cwd=REPO, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True)
+    processes.started.append(launcher)
+    pids = []
+    for line in launcher.stdout:
+        m = re.match(r'\[launcher\] started (\w+) \(pid (\d+)\)', line)
+        if m:
+            pids.append(int(m.group(2)))
+        if len(pids) == len(NODES):
+            break
+    time.sleep(2.0)
+    launcher.kill()
+    launcher.wait()
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline and any(running(p) for p in pids):
+        time.sleep(0.2)
+    assert not [p for p in pids if running(p)]
+
+
+def running(pid: int) -> bool:
+    """Alive and not a zombie (the nodes were the killed launcher's children, not ours)."""
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            return f.read().rsplit(')', 1)[1].split()[0] != 'Z'
+    except FileNotFoundError:
+        return False

@@ -75,3 +75,56 @@ def test_mock_hardware_ignores_a_command_with_unknown_names(processes, peer, lir
         peer.spin_for(0.05)
     assert abs(truth[-1].twist.twist.linear.z) < 1e-3
     assert node.poll() is None
+
+
+def test_mock_hardware_as_the_clock_steps_in_lockstep_with_the_commands(processes, peer, lirmm):
+    """publish_clock: 10 ms steps of simulated time, each only once both commands answered the
+    last one (or after lockstep_timeout of wall time without them)."""
+    from rosgraph_msgs.msg import Clock
+
+    node = processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov',
+                          '-p', 'publish_clock:=true', '-p', 'lockstep_timeout:=0.5')
+    n = peer.node
+    clock: list[int] = []
+    truth: list[Odometry] = []
+    n.create_subscription(Odometry, '/hct_rov/ground_truth', truth.append, 100)
+    pub_t = n.create_publisher(ThrusterCommand, '/hct_rov/thrusters/command', 100)
+    pub_w = n.create_publisher(WinchCommand, '/hct_rov/winches/command', 100)
+    answering = {'on': False, 'winches': True}
+
+    def answer(stamp):
+        t = ThrusterCommand(names=list(lirmm.thrusters.names), force=[0.0] * 4 + [10.0] * 4)
+        t.header.stamp = stamp
+        pub_t.publish(t)
+        if answering['winches']:
+            w = WinchCommand(names=list(lirmm.cables.names), mode=[WinchCommand.MODE_SLACK] * 4,
+                             length=[3.0] * 4, tension=[0.0] * 4)
+            w.header.stamp = stamp
+            pub_w.publish(w)
+
+    def on_clock(msg):
+        clock.append(msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)
+        if answering['on']:
+            answer(msg.clock)
+
+    n.create_subscription(Clock, '/clock', on_clock, 100)
+    assert peer.spin_until(lambda: len(clock) >= 2, timeout=30), node.stderr
+    # Unanswered: one step per lockstep_timeout of wall time.
+    peer.spin_for(2.0)
+    idle_steps = len(clock)
+    assert 3 <= idle_steps <= 8
+    # Answered: as fast as the round trip goes, every step exactly 10 ms.
+    answering['on'] = True
+    answer(truth[-1].header.stamp)  # the step the clock is waiting in
+    peer.spin_for(3.0)
+    assert len(clock) - idle_steps > 100
+    assert set(np.diff(clock)) == {10_000_000}
+    # The stamps of everything the mock publishes are the simulated time.
+    assert truth[-1].header.stamp.sec * 10**9 + truth[-1].header.stamp.nanosec in clock
+    # Only one of the two commands answering: back to one step per timeout.
+    answering['winches'] = False
+    peer.spin_for(0.3)
+    before = len(clock)
+    peer.spin_for(2.0)
+    assert len(clock) - before <= 5
+    assert node.poll() is None

@@ -115,7 +115,9 @@ def test_mission_file_emits_the_payload_event(processes, peer, tmp_path):
                        '  - {event: attach_payload}\n  - {goto: home, duration: 1.0}\n')
     from std_msgs.msg import Float64
     payloads: list[Float64] = []
-    peer.node.create_subscription(Float64, '/hct_rov/payload', payloads.append, 10)
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)  # a late joiner
+    peer.node.create_subscription(Float64, '/hct_rov/payload', payloads.append, latched)
     _, refs = start_node(processes, peer, '-p', f'mission_file:={mission}')
     assert peer.spin_until(lambda: any(p.data == 15.0 for p in payloads), timeout=10)
     assert peer.spin_until(lambda: refs[-1].holding and refs[-1].segment == 1, timeout=10)

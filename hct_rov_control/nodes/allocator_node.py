@@ -52,6 +52,13 @@ class AllocatorNode(Node):
         self.input_timeout = declare(
             self, 'input_timeout', 0.5,
             'Reference, pose or odom older than this commands the safe hold [s].')
+        self.step_on = declare(self, 'step_on', 'timer', '"timer": allocate at `rate`; '
+                               '"estimated_pose": allocate once per new estimate, as soon as a '
+                               'reference at least as recent is in (no added latency; for '
+                               'simulated-time lockstep, with the reference at least as fast '
+                               'as the estimates).', read_only=True)
+        if self.step_on not in ('timer', 'estimated_pose'):
+            raise ModelError('step_on', self.step_on, 'expected "timer" or "estimated_pose"')
         declare(self, 'mode', 'hct', 'Actuation: "hct" (cables + thrusters) or "rov" (thrusters '
                 'only, cables slack).')
         declare(self, 'disabled_actuators', [''], 'Cable or thruster names to leave out of the '
@@ -81,9 +88,12 @@ class AllocatorNode(Node):
         self.pose_msg: PoseWithCovarianceStamped | None = None
         self.odom: Odometry | None = None
         self._received: dict[str, Time] = {}
-        self.create_subscription(TrajectorySetpoint, 'reference', self._on('reference'), qos)
+        on_inputs = self.step_on == 'estimated_pose'
+        self._stepped_stamp = -1
+        self.create_subscription(TrajectorySetpoint, 'reference',
+                                 self._on('reference', on_inputs), qos)
         self.create_subscription(PoseWithCovarianceStamped, 'estimated_pose',
-                                 self._on('pose_msg'), qos)
+                                 self._on('pose_msg', on_inputs), qos)
         self.create_subscription(Odometry, 'odom', self._on('odom'), qos)
         self.create_subscription(Float64, 'payload', self._on_payload, qos)
         self.pub_thrusters = self.create_publisher(ThrusterCommand, 'thrusters/command', qos)
@@ -95,7 +105,11 @@ class AllocatorNode(Node):
         self.hold_lengths: np.ndarray | None = None
         self._last_state = ''
         self._ticks = 0
-        self.create_timer(1.0 / rate, self._step)
+        if self.step_on == 'timer':
+            self.create_timer(1.0 / rate, self._step)
+        else:
+            # Without estimates there is nothing to answer: the watchdog still holds safely.
+            self.create_timer(self.input_timeout, self._hold_if_starved)
         self.get_logger().info(f'allocating {self.model.m} cables and {self.model.p} thrusters '
                                f'at {rate:g} Hz, mode {self.allocator.mode.value}')
 
@@ -128,11 +142,28 @@ class AllocatorNode(Node):
 
     # -- inputs -------------------------------------------------------------------------------
 
-    def _on(self, slot: str):
+    def _on(self, slot: str, step: bool = False):
         def store(msg) -> None:
             setattr(self, slot, msg)
             self._received[slot] = self.get_clock().now()
+            if step:
+                self._step_on_inputs()
         return store
+
+    def _step_on_inputs(self) -> None:
+        """Step once per estimate, when the reference has caught up with it: the command then
+        uses the estimate, reference and payload of one instant."""
+        if self.pose_msg is None or self.reference is None:
+            return
+        pose_ns = Time.from_msg(self.pose_msg.header.stamp).nanoseconds
+        if pose_ns > self._stepped_stamp and \
+                Time.from_msg(self.reference.header.stamp).nanoseconds >= pose_ns:
+            self._stepped_stamp = pose_ns
+            self._step()
+
+    def _hold_if_starved(self) -> None:
+        if self._stale_input():
+            self._step()
 
     def _on_payload(self, msg: Float64) -> None:
         if not (math.isfinite(msg.data) and msg.data >= 0.0):
@@ -179,7 +210,7 @@ class AllocatorNode(Node):
         except (HctRovError, ValueError) as exc:
             self._safe_hold(f'allocation failed: {exc}', level=ERROR)
             return
-        stamp = self.get_clock().now().to_msg()
+        stamp = self._stamp()
         ref_lengths = wrench_matrices(self.model, se3_to_pose(oMref))[0].lengths
         self._publish_thrusters(stamp, result.thrusts)
         if result.mode is Mode.HCT:
@@ -208,8 +239,16 @@ class AllocatorNode(Node):
             'solve_time_us': f'{result.solve_time * 1e6:.0f}',
             'saturated': ','.join(result.saturated), 'disabled': ','.join(result.disabled)})
 
+    def _stamp(self):
+        """Now, or, when stepping on estimates, the estimate's stamp: the commands answer the
+        state of that instant (and a lockstep clock waits for exactly that stamp)."""
+        now = self.get_clock().now()
+        if self.step_on == 'estimated_pose' and self.pose_msg is not None:
+            return max(now, Time.from_msg(self.pose_msg.header.stamp)).to_msg()
+        return now.to_msg()
+
     def _safe_hold(self, reason: str, level: int = WARN) -> None:
-        stamp = self.get_clock().now().to_msg()
+        stamp = self._stamp()
         self._publish_thrusters(stamp, np.zeros(self.model.p))
         lengths = self.hold_lengths if self.hold_lengths is not None else np.zeros(self.model.m)
         self._publish_winches(stamp, [WinchCommand.MODE_HOLD] * self.model.m, lengths,

@@ -103,15 +103,14 @@ def validated_update(node: Node, apply: Callable[[Mapping[str, Any]], Callable[[
     node.add_post_set_parameters_callback(on_post_set)
 
 
-def run(node_class: Callable[[], Node], args: list[str] | None = None, *,
-        threads: int = 1) -> None:
+def run(node_class: Callable[[], Node], args: list[str] | None = None) -> None:
     """The console-script body of every node: spin until Ctrl-C or shutdown, then clean up.
 
     A configuration error (a `ModelError`, or a parameter of the wrong type) is logged with the
     parameter's name and ends the process with exit code 2: no node runs half-configured.
     """
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
 
     from hct_rov_control.exceptions import GoalRejected, ModelError
 
@@ -119,12 +118,7 @@ def run(node_class: Callable[[], Node], args: list[str] | None = None, *,
     node = None
     try:
         node = node_class()
-        if threads > 1:
-            executor = MultiThreadedExecutor(num_threads=threads)
-            executor.add_node(node)
-            executor.spin()
-        else:
-            rclpy.spin(node)
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ModelError, GoalRejected, InvalidParameterTypeException,

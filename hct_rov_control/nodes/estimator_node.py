@@ -44,7 +44,7 @@ class EstimatorNode(Node):
     def __init__(self) -> None:
         super().__init__(self.NODE_NAME)
         self.model = declare_model(self)
-        rate = declare(self, 'rate', 50.0, 'Estimation rate [Hz].', read_only=True)
+        rate = declare(self, 'rate', 100.0, 'Estimation rate [Hz].', read_only=True)
         self.timeout = declare(self, 'input_timeout', 0.3, 'Inputs older than this are not '
                                'used [s].', read_only=True)
         self.twist_cutoff = declare(self, 'twist_cutoff', 3.0, 'Low-pass cutoff of the '
@@ -167,13 +167,14 @@ class EstimatorNode(Node):
         se3_to_pose_msg(oMb, msg.pose.pose)
         cov = np.where(np.isfinite(est.covariance), est.covariance, 1e6)
         msg.pose.covariance = [float(v) for v in cov.ravel()]
-        self.pub_pose.publish(msg)
         odom = Odometry()
         odom.header = msg.header
         odom.child_frame_id = 'base_link'
         odom.pose = msg.pose
         array_to_twist(self.twist, odom.twist.twist)
+        # odom first: an allocator that steps on estimated_pose then has this step's twist.
         self.pub_odom.publish(odom)
+        self.pub_pose.publish(msg)
         status = est.status.value + (f', degraded: {", ".join(degraded)}' if degraded else '')
         level = OK if est.status is EstimateStatus.OK and not degraded else WARN
         self._report(level, status, {'iterations': est.iterations,

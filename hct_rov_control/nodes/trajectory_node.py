@@ -13,8 +13,6 @@ it pre-empts the running move without a jump; after arrival the last pose is hel
 from __future__ import annotations
 
 import math
-import threading
-import time
 
 import numpy as np
 import pinocchio as pin
@@ -23,9 +21,9 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Path
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from std_msgs.msg import Float64
 
 from hct_rov_control.allocation import Allocator, Mode
@@ -80,6 +78,19 @@ class TrajectoryNode(Node):
                 read_only=True)
         declare(self, 'mission_payload_kg', -1.0, 'Override of the mission file\'s payload_kg '
                 '[kg]; < 0 keeps the file\'s.', read_only=True)
+        self.mission_delay = declare(
+            self, 'mission_start_delay', 0.0, 'Hold home this long before flying the mission, '
+            'so the estimator and the cable tensions settle first [s].', read_only=True)
+        if not (isinstance(self.mission_delay, float) and math.isfinite(self.mission_delay)
+                and self.mission_delay >= 0):
+            raise ModelError('mission_start_delay', self.mission_delay, 'expected a time >= 0 [s]')
+        self.exit_after_mission = declare(
+            self, 'exit_after_mission', -1.0, 'Exit (code 0) this long after the mission ends, '
+            'which ends a launch that flies one mission [s]; < 0 for never.', read_only=True)
+        if not (isinstance(self.exit_after_mission, float) and
+                math.isfinite(self.exit_after_mission)):
+            raise ModelError('exit_after_mission', self.exit_after_mission, 'expected a time [s]')
+        self.mission_end: float | None = None
         declare(self, 'feasibility_mode', 'hct', 'Actuation assumed by the goal wrench check: '
                 '"hct", "rov" or "off".')
         declare(self, 'path_points', 50, 'Poses in the published path.')
@@ -87,13 +98,11 @@ class TrajectoryNode(Node):
         self.feasibility_mode = self.get_parameter('feasibility_mode').value
         validated_update(self, self._configure)
 
-        self._lock = threading.Lock()
         self.payload = Payload()
         self.estimated = None
         self.plan: Plan = Plan([Segment(self.model.home, self.model.home, 1.0, self._now())], [])
         self._events_done = 0
         self._goal_serial = 0
-        self.group = ReentrantCallbackGroup()
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -101,27 +110,34 @@ class TrajectoryNode(Node):
         self.pub_path = self.create_publisher(Path, 'path', latched)
         self.pub_payload = self.create_publisher(Float64, 'payload', latched)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal_pose, qos,
-                                 callback_group=self.group)
+        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal_pose, qos)
         self.create_subscription(Float64, 'payload', self._on_payload, qos)
         self.create_subscription(PoseWithCovarianceStamped, 'estimated_pose',
                                  lambda m: setattr(self, 'estimated', m), qos)
         self.action = ActionServer(self, MoveTo, 'move_to', self._execute,
                                    goal_callback=lambda _g: GoalResponse.ACCEPT,
-                                   cancel_callback=lambda _g: CancelResponse.ACCEPT,
-                                   callback_group=self.group)
+                                   cancel_callback=lambda _g: CancelResponse.ACCEPT)
         self._ticks = 0
         self._diagnostics_every = max(1, int(rate))  # about 1 Hz
-        self.create_timer(1.0 / rate, self._publish, callback_group=self.group)
+        self.create_timer(1.0 / rate, self._publish)
+        self.plan_start = self._now()
+        self.mission: Plan | None = None
         mission = self.get_parameter('mission_file').value
         if mission:
             override = self.get_parameter('mission_payload_kg').value
-            plan = load_mission(mission, self.model, self.limits,
-                                override if override >= 0 else None)
-            start = self._now()
-            self._install(plan.shifted(start))
-            self.get_logger().info(f'flying mission {mission}: {plan.duration - start:.1f} s, '
-                                   f'{len(plan.events)} events')
+            # Loaded (and refused, when bad) now; flown from the first tick that has a clock.
+            self.mission = load_mission(mission, self.model, self.limits,
+                                        override if override >= 0 else None)
+            self.get_logger().info(f'mission {mission}: {self.mission.duration:.1f} s, '
+                                   f'{len(self.mission.events)} events, starting '
+                                   f'{self.mission_delay:g} s after the clock runs')
+
+    def _start_mission(self, now: float) -> None:
+        start = now + self.mission_delay
+        self._install(self.mission.shifted(start), start)
+        self.mission = None
+        self.mission_end = self.plan.duration
+        self.get_logger().info(f'flying the mission from t = {start:.2f} s')
 
     # -- parameters ---------------------------------------------------------------------------
 
@@ -162,22 +178,23 @@ class TrajectoryNode(Node):
         goal = check_goal(goal, frame_id, self.model, self.limits)
         if not (math.isfinite(duration) and duration >= 0):
             raise GoalRejected('duration', duration, 'must be finite and >= 0 (0: shortest)')
-        with self._lock:
-            current = self._current()
-            seg = segment_from(current, goal, self.limits, duration or None,
-                               index=current.segment + 1)
+        current = self._current()
+        seg = segment_from(current, goal, self.limits, duration or None,
+                           index=current.segment + 1)
         if self.feasibility_mode != 'off':
             check_wrench_feasible(seg, Allocator(self.model, mode=Mode(self.feasibility_mode)),
                                   RigidBody(self.model, self.payload))
-        with self._lock:
-            self._install(Plan([seg], []))
-            self._goal_serial += 1
+        self._install(Plan([seg], []), seg.t0)
+        self.mission = None  # a goal pre-empts a mission that has not started yet
+        self.mission_end = None
+        self._goal_serial += 1
         self.get_logger().info(
             f'new goal {np.round(goal, 3).tolist()} in {seg.T:.1f} s (pre-empts the running move)')
         return seg
 
-    def _install(self, plan: Plan) -> None:
+    def _install(self, plan: Plan, start: float) -> None:
         self.plan = plan
+        self.plan_start = start
         self._events_done = 0
         self._publish_path()
 
@@ -190,7 +207,16 @@ class TrajectoryNode(Node):
             self.get_logger().warning(str(exc))
             self.pub_diagnostics.publish(diagnostic(self, WARN, str(exc)))
 
-    def _execute(self, handle) -> MoveTo.Result:
+    async def _sleep(self, seconds: float) -> None:
+        """Yield to the executor for `seconds` of node time (the node is single-threaded)."""
+        done = Future()
+        timer = self.create_timer(seconds, lambda: done.done() or done.set_result(None))
+        try:
+            await done
+        finally:
+            self.destroy_timer(timer)
+
+    async def _execute(self, handle) -> MoveTo.Result:
         target = handle.request.target
         p, q = target.pose.position, target.pose.orientation
         try:
@@ -203,7 +229,7 @@ class TrajectoryNode(Node):
             return MoveTo.Result(success=False, message=str(exc))
         serial = self._goal_serial
         oMgoal = pose_to_se3(goal)
-        while rclpy.ok():
+        while rclpy.ok(context=self.context):
             if handle.is_cancel_requested:
                 handle.canceled()
                 return self._result(oMgoal, False, 'canceled')
@@ -217,7 +243,7 @@ class TrajectoryNode(Node):
                 time_to_go=float(max(seg.t_end - self._now(), 0.0))))
             if sp.holding:
                 break
-            time.sleep(0.1)
+            await self._sleep(0.1)
         handle.succeed()
         return self._result(oMgoal, True, 'arrived')
 
@@ -236,14 +262,21 @@ class TrajectoryNode(Node):
     # -- output -------------------------------------------------------------------------------
 
     def _publish(self) -> None:
-        if not rclpy.ok(context=self.context):
-            return  # shutting down: a worker thread may still be in this callback
-        with self._lock:
-            now = self._now()
-            sp = self.plan.sample(now)
-            due = [e for e in self.plan.events[self._events_done:] if e.t <= now]
-            self._events_done += len(due)
-            mass = self.plan.payload_at(now) if self.plan.events else None
+        now = self._now()
+        if self.mission is not None and now > 0.0:  # with use_sim_time, 0 until /clock runs
+            self._start_mission(now)
+        if self.exit_after_mission >= 0 and self.mission_end is not None and \
+                now >= self.mission_end + self.exit_after_mission:
+            self.get_logger().info(f'mission flown (ended at t = {self.mission_end:.2f} s): '
+                                   'exiting, as exit_after_mission asks')
+            # Shutting the context down ends spin() in run(), which exits with 0.
+            self.mission_end = None
+            rclpy.try_shutdown(context=self.context)
+            return
+        sp = self.plan.sample(now)
+        due = [e for e in self.plan.events[self._events_done:] if e.t <= now]
+        self._events_done += len(due)
+        mass = self.plan.payload_at(now) if self.plan.events else None
         for event in due:
             self.get_logger().info(f'mission event {event.kind} ({event.mass_in_water:g} kg in '
                                    f'water, over {self.plan.payload_ramp:g} s)')
@@ -252,7 +285,8 @@ class TrajectoryNode(Node):
             self.payload = Payload(mass_in_water=mass)
             self.pub_payload.publish(Float64(data=mass))
         msg = TrajectorySetpoint(progress=float(sp.progress), segment=int(sp.segment),
-                                 holding=bool(sp.holding))
+                                 holding=bool(sp.holding),
+                                 time_from_start=float(now - self.plan_start))
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = self.model.frame_id
         se3_to_pose_msg(sp.oMb, msg.pose)
@@ -286,7 +320,7 @@ def distance_to_goal(oMb: pin.SE3, oMgoal: pin.SE3) -> tuple[float, float]:
 
 
 def main(args=None) -> None:
-    run(TrajectoryNode, args, threads=4)
+    run(TrajectoryNode, args)
 
 
 if __name__ == '__main__':

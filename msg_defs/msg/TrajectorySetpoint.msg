@@ -9,3 +9,6 @@ float64 progress
 uint32 segment
 # True when the trajectory has arrived and is holding its last pose.
 bool holding
+# Time since the running plan (the mission, or the latest goal) began [s]; negative while a
+# mission waits for its start.
+float64 time_from_start

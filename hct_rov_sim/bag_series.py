@@ -1,0 +1,171 @@
+"""A scenario's time series and summary from the rosbag2 a ROS-graph run recorded (no rclpy).
+
+The rows are those of the in-process loop (`closed_loop.columns_of`), one per `allocation`
+message, with every other topic held at its latest sample at or before that message's stamp
+(header stamps: simulated time). `t` counts from the mission's start, which the reference
+stream carries (`TrajectorySetpoint.time_from_start`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from rosbags.highlevel import AnyReader
+
+from hct_rov_control.kinematics import se3_to_pose
+from hct_rov_control.model import HctRovModel
+from hct_rov_control.recording import typestore
+from hct_rov_control.trajectory import Plan
+from hct_rov_sim.closed_loop import (ScenarioResult, ScenarioSettings, columns_of,
+                                     limit_violations, summarize)
+
+FloatArray = np.ndarray
+
+#: AllocationResult.STATUS_INFEASIBLE_BEST_EFFORT and STATUS_SAFE_HOLD.
+_INFEASIBLE, _SAFE_HOLD = 2, 3
+
+
+class BagError(ValueError):
+    """The bag lacks what a scenario summary needs (names the topic)."""
+
+
+@dataclass
+class Stream:
+    """One topic: stamps [s] (header stamp, else the recording time) and messages, in order."""
+
+    t: FloatArray
+    msgs: list
+
+    def at(self, times: FloatArray) -> np.ndarray:
+        """Index of the latest message at or before each time (-1: none yet)."""
+        return np.searchsorted(self.t, times, side='right') - 1
+
+
+def read_streams(bag: Path, namespace: str, topics: list[str]) -> dict[str, Stream]:
+    """Decode `topics` (relative to `namespace`) from the bag, sorted by stamp."""
+    wanted = {f'{namespace.rstrip("/")}/{t}': t for t in topics}
+    found: dict[str, list[tuple[float, Any]]] = {t: [] for t in topics}
+    with AnyReader([Path(bag)], default_typestore=typestore()) as reader:
+        connections = [c for c in reader.connections if c.topic in wanted]
+        for conn, recorded_ns, raw in reader.messages(connections=connections):
+            msg = reader.deserialize(raw, conn.msgtype)
+            header = getattr(msg, 'header', None)
+            ns = header.stamp.sec * 1_000_000_000 + header.stamp.nanosec if header else recorded_ns
+            found[wanted[conn.topic]].append((ns * 1e-9, msg))
+    out = {}
+    for topic, items in found.items():
+        items.sort(key=lambda item: item[0])
+        out[topic] = Stream(np.array([t for t, _ in items]), [m for _, m in items])
+    return out
+
+
+def _pose(p) -> FloatArray:
+    q = p.orientation
+    quat = pin.Quaternion(q.w, q.x, q.y, q.z)
+    quat.normalize()
+    return se3_to_pose(pin.SE3(quat.matrix(), np.array([p.position.x, p.position.y,
+                                                        p.position.z])))
+
+
+def _vec(v) -> list[float]:
+    return [v.linear.x, v.linear.y, v.linear.z, v.angular.x, v.angular.y, v.angular.z]
+
+
+def _wrench(w) -> list[float]:
+    return [w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z]
+
+
+def _ordered(names, values, wanted) -> list[float]:
+    names = list(names)
+    return [float(values[names.index(n)]) for n in wanted]
+
+
+REQUIRED = ('allocation', 'reference', 'ground_truth', 'ground_truth/actuators',
+            'wrench_command')
+
+
+def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str, payload_kg: float,
+                      settings: ScenarioSettings, namespace: str = '/hct_rov',
+                      wall_time: float = 0.0) -> ScenarioResult:
+    """Rebuild the scenario's time series and summary from what the nodes published.
+
+    `plan` is the mission as loaded (starting at 0). Raises BagError when a needed topic is
+    missing or the mission never started.
+    """
+    streams = read_streams(bag, namespace, [*REQUIRED, 'payload', 'estimated_pose'])
+    for topic in REQUIRED:
+        if not streams[topic].msgs:
+            raise BagError(f'{namespace}/{topic}: no messages in {bag}')
+    ref = streams['reference']
+    started = [k for k, m in enumerate(ref.msgs) if m.time_from_start >= 0.0]
+    if not started:
+        raise BagError(f'{namespace}/reference: the mission never started')
+    t0 = ref.t[started[-1]] - ref.msgs[started[-1]].time_from_start
+    alloc = streams['allocation']
+    end = plan.duration + settings.settle_time
+    keep = [k for k, t in enumerate(alloc.t) if 0.0 <= t - t0 <= end + 1e-6]
+    if not keep:
+        raise BagError(f'{namespace}/allocation: nothing between the mission start and its end')
+    times = alloc.t[keep]
+    cables, thrusters = list(model.cables.names), list(model.thrusters.names)
+    actuator_names = cables + thrusters
+    index = {name: streams[name].at(times) for name in
+             ('reference', 'ground_truth', 'ground_truth/actuators', 'wrench_command',
+              'payload')}
+    columns = columns_of(model)
+    rows = np.zeros((len(keep), len(columns)))
+    worst_missing, first_infeasible = 0.0, None
+    for row, (k, t) in enumerate(zip(keep, times)):
+        a = alloc.msgs[k]
+        r = ref.msgs[max(index['reference'][row], 0)]
+        g = streams['ground_truth'].msgs[max(index['ground_truth'][row], 0)]
+        act = streams['ground_truth/actuators'].msgs[max(index['ground_truth/actuators'][row], 0)]
+        w = streams['wrench_command'].msgs[max(index['wrench_command'][row], 0)]
+        kp = index['payload'][row]
+        payload = float(streams['payload'].msgs[kp].data) if kp >= 0 else 0.0
+        true_actuators = _ordered(act.name, act.effort, actuator_names)
+        ref_pose, true_pose = _pose(r.pose), _pose(g.pose.pose)
+        wanted, achieved = np.array(_wrench(a.wrench_wanted)), np.array(_wrench(a.wrench_achieved))
+        if a.status == _INFEASIBLE:
+            worst_missing = max(worst_missing, float(np.max(np.abs(wanted - achieved))))
+            if first_infeasible is None:
+                first_infeasible = float(t - t0)
+        rows[row] = np.concatenate([
+            (t - t0,), ref_pose, true_pose, _vec(r.twist), _vec(g.twist.twist), _vec(r.accel),
+            _wrench(w.wrench), _ordered(a.cable_names, a.tensions, cables),
+            true_actuators[:len(cables)], _ordered(a.thruster_names, a.thrusts, thrusters),
+            true_actuators[len(cables):],
+            (payload, min(int(a.status), 3), np.linalg.norm(ref_pose[:3] - true_pose[:3]))])
+    c = {name: i for i, name in enumerate(columns)}
+    violations = limit_violations(model, rows[:, [c[f'tension_cmd_{n}'] for n in cables]],
+                                  rows[:, [c[f'thrust_cmd_{n}'] for n in thrusters]])
+    summary = summarize(model, plan, mode, payload_kg, columns, rows, settings, violations,
+                        worst_missing, first_infeasible, float(times[-1] - t0), wall_time)
+    status = rows[:, c['allocation_status']]
+    summary['safe_hold_s'] = float(np.sum(status == _SAFE_HOLD) / max(len(times), 1)
+                                   * (times[-1] - times[0]))
+    summary['control_rate_hz'] = float((len(times) - 1) / max(times[-1] - times[0], 1e-9))
+    summary.update(_estimation_errors(streams, t0, end))
+    return ScenarioResult(columns, rows, summary)
+
+
+def _estimation_errors(streams: dict[str, Stream], t0: float, end: float) -> dict[str, float]:
+    """RMS and max distance between estimated_pose and the ground truth of the same stamp."""
+    est, truth = streams['estimated_pose'], streams['ground_truth']
+    inside = [k for k, t in enumerate(est.t) if 0.0 <= t - t0 <= end]
+    if not inside:
+        return {}
+    at = truth.at(est.t[inside])
+    errors = []
+    for k, j in zip(inside, at):
+        if j < 0:
+            continue
+        p, q = est.msgs[k].pose.pose.position, truth.msgs[j].pose.pose.position
+        errors.append(np.linalg.norm([p.x - q.x, p.y - q.y, p.z - q.z]))
+    e = np.asarray(errors)
+    return {'estimation_rms_position_error_m': float(np.sqrt(np.mean(e**2))),
+            'estimation_max_position_error_m': float(np.max(e))}

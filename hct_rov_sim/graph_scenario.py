@@ -1,0 +1,92 @@
+"""A scenario through the ROS graph: every node as its own process on the mock hardware, in
+simulated time, recorded into a rosbag2, then summarised from what the nodes published
+(no rclpy here: the launcher starts processes, the bag is read with rosbags).
+
+The mock hardware is the /clock source in lockstep with the allocator's commands, so the
+control loop runs at its nominal 100 Hz of simulated time however loaded the machine is, and
+the run takes as long as the graph needs, usually less than real time.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from hct_rov_control.exceptions import HctRovError, ModelError
+from hct_rov_control.launcher import Launcher
+from hct_rov_control.model import HctRovModel
+from hct_rov_control.trajectory import Limits, load_mission
+from hct_rov_sim.bag_series import scenario_from_bag
+from hct_rov_sim.closed_loop import ScenarioResult, ScenarioSettings
+
+#: Simulated time the graph holds home before the mission, for the cables to take their
+#: tension and the estimator to converge [s].
+MISSION_START_DELAY = 3.0
+
+NAMESPACE = '/hct_rov'
+
+
+class GraphRunError(HctRovError):
+    """The graph did not fly the mission (names the log that says why)."""
+
+
+def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any], mode: str,
+                    payload_kg: float, mission: Path, out: Path, domain_id: int,
+                    estimator: str = 'kinetostatic', timeout: float = 1800.0) -> ScenarioResult:
+    """Fly `mission` in `mode` with `payload_kg` through the node graph; write the bag into
+    `out/bag` and the launch output into `out/launch.log`.
+
+    `estimator`: "kinetostatic" runs estimator_node on the noisy winch, load-cell, IMU and depth
+    topics; "ground_truth" leaves it out and has the mock hardware publish the true pose as
+    estimated_pose and odom (a perfect positioning system, as the offline default).
+
+    Raises:
+        ModelError: a bad argument (names it).
+        GraphRunError: the graph did not finish the mission within `timeout` [s] of wall time.
+    """
+    if mode not in ('hct', 'rov'):
+        raise ModelError('mode', mode, 'expected "hct" or "rov"')
+    if estimator not in ('kinetostatic', 'ground_truth'):
+        raise ModelError('estimator', estimator, 'expected "kinetostatic" or "ground_truth"')
+    settings = ScenarioSettings.from_parameters(params)
+    plan = load_mission(mission, model, Limits.from_parameters(params), payload_kg)
+    out = Path(out)
+    bag = out / 'bag'
+    if bag.exists():
+        raise ModelError('out', str(out), f'{bag} exists; rosbag2 will not overwrite a bag')
+    out.mkdir(parents=True, exist_ok=True)
+    # The clock waits for the commands (which follow each estimate) and for the reference, so
+    # that no node of the control loop falls behind.
+    lockstep = ['thrusters/command', 'winches/command', 'reference']
+    overrides: dict[str, dict[str, object]] = {
+        'allocator_node': {'mode': mode, 'step_on': 'estimated_pose'},
+        'trajectory_node': {'mission_payload_kg': float(payload_kg),
+                            'mission_start_delay': MISSION_START_DELAY,
+                            'exit_after_mission': float(settings.settle_time) + 0.2,
+                            'feasibility_mode': mode, 'rate': 100.0},
+        'mock_hardware_node': {'publish_positioning': estimator == 'ground_truth',
+                               'lockstep_topics': list(lockstep)},
+    }
+    wall0 = time.perf_counter()
+    with (out / 'launch.log').open('w') as log:
+        launcher = Launcher(config, NAMESPACE, mission, use_sim_time=True, domain_id=domain_id,
+                            out=log, record=bag, overrides=overrides, respawn_limit=0,
+                            stop_on_failure=True,
+                            without=('estimator_node',) if estimator == 'ground_truth' else ())
+        launcher.run(timeout)
+    wall = time.perf_counter() - wall0
+    if launcher.failed:
+        raise GraphRunError(f'node(s) failed: {launcher.failed} (exit codes); see '
+                            f'{out / "launch.log"}')
+    if 'trajectory_node' not in launcher.finished:
+        raise GraphRunError(f'the graph did not finish the mission within {timeout:g} s of wall '
+                            f'time; see {out / "launch.log"}')
+    result = scenario_from_bag(bag, model, plan, mode, payload_kg, settings, NAMESPACE, wall)
+    result.summary['estimator'] = ('kinetostatic (estimator_node: encoders, load cells, IMU and '
+                                   'depth)' if estimator == 'kinetostatic' else
+                                   'ground_truth (mock positioning)')
+    result.summary['through'] = 'ros'
+    result.summary['bag'] = str(bag)
+    return result

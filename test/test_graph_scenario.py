@@ -1,0 +1,96 @@
+"""Scenarios through the ROS graph: every node a process, simulated time, a bag, and a summary
+that agrees with the in-process loop."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+
+from hct_rov_control.recording import typestore
+
+from conftest import hct_rov
+
+SHORT = ('payload_kg: 15\nsteps:\n  - {goto: [1.6, 2.211, 0.8, 0, 0, -0.322645], duration: 3}\n'
+         '  - {event: attach_payload}\n  - {goto: home, until: 6}\n')
+
+#: How close the ROS graph must come to the in-process loop. The graph's only difference is
+#: message passing: the commands of a step still answer that step's sensors (lockstep), but the
+#: payload update and the reference can reach the allocator a step apart.
+TOLERANCE = {'rms_position_error_m': 0.003, 'max_position_error_m': 0.010,
+             'max_tension_N': 10.0, 'max_abs_thrust_N': 10.0,
+             'estimation_rms_position_error_m': 0.001}
+
+
+def test_hct_250kg_through_ros_agrees_with_offline(processes, tmp_path):
+    mission = tmp_path / 'short.yaml'
+    mission.write_text(SHORT)
+    runs = {}
+    for where in ('offline', 'through-ros'):
+        out = tmp_path / where
+        proc = hct_rov('scenario', '--mode', 'hct', '--payload', '250', '--mission', str(mission),
+                       f'--{where}', '--estimator', 'kinetostatic', '--out', str(out),
+                       env=processes.env, timeout=600)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        runs[where] = json.loads((out / 'summary.json').read_text())
+        assert sorted(p.name for p in (out / 'plots').glob('*.png')) == [
+            'pose.png', 'tensions.png', 'thrusters.png', 'tracking_error.png',
+            'velocity_acceleration.png']
+    offline, ros = runs['offline'], runs['through-ros']
+    assert offline['success'] and ros['success'], (offline, ros)
+    assert ros['limit_violations'] == 0 and ros['safe_hold_s'] == 0.0
+    assert abs(ros['control_rate_hz'] - 100.0) < 0.5  # lockstep: the nominal rate throughout
+    for key, tol in TOLERANCE.items():
+        assert abs(ros[key] - offline[key]) <= tol, (key, ros[key], offline[key])
+    assert abs(ros['goal_reached_s'] - offline['goal_reached_s']) <= 0.1
+    assert set(offline) - {'through', 'plots'} <= set(ros)
+
+    # The time series come from the bag: its allocation messages are the rows.
+    bag = tmp_path / 'through-ros' / 'bag'
+    with AnyReader([bag], default_typestore=typestore()) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        clock = [c for c in reader.connections if c.topic == '/clock']
+        stamps = [t for _, t, _ in reader.messages(connections=clock)]
+    rows = (tmp_path / 'through-ros' / 'timeseries.csv').read_text().splitlines()
+    assert counts['/hct_rov/allocation'] >= len(rows) - 1 > 800
+    for topic in ('/hct_rov/ground_truth', '/hct_rov/ground_truth/actuators', '/hct_rov/reference',
+                  '/hct_rov/estimated_pose', '/hct_rov/winches/command', '/hct_rov/markers'):
+        assert counts.get(topic, 0) > 0, topic
+    assert np.all(np.diff(stamps) >= 0)  # recorded in simulated time
+
+
+def test_paper_through_ros_gives_the_four_outcomes(processes, tmp_path):
+    mission = tmp_path / 'short.yaml'
+    mission.write_text(SHORT)
+    out = tmp_path / 'paper'
+    proc = hct_rov('paper', '--through-ros', '--mission', str(mission), '--out', str(out),
+                   env=processes.env, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    comparison = json.loads((out / 'comparison.json').read_text())
+    runs = comparison['scenarios']
+    assert comparison['through'] == 'ros'
+    assert runs['rov_15kg']['success'] and runs['hct_15kg']['success']
+    assert runs['hct_250kg']['success']
+    assert not runs['rov_250kg']['success']
+    assert runs['rov_250kg']['failure_reason'].startswith('thrusters saturated, cannot lift')
+    for name in runs:
+        assert (out / name / 'bag' / 'metadata.yaml').is_file()
+        assert runs[name]['limit_violations'] == 0
+    # This short mission moves 0.2 m in 3 s, so the carrying peak is dynamic; the paper's
+    # mission gives 97.9 % (README).
+    assert comparison['thrust_reduction_15kg_carrying'] >= 0.85
+    assert 'Through: ros.' in (out / 'comparison.md').read_text()
+
+
+def test_scenario_refuses_bad_combinations(tmp_path):
+    both = hct_rov('scenario', '--mode', 'hct', '--payload', '1', '--offline', '--through-ros',
+                   '--out', str(tmp_path))
+    assert both.returncode == 2 and 'not allowed with argument' in both.stderr
+    no_imu = hct_rov('scenario', '--mode', 'hct', '--payload', '1', '--through-ros',
+                     '--estimator', 'kinetostatic_no_imu', '--out', str(tmp_path / 'x'))
+    assert no_imu.returncode == 2 and 'only --offline has it' in no_imu.stderr
+    (tmp_path / 'y' / 'bag').mkdir(parents=True)
+    exists = hct_rov('scenario', '--mode', 'hct', '--payload', '1', '--through-ros',
+                     '--out', str(tmp_path / 'y'))
+    assert exists.returncode == 2 and 'will not overwrite a bag' in exists.stderr
