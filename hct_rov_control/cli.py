@@ -295,7 +295,7 @@ def _scenario_inputs(args: argparse.Namespace):
 
 
 def fly(args: argparse.Namespace, mode: str, payload: float, out: Path, through_ros: bool,
-        estimator: str) -> dict[str, Any]:
+        estimator: str, faults: Sequence[str] = ()) -> dict[str, Any]:
     """One scenario, offline or through the ROS graph: write it under `out`, return its summary.
 
     `estimator`: ground_truth, kinetostatic or kinetostatic_no_imu (offline only).
@@ -307,6 +307,12 @@ def fly(args: argparse.Namespace, mode: str, payload: float, out: Path, through_
     if not math.isfinite(payload) or payload < 0:
         raise CliError(f'--payload: expected a mass in water >= 0 [kg], got {payload}')
     config, params, model, mission = _scenario_inputs(args)
+    from hct_rov_sim.faults import Fault
+
+    injected = [Fault.parse(text, model) for text in faults]
+    if injected and through_ros:
+        raise CliError('--fault: only --offline injects faults so far (the ROS-graph run does '
+                       'not yet)')
     if through_ros:
         from hct_rov_sim.graph_scenario import run_through_ros
 
@@ -321,7 +327,7 @@ def fly(args: argparse.Namespace, mode: str, payload: float, out: Path, through_
 
         result = run_scenario(model, params, mode, payload, mission,
                               'ground_truth' if estimator == 'ground_truth' else 'kinetostatic',
-                              use_imu=estimator != 'kinetostatic_no_imu')
+                              use_imu=estimator != 'kinetostatic_no_imu', faults=injected)
         result.summary['through'] = 'offline'
     result.summary['plots'] = [str(p) for p in write_plots(
         result.columns, result.rows, out / 'plots',
@@ -332,7 +338,7 @@ def fly(args: argparse.Namespace, mode: str, payload: float, out: Path, through_
 
 def cmd_scenario(args: argparse.Namespace) -> int:
     out = Path(args.out)
-    s = fly(args, args.mode, args.payload, out, args.through_ros, args.estimator)
+    s = fly(args, args.mode, args.payload, out, args.through_ros, args.estimator, args.fault)
     print(json.dumps(s, indent=2))
     print(f'\nwrote {out / "timeseries.csv"}, {out / "summary.json"} and {len(s["plots"])} plots '
           f'in {out / "plots"}' + (f', the bag in {s["bag"]}' if 'bag' in s else ''),
@@ -595,6 +601,9 @@ def _configure_scenario(p: argparse.ArgumentParser) -> None:
                         'the IMU and depth sensor (without: --offline only)')
     p.add_argument('--allow-failure', action='store_true',
                    help='exit 0 even when the scenario fails (rov with 250 kg does)')
+    p.add_argument('--fault', action='append', default=[], metavar='KIND:INDEX@TIME_S',
+                   help='inject a fault (repeatable): KIND thruster, cable, encoder, load_cell or '
+                        'imu; INDEX 1-based; TIME_S from the mission start, e.g. cable:2@60')
 
 
 def _configure_launch(p: argparse.ArgumentParser) -> None:

@@ -42,6 +42,7 @@ class EstimateStatus(str, Enum):
     OK = 'ok'
     ILL_CONDITIONED = 'ill_conditioned'
     SLACK_CABLE_EXCLUDED = 'slack_cable_excluded'
+    SENSOR_EXCLUDED = 'sensor_excluded'
     DIVERGED = 'diverged'
 
 
@@ -122,13 +123,16 @@ class Estimate:
     condition_number: float
     status: EstimateStatus
     excluded_cables: tuple[str, ...]
+    #: sensor channels left out for reading NaN, inf or out of range, e.g. "encoder:cable2"
+    missing_channels: tuple[str, ...] = ()
 
     def as_dict(self) -> dict[str, Any]:
         return {'pose': self.pose.tolist(), 'covariance': self.covariance.tolist(),
                 'status': self.status.value, 'iterations': self.iterations,
                 'residual': self.residual, 'condition_number': self.condition_number,
                 'tensions': self.tensions.tolist(), 'thrusts': self.thrusts.tolist(),
-                'excluded_cables': list(self.excluded_cables)}
+                'excluded_cables': list(self.excluded_cables),
+                'missing_channels': list(self.missing_channels)}
 
 
 @dataclass(frozen=True)
@@ -140,6 +144,9 @@ class _Problem:
     f_cmd: FloatArray
     taut: np.ndarray
     excluded: tuple[str, ...]
+    length_ok: np.ndarray       #: the encoder reads a usable length
+    tension_w: FloatArray       #: 1 where the load cell reads a usable tension, else 0
+    missing: tuple[str, ...]
     R_imu: FloatArray | None
     depth: float | None
     stretch: float
@@ -180,7 +187,9 @@ class Estimator:
             arr = np.asarray(value, dtype=float)
             if arr.shape != (size,):
                 raise ModelError(name, list(np.ravel(value)), f'expected {size} numbers')
-            if not np.all(np.isfinite(arr)):
+            # A bad encoder or load cell is one channel lost (prepare() leaves it out); the
+            # thrust priors come from our own commands, so a bad one is a caller's bug.
+            if name == 'thrusts' and not np.all(np.isfinite(arr)):
                 raise ModelError(name, arr.tolist(), 'must be finite')
         if not (math.isfinite(z.payload_kg) and z.payload_kg >= 0):
             raise ModelError('payload', z.payload_kg, 'expected a mass in water >= 0 [kg]')
@@ -194,8 +203,18 @@ class Estimator:
         """Validate a measurement and precompute what every residual evaluation needs."""
         self._validate(z)
         model, s = self.model, self.s
-        t_meas = np.asarray(z.tensions, dtype=float)
-        taut = t_meas >= s.slack_tension
+        L_raw, t_raw = np.asarray(z.lengths, dtype=float), np.asarray(z.tensions, dtype=float)
+        with np.errstate(invalid='ignore'):
+            length_ok = np.isfinite(L_raw) & (L_raw > 0.0)
+            tension_ok = np.isfinite(t_raw) & (t_raw >= -5.0 * s.load_cell_sigma) & \
+                (t_raw <= 2.0 * model.cables.tension_max)
+        missing = tuple([f'encoder:{n}' for n, ok in zip(model.cables.names, length_ok) if not ok]
+                        + [f'load_cell:{n}' for n, ok in zip(model.cables.names, tension_ok)
+                           if not ok])
+        t_meas = np.where(tension_ok, t_raw, 0.0)
+        # Without its load cell a cable counts as taut when its length is read: the
+        # equilibrium and the bounds then decide its tension.
+        taut = np.where(tension_ok, t_meas >= s.slack_tension, True)
         R_imu = z.imu_rotation if z.imu_rotation is not None else (
             pin.rpy.rpyToMatrix(np.asarray(z.imu_rpy, dtype=float)) if z.imu_rpy is not None
             else None)
@@ -214,14 +233,15 @@ class Estimator:
             static = np.array([0.0, 0.0, vertical, *(_Z_SKEW @ (self.oMb.rotation @ lever_sum))])
             inertial = required_wrench(body, self.oMb, twist, accel) - static
         prior = np.zeros((m + p, 6 + m + p))
-        prior[:m, 6:6 + m] = np.eye(m) / s.load_cell_sigma
+        prior[:m, 6:6 + m] = np.diag(tension_ok.astype(float)) / s.load_cell_sigma
         prior[m:, 6 + m:] = np.eye(p) / s.thrust_sigma
         depth_row = np.zeros((1, 6 + m + p))
         depth_row[0, 2] = 1.0 / s.depth_sigma
         return _Problem(
-            L=np.asarray(z.lengths, dtype=float), t_meas=t_meas,
+            L=np.where(length_ok, L_raw, 1.0), t_meas=t_meas,
             f_cmd=np.asarray(z.thrusts, dtype=float), taut=taut,
             excluded=tuple(n for n, k in zip(model.cables.names, taut) if not k),
+            length_ok=length_ok, tension_w=tension_ok.astype(float), missing=missing,
             R_imu=R_imu, depth=z.depth,
             stretch=0.0 if math.isinf(s.axial_stiffness) else 1.0 / s.axial_stiffness,
             # Static forces act along z at body points: their moment is z x (R v).
@@ -243,10 +263,10 @@ class Estimator:
         # A taut cable's length is a measurement; a slack one's only bounds the distance from
         # above (the cable is at least as long as the gap), so only an excess counts.
         gap = l - q.L * (1.0 + t * q.stretch)
-        active = q.taut | (gap > 0.0)
+        active = q.length_ok & (q.taut | (gap > 0.0))
         blocks = [np.where(active, gap, 0.0) / s.encoder_sigma,
                   (W @ x - tau) * q.w_eq,
-                  (t - q.t_meas) / s.load_cell_sigma,
+                  (t - q.t_meas) * q.tension_w / s.load_cell_sigma,
                   (f - q.f_cmd) / s.thrust_sigma]
         rows = [self._length_rows(W, q.L, q.stretch, active),
                 self._equilibrium_rows(W, oMb, x, l, q.lever_sum) * q.w_eq[:, None]]
@@ -308,6 +328,8 @@ class Estimator:
             status = EstimateStatus.DIVERGED
         elif cond > s.ill_conditioned:
             status = EstimateStatus.ILL_CONDITIONED
+        elif q.missing:
+            status = EstimateStatus.SENSOR_EXCLUDED
         elif q.excluded:
             status = EstimateStatus.SLACK_CABLE_EXCLUDED
         else:
@@ -316,7 +338,8 @@ class Estimator:
             self.oMb = oMb
         return Estimate(pose=pose, covariance=covariance, tensions=x[:m].copy(),
                         thrusts=x[m:].copy(), residual=math.sqrt(cost), iterations=iterations,
-                        condition_number=cond, status=status, excluded_cables=q.excluded)
+                        condition_number=cond, status=status, excluded_cables=q.excluded,
+                        missing_channels=q.missing)
 
     # -- Jacobian blocks ----------------------------------------------------------------------
 

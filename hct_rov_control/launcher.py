@@ -6,6 +6,7 @@ ROS install, so the two cannot drift.
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -57,18 +58,6 @@ def node_parameters(spec: NodeSpec, mission: Path | None, use_sim_time: bool) ->
     return params
 
 
-def _die_with_parent() -> None:
-    """In the child before exec: SIGINT it when the launcher dies, however it dies (SIGKILL
-    included), so that no node outlives it and keeps talking on the domain (Linux; elsewhere
-    the launcher's own stop() is the only guard)."""
-    try:
-        import ctypes
-        PR_SET_PDEATHSIG = 1
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGINT)
-    except (OSError, AttributeError):
-        pass
-
-
 class Launcher:
     """Starts the nodes, prefixes their output, respawns crashed ones, stops them all."""
 
@@ -86,6 +75,8 @@ class Launcher:
         self.mission = Path(mission).resolve() if mission else None
         self.use_sim_time = use_sim_time
         self.env = ros_environment(domain_id, network=network)
+        # Each node ties its life to this process (nodes/common.py: die_with_launcher).
+        self.env['HCT_ROV_LAUNCHER_PID'] = str(os.getpid())
         unknown = set(without) - {s.executable for s in NODES}
         if unknown:
             raise ValueError(f'without: unknown node(s) {sorted(unknown)}')
@@ -121,8 +112,7 @@ class Launcher:
             ros_args += ['-p', f'{name}:={str(value).lower() if isinstance(value, bool) else value}']
         proc = subprocess.Popen([sys.executable, '-m', spec.module, *ros_args], env=self.env,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                bufsize=1, start_new_session=True,
-                                preexec_fn=_die_with_parent)
+                                bufsize=1, start_new_session=True)
         self.procs[spec.executable] = proc
         threading.Thread(target=self._pump, args=(spec.executable, proc), daemon=True).start()
         self.say('launcher', f'started {spec.executable} (pid {proc.pid})')

@@ -10,7 +10,7 @@ from __future__ import annotations
 import csv
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,10 +24,12 @@ from hct_rov_control.dynamics import Payload
 from hct_rov_control.estimation import (Estimator, EstimatorSettings, EstimateStatus,
                                         Measurement)
 from hct_rov_control.exceptions import ModelError
+from hct_rov_control.health import ActuatorMonitor, HealthSettings
 from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
 from hct_rov_control.model import HctRovModel
-from hct_rov_control.trajectory import Limits, Plan, load_mission
+from hct_rov_control.trajectory import Limits, Plan, Setpoint, load_mission
 from hct_rov_sim.actuators import MODE_SLACK, MODE_TENSION
+from hct_rov_sim.faults import Fault
 from hct_rov_sim.hardware import SimulatedHardware
 
 FloatArray = np.ndarray
@@ -94,12 +96,18 @@ def columns_of(model: HctRovModel) -> list[str]:
 
 def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, payload_kg: float,
                  mission: str | Path, estimator: str = 'ground_truth',
-                 use_imu: bool = True) -> ScenarioResult:
+                 use_imu: bool = True, faults: Sequence[Fault] = ()) -> ScenarioResult:
     """Fly `mission` in `mode` ("hct" or "rov") with `payload_kg` attached at its event.
 
     `estimator`: "ground_truth" feeds the control law the true state; "kinetostatic" feeds it
     the forward-kinetostatics estimate from the noisy encoders, load cells (and the IMU and
     depth sensor when `use_imu`), with the twist from a filtered difference of estimates.
+    `faults` are injected at their times; the actuator monitor (hct_rov_control.health)
+    detects failed actuators from the load cells and the thrusters' reported force and the
+    allocator leaves them out; when, degraded, the actuators stay short of the wanted wrench
+    for `health.abort_time`, the loop goes to the safe hold (thrusters at 0 N, winches holding
+    their length) for the rest of the run. The summary's `faults` and `response` say what
+    happened and when.
     """
     if estimator not in ('ground_truth', 'kinetostatic'):
         raise ModelError('estimator', estimator, 'expected "ground_truth" or "kinetostatic"')
@@ -126,6 +134,15 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
     last_thrusts = np.zeros(model.p)
     alpha = 1.0 - math.exp(-2 * math.pi * 5.0 / settings.control_rate)  # 5 Hz twist filter
 
+    monitor = ActuatorMonitor(model, HealthSettings.from_parameters(params))
+    pending = sorted(faults, key=lambda f: f.t)
+    fault_log: list[dict[str, Any]] = []
+    response: list[dict[str, Any]] = []
+    safe_hold_at: float | None = None
+    stop: Setpoint | None = None  #: the pose held once the mission is abandoned
+    short_since: float | None = None
+    last_cmd = (first.tensions, np.zeros(model.p))
+
     steps_per_tick = max(1, int(round(1.0 / (settings.control_rate * settings.dt))))
     end = plan.duration + settings.settle_time
     n_ticks = int(end * settings.control_rate) + 1
@@ -141,14 +158,25 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
             hardware.set_payload(mass)
             law.set_payload(Payload(mass_in_water=mass))
         ref = plan.sample(t)
+        while pending and pending[0].t <= t + 1e-9:
+            fault = pending.pop(0)
+            hardware.inject(fault)
+            fault_log.append(dict(fault.describe(model), t=round(t, 6)))
+        z = hardware.measure()
+        for failure in monitor.update(t, last_cmd[0], z.load_cells, last_cmd[1], z.true_thrusts):
+            allocator.set_disabled(monitor.failed)
+            response.append({'t': round(failure.t, 6), 'action': f'{failure.name} left out of '
+                             'the allocation; the rest carry on', 'reason': failure.reason})
+        if stop is not None:
+            ref = stop  # the mission is abandoned: hold where the abort found the vehicle
         if fk is None:
             oMb, twist = plant.oMb, plant.twist_world
         else:
-            z = hardware.measure()
+            imu_ok = use_imu and bool(np.all(np.isfinite(z.imu_rotation)))
             est = fk.estimate(Measurement(
                 lengths=z.encoders, tensions=z.load_cells, thrusts=last_thrusts,
                 payload_kg=plant.payload.mass_in_water,
-                imu_rotation=z.imu_rotation if use_imu else None,
+                imu_rotation=z.imu_rotation if imu_ok else None,
                 depth=z.depth if use_imu else None))
             # A diverged estimate is not used: the previous one stands in for it.
             oMb = pose_to_se3(est.pose) if est.status is not EstimateStatus.DIVERGED else last_oMb
@@ -164,6 +192,18 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
                                               np.zeros(3)]), np.zeros(6))  # truth, for scoring
         result = allocator.solve(se3_to_pose(oMb), wrench)
         last_thrusts = result.thrusts
+        last_cmd = (result.tensions, result.thrusts)
+        short = monitor.failed and result.status is Status.INFEASIBLE_BEST_EFFORT
+        short_since = (short_since if short_since is not None else t) if short else None
+        if safe_hold_at is None and short_since is not None and \
+                t - short_since >= monitor.settings.abort_time - 1e-9:
+            safe_hold_at = t
+            stop = Setpoint(t, se3_to_pose(oMb), np.zeros(6), np.zeros(6), ref.segment, 1.0, True)
+            response.append({'t': round(t, 6), 'action': 'mission abandoned: hold the pose of '
+                             'that instant with what is left, every actuator inside its limits',
+                             'reason': f'with {", ".join(monitor.failed)} out the actuators '
+                             f'miss up to {np.max(np.abs(result.wrench_error)):.0f} N of the '
+                             f'wanted wrench for {monitor.settings.abort_time:g} s'})
         if result.status is Status.INFEASIBLE_BEST_EFFORT:
             missing = float(np.max(np.abs(result.wrench_error)))
             worst_missing = max(worst_missing, missing)
@@ -187,6 +227,14 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
             raise ModelError('sim.dt', settings.dt, f'the simulation diverged at t = {t:.3f} s')
     summary = summarize(model, plan, mode, payload_kg, columns, rows, settings, violations,
                        worst_missing, first_infeasible, plant.t, time.perf_counter() - wall0)
+    summary['faults'] = fault_log
+    summary['response'] = response
+    summary['final_state'] = 'abandoned' if safe_hold_at is not None else (
+        'degraded' if monitor.failed else 'nominal')
+    summary['failed_actuators'] = monitor.failed
+    if safe_hold_at is not None:
+        summary['failure_reason'] = (f'mission abandoned at t = {safe_hold_at:.2f} s; '
+                                     + summary['failure_reason']).rstrip('; ')
     summary['estimator'] = estimator if fk is None else \
         f'kinetostatic ({"with" if use_imu else "without"} IMU and depth)'
     if est_errors:

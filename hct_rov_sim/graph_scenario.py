@@ -67,7 +67,11 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
                             'exit_after_mission': float(settings.settle_time) + 0.2,
                             'feasibility_mode': mode, 'rate': 100.0},
         'mock_hardware_node': {'publish_positioning': estimator == 'ground_truth',
-                               'lockstep_topics': list(lockstep)},
+                               'lockstep_topics': list(lockstep),
+                               # Correctness over liveness: a loaded machine may stall a node
+                               # for a moment, and stepping without its answer would change
+                               # the physics; the timeout only bridges the nodes' start-up.
+                               'lockstep_timeout': 2.0},
     }
     wall0 = time.perf_counter()
     with (out / 'launch.log').open('w') as log:

@@ -56,6 +56,9 @@ class SimulatedHardware:
                                settings)
         self.winches.compute_tension(geometric, 1e-3)
         self.sensors = Sensors(noise or NoiseSettings.from_parameters(params))
+        self.dead_encoders = np.zeros(model.m, dtype=bool)
+        self.dead_load_cells = np.zeros(model.m, dtype=bool)
+        self.dead_imu = False
 
     def _geometry(self) -> FloatArray:
         oMb = self.plant.oMb
@@ -76,6 +79,20 @@ class SimulatedHardware:
         self.thrusters.set_command(np.zeros(self.model.p))
         self.winches.hold()
 
+    def inject(self, fault) -> None:
+        """Apply a `hct_rov_sim.faults.Fault`: the actuator stops, or the sensor reads NaN."""
+        k = fault.index - 1
+        if fault.kind == 'thruster':
+            self.thrusters.fail(k)
+        elif fault.kind == 'cable':
+            self.winches.break_cable(k)
+        elif fault.kind == 'encoder':
+            self.dead_encoders[k] = True
+        elif fault.kind == 'load_cell':
+            self.dead_load_cells[k] = True
+        else:
+            self.dead_imu = True
+
     def set_payload(self, mass_in_water: float, inertial_mass: float = 0.0) -> None:
         if mass_in_water != self.plant.payload.mass_in_water:
             self.plant.set_payload(Payload(mass_in_water, inertial_mass))
@@ -93,9 +110,13 @@ class SimulatedHardware:
     def measure(self) -> Measurements:
         p = self.plant
         R, rate = self.sensors.imu(p.oMb, p.nu[3:])
+        if self.dead_imu:
+            R, rate = np.full((3, 3), np.nan), np.full(3, np.nan)
+        encoders = self.sensors.encoders(self.winches.paid_out)
+        encoders[self.dead_encoders] = np.nan
+        load_cells = self.sensors.load_cells(self.winches.tension)
+        load_cells[self.dead_load_cells] = np.nan
         return Measurements(
-            t=p.t, encoders=self.sensors.encoders(self.winches.paid_out),
-            load_cells=self.sensors.load_cells(self.winches.tension), imu_rotation=R,
-            imu_rate=rate, depth=self.sensors.depth(float(p.oMb.translation[2])),
+            t=p.t, encoders=encoders, load_cells=load_cells, imu_rotation=R, imu_rate=rate, depth=self.sensors.depth(float(p.oMb.translation[2])),
             true_pose=p.oMb.copy(), true_twist=p.twist_world,
             true_tensions=self.winches.tension.copy(), true_thrusts=self.thrusters.force.copy())

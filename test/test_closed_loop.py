@@ -38,6 +38,10 @@ def test_summaries_have_every_key_and_no_limit_violation(outcomes):
         assert REQUIRED <= set(summary)
         assert summary['limit_violations'] == 0
         assert summary['sim_time_s'] == pytest.approx(85.0, abs=0.05)
+        # No false alarm from the actuator monitor on a healthy vehicle, saturated or not.
+        assert summary['final_state'] == 'nominal' and summary['response'] == []
+    hct, rov = outcomes[('hct', 15.0)], outcomes[('rov', 15.0)]
+    assert 1 - hct['max_abs_thrust_carrying_N'] / rov['max_abs_thrust_carrying_N'] >= 0.95
 
 
 def test_rov_15kg_succeeds_on_thrusters_alone(outcomes):

@@ -104,9 +104,29 @@ def test_slack_cable_is_excluded_and_said(lirmm):
     assert est.excluded_cables == ('cable2',)
 
 
+@pytest.mark.parametrize('channel', ['lengths', 'tensions'])
+@pytest.mark.parametrize('bad', [np.nan, np.inf, -1e4])
+def test_a_lost_encoder_or_load_cell_is_left_out_and_named(lirmm, channel, bad):
+    """One channel reading NaN, inf or out of range: the rest (and the IMU) still give the
+    pose; the estimate says which channel it left out."""
+    truth = lirmm.home + np.array([0.05, -0.03, -0.2, 0.0, 0.0, 0.02])
+    z = consistent(lirmm, truth)
+    values = np.array(getattr(z, channel), dtype=float)
+    values[2] = bad
+    kwargs = dict(lengths=z.lengths, tensions=z.tensions, thrusts=z.thrusts,
+                  payload_kg=z.payload_kg, imu_rpy=z.imu_rpy, depth=z.depth)
+    kwargs[channel] = values
+    est = Estimator(lirmm, initial_pose=lirmm.home).estimate(Measurement(**kwargs))
+    assert est.status is EstimateStatus.SENSOR_EXCLUDED
+    kind = 'encoder' if channel == 'lengths' else 'load_cell'
+    assert est.missing_channels == (f'{kind}:cable3',)
+    np.testing.assert_allclose(est.pose[:3], truth[:3], atol=1e-6)
+    np.testing.assert_allclose(est.pose[3:], truth[3:], atol=1e-6)
+
+
 @pytest.mark.parametrize('field, value, message', [
     ('lengths', [3.0] * 3, 'expected 4 numbers'),
-    ('tensions', [1.0, np.nan, 1.0, 1.0], 'must be finite'),
+    ('thrusts', [np.nan] + [0.0] * 7, 'must be finite'),
     ('payload_kg', -1.0, 'expected a mass in water'),
 ])
 def test_bad_measurements_name_the_field(lirmm, field, value, message):

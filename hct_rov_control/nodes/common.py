@@ -6,6 +6,8 @@ between ROS messages and numpy arrays with the functions below.
 
 from __future__ import annotations
 
+import os
+import signal
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -103,6 +105,23 @@ def validated_update(node: Node, apply: Callable[[Mapping[str, Any]], Callable[[
     node.add_post_set_parameters_callback(on_post_set)
 
 
+def die_with_launcher() -> None:
+    """Started by `hct-rov launch`: get SIGINT when the launcher dies, however it dies (SIGKILL
+    included), so that no node outlives it and keeps talking on its domain. Linux only; done
+    here rather than in a preexec_fn, which is unsafe in the threaded launcher."""
+    launcher = os.environ.get('HCT_ROV_LAUNCHER_PID')
+    if not launcher:
+        return
+    try:
+        import ctypes
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGINT)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != int(launcher):  # it died before the prctl took hold
+        raise SystemExit('the launcher that started this node is gone: not starting')
+
+
 def run(node_class: Callable[[], Node], args: list[str] | None = None) -> None:
     """The console-script body of every node: spin until Ctrl-C or shutdown, then clean up.
 
@@ -114,6 +133,7 @@ def run(node_class: Callable[[], Node], args: list[str] | None = None) -> None:
 
     from hct_rov_control.exceptions import GoalRejected, ModelError
 
+    die_with_launcher()
     rclpy.init(args=args)
     node = None
     try:

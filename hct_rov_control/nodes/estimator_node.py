@@ -180,7 +180,8 @@ class EstimatorNode(Node):
         self._report(level, status, {'iterations': est.iterations,
                                      'residual': f'{est.residual:.3g}',
                                      'condition_number': f'{est.condition_number:.3g}',
-                                     'excluded_cables': ','.join(est.excluded_cables)})
+                                     'excluded_cables': ','.join(est.excluded_cables),
+                                     'missing_channels': ','.join(est.missing_channels)})
 
     def _report(self, level: int, message: str, values: dict | None = None) -> None:
         # Log changes of state, at most once a second (slack flicker at low tension is normal).

@@ -1,0 +1,124 @@
+"""Faults in the in-process loop: each actuator and sensor failure has a specified outcome, no
+command leaves its limits or carries NaN, and the summary says what happened and when."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hct_rov_control.exceptions import ModelError
+from hct_rov_control.model import model_from_parameters, read_parameters_file
+from hct_rov_sim.closed_loop import run_scenario
+from hct_rov_sim.faults import Fault
+
+from conftest import REPO, hct_rov
+
+#: The lift: 0.2 m down in 3 s, the object attached at 3 s (ramp to 4 s), home by 6 s.
+SHORT = ('payload_kg: 250\nsteps:\n  - {goto: [1.6, 2.211, 0.8, 0, 0, -0.322645], duration: 3}\n'
+         '  - {event: attach_payload}\n  - {goto: home, until: 6}\n')
+FAULT_T = 4.5  # mid-lift, the 250 kg hanging
+
+
+@pytest.fixture(scope='module')
+def setup(tmp_path_factory):
+    params = read_parameters_file(REPO / 'config' / 'lirmm_pool.yaml')
+    params = dict(params, **{'sim.settle_time': 2.0})
+    mission = tmp_path_factory.mktemp('faults') / 'short.yaml'
+    mission.write_text(SHORT)
+    return model_from_parameters(params), params, mission
+
+
+def fly(setup, *faults, payload=250.0, estimator='ground_truth'):
+    model, params, mission = setup
+    result = run_scenario(model, params, 'hct', payload, mission, estimator,
+                          faults=[Fault.parse(f, model) for f in faults])
+    commands = np.hstack([result.rows[:, [result.columns.index(c) for c in result.columns
+                                          if c.startswith(('tension_cmd_', 'thrust_cmd_'))]]])
+    assert np.all(np.isfinite(commands)), 'a NaN command'
+    assert result.summary['limit_violations'] == 0
+    return result.summary
+
+
+@pytest.mark.parametrize('index', range(1, 9))
+def test_one_thruster_stops_mid_lift_and_the_mission_goes_on(setup, index):
+    s = fly(setup, f'thruster:{index}@{FAULT_T}')
+    assert s['success'], s['failure_reason']
+    assert s['faults'] == [{'kind': 'thruster', 'index': index, 'target': f't{index}',
+                            't': FAULT_T}]
+    assert s['failed_actuators'] in ([], [f't{index}'])
+    if index >= 5:  # the vertical ones carry the lift: a dead one is seen and left out
+        assert s['failed_actuators'] == [f't{index}']
+        detected = s['response'][0]
+        assert FAULT_T < detected['t'] <= FAULT_T + 0.5
+        assert 'ESC reports' in detected['reason']
+        assert s['final_state'] == 'degraded'
+
+
+@pytest.mark.parametrize('index', range(1, 5))
+def test_one_cable_breaks_under_250_kg_and_the_mission_is_abandoned_within_limits(setup, index):
+    s = fly(setup, f'cable:{index}@{FAULT_T}')
+    assert not s['success'] and s['final_state'] == 'abandoned'
+    detected = s['response'][0]
+    abandoned = next(r for r in s['response'] if r['action'].startswith('mission abandoned'))
+    assert detected['action'].startswith(f'cable{index} left out')
+    assert FAULT_T < detected['t'] <= FAULT_T + 0.2
+    assert 'load cell reads' in detected['reason']
+    assert detected['t'] < abandoned['t'] <= detected['t'] + 0.6
+    assert s['failure_reason'].startswith(f"mission abandoned at t = {abandoned['t']:.2f} s")
+
+
+def test_a_cable_breaks_with_15_kg_and_three_cables_finish_the_mission(setup):
+    s = fly(setup, f'cable:2@{FAULT_T}', payload=15.0)
+    assert s['success'], s['failure_reason']
+    assert s['final_state'] == 'degraded' and s['failed_actuators'] == ['cable2']
+
+
+@pytest.mark.parametrize('fault', ['encoder:2@4.5', 'load_cell:3@4.5', 'imu:1@4.5'])
+def test_a_lost_sensor_channel_degrades_the_estimate_and_the_mission_goes_on(setup, fault):
+    s = fly(setup, fault, estimator='kinetostatic')
+    assert s['success'], s['failure_reason']
+    assert s['estimation_rms_position_error_m'] < 0.005
+
+
+@pytest.mark.parametrize('text, message', [
+    ('cable:9@1', 'cable index must be in 1..4'),
+    ('laser:1@2', "unknown kind 'laser'"),
+    ('cable:2', 'expected KIND:INDEX@TIME_S'),
+    ('thruster:1@-3', 'time must be finite and >= 0'),
+    ('thruster:1@soon', "time 'soon' is not a number"),
+])
+def test_bad_fault_specs_name_the_flag(setup, text, message):
+    with pytest.raises(ModelError, match=message) as err:
+        Fault.parse(text, setup[0])
+    assert str(err.value).startswith('--fault')
+
+
+def test_scenario_cli_replays_a_fault(tmp_path):
+    mission = tmp_path / 'short.yaml'
+    mission.write_text(SHORT)
+    proc = hct_rov('scenario', '--mode', 'hct', '--payload', '250', '--mission', str(mission),
+                   '--offline', '--out', str(tmp_path / 'run'), '--fault', 'cable:2@4.5',
+                   '--allow-failure')
+    assert proc.returncode == 0, proc.stderr
+    assert '"final_state": "abandoned"' in proc.stdout
+    bad = hct_rov('scenario', '--mode', 'hct', '--payload', '1', '--through-ros',
+                  '--out', str(tmp_path / 'x'), '--fault', 'cable:2@4.5')
+    assert bad.returncode == 2 and 'only --offline injects faults' in bad.stderr
+
+
+def test_the_readme_fault_table_matches_what_the_suite_does(setup):
+    """Each row of the README's fault table is replayed; its final_state column must hold."""
+    import re
+    import shlex
+
+    text = (REPO / 'README.md').read_text()
+    table = text[text.index('| fault | replay |'):].split('\n\n')[0].splitlines()[2:]
+    assert len(table) >= 7
+    for row in table:
+        cells = [c.strip() for c in row.strip('|').split('|')]
+        args = shlex.split(re.sub(r'`', '', cells[1]))
+        fault = args[args.index('--fault') + 1]
+        payload = float(args[args.index('--payload') + 1]) if '--payload' in args else 250.0
+        estimator = args[args.index('--estimator') + 1] if '--estimator' in args else 'ground_truth'
+        s = fly(setup, fault, payload=payload, estimator=estimator)
+        assert s['final_state'] == cells[4], (row, s['final_state'], s['response'])
