@@ -310,9 +310,6 @@ def fly(args: argparse.Namespace, mode: str, payload: float, out: Path, through_
     from hct_rov_sim.faults import Fault
 
     injected = [Fault.parse(text, model) for text in faults]
-    if injected and through_ros:
-        raise CliError('--fault: only --offline injects faults so far (the ROS-graph run does '
-                       'not yet)')
     if through_ros:
         from hct_rov_sim.graph_scenario import run_through_ros
 
@@ -321,7 +318,7 @@ def fly(args: argparse.Namespace, mode: str, payload: float, out: Path, through_
                            'always fuses the IMU and depth it receives)')
         domain = int(os.environ.get('ROS_DOMAIN_ID', '0'))
         result = run_through_ros(model, config, params, mode, payload, mission, out, domain,
-                                 estimator)
+                                 estimator, faults=injected)
     else:
         from hct_rov_sim.closed_loop import run_scenario
 
@@ -646,6 +643,8 @@ def _configure_bench(p: argparse.ArgumentParser) -> None:
 
 def _configure_demo(p: argparse.ArgumentParser) -> None:
     _add_config(p)
+    p.add_argument('--mission', type=Path,
+                   help='mission file (default: config/missions/paper.yaml, the paper\'s)')
     p.add_argument('--out', default='out/demo', help='output directory (default: out/demo)')
 
 

@@ -21,7 +21,7 @@ from hct_rov_control.model import HctRovModel
 from hct_rov_control.recording import typestore
 from hct_rov_control.trajectory import Plan
 from hct_rov_sim.closed_loop import (ScenarioResult, ScenarioSettings, columns_of,
-                                     limit_violations, summarize)
+                                     limit_violations, record_faults, summarize)
 
 FloatArray = np.ndarray
 
@@ -90,7 +90,8 @@ REQUIRED = ('allocation', 'reference', 'ground_truth', 'ground_truth/actuators',
 
 def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str, payload_kg: float,
                       settings: ScenarioSettings, namespace: str = '/hct_rov',
-                      wall_time: float = 0.0) -> ScenarioResult:
+                      wall_time: float = 0.0,
+                      faults: list[dict[str, Any]] | None = None) -> ScenarioResult:
     """Rebuild the scenario's time series and summary from what the nodes published.
 
     `plan` is the mission as loaded (starting at 0). Raises BagError when a needed topic is
@@ -119,8 +120,21 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str, payl
     columns = columns_of(model)
     rows = np.zeros((len(keep), len(columns)))
     worst_missing, first_infeasible = 0.0, None
+    response: list[dict[str, Any]] = []
+    left_out: list[str] = []
+    abandoned_at = None
     for row, (k, t) in enumerate(zip(keep, times)):
         a = alloc.msgs[k]
+        for name in a.disabled:  # what the allocator's monitor found failed, when
+            if name not in left_out:
+                left_out.append(name)
+                response.append({'t': round(float(t - t0), 6), 'action': f'{name} left out of '
+                                 'the allocation; the rest carry on', 'reason': a.status_text})
+        if abandoned_at is None and a.status_text.startswith('abandoned'):
+            abandoned_at = float(t - t0)
+            response.append({'t': round(abandoned_at, 6), 'action': 'mission abandoned: hold '
+                             'the pose of that instant with what is left, every actuator inside '
+                             'its limits', 'reason': a.status_text})
         r = ref.msgs[max(index['reference'][row], 0)]
         g = streams['ground_truth'].msgs[max(index['ground_truth'][row], 0)]
         act = streams['ground_truth/actuators'].msgs[max(index['ground_truth/actuators'][row], 0)]
@@ -150,6 +164,7 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str, payl
                                    * (times[-1] - times[0]))
     summary['control_rate_hz'] = float((len(times) - 1) / max(times[-1] - times[0], 1e-9))
     summary.update(_estimation_errors(streams, t0, end))
+    record_faults(summary, faults or [], response, left_out, abandoned_at)
     return ScenarioResult(columns, rows, summary)
 
 

@@ -227,14 +227,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
             raise ModelError('sim.dt', settings.dt, f'the simulation diverged at t = {t:.3f} s')
     summary = summarize(model, plan, mode, payload_kg, columns, rows, settings, violations,
                        worst_missing, first_infeasible, plant.t, time.perf_counter() - wall0)
-    summary['faults'] = fault_log
-    summary['response'] = response
-    summary['final_state'] = 'abandoned' if safe_hold_at is not None else (
-        'degraded' if monitor.failed else 'nominal')
-    summary['failed_actuators'] = monitor.failed
-    if safe_hold_at is not None:
-        summary['failure_reason'] = (f'mission abandoned at t = {safe_hold_at:.2f} s; '
-                                     + summary['failure_reason']).rstrip('; ')
+    record_faults(summary, fault_log, response, monitor.failed, safe_hold_at)
     summary['estimator'] = estimator if fk is None else \
         f'kinetostatic ({"with" if use_imu else "without"} IMU and depth)'
     if est_errors:
@@ -242,6 +235,20 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
         summary['estimation_rms_position_error_m'] = float(np.sqrt(np.mean(e**2)))
         summary['estimation_max_position_error_m'] = float(np.max(e))
     return ScenarioResult(columns, rows, summary)
+
+
+def record_faults(summary: dict[str, Any], faults: list[dict[str, Any]],
+                  response: list[dict[str, Any]], failed: list[str],
+                  abandoned_at: float | None) -> None:
+    """Add `faults`, `response`, `failed_actuators` and `final_state` to a summary."""
+    summary['faults'] = faults
+    summary['response'] = response
+    summary['failed_actuators'] = list(failed)
+    summary['final_state'] = 'abandoned' if abandoned_at is not None else (
+        'degraded' if failed else 'nominal')
+    if abandoned_at is not None:
+        summary['failure_reason'] = (f'mission abandoned at t = {abandoned_at:.2f} s; '
+                                     + summary['failure_reason']).rstrip('; ')
 
 
 def limit_violations(model: HctRovModel, tensions: FloatArray, thrusts: FloatArray) -> int:

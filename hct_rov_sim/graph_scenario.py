@@ -10,7 +10,7 @@ the run takes as long as the graph needs, usually less than real time.
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +20,7 @@ from hct_rov_control.model import HctRovModel
 from hct_rov_control.trajectory import Limits, load_mission
 from hct_rov_sim.bag_series import scenario_from_bag
 from hct_rov_sim.closed_loop import ScenarioResult, ScenarioSettings
+from hct_rov_sim.faults import Fault
 
 #: Simulated time the graph holds home before the mission, for the cables to take their
 #: tension and the estimator to converge [s].
@@ -34,10 +35,13 @@ class GraphRunError(HctRovError):
 
 def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any], mode: str,
                     payload_kg: float, mission: Path, out: Path, domain_id: int,
-                    estimator: str = 'kinetostatic', timeout: float = 1800.0) -> ScenarioResult:
+                    estimator: str = 'kinetostatic', timeout: float = 1800.0,
+                    faults: Sequence[Fault] = ()) -> ScenarioResult:
     """Fly `mission` in `mode` with `payload_kg` through the node graph; write the bag into
     `out/bag` and the launch output into `out/launch.log`.
 
+    `faults` go to the mock hardware, timed from the mission start; the allocator's actuator
+    monitor has to find them from the load cells and the ESC telemetry.
     `estimator`: "kinetostatic" runs estimator_node on the noisy winch, load-cell, IMU and depth
     topics; "ground_truth" leaves it out and has the mock hardware publish the true pose as
     estimated_pose and odom (a perfect positioning system, as the offline default).
@@ -66,8 +70,10 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
                             'mission_start_delay': MISSION_START_DELAY,
                             'exit_after_mission': float(settings.settle_time) + 0.2,
                             'feasibility_mode': mode, 'rate': 100.0},
+        'estimator_node': {'step_on': 'sensors'},
         'mock_hardware_node': {'publish_positioning': estimator == 'ground_truth',
                                'lockstep_topics': list(lockstep),
+                               'faults': [f'{f.kind}:{f.index}@{f.t!r}' for f in faults] or [''],
                                # Correctness over liveness: a loaded machine may stall a node
                                # for a moment, and stepping without its answer would change
                                # the physics; the timeout only bridges the nodes' start-up.
@@ -87,7 +93,8 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
     if 'trajectory_node' not in launcher.finished:
         raise GraphRunError(f'the graph did not finish the mission within {timeout:g} s of wall '
                             f'time; see {out / "launch.log"}')
-    result = scenario_from_bag(bag, model, plan, mode, payload_kg, settings, NAMESPACE, wall)
+    result = scenario_from_bag(bag, model, plan, mode, payload_kg, settings, NAMESPACE, wall,
+                               [f.describe(model) for f in faults])
     result.summary['estimator'] = ('kinetostatic (estimator_node: encoders, load cells, IMU and '
                                    'depth)' if estimator == 'kinetostatic' else
                                    'ground_truth (mock positioning)')

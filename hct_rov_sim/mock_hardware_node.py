@@ -6,6 +6,7 @@ Subscribes: winches/command (hct_rov_msgs/WinchCommand), thrusters/command
 Publishes:  winches/encoders (sensor_msgs/JointState, position = paid-out length [m]),
             winches/load_cells (sensor_msgs/JointState, effort = tension [N]), imu
             (sensor_msgs/Imu), depth (std_msgs/Float64, height of the body origin [m]),
+            thrusters/state (sensor_msgs/JointState, effort = the force each ESC reports [N]),
             ground_truth (nav_msgs/Odometry, evaluation only), ground_truth/actuators
             (sensor_msgs/JointState, effort = the true tension [N] of each cable and force [N]
             of each thruster, evaluation only), markers, /diagnostics; with `publish_clock`,
@@ -50,6 +51,7 @@ from hct_rov_control.nodes.common import (OK, WARN, array_to_twist, declare, dec
                                           diagnostic, run, se3_to_pose_msg)
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint, WinchCommand
+from hct_rov_sim.faults import Fault
 from hct_rov_sim.hardware import SimulatedHardware
 
 #: At most this much simulated time per timer callback [s]: a stalled process catches up by
@@ -100,6 +102,13 @@ class MockHardwareNode(Node):
         if unknown or not self.lockstep_topics:
             raise ModelError('lockstep_topics', self.lockstep_topics,
                              'expected a non-empty list of ' + ', '.join(LOCKSTEP_TYPES))
+        fault_specs = [f for f in declare(
+            self, 'faults', [''], 'Faults to inject, KIND:INDEX@T (README, "Faults"), T from '
+            'the mission start that reference.time_from_start gives; [""] for none.',
+            read_only=True) if f]
+        self.pending_faults = sorted((Fault.parse(f, self.model) for f in fault_specs),
+                                     key=lambda f: f.t)
+        self.mission_start: float | None = None
         self.publish_positioning = declare(self, 'publish_positioning', False, 'Also publish '
                                            'the true pose as estimated_pose and odom (a perfect '
                                            'external positioning system).', read_only=True)
@@ -135,6 +144,8 @@ class MockHardwareNode(Node):
         self.pub_depth = self.create_publisher(Float64, 'depth', qos)
         self.pub_truth = self.create_publisher(Odometry, 'ground_truth', qos)
         self.pub_actuators = self.create_publisher(JointState, 'ground_truth/actuators', qos)
+        self.pub_esc = self.create_publisher(JointState, 'thrusters/state', qos)
+        self.create_subscription(TrajectorySetpoint, 'reference', self._on_reference, qos)
         if self.publish_positioning:
             self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, 'estimated_pose', qos)
             self.pub_odom = self.create_publisher(Odometry, 'odom', qos)
@@ -150,7 +161,7 @@ class MockHardwareNode(Node):
             self._answered_ns = {topic: -1 for topic in self.lockstep_topics}
             self._positioning_due = False
             for topic in self.lockstep_topics:
-                if topic not in ('winches/command', 'thrusters/command'):
+                if topic not in ('winches/command', 'thrusters/command', 'reference'):
                     self.create_subscription(LOCKSTEP_TYPES[topic], topic,
                                              self._stamped(topic), qos)
             self._late_steps = 0
@@ -212,6 +223,25 @@ class MockHardwareNode(Node):
             return None
         return [list(names).index(n) for n in known]
 
+    def _on_reference(self, msg: TrajectorySetpoint) -> None:
+        if math.isfinite(msg.payload_kg) and msg.payload_kg >= 0.0:
+            self.hw.set_payload(float(msg.payload_kg))  # the plan's, in step with the others
+        if msg.time_from_start >= 0.0:
+            self.mission_start = Time.from_msg(msg.header.stamp).nanoseconds * 1e-9 - \
+                msg.time_from_start
+        if self.publish_clock and 'reference' in self._answered_ns:
+            self._stamped('reference')(msg)
+
+    def _inject_due_faults(self) -> None:
+        while self.pending_faults and self.mission_start is not None and \
+                self._now() - self.mission_start >= self.pending_faults[0].t - 1e-9:
+            fault = self.pending_faults.pop(0)
+            self.hw.inject(fault)
+            text = (f'fault injected at t = {fault.t:g} s from the mission start: '
+                    f'{fault.kind} {fault.target(self.model)}')
+            self.get_logger().warning(text)
+            self._report(WARN, text)
+
     def _on_payload(self, msg: Float64) -> None:
         if math.isfinite(msg.data) and msg.data >= 0:
             self.hw.set_payload(float(msg.data))
@@ -229,6 +259,7 @@ class MockHardwareNode(Node):
         self._last_time = now
         steps = int(self._pending / self.dt + 1e-9)
         self._pending -= steps * self.dt
+        self._inject_due_faults()
         for _ in range(steps):
             self.hw.step(self.dt)
         self._publish()
@@ -261,6 +292,7 @@ class MockHardwareNode(Node):
     def _advance(self) -> None:
         """One sensor period of simulated time: the plant, /clock, then the sensors."""
         self._watchdog(self._now())
+        self._inject_due_faults()
         for _ in range(self.steps_per_period):
             self.hw.step(self.dt)
         self._sim_ns += int(round(1e9 / self.publish_rate))
@@ -339,6 +371,11 @@ class MockHardwareNode(Node):
                                                                          m.true_thrusts])])
         actuators.header.stamp = stamp
         self.pub_actuators.publish(actuators)
+        # ESC telemetry: the force each thruster reports (the actuator monitor's evidence).
+        esc = JointState(name=list(self.model.thrusters.names),
+                         effort=[float(v) for v in m.true_thrusts])
+        esc.header.stamp = stamp
+        self.pub_esc.publish(esc)
         self._truth = truth
         if self.publish_positioning and not self.publish_clock:
             self._publish_positioning()

@@ -101,9 +101,10 @@ def test_scenario_cli_replays_a_fault(tmp_path):
                    '--allow-failure')
     assert proc.returncode == 0, proc.stderr
     assert '"final_state": "abandoned"' in proc.stdout
-    bad = hct_rov('scenario', '--mode', 'hct', '--payload', '1', '--through-ros',
-                  '--out', str(tmp_path / 'x'), '--fault', 'cable:2@4.5')
-    assert bad.returncode == 2 and 'only --offline injects faults' in bad.stderr
+    bad = hct_rov('scenario', '--mode', 'hct', '--payload', '1', '--offline',
+                  '--out', str(tmp_path / 'x'), '--fault', 'cable:7@4.5')
+    assert bad.returncode == 2
+    assert "--fault: cable index must be in 1..4 (1-based) (got 'cable:7@4.5')" in bad.stderr
 
 
 def test_the_readme_fault_table_matches_what_the_suite_does(setup):
@@ -122,3 +123,31 @@ def test_the_readme_fault_table_matches_what_the_suite_does(setup):
         estimator = args[args.index('--estimator') + 1] if '--estimator' in args else 'ground_truth'
         s = fly(setup, fault, payload=payload, estimator=estimator)
         assert s['final_state'] == cells[4], (row, s['final_state'], s['response'])
+
+
+@pytest.mark.parametrize('fault, final_state', [('thruster:5@4.5', 'degraded'),
+                                                ('cable:2@4.5', 'abandoned')])
+def test_faults_through_the_ros_graph_match_the_offline_loop(processes, tmp_path, fault,
+                                                             final_state):
+    """The mock hardware injects the fault; allocator_node's monitor finds it from the load
+    cells and the ESC telemetry and responds as the offline loop does, at the same times."""
+    import json
+
+    mission = tmp_path / 'short.yaml'
+    mission.write_text(SHORT)
+    runs = {}
+    for where in ('offline', 'through-ros'):
+        proc = hct_rov('scenario', '--mode', 'hct', '--payload', '250', '--mission', str(mission),
+                       f'--{where}', '--out', str(tmp_path / where), '--fault', fault,
+                       '--allow-failure', env=processes.env, timeout=600)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        runs[where] = json.loads((tmp_path / where / 'summary.json').read_text())
+    offline, ros = runs['offline'], runs['through-ros']
+    assert offline['final_state'] == ros['final_state'] == final_state
+    assert offline['failed_actuators'] == ros['failed_actuators']
+    assert ros['limit_violations'] == 0
+    assert len(ros['response']) == len(offline['response'])
+    for a, b in zip(offline['response'], ros['response']):
+        assert a['action'] == b['action']
+        assert abs(a['t'] - b['t']) <= 0.05
+    assert ros['faults'] == offline['faults']

@@ -94,3 +94,21 @@ def test_scenario_refuses_bad_combinations(tmp_path):
     exists = hct_rov('scenario', '--mode', 'hct', '--payload', '1', '--through-ros',
                      '--out', str(tmp_path / 'y'))
     assert exists.returncode == 2 and 'will not overwrite a bag' in exists.stderr
+
+
+def test_the_main_job_writes_bag_plots_and_summaries(processes, tmp_path):
+    """`hct-rov demo`, on a short mission: the graph's run and the offline one, and where
+    everything is."""
+    mission = tmp_path / 'short.yaml'
+    mission.write_text(SHORT.replace('payload_kg: 15', 'payload_kg: 250'))
+    out = tmp_path / 'demo'
+    proc = hct_rov('demo', '--mission', str(mission), '--out', str(out), env=processes.env,
+                   timeout=600)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    ros = json.loads((out / 'ros' / 'summary.json').read_text())
+    offline = json.loads((out / 'offline' / 'summary.json').read_text())
+    assert ros['success'] and offline['success'] and ros['through'] == 'ros'
+    assert (out / 'ros' / 'bag' / 'metadata.yaml').is_file()
+    assert len(list((out / 'ros' / 'plots').glob('*.png'))) == 5
+    for line in ('ROS graph: success True', 'offline: success True', f'bag:        {out}/ros/bag'):
+        assert line in proc.stdout, proc.stdout

@@ -119,8 +119,10 @@ def test_mock_hardware_as_the_clock_steps_in_lockstep_with_the_commands(processe
     peer.spin_for(3.0)
     assert len(clock) - idle_steps > 100
     assert set(np.diff(clock)) == {10_000_000}
-    # The stamps of everything the mock publishes are the simulated time.
-    assert truth[-1].header.stamp.sec * 10**9 + truth[-1].header.stamp.nanosec in clock
+    # The stamps of everything the mock publishes are the simulated time (the sensors of a
+    # step go out just before its clock tick).
+    stamp = truth[-1].header.stamp.sec * 10**9 + truth[-1].header.stamp.nanosec
+    assert stamp % 10_000_000 == 0 and clock[-1] - 10_000_000 <= stamp <= clock[-1] + 10_000_000
     # Only one of the two commands answering: back to one step per timeout.
     answering['winches'] = False
     peer.spin_for(0.3)

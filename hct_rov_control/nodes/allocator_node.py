@@ -2,12 +2,15 @@
 
 Subscribes:  reference (hct_rov_msgs/TrajectorySetpoint), estimated_pose
              (geometry_msgs/PoseWithCovarianceStamped), odom (nav_msgs/Odometry, for the twist),
-             payload (std_msgs/Float64, mass in water [kg]).
+             payload (std_msgs/Float64, mass in water [kg]), winches/load_cells and
+             thrusters/state (sensor_msgs/JointState: the actuator monitor's evidence).
 Publishes:   thrusters/command, winches/command, allocation, wrench_command, markers,
              /diagnostics.
 
 Without a fresh reference and pose it commands the safe hold: thrusters at zero, winches
-holding their length.
+holding their length. An actuator the monitor declares failed leaves the allocation; degraded
+and short of the wanted wrench for health.abort_time, it abandons the mission and holds the
+pose of that instant.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
 
@@ -28,10 +32,12 @@ from hct_rov_control.allocation import AllocationSettings, Allocator, Mode, Stat
 from hct_rov_control.control import ControlLaw, Gains
 from hct_rov_control.dynamics import Payload
 from hct_rov_control.exceptions import HctRovError, ModelError
+from hct_rov_control.health import ActuatorMonitor, HealthSettings
 from hct_rov_control.kinematics import se3_to_pose, wrench_matrices
 from hct_rov_control.nodes.common import (ERROR, OK, WARN, all_parameters, array_to_wrench,
-                                          declare, declare_model, diagnostic, pose_msg_to_se3,
-                                          run, twist_to_array, validated_update)
+                                          by_name, declare, declare_model, diagnostic,
+                                          pose_msg_to_se3, run, twist_to_array,
+                                          validated_update)
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import AllocationResult, ThrusterCommand, TrajectorySetpoint, WinchCommand
 
@@ -78,6 +84,15 @@ class AllocatorNode(Node):
                 ('control.kp', gains.kp.tolist(), 'Pose gains per world axis [1/s^2].'),
                 ('control.kd', gains.kd.tolist(), 'Velocity gains per world axis [1/s].')):
             declare(self, name, default, text, dynamic_typing=True)
+        for name, default in vars(HealthSettings()).items():
+            declare(self, f'health.{name}', default, f'Actuator monitor: {name} (README, '
+                    '"Faults").', read_only=True)
+        self.monitor = ActuatorMonitor(self.model,
+                                       HealthSettings.from_parameters(all_parameters(self)))
+        self.user_disabled: list[str] = []
+        self.last_cmd = (np.zeros(self.model.m), np.zeros(self.model.p))
+        self._short_since: float | None = None
+        self.stop_pose = None  # the pose held once a degraded mission is abandoned
         self.allocator = Allocator(self.model)
         self.law = ControlLaw(self.model)
         self._configure(all_parameters(self))()
@@ -96,6 +111,11 @@ class AllocatorNode(Node):
                                  self._on('pose_msg', on_inputs), qos)
         self.create_subscription(Odometry, 'odom', self._on('odom'), qos)
         self.create_subscription(Float64, 'payload', self._on_payload, qos)
+        # The actuator monitor's evidence: what the cables and the ESCs report.
+        self.create_subscription(JointState, 'winches/load_cells', self._on('load_cells'), qos)
+        self.create_subscription(JointState, 'thrusters/state', self._on('esc'), qos)
+        self.load_cells: JointState | None = None
+        self.esc: JointState | None = None
         self.pub_thrusters = self.create_publisher(ThrusterCommand, 'thrusters/command', qos)
         self.pub_winches = self.create_publisher(WinchCommand, 'winches/command', qos)
         self.pub_allocation = self.create_publisher(AllocationResult, 'allocation', qos)
@@ -137,7 +157,8 @@ class AllocatorNode(Node):
             self.law.gains = gains
             self.allocator.set_settings(settings)
             self.allocator.set_mode(Mode(mode))
-            self.allocator.set_disabled(disabled)
+            self.user_disabled = disabled
+            self._apply_disabled()
         return commit
 
     # -- inputs -------------------------------------------------------------------------------
@@ -160,6 +181,49 @@ class AllocatorNode(Node):
                 Time.from_msg(self.reference.header.stamp).nanoseconds >= pose_ns:
             self._stepped_stamp = pose_ns
             self._step()
+
+    def _apply_disabled(self) -> None:
+        """The operator's masks plus what the monitor found failed."""
+        self.allocator.set_disabled(sorted(set(self.user_disabled) | set(self.monitor.failed)))
+
+    def _fresh(self, slot: str):
+        msg = getattr(self, slot)
+        if msg is None:
+            return None
+        age = (self.get_clock().now() - self._received[slot]).nanoseconds * 1e-9
+        return msg if age <= self.input_timeout else None
+
+    def _check_actuators(self) -> None:
+        """Feed the monitor the last commands and what the hardware reports; leave out what it
+        declares failed. Without fresh load cells there is no evidence either way."""
+        cells, esc = self._fresh('load_cells'), self._fresh('esc')
+        if cells is None:
+            return
+        now = self.get_clock().now().nanoseconds * 1e-9
+        tensions = by_name(cells, 'effort', self.model.cables.names, 'winches/load_cells')
+        thrusts = None if esc is None else by_name(esc, 'effort', self.model.thrusters.names,
+                                                   'thrusters/state')
+        for failure in self.monitor.update(now, self.last_cmd[0], tensions, self.last_cmd[1],
+                                           thrusts):
+            self._apply_disabled()
+            text = f'{failure.name} failed: {failure.reason}; left out of the allocation'
+            self.get_logger().error(text)
+            self.pub_diagnostics.publish(diagnostic(self, ERROR, text))
+
+    def _check_abandon(self, result, oMb) -> None:
+        """Degraded and short of the wanted wrench for health.abort_time: hold this pose."""
+        now = self.get_clock().now().nanoseconds * 1e-9
+        short = bool(self.monitor.failed) and result.status is Status.INFEASIBLE_BEST_EFFORT
+        self._short_since = (self._short_since if self._short_since is not None else now) \
+            if short else None
+        if self.stop_pose is None and self._short_since is not None and \
+                now - self._short_since >= self.monitor.settings.abort_time - 1e-9:
+            self.stop_pose = oMb.copy()
+            text = (f'mission abandoned: with {", ".join(self.monitor.failed)} out the '
+                    f'actuators miss up to {np.max(np.abs(result.wrench_error)):.0f} N; holding '
+                    'this pose, every actuator inside its limits (restart the node to resume)')
+            self.get_logger().error(text)
+            self.pub_diagnostics.publish(diagnostic(self, ERROR, text))
 
     def _hold_if_starved(self) -> None:
         if self._stale_input():
@@ -192,6 +256,7 @@ class AllocatorNode(Node):
             self._safe_hold(reason)
             return
         try:
+            self._check_actuators()
             oMb = pose_msg_to_se3(self.pose_msg.pose.pose)
             oMref = pose_msg_to_se3(self.reference.pose)
             fresh_odom = self.odom is not None and (self.get_clock().now() - self._received[
@@ -199,6 +264,12 @@ class AllocatorNode(Node):
             twist = twist_to_array(self.odom.twist.twist) if fresh_odom else np.zeros(6)
             ref_twist = twist_to_array(self.reference.twist)
             ref_accel = twist_to_array(self.reference.accel)
+            planned = self.reference.payload_kg
+            if math.isfinite(planned) and planned >= 0.0 and \
+                    planned != self.law.payload.mass_in_water:
+                self.law.set_payload(Payload(mass_in_water=planned))  # the plan's, in step
+            if self.stop_pose is not None:
+                oMref, ref_twist, ref_accel = self.stop_pose, np.zeros(6), np.zeros(6)
             for label, v in (('estimated_pose', oMb.translation), ('reference', oMref.translation),
                              ('odom twist', twist), ('reference twist', ref_twist),
                              ('reference accel', ref_accel)):
@@ -207,6 +278,8 @@ class AllocatorNode(Node):
             wrench, error = self.law.wrench(oMb, twist, oMref, ref_twist, ref_accel)
             pose = se3_to_pose(oMb)
             result = self.allocator.solve(pose, wrench)
+            self.last_cmd = (result.tensions, result.thrusts)
+            self._check_abandon(result, oMb)
         except (HctRovError, ValueError) as exc:
             self._safe_hold(f'allocation failed: {exc}', level=ERROR)
             return
@@ -221,7 +294,8 @@ class AllocatorNode(Node):
         self._publish_winches(stamp, modes, ref_lengths, result.tensions)
         self.hold_lengths = result.cable_lengths
         self._publish_allocation(stamp, result, '' if result.status is Status.OK else
-                                 ', '.join(result.saturated))
+                                 ', '.join(result.saturated),
+                                 'abandoned, ' if self.stop_pose is not None else '')
         ws = WrenchStamped()
         ws.header.stamp = stamp
         ws.header.frame_id = self.model.frame_id
@@ -248,6 +322,7 @@ class AllocatorNode(Node):
         return now.to_msg()
 
     def _safe_hold(self, reason: str, level: int = WARN) -> None:
+        self.last_cmd = (np.zeros(self.model.m), np.zeros(self.model.p))
         stamp = self._stamp()
         self._publish_thrusters(stamp, np.zeros(self.model.p))
         lengths = self.hold_lengths if self.hold_lengths is not None else np.zeros(self.model.m)
@@ -292,9 +367,10 @@ class AllocatorNode(Node):
         msg.header.frame_id = self.model.frame_id
         self.pub_winches.publish(msg)
 
-    def _publish_allocation(self, stamp, result, text: str) -> None:
+    def _publish_allocation(self, stamp, result, text: str, prefix: str = '') -> None:
         msg = AllocationResult(mode=result.mode.value, status=_STATUS[result.status],
-                               status_text=result.status.value + (f': {text}' if text else ''),
+                               status_text=prefix + result.status.value +
+                               (f': {text}' if text else ''),
                                wrench_error_norm=float(np.linalg.norm(result.wrench_error)),
                                solve_time=float(result.solve_time),
                                iterations=int(result.iterations))

@@ -20,7 +20,7 @@ import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from hct_rov_control.exceptions import HctRovError
+from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.model import (MODEL_PARAMETERS, HctRovModel, default_config_path,
                                    model_from_parameters, read_parameters_file)
 
@@ -195,6 +195,19 @@ def array_to_wrench(w: Sequence[float], msg: Wrench | None = None) -> Wrench:
     msg.force.x, msg.force.y, msg.force.z = (float(x) for x in w[:3])
     msg.torque.x, msg.torque.y, msg.torque.z = (float(x) for x in w[3:6])
     return msg
+
+
+def by_name(msg, field: str, names: Sequence[str], topic: str) -> FloatArray:
+    """`field` of a JointState (`name`) or a ThrusterCommand (`names`) in the model's order.
+
+    Raises:
+        ModelError: the message's names are not the model's (names the topic).
+    """
+    order = list(msg.name) if hasattr(msg, 'name') else list(msg.names)
+    values = list(getattr(msg, field))
+    if sorted(order) != sorted(names) or len(values) != len(names):
+        raise ModelError(topic, order, f'expected {field} for {list(names)}')
+    return np.array([values[order.index(n)] for n in names], dtype=float)
 
 
 # -- diagnostics -----------------------------------------------------------------------------

@@ -2,7 +2,7 @@
 
 Subscribes: winches/encoders, winches/load_cells (sensor_msgs/JointState), thrusters/command
             (hct_rov_msgs/ThrusterCommand), imu (sensor_msgs/Imu), depth (std_msgs/Float64),
-            payload (std_msgs/Float64).
+            payload (std_msgs/Float64), reference (for the plan's payload_kg).
 Publishes:  estimated_pose (geometry_msgs/PoseWithCovarianceStamped), odom (nav_msgs/Odometry,
             with a low-pass differenced twist in world axes), /diagnostics.
 
@@ -29,12 +29,15 @@ from std_msgs.msg import Float64
 from hct_rov_control.estimation import Estimator, EstimatorSettings, EstimateStatus, Measurement
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.nodes.common import (ERROR, OK, WARN, all_parameters, array_to_twist,
-                                          declare, declare_model, diagnostic, run,
+                                          by_name, declare, declare_model, diagnostic, run,
                                           se3_to_pose_msg)
 from hct_rov_control.kinematics import pose_to_se3
-from hct_rov_msgs.msg import ThrusterCommand
+from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint
 
 SETTINGS = EstimatorSettings()
+
+#: One sensor sample: what step_on "sensors" waits for, all with the same stamp.
+SAMPLE_TOPICS = ('winches/encoders', 'winches/load_cells', 'imu')
 
 
 class EstimatorNode(Node):
@@ -62,6 +65,14 @@ class EstimatorNode(Node):
         settings = EstimatorSettings.from_parameters(all_parameters(self))
         self.estimator = Estimator(self.model, settings)
         self.dt = 1.0 / rate
+        self.step_on = declare(self, 'step_on', 'timer', '"timer": estimate at `rate`; '
+                               '"sensors": once per sensor sample, when the encoders, the load '
+                               'cells and the IMU of one stamp are all in (for simulated-time '
+                               'lockstep: no added latency, the same data every run).',
+                               read_only=True)
+        if self.step_on not in ('timer', 'sensors'):
+            raise ModelError('step_on', self.step_on, 'expected "timer" or "sensors"')
+        self._sample_ns = -1  # stamp of the sensor sample estimated last (step_on: sensors)
 
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.latest: dict[str, tuple[Time, object]] = {}
@@ -71,20 +82,45 @@ class EstimatorNode(Node):
             self.create_subscription(kind, topic, self._store(topic), qos)
         self.payload = 0.0
         self.create_subscription(Float64, 'payload', self._on_payload, qos)
+        self.create_subscription(TrajectorySetpoint, 'reference', self._on_reference, qos)
         self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, 'estimated_pose', qos)
         self.pub_odom = self.create_publisher(Odometry, 'odom', qos)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.last_oMb: pin.SE3 | None = None
+        self._last_ns: int | None = None
         self.twist = np.zeros(6)
         self._ticks = 0
         self._last_message = ''
         self._last_log = -1e9
-        self.create_timer(self.dt, self._step)
+        if self.step_on == 'timer':
+            self.create_timer(self.dt, self._step)
+        else:
+            # Without sensors nothing triggers a step: report that at the rate.
+            self.create_timer(self.dt, self._report_if_starved)
 
     def _store(self, topic: str):
         def store(msg) -> None:
             self.latest[topic] = (self.get_clock().now(), msg)
+            if self.step_on == 'sensors' and topic in SAMPLE_TOPICS:
+                self._step_on_sample()
         return store
+
+    def _step_on_sample(self) -> None:
+        stamps = {Time.from_msg(self.latest[t][1].header.stamp).nanoseconds
+                  for t in SAMPLE_TOPICS if t in self.latest}
+        if len(stamps) == 1 and len(self.latest.keys() & set(SAMPLE_TOPICS)) == \
+                len(SAMPLE_TOPICS) and min(stamps) > self._sample_ns:
+            self._sample_ns = min(stamps)
+            self._step()
+
+    def _report_if_starved(self) -> None:
+        if self._fresh('winches/encoders') is None or self._fresh('winches/load_cells') is None:
+            self._step()  # says why there is no estimate
+
+    def _on_reference(self, msg: TrajectorySetpoint) -> None:
+        # The plan's payload, when it has one, so that every node changes it at one instant.
+        if math.isfinite(msg.payload_kg) and msg.payload_kg >= 0:
+            self.payload = float(msg.payload_kg)
 
     def _on_payload(self, msg: Float64) -> None:
         if math.isfinite(msg.data) and msg.data >= 0:
@@ -97,15 +133,6 @@ class EstimatorNode(Node):
         age = (self.get_clock().now() - item[0]).nanoseconds * 1e-9
         return item[1] if 0.0 <= age <= self.timeout else None
 
-    @staticmethod
-    def _by_name(msg, field: str, names, topic: str) -> np.ndarray:
-        """`field` of `msg` in the model's actuator order (JointState or ThrusterCommand)."""
-        order = list(msg.name) if isinstance(msg, JointState) else list(msg.names)
-        values = list(getattr(msg, field))
-        if sorted(order) != sorted(names) or len(values) != len(names):
-            raise ModelError(topic, order, f'expected {field} for {list(names)}')
-        return np.array([values[order.index(n)] for n in names], dtype=float)
-
     def _step(self) -> None:
         self._ticks += 1
         enc, cells = self._fresh('winches/encoders'), self._fresh('winches/load_cells')
@@ -117,15 +144,15 @@ class EstimatorNode(Node):
             return
         degraded = []
         try:
-            lengths = self._by_name(enc, 'position', self.model.cables.names, 'winches/encoders')
-            tensions = self._by_name(cells, 'effort', self.model.cables.names,
+            lengths = by_name(enc, 'position', self.model.cables.names, 'winches/encoders')
+            tensions = by_name(cells, 'effort', self.model.cables.names,
                                      'winches/load_cells')
             cmd = self._fresh('thrusters/command')
             if cmd is None:
                 thrusts = np.zeros(self.model.p)
                 degraded.append('no thruster command (assumed 0 N)')
             else:
-                thrusts = self._by_name(cmd, 'force', self.model.thrusters.names,
+                thrusts = by_name(cmd, 'force', self.model.thrusters.names,
                                         'thrusters/command')
             imu = self._fresh('imu')
             R_imu = None
@@ -154,13 +181,20 @@ class EstimatorNode(Node):
             self._report(ERROR, f'estimate diverged (residual {est.residual:.3g}); not published')
             return
         oMb = pose_to_se3(est.pose)
+        now = self.get_clock().now()
+        if self.step_on == 'sensors':
+            # The estimate is of the sample's instant, which the clock may not show yet.
+            now = max(now, Time(nanoseconds=self._sample_ns, clock_type=now.clock_type))
+        dt = self.dt if self._last_ns is None else max((now.nanoseconds - self._last_ns) * 1e-9,
+                                                       1e-6)
+        self._last_ns = now.nanoseconds
         if self.last_oMb is not None:
-            raw = np.concatenate([(oMb.translation - self.last_oMb.translation) / self.dt,
-                                  pin.log3(oMb.rotation @ self.last_oMb.rotation.T) / self.dt])
-            alpha = 1.0 - math.exp(-2 * math.pi * self.twist_cutoff * self.dt)
+            raw = np.concatenate([(oMb.translation - self.last_oMb.translation) / dt,
+                                  pin.log3(oMb.rotation @ self.last_oMb.rotation.T) / dt])
+            alpha = 1.0 - math.exp(-2 * math.pi * self.twist_cutoff * dt)
             self.twist = self.twist + alpha * (raw - self.twist)
         self.last_oMb = oMb
-        stamp = self.get_clock().now().to_msg()
+        stamp = now.to_msg()
         msg = PoseWithCovarianceStamped()
         msg.header.stamp = stamp
         msg.header.frame_id = self.model.frame_id

@@ -286,7 +286,8 @@ class TrajectoryNode(Node):
             self.pub_payload.publish(Float64(data=mass))
         msg = TrajectorySetpoint(progress=float(sp.progress), segment=int(sp.segment),
                                  holding=bool(sp.holding),
-                                 time_from_start=float(now - self.plan_start))
+                                 time_from_start=float(now - self.plan_start),
+                                 payload_kg=-1.0 if mass is None else float(mass))
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = self.model.frame_id
         se3_to_pose_msg(sp.oMb, msg.pose)

@@ -12,3 +12,7 @@ bool holding
 # Time since the running plan (the mission, or the latest goal) began [s]; negative while a
 # mission waits for its start.
 float64 time_from_start
+# The mass in water the running plan has at the gripper at this instant [kg] (its ramps
+# included); negative (the default) when the plan has no payload events. Nodes apply it from
+# here when it is set, so that every one of them changes payload at the same instant.
+float64 payload_kg -1.0
