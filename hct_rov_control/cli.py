@@ -371,6 +371,21 @@ def cmd_record(args: argparse.Namespace) -> int:
     import subprocess
 
     out = Path(args.out)
+    if args.recover is not None:
+        from hct_rov_control.recording import recover
+
+        if out.exists():
+            raise CliError(f'--out: {out} exists; rosbag2 will not overwrite a bag')
+        if not Path(args.recover).is_dir():
+            raise CliError(f'--recover: {args.recover} is not a bag directory')
+        try:
+            counts = recover(Path(args.recover), out)
+        except FileNotFoundError as exc:
+            raise CliError(f'--recover: {exc}') from None
+        print(f'recovered {sum(counts.values())} messages on {len(counts)} topics into {out}')
+        for topic, n in sorted(counts.items()):
+            print(f'  {topic}: {n}')
+        return 0
     if out.exists():
         raise CliError(f'--out: {out} exists; rosbag2 will not overwrite a bag')
     topics = args.topics or ['']
@@ -620,6 +635,9 @@ def _configure_launch(p: argparse.ArgumentParser) -> None:
 
 def _configure_record(p: argparse.ArgumentParser) -> None:
     p.add_argument('--out', required=True, help='bag directory to create (rosbag2, MCAP)')
+    p.add_argument('--recover', type=Path, metavar='DAMAGED',
+                   help='instead of recording: rebuild a complete bag at --out from the bag '
+                        'DAMAGED whose recorder died before closing it')
     p.add_argument('topics', nargs='*', metavar='TOPIC', help='topics to record (default: all)')
 
 

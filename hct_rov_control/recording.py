@@ -6,6 +6,7 @@ install and Foxglove read it without this package.
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -49,5 +50,47 @@ class BagWriter:
         self.writer.write(self.connections[topic], stamp_ns, data)
         self.counts[topic] += 1
 
+    def flush(self) -> None:
+        """Put everything written so far on disk as complete MCAP chunks, so that a crash (even
+        SIGKILL) loses at most what came since: `recover()` rebuilds the bag from them.
+
+        rosbags (pinned) keeps the pending chunk in memory until it reaches 1 MiB; this closes
+        it early through its MCAP storage writer."""
+        storage = self.writer.storage
+        if storage.chunk.bio.tell():
+            storage.close_chunk()
+        storage.bio.flush()
+        os.fsync(storage.bio.fileno())
+
     def close(self) -> None:
         self.writer.close()
+
+
+def recover(damaged: Path, out: Path) -> dict[str, int]:
+    """Rebuild a complete bag at `out` from the MCAP chunks of a bag whose recorder died
+    before closing it (no summary, no metadata.yaml), as `ros2 bag reindex` would; returns
+    the message count per topic.
+
+    Raises:
+        FileNotFoundError: no .mcap file in `damaged`.
+        FileExistsError: `out` exists.
+    """
+    from mcap.exceptions import McapError
+    from mcap.reader import NonSeekingReader
+
+    files = sorted(Path(damaged).glob('*.mcap'))
+    if not files:
+        raise FileNotFoundError(f'{damaged}: no .mcap file to recover')
+    bag = BagWriter(out)
+    try:
+        with files[0].open('rb') as f:
+            try:
+                for schema, channel, message in NonSeekingReader(f).iter_messages(
+                        log_time_order=False):
+                    bag.add_topic(channel.topic, schema.name)
+                    bag.write(channel.topic, message.log_time, message.data)
+            except (McapError, EOFError, ValueError):
+                pass  # the truncated tail: what was complete is kept
+    finally:
+        bag.close()
+    return dict(bag.counts)

@@ -45,3 +45,32 @@ def test_estimator_says_what_is_missing_and_keeps_running(processes, peer):
     assert peer.spin_until(lambda: any('winches/encoders and winches/load_cells missing' in
                                        s.message for d in diags for s in d.status), timeout=30)
     assert est.poll() is None
+
+
+def test_a_sample_stamped_in_the_past_is_dropped_and_reported(processes, peer, lirmm):
+    """A stray encoder message stamped 1 s back (a replayed bag, a confused driver) is refused
+    with the reason; the estimate keeps following the good samples."""
+    from sensor_msgs.msg import JointState
+
+    hw = processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov')
+    est = processes.node('hct_rov_control.nodes.estimator_node', '-r', '__ns:=/hct_rov')
+    n = peer.node
+    poses, truth, diags, encoders = [], [], [], []
+    n.create_subscription(PoseWithCovarianceStamped, '/hct_rov/estimated_pose', poses.append, 50)
+    n.create_subscription(Odometry, '/hct_rov/ground_truth', truth.append, 50)
+    n.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 200)
+    n.create_subscription(JointState, '/hct_rov/winches/encoders', encoders.append, 50)
+    pub = n.create_publisher(JointState, '/hct_rov/winches/encoders', 10)
+    assert peer.spin_until(lambda: len(poses) > 20, timeout=40), est.stderr
+    stale = encoders[-1]
+    stale.header.stamp.sec -= 1
+    stale.position = [v + 0.5 for v in stale.position]  # half a metre off: it would show
+    for _ in range(5):
+        pub.publish(stale)
+        peer.spin_for(0.02)
+    assert peer.spin_until(lambda: any('winches/encoders: stamp went back' in s.message
+                                       for d in diags for s in d.status), timeout=10)
+    peer.spin_for(0.5)
+    p, q = poses[-1].pose.pose.position, truth[-1].pose.pose.position
+    assert np.linalg.norm([p.x - q.x, p.y - q.y, p.z - q.z]) < 0.01
+    assert hw.poll() is None and est.poll() is None

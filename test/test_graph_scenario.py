@@ -23,43 +23,6 @@ TOLERANCE = {'rms_position_error_m': 0.003, 'max_position_error_m': 0.010,
              'estimation_rms_position_error_m': 0.001}
 
 
-def test_hct_250kg_through_ros_agrees_with_offline(processes, tmp_path):
-    mission = tmp_path / 'short.yaml'
-    mission.write_text(SHORT)
-    runs = {}
-    for where in ('offline', 'through-ros'):
-        out = tmp_path / where
-        proc = hct_rov('scenario', '--mode', 'hct', '--payload', '250', '--mission', str(mission),
-                       f'--{where}', '--estimator', 'kinetostatic', '--out', str(out),
-                       env=processes.env, timeout=600)
-        assert proc.returncode == 0, proc.stderr[-3000:]
-        runs[where] = json.loads((out / 'summary.json').read_text())
-        assert sorted(p.name for p in (out / 'plots').glob('*.png')) == [
-            'pose.png', 'tensions.png', 'thrusters.png', 'tracking_error.png',
-            'velocity_acceleration.png']
-    offline, ros = runs['offline'], runs['through-ros']
-    assert offline['success'] and ros['success'], (offline, ros)
-    assert ros['limit_violations'] == 0 and ros['safe_hold_s'] == 0.0
-    assert abs(ros['control_rate_hz'] - 100.0) < 0.5  # lockstep: the nominal rate throughout
-    for key, tol in TOLERANCE.items():
-        assert abs(ros[key] - offline[key]) <= tol, (key, ros[key], offline[key])
-    assert abs(ros['goal_reached_s'] - offline['goal_reached_s']) <= 0.1
-    assert set(offline) - {'through', 'plots'} <= set(ros)
-
-    # The time series come from the bag: its allocation messages are the rows.
-    bag = tmp_path / 'through-ros' / 'bag'
-    with AnyReader([bag], default_typestore=typestore()) as reader:
-        counts = {c.topic: c.msgcount for c in reader.connections}
-        clock = [c for c in reader.connections if c.topic == '/clock']
-        stamps = [t for _, t, _ in reader.messages(connections=clock)]
-    rows = (tmp_path / 'through-ros' / 'timeseries.csv').read_text().splitlines()
-    assert counts['/hct_rov/allocation'] >= len(rows) - 1 > 800
-    for topic in ('/hct_rov/ground_truth', '/hct_rov/ground_truth/actuators', '/hct_rov/reference',
-                  '/hct_rov/estimated_pose', '/hct_rov/winches/command', '/hct_rov/markers'):
-        assert counts.get(topic, 0) > 0, topic
-    assert np.all(np.diff(stamps) >= 0)  # recorded in simulated time
-
-
 def test_paper_through_ros_gives_the_four_outcomes(processes, tmp_path):
     mission = tmp_path / 'short.yaml'
     mission.write_text(SHORT)
@@ -96,19 +59,41 @@ def test_scenario_refuses_bad_combinations(tmp_path):
     assert exists.returncode == 2 and 'will not overwrite a bag' in exists.stderr
 
 
-def test_the_main_job_writes_bag_plots_and_summaries(processes, tmp_path):
-    """`hct-rov demo`, on a short mission: the graph's run and the offline one, and where
-    everything is."""
+def test_the_main_job_through_ros_agrees_with_offline(processes, tmp_path):
+    """`hct-rov demo` on a short mission: HCT 250 kg on the estimator through the graph and in
+    the in-process loop; the two agree, and the bag holds what the summary was made from."""
     mission = tmp_path / 'short.yaml'
-    mission.write_text(SHORT.replace('payload_kg: 15', 'payload_kg: 250'))
+    mission.write_text(SHORT)
     out = tmp_path / 'demo'
     proc = hct_rov('demo', '--mission', str(mission), '--out', str(out), env=processes.env,
                    timeout=600)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
-    ros = json.loads((out / 'ros' / 'summary.json').read_text())
-    offline = json.loads((out / 'offline' / 'summary.json').read_text())
-    assert ros['success'] and offline['success'] and ros['through'] == 'ros'
-    assert (out / 'ros' / 'bag' / 'metadata.yaml').is_file()
-    assert len(list((out / 'ros' / 'plots').glob('*.png'))) == 5
     for line in ('ROS graph: success True', 'offline: success True', f'bag:        {out}/ros/bag'):
         assert line in proc.stdout, proc.stdout
+    ros = json.loads((out / 'ros' / 'summary.json').read_text())
+    offline = json.loads((out / 'offline' / 'summary.json').read_text())
+    assert ros['through'] == 'ros' and offline['through'] == 'offline'
+    for where in ('ros', 'offline'):
+        assert sorted(p.name for p in (out / where / 'plots').glob('*.png')) == [
+            'pose.png', 'tensions.png', 'thrusters.png', 'tracking_error.png',
+            'velocity_acceleration.png']
+    assert ros['limit_violations'] == 0 and ros['safe_hold_s'] == 0.0
+    assert abs(ros['control_rate_hz'] - 100.0) < 0.5  # lockstep: the nominal rate throughout
+    for key, tol in TOLERANCE.items():
+        assert abs(ros[key] - offline[key]) <= tol, (key, ros[key], offline[key])
+    assert abs(ros['goal_reached_s'] - offline['goal_reached_s']) <= 0.1
+    assert set(offline) - {'bag'} <= set(ros)
+
+    # The time series come from the bag: its allocation messages are the rows.
+    bag = out / 'ros' / 'bag'
+    with AnyReader([bag], default_typestore=typestore()) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        clock = [c for c in reader.connections if c.topic == '/clock']
+        stamps = [t for _, t, _ in reader.messages(connections=clock)]
+    rows = (out / 'ros' / 'timeseries.csv').read_text().splitlines()
+    assert counts['/hct_rov/allocation'] >= len(rows) - 1 > 800
+    for topic in ('/hct_rov/ground_truth', '/hct_rov/ground_truth/actuators', '/hct_rov/reference',
+                  '/hct_rov/estimated_pose', '/hct_rov/winches/command', '/hct_rov/markers',
+                  '/hct_rov/thrusters/state'):
+        assert counts.get(topic, 0) > 0, topic
+    assert np.all(np.diff(stamps) >= 0)  # recorded in simulated time

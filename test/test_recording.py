@@ -47,3 +47,39 @@ def test_launch_record_writes_a_readable_bag(processes, tmp_path):
         schemas = {s.name for s in summary.schemas.values()}
         assert 'hct_rov_msgs/msg/AllocationResult' in schemas
         assert sum(summary.statistics.channel_message_counts.values()) == meta['message_count']
+
+
+def test_a_killed_recorder_leaves_a_bag_that_recover_rebuilds(processes, tmp_path):
+    """SIGKILL gives the recorder no chance to close its bag: its flushed chunks hold all but
+    the last flush_period, and `hct-rov record --recover` makes a complete bag of them."""
+    import signal
+    import time
+
+    from rosbags.highlevel import AnyReader
+
+    damaged, rebuilt = tmp_path / 'damaged', tmp_path / 'rebuilt'
+    processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov')
+    rec = processes.python('-m', 'hct_rov_control.nodes.recorder_node', '--ros-args',
+                           '-p', f'output:={damaged}', '-p', 'flush_period:=0.5')
+    mcap_file = damaged / 'damaged.mcap'
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not (mcap_file.exists() and
+                                               mcap_file.stat().st_size > 200_000):
+        time.sleep(0.2)
+    time.sleep(1.0)
+    rec.send_signal(signal.SIGKILL)
+    killed_ns = time.time_ns()
+    rec.wait()
+    assert not (damaged / 'metadata.yaml').exists()  # not closed: a plain reader would fail
+
+    proc = hct_rov('record', '--recover', str(damaged), '--out', str(rebuilt), env=processes.env)
+    assert proc.returncode == 0, proc.stderr
+    assert 'recovered' in proc.stdout
+    with AnyReader([rebuilt], default_typestore=typestore()) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        last = max(t for _, t, _ in reader.messages())
+    for topic in ('/hct_rov/winches/encoders', '/hct_rov/ground_truth', '/hct_rov/imu'):
+        assert counts.get(topic, 0) > 50, counts
+    assert killed_ns - last < 1.5e9  # at most the last flush period (and a margin) is lost
+    again = hct_rov('record', '--recover', str(damaged), '--out', str(rebuilt), env=processes.env)
+    assert again.returncode == 2 and 'will not overwrite a bag' in again.stderr

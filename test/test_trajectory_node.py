@@ -137,3 +137,42 @@ def test_plan_cli_json_schema_and_rejection():
     assert bad.returncode == 2
     assert bad.stderr.strip() == ('hct-rov plan: error: --to: z: outside the workspace box '
                                   '[0, 1.5] m (got -3.0)')
+
+
+def test_a_burst_of_1000_goals_in_a_second_leaves_a_consistent_plan(processes, peer, lirmm):
+    """Valid and invalid goals interleaved, 1000 in about a second: the node stays up, the bad
+    ones it sees are refused with their reason, each valid one pre-empts the last, and the
+    reference ends at the final valid goal. (Its goal queue keeps the newest 10: older goals
+    are superseded unseen, as the next goal would supersede them anyway.)"""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    node, refs = start_node(processes, peer)
+    diagnostics: list[DiagnosticArray] = []
+    peer.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 1000)
+    pub = peer.node.create_publisher(PoseStamped, '/hct_rov/goal_pose',
+                                     QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    assert peer.spin_until(lambda: pub.get_subscription_count() > 0, timeout=20)
+    rng = np.random.default_rng(3)
+    last_valid = None
+    for k in range(1000):
+        msg = PoseStamped()
+        msg.header.frame_id = 'pool'
+        goal = lirmm.home.copy()
+        goal[:3] += rng.uniform(-0.3, 0.3, 3)
+        if k % 3 == 1:
+            goal[0] = math.nan
+        elif k % 3 == 2:
+            msg.header.frame_id = 'map'
+        else:
+            last_valid = goal
+        se3_to_pose_msg(pose_to_se3(goal), msg.pose)
+        pub.publish(msg)
+        if k % 50 == 0:
+            peer.spin_for(0.05)
+    # It works through the backlog, keeps publishing, and ends at the last valid goal.
+    assert peer.spin_until(lambda: node.poll() is None and refs[-1].holding and np.allclose(
+        position(refs[-1]), last_valid[:3], atol=1e-6), timeout=120), position(refs[-1])
+    rejected = [s.message for d in diagnostics for s in d.status if 'goal' in s.message.lower()
+                or 'frame_id' in s.message or 'finite' in s.message]
+    assert len(rejected) >= 10 and all('rejected' in r for r in rejected)
+    assert node.poll() is None

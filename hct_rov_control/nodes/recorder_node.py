@@ -1,6 +1,8 @@
 """recorder_node: record topics into a rosbag2 MCAP bag (`hct-rov record`, launcher --record).
 
-Without topics it records every topic it discovers, including ones that appear later.
+Without topics it records every topic it discovers, including ones that appear later. Every
+`flush_period` the bag goes to disk as complete MCAP chunks: after a crash `hct-rov record
+--recover` rebuilds it with all but the last moments.
 """
 
 from __future__ import annotations
@@ -8,6 +10,7 @@ from __future__ import annotations
 import math
 import sys
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -27,6 +30,10 @@ class RecorderNode(Node):
                                           'all.', read_only=True) if t]
         scan = declare(self, 'discovery_period', 0.5, 'How often to look for new topics [s].',
                        read_only=True)
+        flush = declare(self, 'flush_period', 0.5, 'How often the bag goes to disk as complete '
+                        'chunks; a crash loses at most this much [s, wall time].', read_only=True)
+        if not (isinstance(flush, float) and math.isfinite(flush) and flush > 0):
+            raise ModelError('flush_period', flush, 'expected a time > 0 [s]')
         if not out:
             raise ModelError('output', out, 'a bag directory is required')
         if not (isinstance(scan, float) and math.isfinite(scan) and scan > 0):
@@ -34,6 +41,7 @@ class RecorderNode(Node):
         self.bag = BagWriter(out)
         self.subscribed: set[str] = set()
         self.create_timer(scan, self._discover)
+        self.create_timer(flush, self.bag.flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._discover()
         self.get_logger().info(f'recording {"all topics" if not self.topics else self.topics} '
                                f'into {out}')
