@@ -296,6 +296,10 @@ class Allocator:
             g = self._g
         t0 = time.perf_counter()
         x = np.zeros(self._n)
+        if k == 0:  # every actuator disabled or failed: nothing to allocate, all of it missing
+            self._x_prev = x
+            return self._result(x, wrench, cable_lengths, time.perf_counter() - t0, 0, 0.0,
+                                'none')
         boxes = (self._box_min, self._box_max)
         solved, z, iterations = self._qp.solve(g if g is not None else self._g, A, wrench, *boxes)
         solver = 'proxsuite'

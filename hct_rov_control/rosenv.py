@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import itertools
 import os
+import socket
+import sys
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -18,10 +20,39 @@ TEST_DOMAINS = range(101, 201)
 _next = itertools.count()
 
 
+#: Claims held by this process until released (see fresh_domain_id).
+_claims: dict[int, socket.socket] = {}
+
+
 def fresh_domain_id() -> int:
-    """A domain id no other test of this process has used yet (cycles after 100)."""
+    """A domain id no other test of this process, and no other live process on this machine
+    that asks here (a second test session, another checkout's CI), is using.
+
+    The claim is an abstract Unix socket named after the id: machine-wide, gone when the
+    process dies, and no file written. Where abstract sockets do not exist (not Linux), or
+    every id is taken, it falls back to cycling through the range by pid.
+    """
     k = next(_next)
+    for step in range(len(TEST_DOMAINS)):
+        candidate = TEST_DOMAINS.start + (os.getpid() + k + step) % len(TEST_DOMAINS)
+        claim = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        try:
+            claim.bind(f'\0hct_rov-ros-domain-{candidate}')
+        except OSError:
+            claim.close()
+            if sys.platform != 'linux':
+                break
+            continue
+        _claims[candidate] = claim
+        return candidate
     return TEST_DOMAINS.start + (os.getpid() + k) % len(TEST_DOMAINS)
+
+
+def release_domain_id(domain_id: int) -> None:
+    """Give a domain id from fresh_domain_id back, once no process of ours uses it."""
+    claim = _claims.pop(domain_id, None)
+    if claim is not None:
+        claim.close()
 
 
 def ros_environment(domain_id: int, *, network: bool = False,

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from hct_rov_control.model import HctRovModel, load_model
-from hct_rov_control.rosenv import fresh_domain_id, ros_environment
+from hct_rov_control.rosenv import fresh_domain_id, release_domain_id, ros_environment
 
 REPO = Path(__file__).resolve().parent.parent
 HELPERS = Path(__file__).resolve().parent / 'helpers'
@@ -34,9 +34,12 @@ def lirmm() -> HctRovModel:
 
 
 @pytest.fixture
-def ros_env() -> dict[str, str]:
-    """Environment for one test's ROS processes: LOCALHOST discovery, a fresh ROS_DOMAIN_ID."""
-    return ros_environment(fresh_domain_id())
+def ros_env():
+    """Environment for one test's ROS processes: LOCALHOST discovery, a ROS_DOMAIN_ID no other
+    live test session on this machine holds; given back when the test's processes are gone."""
+    domain = fresh_domain_id()
+    yield ros_environment(domain)
+    release_domain_id(domain)
 
 
 class Peer:

@@ -122,3 +122,43 @@ def test_allocator_node_refuses_a_bad_config(processes, tmp_path):
     assert proc.returncode == 2
     assert 'vehicle.mass: must be > 0' in err + out
     assert 'Traceback' not in err
+
+
+def test_estimates_stamped_in_the_past_hold_safely_then_recover(processes, peer, lirmm):
+    """The estimator's stamps jump 10 s back and stay there (a restarted clock): the allocator
+    drops them and says so, holds safely when the last good one goes stale, then follows the
+    new timeline once it has been refused for input_timeout."""
+    node = processes.node('hct_rov_control.nodes.allocator_node', '-r', '__ns:=/hct_rov',
+                          '-p', 'input_timeout:=0.3')
+    n = peer.node
+    allocations, diagnostics = [], []
+    n.create_subscription(AllocationResult, '/hct_rov/allocation', allocations.append, 100)
+    n.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 200)
+    pub_ref = n.create_publisher(TrajectorySetpoint, '/hct_rov/reference', 10)
+    pub_pose = n.create_publisher(PoseWithCovarianceStamped, '/hct_rov/estimated_pose', 10)
+    ref = TrajectorySetpoint()
+    ref.header.frame_id = 'pool'
+    se3_to_pose_msg(pose_to_se3(lirmm.home), ref.pose)
+    est = PoseWithCovarianceStamped()
+    est.header.frame_id = 'pool'
+    se3_to_pose_msg(pose_to_se3(lirmm.home), est.pose.pose)
+    offset = {'s': 0}
+
+    def feed():
+        ref.header.stamp = n.get_clock().now().to_msg()
+        est.header.stamp = n.get_clock().now().to_msg()
+        est.header.stamp.sec -= offset['s']
+        pub_ref.publish(ref)
+        pub_pose.publish(est)
+
+    n.create_timer(0.02, feed)
+    ok = lambda: allocations and allocations[-1].status == AllocationResult.STATUS_OK  # noqa: E731
+    assert peer.spin_until(ok, timeout=30), node.stderr
+    offset['s'] = 10
+    assert peer.spin_until(lambda: allocations[-1].status == AllocationResult.STATUS_SAFE_HOLD,
+                           timeout=5)
+    assert 'estimated_pose is stale' in allocations[-1].status_text
+    assert any('estimated_pose: stamp went back' in s.message for d in diagnostics
+               for s in d.status)
+    assert peer.spin_until(ok, timeout=5)  # the new timeline, accepted
+    assert node.poll() is None

@@ -60,10 +60,15 @@ def test_launch_runs_the_graph_respawns_and_stops_cleanly(processes, peer):
     assert set(first) == {n.executable for n in NODES}
     assert all(line.startswith('[') for line in lines)  # every line says whose it is
 
+    before_kill = len(lines)
     os.kill(first['allocator_node'][0], signal.SIGKILL)
     assert peer.spin_until(lambda: (read(), len(pids().get('allocator_node', [])) == 2)[1],
                            timeout=30), ''.join(lines[-30:])
     assert any('allocator_node exited with -9; respawning (1/3)' in line for line in lines)
+    # Meanwhile the hardware held safely: no command for 0.5 s, thrusters off, winches braked.
+    assert peer.spin_until(lambda: (read(), any(
+        line.startswith('[mock_hardware_node]') and 'holding: ' in line and 'older than' in line
+        for line in lines[before_kill:]))[1], timeout=30), ''.join(lines[-30:])
     allocations.clear()
     assert peer.spin_until(lambda: (read(), ok())[1], timeout=30)
 

@@ -47,8 +47,12 @@ def test_goal_from_another_process_gives_a_reference_that_ends_there(processes, 
     oMgoal = pose_to_se3(goal)
     oMref = pose_msg_to_se3(last.pose)
     assert np.linalg.norm(oMref.translation - oMgoal.translation) < 1e-9
-    steps = [np.linalg.norm(position(b) - position(a)) for a, b in zip(refs, refs[1:])]
-    assert max(steps) < 0.01  # 50 Hz at < 0.5 m/s: no jumps
+    # No jumps: between any two samples the reference moves slower than 0.5 m/s (this 3 s move
+    # peaks at 0.3 m/s), judged by their stamps (a loaded machine may space the samples out).
+    stamp = lambda m: m.header.stamp.sec + m.header.stamp.nanosec * 1e-9  # noqa: E731
+    speeds = [np.linalg.norm(position(b) - position(a)) / max(stamp(b) - stamp(a), 1e-6)
+              for a, b in zip(refs, refs[1:])]
+    assert max(speeds) < 0.5
     assert node.poll() is None
 
 

@@ -34,9 +34,9 @@ from hct_rov_control.dynamics import Payload
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.health import ActuatorMonitor, HealthSettings
 from hct_rov_control.kinematics import se3_to_pose, wrench_matrices
-from hct_rov_control.nodes.common import (ERROR, OK, WARN, all_parameters, array_to_wrench,
-                                          by_name, declare, declare_model, diagnostic,
-                                          pose_msg_to_se3, run, twist_to_array,
+from hct_rov_control.nodes.common import (ERROR, OK, WARN, StampGuard, all_parameters,
+                                          array_to_wrench, by_name, declare, declare_model,
+                                          diagnostic, pose_msg_to_se3, run, twist_to_array,
                                           validated_update)
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import AllocationResult, ThrusterCommand, TrajectorySetpoint, WinchCommand
@@ -95,6 +95,7 @@ class AllocatorNode(Node):
         self.stop_pose = None  # the pose held once a degraded mission is abandoned
         self.allocator = Allocator(self.model)
         self.law = ControlLaw(self.model)
+        self.stamps = StampGuard(self.input_timeout)
         self._configure(all_parameters(self))()
         validated_update(self, self._configure)
 
@@ -154,6 +155,7 @@ class AllocatorNode(Node):
 
         def commit() -> None:
             self.input_timeout = timeout
+            self.stamps.timeout = timeout
             self.law.gains = gains
             self.allocator.set_settings(settings)
             self.allocator.set_mode(Mode(mode))
@@ -165,6 +167,10 @@ class AllocatorNode(Node):
 
     def _on(self, slot: str, step: bool = False):
         def store(msg) -> None:
+            dropped = self.stamps.check(slot, msg, self.get_clock().now().nanoseconds)
+            if dropped:
+                self._report(WARN, dropped.replace('pose_msg', 'estimated_pose'))
+                return
             setattr(self, slot, msg)
             self._received[slot] = self.get_clock().now()
             if step:

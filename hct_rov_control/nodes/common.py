@@ -210,6 +210,35 @@ def by_name(msg, field: str, names: Sequence[str], topic: str) -> FloatArray:
     return np.array([values[order.index(n)] for n in names], dtype=float)
 
 
+class StampGuard:
+    """Drops messages stamped before the last accepted one of their topic.
+
+    A stray old sample (a replayed bag, a confused driver) must not pass for news. When such
+    samples keep coming for `timeout` [s] of node time, the sender has restarted its clock:
+    its new timeline is accepted from then on.
+    """
+
+    def __init__(self, timeout: float) -> None:
+        self.timeout = timeout
+        self._last: dict[str, int] = {}        # last accepted header stamp per topic [ns]
+        self._refused_since: dict[str, int] = {}  # node time of the first refused one [ns]
+
+    def check(self, topic: str, msg, now_ns: int) -> str:
+        """'' to accept `msg`; else why it is dropped (for the log and /diagnostics)."""
+        header = getattr(msg, 'header', None)
+        if header is None:
+            return ''
+        stamp = header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+        last = self._last.get(topic)
+        if last is None or stamp >= last or \
+                now_ns - self._refused_since.setdefault(topic, now_ns) > self.timeout * 1e9:
+            self._last[topic] = stamp
+            self._refused_since.pop(topic, None)
+            return ''
+        return (f'{topic}: stamp went back from {last * 1e-9:.3f} s to {stamp * 1e-9:.3f} s; '
+                'sample dropped')
+
+
 # -- diagnostics -----------------------------------------------------------------------------
 
 

@@ -29,8 +29,8 @@ from std_msgs.msg import Float64
 from hct_rov_control.estimation import Estimator, EstimatorSettings, EstimateStatus, Measurement
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.nodes.common import (ERROR, OK, WARN, all_parameters, array_to_twist,
-                                          by_name, declare, declare_model, diagnostic, run,
-                                          se3_to_pose_msg)
+                                          StampGuard, by_name, declare, declare_model,
+                                          diagnostic, run, se3_to_pose_msg)
 from hct_rov_control.kinematics import pose_to_se3
 from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint
 
@@ -76,8 +76,7 @@ class EstimatorNode(Node):
 
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.latest: dict[str, tuple[Time, object]] = {}
-        self._stamps: dict[str, int] = {}          # last accepted header stamp per topic [ns]
-        self._refused_since: dict[str, Time] = {}  # first dropped backwards sample per topic
+        self.stamps = StampGuard(self.timeout)
         for topic, kind in (('winches/encoders', JointState), ('winches/load_cells', JointState),
                             ('thrusters/command', ThrusterCommand), ('imu', Imu),
                             ('depth', Float64)):
@@ -100,33 +99,11 @@ class EstimatorNode(Node):
             # Without sensors nothing triggers a step: report that at the rate.
             self.create_timer(self.dt, self._report_if_starved)
 
-    def _stamp_went_back(self, topic: str, msg) -> bool:
-        """A sample stamped before the last one of its topic is dropped and reported; once such
-        samples have come for input_timeout (a driver restarted its clock), the new timeline is
-        accepted."""
-        header = getattr(msg, 'header', None)
-        if header is None:
-            return False
-        stamp, now = Time.from_msg(header.stamp).nanoseconds, self.get_clock().now()
-        last = self._stamps.get(topic)
-        if last is None or stamp >= last:
-            self._stamps[topic] = stamp
-            self._refused_since.pop(topic, None)
-            return False
-        since = self._refused_since.setdefault(topic, now)
-        if (now - since).nanoseconds * 1e-9 > self.timeout:
-            self.get_logger().warning(f'{topic}: its stamps restarted at {stamp * 1e-9:.3f} s; '
-                                      'following them')
-            self._stamps[topic] = stamp
-            self._refused_since.pop(topic)
-            return False
-        self._report(WARN, f'{topic}: stamp went back from {last * 1e-9:.3f} s to '
-                           f'{stamp * 1e-9:.3f} s; sample dropped')
-        return True
-
     def _store(self, topic: str):
         def store(msg) -> None:
-            if self._stamp_went_back(topic, msg):
+            dropped = self.stamps.check(topic, msg, self.get_clock().now().nanoseconds)
+            if dropped:
+                self._report(WARN, dropped)
                 return
             self.latest[topic] = (self.get_clock().now(), msg)
             if self.step_on == 'sensors' and topic in SAMPLE_TOPICS:
