@@ -17,6 +17,17 @@ from hct_rov_msgs.msg import AllocationResult, ThrusterCommand, TrajectorySetpoi
 from conftest import REPO
 
 
+def home_inputs(lirmm):
+    """A reference and an estimate, both at home, in `pool`."""
+    ref = TrajectorySetpoint()
+    ref.header.frame_id = 'pool'
+    se3_to_pose_msg(pose_to_se3(lirmm.home), ref.pose)
+    est = PoseWithCovarianceStamped()
+    est.header.frame_id = 'pool'
+    se3_to_pose_msg(pose_to_se3(lirmm.home), est.pose.pose)
+    return ref, est
+
+
 def test_allocator_node_commands_then_safe_hold(processes, peer, lirmm):
     node = processes.node('hct_rov_control.nodes.allocator_node', '-r', '__ns:=/hct_rov',
                           '-p', 'input_timeout:=0.3')
@@ -30,12 +41,7 @@ def test_allocator_node_commands_then_safe_hold(processes, peer, lirmm):
     pub_pose = n.create_publisher(PoseWithCovarianceStamped, '/hct_rov/estimated_pose', 10)
     pub_payload = n.create_publisher(Float64, '/hct_rov/payload', 10)
 
-    ref = TrajectorySetpoint()
-    ref.header.frame_id = 'pool'
-    se3_to_pose_msg(pose_to_se3(lirmm.home), ref.pose)
-    est = PoseWithCovarianceStamped()
-    est.header.frame_id = 'pool'
-    se3_to_pose_msg(pose_to_se3(lirmm.home), est.pose.pose)
+    ref, est = home_inputs(lirmm)
 
     def feed():
         pub_ref.publish(ref)
@@ -136,12 +142,7 @@ def test_estimates_stamped_in_the_past_hold_safely_then_recover(processes, peer,
     n.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 200)
     pub_ref = n.create_publisher(TrajectorySetpoint, '/hct_rov/reference', 10)
     pub_pose = n.create_publisher(PoseWithCovarianceStamped, '/hct_rov/estimated_pose', 10)
-    ref = TrajectorySetpoint()
-    ref.header.frame_id = 'pool'
-    se3_to_pose_msg(pose_to_se3(lirmm.home), ref.pose)
-    est = PoseWithCovarianceStamped()
-    est.header.frame_id = 'pool'
-    se3_to_pose_msg(pose_to_se3(lirmm.home), est.pose.pose)
+    ref, est = home_inputs(lirmm)
     offset = {'s': 0}
 
     def feed():
