@@ -114,9 +114,15 @@ def test_the_readme_fault_table_matches_what_the_suite_does(setup):
 
     text = (REPO / 'README.md').read_text()
     table = text[text.index('| fault | replay |'):].split('\n\n')[0].splitlines()[2:]
-    assert len(table) >= 7
+    assert len(table) >= 17
     for row in table:
         cells = [c.strip() for c in row.strip('|').split('|')]
+        if '--fault' not in cells[1]:
+            for ref in re.findall(r'`([\w/]+\.py)::(\w+)`', cells[1]):
+                source = (REPO / 'test' / ref[0]).read_text()
+                assert f'def {ref[1]}(' in source, (row, ref)
+            assert re.search(r'`[\w/]+\.py::\w+`', cells[1]), row
+            continue
         args = shlex.split(re.sub(r'`', '', cells[1]))
         fault = args[args.index('--fault') + 1]
         payload = float(args[args.index('--payload') + 1]) if '--payload' in args else 250.0
