@@ -133,7 +133,7 @@ def test_allocator_node_refuses_a_bad_config(processes, tmp_path):
 def test_estimates_stamped_in_the_past_hold_safely_then_recover(processes, peer, lirmm):
     """The estimator's stamps jump 10 s back and stay there (a restarted clock): the allocator
     drops them and says so, holds safely when the last good one goes stale, then follows the
-    new timeline once it has been refused for input_timeout."""
+    new timeline once it has been refused for twice input_timeout."""
     node = processes.node('hct_rov_control.nodes.allocator_node', '-r', '__ns:=/hct_rov',
                           '-p', 'input_timeout:=0.3')
     n = peer.node
@@ -156,9 +156,11 @@ def test_estimates_stamped_in_the_past_hold_safely_then_recover(processes, peer,
     ok = lambda: allocations and allocations[-1].status == AllocationResult.STATUS_OK  # noqa: E731
     assert peer.spin_until(ok, timeout=30), node.stderr
     offset['s'] = 10
-    assert peer.spin_until(lambda: allocations[-1].status == AllocationResult.STATUS_SAFE_HOLD,
-                           timeout=5)
-    assert 'estimated_pose is stale' in allocations[-1].status_text
+    seen = len(allocations)
+    holds = lambda: [a for a in allocations[seen:]  # noqa: E731
+                     if a.status == AllocationResult.STATUS_SAFE_HOLD]
+    assert peer.spin_until(holds, timeout=5)
+    assert 'estimated_pose is stale' in holds()[0].status_text
     assert any('estimated_pose: stamp went back' in s.message for d in diagnostics
                for s in d.status)
     assert peer.spin_until(ok, timeout=5)  # the new timeline, accepted

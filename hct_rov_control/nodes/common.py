@@ -214,8 +214,9 @@ class StampGuard:
     """Drops messages stamped before the last accepted one of their topic.
 
     A stray old sample (a replayed bag, a confused driver) must not pass for news. When such
-    samples keep coming for `timeout` [s] of node time, the sender has restarted its clock:
-    its new timeline is accepted from then on.
+    samples keep coming for twice `timeout` [s] of node time, the sender has restarted its
+    clock: its new timeline is accepted from then on. Twice, so that a node whose inputs time
+    out after `timeout` has held safely before it follows the new clock.
     """
 
     def __init__(self, timeout: float) -> None:
@@ -231,7 +232,7 @@ class StampGuard:
         stamp = header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
         last = self._last.get(topic)
         if last is None or stamp >= last or \
-                now_ns - self._refused_since.setdefault(topic, now_ns) > self.timeout * 1e9:
+                now_ns - self._refused_since.setdefault(topic, now_ns) > 2.0 * self.timeout * 1e9:
             self._last[topic] = stamp
             self._refused_since.pop(topic, None)
             return ''
