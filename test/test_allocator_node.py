@@ -90,10 +90,16 @@ def test_allocator_node_rejects_bad_parameters_and_keeps_running(processes, peer
     assert peer.spin_until(client.service_is_ready, timeout=30), node.stderr
 
     def set_param(name, value: ParameterValue):
-        future = client.call_async(SetParameters.Request(
-            parameters=[ParameterMsg(name=name, value=value)]))
-        assert peer.spin_until(future.done, timeout=10)
-        return future.result().results[0]
+        # A first request can be lost while the service's reply path is still being matched
+        # (service_is_ready only says the request path is): setting a parameter is idempotent,
+        # so ask again.
+        for _ in range(3):
+            future = client.call_async(SetParameters.Request(
+                parameters=[ParameterMsg(name=name, value=value)]))
+            if peer.spin_until(future.done, timeout=5):
+                return future.result().results[0]
+            client.remove_pending_request(future)
+        raise AssertionError(f'set_parameters {name}: no answer in 3 tries')
 
     bad = set_param('mode', ParameterValue(type=ParameterType.PARAMETER_STRING,
                                            string_value='submarine'))
