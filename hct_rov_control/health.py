@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from hct_rov_control.exceptions import ModelError
-from hct_rov_control.model import HctRovModel
+from hct_rov_control.model import HctRovModel, positive_parameter
 
 FloatArray = np.ndarray
 
@@ -38,12 +38,7 @@ class HealthSettings:
         d = HealthSettings()
         out = {}
         for name in d.__dataclass_fields__:
-            key = f'health.{name}'
-            value = params.get(key, getattr(d, name))
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                    not math.isfinite(value) or value <= 0:
-                raise ModelError(key, value, 'expected a finite number > 0')
-            out[name] = float(value)
+            out[name] = positive_parameter(params, f'health.{name}', getattr(d, name))
         if out['cable_loss_fraction'] >= 1.0:
             raise ModelError('health.cable_loss_fraction', out['cable_loss_fraction'],
                              'expected a fraction in (0, 1)')

@@ -90,7 +90,6 @@ class Launcher:
         self.out = out
         self.procs: dict[str, subprocess.Popen] = {}
         self.restarts = {s.executable: 0 for s in self.specs}
-        self._gave_up: set[str] = set()
         self.finished: set[str] = set()   #: nodes that exited with 0
         self.failed: dict[str, int] = {}  #: nodes past their respawn limit: exit code
         self.stop_on_failure = stop_on_failure
@@ -136,10 +135,9 @@ class Launcher:
         for spec in self.specs:
             name = spec.executable
             code = self.procs[name].poll()
-            if code is None or self._stopping or name in self._gave_up:
+            if code is None or self._stopping or name in self.finished or name in self.failed:
                 continue
             if code == 0:
-                self._gave_up.add(name)
                 self.finished.add(name)
                 if name in SHUTDOWN_ON_EXIT:
                     self.say('launcher', f'{name} finished: stopping the launch')
@@ -152,7 +150,6 @@ class Launcher:
                                      f'({self.restarts[name]}/{self.respawn_limit})')
                 self._start(spec)
             else:
-                self._gave_up.add(name)
                 self.failed[name] = code
                 self.say('launcher', f'{name} exited with {code}; respawn limit '
                                      f'{self.respawn_limit} reached, not restarting')

@@ -221,6 +221,21 @@ def load_model(path: str | Path | None = None) -> HctRovModel:
 # Validation
 
 
+def positive_parameter(params: Mapping[str, Any], name: str, default: float,
+                       allow_zero: bool = False) -> float:
+    """An optional setting `name` (`default` when absent) that must be a finite number > 0
+    (>= 0 with `allow_zero`).
+
+    Raises:
+        ModelError: naming the parameter and the value.
+    """
+    value = params.get(name, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or value < 0 or (value == 0 and not allow_zero):
+        raise ModelError(name, value, 'expected a finite number ' + ('>= 0' if allow_zero else '> 0'))
+    return float(value)
+
+
 def _number(params: Mapping[str, Any], name: str, *, positive: bool = False,
             nonnegative: bool = False) -> float:
     value = _get(params, name)

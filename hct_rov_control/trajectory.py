@@ -24,7 +24,7 @@ import yaml
 
 from hct_rov_control.exceptions import GoalRejected, ModelError
 from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
-from hct_rov_control.model import HctRovModel
+from hct_rov_control.model import HctRovModel, positive_parameter
 
 FloatArray = np.ndarray
 
@@ -51,13 +51,6 @@ class Limits:
         """`trajectory.*` and `workspace.*` parameters; defaults above."""
         d = Limits()
 
-        def positive(name: str, default: float) -> float:
-            value = params.get(name, default)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                    not math.isfinite(value) or value <= 0:
-                raise ModelError(name, value, 'expected a finite number > 0')
-            return float(value)
-
         def point(name: str, default: FloatArray) -> FloatArray:
             value = params.get(name, default)
             arr = np.asarray(value, dtype=float) if isinstance(value, (list, tuple, np.ndarray)) \
@@ -71,15 +64,15 @@ class Limits:
         if np.any(lo >= hi):
             raise ModelError('workspace.min', lo.tolist(), f'must be below workspace.max {hi.tolist()}')
         return Limits(
-            max_linear_velocity=positive('trajectory.max_linear_velocity', d.max_linear_velocity),
-            max_angular_velocity=positive('trajectory.max_angular_velocity', d.max_angular_velocity),
-            max_linear_acceleration=positive('trajectory.max_linear_acceleration',
+            max_linear_velocity=positive_parameter(params, 'trajectory.max_linear_velocity', d.max_linear_velocity),
+            max_angular_velocity=positive_parameter(params, 'trajectory.max_angular_velocity', d.max_angular_velocity),
+            max_linear_acceleration=positive_parameter(params, 'trajectory.max_linear_acceleration',
                                              d.max_linear_acceleration),
-            max_angular_acceleration=positive('trajectory.max_angular_acceleration',
+            max_angular_acceleration=positive_parameter(params, 'trajectory.max_angular_acceleration',
                                               d.max_angular_acceleration),
-            min_duration=positive('trajectory.min_duration', d.min_duration),
+            min_duration=positive_parameter(params, 'trajectory.min_duration', d.min_duration),
             workspace_min=lo, workspace_max=hi,
-            max_roll_pitch=positive('workspace.max_roll_pitch', d.max_roll_pitch))
+            max_roll_pitch=positive_parameter(params, 'workspace.max_roll_pitch', d.max_roll_pitch))
 
 
 def quintic(tau: float) -> tuple[float, float, float]:

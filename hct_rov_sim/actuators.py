@@ -14,20 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from hct_rov_control.exceptions import ModelError
-from hct_rov_control.model import HctRovModel
+from hct_rov_control.model import HctRovModel, positive_parameter
 
 FloatArray = np.ndarray
 
 MODE_TENSION, MODE_LENGTH, MODE_HOLD, MODE_SLACK = 0, 1, 2, 3  # as hct_rov_msgs/WinchCommand
-
-
-def _positive(params: Mapping[str, Any], name: str, default: float, allow_zero: bool = False) -> float:
-    value = params.get(name, default)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-            or value < 0 or (value == 0 and not allow_zero):
-        raise ModelError(name, value, 'expected a finite number ' + ('>= 0' if allow_zero else '> 0'))
-    return float(value)
 
 
 @dataclass(frozen=True)
@@ -37,8 +28,8 @@ class ThrusterSettings:
 
     @staticmethod
     def from_parameters(params: Mapping[str, Any]) -> 'ThrusterSettings':
-        return ThrusterSettings(_positive(params, 'sim.thruster_time_constant', 0.05),
-                                _positive(params, 'sim.thruster_deadband', 0.5, allow_zero=True))
+        return ThrusterSettings(positive_parameter(params, 'sim.thruster_time_constant', 0.05),
+                                positive_parameter(params, 'sim.thruster_deadband', 0.5, allow_zero=True))
 
 
 class Thrusters:
@@ -81,12 +72,12 @@ class WinchSettings:
     def from_parameters(params: Mapping[str, Any]) -> 'WinchSettings':
         d = WinchSettings()
         return WinchSettings(
-            _positive(params, 'sim.cable_axial_stiffness', d.axial_stiffness),
-            _positive(params, 'sim.cable_damping_ratio', d.damping_ratio, allow_zero=True),
-            _positive(params, 'sim.winch_bandwidth', d.bandwidth),
-            _positive(params, 'sim.winch_max_speed', d.max_speed),
-            _positive(params, 'sim.winch_max_acceleration', d.max_acceleration),
-            _positive(params, 'sim.winch_slack_margin', d.slack_margin))
+            positive_parameter(params, 'sim.cable_axial_stiffness', d.axial_stiffness),
+            positive_parameter(params, 'sim.cable_damping_ratio', d.damping_ratio, allow_zero=True),
+            positive_parameter(params, 'sim.winch_bandwidth', d.bandwidth),
+            positive_parameter(params, 'sim.winch_max_speed', d.max_speed),
+            positive_parameter(params, 'sim.winch_max_acceleration', d.max_acceleration),
+            positive_parameter(params, 'sim.winch_slack_margin', d.slack_margin))
 
 
 class Winches:

@@ -1,8 +1,9 @@
 """The in-process closed loop: planner, control law, allocator and plant, without ROS.
 
 Deterministic (seeded sensors, fixed steps) and much faster than real time. The control loop
-runs at `control_rate` on the true state; the forward-kinetostatics estimator joins it when it
-lands (issue 6). Returns the time series of everything and the scenario summary.
+runs at `control_rate` on the true state or on the forward-kinetostatics estimate, with
+injected faults and the actuator monitor. Returns the time series of everything and the
+scenario summary.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from hct_rov_control.estimation import (Estimator, EstimatorSettings, EstimateSt
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.health import ActuatorMonitor, HealthSettings
 from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
-from hct_rov_control.model import HctRovModel
+from hct_rov_control.model import HctRovModel, positive_parameter
 from hct_rov_control.trajectory import Limits, Plan, Setpoint, load_mission
 from hct_rov_sim.actuators import MODE_SLACK, MODE_TENSION
 from hct_rov_sim.faults import Fault
@@ -50,11 +51,7 @@ class ScenarioSettings:
         out = {}
         for name, key in (('dt', 'sim.dt'), ('control_rate', 'sim.control_rate'),
                           ('settle_time', 'sim.settle_time'), ('tolerance', 'mission.tolerance')):
-            value = params.get(key, getattr(d, name))
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                    not math.isfinite(value) or value <= 0:
-                raise ModelError(key, value, 'expected a finite number > 0')
-            out[name] = float(value)
+            out[name] = positive_parameter(params, key, getattr(d, name))
         return ScenarioSettings(**out)
 
 
@@ -131,14 +128,12 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
     est_twist = np.zeros(6)
     last_oMb = start.oMb
     est_errors: list[float] = []
-    last_thrusts = np.zeros(model.p)
     alpha = 1.0 - math.exp(-2 * math.pi * 5.0 / settings.control_rate)  # 5 Hz twist filter
 
     monitor = ActuatorMonitor(model, HealthSettings.from_parameters(params))
     pending = sorted(faults, key=lambda f: f.t)
     fault_log: list[dict[str, Any]] = []
     response: list[dict[str, Any]] = []
-    safe_hold_at: float | None = None
     stop: Setpoint | None = None  #: the pose held once the mission is abandoned
     short_since: float | None = None
     last_cmd = (first.tensions, np.zeros(model.p))
@@ -174,7 +169,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
         else:
             imu_ok = use_imu and bool(np.all(np.isfinite(z.imu_rotation)))
             est = fk.estimate(Measurement(
-                lengths=z.encoders, tensions=z.load_cells, thrusts=last_thrusts,
+                lengths=z.encoders, tensions=z.load_cells, thrusts=last_cmd[1],
                 payload_kg=plant.payload.mass_in_water,
                 imu_rotation=z.imu_rotation if imu_ok else None,
                 depth=z.depth if use_imu else None))
@@ -191,13 +186,11 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
         error = TrackingError(np.concatenate([ref.oMb.translation - plant.oMb.translation,
                                               np.zeros(3)]), np.zeros(6))  # truth, for scoring
         result = allocator.solve(se3_to_pose(oMb), wrench)
-        last_thrusts = result.thrusts
         last_cmd = (result.tensions, result.thrusts)
         short = monitor.failed and result.status is Status.INFEASIBLE_BEST_EFFORT
         short_since = (short_since if short_since is not None else t) if short else None
-        if safe_hold_at is None and short_since is not None and \
+        if stop is None and short_since is not None and \
                 t - short_since >= monitor.settings.abort_time - 1e-9:
-            safe_hold_at = t
             stop = Setpoint(t, se3_to_pose(oMb), np.zeros(6), np.zeros(6), ref.segment, 1.0, True)
             response.append({'t': round(t, 6), 'action': 'mission abandoned: hold the pose of '
                              'that instant with what is left, every actuator inside its limits',
@@ -227,7 +220,8 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
             raise ModelError('sim.dt', settings.dt, f'the simulation diverged at t = {t:.3f} s')
     summary = summarize(model, plan, mode, payload_kg, columns, rows, settings, violations,
                        worst_missing, first_infeasible, plant.t, time.perf_counter() - wall0)
-    record_faults(summary, fault_log, response, monitor.failed, safe_hold_at)
+    record_faults(summary, fault_log, response, monitor.failed,
+                  None if stop is None else stop.t)
     summary['estimator'] = estimator if fk is None else \
         f'kinetostatic ({"with" if use_imu else "without"} IMU and depth)'
     if est_errors:
