@@ -180,17 +180,21 @@ class Launcher:
     def run(self, duration: float | None = None) -> int:
         """Start, supervise until Ctrl-C, SIGTERM, `duration` [s] or the end of the simulation,
         then stop everything."""
-        def terminate(_signum, _frame):
-            raise KeyboardInterrupt
-        previous = signal.signal(signal.SIGTERM, terminate)
-        self.start()
+        # Ctrl-C and SIGTERM set a flag the loop reads, rather than raising wherever the main
+        # thread happens to be (half-way through starting a node, say).
+        interrupted = threading.Event()
+        previous = {sig: signal.signal(sig, lambda _s, _f: interrupted.set())
+                    for sig in (signal.SIGINT, signal.SIGTERM)}
         end = None if duration is None else time.monotonic() + duration
         try:
-            while (end is None or time.monotonic() < end) and self.supervise_once():
-                time.sleep(0.2)
-        except KeyboardInterrupt:
-            self.say('launcher', 'stopping')
+            self.start()
+            while not interrupted.is_set() and (end is None or time.monotonic() < end) and \
+                    self.supervise_once():
+                interrupted.wait(0.2)
+            if interrupted.is_set():
+                self.say('launcher', 'stopping')
         finally:
             self.stop()
-            signal.signal(signal.SIGTERM, previous)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
         return 0
