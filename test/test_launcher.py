@@ -8,6 +8,7 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
@@ -36,14 +37,10 @@ def test_launch_runs_the_graph_respawns_and_stops_cleanly(processes, peer):
                                 stderr=subprocess.STDOUT, text=True)
     processes.started.append(launcher)
     lines: list[str] = []
-    os.set_blocking(launcher.stdout.fileno(), False)
-
-    def read():
-        while True:
-            line = launcher.stdout.readline()
-            if not line:
-                return
-            lines.append(line)
+    # A thread with blocking reads hands over whole lines only; a non-blocking readline can
+    # return half a line, which then matches nothing (a flaky CI failure).
+    reader = threading.Thread(target=lambda: lines.extend(launcher.stdout), daemon=True)
+    reader.start()
 
     def pids():
         found = {}
@@ -54,7 +51,7 @@ def test_launch_runs_the_graph_respawns_and_stops_cleanly(processes, peer):
         return found
 
     ok = lambda: any(a.status == AllocationResult.STATUS_OK for a in allocations)  # noqa: E731
-    assert peer.spin_until(lambda: (read(), ok() and len(poses) > 10)[1], timeout=60), \
+    assert peer.spin_until(lambda: ok() and len(poses) > 10, timeout=60), \
         ''.join(lines[-30:])
     first = pids()
     assert set(first) == {n.executable for n in NODES}
@@ -62,22 +59,22 @@ def test_launch_runs_the_graph_respawns_and_stops_cleanly(processes, peer):
 
     before_kill = len(lines)
     os.kill(first['allocator_node'][0], signal.SIGKILL)
-    assert peer.spin_until(lambda: (read(), len(pids().get('allocator_node', [])) == 2)[1],
+    assert peer.spin_until(lambda: len(pids().get('allocator_node', [])) == 2,
                            timeout=30), ''.join(lines[-30:])
     assert any('allocator_node exited with -9; respawning (1/3)' in line for line in lines)
     # Meanwhile the hardware held safely: no command for 0.5 s, thrusters off, winches braked.
-    assert peer.spin_until(lambda: (read(), any(
+    assert peer.spin_until(lambda: any(
         line.startswith('[mock_hardware_node]') and 'holding: ' in line and 'older than' in line
-        for line in lines[before_kill:]))[1], timeout=30), ''.join(lines[-30:])
+        for line in lines[before_kill:]), timeout=30), \
+        ''.join(line for line in lines[before_kill:] if not line.startswith('[estimator_node]'))
     allocations.clear()
-    assert peer.spin_until(lambda: (read(), ok())[1], timeout=30)
+    assert peer.spin_until(lambda: ok(), timeout=30)
 
     launcher.send_signal(signal.SIGINT)
     deadline = time.monotonic() + 30
     while launcher.poll() is None and time.monotonic() < deadline:
-        read()  # keep draining: a full pipe would block the launcher's own output
-        time.sleep(0.05)
-    read()
+        time.sleep(0.05)  # the reader thread keeps draining the pipe meanwhile
+    reader.join(timeout=5)
     assert launcher.returncode == 0
     assert any('all nodes stopped' in line for line in lines)
     time.sleep(0.5)
