@@ -100,6 +100,10 @@
       # critically damped at 3 rad/s.  # assumed
       kp: [9.0, 9.0, 9.0, 9.0, 9.0, 9.0]     # [1/s^2]
       kd: [6.0, 6.0, 6.0, 6.0, 6.0, 6.0]     # [1/s]
+      # The P term acts on at most this error: far from the reference (a restart mid-move)
+      # the vehicle closes the gap at a bounded pull.  # assumed
+      max_position_error: 0.1                # [m]
+      max_angle_error: 0.2                   # [rad]
 
     allocation:
       cable_weight: 1.0        # H diagonal per cable

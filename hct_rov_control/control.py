@@ -1,10 +1,13 @@
 """The control law: model feedforward plus PD on the pose error taken on SE(3).
 
-    a_cmd = a_ref + Kd (v_ref - v) + Kp e,   e = [p_ref - p ; log3(R_ref R')]
-    tau_a = required_wrench(a_cmd)           (hct_rov_control.dynamics)
+    a_cmd = a_ref + Kd (v_ref - v) + Kp sat(e),   e = [p_ref - p ; log3(R_ref R')]
+    tau_a = required_wrench(a_cmd)                (hct_rov_control.dynamics)
 
 All vectors are world axes. The gains act on accelerations, so they are natural frequencies
-squared and damping rates [1/s^2, 1/s] independent of the vehicle's mass.
+squared and damping rates [1/s^2, 1/s] independent of the vehicle's mass. sat() caps the
+position error's norm at `max_position_error` and the rotation vector's at `max_angle_error`:
+a vehicle far from its reference (an allocator restarted mid-move, a released hold) closes the
+gap at a bounded pull instead of a kick that outruns the winches and slackens the cables.
 """
 
 from __future__ import annotations
@@ -18,17 +21,20 @@ import pinocchio as pin
 
 from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody, required_wrench
 from hct_rov_control.exceptions import ModelError
-from hct_rov_control.model import HctRovModel
+from hct_rov_control.model import HctRovModel, positive_parameter
 
 FloatArray = np.ndarray
 
 
 @dataclass(frozen=True)
 class Gains:
-    """PD gains per world axis [x, y, z, rx, ry, rz]: kp [1/s^2], kd [1/s]."""
+    """PD gains per world axis [x, y, z, rx, ry, rz]: kp [1/s^2], kd [1/s]; the errors the
+    P term acts on are capped at max_position_error [m] and max_angle_error [rad]."""
 
     kp: FloatArray
     kd: FloatArray
+    max_position_error: float = 0.1
+    max_angle_error: float = 0.2
 
     @staticmethod
     def from_parameters(params: Mapping[str, Any]) -> 'Gains':
@@ -42,7 +48,12 @@ class Gains:
             if arr.size != 6 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
                 raise ModelError(name, value, 'expected a scalar or 6 finite gains >= 0')
             return arr
-        return Gains(kp=six('control.kp', 9.0), kd=six('control.kd', 6.0))
+        d = Gains(np.zeros(6), np.zeros(6))
+        return Gains(kp=six('control.kp', 9.0), kd=six('control.kd', 6.0),
+                     max_position_error=positive_parameter(
+                         params, 'control.max_position_error', d.max_position_error),
+                     max_angle_error=positive_parameter(
+                         params, 'control.max_angle_error', d.max_angle_error))
 
 
 @dataclass(frozen=True)
@@ -90,5 +101,14 @@ class ControlLaw:
         """tau_a (6,) [N, N m] and the tracking error at this instant."""
         e = pose_error(oMref, oMb)
         de = np.asarray(ref_twist, dtype=float) - np.asarray(twist, dtype=float)
-        a_cmd = np.asarray(ref_accel, dtype=float) + self.gains.kd * de + self.gains.kp * e
+        g = self.gains
+        pulled = np.concatenate([_capped(e[:3], g.max_position_error),
+                                 _capped(e[3:], g.max_angle_error)])
+        a_cmd = np.asarray(ref_accel, dtype=float) + g.kd * de + g.kp * pulled
         return required_wrench(self.body, oMb, twist, a_cmd), TrackingError(e, de)
+
+
+def _capped(v: FloatArray, limit: float) -> FloatArray:
+    """v scaled down to norm `limit` when longer (direction kept)."""
+    norm = float(np.linalg.norm(v))
+    return v if norm <= limit else v * (limit / norm)

@@ -95,6 +95,10 @@ class Measurement:
         imu_rotation: the same as a rotation matrix, or None (takes precedence).
         depth: height of the body origin [m], or None.
         twist, accel: world-axes velocity and acceleration for the inertial term (default 0).
+        released: cables commanded slack (winch MODE_SLACK: left out of the allocation, or rov
+            mode) (m,) bool, or None. Such a drum free-spools or the cable is gone: its length
+            and tension say nothing about the pose, so both are left out and its tension is 0,
+            whatever the load cell's noise reads.
     """
 
     lengths: FloatArray
@@ -106,6 +110,7 @@ class Measurement:
     depth: float | None = None
     twist: FloatArray | None = None
     accel: FloatArray | None = None
+    released: Sequence[bool] | None = None
 
 
 @dataclass(frozen=True)
@@ -143,8 +148,9 @@ class _Problem:
     t_meas: FloatArray
     f_cmd: FloatArray
     taut: np.ndarray
+    released: np.ndarray        #: commanded slack: no length residual, tension held at 0
     excluded: tuple[str, ...]
-    length_ok: np.ndarray       #: the encoder reads a usable length
+    length_ok: np.ndarray       #: the encoder reads a usable length of a cable not released
     tension_w: FloatArray       #: 1 where the load cell reads a usable tension, else 0
     missing: tuple[str, ...]
     R_imu: FloatArray | None
@@ -191,6 +197,8 @@ class Estimator:
             # thrust priors come from our own commands, so a bad one is a caller's bug.
             if name == 'thrusts' and not np.all(np.isfinite(arr)):
                 raise ModelError(name, arr.tolist(), 'must be finite')
+        if z.released is not None and np.shape(z.released) != (m,):
+            raise ModelError('released', list(np.ravel(z.released)), f'expected {m} flags')
         if not (math.isfinite(z.payload_kg) and z.payload_kg >= 0):
             raise ModelError('payload', z.payload_kg, 'expected a mass in water >= 0 [kg]')
         if z.imu_rpy is not None and (np.shape(z.imu_rpy) != (3,) or
@@ -211,10 +219,14 @@ class Estimator:
         missing = tuple([f'encoder:{n}' for n, ok in zip(model.cables.names, length_ok) if not ok]
                         + [f'load_cell:{n}' for n, ok in zip(model.cables.names, tension_ok)
                            if not ok])
-        t_meas = np.where(tension_ok, t_raw, 0.0)
+        released = np.zeros(model.m, dtype=bool) if z.released is None else \
+            np.asarray(z.released, dtype=bool)
+        # A released cable reads load-cell noise around 0 N, often above `slack_tension`:
+        # taken as taut, its paid-out drum would drag the estimate by decimetres.
+        t_meas = np.where(tension_ok & ~released, t_raw, 0.0)
         # Without its load cell a cable counts as taut when its length is read: the
         # equilibrium and the bounds then decide its tension.
-        taut = np.where(tension_ok, t_meas >= s.slack_tension, True)
+        taut = np.where(tension_ok, t_meas >= s.slack_tension, True) & ~released
         R_imu = z.imu_rotation if z.imu_rotation is not None else (
             pin.rpy.rpyToMatrix(np.asarray(z.imu_rpy, dtype=float)) if z.imu_rpy is not None
             else None)
@@ -233,15 +245,16 @@ class Estimator:
             static = np.array([0.0, 0.0, vertical, *(_Z_SKEW @ (self.oMb.rotation @ lever_sum))])
             inertial = required_wrench(body, self.oMb, twist, accel) - static
         prior = np.zeros((m + p, 6 + m + p))
-        prior[:m, 6:6 + m] = np.diag(tension_ok.astype(float)) / s.load_cell_sigma
+        tension_w = (tension_ok | released).astype(float)
+        prior[:m, 6:6 + m] = np.diag(tension_w) / s.load_cell_sigma
         prior[m:, 6 + m:] = np.eye(p) / s.thrust_sigma
         depth_row = np.zeros((1, 6 + m + p))
         depth_row[0, 2] = 1.0 / s.depth_sigma
         return _Problem(
             L=np.where(length_ok, L_raw, 1.0), t_meas=t_meas,
-            f_cmd=np.asarray(z.thrusts, dtype=float), taut=taut,
+            f_cmd=np.asarray(z.thrusts, dtype=float), taut=taut, released=released,
             excluded=tuple(n for n, k in zip(model.cables.names, taut) if not k),
-            length_ok=length_ok, tension_w=tension_ok.astype(float), missing=missing,
+            length_ok=length_ok & ~released, tension_w=tension_w, missing=missing,
             R_imu=R_imu, depth=z.depth,
             stretch=0.0 if math.isinf(s.axial_stiffness) else 1.0 / s.axial_stiffness,
             # Static forces act along z at body points: their moment is z x (R v).
@@ -288,7 +301,7 @@ class Estimator:
         s, model = self.s, self.model
         m = model.m
         lo = np.r_[np.zeros(m), model.thrusters.force_min]
-        hi = np.r_[model.cables.tension_max, model.thrusters.force_max]
+        hi = np.r_[np.where(q.released, 0.0, model.cables.tension_max), model.thrusters.force_max]
         oMb = self.oMb.copy()
         x = np.clip(np.r_[q.t_meas, q.f_cmd], lo, hi)
         r, J = self.residuals(q, oMb, x)

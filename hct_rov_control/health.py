@@ -10,6 +10,7 @@ force under a command. No rclpy here: allocator_node and the in-process loop sha
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -32,6 +33,8 @@ class HealthSettings:
     thrust_settle_time: float = 0.1    #: extra wait before a thruster is judged [s]
     thruster_time_constant: float = 0.05  #: spin-up lag the reported force follows [s]
     abort_time: float = 0.5            #: degraded and short of the wrench this long: safe hold [s]
+    arming_time: float = 1.0           #: after a safe hold, no judging for this long [s]
+    telemetry_latency: float = 0.1     #: a measurement may reflect any command this old [s]
 
     @staticmethod
     def from_parameters(params: Mapping[str, Any]) -> 'HealthSettings':
@@ -66,6 +69,10 @@ class ActuatorMonitor:
         # a fast-changing command is not mistaken for a failure.
         self._expected = np.zeros(model.p)
         self._last_t: float | None = None
+        # The recent [tension command; expected thrust] with their times: over a busy network
+        # a measurement answers a command up to `telemetry_latency` old, not the latest one.
+        self._recent: deque[tuple[float, FloatArray]] = deque()
+        self._judge_from = -math.inf  # no judging before this time [s] (see `hold`)
         self.failures: dict[str, ActuatorFailure] = {}
 
     @property
@@ -76,7 +83,21 @@ class ActuatorMonitor:
         self._since[:] = np.nan
         self._expected[:] = 0.0
         self._last_t = None
+        self._recent.clear()
+        self._judge_from = -math.inf
         self.failures.clear()
+
+    def hold(self, t: float) -> None:
+        """The actuators are in the safe hold at time t [s] (no commands, or the allocator just
+        started): judge nothing until `arming_time` after the last such call.
+
+        Out of a hold the cables are slack where the (buoyant) vehicle drifted and the
+        thrusters spin up from rest: for a few tenths of a second a healthy cable reads 0 N
+        under its command, which the check would take for a broken one (measured: two cables
+        declared failed after an allocator respawn mid-move).
+        """
+        self._since[:] = np.nan
+        self._judge_from = t + self.settings.arming_time
 
     def update(self, t: float, tension_cmd: FloatArray, tension: FloatArray,
                thrust_cmd: FloatArray, thrust: FloatArray | None) -> list[ActuatorFailure]:
@@ -87,20 +108,31 @@ class ActuatorMonitor:
         s = self.settings
         m = self.model.m
         tc, tm = np.asarray(tension_cmd, dtype=float), np.asarray(tension, dtype=float)
+        fc = np.asarray(thrust_cmd, dtype=float)
+        dt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
+        self._last_t = t
+        self._expected += (fc - self._expected) * (1.0 - math.exp(-dt / s.thruster_time_constant))
+        self._recent.append((t, np.r_[tc, self._expected]))
+        while t - self._recent[0][0] > s.telemetry_latency + 1e-9:
+            self._recent.popleft()
+        recent = np.array([v for _, v in self._recent])
+        low, high = recent.min(axis=0), recent.max(axis=0)
         with np.errstate(invalid='ignore'):
             bad = np.zeros(m + self.model.p, dtype=bool)
-            bad[:m] = (tc >= s.cable_min_command) & (tm < s.cable_loss_fraction * tc)
-            fc = np.asarray(thrust_cmd, dtype=float)
-            dt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
-            self._last_t = t
-            self._expected += (fc - self._expected) * (1.0 - math.exp(-dt / s.thruster_time_constant))
+            # Lost: under a fraction of every recent command, each of them one worth judging.
+            bad[:m] = (low[:m] >= s.cable_min_command) & (tm < s.cable_loss_fraction * low[:m])
             if thrust is not None:
-                fm, fe = np.asarray(thrust, dtype=float), self._expected
-                bad[m:] = np.abs(fm - fe) > s.thrust_tolerance + s.thrust_tolerance_fraction * np.abs(fe)
+                # Failed: outside the band the recent expected forces span, plus the tolerance.
+                fm = np.asarray(thrust, dtype=float)
+                lo, hi = low[m:], high[m:]
+                bad[m:] = (fm < lo - s.thrust_tolerance - s.thrust_tolerance_fraction * np.abs(lo)) | \
+                    (fm > hi + s.thrust_tolerance + s.thrust_tolerance_fraction * np.abs(hi))
         finite = np.r_[np.isfinite(tm), np.isfinite(thrust) if thrust is not None
                        else np.ones(self.model.p, dtype=bool)]
         self._since = np.where(bad & finite, np.where(np.isnan(self._since), t, self._since),
                                np.where(finite, np.nan, self._since))
+        if t < self._judge_from - 1e-9:
+            self._since[:] = np.nan
         new = []
         for k, start in enumerate(self._since):
             name = self.names[k]
@@ -119,3 +151,10 @@ class ActuatorMonitor:
                 self.failures[name] = failure
                 new.append(failure)
         return new
+
+
+def abandon_reason(failed: list[str], wrench_error: FloatArray, abort_time: float) -> str:
+    """Why a degraded mission is abandoned, in the words the loop, the node and the bag share:
+    the failed actuators and the largest wrench error component [N, N m] after abort_time [s]."""
+    return (f'with {", ".join(failed)} out the actuators miss up to '
+            f'{float(np.max(np.abs(wrench_error))):.0f} N of the wanted wrench for {abort_time:g} s')

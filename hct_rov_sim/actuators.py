@@ -103,6 +103,7 @@ class Winches:
         self.tension_cmd = np.zeros(model.m)
         self.tension = np.zeros(model.m)
         self.broken = np.zeros(model.m, dtype=bool)
+        self.slipped = np.zeros(model.m, dtype=bool)  #: drum free-spools whatever the command
         self._geometric_rate = np.zeros(model.m)
         self._last_geometric: FloatArray | None = None
         self._masks = None
@@ -125,12 +126,18 @@ class Winches:
     def _mode_masks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         # Modes change at the command rate, the reels step at the plant rate: cache the masks.
         if self._masks is None:
-            m = self.mode
+            m = np.where(self.slipped, MODE_SLACK, self.mode)
             self._masks = (m == MODE_TENSION, m == MODE_LENGTH, m == MODE_SLACK, m == MODE_HOLD)
         return self._masks
 
     def break_cable(self, index: int) -> None:
         self.broken[index] = True
+
+    def slip(self, index: int) -> None:
+        """Winch `index` fails free (a sheared drum key, a released brake): from now on its drum
+        free-spools as in slack mode, so the intact cable goes slack and stays so."""
+        self.slipped[index] = True
+        self._masks = None
 
     def compute_tension(self, geometric: FloatArray, dt: float) -> FloatArray:
         """Tensions [N] for the given anchor-attachment distances [m]."""

@@ -46,8 +46,8 @@ class Stream:
 
 
 def read_streams(bag: Path, namespace: str, topics: list[str]) -> dict[str, Stream]:
-    """Decode `topics` (relative to `namespace`) from the bag, sorted by stamp."""
-    wanted = {f'{namespace.rstrip("/")}/{t}': t for t in topics}
+    """Decode `topics` (relative to `namespace`, or absolute) from the bag, sorted by stamp."""
+    wanted = {t if t.startswith('/') else f'{namespace.rstrip("/")}/{t}': t for t in topics}
     found: dict[str, list[tuple[float, Any]]] = {t: [] for t in topics}
     with AnyReader([Path(bag)], default_typestore=typestore()) as reader:
         connections = [c for c in reader.connections if c.topic in wanted]
@@ -84,6 +84,29 @@ def _ordered(names, values, wanted) -> list[float]:
     return [float(values[names.index(n)]) for n in wanted]
 
 
+#: Why, on allocator_node's /diagnostics: (prefix, suffix) around the reason; the prefix
+#: names the actuator ("cable2 failed: ") or the abandon ("mission abandoned: ").
+_FAILED = (' failed: ', '; left out of the allocation')
+_ABANDONED = ('mission abandoned: ', '; holding this pose')
+
+
+def _failure_reasons(diagnostics: Stream) -> dict[str, str]:
+    """Failed actuator (or "abandoned") -> the reason allocator_node gave first on
+    /diagnostics."""
+    reasons: dict[str, str] = {}
+    for array in diagnostics.msgs:
+        for status in array.status:
+            if not status.name.endswith('allocator_node'):
+                continue
+            text = status.message
+            if text.startswith(_ABANDONED[0]):
+                reasons.setdefault('abandoned', text[len(_ABANDONED[0]):].split(_ABANDONED[1])[0])
+            head, sep, rest = text.partition(_FAILED[0])
+            if sep and ' ' not in head:
+                reasons.setdefault(head, rest.split(_FAILED[1])[0])
+    return reasons
+
+
 REQUIRED = ('allocation', 'reference', 'ground_truth', 'ground_truth/actuators',
             'wrench_command')
 
@@ -97,7 +120,9 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str, payl
     `plan` is the mission as loaded (starting at 0). Raises BagError when a needed topic is
     missing or the mission never started.
     """
-    streams = read_streams(bag, namespace, [*REQUIRED, 'payload', 'estimated_pose'])
+    streams = read_streams(bag, namespace, [*REQUIRED, 'payload', 'estimated_pose',
+                                            '/diagnostics'])
+    reasons = _failure_reasons(streams['/diagnostics'])
     for topic in REQUIRED:
         if not streams[topic].msgs:
             raise BagError(f'{namespace}/{topic}: no messages in {bag}')
@@ -129,12 +154,13 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str, payl
             if name not in left_out:
                 left_out.append(name)
                 response.append({'t': round(float(t - t0), 6), 'action': f'{name} left out of '
-                                 'the allocation; the rest carry on', 'reason': a.status_text})
+                                 'the allocation; the rest carry on',
+                                 'reason': reasons.get(name, a.status_text)})
         if abandoned_at is None and a.status_text.startswith('abandoned'):
             abandoned_at = float(t - t0)
             response.append({'t': round(abandoned_at, 6), 'action': 'mission abandoned: hold '
                              'the pose of that instant with what is left, every actuator inside '
-                             'its limits', 'reason': a.status_text})
+                             'its limits', 'reason': reasons.get('abandoned', a.status_text)})
         r = ref.msgs[max(index['reference'][row], 0)]
         g = streams['ground_truth'].msgs[max(index['ground_truth'][row], 0)]
         act = streams['ground_truth/actuators'].msgs[max(index['ground_truth/actuators'][row], 0)]

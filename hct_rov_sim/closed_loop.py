@@ -25,7 +25,7 @@ from hct_rov_control.dynamics import Payload
 from hct_rov_control.estimation import (Estimator, EstimatorSettings, EstimateStatus,
                                         Measurement)
 from hct_rov_control.exceptions import ModelError
-from hct_rov_control.health import ActuatorMonitor, HealthSettings
+from hct_rov_control.health import ActuatorMonitor, HealthSettings, abandon_reason
 from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
 from hct_rov_control.model import HctRovModel, positive_parameter
 from hct_rov_control.trajectory import Limits, Plan, Setpoint, load_mission
@@ -137,6 +137,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
     stop: Setpoint | None = None  #: the pose held once the mission is abandoned
     short_since: float | None = None
     last_cmd = (first.tensions, np.zeros(model.p))
+    released = np.full(model.m, mode != 'hct')  #: cables commanded slack last step
 
     steps_per_tick = max(1, int(round(1.0 / (settings.control_rate * settings.dt))))
     end = plan.duration + settings.settle_time
@@ -172,7 +173,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
                 lengths=z.encoders, tensions=z.load_cells, thrusts=last_cmd[1],
                 payload_kg=plant.payload.mass_in_water,
                 imu_rotation=z.imu_rotation if imu_ok else None,
-                depth=z.depth if use_imu else None))
+                depth=z.depth if use_imu else None, released=released))
             # A diverged estimate is not used: the previous one stands in for it.
             oMb = pose_to_se3(est.pose) if est.status is not EstimateStatus.DIVERGED else last_oMb
             dt_c = steps_per_tick * settings.dt
@@ -194,9 +195,8 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
             stop = Setpoint(t, se3_to_pose(oMb), np.zeros(6), np.zeros(6), ref.segment, 1.0, True)
             response.append({'t': round(t, 6), 'action': 'mission abandoned: hold the pose of '
                              'that instant with what is left, every actuator inside its limits',
-                             'reason': f'with {", ".join(monitor.failed)} out the actuators '
-                             f'miss up to {np.max(np.abs(result.wrench_error)):.0f} N of the '
-                             f'wanted wrench for {monitor.settings.abort_time:g} s'})
+                             'reason': abandon_reason(monitor.failed, result.wrench_error,
+                                                      monitor.settings.abort_time)})
         if result.status is Status.INFEASIBLE_BEST_EFFORT:
             missing = float(np.max(np.abs(result.wrench_error)))
             worst_missing = max(worst_missing, missing)
@@ -209,6 +209,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
         else:
             modes = [MODE_SLACK] * model.m
         winches.set_command(modes, result.cable_lengths, result.tensions)
+        released = np.asarray(modes) == MODE_SLACK
         violations += limit_violations(model, result.tensions, result.thrusts)
         rows[tick] = np.concatenate([
             (t,), ref.pose, plant.pose, ref.twist, plant.twist_world, ref.accel, wrench, result.tensions,

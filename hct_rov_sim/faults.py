@@ -1,7 +1,8 @@
 """Fault injection: `KIND:INDEX@TIME_S`, replayable from the shell (no rclpy).
 
-KIND is thruster (stops: no force whatever the command), cable (breaks: no tension), encoder
-or load_cell (the channel reads NaN from then on), or imu (the IMU reads NaN). INDEX is 1-based
+KIND is thruster (stops: no force whatever the command), cable (breaks: no tension), slack
+(the winch's drum slips and free-spools: the cable is whole but slack, whatever the command),
+encoder or load_cell (the channel reads NaN from then on), or imu (the IMU reads NaN). INDEX is 1-based
 (the n-th cable or thruster of the model; imu takes 1). TIME_S is simulated time from the
 mission start [s].
 """
@@ -15,7 +16,7 @@ from dataclasses import dataclass
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.model import HctRovModel
 
-KINDS = ('thruster', 'cable', 'encoder', 'load_cell', 'imu')
+KINDS = ('thruster', 'cable', 'slack', 'encoder', 'load_cell', 'imu')
 _SPEC = re.compile(r'^(?P<kind>[a-z_]+):(?P<index>[0-9]+)@(?P<t>[^@]+)$')
 
 
@@ -56,7 +57,7 @@ class Fault:
         if self.kind == 'imu':
             return 'imu'
         cable = model.cables.names[self.index - 1]
-        return cable if self.kind == 'cable' else f'{self.kind}:{cable}'
+        return cable if self.kind in ('cable', 'slack') else f'{self.kind}:{cable}'
 
     def describe(self, model: HctRovModel) -> dict[str, object]:
         return {'kind': self.kind, 'index': self.index, 'target': self.target(model), 't': self.t}

@@ -80,12 +80,15 @@ class SimulatedHardware:
         self.winches.hold()
 
     def inject(self, fault) -> None:
-        """Apply a `hct_rov_sim.faults.Fault`: the actuator stops, or the sensor reads NaN."""
+        """Apply a `hct_rov_sim.faults.Fault`: the actuator stops or slips, or the sensor reads
+        NaN."""
         k = fault.index - 1
         if fault.kind == 'thruster':
             self.thrusters.fail(k)
         elif fault.kind == 'cable':
             self.winches.break_cable(k)
+        elif fault.kind == 'slack':
+            self.winches.slip(k)
         elif fault.kind == 'encoder':
             self.dead_encoders[k] = True
         elif fault.kind == 'load_cell':

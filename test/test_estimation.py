@@ -29,13 +29,16 @@ def random_pose(model):
     return pose
 
 
-def consistent(model, pose, kg=15.0, imu=True, depth=True):
+def consistent(model, pose, kg=15.0, imu=True, depth=True, disabled=()):
     """Noise-free measurements of a vehicle in equilibrium at `pose` (redrawn, in place, while
-    the actuators cannot hold that pose: such data would be inconsistent)."""
+    the actuators cannot hold that pose: such data would be inconsistent); the `disabled`
+    actuators carry nothing."""
+    allocator = Allocator(model)
+    allocator.set_disabled(disabled)
     while True:
         tau = required_wrench(RigidBody(model, Payload(kg)), pose_to_se3(pose), np.zeros(6),
                               np.zeros(6))
-        alloc = Allocator(model).solve(pose, tau)
+        alloc = allocator.solve(pose, tau)
         if alloc.status is not Status.INFEASIBLE_BEST_EFFORT:
             break
         pose[:] = random_pose(model)
@@ -102,6 +105,30 @@ def test_slack_cable_is_excluded_and_said(lirmm):
     est = Estimator(lirmm, initial_pose=truth).estimate(z)
     assert est.status is EstimateStatus.SLACK_CABLE_EXCLUDED
     assert est.excluded_cables == ('cable2',)
+
+
+def test_a_released_cable_is_left_out_whatever_its_load_cell_reads(lirmm):
+    """A cable the allocator commands slack (broken, or its winch slipping): the drum has paid
+    out 0.2 m beyond the gap and the load cell's noise reads 2.7 N, over `slack_tension`.
+    Taken as taut it drags the estimate; released, three cables and the IMU give the pose."""
+    truth = lirmm.home + np.array([0.05, -0.03, -0.2, 0.0, 0.0, 0.02])
+    z = consistent(lirmm, truth, disabled=['cable2'])
+    lengths, tensions = z.lengths.copy(), z.tensions.copy()
+    lengths[1] += 0.2
+    tensions[1] = 2.7
+    kwargs = dict(lengths=lengths, tensions=tensions, thrusts=z.thrusts, payload_kg=z.payload_kg,
+                  imu_rpy=z.imu_rpy, depth=z.depth)
+    fooled = Estimator(lirmm, initial_pose=truth).estimate(Measurement(**kwargs))
+    assert fooled.status is EstimateStatus.DIVERGED or pose_error(fooled.pose, truth)[0] > 0.01
+    est = Estimator(lirmm, initial_pose=truth).estimate(
+        Measurement(**kwargs, released=[False, True, False, False]))
+    assert est.status is EstimateStatus.SLACK_CABLE_EXCLUDED
+    assert est.excluded_cables == ('cable2',)
+    assert est.tensions[1] == 0.0
+    dp, da = pose_error(est.pose, truth)
+    assert dp < 1e-6 and da < 1e-6, (dp, da)
+    with pytest.raises(ModelError, match='released'):
+        Estimator(lirmm).estimate(Measurement(**kwargs, released=[True]))
 
 
 @pytest.mark.parametrize('channel', ['lengths', 'tensions'])

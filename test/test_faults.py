@@ -67,10 +67,25 @@ def test_one_cable_breaks_under_250_kg_and_the_mission_is_abandoned_within_limit
     assert s['failure_reason'].startswith(f"mission abandoned at t = {abandoned['t']:.2f} s")
 
 
-def test_a_cable_breaks_with_15_kg_and_three_cables_finish_the_mission(setup):
-    s = fly(setup, f'cable:2@{FAULT_T}', payload=15.0)
+@pytest.mark.parametrize('kind', ['cable', 'slack'])
+@pytest.mark.parametrize('estimator', ['ground_truth', 'kinetostatic'])
+def test_a_cable_lost_with_15_kg_leaves_three_cables_to_finish_the_mission(setup, kind,
+                                                                           estimator):
+    """Broken or slack (its winch slipping): the load cell shows it within 0.1 s. On the
+    estimate too: the cable is then commanded slack, and the estimator leaves it out."""
+    s = fly(setup, f'{kind}:2@{FAULT_T}', payload=15.0, estimator=estimator)
     assert s['success'], s['failure_reason']
     assert s['final_state'] == 'degraded' and s['failed_actuators'] == ['cable2']
+    assert FAULT_T < s['response'][0]['t'] <= FAULT_T + 0.2
+    if estimator == 'kinetostatic':
+        assert s['estimation_rms_position_error_m'] < 0.01
+
+
+def test_a_slipping_winch_under_250_kg_is_handled_as_a_broken_cable(setup):
+    s = fly(setup, f'slack:3@{FAULT_T}')
+    assert s['faults'] == [{'kind': 'slack', 'index': 3, 'target': 'cable3', 't': FAULT_T}]
+    assert s['final_state'] == 'abandoned' and s['failed_actuators'] == ['cable3']
+    assert 'cable broken or slipped' in s['response'][0]['reason']
 
 
 @pytest.mark.parametrize('fault', ['encoder:2@4.5', 'load_cell:3@4.5', 'imu:1@4.5'])
@@ -114,7 +129,7 @@ def test_the_readme_fault_table_matches_what_the_suite_does(setup):
 
     text = (REPO / 'README.md').read_text()
     table = text[text.index('| fault | replay |'):].split('\n\n')[0].splitlines()[2:]
-    assert len(table) >= 17
+    assert len(table) >= 20
     for row in table:
         cells = [c.strip() for c in row.strip('|').split('|')]
         if '--fault' not in cells[1]:
@@ -131,21 +146,27 @@ def test_the_readme_fault_table_matches_what_the_suite_does(setup):
         assert s['final_state'] == cells[4], (row, s['final_state'], s['response'])
 
 
-@pytest.mark.parametrize('fault, final_state', [('thruster:5@4.5', 'degraded'),
-                                                ('cable:2@4.5', 'abandoned')])
-def test_faults_through_the_ros_graph_match_the_offline_loop(processes, tmp_path, fault,
-                                                             final_state):
+@pytest.mark.parametrize('fault, payload, estimator, final_state', [
+    ('thruster:5@4.5', '250', 'ground_truth', 'degraded'),
+    ('cable:2@4.5', '250', 'ground_truth', 'abandoned'),
+    ('slack:2@4.5', '15', 'kinetostatic', 'degraded'),
+])
+def test_faults_through_the_ros_graph_match_the_offline_loop(processes, tmp_path, fault, payload,
+                                                             estimator, final_state):
     """The mock hardware injects the fault; allocator_node's monitor finds it from the load
-    cells and the ESC telemetry and responds as the offline loop does, at the same times."""
+    cells and the ESC telemetry and responds as the offline loop does, at the same times, for
+    the same reason. The slack case flies on estimator_node's estimate, which must leave the
+    released cable out as the offline estimator does."""
     import json
 
     mission = tmp_path / 'short.yaml'
     mission.write_text(SHORT)
     runs = {}
     for where in ('offline', 'through-ros'):
-        proc = hct_rov('scenario', '--mode', 'hct', '--payload', '250', '--mission', str(mission),
-                       f'--{where}', '--out', str(tmp_path / where), '--fault', fault,
-                       '--allow-failure', env=processes.env, timeout=600)
+        proc = hct_rov('scenario', '--mode', 'hct', '--payload', payload, '--mission',
+                       str(mission), f'--{where}', '--out', str(tmp_path / where), '--fault', fault,
+                       '--estimator', estimator, '--allow-failure', env=processes.env,
+                       timeout=600)
         assert proc.returncode == 0, proc.stderr[-3000:]
         runs[where] = json.loads((tmp_path / where / 'summary.json').read_text())
     offline, ros = runs['offline'], runs['through-ros']
@@ -156,4 +177,8 @@ def test_faults_through_the_ros_graph_match_the_offline_loop(processes, tmp_path
     for a, b in zip(offline['response'], ros['response']):
         assert a['action'] == b['action']
         assert abs(a['t'] - b['t']) <= 0.05
+        # The same words, the measured figures aside: "load cell reads ...", "ESC reports ...".
+        assert a['reason'].split()[:2] == b['reason'].split()[:2], (a['reason'], b['reason'])
     assert ros['faults'] == offline['faults']
+    if estimator == 'kinetostatic':
+        assert ros['success'] and ros['estimation_rms_position_error_m'] < 0.01

@@ -11,10 +11,12 @@ import sys
 import threading
 import time
 
+import numpy as np
 from geometry_msgs.msg import PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry
 
 from hct_rov_control.launcher import NODES
-from hct_rov_msgs.msg import AllocationResult
+from hct_rov_msgs.msg import AllocationResult, TrajectorySetpoint
 
 from conftest import REPO, hct_rov
 
@@ -27,11 +29,15 @@ def alive(pid: int) -> bool:
     return True
 
 
-def test_launch_runs_the_graph_respawns_and_stops_cleanly(processes, peer):
-    allocations, poses = [], []
+def test_launch_runs_the_graph_respawns_and_stops_cleanly(processes, peer, lirmm):
+    """The whole graph on the mock hardware; the allocator is SIGKILLed in the middle of a move:
+    the hardware holds, the launcher respawns it, and the vehicle still ends at the goal."""
+    allocations, poses, refs, truth = [], [], [], []
     peer.node.create_subscription(AllocationResult, '/hct_rov/allocation', allocations.append, 50)
     peer.node.create_subscription(PoseWithCovarianceStamped, '/hct_rov/estimated_pose',
                                   poses.append, 50)
+    peer.node.create_subscription(TrajectorySetpoint, '/hct_rov/reference', refs.append, 50)
+    peer.node.create_subscription(Odometry, '/hct_rov/ground_truth', truth.append, 50)
     launcher = subprocess.Popen([sys.executable, '-m', 'hct_rov_control.cli', 'launch'],
                                 env=processes.env, cwd=REPO, stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, text=True)
@@ -57,6 +63,10 @@ def test_launch_runs_the_graph_respawns_and_stops_cleanly(processes, peer):
     assert set(first) == {n.executable for n in NODES}
     assert all(line.startswith('[') for line in lines)  # every line says whose it is
 
+    goal = lirmm.home + np.array([0.0, 0.0, -0.3, 0.0, 0.0, 0.0])
+    client = processes.python('-m', 'hct_rov_control.cli', 'goal', *map(str, goal), '--duration',
+                              '6', '--wait', '--timeout', '120')
+    assert peer.spin_until(lambda: refs and 0.2 < refs[-1].progress < 0.5, timeout=30)
     before_kill = len(lines)
     os.kill(first['allocator_node'][0], signal.SIGKILL)
     assert peer.spin_until(lambda: len(pids().get('allocator_node', [])) == 2,
@@ -69,6 +79,21 @@ def test_launch_runs_the_graph_respawns_and_stops_cleanly(processes, peer):
         ''.join(line for line in lines[before_kill:] if not line.startswith('[estimator_node]'))
     allocations.clear()
     assert peer.spin_until(lambda: ok(), timeout=30)
+    # The respawned allocator picks the move up where the reference is: the mission ends.
+    assert peer.spin_until(lambda: client.poll() is not None, timeout=60)
+    out, err = client.communicate()
+    assert client.returncode == 0 and 'arrived' in out, (out, err)
+
+    def at_goal() -> bool:
+        p = truth[-1].pose.pose.position if truth else None
+        return p is not None and np.linalg.norm(np.array([p.x, p.y, p.z]) - goal[:3]) < 0.01
+    assert peer.spin_until(at_goal, timeout=30), truth[-1].pose.pose.position
+    # Out of the hold the thrusters spin up from rest and the winches take up the slack the
+    # vehicle's bounce left: no thruster may be taken for failed (health.arming_time and
+    # telemetry_latency). A cable can truly go slack under its command in that transient, and
+    # is then left out: three cables finish (README, "Faults").
+    assert not [line for line in lines if re.search(r'\bt\d+ failed: ', line)], \
+        ''.join(line for line in lines[before_kill:] if not line.startswith('[estimator_node]'))
 
     launcher.send_signal(signal.SIGINT)
     deadline = time.monotonic() + 30

@@ -32,7 +32,7 @@ from hct_rov_control.allocation import AllocationSettings, Allocator, Mode, Stat
 from hct_rov_control.control import ControlLaw, Gains
 from hct_rov_control.dynamics import Payload
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.health import ActuatorMonitor, HealthSettings
+from hct_rov_control.health import ActuatorMonitor, HealthSettings, abandon_reason
 from hct_rov_control.kinematics import se3_to_pose, wrench_matrices
 from hct_rov_control.nodes.common import (ERROR, OK, WARN, StampGuard, all_parameters,
                                           array_to_wrench, by_name, declare, declare_model,
@@ -82,7 +82,11 @@ class AllocatorNode(Node):
                 ('allocation.wrench_tolerance', defaults.wrench_tolerance,
                  'Largest wrench error component counted as achieved [N, N m].'),
                 ('control.kp', gains.kp.tolist(), 'Pose gains per world axis [1/s^2].'),
-                ('control.kd', gains.kd.tolist(), 'Velocity gains per world axis [1/s].')):
+                ('control.kd', gains.kd.tolist(), 'Velocity gains per world axis [1/s].'),
+                ('control.max_position_error', gains.max_position_error,
+                 'Position error the P term acts on, at most [m].'),
+                ('control.max_angle_error', gains.max_angle_error,
+                 'Rotation error the P term acts on, at most [rad].')):
             declare(self, name, default, text, dynamic_typing=True)
         for name, default in vars(HealthSettings()).items():
             declare(self, f'health.{name}', default, f'Actuator monitor: {name} (README, '
@@ -225,9 +229,10 @@ class AllocatorNode(Node):
         if self.stop_pose is None and self._short_since is not None and \
                 now - self._short_since >= self.monitor.settings.abort_time - 1e-9:
             self.stop_pose = oMb.copy()
-            text = (f'mission abandoned: with {", ".join(self.monitor.failed)} out the '
-                    f'actuators miss up to {np.max(np.abs(result.wrench_error)):.0f} N; holding '
-                    'this pose, every actuator inside its limits (restart the node to resume)')
+            reason = abandon_reason(self.monitor.failed, result.wrench_error,
+                                    self.monitor.settings.abort_time)
+            text = (f'mission abandoned: {reason}; holding this pose, every actuator inside '
+                    'its limits (restart the node to resume)')
             self.get_logger().error(text)
             self.pub_diagnostics.publish(diagnostic(self, ERROR, text))
 
@@ -329,6 +334,7 @@ class AllocatorNode(Node):
 
     def _safe_hold(self, reason: str, level: int = WARN) -> None:
         self.last_cmd = (np.zeros(self.model.m), np.zeros(self.model.p))
+        self.monitor.hold(self.get_clock().now().nanoseconds * 1e-9)
         stamp = self._stamp()
         self._publish_thrusters(stamp, np.zeros(self.model.p))
         lengths = self.hold_lengths if self.hold_lengths is not None else np.zeros(self.model.m)

@@ -1,8 +1,10 @@
 """estimator_node: the vehicle pose from winch encoders and load cells (forward kinetostatics).
 
 Subscribes: winches/encoders, winches/load_cells (sensor_msgs/JointState), thrusters/command
-            (hct_rov_msgs/ThrusterCommand), imu (sensor_msgs/Imu), depth (std_msgs/Float64),
-            payload (std_msgs/Float64), reference (for the plan's payload_kg).
+            (hct_rov_msgs/ThrusterCommand), winches/command (hct_rov_msgs/WinchCommand: a
+            cable commanded MODE_SLACK is left out), imu (sensor_msgs/Imu), depth
+            (std_msgs/Float64), payload (std_msgs/Float64), reference (for the plan's
+            payload_kg).
 Publishes:  estimated_pose (geometry_msgs/PoseWithCovarianceStamped), odom (nav_msgs/Odometry,
             with a low-pass differenced twist in world axes), /diagnostics.
 
@@ -32,7 +34,7 @@ from hct_rov_control.nodes.common import (ERROR, OK, WARN, all_parameters, array
                                           StampGuard, by_name, declare, declare_model,
                                           diagnostic, run, se3_to_pose_msg)
 from hct_rov_control.kinematics import pose_to_se3
-from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint
+from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint, WinchCommand
 
 SETTINGS = EstimatorSettings()
 
@@ -78,7 +80,8 @@ class EstimatorNode(Node):
         self.latest: dict[str, tuple[Time, object]] = {}
         self.stamps = StampGuard(self.timeout)
         for topic, kind in (('winches/encoders', JointState), ('winches/load_cells', JointState),
-                            ('thrusters/command', ThrusterCommand), ('imu', Imu),
+                            ('thrusters/command', ThrusterCommand),
+                            ('winches/command', WinchCommand), ('imu', Imu),
                             ('depth', Float64)):
             self.create_subscription(kind, topic, self._store(topic), qos)
         self.payload = 0.0
@@ -159,6 +162,11 @@ class EstimatorNode(Node):
             else:
                 thrusts = by_name(cmd, 'force', self.model.thrusters.names,
                                         'thrusters/command')
+            winch_cmd = self._fresh('winches/command')
+            # Without a winch command no cable is known to be released: the load cells decide.
+            released = None if winch_cmd is None else \
+                by_name(winch_cmd, 'mode', self.model.cables.names, 'winches/command') == \
+                WinchCommand.MODE_SLACK
             imu = self._fresh('imu')
             R_imu = None
             if imu is None:
@@ -178,7 +186,7 @@ class EstimatorNode(Node):
                 degraded.append('no depth')
             est = self.estimator.estimate(Measurement(
                 lengths=lengths, tensions=tensions, thrusts=thrusts, payload_kg=self.payload,
-                imu_rotation=R_imu, depth=depth))
+                imu_rotation=R_imu, depth=depth, released=released))
         except HctRovError as exc:
             self._report(ERROR, f'no estimate: {exc}')
             return
