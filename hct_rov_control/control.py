@@ -48,12 +48,11 @@ class Gains:
             if arr.size != 6 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
                 raise ModelError(name, value, 'expected a scalar or 6 finite gains >= 0')
             return arr
-        d = Gains(np.zeros(6), np.zeros(6))
         return Gains(kp=six('control.kp', 9.0), kd=six('control.kd', 6.0),
                      max_position_error=positive_parameter(
-                         params, 'control.max_position_error', d.max_position_error),
+                         params, 'control.max_position_error', Gains.max_position_error),
                      max_angle_error=positive_parameter(
-                         params, 'control.max_angle_error', d.max_angle_error))
+                         params, 'control.max_angle_error', Gains.max_angle_error))
 
 
 @dataclass(frozen=True)

@@ -96,7 +96,6 @@ class ActuatorMonitor:
         under its command, which the check would take for a broken one (measured: two cables
         declared failed after an allocator respawn mid-move).
         """
-        self._since[:] = np.nan
         self._judge_from = t + self.settings.arming_time
 
     def update(self, t: float, tension_cmd: FloatArray, tension: FloatArray,
@@ -125,8 +124,8 @@ class ActuatorMonitor:
                 # Failed: outside the band the recent expected forces span, plus the tolerance.
                 fm = np.asarray(thrust, dtype=float)
                 lo, hi = low[m:], high[m:]
-                bad[m:] = (fm < lo - s.thrust_tolerance - s.thrust_tolerance_fraction * np.abs(lo)) | \
-                    (fm > hi + s.thrust_tolerance + s.thrust_tolerance_fraction * np.abs(hi))
+                tolerance = lambda f: s.thrust_tolerance + s.thrust_tolerance_fraction * np.abs(f)  # noqa: E731
+                bad[m:] = (fm < lo - tolerance(lo)) | (fm > hi + tolerance(hi))
         finite = np.r_[np.isfinite(tm), np.isfinite(thrust) if thrust is not None
                        else np.ones(self.model.p, dtype=bool)]
         self._since = np.where(bad & finite, np.where(np.isnan(self._since), t, self._since),
@@ -153,8 +152,35 @@ class ActuatorMonitor:
         return new
 
 
+
 def abandon_reason(failed: list[str], wrench_error: FloatArray, abort_time: float) -> str:
     """Why a degraded mission is abandoned, in the words the loop, the node and the bag share:
     the failed actuators and the largest wrench error component [N, N m] after abort_time [s]."""
     return (f'with {", ".join(failed)} out the actuators miss up to '
             f'{float(np.max(np.abs(wrench_error))):.0f} N of the wanted wrench for {abort_time:g} s')
+
+
+# What allocator_node says on /diagnostics when the monitor acts, and how a bag reader gets the
+# reason back out: one wording, written and parsed here.
+_FAILED = ('{name} failed: ', '; left out of the allocation')
+_ABANDONED = ('mission abandoned: ', '; holding this pose, every actuator inside its limits '
+              '(restart the node to resume)')
+
+
+def failure_message(failure: ActuatorFailure) -> str:
+    return _FAILED[0].format(name=failure.name) + failure.reason + _FAILED[1]
+
+
+def abandon_message(reason: str) -> str:
+    return _ABANDONED[0] + reason + _ABANDONED[1]
+
+
+def reason_in_message(text: str) -> tuple[str, str] | None:
+    """(actuator name, or "abandoned"; reason) from a `failure_message` or `abandon_message`,
+    None from any other text."""
+    if text.startswith(_ABANDONED[0]) and text.endswith(_ABANDONED[1]):
+        return 'abandoned', text[len(_ABANDONED[0]):-len(_ABANDONED[1])]
+    name, sep, rest = text.partition(_FAILED[0].format(name=''))
+    if sep and name and ' ' not in name and rest.endswith(_FAILED[1]):
+        return name, rest[:-len(_FAILED[1])]
+    return None

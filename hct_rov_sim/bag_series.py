@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 from rosbags.highlevel import AnyReader
 
+from hct_rov_control.health import reason_in_message
 from hct_rov_control.kinematics import se3_to_pose
 from hct_rov_control.model import HctRovModel
 from hct_rov_control.recording import typestore
@@ -84,26 +85,16 @@ def _ordered(names, values, wanted) -> list[float]:
     return [float(values[names.index(n)]) for n in wanted]
 
 
-#: Why, on allocator_node's /diagnostics: (prefix, suffix) around the reason; the prefix
-#: names the actuator ("cable2 failed: ") or the abandon ("mission abandoned: ").
-_FAILED = (' failed: ', '; left out of the allocation')
-_ABANDONED = ('mission abandoned: ', '; holding this pose')
-
-
 def _failure_reasons(diagnostics: Stream) -> dict[str, str]:
     """Failed actuator (or "abandoned") -> the reason allocator_node gave first on
     /diagnostics."""
     reasons: dict[str, str] = {}
     for array in diagnostics.msgs:
         for status in array.status:
-            if not status.name.endswith('allocator_node'):
-                continue
-            text = status.message
-            if text.startswith(_ABANDONED[0]):
-                reasons.setdefault('abandoned', text[len(_ABANDONED[0]):].split(_ABANDONED[1])[0])
-            head, sep, rest = text.partition(_FAILED[0])
-            if sep and ' ' not in head:
-                reasons.setdefault(head, rest.split(_FAILED[1])[0])
+            found = reason_in_message(status.message) \
+                if status.name.endswith('allocator_node') else None
+            if found:
+                reasons.setdefault(*found)
     return reasons
 
 

@@ -78,3 +78,16 @@ def test_settings_are_validated(lirmm):
         HealthSettings.from_parameters({'health.arming_time': -1.0})
     with pytest.raises(ModelError, match='health.cable_loss_fraction'):
         HealthSettings.from_parameters({'health.cable_loss_fraction': 1.5})
+
+
+def test_the_diagnostics_wording_gives_the_reason_back():
+    """allocator_node writes these; a bag reader takes the reason back out of them."""
+    from hct_rov_control.health import (ActuatorFailure, abandon_message, failure_message,
+                                        reason_in_message)
+
+    failure = ActuatorFailure('cable2', 4.6, 'load cell reads 0.3 N under a commanded 62.1 N')
+    assert reason_in_message(failure_message(failure)) == ('cable2', failure.reason)
+    assert reason_in_message(abandon_message('with cable2 out ...')) == \
+        ('abandoned', 'with cable2 out ...')
+    assert reason_in_message('allocation failed: singular') is None
+    assert reason_in_message('ok (hct)') is None

@@ -32,7 +32,8 @@ from hct_rov_control.allocation import AllocationSettings, Allocator, Mode, Stat
 from hct_rov_control.control import ControlLaw, Gains
 from hct_rov_control.dynamics import Payload
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.health import ActuatorMonitor, HealthSettings, abandon_reason
+from hct_rov_control.health import (ActuatorMonitor, HealthSettings, abandon_message,
+                                    abandon_reason, failure_message)
 from hct_rov_control.kinematics import se3_to_pose, wrench_matrices
 from hct_rov_control.nodes.common import (ERROR, OK, WARN, StampGuard, all_parameters,
                                           array_to_wrench, by_name, declare, declare_model,
@@ -216,7 +217,7 @@ class AllocatorNode(Node):
         for failure in self.monitor.update(now, self.last_cmd[0], tensions, self.last_cmd[1],
                                            thrusts):
             self._apply_disabled()
-            text = f'{failure.name} failed: {failure.reason}; left out of the allocation'
+            text = failure_message(failure)
             self.get_logger().error(text)
             self.pub_diagnostics.publish(diagnostic(self, ERROR, text))
 
@@ -229,10 +230,8 @@ class AllocatorNode(Node):
         if self.stop_pose is None and self._short_since is not None and \
                 now - self._short_since >= self.monitor.settings.abort_time - 1e-9:
             self.stop_pose = oMb.copy()
-            reason = abandon_reason(self.monitor.failed, result.wrench_error,
-                                    self.monitor.settings.abort_time)
-            text = (f'mission abandoned: {reason}; holding this pose, every actuator inside '
-                    'its limits (restart the node to resume)')
+            text = abandon_message(abandon_reason(self.monitor.failed, result.wrench_error,
+                                                  self.monitor.settings.abort_time))
             self.get_logger().error(text)
             self.pub_diagnostics.publish(diagnostic(self, ERROR, text))
 
