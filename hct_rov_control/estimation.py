@@ -62,6 +62,9 @@ class EstimatorSettings:
     max_iterations: int = 20
     tolerance: float = 1e-9              #: on the step's norm, relative to the unknowns'
     ill_conditioned: float = 1e8         #: condition number of the weighted pose Jacobian
+    #: a position 1-sigma above this [m] is ill_conditioned too: too few taut cables fix the
+    #: pose (one cable left: ~0.4 m), however well the solver converged
+    max_position_sigma: float = 0.02
 
     @staticmethod
     def from_parameters(params: Mapping[str, Any]) -> 'EstimatorSettings':
@@ -69,7 +72,7 @@ class EstimatorSettings:
         values = {}
         for name in ('encoder_sigma', 'load_cell_sigma', 'thrust_sigma', 'force_sigma',
                      'moment_sigma', 'imu_sigma', 'depth_sigma', 'axial_stiffness',
-                     'slack_tension', 'tolerance', 'ill_conditioned'):
+                     'slack_tension', 'tolerance', 'ill_conditioned', 'max_position_sigma'):
             key = f'estimator.{name}'
             value = params.get(key, getattr(d, name))
             if isinstance(value, bool) or not isinstance(value, (int, float)) or \
@@ -130,6 +133,11 @@ class Estimate:
     excluded_cables: tuple[str, ...]
     #: sensor channels left out for reading NaN, inf or out of range, e.g. "encoder:cable2"
     missing_channels: tuple[str, ...] = ()
+
+    @property
+    def usable(self) -> bool:
+        """Fit to control on: neither diverged nor ill-conditioned."""
+        return self.status not in (EstimateStatus.DIVERGED, EstimateStatus.ILL_CONDITIONED)
 
     def as_dict(self) -> dict[str, Any]:
         return {'pose': self.pose.tolist(), 'covariance': self.covariance.tolist(),
@@ -339,7 +347,8 @@ class Estimator:
         # failure; unconverged near the noise floor is a flat valley (slack cables), not one.
         if not np.all(np.isfinite(pose)) or (not converged and cost > 25.0 * len(r)):
             status = EstimateStatus.DIVERGED
-        elif cond > s.ill_conditioned:
+        elif cond > s.ill_conditioned or \
+                not np.all(np.diag(covariance)[:3] <= s.max_position_sigma ** 2):
             status = EstimateStatus.ILL_CONDITIONED
         elif q.missing:
             status = EstimateStatus.SENSOR_EXCLUDED
@@ -347,12 +356,13 @@ class Estimator:
             status = EstimateStatus.SLACK_CABLE_EXCLUDED
         else:
             status = EstimateStatus.OK
-        if status is not EstimateStatus.DIVERGED:
-            self.oMb = oMb
-        return Estimate(pose=pose, covariance=covariance, tensions=x[:m].copy(),
+        estimate = Estimate(pose=pose, covariance=covariance, tensions=x[:m].copy(),
                         thrusts=x[m:].copy(), residual=math.sqrt(cost), iterations=iterations,
                         condition_number=cond, status=status, excluded_cables=q.excluded,
                         missing_channels=q.missing)
+        if estimate.usable:  # else the last good pose stays the warm start
+            self.oMb = oMb
+        return estimate
 
     # -- Jacobian blocks ----------------------------------------------------------------------
 

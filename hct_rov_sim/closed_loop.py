@@ -22,8 +22,7 @@ import pinocchio as pin
 from hct_rov_control.allocation import AllocationSettings, Allocator, Mode, Status
 from hct_rov_control.control import ControlLaw, Gains, TrackingError
 from hct_rov_control.dynamics import Payload
-from hct_rov_control.estimation import (Estimator, EstimatorSettings, EstimateStatus,
-                                        Measurement)
+from hct_rov_control.estimation import Estimator, EstimatorSettings, Measurement
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.health import ActuatorMonitor, HealthSettings, abandon_reason
 from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
@@ -174,8 +173,9 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
                 payload_kg=plant.payload.mass_in_water,
                 imu_rotation=z.imu_rotation if imu_ok else None,
                 depth=z.depth if use_imu else None, released=released))
-            # A diverged estimate is not used: the previous one stands in for it.
-            oMb = pose_to_se3(est.pose) if est.status is not EstimateStatus.DIVERGED else last_oMb
+            # An unusable estimate (diverged, ill-conditioned) is not used: the previous one
+            # stands in for it, as estimator_node does not publish one.
+            oMb = pose_to_se3(est.pose) if est.usable else last_oMb
             dt_c = steps_per_tick * settings.dt
             raw = np.concatenate([(oMb.translation - last_oMb.translation) / dt_c,
                                   pin.log3(oMb.rotation @ last_oMb.rotation.T) / dt_c])

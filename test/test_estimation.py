@@ -131,6 +131,25 @@ def test_a_released_cable_is_left_out_whatever_its_load_cell_reads(lirmm):
         Estimator(lirmm).estimate(Measurement(**kwargs, released=[True]))
 
 
+@pytest.mark.parametrize('released, usable', [
+    ([True] * 4, False),                 # no cable: x and y unobservable, infinite covariance
+    ([True, True, True, False], False),  # one cable: converges, but x and y to ~0.4 m (1 sigma)
+    ([True, True, False, False], True),  # two cables and the IMU still fix the pose
+])
+def test_too_few_taut_cables_make_the_estimate_unusable(lirmm, released, usable):
+    """An estimate that cannot fix the position is not one to control on: the closed loop keeps
+    the last good one and estimator_node publishes nothing (so the allocator holds safely)."""
+    truth = lirmm.home + np.array([0.05, -0.03, -0.2, 0.0, 0.0, 0.02])
+    z = consistent(lirmm, truth)
+    est = Estimator(lirmm, initial_pose=lirmm.home).estimate(
+        Measurement(z.lengths, z.tensions, z.thrusts, z.payload_kg, z.imu_rpy, depth=z.depth,
+                    released=released))
+    assert est.usable is usable
+    if not usable:
+        assert est.status is EstimateStatus.ILL_CONDITIONED
+        assert np.sqrt(est.covariance[:3, :3].diagonal()).max() > 0.02
+
+
 @pytest.mark.parametrize('channel', ['lengths', 'tensions'])
 @pytest.mark.parametrize('bad', [np.nan, np.inf, -1e4])
 def test_a_lost_encoder_or_load_cell_is_left_out_and_named(lirmm, channel, bad):

@@ -60,7 +60,7 @@ class EstimatorNode(Node):
                 raise ModelError(name, value, 'expected a finite number > 0')
         for name in ('encoder_sigma', 'load_cell_sigma', 'thrust_sigma', 'force_sigma',
                      'moment_sigma', 'imu_sigma', 'depth_sigma', 'axial_stiffness',
-                     'slack_tension'):
+                     'slack_tension', 'max_position_sigma'):
             declare(self, f'estimator.{name}', getattr(SETTINGS, name),
                     f'Estimator noise/model figure {name} (README, "Pose estimation").',
                     read_only=True)
@@ -190,8 +190,12 @@ class EstimatorNode(Node):
         except HctRovError as exc:
             self._report(ERROR, f'no estimate: {exc}')
             return
-        if est.status is EstimateStatus.DIVERGED:
-            self._report(ERROR, f'estimate diverged (residual {est.residual:.3g}); not published')
+        if not est.usable:
+            # Nothing beats a wrong pose to control on: the allocator holds safely once the
+            # last estimate goes stale.
+            self._report(ERROR, f'estimate {est.status.value} (residual {est.residual:.3g}, '
+                                f'condition number {est.condition_number:.3g}, excluded cables: '
+                                f'{", ".join(est.excluded_cables) or "none"}); not published')
             return
         oMb = pose_to_se3(est.pose)
         now = self.get_clock().now()
