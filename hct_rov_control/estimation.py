@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dposv
 
 from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody, required_wrench
 from hct_rov_control.exceptions import ModelError
@@ -32,6 +33,13 @@ from hct_rov_control.kinematics import fill_wrench_matrix_at, pose_to_se3, se3_t
 from hct_rov_control.model import HctRovModel
 
 FloatArray = np.ndarray
+
+
+def _solve_spd(A: FloatArray, b: FloatArray) -> FloatArray:
+    """A^-1 b for a symmetric positive definite A: LAPACK's Cholesky solve (dposv), a fifth
+    of np.linalg.solve's call cost on this 18x18 system; LU when A is not definite."""
+    _, x, info = dposv(A, b)
+    return x if info == 0 else np.linalg.solve(A, b)
 
 
 def _skew(v: FloatArray) -> FloatArray:
@@ -168,8 +176,6 @@ class _Problem:
     vertical: float
     inertial: FloatArray
     prior_rows: FloatArray
-    depth_row: FloatArray
-    w_eq: FloatArray
 
 
 class Estimator:
@@ -178,7 +184,16 @@ class Estimator:
     def __init__(self, model: HctRovModel, settings: EstimatorSettings | None = None,
                  initial_pose: Sequence[float] | None = None) -> None:
         self.model = model
-        self.s = settings or EstimatorSettings()
+        self.s = s = settings or EstimatorSettings()
+        m, p = model.m, model.p
+        # What depends on the settings alone, once: the equilibrium weights, the depth row, the
+        # prior rows (a measurement only switches its tension priors on or off) and the bounds.
+        self._w_eq = np.r_[np.full(3, 1.0 / s.force_sigma), np.full(3, 1.0 / s.moment_sigma)]
+        self._depth_row = np.zeros((1, 6 + m + p))
+        self._depth_row[0, 2] = 1.0 / s.depth_sigma
+        self._prior = np.zeros((m + p, 6 + m + p))
+        self._prior[m:, 6 + m:] = np.eye(p) / s.thrust_sigma
+        self._lo = np.r_[np.zeros(m), model.thrusters.force_min]
         self.oMb = pose_to_se3(model.home if initial_pose is None else initial_pose)
         self._bodies: dict[float, RigidBody] = {}
         self._W = np.empty((6, model.m + model.p))
@@ -241,7 +256,6 @@ class Estimator:
         v = model.vehicle
         g = model.gravity
         m, p = model.m, model.p
-        body = self._body(float(z.payload_kg))
         twist = np.zeros(6) if z.twist is None else np.asarray(z.twist, dtype=float)
         accel = np.zeros(6) if z.accel is None else np.asarray(z.accel, dtype=float)
         lever_sum = (-v.mass * g * v.com + v.displaced_mass * g * v.cob - z.payload_kg * g * v.gripper)
@@ -251,13 +265,13 @@ class Estimator:
         inertial = np.zeros(6)
         if twist.any() or accel.any():
             static = np.array([0.0, 0.0, vertical, *(_Z_SKEW @ (self.oMb.rotation @ lever_sum))])
-            inertial = required_wrench(body, self.oMb, twist, accel) - static
-        prior = np.zeros((m + p, 6 + m + p))
+            # The rigid body (a pinocchio model per payload) only for this term.
+            inertial = required_wrench(self._body(float(z.payload_kg)), self.oMb, twist,
+                                       accel) - static
+        prior = self._prior.copy()
         tension_w = (tension_ok | released).astype(float)
-        prior[:m, 6:6 + m] = np.diag(tension_w) / s.load_cell_sigma
-        prior[m:, 6 + m:] = np.eye(p) / s.thrust_sigma
-        depth_row = np.zeros((1, 6 + m + p))
-        depth_row[0, 2] = 1.0 / s.depth_sigma
+        cables = np.arange(m)
+        prior[cables, 6 + cables] = tension_w / s.load_cell_sigma
         return _Problem(
             L=np.where(length_ok, L_raw, 1.0), t_meas=t_meas,
             f_cmd=np.asarray(z.thrusts, dtype=float), taut=taut, released=released,
@@ -266,9 +280,7 @@ class Estimator:
             R_imu=R_imu, depth=z.depth,
             stretch=0.0 if math.isinf(s.axial_stiffness) else 1.0 / s.axial_stiffness,
             # Static forces act along z at body points: their moment is z x (R v).
-            lever_sum=lever_sum, vertical=vertical, inertial=inertial, prior_rows=prior,
-            depth_row=depth_row,
-            w_eq=np.r_[np.full(3, 1.0 / s.force_sigma), np.full(3, 1.0 / s.moment_sigma)])
+            lever_sum=lever_sum, vertical=vertical, inertial=inertial, prior_rows=prior)
 
     def residuals(self, q: '_Problem', oMb: pin.SE3, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Weighted residuals r and their Jacobian J with respect to [dp; dtheta; dt; df]."""
@@ -286,11 +298,11 @@ class Estimator:
         gap = l - q.L * (1.0 + t * q.stretch)
         active = q.length_ok & (q.taut | (gap > 0.0))
         blocks = [np.where(active, gap, 0.0) / s.encoder_sigma,
-                  (W @ x - tau) * q.w_eq,
+                  (W @ x - tau) * self._w_eq,
                   (t - q.t_meas) * q.tension_w / s.load_cell_sigma,
                   (f - q.f_cmd) / s.thrust_sigma]
         rows = [self._length_rows(W, q.L, q.stretch, active),
-                self._equilibrium_rows(W, oMb, x, l, q.lever_sum) * q.w_eq[:, None]]
+                self._equilibrium_rows(W, oMb, x, l, q.lever_sum) * self._w_eq[:, None]]
         rows.append(q.prior_rows)
         if q.R_imu is not None:
             E = q.R_imu.T @ R
@@ -300,7 +312,7 @@ class Estimator:
             rows.append(J)
         if q.depth is not None:
             blocks.append(np.array([(oMb.translation[2] - q.depth) / s.depth_sigma]))
-            rows.append(q.depth_row)
+            rows.append(self._depth_row)
         return np.concatenate(blocks), np.vstack(rows)
 
     def estimate(self, z: Measurement) -> Estimate:
@@ -308,7 +320,7 @@ class Estimator:
         q = self.prepare(z)
         s, model = self.s, self.model
         m = model.m
-        lo = np.r_[np.zeros(m), model.thrusters.force_min]
+        lo = self._lo
         hi = np.r_[np.where(q.released, 0.0, model.cables.tension_max), model.thrusters.force_max]
         oMb = self.oMb.copy()
         x = np.clip(np.r_[q.t_meas, q.f_cmd], lo, hi)
@@ -319,7 +331,13 @@ class Estimator:
         converged = False
         for iterations in range(1, s.max_iterations + 1):
             H = J.T @ J
-            step = np.linalg.solve(H + mu * np.diag(np.diag(H) + 1e-12), -(J.T @ r))
+            step = _solve_spd(H + mu * np.diag(np.diag(H) + 1e-12), -(J.T @ r))
+            small = np.linalg.norm(step) < s.tolerance * (1.0 + np.linalg.norm(x))
+            if small and mu <= 1e-3:
+                # A nearly Gauss-Newton step this short: here is the solution, to tolerance;
+                # evaluating the residuals once more to take the step would only confirm it.
+                converged = True
+                break
             cand_oMb = pin.SE3(pin.exp3(step[3:6]) @ oMb.rotation, oMb.translation + step[:3])
             cand_x = np.clip(x + step[6:], lo, hi)
             r_new, J_new = self.residuals(q, cand_oMb, cand_x)
@@ -328,8 +346,7 @@ class Estimator:
                 small_gain = cost - new_cost <= 1e-10 * cost
                 oMb, x, r, J, cost = cand_oMb, cand_x, r_new, J_new, new_cost
                 mu = max(mu / 3.0, 1e-9)
-                if np.linalg.norm(step) < s.tolerance * (1.0 + np.linalg.norm(x)) or \
-                        small_gain or cost < 1e-24:
+                if small or small_gain or cost < 1e-24:
                     converged = True
                     break
             else:
@@ -383,30 +400,38 @@ class Estimator:
         P_i = (I - u_i u_i') / l_i; its moment r_i x t_i u_i also turns with r_i
         ([t_i u_i]x [r_i]x). A thruster's world column only rotates: d(R w)/dtheta = -[R w]x.
         """
-        model = self.model
-        m = model.m
+        m = self.model.m
         R = oMb.rotation
-        J = np.zeros((6, W.shape[1] + 6))
+        J = np.empty((6, W.shape[1] + 6))
         J[:, 6:] = W
-        U = W[:3, :m]                                            # (3, m) u_i
-        Mc = W[3:, :m]                                           # (3, m) r_i x u_i
-        r = R @ model.cables.attachments.T                       # (3, m) r_i = R b_i
         t = x[:m]
         c = t / lengths
+        r = R @ self.model.cables.attachments.T                  # (3, m) r_i = R b_i
         # The sums over cables of t_i P_i, t_i P_i [r]x, t_i [r]x P_i and the moment terms,
-        # in closed form ([r]x^2 = r r' - |r|^2 I, u'[r]x = -(r x u)'), so no per-cable loop.
-        eye = np.eye(3)
-        J[:3, 0:3] = (U * c) @ U.T - c.sum() * eye
-        J[:3, 3:6] = _skew(r @ c) + (U * c) @ Mc.T
-        J[3:, 0:3] = (Mc * c) @ U.T - _skew(r @ c)
-        J[3:, 3:6] = ((r * c) @ r.T + (Mc * c) @ Mc.T + (r * t) @ U.T
-                      - (c @ (r * r).sum(axis=0) + t @ (U * r).sum(axis=0)) * eye)
-        thrust = W[:, m:] @ x[m:]                                # the thrusters' wrench
-        J[:3, 3:6] -= _skew(thrust[:3])
-        J[3:, 3:6] -= _skew(thrust[3:])
-        # The static moment of tau is z x (R v), v = lever_sum; d/dtheta of -tau is [z]x [R v]x.
-        J[3:, 3:6] += _Z_SKEW @ _skew(R @ lever_sum)
+        # in closed form ([r]x^2 = r r' - |r|^2 I, u'[r]x = -(r x u)'), so no per-cable loop:
+        # every sum of c_i g g' over g in {u, r x u, r} is a block of one 9x9 product.
+        G = np.concatenate([W[:, :m], r])                       # (9, m) [u; r x u; r]
+        P = (G * c) @ G.T
+        Q = (r * t) @ W[:3, :m].T                               # sum t_i r_i u_i'
+        thrust = W[:, m:] @ x[m:]                               # the thrusters' wrench
+        rc = G[6:] @ c
+        # A thruster's world column only rotates: d(R w)/dtheta = -[R w]x.
+        S = (np.concatenate([rc - thrust[:3], rc, thrust[3:]]).reshape(3, 3) @ _SKEW_MAP_T
+             ).reshape(3, 3, 3)
+        J[:3, 0:3] = P[0:3, 0:3] - c.sum() * _EYE3
+        J[:3, 3:6] = P[0:3, 3:6] + S[0]
+        J[3:, 0:3] = P[3:6, 0:3] - S[1]
+        B = P[6:9, 6:9] + P[3:6, 3:6] + Q - S[2]
+        # The static moment of tau is z x (R v), v = lever_sum; d/dtheta of -tau is
+        # [z]x [R v]x = (R v) z' - (z . R v) I.
+        a = R @ lever_sum
+        B -= (np.trace(P[6:9, 6:9]) + np.trace(Q) + a[2]) * _EYE3
+        B[:, 2] += a
+        J[3:, 3:6] = B
         return J
 
 
 _Z_SKEW = _skew(np.array([0.0, 0.0, 1.0]))
+_EYE3 = np.eye(3)
+#: skew(v).ravel() = _SKEW_MAP_T.T @ v, so that rows of vectors become skews in one product.
+_SKEW_MAP_T = np.array([_skew(e).ravel() for e in np.eye(3)])
