@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import atexit
 import os
 import subprocess
 import sys
@@ -16,8 +17,11 @@ from hct_rov_control.rosenv import fresh_domain_id, release_domain_id, ros_envir
 REPO = Path(__file__).resolve().parent.parent
 HELPERS = Path(__file__).resolve().parent / 'helpers'
 
-# rclpy in this process (test peers) never discovers beyond the machine either.
-os.environ.update({k: v for k, v in ros_environment(fresh_domain_id()).items()
+# rclpy in this process (test peers) never discovers beyond the machine either. The session's
+# own domain is held until the interpreter exits, then given back (no unclosed claim socket).
+_SESSION_DOMAIN = fresh_domain_id()
+atexit.register(release_domain_id, _SESSION_DOMAIN)
+os.environ.update({k: v for k, v in ros_environment(_SESSION_DOMAIN).items()
                    if k.startswith(('ROS_', 'MPL'))})
 
 
