@@ -7,6 +7,13 @@
   <maintainer email="hct-rov@example.org">hct_rov maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- The compiled core (hct_rov_control/native): pybind11, and the headers of Eigen,
+       pinocchio and proxsuite. -->
+  <build_depend>pybind11-dev</build_depend>
+  <build_depend>python3-pybind11</build_depend>
+  <build_depend>eigen</build_depend>
+  <build_depend>proxsuite</build_depend>
+
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -21,7 +28,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- Not in rosdep's default keys on every platform: pip install proxsuite pin rosbags. -->
-  <exec_depend>pinocchio</exec_depend>
+  <depend>pinocchio</depend>
+  <exec_depend>proxsuite</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

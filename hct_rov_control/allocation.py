@@ -9,7 +9,9 @@ z = [x; s], x = [t; f]:
 
 One proxsuite dense QP object is kept alive: the Hessian changes only with the weights, the mode
 or the masks; each step updates the equality matrix (the pose), its right-hand side (the wrench)
-and warm-starts from the previous solution.
+and warm-starts from the previous solution. The step (kinematics, QP, projection into the box)
+runs in the compiled core, native/allocation.hpp, on proxsuite's C++ API: around proxsuite's
+~20 us solve, numpy and the bindings cost another ~40 us per step from Python.
 """
 
 from __future__ import annotations
@@ -21,11 +23,10 @@ from enum import Enum
 from typing import Any
 
 import numpy as np
-import proxsuite
 from scipy.optimize import lsq_linear
 
+from hct_rov_control import _native
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.kinematics import fill_wrench_matrix
 from hct_rov_control.model import HctRovModel
 
 FloatArray = np.ndarray
@@ -158,6 +159,11 @@ class Allocation:
     max_bound_violation: float
     solver: str = 'proxsuite'
 
+    @property
+    def forces(self) -> FloatArray:
+        """x = [t; f] [N] (m + p,)."""
+        return np.concatenate((self.tensions, self.thrusts))
+
     def as_dict(self) -> dict[str, Any]:
         return {
             'mode': self.mode.value, 'status': self.status.value,
@@ -192,8 +198,7 @@ class Allocator:
         self._enabled = np.ones(self._n, dtype=bool)
         self._x_min_model = np.r_[model.cables.tension_min, model.thrusters.force_min]
         self._x_max_model = np.r_[model.cables.tension_max, model.thrusters.force_max]
-        self._W = np.zeros((6, self._n))  # [W_c W_t] of the current pose, every actuator
-        self._qp: Any = None
+        self._core: _native.AllocationCore | None = None
         self._x_prev = np.zeros(self._n)
         self._rebuild()
 
@@ -254,14 +259,9 @@ class Allocator:
         self._box_max = np.r_[self._x_max[self._cols], np.full(6, _SLACK_BOX)]
         weights = np.r_[s.cable_weight, s.thruster_weight][self._cols] + s.smoothing_weight
         self._H = np.diag(np.r_[weights, np.full(6, s.slack_weight)])
-        self._H_best_effort = np.diag(np.r_[weights, np.full(6, s.slack_weight_best_effort)])
         self._g = np.zeros(k + 6)
         self._A = np.zeros((6, k + 6))
         self._A[:, k:] = -np.eye(6)
-        # What `_result` needs on every step, computed once per configuration.
-        self._near = 1e-6 * np.maximum(self._x_max_model - self._x_min_model, 1.0)
-        self._low_is_capacity = active & (np.arange(self._n) >= self._m)  # thrusters only
-        self._high_is_capacity = active
         self._disabled_names = tuple(n for n, a in zip(self._names, active) if not a)
         # The exact fallback's stacked least squares:
         # rho |A x - w|^2 + x'Hx = |[sqrt(rho) A; H^1/2] x - [sqrt(rho) w; 0]|^2.
@@ -272,54 +272,65 @@ class Allocator:
         bound = np.max(np.abs(np.r_[self._x_min, self._x_max])) if k else 0.0
         self._best_effort_resolution = max(float(weights.max(initial=0.0)) * bound /
                                            s.slack_weight_best_effort, s.wrench_tolerance)
-        self._qp = _QpSlot(self._H, k, MAX_ITER, MAX_ITER_IN)
-        self._qp_best_effort = _QpSlot(self._H_best_effort, k, BEST_EFFORT_MAX_ITER,
-                                       BEST_EFFORT_MAX_ITER_IN)
+        self._core = _native.AllocationCore(
+            self.model.geometry, self._cols.tolist(), self._x_min, self._x_max,
+            near=1e-6 * np.maximum(self._x_max_model - self._x_min_model, 1.0),
+            low_is_capacity=active & (np.arange(self._n) >= self._m),  # thrusters only
+            high_is_capacity=active, H_diag=np.diag(self._H),
+            H_best_effort_diag=np.r_[weights, np.full(6, s.slack_weight_best_effort)],
+            lb=self._box_min, ub=self._box_max, caps=[MAX_ITER, MAX_ITER_IN],
+            best_effort_caps=[BEST_EFFORT_MAX_ITER, BEST_EFFORT_MAX_ITER_IN], eps_abs=EPS_ABS)
         self._x_prev = np.clip(self._x_prev, self._x_min, self._x_max)
 
     # -- solving ------------------------------------------------------------------------------
 
     def solve(self, pose: Sequence[float] | FloatArray, wrench: Sequence[float] | FloatArray) -> Allocation:
         """Allocate `wrench` (world axes, moment about the body origin [N, N m]) at `pose` (6,)."""
-        lengths = fill_wrench_matrix(self.model, np.asarray(pose, dtype=float), self._W)
-        return self._solve(np.asarray(wrench, dtype=float), lengths)
-
-    def _solve(self, wrench: FloatArray, cable_lengths: FloatArray) -> Allocation:
-        cols = self._cols
-        k = len(cols)
-        A = self._A
-        A[:, :k] = self._W[:, cols]
+        wrench = np.asarray(wrench, dtype=float)
         lam = self.settings.smoothing_weight
-        g = None
         if lam > 0.0:
-            self._g[:k] = -lam * self._x_prev[cols]
-            g = self._g
-        t0 = time.perf_counter()
-        x = np.zeros(self._n)
-        if k == 0:  # every actuator disabled or failed: nothing to allocate, all of it missing
-            self._x_prev = x
-            return self._result(x, wrench, cable_lengths, time.perf_counter() - t0, 0, 0.0,
-                                'none')
-        boxes = (self._box_min, self._box_max)
-        solved, z, iterations = self._qp.solve(g if g is not None else self._g, A, wrench, *boxes)
+            self._g[: len(self._cols)] = -lam * self._x_prev[self._cols]
+        solved, iterations, solve_time, settled = self._core.step(pose, wrench, self._g)
         solver = 'proxsuite'
         if not solved:
-            solved, z, more = self._qp_best_effort.solve(
-                g if g is not None else self._g, A, wrench, *boxes)
+            solver, settled, more, more_time = self._fallback(wrench)
             iterations += more
-            solver = 'proxsuite_best_effort'
-            near = solved and np.max(np.abs(z[k:])) <= self._best_effort_resolution
-            if not solved or near:
-                # Nearly achievable (or no answer): the exact objective by least squares, so
-                # that "achieved" is not misreported as "best effort".
-                z = np.r_[self._least_squares(A[:, :k], wrench), np.zeros(6)]
-                solver = 'bvls'
-        x[cols] = z[:k]
-        solve_time = time.perf_counter() - t0
-        violation = max(float((self._x_min - x).max()), float((x - self._x_max).max()), 0.0)
-        x = np.minimum(np.maximum(x, self._x_min), self._x_max)
+            solve_time += more_time
+        packed, max_error, violation, at_capacity = settled
+        n = self._n
+        x = packed[:n]
         self._x_prev = x
-        return self._result(x, wrench, cable_lengths, solve_time, iterations, violation, solver)
+        saturated = tuple(self._names[i] for i in at_capacity)
+        if max_error > self.settings.wrench_tolerance:
+            status = Status.INFEASIBLE_BEST_EFFORT
+        elif saturated:
+            status = Status.SATURATED
+        else:
+            status = Status.OK
+        return Allocation(
+            mode=self._mode, tensions=x[: self._m], thrusts=x[self._m:],
+            cable_lengths=packed[n + 12:], wrench_wanted=wrench, wrench_achieved=packed[n:n + 6],
+            wrench_error=packed[n + 6:n + 12], status=status, saturated=saturated, disabled=self._disabled_names,
+            solve_time=solve_time, iterations=iterations, max_bound_violation=violation,
+            solver=solver)
+
+    def _fallback(self, wrench: FloatArray) -> tuple[str, tuple, int, float]:
+        """The primary QP did not converge (a wrench out of reach), or nothing is active."""
+        core = self._core
+        k = len(self._cols)
+        if k == 0:  # every actuator disabled or failed: nothing to allocate, all of it missing
+            return 'none', core.settle(np.zeros(0), wrench), 0, 0.0
+        solved, z, iterations, solve_time = core.best_effort(wrench, self._g)
+        solver = 'proxsuite_best_effort'
+        near = solved and np.max(np.abs(z[k:])) <= self._best_effort_resolution
+        if not solved or near:
+            # Nearly achievable (or no answer): the exact objective by least squares, so
+            # that "achieved" is not misreported as "best effort".
+            t0 = time.perf_counter()
+            z = self._least_squares(core.W[:, self._cols], wrench)
+            solve_time += time.perf_counter() - t0
+            solver = 'bvls'
+        return solver, core.settle(z[:k], wrench), iterations, solve_time
 
     def _least_squares(self, A_x: FloatArray, wrench: FloatArray) -> FloatArray:
         """The same objective with the slack eliminated, by bounded-variable least squares."""
@@ -336,26 +347,6 @@ class Allocator:
             raise SolverError(f'bvls: {sol.message}', int(sol.nit))
         return sol.x
 
-    def _result(self, x: FloatArray, wrench: FloatArray, lengths: FloatArray, solve_time: float,
-                iterations: int, violation: float, solver: str) -> Allocation:
-        achieved = self._W @ x
-        error = wrench - achieved
-        at_capacity = (self._high_is_capacity & (x >= self._x_max - self._near)) | \
-            (self._low_is_capacity & (x <= self._x_min + self._near))
-        saturated = tuple(self._names[k] for k in np.flatnonzero(at_capacity))
-        if float(np.abs(error).max()) > self.settings.wrench_tolerance:
-            status = Status.INFEASIBLE_BEST_EFFORT
-        elif saturated:
-            status = Status.SATURATED
-        else:
-            status = Status.OK
-        return Allocation(
-            mode=self._mode, tensions=x[: self._m], thrusts=x[self._m:],
-            cable_lengths=lengths, wrench_wanted=wrench, wrench_achieved=achieved,
-            wrench_error=error, status=status, saturated=saturated, disabled=self._disabled_names,
-            solve_time=solve_time, iterations=iterations, max_bound_violation=violation,
-            solver=solver)
-
     # -- the identical QP, for independent solvers --------------------------------------------
 
     def qp_matrices(self, W_c: FloatArray, W_t: FloatArray, wrench: FloatArray
@@ -371,36 +362,3 @@ class Allocator:
     def active_columns(self) -> FloatArray:
         """Indices into [t; f] of the actuators in the QP."""
         return self._cols.copy()
-
-
-class _QpSlot:
-    """One proxsuite dense QP of the allocator's shape, initialised on first use, then
-    updated and warm-started; a step that does not converge leaves it to start afresh."""
-
-    def __init__(self, H: FloatArray, k: int, max_iter: int, max_iter_in: int) -> None:
-        self.H = H
-        qp = proxsuite.proxqp.dense.QP(k + 6, 6, 0, True, proxsuite.proxqp.dense.HessianType.Diagonal)
-        qp.settings.eps_abs = EPS_ABS
-        qp.settings.eps_rel = 0.0
-        qp.settings.verbose = False
-        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-        qp.settings.max_iter = max_iter
-        qp.settings.max_iter_in = max_iter_in
-        self.qp = qp
-        self.ready = False
-
-    def solve(self, g: FloatArray, A: FloatArray, b: FloatArray, lb: FloatArray,
-              ub: FloatArray) -> tuple[bool, FloatArray, int]:
-        """(converged, z, iterations) for min 1/2 z'Hz + g'z, Az = b, lb <= z <= ub."""
-        qp = self.qp
-        if self.ready:
-            qp.update(g=g, A=A, b=b)
-        else:
-            qp.init(self.H, g, A, b, None, None, None, lb, ub)
-            self.ready = True
-        qp.solve()
-        info = qp.results.info
-        solved = info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-        if not solved:
-            self.ready = False
-        return solved, qp.results.x, int(info.iter)

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from hct_rov_control import _native
 from hct_rov_control.model import HctRovModel
 
 FloatArray = np.ndarray
@@ -81,24 +82,16 @@ def fill_wrench_matrix(model: HctRovModel, pose: FloatArray, W: FloatArray) -> F
     Column i < m is [u_i ; (R b_i) x u_i] (eq. 5, with eq. 7's sign fixed: u_i points from the
     vehicle to the anchor); column m + j is [R v_j ; (R c_j) x (R v_j)] (eq. 6 as it should
     read), which is the constant body-axes column rotated, since (R c) x (R v) = R (c x v).
-    This is the allocator's hot path: it writes in place and avoids np.cross's overhead.
+    This is the hot path of the allocator, the estimator and the simulator: the compiled core
+    (native/kinematics.hpp) writes W in place.
     """
     return fill_wrench_matrix_at(model, pose[0:3], rotation(pose[3:6]), W)
 
 
 def fill_wrench_matrix_at(model: HctRovModel, p: FloatArray, R: FloatArray, W: FloatArray) -> FloatArray:
-    """`fill_wrench_matrix` for a position p (3,) and rotation R (3, 3), as the simulator has them."""
-    m = model.m
-    lever = R @ model.cables.attachments.T                      # (3, m) R b_i
-    d = model.cables.anchors.T - p[:, None] - lever             # (3, m)
-    lengths = np.sqrt(np.einsum('ij,ij->j', d, d))
-    u = W[0:3, :m]
-    np.divide(d, lengths, out=u)
-    W[3:6, :m] = cross3(lever, u)
-    body = model.thrusters.body_wrench
-    np.matmul(R, body[0:3], out=W[0:3, m:])
-    np.matmul(R, body[3:6], out=W[3:6, m:])
-    return lengths
+    """`fill_wrench_matrix` for a position p (3,) and rotation R (3, 3), as the simulator has
+    them. W must be a C-contiguous float64 (6, m + p) array."""
+    return _native.fill_wrench_matrix(model.geometry, p, R, W)
 
 
 def wrench_matrices(model: HctRovModel, pose: FloatArray) -> tuple[CableGeometry, FloatArray, FloatArray]:

@@ -10,12 +10,14 @@ import math
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 
+from hct_rov_control import _native
 from hct_rov_control.exceptions import ConfigFileError, ModelError
 
 FloatArray = np.ndarray
@@ -137,6 +139,13 @@ class HctRovModel:
     def p(self) -> int:
         """Number of thrusters."""
         return self.thrusters.count
+
+    @cached_property
+    def geometry(self) -> _native.Geometry:
+        """The anchors, attachments and thruster columns in the compiled core's form, built
+        once per model (the model is immutable)."""
+        return _native.Geometry(self.cables.anchors, self.cables.attachments,
+                                self.thrusters.body_wrench)
 
 
 # --------------------------------------------------------------------------------------------

@@ -112,7 +112,7 @@ def test_agrees_with_quadprog_on_the_identical_qp(lirmm, mode):
         cols = allocator.active_columns
         x_ref = np.zeros(lirmm.m + lirmm.p)
         x_ref[cols] = z[:len(cols)]
-        x = np.r_[result.tensions, result.thrusts]
+        x = result.forces
         scale = max(1.0, np.max(np.abs(x_ref)))
         assert np.max(np.abs(x - x_ref)) / scale <= 1e-6
     assert feasible >= 50
@@ -129,7 +129,7 @@ def test_bounds_hold_to_1e_9_on_random_problems_feasible_or_not(lirmm):
             pose = random_pose(lirmm)
             w = support(lirmm, pose, RNG.uniform(0, 400)) + random_wrench(300 if k % 3 else 3000)
             result = allocator.solve(pose, w)
-            x = np.r_[result.tensions, result.thrusts]
+            x = result.forces
             assert np.all(x >= lo - 1e-9) and np.all(x <= hi + 1e-9)
             assert np.all(np.isfinite(x))
             np.testing.assert_allclose(result.wrench_achieved + result.wrench_error, w)
@@ -199,9 +199,9 @@ def test_smoothing_pulls_toward_the_previous_solution(lirmm):
     ref = smooth.solve(lirmm.home, w0)
     plain.solve(lirmm.home, w0)
     a, b = smooth.solve(lirmm.home, w1), plain.solve(lirmm.home, w1)
-    x_prev = np.r_[ref.tensions, ref.thrusts]
-    assert np.linalg.norm(np.r_[a.tensions, a.thrusts] - x_prev) < \
-        np.linalg.norm(np.r_[b.tensions, b.thrusts] - x_prev)
+    x_prev = ref.forces
+    assert np.linalg.norm(a.forces - x_prev) < \
+        np.linalg.norm(b.forces - x_prev)
     assert np.max(np.abs(a.wrench_error)) < 1e-3
 
 

@@ -8,7 +8,8 @@ Steps, each skipped when its stamp says it is up to date:
 3. cmake     rewrite the `/opt/python/cp3XX-cp3XX/...` paths that the ROS wheels' exported
              CMake files carry from their build machine, so CMake can consume them here;
 4. msgs      build `msg_defs` (the `hct_rov_msgs` interfaces) with rosidl into the venv;
-5. package   editable install of `hct_rov` itself (console scripts in `.venv/bin`).
+5. package   editable install of `hct_rov` itself (console scripts in `.venv/bin`), which
+             compiles its native core (`hct_rov_control/native`, pybind11) in place.
 
 Nothing is written outside the repository except pip's download cache.
 """
@@ -186,7 +187,8 @@ def step_msgs(deps_key: str) -> None:
 
 
 def step_package() -> None:
-    key = digest(ROOT / 'setup.py', ROOT / 'setup.cfg', ROOT / 'package.xml', sys.version)
+    key = digest(ROOT / 'setup.py', ROOT / 'setup.cfg', ROOT / 'package.xml',
+                 ROOT / 'hct_rov_control' / 'native', sys.version)
     if up_to_date('package', key) and (VENV / 'bin' / 'hct-rov').exists():
         return
     say('installing hct_rov (editable) into .venv')

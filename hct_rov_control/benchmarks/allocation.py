@@ -96,7 +96,7 @@ def methods(model: HctRovModel) -> dict[str, Callable[[Problem], FloatArray]]:
 
     def hct_rov(pr: Problem) -> FloatArray:
         a = ours.solve(pr.pose, pr.wrench)
-        return np.r_[a.tensions, a.thrusts]
+        return a.forces
 
     def qpsolvers_with(solver: str) -> Callable[[Problem], FloatArray]:
         def step(pr: Problem) -> FloatArray:

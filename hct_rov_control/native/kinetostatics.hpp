@@ -1,0 +1,234 @@
+// Forward kinetostatics: Levenberg-Marquardt on the weighted residuals of estimation.py (which
+// documents the model). Compiled because each estimate evaluates the residuals and their
+// Jacobian 4-5 times, about 90 us each in numpy against a few here.
+#pragma once
+
+#include <cmath>
+#include <limits>
+#include <optional>
+
+#include <Eigen/Dense>
+#include <pinocchio/spatial.hpp>
+
+#include "kinematics.hpp"
+
+namespace hct_rov {
+
+/// One standard deviation of each residual.
+struct Noise {
+  double encoder;    ///< [m]
+  double load_cell;  ///< [N]
+  double thrust;     ///< [N]
+  double force;      ///< [N] unmodelled force in the equilibrium
+  double moment;     ///< [N m]
+  double imu;        ///< [rad]
+  double depth;      ///< [m]
+};
+
+/// One measurement, prepared by Estimator.prepare (masks are 0 or 1).
+struct KinetostaticProblem {
+  Eigen::VectorXd L;           ///< paid-out lengths [m] (m)
+  Eigen::VectorXd t_meas;      ///< load cells, 0 where unusable or released [N] (m)
+  Eigen::VectorXd f_cmd;       ///< commanded thrusts [N] (p)
+  Eigen::VectorXd taut;        ///< the load cell says taut (m)
+  Eigen::VectorXd length_ok;   ///< the encoder reads a usable length of a cable not released (m)
+  Eigen::VectorXd tension_w;   ///< 1 where the tension prior counts (m)
+  std::optional<Eigen::Matrix3d> R_imu;  ///< IMU orientation oRb
+  std::optional<double> depth;           ///< height of the body origin [m]
+  double stretch = 0.0;        ///< 1 / EA [1/N]
+  Eigen::Vector3d lever_sum = Eigen::Vector3d::Zero();  ///< static moment lever sum [kg m... N m / g]
+  double vertical = 0.0;       ///< net static vertical force [N]
+  Vector6d inertial = Vector6d::Zero();  ///< inertial part of tau, fixed at the first guess
+  Eigen::VectorXd lo, hi;      ///< bounds on [t; f] (m + p)
+};
+
+/// The state of the unknowns: the pose oMb and x = [t; f].
+struct KinetostaticState {
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d p = Eigen::Vector3d::Zero();
+  Eigen::VectorXd x;
+};
+
+struct KinetostaticSolution {
+  KinetostaticState state;
+  Eigen::VectorXd r;  ///< weighted residuals at the solution
+  Eigen::MatrixXd J;  ///< their Jacobian w.r.t. [dp; dtheta; dt; df]
+  double cost = 0.0;  ///< r'r
+  int iterations = 0;
+  bool converged = false;
+  /// The pose block of (J'J)^-1: world-axes position and rotation vector; inf when J'J is
+  /// singular.
+  Eigen::Matrix<double, 6, 6> covariance;
+  /// Of the weighted pose Jacobian J[:, :6]; inf when it is rank deficient.
+  double condition_number = 0.0;
+};
+
+class KinetostaticSolver {
+ public:
+  KinetostaticSolver(Geometry geometry, Noise noise, int max_iterations, double tolerance)
+      : g_(std::move(geometry)), noise_(noise), max_iterations_(max_iterations),
+        tolerance_(tolerance) {
+    w_eq_ << Eigen::Vector3d::Constant(1.0 / noise.force), Eigen::Vector3d::Constant(1.0 / noise.moment);
+  }
+
+  const Geometry& geometry() const { return g_; }
+
+  /// Weighted residuals r and Jacobian J w.r.t. [dp; dtheta; dt; df] (world axes; the pose
+  /// moves as p + dp, exp(dtheta) R).
+  void residuals(const KinetostaticProblem& q, const KinetostaticState& s, Eigen::VectorXd& r,
+                 Eigen::MatrixXd& J) {
+    const Eigen::Index m = g_.m(), pn = g_.p(), n = m + pn, cols = 6 + n;
+    const Eigen::Index rows = m + 6 + n + (q.R_imu ? 3 : 0) + (q.depth ? 1 : 0);
+    r.resize(rows);
+    J.setZero(rows, cols);
+    const Eigen::VectorXd l = wrench_matrix(g_, s.p, s.R, W_, lever_);
+    const auto t = s.x.head(m);
+    const auto f = s.x.tail(pn);
+
+    // Lengths: a taut cable's is a measurement; a slack one's bounds the gap from above only.
+    for (Eigen::Index i = 0; i < m; ++i) {
+      const double gap = l(i) - q.L(i) * (1.0 + t(i) * q.stretch);
+      const bool active = q.length_ok(i) > 0.5 && (q.taut(i) > 0.5 || gap > 0.0);
+      r(i) = active ? gap / noise_.encoder : 0.0;
+      if (active) {
+        J.row(i).head<6>() = -W_.col(i).transpose() / noise_.encoder;  // virtual work
+        J(i, 6 + i) = -q.L(i) * q.stretch / noise_.encoder;
+      }
+    }
+    // Equilibrium: W x - tau, tau = the static wrench (exact in R) + the inertial part.
+    const Eigen::Vector3d rz = s.R * q.lever_sum;
+    Vector6d tau = q.inertial;
+    tau(2) += q.vertical;
+    tau(3) -= rz(1);
+    tau(4) += rz(0);
+    r.segment<6>(m) = (W_ * s.x - tau).cwiseProduct(w_eq_);
+    J.block(m, 0, 6, cols) = w_eq_.asDiagonal() * equilibrium_rows(s, l, q.lever_sum);
+    // Priors on the tensions (load cells) and thrusts (commands).
+    const Eigen::Index k = m + 6;
+    for (Eigen::Index i = 0; i < m; ++i) {
+      r(k + i) = (t(i) - q.t_meas(i)) * q.tension_w(i) / noise_.load_cell;
+      J(k + i, 6 + i) = q.tension_w(i) / noise_.load_cell;
+    }
+    for (Eigen::Index j = 0; j < pn; ++j) {
+      r(k + m + j) = (f(j) - q.f_cmd(j)) / noise_.thrust;
+      J(k + m + j, 6 + m + j) = 1.0 / noise_.thrust;
+    }
+    Eigen::Index row = k + n;
+    if (q.R_imu) {
+      const Eigen::Matrix3d E = q.R_imu->transpose() * s.R;
+      r.segment<3>(row) = pinocchio::log3(E) / noise_.imu;
+      Eigen::Matrix3d Jlog;
+      pinocchio::Jlog3(E, Jlog);
+      J.block<3, 3>(row, 3) = Jlog * s.R.transpose() / noise_.imu;
+      row += 3;
+    }
+    if (q.depth) {
+      r(row) = (s.p(2) - *q.depth) / noise_.depth;
+      J(row, 2) = 1.0 / noise_.depth;
+    }
+  }
+
+  /// Levenberg-Marquardt from `start` (x is clipped into the bounds first).
+  KinetostaticSolution solve(const KinetostaticProblem& q, KinetostaticState start) {
+    KinetostaticSolution out;
+    KinetostaticState& s = out.state;
+    s = std::move(start);
+    s.x = s.x.cwiseMax(q.lo).cwiseMin(q.hi);
+    residuals(q, s, out.r, out.J);
+    out.cost = out.r.squaredNorm();
+    double mu = 1e-3;
+    KinetostaticState cand;
+    Eigen::VectorXd r_new;
+    Eigen::MatrixXd J_new;
+    for (out.iterations = 1; out.iterations <= max_iterations_; ++out.iterations) {
+      const Eigen::MatrixXd H = out.J.transpose() * out.J;
+      Eigen::MatrixXd A = H;
+      A.diagonal() += mu * (H.diagonal().array() + 1e-12).matrix();
+      const Eigen::VectorXd rhs = -(out.J.transpose() * out.r);
+      Eigen::LLT<Eigen::MatrixXd> llt(A);
+      const Eigen::VectorXd step = llt.info() == Eigen::Success ? Eigen::VectorXd(llt.solve(rhs))
+                                                                : Eigen::VectorXd(A.lu().solve(rhs));
+      const bool small = step.norm() < tolerance_ * (1.0 + s.x.norm());
+      if (small && mu <= 1e-3) {
+        // A nearly Gauss-Newton step this short: the solution to tolerance; evaluating the
+        // residuals once more to take it would only confirm it.
+        out.converged = true;
+        break;
+      }
+      cand.R = pinocchio::exp3(Eigen::Vector3d(step.segment<3>(3))) * s.R;
+      cand.p = s.p + step.head<3>();
+      cand.x = (s.x + step.tail(step.size() - 6)).cwiseMax(q.lo).cwiseMin(q.hi);
+      residuals(q, cand, r_new, J_new);
+      const double new_cost = r_new.squaredNorm();
+      if (new_cost <= out.cost) {
+        const bool small_gain = out.cost - new_cost <= 1e-10 * out.cost;
+        std::swap(s, cand);
+        std::swap(out.r, r_new);
+        std::swap(out.J, J_new);
+        out.cost = new_cost;
+        mu = std::max(mu / 3.0, 1e-9);
+        if (small || small_gain || out.cost < 1e-24) {
+          out.converged = true;
+          break;
+        }
+      } else {
+        mu *= 4.0;
+        if (mu > 1e8) break;
+      }
+    }
+    out.iterations = std::min(out.iterations, max_iterations_);
+    const Eigen::FullPivLU<Eigen::MatrixXd> lu(out.J.transpose() * out.J);
+    if (lu.isInvertible())
+      out.covariance = lu.inverse().topLeftCorner<6, 6>();
+    else
+      out.covariance.setConstant(std::numeric_limits<double>::infinity());
+    const Eigen::VectorXd sv = Eigen::JacobiSVD<Eigen::MatrixXd>(out.J.leftCols<6>()).singularValues();
+    out.condition_number = sv(5) > 0.0 ? sv(0) / sv(5) : std::numeric_limits<double>::infinity();
+    return out;
+  }
+
+ private:
+  /// d(W x - tau)/d[dp; dtheta; t; f] (6, 6 + m + p), the static part of tau exact.
+  ///
+  /// Cable i pulls t_i u_i at r_i = R b_i: du/dp = -P_i, du/dtheta = P_i [r_i]x with
+  /// P_i = (I - u_i u_i') / l_i; its moment r_i x t_i u_i also turns with r_i. A thruster's
+  /// world column only rotates: d(R w)/dtheta = -[R w]x.
+  Eigen::MatrixXd equilibrium_rows(const KinetostaticState& s, const Eigen::VectorXd& l,
+                                   const Eigen::Vector3d& lever_sum) const {
+    const Eigen::Index m = g_.m(), n = W_.cols();
+    Eigen::MatrixXd J(6, 6 + n);
+    J.rightCols(n) = W_;
+    const auto t = s.x.head(m);
+    const Eigen::VectorXd c = t.cwiseQuotient(l);
+    // Every sum of c_i g g' over g in {u, r x u, r} is a block of one 9x9 product.
+    Eigen::Matrix<double, 9, Eigen::Dynamic> G(9, m);
+    G << W_.leftCols(m), lever_;
+    const Eigen::Matrix<double, 9, 9> P = (G * c.asDiagonal()) * G.transpose();
+    const Eigen::Matrix3d Q = (lever_ * t.asDiagonal()) * W_.topLeftCorner(3, m).transpose();
+    const Vector6d thrust = W_.rightCols(n - m) * s.x.tail(n - m);
+    const Eigen::Vector3d rc = lever_ * c;
+    const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
+    J.block<3, 3>(0, 0) = P.block<3, 3>(0, 0) - c.sum() * I;
+    J.block<3, 3>(0, 3) = P.block<3, 3>(0, 3) + pinocchio::skew(Eigen::Vector3d(rc - thrust.head<3>()));
+    J.block<3, 3>(3, 0) = P.block<3, 3>(3, 0) - pinocchio::skew(rc);
+    Eigen::Matrix3d B = P.block<3, 3>(6, 6) + P.block<3, 3>(3, 3) + Q -
+                        pinocchio::skew(Eigen::Vector3d(thrust.tail<3>()));
+    // The static moment of tau is z x (R v), v = lever_sum; d/dtheta of -tau is
+    // [z]x [R v]x = (R v) z' - (z . R v) I.
+    const Eigen::Vector3d a = s.R * lever_sum;
+    B -= (P.block<3, 3>(6, 6).trace() + Q.trace() + a(2)) * I;
+    B.col(2) += a;
+    J.block<3, 3>(3, 3) = B;
+    return J;
+  }
+
+  Geometry g_;
+  Noise noise_;
+  int max_iterations_;
+  double tolerance_;
+  Vector6d w_eq_;
+  Matrix6Xd W_;
+  Eigen::Matrix3Xd lever_;
+};
+
+}  // namespace hct_rov

@@ -1,0 +1,10 @@
+// hct_rov_control._native: the compiled hot paths of hct_rov_control.
+#include "bindings.hpp"
+
+PYBIND11_MODULE(_native, mod) {
+  mod.doc() = "The compiled hot paths of hct_rov_control: kinematics, the allocation QP step, "
+              "forward kinetostatics.";
+  hct_rov::bind_kinematics(mod);  // first: the others take a Geometry
+  hct_rov::bind_allocation(mod);
+  hct_rov::bind_kinetostatics(mod);
+}
