@@ -1,6 +1,7 @@
 """ament_python package `hct_rov`: `colcon build --paths . msg_defs` on a ROS 2 Jazzy install."""
 
 import os
+import site
 import sysconfig
 from glob import glob
 from pathlib import Path
@@ -23,16 +24,40 @@ NODES = {
 
 
 def native_include_dirs() -> list[str]:
-    """Eigen, pinocchio and proxsuite headers for the compiled core: HCT_ROV_INCLUDE_DIRS
-    (os.pathsep-separated) first, then the pip wheels' (cmeel) prefix of this Python, then a
-    ROS 2 install's and the system's (ros-$ROS_DISTRO-pinocchio, -proxsuite, libeigen3-dev)."""
+    """Eigen, pinocchio and proxsuite headers for the compiled core (header-only use: nothing
+    is linked): HCT_ROV_INCLUDE_DIRS (os.pathsep-separated) first, then the prefix that the pip
+    wheels (cmeel) of this Python install into, then a ROS 2 install's and the system's
+    (ros-$ROS_DISTRO-pinocchio, ros-$ROS_DISTRO-proxsuite, libeigen3-dev)."""
     dirs = [d for d in os.environ.get('HCT_ROV_INCLUDE_DIRS', '').split(os.pathsep) if d]
-    cmeel = Path(sysconfig.get_paths()['purelib']) / 'cmeel.prefix' / 'include'
+    sites = [sysconfig.get_paths()['purelib'], *site.getsitepackages(), site.getusersitepackages()]
+    cmeel = [Path(s) / 'cmeel.prefix' / 'include' for s in dict.fromkeys(sites)]
     ros = Path('/opt/ros') / os.environ.get('ROS_DISTRO', 'jazzy') / 'include'
-    for candidate in (cmeel, cmeel / 'eigen3', ros, Path('/usr/include/eigen3')):
+    for candidate in (*cmeel, *(c / 'eigen3' for c in cmeel), ros, Path('/usr/include/eigen3')):
         if candidate.is_dir():
             dirs.append(str(candidate))
     return dirs
+
+
+#: header -> where to get it, for the error when it is missing.
+NATIVE_HEADERS = {
+    'Eigen/Dense': 'pip install cmeel-eigen, or apt install libeigen3-dev',
+    'pinocchio/spatial.hpp': 'pip install pin, or apt install ros-$ROS_DISTRO-pinocchio',
+    'proxsuite/proxqp/dense/dense.hpp': 'pip install proxsuite, or apt install ros-$ROS_DISTRO-proxsuite',
+}
+
+
+class BuildNative(build_ext):
+    """pybind11's build_ext, after checking that every header the core includes is found."""
+
+    def run(self) -> None:
+        dirs = native_include_dirs()
+        missing = [f'{h} ({how})' for h, how in NATIVE_HEADERS.items()
+                   if not any((Path(d) / h).is_file() for d in dirs)]
+        if missing:
+            raise SystemExit('hct_rov: the compiled core needs headers not found in '
+                             f'{dirs or "any include directory"}: ' + '; '.join(missing) +
+                             '. Or point HCT_ROV_INCLUDE_DIRS at them.')
+        super().run()
 
 
 # The translation units compile in parallel (HCT_ROV_BUILD_JOBS, default: every core).
@@ -60,7 +85,7 @@ setup(
         (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
     ],
     ext_modules=[NATIVE],
-    cmdclass={'build_ext': build_ext},
+    cmdclass={'build_ext': BuildNative},
     install_requires=['setuptools'],
     zip_safe=False,
     maintainer='hct_rov maintainers',

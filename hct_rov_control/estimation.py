@@ -179,6 +179,13 @@ class Estimator:
                           imu=s.imu_sigma, depth=s.depth_sigma),
             max_iterations=s.max_iterations, tolerance=s.tolerance)
         self._lo = np.r_[np.zeros(m), model.thrusters.force_min]
+        self._hi = np.r_[model.cables.tension_max, model.thrusters.force_max]
+        self._no_thruster = np.zeros(model.p, dtype=bool)
+        self._tension_ceiling = 2.0 * model.cables.tension_max  # a load cell beyond reads wrong
+        v, g = model.vehicle, model.gravity
+        # Static forces act along z at body points, so their moment is z x (R sum_k F_k r_k):
+        # the vehicle's share of that lever sum, to which each measurement adds its payload's.
+        self._vehicle_lever_sum = -v.mass * g * v.com + v.displaced_mass * g * v.cob
         self.oMb = pose_to_se3(model.home if initial_pose is None else initial_pose)
         self._bodies: dict[float, RigidBody] = {}
 
@@ -219,13 +226,14 @@ class Estimator:
         self._validate(z)
         model, s = self.model, self.s
         L_raw, t_raw = np.asarray(z.lengths, dtype=float), np.asarray(z.tensions, dtype=float)
-        with np.errstate(invalid='ignore'):
-            length_ok = np.isfinite(L_raw) & (L_raw > 0.0)
-            tension_ok = np.isfinite(t_raw) & (t_raw >= -5.0 * s.load_cell_sigma) & \
-                (t_raw <= 2.0 * model.cables.tension_max)
-        missing = tuple([f'encoder:{n}' for n, ok in zip(model.cables.names, length_ok) if not ok]
-                        + [f'load_cell:{n}' for n, ok in zip(model.cables.names, tension_ok)
-                           if not ok])
+        # Comparisons with NaN are False: a NaN reading fails every check.
+        length_ok = L_raw > 0.0
+        length_ok &= L_raw < math.inf
+        tension_ok = t_raw >= -5.0 * s.load_cell_sigma
+        tension_ok &= t_raw <= self._tension_ceiling
+        missing = () if length_ok.all() and tension_ok.all() else tuple(
+            [f'encoder:{n}' for n, ok in zip(model.cables.names, length_ok) if not ok]
+            + [f'load_cell:{n}' for n, ok in zip(model.cables.names, tension_ok) if not ok])
         released = np.zeros(model.m, dtype=bool) if z.released is None else \
             np.asarray(z.released, dtype=bool)
         # A released cable reads load-cell noise around 0 N, often above `slack_tension`:
@@ -239,10 +247,9 @@ class Estimator:
             else None)
         v = model.vehicle
         g = model.gravity
-        m, p = model.m, model.p
         twist = np.zeros(6) if z.twist is None else np.asarray(z.twist, dtype=float)
         accel = np.zeros(6) if z.accel is None else np.asarray(z.accel, dtype=float)
-        lever_sum = (-v.mass * g * v.com + v.displaced_mass * g * v.cob - z.payload_kg * g * v.gripper)
+        lever_sum = self._vehicle_lever_sum - (z.payload_kg * g) * v.gripper
         vertical = (v.mass - v.displaced_mass + z.payload_kg) * g
         # The inertial part of tau (M a + C v + D v) at the starting guess; it hardly changes
         # over the few millimetres an estimate moves, and is zero at rest.
@@ -259,13 +266,13 @@ class Estimator:
             taut=taut.astype(float), length_ok=(length_ok & ~released).astype(float),
             tension_w=tension_w, R_imu=R_imu, depth=z.depth,
             stretch=0.0 if math.isinf(s.axial_stiffness) else 1.0 / s.axial_stiffness,
-            # Static forces act along z at body points: their moment is z x (R v).
             lever_sum=lever_sum, vertical=vertical, inertial=inertial, lo=self._lo,
-            hi=np.r_[np.where(released, 0.0, model.cables.tension_max),
-                     model.thrusters.force_max])
+            hi=np.where(np.r_[released, self._no_thruster], 0.0, self._hi) if released.any()
+            else self._hi)
         return _Problem(
             native=native, t_meas=t_meas, f_cmd=f_cmd, released=released,
-            excluded=tuple(n for n, k in zip(model.cables.names, taut) if not k),
+            excluded=() if taut.all() else
+            tuple(n for n, k in zip(model.cables.names, taut) if not k),
             missing=missing)
 
     def residuals(self, q: '_Problem', oMb: pin.SE3, x: FloatArray) -> tuple[FloatArray, FloatArray]:

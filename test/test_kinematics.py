@@ -145,3 +145,19 @@ def test_se3_round_trip():
 def test_lirmm_thrusters_alone_span_every_wrench_axis(lirmm):
     _, _, W_t = wrench_matrices(lirmm, lirmm.home)
     assert np.linalg.matrix_rank(W_t) == 6
+
+
+def test_the_compiled_wrench_matrix_refuses_a_wrongly_shaped_output(lirmm):
+    """The compiled core writes W in place: a W of the wrong width is refused with the width
+    it needs, and one it cannot write in place (Fortran order) is refused, not silently
+    copied and left stale."""
+    from hct_rov_control.kinematics import fill_wrench_matrix_at
+    with pytest.raises(ValueError, match=r'W: expected 6 x \(m \+ p\) = 6 x 12'):
+        fill_wrench_matrix_at(lirmm, np.zeros(3), np.eye(3), np.empty((6, 11)))
+    with pytest.raises(TypeError):
+        fill_wrench_matrix_at(lirmm, np.zeros(3), np.eye(3), np.empty((6, 12), order='F'))
+    W = np.empty((6, 12))
+    lengths = fill_wrench_matrix_at(lirmm, lirmm.home[:3], rotation(lirmm.home[3:]), W)
+    _, W_c, W_t = wrench_matrices(lirmm, lirmm.home)
+    np.testing.assert_array_equal(W, np.hstack([W_c, W_t]))
+    np.testing.assert_allclose(lengths, cable_geometry(lirmm, lirmm.home).lengths)

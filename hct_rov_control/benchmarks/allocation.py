@@ -150,8 +150,33 @@ def methods(model: HctRovModel) -> dict[str, Callable[[Problem], FloatArray]]:
     }
 
 
+def _time_steps(steps: dict[str, Callable[[Problem], FloatArray]], problems: list[Problem],
+                slsqp_every: int, interleaved: bool) -> dict[str, MethodResult]:
+    """Each method's step on every problem (SLSQP on every `slsqp_every`-th), timed one by one:
+    interleaved problem by problem, or each method through the whole set on its own."""
+    results = {name: MethodResult([], []) for name in steps}
+    order = [[(i, name) for name in steps] for i in range(len(problems))] if interleaved else \
+        [[(i, name) for i in range(len(problems))] for name in steps]
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)  # SLSQP's "clipping to bounds"
+        for block in order:
+            for i, name in block:
+                if name == 'scipy_slsqp' and i % slsqp_every:
+                    continue
+                t0 = time.perf_counter()
+                x = steps[name](problems[i])
+                results[name].times.append(time.perf_counter() - t0)
+                results[name].x.append(x)
+    return results
+
+
 def run(model: HctRovModel, size: int = 10_000, slsqp_every: int = 10) -> dict:
-    """Run every method; SLSQP (milliseconds per solve) on every `slsqp_every`-th problem."""
+    """Run every method; SLSQP (milliseconds per solve) on every `slsqp_every`-th problem.
+
+    The figures are from the interleaved run, so that machine noise hits every method alike;
+    `median_us_alone` is each method's median when it runs through the set on its own, with
+    its data kept in the caches between steps as in a tight loop.
+    """
     problems = problem_set(model, size)
     feasible = np.array([p.kind != 'random_infeasible' for p in problems])
     kinds = np.array([p.kind for p in problems])
@@ -161,20 +186,9 @@ def run(model: HctRovModel, size: int = 10_000, slsqp_every: int = 10) -> dict:
     thr_lo, thr_hi = np.r_[np.zeros(model.m), model.thrusters.force_min], \
         np.r_[np.zeros(model.m), model.thrusters.force_max]
     report: dict = {'problems': len(problems), 'feasible': int(feasible.sum()), 'methods': {}}
-    steps = methods(model)
-    results = {name: MethodResult([], []) for name in steps}
-    # Interleaved, problem by problem, so that machine noise hits every method alike; each
-    # method keeps its own warm-start state across the sequence.
-    with warnings.catch_warnings():
-        warnings.simplefilter('ignore', RuntimeWarning)  # SLSQP's "clipping to bounds"
-        for i, pr in enumerate(problems):
-            for name, step in steps.items():
-                if name == 'scipy_slsqp' and i % slsqp_every:
-                    continue
-                t0 = time.perf_counter()
-                x = step(pr)
-                results[name].times.append(time.perf_counter() - t0)
-                results[name].x.append(x)
+    # Each method keeps its own warm-start state across the sequence; fresh ones for each run.
+    results = _time_steps(methods(model), problems, slsqp_every, interleaved=True)
+    alone = _time_steps(methods(model), problems, slsqp_every, interleaved=False)
     for name, res in results.items():
         idx = list(range(0, len(problems), slsqp_every)) if name == 'scipy_slsqp' else \
             list(range(len(problems)))
@@ -200,23 +214,27 @@ def run(model: HctRovModel, size: int = 10_000, slsqp_every: int = 10) -> dict:
             'failures': int(np.isnan(X).any(axis=1).sum()),
             'peak_thrust_N': float(np.nanmax(np.abs(X[:, model.m:]))),
             'median_us_by_kind': by_kind,
+            'median_us_alone': float(np.median(alone[name].times) * 1e6),
         }
     base = report['methods']['hct_rov']['median_us']
+    base_alone = report['methods']['hct_rov']['median_us_alone']
     for entry in report['methods'].values():
         entry['median_ratio_to_hct_rov'] = entry['median_us'] / base
+        entry['median_alone_ratio_to_hct_rov'] = entry['median_us_alone'] / base_alone
     return report
 
 
 def format_table(report: dict) -> str:
     lines = [f'{report["problems"]} problems ({report["feasible"]} feasible), kinematics included',
              '',
-             '| method | problems | median [us] | p99 [us] | median / hct_rov | mission / feasible / infeasible median [us] | max wrench error, feasible [N] | max bound violation [N] | peak thrust [N] |',
-             '| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |']
+             '| method | problems | median [us] | p99 [us] | median / hct_rov | mission / feasible / infeasible median [us] | alone: median [us], / hct_rov | max wrench error, feasible [N] | max bound violation [N] | peak thrust [N] |',
+             '| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |']
     for name, e in report['methods'].items():
         err = e['max_wrench_error']
         lines.append(f'| {name} | {e["problems"]} | {e["median_us"]:.1f} | {e["p99_us"]:.1f} | '
                      f'{e["median_ratio_to_hct_rov"]:.2f} | '
                      + ' / '.join(f'{v:.0f}' for v in e['median_us_by_kind'].values()) + ' | '
+                     f'{e["median_us_alone"]:.1f}, {e["median_alone_ratio_to_hct_rov"]:.2f} | '
                      f'{"-" if err is None else f"{err:.2e}"} | {e["max_bound_violation"]:.1e} | '
                      f'{e["peak_thrust_N"]:.1f} |')
     return '\n'.join(lines)

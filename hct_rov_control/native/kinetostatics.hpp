@@ -57,7 +57,7 @@ struct KinetostaticSolution {
   int iterations = 0;
   bool converged = false;
   /// The pose block of (J'J)^-1: world-axes position and rotation vector; inf when J'J is
-  /// singular.
+  /// not positive definite.
   Eigen::Matrix<double, 6, 6> covariance;
   /// Of the weighted pose Jacobian J[:, :6]; inf when it is rank deficient.
   double condition_number = 0.0;
@@ -177,9 +177,10 @@ class KinetostaticSolver {
       }
     }
     out.iterations = std::min(out.iterations, max_iterations_);
-    const Eigen::FullPivLU<Eigen::MatrixXd> lu(out.J.transpose() * out.J);
-    if (lu.isInvertible())
-      out.covariance = lu.inverse().topLeftCorner<6, 6>();
+    // The first 6 columns of (J'J)^-1 are all the covariance needs.
+    const Eigen::LLT<Eigen::MatrixXd> llt(out.J.transpose() * out.J);
+    if (llt.info() == Eigen::Success)
+      out.covariance = llt.solve(Eigen::MatrixXd::Identity(out.J.cols(), 6)).topRows<6>();
     else
       out.covariance.setConstant(std::numeric_limits<double>::infinity());
     const Eigen::VectorXd sv = Eigen::JacobiSVD<Eigen::MatrixXd>(out.J.leftCols<6>()).singularValues();
