@@ -96,6 +96,16 @@ def test_jacobian_matches_finite_differences(lirmm, imu):
     np.testing.assert_allclose(J / scale, J_fd / scale, atol=2e-4)
 
 
+def test_the_compiled_residuals_refuse_unknowns_of_the_wrong_size(lirmm):
+    """Eigen does not check sizes in a release build: the compiled core does, and names the
+    vector, rather than read past its end."""
+    truth = random_pose(lirmm)
+    est = Estimator(lirmm)
+    problem = est.prepare(consistent(lirmm, truth))
+    with pytest.raises(ValueError, match='x: expected 12 entries, got 11'):
+        est.residuals(problem, pose_to_se3(truth), np.zeros(11))
+
+
 def test_slack_cable_is_excluded_and_said(lirmm):
     truth = random_pose(lirmm)
     z = consistent(lirmm, truth)

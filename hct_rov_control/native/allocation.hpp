@@ -5,6 +5,8 @@
 
 #include <chrono>
 #include <optional>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include <Eigen/Dense>
@@ -110,6 +112,8 @@ class AllocationCore {
   /// The primary (or best-effort) QP at the current pose; z = [x_active; s] on return.
   bool solve(bool best_effort, const Vector6d& wanted, const Eigen::VectorXd& g, int& iterations,
              double& seconds) {
+    if (g.size() != k() + 6)
+      throw std::invalid_argument("g: expected k + 6 = " + std::to_string(k() + 6) + " entries");
     WrenchQp& qp = best_effort ? best_effort_ : primary_;
     const auto t0 = std::chrono::steady_clock::now();
     const bool solved = qp.solve(A_, wanted, g);

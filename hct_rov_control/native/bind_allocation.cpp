@@ -34,6 +34,8 @@ void bind_allocation(py::module_& mod) {
              for (auto v : {x_min.size(), x_max.size(), near.size(), low_is_capacity.size(),
                             high_is_capacity.size()})
                if (v != n) throw std::invalid_argument("box vectors: expected m + p entries");
+             for (auto c : cols)
+               if (c < 0 || c >= n) throw std::invalid_argument("cols: an index outside 0..m + p - 1");
              const auto k = static_cast<Eigen::Index>(cols.size()) + 6;
              for (auto v : {H_diag.size(), H_best_effort_diag.size(), lb.size(), ub.size()})
                if (v != k) throw std::invalid_argument("QP vectors: expected k + 6 entries");

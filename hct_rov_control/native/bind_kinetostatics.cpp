@@ -33,6 +33,7 @@ void bind_kinetostatics(py::module_& mod) {
           "residuals",
           [](KinetostaticSolver& self, const KinetostaticProblem& q, const Eigen::Matrix3d& R,
              const Eigen::Vector3d& p, const Eigen::VectorXd& x) {
+            self.check(q, x);
             Eigen::VectorXd r;
             Eigen::MatrixXd J;
             self.residuals(q, KinetostaticState{R, p, x}, r, J);

@@ -6,6 +6,8 @@
 #include <cmath>
 #include <limits>
 #include <optional>
+#include <stdexcept>
+#include <string>
 
 #include <Eigen/Dense>
 #include <pinocchio/spatial.hpp>
@@ -73,6 +75,26 @@ class KinetostaticSolver {
 
   const Geometry& geometry() const { return g_; }
 
+  /// Throws std::invalid_argument unless the problem and x fit this geometry (Eigen does not
+  /// check sizes in a release build).
+  void check(const KinetostaticProblem& q, const Eigen::VectorXd& x) const {
+    const Eigen::Index m = g_.m(), n = m + g_.p();
+    const auto expect = [](const char* name, Eigen::Index size, Eigen::Index want) {
+      if (size != want)
+        throw std::invalid_argument(std::string(name) + ": expected " + std::to_string(want) +
+                                    " entries, got " + std::to_string(size));
+    };
+    expect("L", q.L.size(), m);
+    expect("t_meas", q.t_meas.size(), m);
+    expect("taut", q.taut.size(), m);
+    expect("length_ok", q.length_ok.size(), m);
+    expect("tension_w", q.tension_w.size(), m);
+    expect("f_cmd", q.f_cmd.size(), g_.p());
+    expect("lo", q.lo.size(), n);
+    expect("hi", q.hi.size(), n);
+    expect("x", x.size(), n);
+  }
+
   /// Weighted residuals r and Jacobian J w.r.t. [dp; dtheta; dt; df] (world axes; the pose
   /// moves as p + dp, exp(dtheta) R).
   void residuals(const KinetostaticProblem& q, const KinetostaticState& s, Eigen::VectorXd& r,
@@ -130,6 +152,7 @@ class KinetostaticSolver {
 
   /// Levenberg-Marquardt from `start` (x is clipped into the bounds first).
   KinetostaticSolution solve(const KinetostaticProblem& q, KinetostaticState start) {
+    check(q, start.x);
     KinetostaticSolution out;
     KinetostaticState& s = out.state;
     s = std::move(start);
