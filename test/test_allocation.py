@@ -250,7 +250,10 @@ def test_bench_allocation_json_schema_and_quality():
     assert {'hct_rov', 'qpsolvers_quadprog', 'qpsolvers_daqp', 'scipy_slsqp',
             'pinv_clip_thrusters', 'pinv_clip_hybrid'} <= set(methods)
     for entry in methods.values():
-        assert {'median_us', 'p99_us', 'max_wrench_error', 'max_bound_violation'} <= set(entry)
+        assert {'median_us', 'p99_us', 'max_wrench_error', 'max_bound_violation',
+                'median_us_alone'} <= set(entry)
+        assert entry['median_us_alone'] > 0.0
+    assert methods['hct_rov']['median_alone_ratio_to_hct_rov'] == 1.0
     ours = methods['hct_rov']
     assert ours['max_bound_violation'] <= 1e-9
     assert ours['max_wrench_error'] <= 1e-3
