@@ -82,7 +82,9 @@ struct Settled {
 };
 
 /// The allocator's per-configuration state: the kinematics at the pose, the primary QP, the
-/// best-effort QP (the slack priced lower), and the box of the result.
+/// best-effort QP (the slack priced lower), and the box of the result. cols are the active
+/// actuators' indices into [t; f]; H and the bounds lb, ub are over z = [x_active; s]; caps
+/// are each QP's (max_iter, max_iter_in).
 class AllocationCore {
  public:
   AllocationCore(Geometry geometry, std::vector<Eigen::Index> cols, ActuatorBox box,

@@ -40,7 +40,6 @@ void bind_kinematics(py::module_& mod) {
           py::arg("R"), py::arg("W").noconvert(),
           "Write [W_c W_t] at position p [m], rotation R into W (6, m + p); return the cable "
           "lengths [m] (m,).");
-
 }
 
 }  // namespace hct_rov

@@ -38,7 +38,9 @@ struct KinetostaticProblem {
   std::optional<Eigen::Matrix3d> R_imu;  ///< IMU orientation oRb
   std::optional<double> depth;           ///< height of the body origin [m]
   double stretch = 0.0;        ///< 1 / EA [1/N]
-  Eigen::Vector3d lever_sum = Eigen::Vector3d::Zero();  ///< static moment lever sum [kg m... N m / g]
+  /// sum of F_k r_k over the static vertical forces F_k [N] at body points r_k [N m]: their
+  /// moment is z x (R lever_sum)
+  Eigen::Vector3d lever_sum = Eigen::Vector3d::Zero();
   double vertical = 0.0;       ///< net static vertical force [N]
   Vector6d inertial = Vector6d::Zero();  ///< inertial part of tau, fixed at the first guess
   Eigen::VectorXd lo, hi;      ///< bounds on [t; f] (m + p)
