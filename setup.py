@@ -22,7 +22,6 @@ NODES = {
 }
 
 
-
 def native_include_dirs() -> list[str]:
     """Eigen, pinocchio and proxsuite headers for the compiled core (header-only use: nothing
     is linked): HCT_ROV_INCLUDE_DIRS (os.pathsep-separated) first, then the prefix that the pip
@@ -50,7 +49,7 @@ class BuildNative(build_ext):
     """pybind11's build_ext, after checking that every header the core includes is found."""
 
     def run(self) -> None:
-        dirs = native_include_dirs()
+        dirs = [d for ext in self.extensions for d in ext.include_dirs]
         missing = [f'{h} ({how})' for h, how in NATIVE_HEADERS.items()
                    if not any((Path(d) / h).is_file() for d in dirs)]
         if missing:

@@ -11,7 +11,7 @@ One proxsuite dense QP object is kept alive: the Hessian changes only with the w
 or the masks; each step updates the equality matrix (the pose), its right-hand side (the wrench)
 and warm-starts from the previous solution. The step (kinematics, QP, projection into the box)
 runs in the compiled core, native/allocation.hpp, on proxsuite's C++ API: around proxsuite's
-~20 us solve, numpy and the bindings cost another ~40 us per step from Python.
+~10 us solve, numpy and the bindings cost another ~40 us per step from Python.
 """
 
 from __future__ import annotations
@@ -260,8 +260,6 @@ class Allocator:
         weights = np.r_[s.cable_weight, s.thruster_weight][self._cols] + s.smoothing_weight
         self._H = np.diag(np.r_[weights, np.full(6, s.slack_weight)])
         self._g = np.zeros(k + 6)
-        self._A = np.zeros((6, k + 6))
-        self._A[:, k:] = -np.eye(6)
         self._disabled_names = tuple(n for n, a in zip(self._names, active) if not a)
         # The exact fallback's stacked least squares:
         # rho |A x - w|^2 + x'Hx = |[sqrt(rho) A; H^1/2] x - [sqrt(rho) w; 0]|^2.
@@ -309,9 +307,9 @@ class Allocator:
             status = Status.OK
         return Allocation(
             mode=self._mode, tensions=x[: self._m], thrusts=x[self._m:],
-            cable_lengths=packed[n + 12:], wrench_wanted=wrench, wrench_achieved=packed[n:n + 6],
-            wrench_error=packed[n + 6:n + 12], status=status, saturated=saturated, disabled=self._disabled_names,
-            solve_time=solve_time, iterations=iterations, max_bound_violation=violation,
+            cable_lengths=packed[n + 12:], wrench_wanted=wrench,
+            wrench_achieved=packed[n:n + 6], wrench_error=packed[n + 6:n + 12], status=status,
+            saturated=saturated, disabled=self._disabled_names, solve_time=solve_time, iterations=iterations, max_bound_violation=violation,
             solver=solver)
 
     def _fallback(self, wrench: FloatArray) -> tuple[str, tuple, int, float]:
@@ -353,8 +351,7 @@ class Allocator:
                     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
         """(H, g, A, b, lb, ub) of the QP that `solve` hands to proxsuite at these W_c, W_t, over
         z = [x_active; s]; `active_columns` maps z's first entries back to [t; f]."""
-        A = self._A.copy()
-        A[:, : len(self._cols)] = np.hstack([W_c, W_t])[:, self._cols]
+        A = np.hstack([np.hstack([W_c, W_t])[:, self._cols], -np.eye(6)])
         return (self._H.copy(), self._g.copy(), A, np.asarray(wrench, dtype=float).copy(),
                 self._box_min.copy(), self._box_max.copy())
 

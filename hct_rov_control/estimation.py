@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+
 from hct_rov_control import _native
 from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody, required_wrench
 from hct_rov_control.exceptions import ModelError
@@ -157,9 +158,8 @@ class _Problem:
     """One measurement, prepared for repeated residual evaluations."""
 
     native: _native.KinetostaticProblem  #: what the compiled residuals read
-    t_meas: FloatArray          #: load cells, 0 where unusable or released [N] (m,)
-    f_cmd: FloatArray           #: commanded thrusts [N] (p,)
-    released: np.ndarray        #: commanded slack: no length residual, tension held at 0
+    #: the start of [t; f]: the usable load cells (0 where released) and the thrust commands
+    x0: FloatArray
     excluded: tuple[str, ...]
     missing: tuple[str, ...]
 
@@ -180,7 +180,6 @@ class Estimator:
             max_iterations=s.max_iterations, tolerance=s.tolerance)
         self._lo = np.r_[np.zeros(m), model.thrusters.force_min]
         self._hi = np.r_[model.cables.tension_max, model.thrusters.force_max]
-        self._no_thruster = np.zeros(model.p, dtype=bool)
         self._tension_ceiling = 2.0 * model.cables.tension_max  # a load cell beyond reads wrong
         v, g = model.vehicle, model.gravity
         # Static forces act along z at body points, so their moment is z x (R sum_k F_k r_k):
@@ -261,16 +260,18 @@ class Estimator:
                                        accel) - static
         tension_w = (tension_ok | released).astype(float)
         f_cmd = np.asarray(z.thrusts, dtype=float)
+        hi = self._hi
+        if released.any():  # a released cable's tension is held at 0
+            hi = hi.copy()
+            hi[: model.m][released] = 0.0
         native = _native.KinetostaticProblem(
             L=np.where(length_ok, L_raw, 1.0), t_meas=t_meas, f_cmd=f_cmd,
             taut=taut.astype(float), length_ok=(length_ok & ~released).astype(float),
             tension_w=tension_w, R_imu=R_imu, depth=z.depth,
             stretch=0.0 if math.isinf(s.axial_stiffness) else 1.0 / s.axial_stiffness,
-            lever_sum=lever_sum, vertical=vertical, inertial=inertial, lo=self._lo,
-            hi=np.where(np.r_[released, self._no_thruster], 0.0, self._hi) if released.any()
-            else self._hi)
+            lever_sum=lever_sum, vertical=vertical, inertial=inertial, lo=self._lo, hi=hi)
         return _Problem(
-            native=native, t_meas=t_meas, f_cmd=f_cmd, released=released,
+            native=native, x0=np.concatenate((t_meas, f_cmd)),
             excluded=() if taut.all() else
             tuple(n for n, k in zip(model.cables.names, taut) if not k),
             missing=missing)
@@ -290,7 +291,7 @@ class Estimator:
         s, model = self.s, self.model
         m = model.m
         R, p, x, cost, rows, iterations, converged, covariance, cond = self._native.solve(
-            q.native, self.oMb.rotation, self.oMb.translation, np.concatenate((q.t_meas, q.f_cmd)))
+            q.native, self.oMb.rotation, self.oMb.translation, q.x0)
         oMb = pin.SE3(R, p)
         pose = se3_to_pose(oMb)
         # Unconverged with a residual far beyond its noise (chi-square ~ one per residual) is a
@@ -306,9 +307,10 @@ class Estimator:
             status = EstimateStatus.SLACK_CABLE_EXCLUDED
         else:
             status = EstimateStatus.OK
-        estimate = Estimate(pose=pose, covariance=covariance, tensions=x[:m], thrusts=x[m:], residual=math.sqrt(cost), iterations=iterations,
-                        condition_number=cond, status=status, excluded_cables=q.excluded,
-                        missing_channels=q.missing)
+        estimate = Estimate(pose=pose, covariance=covariance, tensions=x[:m], thrusts=x[m:],
+                            residual=math.sqrt(cost), iterations=iterations,
+                            condition_number=cond, status=status, excluded_cables=q.excluded,
+                            missing_channels=q.missing)
         if estimate.usable:  # else the last good pose stays the warm start
             self.oMb = oMb
         return estimate

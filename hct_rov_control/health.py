@@ -152,7 +152,6 @@ class ActuatorMonitor:
         return new
 
 
-
 def abandon_reason(failed: list[str], wrench_error: FloatArray, abort_time: float) -> str:
     """Why a degraded mission is abandoned, in the words the loop, the node and the bag share:
     the failed actuators and the largest wrench error component [N, N m] after abort_time [s]."""

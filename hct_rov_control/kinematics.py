@@ -57,23 +57,13 @@ class CableGeometry:
 
 
 def cross3(a: FloatArray, b: FloatArray) -> FloatArray:
-    """a x b for 3-vectors, or column-wise for (3, k) arrays.
+    """a x b for 3-vectors.
 
-    np.cross costs ~10 us of argument handling per call; this is the hot-path replacement. For
-    (3, k) arrays one product with the Levi-Civita symbol over the pairwise products beats nine
-    small row operations (2.5 against 4.3 us at k = 4).
+    np.cross costs ~10 us of argument handling per call; this is the hot-path replacement.
     """
-    if a.ndim == 2:
-        return _LEVI_CIVITA @ (a[:, None, :] * b[None, :, :]).reshape(9, -1)
     return np.array([a[1] * b[2] - a[2] * b[1],
                      a[2] * b[0] - a[0] * b[2],
                      a[0] * b[1] - a[1] * b[0]])
-
-
-#: eps_ijk as a (3, 9) matrix over the pairs (j, k): (a x b)_i = sum_jk eps_ijk a_j b_k.
-_LEVI_CIVITA = np.zeros((3, 9))
-for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-    _LEVI_CIVITA[_i, 3 * _j + _k], _LEVI_CIVITA[_i, 3 * _k + _j] = 1.0, -1.0
 
 
 def fill_wrench_matrix(model: HctRovModel, pose: FloatArray, W: FloatArray) -> FloatArray:
