@@ -73,6 +73,11 @@
 
     environment:
       gravity: 9.81  # [m/s^2]
+      # The pool's water, for the pressure (depth) sensor: p = surface_pressure
+      # + water_density * gravity * (surface_height - z).
+      water_density: 1000.0        # [kg/m^3], fresh water  # assumed
+      surface_height: 1.0          # [m] in `pool` (the paper: a one-metre-deep pool)
+      surface_pressure: 101325.0   # [Pa] absolute  # assumed
 
     workspace:
       # Box the vehicle origin may be sent to, in `pool` [m]: 0.3 m clear of the frame's

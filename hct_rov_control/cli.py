@@ -446,6 +446,58 @@ def comparison_table(comparison: dict[str, Any]) -> str:
 
 
 # --------------------------------------------------------------------------------------------
+# replay
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    """A bag's recorded inputs through the control core again, compared with its commands."""
+    from hct_rov_sim.replay import (ReplayError, model_for, node_parameters, parse_sets, replay,
+                                    write_replay_plots)
+
+    bag, out = Path(args.bag), Path(args.out)
+    if not (bag / 'metadata.yaml').is_file():
+        raise CliError(f'BAG: {bag} is not a rosbag2 bag directory (no metadata.yaml)')
+    if not (math.isfinite(args.tolerance) and args.tolerance >= 0):
+        raise CliError(f'--tolerance: expected a number >= 0, got {args.tolerance}')
+    params, source = node_parameters(bag, args.config, parse_sets(args.set))
+    try:
+        result = replay(bag, model_for(params), params, args.namespace, args.tolerance)
+    except ReplayError as exc:
+        raise CliError(str(exc)) from None
+    result.summary['configuration'] = source
+    result.summary['set'] = list(args.set)
+    result.summary['plots'] = [str(p) for p in write_replay_plots(
+        result, out / 'plots', f'replay of {bag.resolve().parent.name}/{bag.name}'
+        + (f' ({", ".join(args.set)})' if args.set else ''))]
+    result.write(out)
+    c = result.comparison
+    print(f'replayed {c["steps"]} control steps of {bag} through the core '
+          f'(configuration: {source}{"; set " + ", ".join(args.set) if args.set else ""})')
+    if c['identical']:
+        print(f'commands: identical to the recorded ones within {c["tolerance"]:g} '
+              f'({c["steps_compared"]} steps compared; largest difference '
+              f'{c["max_abs_difference"]:.3g})')
+    else:
+        print(f'commands: differ from the recorded ones from t = {c["first_difference_t"]:.2f} s '
+              f'(largest difference {c["max_abs_difference"]:.4g})')
+        print(f'{"channel":<16} {"max |difference|":>17}   first differs at [s]')
+        for name, ch in c['channels'].items():
+            if ch['first_difference_t'] is not None:
+                print(f'{name:<16} {ch["max_abs_difference"]:>17.6g}   '
+                      f'{ch["first_difference_t"]:.2f}')
+    s = result.summary
+    print(f'replayed commands: peak thrust {s["max_abs_thrust_N"]:.1f} N, peak tension '
+          f'{s["max_tension_N"]:.0f} N, {s["limit_violations"]} limit violations, '
+          f'{s["safe_hold_steps"]} safe-hold steps')
+    print(f'the recorded run (the sensors replayed are its own): tracking error vs '
+          f'{s["position_error_from"]} {s["recorded_rms_position_error_m"] * 1e3:.2f} mm RMS, '
+          f'{s["recorded_max_position_error_m"] * 1e3:.2f} mm max')
+    print(f'wrote {out / "comparison.json"}, {out / "summary.json"}, {out / "timeseries.csv"} '
+          f'and {len(s["plots"])} plots in {out / "plots"}')
+    return 0
+
+
+# --------------------------------------------------------------------------------------------
 # bench
 
 
@@ -510,6 +562,18 @@ def cmd_demo(args: argparse.Namespace) -> int:
         print(f"  peak thrust {s['max_abs_thrust_N']:.1f} N, peak tension "
               f"{s['max_tension_N']:.0f} N, {s['limit_violations']} limit violations; "
               f"{s['sim_time_s']:.0f} s simulated in {s['wall_time_s']:.0f} s")
+    from hct_rov_sim.replay import model_for, node_parameters, replay, write_replay_plots
+
+    bag = Path(ros['bag'])
+    params, _ = node_parameters(bag, None, {})
+    again = replay(bag, model_for(params), params)
+    write_replay_plots(again, out / 'replay' / 'plots', 'replay of the demo bag')
+    again.write(out / 'replay')
+    c = again.comparison
+    print(f"\nreplay of the bag through the control core: {c['steps']} steps, commands "
+          + ('identical to the recorded ones' if c['identical'] else
+             f"differ from t = {c['first_difference_t']:.2f} s") +
+          f" (largest difference {c['max_abs_difference']:.3g}; {out / 'replay'})")
     print(f"\nbag:        {ros['bag']}")
     print(f"summary:    {out / 'ros' / 'summary.json'}  (offline: {out / 'offline' / 'summary.json'})")
     print(f"timeseries: {out / 'ros' / 'timeseries.csv'}")
@@ -659,6 +723,22 @@ def _configure_bench(p: argparse.ArgumentParser) -> None:
     p.add_argument('--json', action='store_true', help='print one JSON object')
 
 
+def _configure_replay(p: argparse.ArgumentParser) -> None:
+    p.add_argument('bag', metavar='BAG', help='rosbag2 bag directory (a `hct-rov launch '
+                   '--record`, `scenario --through-ros` or `ros2 bag record` bag)')
+    p.add_argument('--out', required=True, help='output directory')
+    p.add_argument('--config', type=Path, default=None,
+                   help='ROS parameters file (default: the configuration the bag recorded, '
+                        'else the bundled config/lirmm_pool.yaml)')
+    p.add_argument('--set', action='append', default=[], metavar='[NODE:]KEY=VALUE',
+                   help='change a parameter for the replay (repeatable; VALUE a YAML scalar or '
+                        'flow list; NODE estimator_node or allocator_node, default both), e.g. '
+                        'control.kp=4.0 or estimator_node:twist_cutoff=5.0')
+    p.add_argument('--namespace', default='/hct_rov', help='graph namespace (/hct_rov)')
+    p.add_argument('--tolerance', type=float, default=1e-9,
+                   help='a command differing by more than this counts as different (1e-9)')
+
+
 def _configure_demo(p: argparse.ArgumentParser) -> None:
     _add_config(p)
     p.add_argument('--mission', type=Path,
@@ -683,6 +763,8 @@ COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
     'record': ('record topics into a rosbag2 MCAP bag (Ctrl-C closes it)', _configure_record,
                cmd_record),
     'paper': ('the paper\'s four scenarios and comparison.md/json', _configure_paper, cmd_paper),
+    'replay': ('feed a bag\'s recorded inputs through the control core again and compare the '
+               'commands (tune gains offline on pool data)', _configure_replay, cmd_replay),
     'bench': ('benchmarks against the alternatives, measured in the same run',
               _configure_bench, cmd_bench),
     'demo': ('the main job: the paper\'s HCT 250 kg mission through the ROS graph, with a bag, '

@@ -42,7 +42,10 @@ class Gains:
         3 rad/s (kp 9, kd 6)."""
         def six(name: str, default: float) -> FloatArray:
             value = params.get(name, default)
-            arr = np.atleast_1d(np.asarray(value, dtype=float))
+            try:
+                arr = np.atleast_1d(np.asarray(value, dtype=float))
+            except (TypeError, ValueError):
+                raise ModelError(name, value, 'expected a scalar or 6 finite gains >= 0') from None
             if arr.size == 1:
                 arr = np.full(6, arr[0])
             if arr.size != 6 or not np.all(np.isfinite(arr)) or np.any(arr < 0):

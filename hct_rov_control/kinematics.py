@@ -38,6 +38,37 @@ def se3_to_pose(oMb: pin.SE3) -> FloatArray:
     return np.concatenate([oMb.translation, rpy_from_rotation(oMb.rotation)])
 
 
+def rotation_from_quaternion(x: float, y: float, z: float, w: float) -> FloatArray | None:
+    """oRb (3, 3) from a quaternion as messages carry it (normalised), or None when it is no
+    rotation (not finite, or of norm under 1e-6). The nodes and `hct-rov replay` both read
+    messages through this, so a replay computes on the very bits the node did."""
+    quat = pin.Quaternion(float(w), float(x), float(y), float(z))
+    norm = quat.norm()
+    if not np.isfinite(norm) or norm < 1e-6:
+        return None
+    quat.normalize()
+    return quat.matrix()
+
+
+def se3_from_pose_message(pose) -> pin.SE3:
+    """oMb from any geometry_msgs/Pose-shaped object (rclpy's, or a bag reader's).
+
+    Raises:
+        ValueError: the orientation is no rotation quaternion.
+    """
+    q, p = pose.orientation, pose.position
+    R = rotation_from_quaternion(q.x, q.y, q.z, q.w)
+    if R is None:
+        raise ValueError(f'orientation: not a rotation quaternion {(q.x, q.y, q.z, q.w)}')
+    return pin.SE3(R, np.array([p.x, p.y, p.z], dtype=float))
+
+
+def quaternion_from_rotation(R: FloatArray) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of a rotation matrix, as messages carry it."""
+    q = pin.Quaternion(np.asarray(R, dtype=float))
+    return float(q.x), float(q.y), float(q.z), float(q.w)
+
+
 def rpy_rate_jacobian(rpy: FloatArray) -> FloatArray:
     """E (3, 3) such that the world angular velocity is omega = E(rpy) d(rpy)/dt."""
     return pin.rpy.computeRpyJacobian(np.asarray(rpy, dtype=float), pin.ReferenceFrame.WORLD)

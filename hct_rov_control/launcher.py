@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
+from hct_rov_control.messages import GRAPH_TOPICS, absolute_topic
 from hct_rov_control.rosenv import ros_environment
 
 
@@ -43,6 +44,7 @@ SHUTDOWN_ON_EXIT = ('mock_hardware_node', 'trajectory_node')
 
 #: Started by `--record`; it records every topic, so it starts first and stops last.
 RECORDER = NodeSpec('recorder_node', 'hct_rov_control.nodes.recorder_node')
+RECORDER_READY_TIMEOUT = 20.0  #: [s] of wall time
 
 
 def node_parameters(spec: NodeSpec, mission: Path | None, use_sim_time: bool) -> dict[str, object]:
@@ -94,7 +96,19 @@ class Launcher:
         self.failed: dict[str, int] = {}  #: nodes past their respawn limit: exit code
         self.stop_on_failure = stop_on_failure
         self._lock = threading.Lock()
+        self._recording = threading.Event()
         self._stopping = False
+
+    def metadata(self) -> str:
+        """What each node is started with (the parameters file's text and the parameters on
+        top of it), for the bag: `hct-rov replay` reruns the control core with it."""
+        from hct_rov_control.recording import encode_metadata  # rosbags: only when recording
+
+        nodes = {spec.executable: {**node_parameters(spec, self.mission, self.use_sim_time),
+                                   **self.overrides.get(spec.executable, {})}
+                 for spec in self.specs if spec is not RECORDER}
+        return encode_metadata({'config': str(self.config), 'config_text': self.config.read_text(),
+                                'namespace': self.namespace, 'nodes': nodes})
 
     def say(self, name: str, line: str) -> None:
         with self._lock:
@@ -106,6 +120,9 @@ class Launcher:
         params = node_parameters(spec, self.mission, self.use_sim_time)
         if spec is RECORDER:
             params['output'] = str(self.record)
+            params['launch_metadata'] = self.metadata()
+            params['known_topics'] = [f'{absolute_topic(t, self.namespace)}={kind}'
+                                      for t, kind in GRAPH_TOPICS.items()]
         params.update(self.overrides.get(spec.executable, {}))
         for name, value in params.items():
             ros_args += ['-p', f'{name}:={str(value).lower() if isinstance(value, bool) else value}']
@@ -118,11 +135,20 @@ class Launcher:
 
     def _pump(self, name: str, proc: subprocess.Popen) -> None:
         for line in proc.stdout:
+            if name == RECORDER.executable and 'recording ' in line:
+                self._recording.set()
             self.say(name, line.rstrip('\n'))
 
     def start(self) -> None:
-        for spec in self.specs:
+        # The recorder first, subscribed to the graph's topics before any node publishes: a
+        # bag then holds the run from its first message, which `hct-rov replay` needs.
+        first = [s for s in self.specs if s is RECORDER]
+        for spec in first + [s for s in self.specs if s is not RECORDER]:
             self._start(spec)
+            if spec is RECORDER and not self._recording.wait(RECORDER_READY_TIMEOUT):
+                self.say('launcher', f'recorder_node not ready within '
+                                     f'{RECORDER_READY_TIMEOUT:g} s: starting the nodes anyway '
+                                     '(the bag may miss their first messages)')
 
     def supervise_once(self) -> bool:
         """Respawn a node that died, up to the limit, and say so either way.

@@ -55,6 +55,9 @@ MODEL_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec('vehicle.damping_linear', 'Linear damping per body axis [N s/m, N m s/rad].', True),
     ParameterSpec('vehicle.damping_quadratic', 'Quadratic damping per body axis [N s^2/m^2, N m s^2/rad^2].', True),
     ParameterSpec('environment.gravity', 'Gravitational acceleration [m/s^2].', True),
+    ParameterSpec('environment.water_density', 'Density of the water [kg/m^3] (pressure to depth).', True),
+    ParameterSpec('environment.surface_height', 'Height of the water surface in the world frame [m].', True),
+    ParameterSpec('environment.surface_pressure', 'Absolute pressure at the water surface [Pa].', True),
     ParameterSpec('mission.home', 'Home pose [X, Y, Z, roll, pitch, yaw] in the world frame [m, rad].'),
 )
 
@@ -65,6 +68,9 @@ _OPTIONAL_DEFAULTS: dict[str, Any] = {
     'vehicle.damping_linear': [0.0] * 6,
     'vehicle.damping_quadratic': [0.0] * 6,
     'environment.gravity': 9.81,
+    'environment.water_density': 1000.0,
+    'environment.surface_height': 1.0,
+    'environment.surface_pressure': 101325.0,
 }
 
 #: Below this relative error a direction counts as unit length; above it, it is normalised.
@@ -119,6 +125,25 @@ class Vehicle:
 
 
 @dataclass(frozen=True)
+class Water:
+    """The pool's water, for a pressure sensor: p = surface_pressure + density g (surface - z)."""
+
+    density: float              #: [kg/m^3]
+    surface_height: float       #: [m], world frame
+    surface_pressure: float     #: absolute [Pa]
+    gravity: float              #: [m/s^2]
+
+    def height(self, pressure: float) -> float:
+        """Height in the world frame [m] of a point at absolute `pressure` [Pa]."""
+        return self.surface_height - (pressure - self.surface_pressure) / (self.density * self.gravity)
+
+    def pressure(self, height: float) -> float:
+        """Absolute pressure [Pa] at `height` [m], the inverse of `height` (linear through the
+        surface: the simulated sensor does not saturate above the water)."""
+        return self.surface_pressure + self.density * self.gravity * (self.surface_height - height)
+
+
+@dataclass(frozen=True)
 class HctRovModel:
     """Everything the core needs to know about one vehicle in one pool."""
 
@@ -127,6 +152,7 @@ class HctRovModel:
     thrusters: ThrusterSet
     vehicle: Vehicle
     gravity: float              #: [m/s^2]
+    water: 'Water'
     home: FloatArray            #: (6,) [X, Y, Z, roll, pitch, yaw] [m, rad]
     parameters: Mapping[str, Any] = field(repr=False, compare=False, default_factory=dict)
 
@@ -190,6 +216,12 @@ def read_parameters_file(path: str | Path, node_name: str | None = None) -> dict
         text = path.read_text()
     except OSError as exc:
         raise ConfigFileError('config', str(path), f'cannot read file: {exc.strerror}') from exc
+    return parse_parameters(text, node_name, path)
+
+
+def parse_parameters(text: str, node_name: str | None = None, path: str | Path = '<text>'
+                     ) -> dict[str, Any]:
+    """`read_parameters_file` on the file's text (`path` names it in errors)."""
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -420,6 +452,11 @@ def model_from_parameters(params: Mapping[str, Any]) -> HctRovModel:
         thrusters=ThrusterSet(thruster_names, positions, directions, f_min, f_max, wt),
         vehicle=vehicle,
         gravity=_number(params, 'environment.gravity', nonnegative=True),
+        water=Water(density=_number(params, 'environment.water_density', positive=True),
+                    surface_height=_number(params, 'environment.surface_height'),
+                    surface_pressure=_number(params, 'environment.surface_pressure',
+                                             positive=True),
+                    gravity=_number(params, 'environment.gravity', nonnegative=True)),
         home=_vector(params, 'mission.home', 6, ' [X, Y, Z, roll, pitch, yaw]'),
         parameters=dict(params),
     )

@@ -11,6 +11,8 @@ import sys
 from pathlib import Path
 
 from rosbags.rosbag2 import StoragePlugin, Writer
+
+from hct_rov_control.exceptions import ModelError
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 REPO_MSGS = Path(__file__).resolve().parent.parent / 'msg_defs' / 'msg'
@@ -25,6 +27,27 @@ def typestore():
         types.update(get_types_from_msg(path.read_text(), f'hct_rov_msgs/msg/{path.stem}'))
     store.register(types)
     return store
+
+
+#: The metadata.yaml custom_data key under which the launcher keeps its configuration.
+LAUNCH_METADATA_KEY = 'hct_rov/launch'
+_B64 = 'b64:'
+
+
+def encode_metadata(data: dict) -> str:
+    """JSON as one plain string that survives `-p name:=value` (which parses YAML)."""
+    import base64
+    import json
+    return _B64 + base64.b64encode(json.dumps(data).encode()).decode()
+
+
+def decode_metadata(text: str) -> str:
+    """The JSON text that `encode_metadata` wrapped."""
+    import base64
+    if not text.startswith(_B64):
+        raise ModelError('launch_metadata', text[:40], f'expected "{_B64}..." as '
+                         'encode_metadata writes it')
+    return base64.b64decode(text[len(_B64):]).decode()
 
 
 class BagWriter:
@@ -45,6 +68,10 @@ class BagWriter:
             self.connections[topic] = self.writer.add_connection(topic, msgtype,
                                                                  typestore=self.store)
             self.counts[topic] = 0
+
+    def set_custom_data(self, key: str, value: str) -> None:
+        """A string in the bag's metadata.yaml (`custom_data`), as rosbag2 keeps them."""
+        self.writer.set_custom_data(key, value)
 
     def write(self, topic: str, stamp_ns: int, data: bytes) -> None:
         self.writer.write(self.connections[topic], stamp_ns, data)

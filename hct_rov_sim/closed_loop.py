@@ -17,24 +17,22 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
-from hct_rov_control.allocation import AllocationSettings, Allocator, Mode, Status
-from hct_rov_control.control import ControlLaw, Gains, TrackingError
-from hct_rov_control.dynamics import Payload
-from hct_rov_control.estimation import Estimator, EstimatorSettings, Measurement
+from hct_rov_control.allocation import Allocator, Mode, Status
+from hct_rov_control.control import ControlLaw
+from hct_rov_control.controller import Controller, Reference
 from hct_rov_control.exceptions import ModelError
-from hct_rov_control.health import ActuatorMonitor, HealthSettings, abandon_reason
-from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
 from hct_rov_control.model import HctRovModel, positive_parameter
-from hct_rov_control.trajectory import Limits, Plan, Setpoint, load_mission
-from hct_rov_sim.actuators import MODE_SLACK, MODE_TENSION
+from hct_rov_control.state import StateEstimator, StateSettings, StateUpdate
+from hct_rov_control.trajectory import Limits, Plan, load_mission
 from hct_rov_sim.faults import Fault
-from hct_rov_sim.hardware import SimulatedHardware
+from hct_rov_sim.hardware import Measurements, SimulatedHardware
 
 FloatArray = np.ndarray
 
+#: allocation_status in the time series: as AllocationResult.STATUS_* (3: the safe hold).
 STATUS_CODE = {Status.OK: 0, Status.SATURATED: 1, Status.INFEASIBLE_BEST_EFFORT: 2}
+STATUS_SAFE_HOLD = 3
 
 
 @dataclass(frozen=True)
@@ -92,18 +90,20 @@ def columns_of(model: HctRovModel) -> list[str]:
 
 def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, payload_kg: float,
                  mission: str | Path, estimator: str = 'ground_truth',
-                 use_imu: bool = True, faults: Sequence[Fault] = ()) -> ScenarioResult:
+                 use_imu: bool = True, faults: Sequence[Fault] = (),
+                 node_params: Mapping[str, Mapping[str, Any]] | None = None) -> ScenarioResult:
     """Fly `mission` in `mode` ("hct" or "rov") with `payload_kg` attached at its event.
 
-    `estimator`: "ground_truth" feeds the control law the true state; "kinetostatic" feeds it
+    The loop steps `SimulatedHardware` and calls the pipeline's core objects, the same ones
+    estimator_node and allocator_node call (`hct_rov_control.state.StateEstimator`,
+    `hct_rov_control.controller.Controller`), with the same inputs: sensors, reference,
+    payload. `estimator`: "ground_truth" feeds the controller the true state; "kinetostatic"
     the forward-kinetostatics estimate from the noisy encoders, load cells (and the IMU and
-    depth sensor when `use_imu`), with the twist from a filtered difference of estimates.
-    `faults` are injected at their times; the actuator monitor (hct_rov_control.health)
-    detects failed actuators from the load cells and the thrusters' reported force and the
-    allocator leaves them out; when, degraded, the actuators stay short of the wanted wrench
-    for `health.abort_time`, the loop goes to the safe hold (thrusters at 0 N, winches holding
-    their length) for the rest of the run. The summary's `faults` and `response` say what
-    happened and when.
+    depth sensor when `use_imu`). `faults` are injected at their times; the summary's `faults`
+    and `response` say what the controller did about them, and when.
+
+    `node_params`: per-node parameters ({"estimator_node": {...}, "allocator_node": {...}},
+    as a parameters file's node blocks give them) on top of `params`.
     """
     if estimator not in ('ground_truth', 'kinetostatic'):
         raise ModelError('estimator', estimator, 'expected "ground_truth" or "kinetostatic"')
@@ -112,31 +112,26 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
     if not (math.isfinite(payload_kg) and payload_kg >= 0):
         raise ModelError('payload', payload_kg, 'expected a mass in water >= 0 [kg]')
     wall0 = time.perf_counter()
+    node_params = node_params or {}
     settings = ScenarioSettings.from_parameters(params)
     plan: Plan = load_mission(mission, model, Limits.from_parameters(params), payload_kg)
-    allocator = Allocator(model, AllocationSettings.from_parameters(model, params), Mode(mode))
-    law = ControlLaw(model, Gains.from_parameters(params))
+    controller = Controller(model, {**params, **node_params.get('allocator_node', {}),
+                                    'mode': mode})
     start = plan.sample(0.0)
-    first = allocator.solve(start.pose, law.wrench(start.oMb, np.zeros(6), start.oMb,
-                                                   np.zeros(6), np.zeros(6))[0])
     # Start as after homing: pre-tensioned at the first allocation (rov: slack).
+    first = Allocator(model, controller.allocator.settings, Mode(mode)).solve(
+        start.pose, ControlLaw(model).wrench(start.oMb, np.zeros(6), start.oMb, np.zeros(6),
+                                             np.zeros(6))[0])
     hardware = SimulatedHardware(model, params, start.pose, first.tensions)
-    plant, thrusters, winches = hardware.plant, hardware.thrusters, hardware.winches
-    fk = Estimator(model, EstimatorSettings.from_parameters(params), start.pose) \
+    plant = hardware.plant
+    state = StateEstimator(model, StateSettings.from_parameters(
+        {**params, **node_params.get('estimator_node', {})}), start.pose) \
         if estimator == 'kinetostatic' else None
-    est_twist = np.zeros(6)
-    last_oMb = start.oMb
     est_errors: list[float] = []
-    alpha = 1.0 - math.exp(-2 * math.pi * 5.0 / settings.control_rate)  # 5 Hz twist filter
-
-    monitor = ActuatorMonitor(model, HealthSettings.from_parameters(params))
     pending = sorted(faults, key=lambda f: f.t)
     fault_log: list[dict[str, Any]] = []
     response: list[dict[str, Any]] = []
-    stop: Setpoint | None = None  #: the pose held once the mission is abandoned
-    short_since: float | None = None
-    last_cmd = (first.tensions, np.zeros(model.p))
-    released = np.full(model.m, mode != 'hct')  #: cables commanded slack last step
+    abandoned_at: float | None = None
 
     steps_per_tick = max(1, int(round(1.0 / (settings.control_rate * settings.dt))))
     end = plan.duration + settings.settle_time
@@ -149,87 +144,89 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
     for tick in range(n_ticks):
         t = tick * steps_per_tick * settings.dt
         mass = plan.payload_at(t)
-        if mass != plant.payload.mass_in_water:
-            hardware.set_payload(mass)
-            law.set_payload(Payload(mass_in_water=mass))
+        hardware.set_payload(mass)  # the world follows the plan
         ref = plan.sample(t)
         while pending and pending[0].t <= t + 1e-9:
             fault = pending.pop(0)
             hardware.inject(fault)
             fault_log.append(dict(fault.describe(model), t=round(t, 6)))
         z = hardware.measure()
-        for failure in monitor.update(t, last_cmd[0], z.load_cells, last_cmd[1], z.true_thrusts):
-            allocator.set_disabled(monitor.failed)
-            response.append({'t': round(failure.t, 6), 'action': f'{failure.name} left out of '
-                             'the allocation; the rest carry on', 'reason': failure.reason})
-        if stop is not None:
-            ref = stop  # the mission is abandoned: hold where the abort found the vehicle
-        if fk is None:
-            oMb, twist = plant.oMb, plant.twist_world
+        controller.receive_load_cells(z.load_cells, t)
+        controller.receive_esc(z.true_thrusts, t)  # the ESC telemetry of the mock
+        if state is None:
+            controller.receive_state(plant.oMb, plant.twist_world, t)
         else:
-            imu_ok = use_imu and bool(np.all(np.isfinite(z.imu_rotation)))
-            est = fk.estimate(Measurement(
-                lengths=z.encoders, tensions=z.load_cells, thrusts=last_cmd[1],
-                payload_kg=plant.payload.mass_in_water,
-                imu_rotation=z.imu_rotation if imu_ok else None,
-                depth=z.depth if use_imu else None, released=released))
-            # An unusable estimate (diverged, ill-conditioned) is not used: the previous one
-            # stands in for it, as estimator_node does not publish one.
-            oMb = pose_to_se3(est.pose) if est.usable else last_oMb
-            dt_c = steps_per_tick * settings.dt
-            raw = np.concatenate([(oMb.translation - last_oMb.translation) / dt_c,
-                                  pin.log3(oMb.rotation @ last_oMb.rotation.T) / dt_c])
-            est_twist = est_twist + alpha * (raw - est_twist)
-            twist = est_twist
-            last_oMb = oMb
-            est_errors.append(float(np.linalg.norm(oMb.translation - plant.oMb.translation)))
-        wrench, error = law.wrench(oMb, twist, ref.oMb, ref.twist, ref.accel)
-        error = TrackingError(np.concatenate([ref.oMb.translation - plant.oMb.translation,
-                                              np.zeros(3)]), np.zeros(6))  # truth, for scoring
-        result = allocator.solve(se3_to_pose(oMb), wrench)
-        last_cmd = (result.tensions, result.thrusts)
-        short = monitor.failed and result.status is Status.INFEASIBLE_BEST_EFFORT
-        short_since = (short_since if short_since is not None else t) if short else None
-        if stop is None and short_since is not None and \
-                t - short_since >= monitor.settings.abort_time - 1e-9:
-            stop = Setpoint(t, se3_to_pose(oMb), np.zeros(6), np.zeros(6), ref.segment, 1.0, True)
-            response.append({'t': round(t, 6), 'action': 'mission abandoned: hold the pose of '
-                             'that instant with what is left, every actuator inside its limits',
-                             'reason': abandon_reason(monitor.failed, result.wrench_error,
-                                                      monitor.settings.abort_time)})
-        if result.status is Status.INFEASIBLE_BEST_EFFORT:
-            missing = float(np.max(np.abs(result.wrench_error)))
-            worst_missing = max(worst_missing, missing)
+            update = feed_sensors(state, z, t, use_imu)
+            if update.usable:
+                controller.receive_state(update.oMb, update.twist, t)
+            if update.oMb is not None:
+                est_errors.append(float(np.linalg.norm(update.oMb.translation
+                                                       - plant.oMb.translation)))
+        controller.receive_reference(Reference(ref.oMb, ref.twist, ref.accel, mass), t)
+        out = controller.step(t)
+        for event in out.events:
+            if event.kind in ('failure', 'abandon'):
+                response.append(response_entry(event.kind, event.t, event.reason, event.name))
+            if event.kind == 'abandon':
+                abandoned_at = t
+        cmd = out.commands
+        hardware.command_thrusters(cmd.thrusts)
+        hardware.command_winches(cmd.modes, cmd.lengths, cmd.tensions)
+        if state is not None:  # what acts on the vehicle until the next sample
+            state.receive('thrusts', cmd.thrusts, t)
+            state.receive('released', cmd.released, t)
+            state.receive('payload', mass, t)
+        result = out.allocation
+        if result is not None and result.status is Status.INFEASIBLE_BEST_EFFORT:
+            worst_missing = max(worst_missing, float(np.max(np.abs(result.wrench_error))))
             if first_infeasible is None:
                 first_infeasible = t
-        thrusters.set_command(result.thrusts)
-        if mode == 'hct':
-            modes = [MODE_SLACK if n in result.disabled else MODE_TENSION
-                     for n in model.cables.names]
-        else:
-            modes = [MODE_SLACK] * model.m
-        winches.set_command(modes, result.cable_lengths, result.tensions)
-        released = np.asarray(modes) == MODE_SLACK
-        violations += limit_violations(model, result.tensions, result.thrusts)
+        violations += limit_violations(model, cmd.tensions, cmd.thrusts)
+        wrench = np.zeros(6) if out.wrench is None else out.wrench
         rows[tick] = np.concatenate([
-            (t,), ref.pose, plant.pose, ref.twist, plant.twist_world, ref.accel, wrench, result.tensions,
-            winches.tension, result.thrusts, thrusters.force,
-            (plant.payload.mass_in_water, STATUS_CODE[result.status], error.position_norm)])
+            (t,), ref.pose, plant.pose, ref.twist, plant.twist_world, ref.accel, wrench,
+            cmd.tensions, hardware.winches.tension, cmd.thrusts, hardware.thrusters.force,
+            (plant.payload.mass_in_water, STATUS_SAFE_HOLD if result is None else
+             STATUS_CODE[result.status],
+             float(np.linalg.norm(ref.oMb.translation - plant.oMb.translation)))])
         for _ in range(steps_per_tick):
             hardware.step(settings.dt)
         if not np.all(np.isfinite(plant.oMb.translation)):
             raise ModelError('sim.dt', settings.dt, f'the simulation diverged at t = {t:.3f} s')
     summary = summarize(model, plan, mode, payload_kg, columns, rows, settings, violations,
-                       worst_missing, first_infeasible, plant.t, time.perf_counter() - wall0)
-    record_faults(summary, fault_log, response, monitor.failed,
-                  None if stop is None else stop.t)
-    summary['estimator'] = estimator if fk is None else \
+                        worst_missing, first_infeasible, plant.t, time.perf_counter() - wall0)
+    record_faults(summary, fault_log, response, controller.monitor.failed, abandoned_at)
+    summary['estimator'] = estimator if state is None else \
         f'kinetostatic ({"with" if use_imu else "without"} IMU and depth)'
     if est_errors:
         e = np.asarray(est_errors)
         summary['estimation_rms_position_error_m'] = float(np.sqrt(np.mean(e**2)))
         summary['estimation_max_position_error_m'] = float(np.max(e))
     return ScenarioResult(columns, rows, summary)
+
+
+def feed_sensors(state: StateEstimator, z: Measurements, t: float, use_imu: bool = True
+                 ) -> StateUpdate:
+    """One sensor sample at t [s] into the estimator, as estimator_node passes its topics,
+    and the estimate of that instant."""
+    state.receive('encoders', z.encoders, t)
+    state.receive('load_cells', z.load_cells, t)
+    if use_imu:
+        R = z.imu_rotation
+        state.receive('imu', R if np.all(np.isfinite(R)) else None, t)
+        state.receive('depth', z.depth, t)
+    return state.step(t)
+
+
+def response_entry(kind: str, t: float, reason: str, name: str = '') -> dict[str, Any]:
+    """One line of a summary's `response`: what the controller did at t [s], and why (offline
+    from its events, through ROS from allocator_node's /diagnostics)."""
+    if kind == 'failure':
+        action = f'{name} left out of the allocation; the rest carry on'
+    else:
+        action = ('mission abandoned: hold the pose of that instant with what is left, every '
+                  'actuator inside its limits')
+    return {'t': round(float(t), 6), 'action': action, 'reason': reason}
 
 
 def record_faults(summary: dict[str, Any], faults: list[dict[str, Any]],

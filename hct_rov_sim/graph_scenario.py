@@ -65,7 +65,7 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
     # that no node of the control loop falls behind.
     lockstep = ['thrusters/command', 'winches/command', 'reference']
     overrides: dict[str, dict[str, object]] = {
-        'allocator_node': {'mode': mode, 'step_on': 'estimated_pose'},
+        'allocator_node': {'mode': mode, 'step_on': 'estimate'},
         'trajectory_node': {'mission_payload_kg': float(payload_kg),
                             'mission_start_delay': MISSION_START_DELAY,
                             'exit_after_mission': float(settings.settle_time) + 0.2,

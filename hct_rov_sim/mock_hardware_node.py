@@ -5,7 +5,8 @@ Subscribes: winches/command (hct_rov_msgs/WinchCommand), thrusters/command
             attaches or detaches the object at the gripper).
 Publishes:  winches/encoders (sensor_msgs/JointState, position = paid-out length [m]),
             winches/load_cells (sensor_msgs/JointState, effort = tension [N]), imu
-            (sensor_msgs/Imu), depth (std_msgs/Float64, height of the body origin [m]),
+            (sensor_msgs/Imu), pressure (sensor_msgs/FluidPressure: absolute [Pa], at the body
+            origin; environment.* turns it into a height),
             thrusters/state (sensor_msgs/JointState, effort = the force each ESC reports [N]),
             ground_truth (nav_msgs/Odometry, evaluation only), ground_truth/actuators
             (sensor_msgs/JointState, effort = the true tension [N] of each cable and force [N]
@@ -41,7 +42,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import FluidPressure, Imu, JointState
 from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
 
@@ -141,7 +142,7 @@ class MockHardwareNode(Node):
         self.pub_encoders = self.create_publisher(JointState, 'winches/encoders', qos)
         self.pub_load_cells = self.create_publisher(JointState, 'winches/load_cells', qos)
         self.pub_imu = self.create_publisher(Imu, 'imu', qos)
-        self.pub_depth = self.create_publisher(Float64, 'depth', qos)
+        self.pub_pressure = self.create_publisher(FluidPressure, 'pressure', qos)
         self.pub_truth = self.create_publisher(Odometry, 'ground_truth', qos)
         self.pub_actuators = self.create_publisher(JointState, 'ground_truth/actuators', qos)
         self.pub_esc = self.create_publisher(JointState, 'thrusters/state', qos)
@@ -348,6 +349,13 @@ class MockHardwareNode(Node):
         cells = JointState(name=cables, effort=[float(v) for v in m.load_cells])
         cells.header.stamp = stamp
         self.pub_load_cells.publish(cells)
+        # ESC telemetry: the force each thruster reports (the actuator monitor's evidence).
+        # With the load cells, before the IMU and pressure that complete the estimator's
+        # sample: the monitor's evidence of a step is out before its estimate can be.
+        esc = JointState(name=list(self.model.thrusters.names),
+                         effort=[float(v) for v in m.true_thrusts])
+        esc.header.stamp = stamp
+        self.pub_esc.publish(esc)
         imu = Imu()
         imu.header.stamp = stamp
         imu.header.frame_id = 'base_link'
@@ -358,7 +366,12 @@ class MockHardwareNode(Node):
             (float(v) for v in m.imu_rate)
         imu.linear_acceleration_covariance[0] = -1.0  # not provided
         self.pub_imu.publish(imu)
-        self.pub_depth.publish(Float64(data=float(m.depth)))
+        water = self.model.water
+        pressure = FluidPressure(fluid_pressure=water.pressure(m.depth), variance=(
+            water.density * water.gravity * self.hw.sensors.s.depth_noise) ** 2)
+        pressure.header.stamp = stamp
+        pressure.header.frame_id = 'base_link'
+        self.pub_pressure.publish(pressure)
         truth = Odometry()
         truth.header.stamp = stamp
         truth.header.frame_id = self.model.frame_id
@@ -371,11 +384,6 @@ class MockHardwareNode(Node):
                                                                          m.true_thrusts])])
         actuators.header.stamp = stamp
         self.pub_actuators.publish(actuators)
-        # ESC telemetry: the force each thruster reports (the actuator monitor's evidence).
-        esc = JointState(name=list(self.model.thrusters.names),
-                         effort=[float(v) for v in m.true_thrusts])
-        esc.header.stamp = stamp
-        self.pub_esc.publish(esc)
         self._truth = truth
         if self.publish_positioning and not self.publish_clock:
             self._publish_positioning()

@@ -7,35 +7,49 @@ from pathlib import Path
 import numpy as np
 
 
-def write_plots(columns: list[str], rows: np.ndarray, out: Path, title: str) -> list[Path]:
-    """Pose, velocity and acceleration profiles, thruster forces, cable tensions and tracking
-    error, each in its own PNG under `out`; returns the paths."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+#: One panel: its label, the (column, legend) series drawn in it, and the unit.
+Panel = tuple[str, list[tuple[str, str]], str]
 
-    c = {name: k for k, name in enumerate(columns)}
-    t = rows[:, c['t']]
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
 
-    def figure(name: str, panels: list[tuple[str, list[tuple[str, str]], str]]) -> None:
-        fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.6 * len(panels)), sharex=True)
+class Figures:
+    """PNG figures of a time series, one file per figure, a panel per quantity."""
+
+    def __init__(self, columns: list[str], rows: np.ndarray, out: Path, title: str) -> None:
+        import matplotlib
+        matplotlib.use('Agg')
+        import matplotlib.pyplot as plt
+
+        self.plt = plt
+        self.c = {name: k for k, name in enumerate(columns)}
+        self.rows, self.out, self.title = rows, out, title
+        self.t = rows[:, self.c['t']]
+        self.written: list[Path] = []
+        out.mkdir(parents=True, exist_ok=True)
+
+    def __call__(self, name: str, panels: list[Panel]) -> None:
+        fig, axes = self.plt.subplots(len(panels), 1, figsize=(9, 2.6 * len(panels)),
+                                      sharex=True)
         axes = np.atleast_1d(axes)
         for ax, (label, series, unit) in zip(axes, panels):
             for col, legend in series:
-                if col in c:
-                    ax.plot(t, rows[:, c[col]], label=legend, lw=1.2)
+                if col in self.c:
+                    ax.plot(self.t, self.rows[:, self.c[col]], label=legend, lw=1.2)
             ax.set_ylabel(f'{label} [{unit}]')
             ax.grid(alpha=0.3)
             ax.legend(loc='upper right', fontsize=7, ncol=4)
         axes[-1].set_xlabel('time [s]')
-        fig.suptitle(f'{title}: {name}')
+        fig.suptitle(f'{self.title}: {name}')
         fig.tight_layout()
-        path = out / f'{name}.png'
+        path = self.out / f'{name}.png'
         fig.savefig(path, dpi=90)
-        plt.close(fig)
-        written.append(path)
+        self.plt.close(fig)
+        self.written.append(path)
+
+
+def write_plots(columns: list[str], rows: np.ndarray, out: Path, title: str) -> list[Path]:
+    """Pose, velocity and acceleration profiles, thruster forces, cable tensions and tracking
+    error, each in its own PNG under `out`; returns the paths."""
+    figure = Figures(columns, rows, out, title)
 
     xyz = ('x', 'y', 'z')
     rpy = ('roll', 'pitch', 'yaw')
@@ -56,4 +70,4 @@ def write_plots(columns: list[str], rows: np.ndarray, out: Path, title: str) -> 
     figure('tensions', [('tension', [(f'tension_{n}', n) for n in cables], 'N'),
                         ('payload', [('payload_kg', 'mass in water')], 'kg')])
     figure('tracking_error', [('position error', [('position_error', '|p_ref - p|')], 'm')])
-    return written
+    return figure.written

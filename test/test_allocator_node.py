@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -22,7 +22,7 @@ def home_inputs(lirmm):
     ref = TrajectorySetpoint()
     ref.header.frame_id = 'pool'
     se3_to_pose_msg(pose_to_se3(lirmm.home), ref.pose)
-    est = PoseWithCovarianceStamped()
+    est = Odometry()  # the state estimate: pose and twist (here at rest)
     est.header.frame_id = 'pool'
     se3_to_pose_msg(pose_to_se3(lirmm.home), est.pose.pose)
     return ref, est
@@ -38,7 +38,7 @@ def test_allocator_node_commands_then_safe_hold(processes, peer, lirmm):
     n.create_subscription(AllocationResult, '/hct_rov/allocation', allocations.append, 50)
     n.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 50)
     pub_ref = n.create_publisher(TrajectorySetpoint, '/hct_rov/reference', 10)
-    pub_pose = n.create_publisher(PoseWithCovarianceStamped, '/hct_rov/estimated_pose', 10)
+    pub_pose = n.create_publisher(Odometry, '/hct_rov/odom', 10)
     pub_payload = n.create_publisher(Float64, '/hct_rov/payload', 10)
 
     ref, est = home_inputs(lirmm)
@@ -147,7 +147,7 @@ def test_estimates_stamped_in_the_past_hold_safely_then_recover(processes, peer,
     n.create_subscription(AllocationResult, '/hct_rov/allocation', allocations.append, 100)
     n.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 200)
     pub_ref = n.create_publisher(TrajectorySetpoint, '/hct_rov/reference', 10)
-    pub_pose = n.create_publisher(PoseWithCovarianceStamped, '/hct_rov/estimated_pose', 10)
+    pub_pose = n.create_publisher(Odometry, '/hct_rov/odom', 10)
     ref, est = home_inputs(lirmm)
     offset = {'s': 0}
 
@@ -166,8 +166,8 @@ def test_estimates_stamped_in_the_past_hold_safely_then_recover(processes, peer,
     holds = lambda: [a for a in allocations[seen:]  # noqa: E731
                      if a.status == AllocationResult.STATUS_SAFE_HOLD]
     assert peer.spin_until(holds, timeout=5)
-    assert 'estimated_pose is stale' in holds()[0].status_text
-    assert any('estimated_pose: stamp went back' in s.message for d in diagnostics
+    assert 'estimate is stale' in holds()[0].status_text
+    assert any('odom: stamp went back' in s.message for d in diagnostics
                for s in d.status)
     assert peer.spin_until(ok, timeout=5)  # the new timeline, accepted
     assert node.poll() is None

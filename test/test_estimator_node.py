@@ -27,7 +27,8 @@ def test_estimate_follows_the_mock_hardware(processes, peer, lirmm):
     winch = WinchCommand(names=list(lirmm.cables.names), mode=[WinchCommand.MODE_TENSION] * 4,
                          length=[3.06] * 4, tension=[30.0] * 4)
     n.create_timer(0.02, lambda: (pub_t.publish(thrust), pub_w.publish(winch)))
-    assert peer.spin_until(lambda: len(poses) > 20, timeout=40), est.stderr
+    # Both streams: on a loaded machine the peer may hear one topic a while before the other.
+    assert peer.spin_until(lambda: len(poses) > 20 and len(truth) > 20, timeout=40), est.stderr
     peer.spin_for(1.0)
     p = poses[-1].pose.pose.position
     q = truth[-1].pose.pose.position

@@ -15,12 +15,16 @@ from conftest import hct_rov
 SHORT = ('payload_kg: 15\nsteps:\n  - {goto: [1.6, 2.211, 0.8, 0, 0, -0.322645], duration: 3}\n'
          '  - {event: attach_payload}\n  - {goto: home, until: 6}\n')
 
-#: How close the ROS graph must come to the in-process loop. The graph's only difference is
-#: message passing: the commands of a step still answer that step's sensors (lockstep), but the
-#: payload update and the reference can reach the allocator a step apart.
-TOLERANCE = {'rms_position_error_m': 0.003, 'max_position_error_m': 0.010,
-             'max_tension_N': 10.0, 'max_abs_thrust_N': 10.0,
-             'estimation_rms_position_error_m': 0.001}
+#: How close the ROS graph must come to the in-process loop. Both run the same core objects on
+#: the same kind of inputs (`test_replay.py` shows the graph's commands are the core's to the
+#: bit); what differs is the experiment's start: the graph holds home for 3 s from just-taut
+#: cables, closed once its processes are up, the loop starts pre-tensioned at the mission's
+#: start. So their sensor-noise draws differ: the tracking agrees to a few micrometres (one run:
+#: 6.70 / 24.10 mm against 6.69 / 24.10 mm), the noise-driven peaks less (thrust 20.1 N against
+#: 23.3 N, tension 901.6 N against 902.0 N).
+TOLERANCE = {'rms_position_error_m': 0.0005, 'max_position_error_m': 0.002,
+             'max_tension_N': 5.0, 'max_abs_thrust_N': 8.0,
+             'estimation_rms_position_error_m': 0.0002}
 
 
 def test_paper_through_ros_gives_the_four_outcomes(processes, tmp_path):
@@ -70,6 +74,10 @@ def test_the_main_job_through_ros_agrees_with_offline(processes, tmp_path):
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
     for line in ('ROS graph: success True', 'offline: success True', f'bag:        {out}/ros/bag'):
         assert line in proc.stdout, proc.stdout
+    # The main job checks its own bag: the core, fed the recorded sensors, gives its commands.
+    assert 'replay of the bag through the control core: ' in proc.stdout
+    assert 'commands identical to the recorded ones (largest difference 0;' in proc.stdout
+    assert json.loads((out / 'replay' / 'comparison.json').read_text())['identical']
     ros = json.loads((out / 'ros' / 'summary.json').read_text())
     offline = json.loads((out / 'offline' / 'summary.json').read_text())
     assert ros['through'] == 'ros' and offline['through'] == 'offline'
@@ -81,7 +89,7 @@ def test_the_main_job_through_ros_agrees_with_offline(processes, tmp_path):
     assert abs(ros['control_rate_hz'] - 100.0) < 0.5  # lockstep: the nominal rate throughout
     for key, tol in TOLERANCE.items():
         assert abs(ros[key] - offline[key]) <= tol, (key, ros[key], offline[key])
-    assert abs(ros['goal_reached_s'] - offline['goal_reached_s']) <= 0.1
+    assert abs(ros['goal_reached_s'] - offline['goal_reached_s']) <= 0.02
     assert set(offline) - {'bag'} <= set(ros)
 
     # The time series come from the bag: its allocation messages are the rows.

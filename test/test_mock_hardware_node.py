@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64
+from sensor_msgs.msg import FluidPressure, Imu, JointState
 
 from hct_rov_msgs.msg import ThrusterCommand, WinchCommand
 
@@ -13,19 +12,22 @@ from hct_rov_msgs.msg import ThrusterCommand, WinchCommand
 def test_mock_hardware_follows_commands_and_holds_without_them(processes, peer, lirmm):
     node = processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov')
     n = peer.node
-    got = {'encoders': [], 'load_cells': [], 'imu': [], 'depth': [], 'truth': []}
+    got = {'encoders': [], 'load_cells': [], 'imu': [], 'pressure': [], 'truth': []}
     n.create_subscription(JointState, '/hct_rov/winches/encoders', got['encoders'].append, 50)
     n.create_subscription(JointState, '/hct_rov/winches/load_cells', got['load_cells'].append, 50)
     n.create_subscription(Imu, '/hct_rov/imu', got['imu'].append, 50)
-    n.create_subscription(Float64, '/hct_rov/depth', got['depth'].append, 50)
+    n.create_subscription(FluidPressure, '/hct_rov/pressure', got['pressure'].append, 50)
     n.create_subscription(Odometry, '/hct_rov/ground_truth', got['truth'].append, 50)
     assert peer.spin_until(lambda: all(len(v) > 5 for v in got.values()), timeout=30), node.stderr
 
     # At rest, holding: the vehicle stays at home on just-taut cables.
     assert got['encoders'][-1].name == list(lirmm.cables.names)
     np.testing.assert_allclose(got['load_cells'][-1].effort, 0.0, atol=8.0)
-    z0 = got['depth'][-1].data
+    # The pressure sensor says where the body origin is (home: at the surface), and its stamp
+    # is the sample's.
+    z0 = lirmm.water.height(got['pressure'][-1].fluid_pressure)
     assert abs(z0 - lirmm.home[2]) < 0.01
+    assert got['pressure'][-1].header.stamp.sec > 0 or got['pressure'][-1].header.stamp.nanosec
 
     # Slack cables and 20 N up on each vertical thruster: the vehicle rises at 80 N / 76.35 kg.
     pub_t = n.create_publisher(ThrusterCommand, '/hct_rov/thrusters/command', 10)
@@ -42,7 +44,7 @@ def test_mock_hardware_follows_commands_and_holds_without_them(processes, peer, 
     for v in got.values():
         v.clear()
     peer.spin_for(2.0)
-    z = np.array([d.data for d in got['depth']])
+    z = np.array([lirmm.water.height(d.fluid_pressure) for d in got['pressure']])
     vz = np.array([t.twist.twist.linear.z for t in got['truth']])
     stamps = np.array([t.header.stamp.sec + t.header.stamp.nanosec * 1e-9 for t in got['truth']])
     assert z[-1] - z[0] > 0.05

@@ -20,7 +20,8 @@ import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from hct_rov_control.exceptions import HctRovError, ModelError
+from hct_rov_control.exceptions import HctRovError
+from hct_rov_control.kinematics import quaternion_from_rotation, se3_from_pose_message
 from hct_rov_control.model import (MODEL_PARAMETERS, HctRovModel, default_config_path,
                                    model_from_parameters, read_parameters_file)
 
@@ -157,23 +158,15 @@ def run(node_class: Callable[[], Node], args: list[str] | None = None) -> None:
 
 def pose_msg_to_se3(msg: Pose) -> pin.SE3:
     """oMb from a geometry_msgs/Pose (the quaternion is normalised)."""
-    q = msg.orientation
-    quat = pin.Quaternion(q.w, q.x, q.y, q.z)
-    norm = quat.norm()
-    if not np.isfinite(norm) or norm < 1e-9:
-        raise ValueError(f'orientation: not a rotation quaternion {(q.x, q.y, q.z, q.w)}')
-    quat.normalize()
-    p = msg.position
-    return pin.SE3(quat.matrix(), np.array([p.x, p.y, p.z]))
+    return se3_from_pose_message(msg)
 
 
 def se3_to_pose_msg(oMb: pin.SE3, msg: Pose | None = None) -> Pose:
     msg = msg or Pose()
     t = oMb.translation
-    q = pin.Quaternion(oMb.rotation)
     msg.position.x, msg.position.y, msg.position.z = float(t[0]), float(t[1]), float(t[2])
-    msg.orientation.x, msg.orientation.y = float(q.x), float(q.y)
-    msg.orientation.z, msg.orientation.w = float(q.z), float(q.w)
+    q = msg.orientation
+    q.x, q.y, q.z, q.w = quaternion_from_rotation(oMb.rotation)
     return msg
 
 
@@ -195,19 +188,6 @@ def array_to_wrench(w: Sequence[float], msg: Wrench | None = None) -> Wrench:
     msg.force.x, msg.force.y, msg.force.z = (float(x) for x in w[:3])
     msg.torque.x, msg.torque.y, msg.torque.z = (float(x) for x in w[3:6])
     return msg
-
-
-def by_name(msg, field: str, names: Sequence[str], topic: str) -> FloatArray:
-    """`field` of a JointState (`name`) or a ThrusterCommand (`names`) in the model's order.
-
-    Raises:
-        ModelError: the message's names are not the model's (names the topic).
-    """
-    order = list(msg.name) if hasattr(msg, 'name') else list(msg.names)
-    values = list(getattr(msg, field))
-    if sorted(order) != sorted(names) or len(values) != len(names):
-        raise ModelError(topic, order, f'expected {field} for {list(names)}')
-    return np.array([values[order.index(n)] for n in names], dtype=float)
 
 
 class StampGuard:

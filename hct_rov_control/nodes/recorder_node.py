@@ -16,7 +16,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.nodes.common import declare, run
-from hct_rov_control.recording import BagWriter
+from hct_rov_control.recording import LAUNCH_METADATA_KEY, BagWriter, decode_metadata
 
 
 class RecorderNode(Node):
@@ -38,8 +38,25 @@ class RecorderNode(Node):
             raise ModelError('output', out, 'a bag directory is required')
         if not (isinstance(scan, float) and math.isfinite(scan) and scan > 0):
             raise ModelError('discovery_period', scan, 'expected a time > 0 [s]')
+        known = [t for t in declare(self, 'known_topics', [''], 'TOPIC=TYPE pairs to record '
+                                    'from the start, before discovery finds them (a launcher '
+                                    'knows its graph); [""] for none.', read_only=True) if t]
         self.bag = BagWriter(out)
+        # What the launcher started the graph with, so that `hct-rov replay` can rerun it.
+        launch = declare(self, 'launch_metadata', '', 'The launch configuration to keep in the '
+                         'bag\'s metadata (custom_data "hct_rov/launch"), as '
+                         'hct_rov_control.recording.encode_metadata writes it; "" for none.',
+                         read_only=True)
+        if launch:
+            decode_metadata(launch)  # refuse a malformed one now, not at replay
+            # Kept encoded: the YAML of metadata.yaml folds long strings, escapes and all.
+            self.bag.set_custom_data(LAUNCH_METADATA_KEY, launch)
         self.subscribed: set[str] = set()
+        for item in known:
+            topic, sep, msgtype = item.partition('=')
+            if not sep or not topic.startswith('/'):
+                raise ModelError('known_topics', item, 'expected /TOPIC=pkg/msg/Type')
+            self._subscribe(topic, msgtype)
         self.create_timer(scan, self._discover)
         self.create_timer(flush, self.bag.flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._discover()
@@ -51,18 +68,20 @@ class RecorderNode(Node):
             if topic in self.subscribed or (self.topics and topic not in self.topics):
                 continue
             if topic.startswith('/rosout') or topic.endswith('/_action/status') or \
-                    '/_action/' in topic or topic.startswith('/parameter_events'):
+                    '/_action/' in topic:
                 continue
-            msgtype = types[0]
-            try:
-                self.bag.add_topic(topic, msgtype)
-            except Exception as exc:  # noqa: BLE001 - an unknown type is skipped, not fatal
-                self.get_logger().warning(f'not recording {topic} ({msgtype}): {exc}')
-                self.subscribed.add(topic)
-                continue
-            qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-            self.create_subscription(_type_of(msgtype), topic, self._writer(topic), qos, raw=True)
-            self.subscribed.add(topic)
+            self._subscribe(topic, types[0])
+
+    def _subscribe(self, topic: str, msgtype: str) -> None:
+        self.subscribed.add(topic)
+        try:
+            self.bag.add_topic(topic, msgtype)
+            kind = _type_of(msgtype)
+        except Exception as exc:  # noqa: BLE001 - an unknown type is skipped, not fatal
+            self.get_logger().warning(f'not recording {topic} ({msgtype}): {exc}')
+            return
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        self.create_subscription(kind, topic, self._writer(topic), qos, raw=True)
 
     def _writer(self, topic: str):
         def write(data: bytes) -> None:

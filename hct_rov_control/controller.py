@@ -1,0 +1,348 @@
+"""From the state and the reference to the actuator commands (no rclpy, no clock).
+
+`Controller` is the control half of the sensors-to-commands pipeline: allocator_node, the
+in-process loop and `hct-rov replay` feed it the same inputs and take the same outputs. One
+`step(now)` does, in order:
+
+1. staleness: without a reference and a state no older than `input_timeout`, the safe hold;
+2. the actuator monitor: the commands the hardware is executing against what the load cells
+   and the ESCs report; a failed actuator leaves the allocation;
+3. the control law (feedforward + PD on SE(3)) toward the reference, or toward the pose held
+   once the mission is abandoned, with the plan's payload;
+4. the allocation QP;
+5. abandon/hold: degraded and short of the wrench for `health.abort_time`, hold this pose;
+6. the commands: thrusts, and per winch a mode (tension, or slack for a cable left out or in
+   rov mode), the reference's cable length and the tension.
+
+Its outputs are the commands, the allocation, and events (an actuator failed, the mission
+abandoned, a safe hold), each with its time and reason. The safe hold is thrusters at 0 N and
+every winch in MODE_HOLD at the last allocated lengths. Times are seconds of the caller's clock;
+an input's `received` time is when it arrived, which staleness is judged on.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from hct_rov_control.allocation import Allocation, AllocationSettings, Allocator, Mode, Status
+from hct_rov_control.control import ControlLaw, Gains, TrackingError
+from hct_rov_control.dynamics import Payload
+from hct_rov_control.exceptions import HctRovError, ModelError
+from hct_rov_control.health import (ActuatorMonitor, HealthSettings, abandon_message,
+                                    abandon_reason, failure_message)
+from hct_rov_control.kinematics import se3_to_pose, wrench_matrices
+from hct_rov_control.model import HctRovModel, positive_parameter
+
+FloatArray = np.ndarray
+
+
+class WinchMode(IntEnum):
+    """As hct_rov_msgs/WinchCommand's MODE_* constants."""
+
+    TENSION = 0
+    LENGTH = 1
+    HOLD = 2
+    SLACK = 3
+
+
+@dataclass(frozen=True)
+class Commands:
+    """What goes to the hardware: thrusts [N] (p,), and per winch a mode (m,), a length [m] (m,)
+    and a tension [N] (m,)."""
+
+    thrusts: FloatArray
+    modes: FloatArray
+    lengths: FloatArray
+    tensions: FloatArray
+
+    @property
+    def released(self) -> FloatArray:
+        """The cables commanded slack (m,) bool: the estimator leaves them out."""
+        return np.asarray(self.modes) == WinchMode.SLACK
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Where the vehicle should be: oMref, twist and accel (world axes) [m/s, rad/s, m/s^2,
+    rad/s^2], and the plan's payload in water [kg] (None: the plan has none; the last `payload`
+    input then holds)."""
+
+    oMref: pin.SE3
+    twist: FloatArray
+    accel: FloatArray
+    payload_kg: float | None = None
+
+
+@dataclass(frozen=True)
+class Event:
+    """What the controller did and why: kind "failure" (name: the actuator), "abandon" or
+    "safe_hold"; t [s]; message, the words of /diagnostics; level "warn" or "error"."""
+
+    kind: str
+    t: float
+    reason: str
+    message: str
+    name: str = ''
+    level: str = 'error'
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """One step: the commands; the pose controlled on, the allocation, wrench [N, N m] and
+    tracking error (None in a safe hold, with its reason in hold_reason); whether the mission
+    is abandoned; the events."""
+
+    t: float
+    commands: Commands
+    oMb: pin.SE3 | None
+    allocation: Allocation | None
+    wrench: FloatArray | None
+    error: TrackingError | None
+    hold_reason: str
+    abandoned: bool
+    events: tuple[Event, ...] = field(default=())
+
+    @property
+    def safe_hold(self) -> bool:
+        return self.allocation is None
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One of the controller's parameters, as a node declares it."""
+
+    name: str
+    default: Any
+    description: str
+    read_only: bool = False
+    dynamic_typing: bool = False
+
+
+def controller_parameters(model: HctRovModel) -> list[ParameterSpec]:
+    """The controller's parameters with their defaults and meanings: what allocator_node
+    declares (`mode`, masks, weights and gains change at run time; the monitor's do not)."""
+    allocation = AllocationSettings.from_parameters(model, {})
+    gains = Gains.from_parameters({})
+    specs = [
+        ParameterSpec('input_timeout', Controller.INPUT_TIMEOUT, 'Reference or estimate older '
+                      'than this commands the safe hold [s].'),
+        ParameterSpec('mode', 'hct', 'Actuation: "hct" (cables + thrusters) or "rov" '
+                      '(thrusters only, cables slack).'),
+        ParameterSpec('disabled_actuators', [''], 'Cable or thruster names to leave out of the '
+                      'allocation (a failed thruster, a broken cable); [""] for none.')]
+    specs += [ParameterSpec(name, default, text, dynamic_typing=True) for name, default, text in (
+        ('allocation.cable_weight', 1.0, 'H weight of each cable (scalar or one per cable).'),
+        ('allocation.thruster_weight', 100.0, 'H weight of each thruster (scalar or one per '
+         'thruster).'),
+        ('allocation.slack_weight', allocation.slack_weight, 'rho, price of wrench error.'),
+        ('allocation.slack_weight_best_effort', allocation.slack_weight_best_effort,
+         'rho of the QP that answers wrenches out of reach.'),
+        ('allocation.smoothing_weight', allocation.smoothing_weight,
+         'lambda, pull toward the previous solution (0: off).'),
+        ('allocation.wrench_tolerance', allocation.wrench_tolerance,
+         'Largest wrench error component counted as achieved [N, N m].'),
+        ('control.kp', gains.kp.tolist(), 'Pose gains per world axis [1/s^2].'),
+        ('control.kd', gains.kd.tolist(), 'Velocity gains per world axis [1/s].'),
+        ('control.max_position_error', gains.max_position_error,
+         'Position error the P term acts on, at most [m].'),
+        ('control.max_angle_error', gains.max_angle_error,
+         'Rotation error the P term acts on, at most [rad].'))]
+    specs += [ParameterSpec(f'health.{name}', default, f'Actuator monitor: {name} (README, '
+                            '"Faults").', read_only=True)
+              for name, default in vars(HealthSettings()).items()]
+    return specs
+
+
+@dataclass(frozen=True)
+class _Received:
+    value: Any
+    received: float
+
+
+class Controller:
+    """Staleness, control law, actuator monitor, allocation, abandon/hold and the commands.
+
+    Args:
+        model: the vehicle and pool.
+        params: the allocator's parameters (`mode`, `disabled_actuators`, `input_timeout`,
+            `allocation.*`, `control.*`, `health.*`); absent ones take their defaults.
+    """
+
+    INPUT_TIMEOUT = 0.5  #: default [s]
+
+    def __init__(self, model: HctRovModel, params: Mapping[str, Any] | None = None) -> None:
+        params = params or {}
+        self.model = model
+        self.monitor = ActuatorMonitor(model, HealthSettings.from_parameters(params))
+        self.allocator = Allocator(model)
+        self.law = ControlLaw(model)
+        self.input_timeout = self.INPUT_TIMEOUT
+        self.user_disabled: list[str] = []
+        self._payload_kg = 0.0  #: the `payload` input, when the reference carries none
+        self._state: _Received | None = None
+        self._reference: _Received | None = None
+        self._cells: _Received | None = None
+        self._esc: _Received | None = None
+        self._hold_lengths = np.zeros(model.m)
+        self._short_since: float | None = None
+        self.stop_pose: pin.SE3 | None = None  #: the pose held once the mission is abandoned
+        self._last = self._hold(0.0, '', ()).commands  #: what the hardware executes
+        self.configure(params)()
+
+    # -- configuration ------------------------------------------------------------------------
+
+    def configure(self, values: Mapping[str, Any]) -> Callable[[], None]:
+        """Validate the run-time parameters and return the step that applies them.
+
+        Raises:
+            ModelError: naming the first bad parameter; nothing has changed.
+        """
+        mode = values.get('mode', 'hct')
+        if mode not in ('hct', 'rov'):
+            raise ModelError('mode', mode, 'expected "hct" or "rov"')
+        disabled = [n for n in values.get('disabled_actuators', []) if n]
+        known = self.model.cables.names + self.model.thrusters.names
+        unknown = [n for n in disabled if n not in known]
+        if unknown:
+            raise ModelError('disabled_actuators', unknown, 'unknown actuator; known: '
+                             + ', '.join(known))
+        timeout = positive_parameter(values, 'input_timeout', self.INPUT_TIMEOUT)
+        settings = AllocationSettings.from_parameters(self.model, values)
+        gains = Gains.from_parameters(values)
+
+        def commit() -> None:
+            self.input_timeout = timeout
+            self.law.gains = gains
+            self.allocator.set_settings(settings)
+            self.allocator.set_mode(Mode(mode))
+            self.user_disabled = disabled
+            self._apply_disabled()
+        return commit
+
+    def _apply_disabled(self) -> None:
+        """The operator's masks plus what the monitor found failed."""
+        self.allocator.set_disabled(sorted(set(self.user_disabled) | set(self.monitor.failed)))
+
+    # -- inputs -------------------------------------------------------------------------------
+
+    def receive_state(self, oMb: pin.SE3, twist: FloatArray, received: float) -> None:
+        """The estimated pose and world-axes twist (6,), arrived at `received` [s]."""
+        self._state = _Received((oMb, np.asarray(twist, dtype=float)), received)
+
+    def receive_reference(self, reference: Reference, received: float) -> None:
+        self._reference = _Received(reference, received)
+
+    def receive_load_cells(self, tensions: FloatArray, received: float) -> None:
+        """What the load cells read [N] (m,): the monitor's evidence on the cables."""
+        self._cells = _Received(np.asarray(tensions, dtype=float), received)
+
+    def receive_esc(self, thrusts: FloatArray, received: float) -> None:
+        """The force each ESC reports [N] (p,): the monitor's evidence on the thrusters."""
+        self._esc = _Received(np.asarray(thrusts, dtype=float), received)
+
+    def receive_payload(self, kg: float) -> None:
+        """The mass in water at the gripper [kg], for references that carry no plan's payload.
+
+        Raises:
+            ModelError: not a finite mass >= 0.
+        """
+        if not (math.isfinite(kg) and kg >= 0.0):
+            raise ModelError('payload', kg, 'mass in water must be finite and >= 0 [kg]')
+        self._payload_kg = float(kg)
+
+    def _fresh(self, item: _Received | None, now: float) -> Any:
+        return None if item is None or now - item.received > self.input_timeout else item.value
+
+    def stale_input(self, now: float) -> str:
+        """Why the controller cannot control at `now` [s]: '' when it can."""
+        for item, label in ((self._reference, 'reference'), (self._state, 'estimate')):
+            if item is None:
+                return f'no {label} received yet'
+            age = now - item.received
+            if age > self.input_timeout:
+                return f'{label} is stale ({age:.2f} s old, timeout {self.input_timeout:g} s)'
+        return ''
+
+    # -- the step -----------------------------------------------------------------------------
+
+    def step(self, now: float, applied: Commands | None = None) -> ControlOutput:
+        """One control step at `now` [s].
+
+        `applied`: the commands the hardware is executing, which the monitor judges the
+        evidence against (default: this controller's last ones; a replay that changes the
+        gains passes the recorded ones, which the recorded sensors answer)."""
+        reason = self.stale_input(now)
+        if reason:
+            return self._safe_hold(now, reason)
+        try:
+            events = self._check_actuators(now, self._last if applied is None else applied)
+            oMb, twist = self._state.value
+            ref: Reference = self._reference.value
+            payload = self._payload_kg if ref.payload_kg is None else ref.payload_kg
+            self.law.set_payload(Payload(mass_in_water=payload))
+            oMref, ref_twist, ref_accel = (ref.oMref, ref.twist, ref.accel) \
+                if self.stop_pose is None else (self.stop_pose, np.zeros(6), np.zeros(6))
+            for label, v in (('estimate', oMb.translation), ('reference', oMref.translation),
+                             ('estimate twist', twist), ('reference twist', ref_twist),
+                             ('reference accel', ref_accel)):
+                if not np.all(np.isfinite(v)):
+                    raise ValueError(f'{label} is not finite: {np.asarray(v).tolist()}')
+            wrench, error = self.law.wrench(oMb, twist, oMref, ref_twist, ref_accel)
+            result = self.allocator.solve(se3_to_pose(oMb), wrench)
+            events += self._check_abandon(now, result, oMb)
+        except (HctRovError, ValueError) as exc:
+            return self._safe_hold(now, f'allocation failed: {exc}', error=True)
+        cables = self.model.cables.names
+        modes = np.array([WinchMode.SLACK if result.mode is Mode.ROV or n in result.disabled
+                          else WinchMode.TENSION for n in cables], dtype=int)
+        lengths = wrench_matrices(self.model, se3_to_pose(oMref))[0].lengths
+        self._last = Commands(result.thrusts, modes, lengths, result.tensions)
+        self._hold_lengths = result.cable_lengths
+        return ControlOutput(now, self._last, oMb, result, wrench, error, '',
+                             self.stop_pose is not None, tuple(events))
+
+    def _check_actuators(self, now: float, applied: Commands) -> list[Event]:
+        """Feed the monitor what the hardware executes and reports; leave out what it declares
+        failed. Without fresh load cells there is no evidence either way."""
+        cells, esc = self._fresh(self._cells, now), self._fresh(self._esc, now)
+        if cells is None:
+            return []
+        failures = self.monitor.update(now, applied.tensions, cells, applied.thrusts, esc)
+        if failures:
+            self._apply_disabled()
+        return [Event('failure', f.t, f.reason, failure_message(f), f.name) for f in failures]
+
+    def _check_abandon(self, now: float, result: Allocation, oMb: pin.SE3) -> list[Event]:
+        """Degraded and short of the wanted wrench for health.abort_time: hold this pose."""
+        short = bool(self.monitor.failed) and result.status is Status.INFEASIBLE_BEST_EFFORT
+        self._short_since = (self._short_since if self._short_since is not None else now) \
+            if short else None
+        if self.stop_pose is None and self._short_since is not None and \
+                now - self._short_since >= self.monitor.settings.abort_time - 1e-9:
+            self.stop_pose = oMb.copy()
+            reason = abandon_reason(self.monitor.failed, result.wrench_error,
+                                    self.monitor.settings.abort_time)
+            return [Event('abandon', now, reason, abandon_message(reason))]
+        return []
+
+    def _hold(self, now: float, reason: str, events: Sequence[Event]) -> ControlOutput:
+        m = self.model.m
+        commands = Commands(np.zeros(self.model.p), np.full(m, WinchMode.HOLD, dtype=int),
+                            self._hold_lengths.copy(), np.zeros(m))
+        return ControlOutput(now, commands, None, None, None, None, reason,
+                             self.stop_pose is not None, tuple(events))
+
+    def _safe_hold(self, now: float, reason: str, error: bool = False) -> ControlOutput:
+        """Thrusters at 0 N, winches holding; nothing is judged until the actuators re-arm."""
+        self.monitor.hold(now)
+        out = self._hold(now, reason, (Event('safe_hold', now, reason, f'safe hold: {reason}',
+                                             level='error' if error else 'warn'),))
+        self._last = out.commands
+        return out

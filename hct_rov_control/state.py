@@ -1,0 +1,227 @@
+"""The vehicle state the controller works from, from the sensors (no rclpy, no clock).
+
+`StateEstimator` is the estimator half of the sensors-to-commands pipeline: estimator_node, the
+in-process loop and `hct-rov replay` feed it the same inputs and take the same outputs. It owns
+
+- the forward kinetostatics (`estimation.Estimator`) on each sensor sample;
+- channel exclusion: a stale IMU, depth or thruster command is left out and the estimate is
+  reported degraded; a NaN or out-of-range encoder or load cell is left out by the estimator;
+- the released cables: a cable the winches were commanded to slacken says nothing of the pose;
+- usability: a diverged or ill-conditioned estimate is not for control, and the warm start,
+  the twist filter and the last good pose are left as they were;
+- the twist: the estimates differenced on SE(3) and low-passed at `twist_cutoff`.
+
+Every input comes with two times [s]: `stamp`, the instant it describes (header stamp), and
+`received`, when it arrived (the caller's clock; staleness is judged on it, so that a sender
+whose clock restarted is not taken for a dead one). What an estimate of the instant S uses is
+chosen by stamp: the sensors of S, and the commands and the payload stamped before S, which
+acted on the vehicle up to S. That is what makes a lockstep run and its replay the same
+computation whatever order the messages arrived in.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from hct_rov_control.estimation import (Estimate, EstimateStatus, Estimator, EstimatorSettings,
+                                        Measurement)
+from hct_rov_control.exceptions import HctRovError, ModelError
+from hct_rov_control.kinematics import (quaternion_from_rotation, rotation,
+                                        rotation_from_quaternion)
+from hct_rov_control.model import HctRovModel, positive_parameter
+
+FloatArray = np.ndarray
+
+#: The inputs a StateEstimator takes, by name (`receive`).
+CHANNELS = ('encoders', 'load_cells', 'imu', 'depth', 'thrusts', 'released', 'payload',
+            'declared_payload')
+#: Chosen stamped strictly before the estimated instant: they act on the vehicle until it.
+_BEFORE = ('thrusts', 'released', 'payload')  # the declared payload: latest, unstamped
+#: Entries kept per channel: enough to pick "the latest before S" when the next ones are in.
+_HISTORY = 4
+
+
+@dataclass(frozen=True)
+class StateSettings:
+    """The estimator's figures (`estimator.*`) plus `input_timeout` [s] (inputs older than
+    this are not used) and `twist_cutoff` [Hz] (the twist's low-pass)."""
+
+    estimator: EstimatorSettings
+    input_timeout: float = 0.3
+    twist_cutoff: float = 3.0
+
+    @staticmethod
+    def from_parameters(params: Mapping[str, Any]) -> 'StateSettings':
+        d = StateSettings(EstimatorSettings())
+        return StateSettings(
+            estimator=EstimatorSettings.from_parameters(params),
+            input_timeout=positive_parameter(params, 'input_timeout', d.input_timeout),
+            twist_cutoff=positive_parameter(params, 'twist_cutoff', d.twist_cutoff))
+
+
+@dataclass(frozen=True)
+class StateUpdate:
+    """The result of one `StateEstimator.step`.
+
+    Attributes:
+        t: the instant estimated [s].
+        estimate: the forward-kinetostatics solution, or None when none could be made.
+        usable: fit to control on (then oMb and twist are the new state).
+        oMb: the vehicle pose (the last usable one when this one is not), or None before any.
+        quaternion: its orientation (x, y, z, w) as published; oMb.rotation is exactly what a
+            subscriber reads back from it (`kinematics.rotation_from_quaternion`).
+        twist: world-axes velocity [m/s, rad/s] (6,).
+        degraded: the optional inputs left out ("no IMU", ...).
+        message: what /diagnostics says; level: "ok", "warn" or "error".
+    """
+
+    t: float
+    estimate: Estimate | None
+    usable: bool
+    oMb: pin.SE3 | None
+    quaternion: tuple[float, float, float, float] | None
+    twist: FloatArray
+    degraded: tuple[str, ...]
+    message: str
+    level: str
+
+
+@dataclass(frozen=True)
+class _Input:
+    stamp: float
+    received: float
+    value: Any
+
+
+class StateEstimator:
+    """Forward kinetostatics, channel exclusion, released cables, usability and the twist."""
+
+    def __init__(self, model: HctRovModel, settings: StateSettings | None = None,
+                 initial_pose: Sequence[float] | None = None) -> None:
+        self.model = model
+        self.settings = settings or StateSettings(EstimatorSettings())
+        self.estimator = Estimator(model, self.settings.estimator, initial_pose)
+        self._inputs: dict[str, deque[_Input]] = {c: deque(maxlen=_HISTORY) for c in CHANNELS}
+        self.oMb: pin.SE3 | None = None   #: the last usable pose
+        self.quaternion: tuple[float, float, float, float] | None = None  #: its orientation
+        self.twist = np.zeros(6)
+        self._t: float | None = None      #: its instant [s]
+
+    def seed(self, position: FloatArray, quaternion: Sequence[float], twist: FloatArray,
+             t: float) -> None:
+        """Start from a published state: position [m] (3,) and orientation (x, y, z, w) at the
+        instant t [s] (the warm start), moving at twist [m/s, rad/s] (6,). `hct-rov replay`
+        starts from a bag's first estimate."""
+        self._set_pose(np.asarray(position, dtype=float), tuple(map(float, quaternion)))
+        self._t = t
+        self.twist = np.asarray(twist, dtype=float).copy()
+
+    def _set_pose(self, position: FloatArray, quaternion: tuple[float, ...]) -> pin.SE3:
+        oMb = pin.SE3(rotation_from_quaternion(*quaternion), position.copy())
+        self.estimator.oMb = oMb.copy()
+        self.oMb, self.quaternion = oMb, quaternion
+        return oMb
+
+    def receive(self, channel: str, value: Any, stamp: float, received: float | None = None
+                ) -> None:
+        """One input: `encoders` (paid-out lengths [m], (m,)), `load_cells` (tensions [N],
+        (m,)), `imu` (oRb (3, 3), or None for an invalid orientation), `depth` (height of the
+        body origin [m]), `thrusts` (the thrust commands [N], (p,)), `released` (the cables
+        commanded slack, (m,) bool), `payload` (the plan's mass in water at the gripper
+        [kg], as the reference carries it), `declared_payload` (the same from the `payload`
+        topic: used only while no plan's payload has come)."""
+        if channel not in self._inputs:
+            raise ModelError('channel', channel, 'expected one of ' + ', '.join(CHANNELS))
+        self._inputs[channel].append(_Input(stamp, stamp if received is None else received,
+                                            value))
+
+    def latest_stamp(self, channel: str) -> float | None:
+        items = self._inputs[channel]
+        return items[-1].stamp if items else None
+
+    def _pick(self, channel: str, now: float, t: float) -> _Input | None:
+        """The input of `channel` to estimate the instant t with at time now: the latest
+        (stamped before t for commands and the payload), if not older than the timeout (the
+        payload, a state that changes on events, never goes stale)."""
+        for item in reversed(self._inputs[channel]):
+            if channel in _BEFORE and item.stamp >= t:
+                continue
+            if channel not in ('payload', 'declared_payload') and \
+                    now - item.received > self.settings.input_timeout:
+                return None
+            return item
+        return None
+
+    def step(self, now: float, t: float | None = None) -> StateUpdate:
+        """Estimate the instant t [s] (default now) from the inputs in at time now [s]."""
+        t = now if t is None else t
+        enc, cells = self._pick('encoders', now, t), self._pick('load_cells', now, t)
+        if enc is None or cells is None:
+            missing = [n for n, v in (('winches/encoders', enc), ('winches/load_cells', cells))
+                       if v is None]
+            return self._no_estimate(t, f'no estimate: {" and ".join(missing)} missing or older '
+                                        f'than {self.settings.input_timeout:g} s')
+        degraded = []
+        thrusts = self._pick('thrusts', now, t)
+        if thrusts is None:
+            degraded.append('no thruster command (assumed 0 N)')
+        released = self._pick('released', now, t)  # none known: the load cells decide
+        imu = self._pick('imu', now, t)
+        if imu is None:
+            degraded.append('no IMU')
+        elif imu.value is None:
+            degraded.append('IMU orientation invalid')
+        depth = self._pick('depth', now, t)
+        if depth is None or not math.isfinite(depth.value):
+            degraded.append('no depth')
+        payload = self._pick('payload', now, t) or self._pick('declared_payload', now, t)
+        try:
+            est = self.estimator.estimate(Measurement(
+                lengths=enc.value, tensions=cells.value,
+                thrusts=np.zeros(self.model.p) if thrusts is None else thrusts.value,
+                payload_kg=0.0 if payload is None else float(payload.value),
+                imu_rotation=None if imu is None else imu.value,
+                depth=None if depth is None or not math.isfinite(depth.value) else depth.value,
+                released=None if released is None else released.value))
+        except HctRovError as exc:
+            return self._no_estimate(t, f'no estimate: {exc}')
+        if not est.usable:
+            # Nothing beats a wrong pose to control on: the controller holds safely once the
+            # last good estimate is stale.
+            return StateUpdate(
+                t, est, False, self.oMb, self.quaternion, self.twist, tuple(degraded),
+                f'estimate {est.status.value} (residual {est.residual:.3g}, condition number '
+                f'{est.condition_number:.3g}, excluded cables: '
+                f'{", ".join(est.excluded_cables) or "none"}); not published', 'error')
+        last, last_t = self.oMb, self._t
+        # The state is the pose as published: a replay that starts from a recorded estimate
+        # then starts from the very bits the node went on from.
+        oMb = self._set_pose(est.pose[:3], quaternion_from_rotation(rotation(est.pose[3:])))
+        self._filter_twist(t, oMb, last, last_t)
+        message = est.status.value + (f', degraded: {", ".join(degraded)}' if degraded else '')
+        level = 'ok' if est.status is EstimateStatus.OK and not degraded else 'warn'
+        return StateUpdate(t, est, True, self.oMb, self.quaternion, self.twist, tuple(degraded),
+                           message, level)
+
+    def _no_estimate(self, t: float, message: str) -> StateUpdate:
+        return StateUpdate(t, None, False, self.oMb, self.quaternion, self.twist, (), message,
+                           'error')
+
+    def _filter_twist(self, t: float, oMb: pin.SE3, last: pin.SE3 | None,
+                      last_t: float | None) -> None:
+        """The twist: the pose differenced on SE(3) over the time since the last estimate,
+        through a first-order low-pass at twist_cutoff."""
+        if last is not None and last_t is not None and t > last_t:
+            dt = t - last_t
+            raw = np.concatenate([(oMb.translation - last.translation) / dt,
+                                  pin.log3(oMb.rotation @ last.rotation.T) / dt])
+            alpha = 1.0 - math.exp(-2.0 * math.pi * self.settings.twist_cutoff * dt)
+            self.twist = self.twist + alpha * (raw - self.twist)
+        self._t = t

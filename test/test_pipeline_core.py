@@ -1,0 +1,252 @@
+"""The pipeline's core objects, without ROS: the controller (staleness, monitor, law, QP,
+abandon/hold, commands) and the state estimator (what an estimate uses, leaves out, refuses)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hct_rov_control.controller import Commands, Controller, Reference, WinchMode
+from hct_rov_control.estimation import Estimator
+from hct_rov_control.exceptions import ModelError
+from hct_rov_control.kinematics import cable_geometry, pose_to_se3, rotation_from_quaternion
+from hct_rov_control.state import StateEstimator
+
+from test_estimation import consistent
+
+DT = 0.01
+
+
+def at_home(lirmm, kg: float | None = 0.0) -> Reference:
+    return Reference(pose_to_se3(lirmm.home), np.zeros(6), np.zeros(6), kg)
+
+
+_LAST: dict[int, Commands] = {}  # per controller: what it commanded last
+
+
+def fly(controller, lirmm, t0, t1, tensions=None, thrusts=None, oMb=None, kg=0.0):
+    """Steps every DT from t0 to t1 [s] with fresh inputs at home; the load cells and ESCs
+    report what the last command asked (healthy actuators) unless told otherwise."""
+    outs = []
+    for k in range(int(round((t1 - t0) / DT)) + 1):
+        t = round(t0 + k * DT, 9)
+        last = _LAST.get(id(controller))
+        controller.receive_state(oMb or pose_to_se3(lirmm.home), np.zeros(6), t)
+        controller.receive_reference(at_home(lirmm, kg), t)
+        controller.receive_load_cells(tensions if tensions is not None else
+                                      (last.tensions if last else np.zeros(lirmm.m)), t)
+        controller.receive_esc(thrusts if thrusts is not None else
+                               (last.thrusts if last else np.zeros(lirmm.p)), t)
+        outs.append(controller.step(t))
+        _LAST[id(controller)] = outs[-1].commands
+    return outs
+
+
+def test_without_fresh_inputs_the_controller_holds_safely_and_says_why(lirmm):
+    c = Controller(lirmm)
+    out = c.step(0.0)
+    assert out.safe_hold and out.hold_reason == 'no reference received yet'
+    np.testing.assert_array_equal(out.commands.thrusts, 0.0)
+    assert list(out.commands.modes) == [WinchMode.HOLD] * lirmm.m
+    assert [e.kind for e in out.events] == ['safe_hold'] and out.events[0].level == 'warn'
+    fly(c, lirmm, 0.0, 0.2)
+    out = c.step(0.2 + c.input_timeout + 0.05)  # nothing new since 0.2 s
+    assert out.safe_hold and out.hold_reason.startswith('reference is stale (0.55 s old')
+    # The hold keeps the lengths of the last allocation, not zeros.
+    np.testing.assert_allclose(out.commands.lengths, cable_geometry(lirmm, lirmm.home).lengths,
+                               atol=1e-9)
+
+
+def test_commands_carry_the_allocation_and_the_reference_lengths(lirmm):
+    c = Controller(lirmm)
+    out = fly(c, lirmm, 0.0, 0.1, kg=15.0)[-1]
+    assert not out.safe_hold and out.allocation.status.value == 'ok'
+    assert list(out.commands.modes) == [WinchMode.TENSION] * lirmm.m
+    np.testing.assert_allclose(out.commands.tensions, out.allocation.tensions)
+    np.testing.assert_allclose(out.commands.lengths, cable_geometry(lirmm, lirmm.home).lengths)
+    # The plan's payload (15 kg) is carried: 147 N more up than with none, mostly by cables.
+    none = fly(Controller(lirmm), lirmm, 0.0, 0.1, kg=0.0)[-1]
+    lift = out.allocation.wrench_wanted[2] - none.allocation.wrench_wanted[2]
+    assert lift == pytest.approx(15.0 * lirmm.gravity, rel=1e-6)
+    assert np.max(np.abs(out.commands.thrusts)) < 1.0
+
+
+def test_the_payload_input_holds_only_while_the_reference_carries_none(lirmm):
+    c = Controller(lirmm)
+    c.receive_payload(20.0)
+    planned = fly(c, lirmm, 0.0, 0.05, kg=0.0)[-1]          # the plan says 0 kg: it wins
+    declared = fly(c, lirmm, 0.06, 0.1, kg=None)[-1]        # no plan's payload: 20 kg
+    assert declared.allocation.wrench_wanted[2] - planned.allocation.wrench_wanted[2] == \
+        pytest.approx(20.0 * lirmm.gravity, rel=1e-6)
+    with pytest.raises(ModelError, match='payload'):
+        c.receive_payload(float('nan'))
+
+
+def test_rov_mode_slackens_every_cable(lirmm):
+    c = Controller(lirmm, {'mode': 'rov'})
+    out = fly(c, lirmm, 0.0, 0.05)[-1]
+    assert list(out.commands.modes) == [WinchMode.SLACK] * lirmm.m
+    assert np.all(out.commands.released)
+    np.testing.assert_array_equal(out.commands.tensions, 0.0)
+
+
+def test_a_bad_parameter_is_refused_by_name_and_nothing_changes(lirmm):
+    c = Controller(lirmm)
+    for values, name in (({'mode': 'submarine'}, 'mode'),
+                         ({'disabled_actuators': ['t9']}, 'disabled_actuators'),
+                         ({'input_timeout': -1.0}, 'input_timeout'),
+                         ({'control.kp': 'fast'}, 'control.kp')):
+        with pytest.raises(ModelError, match=name):
+            c.configure(values)
+    assert c.allocator.mode.value == 'hct' and c.input_timeout == Controller.INPUT_TIMEOUT
+
+
+def test_a_lost_cable_is_left_out_and_commanded_slack(lirmm):
+    c = Controller(lirmm)
+    fly(c, lirmm, 0.0, 1.5, kg=50.0)  # armed, cables above the 20 N the monitor judges
+    cells = fly(c, lirmm, 1.5, 1.5, kg=50.0)[-1].commands.tensions.copy()
+    cells[1] = 0.0
+    outs = fly(c, lirmm, 1.51, 1.8, tensions=cells, kg=50.0)
+    failures = [e for o in outs for e in o.events if e.kind == 'failure']
+    assert [e.name for e in failures] == ['cable2']
+    assert failures[0].t == pytest.approx(1.51 + 0.1)
+    assert failures[0].message.startswith('cable2 failed: load cell reads 0.0 N')
+    last = outs[-1].commands
+    assert last.modes[1] == WinchMode.SLACK and last.tensions[1] == 0.0
+    assert list(np.delete(last.modes, 1)) == [WinchMode.TENSION] * 3
+
+
+def test_degraded_and_short_of_the_wrench_the_mission_is_abandoned_in_place(lirmm):
+    c = Controller(lirmm)
+    fly(c, lirmm, 0.0, 1.5, kg=250.0)
+    cells = fly(c, lirmm, 1.5, 1.5, kg=250.0)[-1].commands.tensions.copy()
+    cells[0] = 0.0
+    outs = fly(c, lirmm, 1.51, 2.5, tensions=cells, kg=250.0)
+    abandon = [e for o in outs for e in o.events if e.kind == 'abandon']
+    assert len(abandon) == 1 and 'miss up to' in abandon[0].reason
+    assert abandon[0].t == pytest.approx(1.61 + 0.5, abs=1e-6)  # detection, then abort_time
+    assert outs[-1].abandoned and c.stop_pose is not None
+
+
+def test_the_monitor_judges_what_the_hardware_executes(lirmm):
+    """A replay with other gains passes the recorded commands, which the recorded load cells
+    answer: compared with them a healthy cable is healthy, whatever this controller says."""
+    c = Controller(lirmm)
+    fly(c, lirmm, 0.0, 1.5, kg=50.0)
+    applied = Commands(np.zeros(lirmm.p), np.full(lirmm.m, WinchMode.TENSION, dtype=int),
+                       np.full(lirmm.m, 3.0), np.full(lirmm.m, 5.0))
+    for t in np.round(np.arange(1.51, 2.0, DT), 9):
+        c.receive_state(pose_to_se3(lirmm.home), np.zeros(6), t)
+        c.receive_reference(at_home(lirmm, 50.0), t)
+        c.receive_load_cells(np.full(lirmm.m, 5.0), t)  # far under what c would command
+        c.receive_esc(np.zeros(lirmm.p), t)
+        assert not c.step(float(t), applied).events
+    assert c.monitor.failed == []
+
+
+def test_a_non_finite_state_holds_safely_as_an_error(lirmm):
+    c = Controller(lirmm)
+    bad = pose_to_se3(lirmm.home)
+    bad.translation = np.array([np.nan, 0.0, 0.0])
+    out = fly(c, lirmm, 0.0, 0.0, oMb=bad)[-1]
+    assert out.safe_hold and out.hold_reason.startswith('allocation failed: estimate is not '
+                                                        'finite')
+    assert out.events[0].level == 'error'
+
+
+# -- the state estimator ----------------------------------------------------------------------
+
+
+def feed_sample(state, z, t, imu=True, depth=True):
+    state.receive('encoders', np.asarray(z.lengths), t)
+    state.receive('load_cells', np.asarray(z.tensions), t)
+    if imu:
+        state.receive('imu', pin.rpy.rpyToMatrix(np.asarray(z.imu_rpy)), t)
+    if depth:
+        state.receive('depth', z.depth, t)
+
+
+def test_no_estimate_without_encoders_or_load_cells(lirmm):
+    update = StateEstimator(lirmm).step(1.0)
+    assert not update.usable and update.estimate is None
+    assert update.message == ('no estimate: winches/encoders and winches/load_cells missing or '
+                              'older than 0.3 s')
+
+
+def test_an_estimate_uses_the_commands_and_payload_stamped_before_its_instant(lirmm):
+    pose = lirmm.home.copy()
+    z = consistent(lirmm, pose, kg=15.0)
+    state = StateEstimator(lirmm)
+    state.receive('thrusts', np.asarray(z.thrusts), 0.99)
+    state.receive('payload', 15.0, 0.99)
+    # What the next step's command says has not acted on the vehicle yet: not used.
+    state.receive('thrusts', np.full(lirmm.p, 40.0), 1.0)
+    state.receive('payload', 250.0, 1.0)
+    feed_sample(state, z, 1.0)
+    update = state.step(1.0)
+    direct = Estimator(lirmm).estimate(z)
+    assert update.usable and update.level == 'ok', update.message
+    np.testing.assert_allclose(update.estimate.pose, direct.pose, atol=1e-12)
+    assert np.linalg.norm(update.oMb.translation - pose[:3]) < 1e-6
+
+
+def test_stale_optional_inputs_are_left_out_and_said(lirmm):
+    z = consistent(lirmm, lirmm.home.copy(), kg=0.0)
+    state = StateEstimator(lirmm)
+    state.receive('imu', pin.rpy.rpyToMatrix(np.asarray(z.imu_rpy)), 0.0)  # 1 s old at 1 s
+    state.receive('encoders', np.asarray(z.lengths), 1.0)
+    state.receive('load_cells', np.asarray(z.tensions), 1.0)
+    update = state.step(1.0)
+    assert update.level != 'ok'
+    assert update.degraded == ('no thruster command (assumed 0 N)', 'no IMU', 'no depth')
+    state.receive('imu', None, 1.01)  # an orientation that is no rotation
+    update = state.step(1.01)
+    assert 'IMU orientation invalid' in update.degraded
+
+
+def test_a_cable_commanded_slack_is_left_out(lirmm):
+    z = consistent(lirmm, lirmm.home.copy(), kg=15.0)
+    state = StateEstimator(lirmm)
+    state.receive('released', np.array([False, True, False, False]), 0.99)
+    feed_sample(state, z, 1.0)
+    assert state.step(1.0).estimate.excluded_cables == ('cable2',)
+
+
+def test_an_unusable_estimate_leaves_the_state_as_it_was(lirmm):
+    z = consistent(lirmm, lirmm.home.copy(), kg=15.0)
+    state = StateEstimator(lirmm)
+    feed_sample(state, z, 1.0)
+    good = state.step(1.0)
+    assert good.usable
+    state.receive('released', np.ones(lirmm.m, dtype=bool), 1.0)  # every cable released
+    feed_sample(state, z, 1.01, imu=False, depth=False)
+    bad = state.step(1.01)
+    assert not bad.usable and bad.level == 'error' and 'not published' in bad.message
+    assert bad.oMb is good.oMb and np.array_equal(state.twist, good.twist)
+
+
+def test_the_twist_is_the_low_passed_difference_of_published_poses(lirmm):
+    state = StateEstimator(lirmm)
+    a = lirmm.home.copy()
+    b = a.copy()
+    b[2] -= 0.001  # 1 mm down in 10 ms: 0.1 m/s
+    for t, pose in ((1.0, a), (1.01, b)):
+        feed_sample(state, consistent(lirmm, pose.copy(), kg=0.0), t)
+        update = state.step(t)
+    alpha = 1.0 - np.exp(-2 * np.pi * state.settings.twist_cutoff * 0.01)
+    assert update.twist[2] == pytest.approx(-0.1 * alpha, rel=1e-3)
+    # The state is the pose as a subscriber reads it back from the published quaternion: a
+    # replay seeded from the message continues from the same bits.
+    assert np.array_equal(rotation_from_quaternion(*update.quaternion), update.oMb.rotation)
+    seeded = StateEstimator(lirmm)
+    seeded.seed(update.oMb.translation, update.quaternion, update.twist, update.t)
+    z = consistent(lirmm, b.copy(), kg=0.0)
+    for s in (state, seeded):
+        feed_sample(s, z, 1.02)
+    assert np.array_equal(state.step(1.02).oMb.homogeneous, seeded.step(1.02).oMb.homogeneous)
+
+
+def test_receive_refuses_an_unknown_channel(lirmm):
+    with pytest.raises(ModelError, match='channel'):
+        StateEstimator(lirmm).receive('sonar', 1.0, 0.0)

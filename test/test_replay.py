@@ -1,0 +1,146 @@
+"""`hct-rov replay`: a graph bag's inputs through the control core again.
+
+One lockstep graph run (HCT 250 kg on estimator_node, the short lift) is recorded once; its
+replay must give the recorded commands to the bit, a changed gain must give other commands
+and say from when, and a bag without what the replay needs is refused by topic."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+
+from hct_rov_control.recording import typestore
+from hct_rov_control.rosenv import fresh_domain_id, release_domain_id, ros_environment
+
+from conftest import hct_rov
+
+SHORT = ('payload_kg: 250\nsteps:\n  - {goto: [1.6, 2.211, 0.8, 0, 0, -0.322645], duration: 3}\n'
+         '  - {event: attach_payload}\n  - {goto: home, until: 6}\n')
+
+
+@pytest.fixture(scope='module')
+def graph_bag(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp('replay')
+    (out / 'short.yaml').write_text(SHORT)
+    domain = fresh_domain_id()
+    try:
+        proc = hct_rov('scenario', '--mode', 'hct', '--payload', '250', '--mission',
+                       str(out / 'short.yaml'), '--through-ros', '--estimator', 'kinetostatic',
+                       '--out', str(out / 'ros'), env=ros_environment(domain), timeout=600)
+    finally:
+        release_domain_id(domain)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return out / 'ros' / 'bag'
+
+
+def replay(bag: Path, out: Path, *args: str):
+    proc = hct_rov('replay', str(bag), '--out', str(out), *args, timeout=300)
+    comparison = json.loads((out / 'comparison.json').read_text()) if proc.returncode == 0 \
+        else None
+    return proc, comparison
+
+
+def copy_bag(src: Path, dst: Path, drop: tuple[str, ...] = (),
+             retype: dict[str, str] | None = None) -> Path:
+    """A copy of a bag without the topics `drop`, and with each topic of `retype` recorded as
+    another type instead (one std_msgs/Float64 message)."""
+    store = typestore()
+    retype = retype or {}
+    with Reader(src) as reader, Writer(dst, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conns = {}
+        for c in reader.connections:
+            if c.topic in drop:
+                continue
+            conns[c.id] = w.add_connection(c.topic, retype.get(c.topic, c.msgtype),
+                                           typestore=store)
+        for c, stamp, raw in reader.messages():
+            if c.id not in conns:
+                continue
+            if c.topic in retype:
+                if conns[c.id] is not None:
+                    msg = store.types['std_msgs/msg/Float64'](data=1.0)
+                    w.write(conns[c.id], stamp, store.serialize_cdr(msg, 'std_msgs/msg/Float64'))
+                    conns[c.id] = None  # once is enough to be wrong
+                continue
+            w.write(conns[c.id], stamp, raw)
+    return dst
+
+
+def test_a_graph_bag_replays_to_its_own_commands(graph_bag, tmp_path):
+    proc, c = replay(graph_bag, tmp_path / 'same')
+    assert proc.returncode == 0, proc.stderr
+    assert 'configuration: the bag (as launched)' in proc.stdout
+    assert 'commands: identical to the recorded ones within 1e-09' in proc.stdout
+    assert c['identical'] and c['max_abs_difference'] <= 1e-9
+    assert c['steps_compared'] == c['steps'] > 1000  # the 3 s hold, the 6 s lift, 2 s settling
+    assert all(ch['first_difference_t'] is None for ch in c['channels'].values())
+    summary = json.loads((tmp_path / 'same' / 'summary.json').read_text())
+    assert summary['position_error_from'] == 'ground_truth'
+    assert summary['limit_violations'] == 0 and summary['safe_hold_steps'] == 0
+    assert summary['estimation_rms_position_error_m'] < 0.002
+    rows = (tmp_path / 'same' / 'timeseries.csv').read_text().splitlines()
+    assert len(rows) == c['steps'] + 1
+    assert sorted(p.name for p in (tmp_path / 'same' / 'plots').glob('*.png')) == [
+        'commands.png', 'pose.png', 'tracking_error.png']
+
+
+def test_other_gains_give_other_commands_and_say_from_when(graph_bag, tmp_path):
+    proc, c = replay(graph_bag, tmp_path / 'kp', '--set', 'control.kp=4.0',
+                     '--set', 'estimator_node:twist_cutoff=5.0')
+    assert proc.returncode == 0, proc.stderr
+    assert not c['identical']
+    assert 'commands: differ from the recorded ones from t = ' in proc.stdout
+    thrust = c['channels']['thrust:t5']
+    assert thrust['max_abs_difference'] > 0.01
+    # The first differing stamp, from the mission start: in the 3 s hold before it.
+    assert -3.1 < thrust['first_difference_t'] < 0.0
+    assert c['first_difference_t'] == min(ch['first_difference_t'] for ch in c['channels'].values()
+                                          if ch['first_difference_t'] is not None)
+    summary = json.loads((tmp_path / 'kp' / 'summary.json').read_text())
+    assert summary['set'] == ['control.kp=4.0', 'estimator_node:twist_cutoff=5.0']
+
+
+def test_a_bag_without_ground_truth_replays_on_the_estimate(graph_bag, tmp_path):
+    """A pool bag has no ground truth: the replay still runs, and the plots and the summary
+    show the reference against the estimate."""
+    bag = copy_bag(graph_bag, tmp_path / 'pool_bag',
+                   drop=('/hct_rov/ground_truth', '/hct_rov/ground_truth/actuators'))
+    proc, c = replay(bag, tmp_path / 'pool')
+    assert proc.returncode == 0, proc.stderr
+    assert c['identical']
+    summary = json.loads((tmp_path / 'pool' / 'summary.json').read_text())
+    assert summary['position_error_from'] == 'the estimate (the bag has no ground_truth)'
+    assert 'estimation_rms_position_error_m' not in summary
+    header = (tmp_path / 'pool' / 'timeseries.csv').read_text().splitlines()[0].split(',')
+    assert 'est_x' in header and 'true_x' not in header
+    assert (tmp_path / 'pool' / 'plots' / 'pose.png').is_file()
+
+
+@pytest.mark.parametrize('change, message', [
+    ({'drop': ('/hct_rov/winches/encoders',)},
+     'no messages on /hct_rov/winches/encoders; the replay needs them'),
+    ({'retype': {'/hct_rov/reference': 'std_msgs/msg/Float64'}},
+     '/hct_rov/reference: recorded as std_msgs/msg/Float64, the replay needs '
+     'hct_rov_msgs/msg/TrajectorySetpoint'),
+])
+def test_a_bag_without_what_the_replay_needs_is_refused_by_topic(graph_bag, tmp_path, change,
+                                                                 message):
+    bag = copy_bag(graph_bag, tmp_path / 'bad', **change)
+    proc, _ = replay(bag, tmp_path / 'out')
+    assert proc.returncode == 2
+    assert message in proc.stderr, proc.stderr
+    assert not (tmp_path / 'out' / 'comparison.json').exists()
+
+
+def test_bad_replay_arguments_are_refused_by_name(graph_bag, tmp_path):
+    for args, message in ((['--set', 'kp'], '--set: expected [NODE:]KEY=VALUE'),
+                          (['--set', 'pilot:control.kp=4'], "unknown node 'pilot'"),
+                          (['--set', 'control.kp=fast'], 'control.kp: expected a scalar or 6 '
+                                                         'finite gains >= 0')):
+        proc, _ = replay(graph_bag, tmp_path / 'x', *args)
+        assert proc.returncode == 2 and message in proc.stderr, (args, proc.stderr)
+    proc, _ = replay(tmp_path / 'nothing', tmp_path / 'y')
+    assert proc.returncode == 2 and 'is not a rosbag2 bag directory' in proc.stderr
