@@ -219,8 +219,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
 def cmd_goal(args: argparse.Namespace) -> int:
     from hct_rov_control.nodes.goal_client import send_goal
 
-    return send_goal(args.pose, args.duration, args.wait, args.timeout, args.namespace,
-                     args.frame_id)
+    return send_goal([getattr(args, axis) for axis in GOAL_AXES], args.duration, args.wait,
+                     args.timeout, args.namespace, args.frame_id)
 
 
 # --------------------------------------------------------------------------------------------
@@ -625,9 +625,15 @@ def _configure_plan(p: argparse.ArgumentParser) -> None:
     fmt.add_argument('--json', action='store_true', help='one JSON object')
 
 
+GOAL_AXES = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
+
+
 def _configure_goal(p: argparse.ArgumentParser) -> None:
-    p.add_argument('pose', type=finite_float, nargs=6, metavar=('X', 'Y', 'Z', 'ROLL', 'PITCH', 'YAW'),
-                   help='goal pose in the world frame [m, rad]')
+    # Six positionals rather than one of nargs=6: argparse before Python 3.12 cannot print the
+    # help of a positional with a tuple metavar (ValueError).
+    for axis in GOAL_AXES:
+        p.add_argument(axis, type=finite_float, metavar=axis.upper(),
+                       help=f'goal {axis} in the world frame [{"m" if len(axis) == 1 else "rad"}]')
     p.add_argument('--duration', type=finite_float, default=0.0,
                    help='move duration [s] (0: the shortest within the limits)')
     p.add_argument('--wait', action='store_true', help='use the MoveTo action, print progress, '

@@ -51,3 +51,14 @@ def test_bad_config_value_names_the_parameter(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.strip().startswith('hct-rov model: error: cables.tension_min: min 5.0 > max -3.0')
     assert 'Traceback' not in proc.stderr
+
+
+def test_every_subcommand_has_a_working_help():
+    """`hct-rov COMMAND --help` prints its usage and exits 0, for every command there is."""
+    from hct_rov_control.cli import COMMANDS
+
+    for name in COMMANDS:
+        proc = hct_rov(name, '--help')
+        assert proc.returncode == 0 and proc.stdout.startswith(f'usage: hct-rov {name}'), \
+            (name, proc.stderr[-500:])
+    assert 'usage: hct-rov goal [-h]' in hct_rov('goal', '--help').stdout
