@@ -12,6 +12,7 @@ import threading
 import time
 
 import numpy as np
+import pytest
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 
@@ -192,3 +193,20 @@ def running(pid: int) -> bool:
             return f.read().rsplit(')', 1)[1].split()[0] != 'Z'
     except FileNotFoundError:
         return False
+
+
+@pytest.mark.parametrize('module', ['hct_rov_control.nodes.allocator_node',
+                                    'hct_rov_control.nodes.estimator_node'])
+def test_a_second_sigint_during_shutdown_still_exits_cleanly(processes, module):
+    """Ctrl-C in a terminal reaches every process of the group and ros2 launch then forwards its
+    own: the node gets SIGINT twice, the second in the middle of its cleanup."""
+    for _ in range(3):
+        node = processes.node(module, '-r', '__ns:=/hct_rov')
+        time.sleep(3.0)  # up and spinning (holding or saying what it lacks)
+        assert node.poll() is None
+        node.send_signal(signal.SIGINT)
+        time.sleep(0.02)
+        node.send_signal(signal.SIGINT)
+        _, err = node.communicate(timeout=20)
+        assert node.returncode == 0, err[-2000:]
+        assert 'Traceback' not in err, err[-2000:]

@@ -142,7 +142,8 @@ class AllocatorNode(Node):
 
     def _on_payload(self, msg: Float64) -> None:
         self.controller.receive_payload(msg.data)
-        self.get_logger().info(f'payload now {msg.data:g} kg in water')
+        # A ramp sends one a step: say it once a second at most.
+        self.get_logger().info(f'payload now {msg.data:g} kg in water', throttle_duration_sec=1.0)
 
     def _on_estimate(self, msg: Odometry) -> None:
         # Pose and twist in one message: a step never pairs one estimate's pose with

@@ -141,13 +141,17 @@ def run(node_class: Callable[[], Node], args: list[str] | None = None) -> None:
         node = node_class()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        # Stopping. A second Ctrl-C must not break the cleanup half-way: a terminal's reaches
+        # every process of the group, and ros2 launch then forwards its own (measured: a
+        # KeyboardInterrupt inside destroy_node(), a traceback and exit code -2).
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     except (ModelError, GoalRejected, InvalidParameterTypeException,
             InvalidParameterValueException) as exc:
         name = getattr(node_class, 'NODE_NAME', node_class.__name__)
         rclpy.logging.get_logger(name).fatal(f'configuration error: {exc}')
         raise SystemExit(2) from None
     finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
