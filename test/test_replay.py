@@ -144,3 +144,44 @@ def test_bad_replay_arguments_are_refused_by_name(graph_bag, tmp_path):
         assert proc.returncode == 2 and message in proc.stderr, (args, proc.stderr)
     proc, _ = replay(tmp_path / 'nothing', tmp_path / 'y')
     assert proc.returncode == 2 and 'is not a rosbag2 bag directory' in proc.stderr
+
+
+def test_a_parameter_change_the_bag_recorded_is_replayed_at_its_stamp(graph_bag, tmp_path):
+    """`ros2 param set` at the pool shows in the bag as a /parameter_events message; the replay
+    applies it when it came. Recorded before the first step, it gives what --set gives."""
+    import numpy as np
+
+    store = typestore()
+    with Reader(graph_bag) as reader:
+        first = min(stamp for c, stamp, _ in reader.messages()
+                    if c.topic == '/hct_rov/allocation')
+    T = store.types
+    value = T['rcl_interfaces/msg/ParameterValue'](
+        type=8, bool_value=False, integer_value=0, double_value=0.0, string_value='',
+        byte_array_value=np.array([], dtype=np.uint8), bool_array_value=np.array([], dtype=bool),
+        integer_array_value=np.array([], dtype=np.int64), double_array_value=np.full(6, 4.0),
+        string_array_value=[])
+    builtin = T['builtin_interfaces/msg/Time']
+    event = T['rcl_interfaces/msg/ParameterEvent'](
+        stamp=builtin(sec=0, nanosec=0), node='/hct_rov/allocator_node', new_parameters=[],
+        changed_parameters=[T['rcl_interfaces/msg/Parameter'](name='control.kp', value=value)],
+        deleted_parameters=[])
+    bag = tmp_path / 'changed'
+    with Reader(graph_bag) as reader, Writer(bag, version=9,
+                                             storage_plugin=StoragePlugin.MCAP) as w:
+        conns = {c.id: w.add_connection(c.topic, c.msgtype, typestore=store)
+                 for c in reader.connections if c.topic != '/parameter_events'}
+        events = w.add_connection('/parameter_events', 'rcl_interfaces/msg/ParameterEvent',
+                                  typestore=store)
+        w.write(events, first - 1, store.serialize_cdr(event, 'rcl_interfaces/msg/ParameterEvent'))
+        for c, stamp, raw in reader.messages():
+            if c.id in conns:
+                w.write(conns[c.id], stamp, raw)
+    proc, recorded = replay(bag, tmp_path / 'event')
+    assert proc.returncode == 0, proc.stderr
+    proc, by_set = replay(graph_bag, tmp_path / 'set', '--set', 'control.kp=4.0')
+    assert proc.returncode == 0, proc.stderr
+    assert not recorded['identical']
+    assert recorded['channels'] == by_set['channels']
+    summary = json.loads((tmp_path / 'event' / 'summary.json').read_text())
+    assert summary['events'][0]['parameters'] == {'control.kp': [4.0] * 6}
