@@ -322,9 +322,15 @@ def fly(args: argparse.Namespace, mode: str, payload: float, out: Path, through_
     else:
         from hct_rov_sim.closed_loop import run_scenario
 
+        from hct_rov_control.model import read_parameters_file
+
+        # The node blocks too, as the graph's nodes read them: a parameter means one thing.
+        node_params = {node: read_parameters_file(config, node)
+                       for node in ('estimator_node', 'allocator_node')}
         result = run_scenario(model, params, mode, payload, mission,
                               'ground_truth' if estimator == 'ground_truth' else 'kinetostatic',
-                              use_imu=estimator != 'kinetostatic_no_imu', faults=injected)
+                              use_imu=estimator != 'kinetostatic_no_imu', faults=injected,
+                              node_params=node_params)
         result.summary['through'] = 'offline'
     result.summary['plots'] = [str(p) for p in write_plots(
         result.columns, result.rows, out / 'plots',

@@ -22,7 +22,7 @@ from hct_rov_control.model import HctRovModel
 from hct_rov_control.recording import typestore
 from hct_rov_control.trajectory import Plan
 from hct_rov_sim.closed_loop import (ScenarioResult, ScenarioSettings, columns_of,
-                                     limit_violations, record_faults, summarize)
+                                     limit_violations, record_faults, response_entry, summarize)
 
 FloatArray = np.ndarray
 
@@ -144,14 +144,12 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str, payl
         for name in a.disabled:  # what the allocator's monitor found failed, when
             if name not in left_out:
                 left_out.append(name)
-                response.append({'t': round(float(t - t0), 6), 'action': f'{name} left out of '
-                                 'the allocation; the rest carry on',
-                                 'reason': reasons.get(name, a.status_text)})
+                response.append(response_entry('failure', t - t0,
+                                               reasons.get(name, a.status_text), name))
         if abandoned_at is None and a.status_text.startswith('abandoned'):
             abandoned_at = float(t - t0)
-            response.append({'t': round(abandoned_at, 6), 'action': 'mission abandoned: hold '
-                             'the pose of that instant with what is left, every actuator inside '
-                             'its limits', 'reason': reasons.get('abandoned', a.status_text)})
+            response.append(response_entry('abandon', abandoned_at,
+                                           reasons.get('abandoned', a.status_text)))
         r = ref.msgs[max(index['reference'][row], 0)]
         g = streams['ground_truth'].msgs[max(index['ground_truth'][row], 0)]
         act = streams['ground_truth/actuators'].msgs[max(index['ground_truth/actuators'][row], 0)]
