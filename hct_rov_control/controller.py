@@ -37,7 +37,7 @@ from hct_rov_control.dynamics import Payload
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.health import (ActuatorMonitor, HealthSettings, abandon_message,
                                     abandon_reason, failure_message)
-from hct_rov_control.kinematics import se3_to_pose, wrench_matrices
+from hct_rov_control.kinematics import cable_geometry, se3_to_pose
 from hct_rov_control.model import HctRovModel, positive_parameter
 
 FloatArray = np.ndarray
@@ -302,7 +302,7 @@ class Controller:
         cables = self.model.cables.names
         modes = np.array([WinchMode.SLACK if result.mode is Mode.ROV or n in result.disabled
                           else WinchMode.TENSION for n in cables], dtype=int)
-        lengths = wrench_matrices(self.model, se3_to_pose(oMref))[0].lengths
+        lengths = cable_geometry(self.model, se3_to_pose(oMref)).lengths
         self._last = Commands(result.thrusts, modes, lengths, result.tensions)
         self._hold_lengths = result.cable_lengths
         return ControlOutput(now, self._last, oMb, result, wrench, error, '',

@@ -6,11 +6,14 @@ Duck-typed: the same functions read rclpy's messages in the nodes and a bag read
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from hct_rov_control.exceptions import ModelError
+from hct_rov_control.kinematics import rotation_from_quaternion
 
 FloatArray = np.ndarray
 
@@ -55,3 +58,44 @@ def by_name(msg, field: str, names: Sequence[str], topic: str) -> FloatArray:
     if sorted(order) != sorted(names) or len(values) != len(names):
         raise ModelError(topic, order, f'expected {field} for {list(names)}')
     return np.array([values[order.index(n)] for n in names], dtype=float)
+
+
+#: topic -> the StateEstimator channel its messages feed (estimator_node, `hct-rov replay`).
+STATE_CHANNELS = {'thrusters/command': 'thrusts', 'winches/command': 'released',
+                  'reference': 'payload', 'winches/encoders': 'encoders',
+                  'winches/load_cells': 'load_cells', 'imu': 'imu', 'pressure': 'depth'}
+_MODE_SLACK = 3  # hct_rov_msgs/WinchCommand.MODE_SLACK
+
+
+def planned_payload(reference) -> float | None:
+    """The plan's mass in water [kg] a TrajectorySetpoint carries, or None (it has none)."""
+    kg = reference.payload_kg
+    return float(kg) if math.isfinite(kg) and kg >= 0 else None
+
+
+def state_input(model, topic: str, msg) -> Any:
+    """The value a message of `topic` gives its StateEstimator channel (`STATE_CHANNELS`):
+    lengths [m], tensions [N], oRb (None: no rotation), the height of a pressure [m], thrusts
+    [N], the cables commanded slack, the plan's payload [kg] (None: none).
+
+    Raises:
+        ModelError: the message's names are not the model's (names the topic).
+    """
+    cables, thrusters = model.cables.names, model.thrusters.names
+    if topic == 'winches/encoders':
+        return by_name(msg, 'position', cables, topic)
+    if topic == 'winches/load_cells':
+        return by_name(msg, 'effort', cables, topic)
+    if topic == 'imu':
+        q = msg.orientation
+        return rotation_from_quaternion(q.x, q.y, q.z, q.w)
+    if topic == 'pressure':
+        return model.water.height(msg.fluid_pressure)
+    if topic == 'thrusters/command':
+        return by_name(msg, 'force', thrusters, topic)
+    if topic == 'winches/command':
+        return by_name(msg, 'mode', cables, topic) == _MODE_SLACK
+    if topic == 'reference':
+        return planned_payload(msg)
+    raise ModelError('topic', topic, 'no estimator input; expected one of '
+                     + ', '.join(STATE_CHANNELS))

@@ -142,9 +142,9 @@ class StateEstimator:
         self._inputs[channel].append(_Input(stamp, stamp if received is None else received,
                                             value))
 
-    def latest_stamp(self, channel: str) -> float | None:
-        items = self._inputs[channel]
-        return items[-1].stamp if items else None
+    def fresh(self, channel: str, now: float) -> bool:
+        """Whether `channel` has an input that an estimate at `now` [s] would use."""
+        return self._pick(channel, now, math.inf) is not None
 
     def _pick(self, channel: str, now: float, t: float) -> _Input | None:
         """The input of `channel` to estimate the instant t with at time now: the latest

@@ -32,11 +32,11 @@ from typing import Any
 import numpy as np
 from rosbags.highlevel import AnyReader
 
-from hct_rov_control.controller import Commands, Controller, Reference, WinchMode
+from hct_rov_control.controller import Commands, Controller, Reference
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.kinematics import (rotation_from_quaternion, se3_from_pose_message,
-                                        se3_to_pose)
-from hct_rov_control.messages import GRAPH_TOPICS, absolute_topic, by_name
+from hct_rov_control.kinematics import se3_from_pose_message, se3_to_pose
+from hct_rov_control.messages import (GRAPH_TOPICS, STATE_CHANNELS, absolute_topic, by_name,
+                                      planned_payload, state_input)
 from hct_rov_control.model import (HctRovModel, model_from_parameters, parse_parameters,
                                    read_parameters_file)
 from hct_rov_control.recording import LAUNCH_METADATA_KEY, decode_metadata, typestore
@@ -199,11 +199,6 @@ def _parameter_value(value) -> Any:
 # -- the replay -------------------------------------------------------------------------------
 
 
-def _planned(msg) -> float | None:
-    kg = msg.payload_kg
-    return float(kg) if math.isfinite(kg) and kg >= 0 else None
-
-
 def replay(bag: Path, model: HctRovModel, params: Mapping[str, Mapping[str, Any]],
            namespace: str = '/hct_rov', tolerance: float = 1e-9) -> Replay:
     """Feed the bag's inputs through the core; compare its commands with the recorded ones.
@@ -251,9 +246,11 @@ class _Run:
     def feed(self, stamp: int, topic: str, msg) -> None:
         t = stamp * 1e-9
         state, controller = self.state, self.controller
+        if topic in STATE_CHANNELS:
+            value = state_input(self.model, topic, msg)  # as estimator_node reads it
+            if value is not None or topic != 'reference':  # else: a plan without a payload
+                state.receive(STATE_CHANNELS[topic], value, t, t)
         if topic in ('winches/encoders', 'winches/load_cells', 'imu', 'pressure'):
-            channel, value = _sensor(self.model, topic, msg)
-            state.receive(channel, value, t, t)
             if topic == 'winches/load_cells':
                 controller.receive_load_cells(value, t)
             self.sample[topic] = stamp
@@ -268,11 +265,9 @@ class _Run:
             controller.receive_esc(by_name(msg, 'effort', self.thrusters, topic), t)
         elif topic == 'reference':
             self.reference = msg
-            planned = _planned(msg)
             controller.receive_reference(Reference(
-                se3_from_pose_message(msg.pose), _vec(msg.twist), _vec(msg.accel), planned), t)
-            if planned is not None:
-                state.receive('payload', planned, t, t)
+                se3_from_pose_message(msg.pose), _vec(msg.twist), _vec(msg.accel),
+                planned_payload(msg)), t)
             if msg.time_from_start >= 0.0:
                 self.t0 = t - msg.time_from_start
         elif topic == 'payload':
@@ -287,13 +282,11 @@ class _Run:
                 self.events.append({'t': t, 'parameters': changed})
         elif topic == 'thrusters/command':
             self.last_thrust = by_name(msg, 'force', self.thrusters, topic)
-            state.receive('thrusts', self.last_thrust, t, t)
             self.recorded.setdefault(stamp, {})['thrusts'] = self.last_thrust
         elif topic == 'winches/command':
             modes = by_name(msg, 'mode', self.cables, topic)
             self.last_winch = (modes, by_name(msg, 'length', self.cables, topic),
                                by_name(msg, 'tension', self.cables, topic))
-            state.receive('released', modes == WinchMode.SLACK, t, t)
             self.recorded.setdefault(stamp, {})['winches'] = self.last_winch
         elif topic == 'odom' and stamp == self.first_estimate and self.estimated < 0:
             # The replay starts in the state the bag first shows: estimator_node's estimates
@@ -313,18 +306,6 @@ class _Run:
             self.events += [{'t': e.t, 'kind': e.kind, 'message': e.message}
                             for e in out.events if e.kind != 'safe_hold']
             self.steps.append((stamp, out, self.reference, self.truth, state.oMb))
-
-
-def _sensor(model: HctRovModel, topic: str, msg) -> tuple[str, Any]:
-    cables = model.cables.names
-    if topic == 'winches/encoders':
-        return 'encoders', by_name(msg, 'position', cables, topic)
-    if topic == 'winches/load_cells':
-        return 'load_cells', by_name(msg, 'effort', cables, topic)
-    if topic == 'imu':
-        q = msg.orientation
-        return 'imu', rotation_from_quaternion(q.x, q.y, q.z, q.w)
-    return 'depth', model.water.height(msg.fluid_pressure)
 
 
 def _vec(v) -> FloatArray:
@@ -385,7 +366,7 @@ def _report(model: HctRovModel, steps, recorded, event_log, t0, tolerance, bag) 
             (t - start, t), ref_pose, est_pose, *([true_pose] if has_truth else []),
             np.zeros(6) if out.wrench is None else out.wrench, cmd.thrusts, rec_thrusts,
             cmd.tensions, rec_tensions, cmd.thrusts - rec_thrusts, cmd.tensions - rec_tensions,
-            (np.nan if ref is None or _planned(ref) is None else _planned(ref),
+            (np.nan if ref is None or planned_payload(ref) is None else planned_payload(ref),
              3 if result is None else {'ok': 0, 'saturated': 1}.get(result.status.value, 2),
              float(np.linalg.norm(ref_pose[:3] - actual[:3])))]))
     rows = np.array(rows) if rows else np.zeros((0, len(columns)))

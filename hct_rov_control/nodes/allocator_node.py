@@ -34,7 +34,7 @@ from hct_rov_control.allocation import Status
 from hct_rov_control.controller import (Controller, ControlOutput, Reference,
                                         controller_parameters)
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.messages import by_name
+from hct_rov_control.messages import by_name, planned_payload
 from hct_rov_control.nodes.common import (ERROR, OK, WARN, StampGuard, all_parameters,
                                           array_to_wrench, declare, declare_model,
                                           diagnostic, pose_msg_to_se3, run, twist_to_array,
@@ -68,8 +68,8 @@ class AllocatorNode(Node):
             declare(self, spec.name, spec.default, spec.description, read_only=spec.read_only,
                     dynamic_typing=spec.dynamic_typing)
         self.controller = Controller(self.model, all_parameters(self))
-        validated_update(self, self.controller.configure)
         self.stamps = StampGuard(self.controller.input_timeout)
+        validated_update(self, self._configure)
 
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self._pose_ns = self._reference_ns = self._stepped_ns = -1
@@ -96,6 +96,15 @@ class AllocatorNode(Node):
         self.get_logger().info(f'allocating {self.model.m} cables and {self.model.p} thrusters '
                                f'at {rate:g} Hz, mode {self.controller.allocator.mode.value}')
 
+    def _configure(self, values):
+        """The controller validates; its commit also gives the stamp guard the new timeout."""
+        commit = self.controller.configure(values)
+
+        def apply() -> None:
+            commit()
+            self.stamps.timeout = self.controller.input_timeout
+        return apply
+
     # -- inputs -------------------------------------------------------------------------------
 
     def _now(self) -> float:
@@ -104,7 +113,6 @@ class AllocatorNode(Node):
     def _guarded(self, topic: str, handler):
         """Drop samples stamped in the past, and malformed ones, saying why."""
         def receive(msg) -> None:
-            self.stamps.timeout = self.controller.input_timeout
             dropped = self.stamps.check(topic, msg, self.get_clock().now().nanoseconds)
             if dropped:
                 self._report(WARN, dropped)
@@ -131,11 +139,9 @@ class AllocatorNode(Node):
             self._received(msg))
 
     def _on_reference(self, msg: TrajectorySetpoint) -> None:
-        planned = msg.payload_kg
         self.controller.receive_reference(Reference(
             pose_msg_to_se3(msg.pose), twist_to_array(msg.twist), twist_to_array(msg.accel),
-            float(planned) if math.isfinite(planned) and planned >= 0.0 else None),
-            self._received(msg))
+            planned_payload(msg)), self._received(msg))
         self._reference_ns = Time.from_msg(msg.header.stamp).nanoseconds
         if self.step_on == 'estimate':
             self._step_on_inputs()

@@ -29,8 +29,7 @@ from std_msgs.msg import Float64
 
 from hct_rov_control.estimation import EstimatorSettings
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.kinematics import rotation_from_quaternion
-from hct_rov_control.messages import by_name
+from hct_rov_control.messages import STATE_CHANNELS, state_input
 from hct_rov_control.nodes.common import (ERROR, OK, WARN, StampGuard, all_parameters,
                                           array_to_twist, declare, declare_model,
                                           diagnostic, run)
@@ -85,23 +84,11 @@ class EstimatorNode(Node):
 
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.stamps = StampGuard(self.state.settings.input_timeout)
-        model = self.model
-        for topic, kind, channel, convert in (
-                ('thrusters/command', ThrusterCommand, 'thrusts',
-                 lambda m: by_name(m, 'force', model.thrusters.names, 'thrusters/command')),
-                ('winches/command', WinchCommand, 'released',
-                 lambda m: by_name(m, 'mode', model.cables.names, 'winches/command')
-                 == WinchCommand.MODE_SLACK),
-                ('reference', TrajectorySetpoint, 'payload', self._planned_payload),
-                ('winches/encoders', JointState, 'encoders',
-                 lambda m: by_name(m, 'position', model.cables.names, 'winches/encoders')),
-                ('winches/load_cells', JointState, 'load_cells',
-                 lambda m: by_name(m, 'effort', model.cables.names, 'winches/load_cells')),
-                ('imu', Imu, 'imu', lambda m: rotation_from_quaternion(
-                    m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w)),
-                ('pressure', FluidPressure, 'depth',
-                 lambda m: model.water.height(m.fluid_pressure))):
-            self.create_subscription(kind, topic, self._receiver(topic, channel, convert), qos)
+        for topic, kind in (('thrusters/command', ThrusterCommand), ('winches/command', WinchCommand),
+                            ('reference', TrajectorySetpoint), ('winches/encoders', JointState),
+                            ('winches/load_cells', JointState), ('imu', Imu),
+                            ('pressure', FluidPressure)):
+            self.create_subscription(kind, topic, self._receiver(topic), qos)
         self.create_subscription(Float64, 'payload', self._on_payload, qos)
         self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, 'estimated_pose', qos)
         self.pub_odom = self.create_publisher(Odometry, 'odom', qos)
@@ -118,7 +105,9 @@ class EstimatorNode(Node):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def _receiver(self, topic: str, channel: str, convert):
+    def _receiver(self, topic: str):
+        channel = STATE_CHANNELS[topic]
+
         def receive(msg) -> None:
             now = self._now_ns()
             dropped = self.stamps.check(topic, msg, now)
@@ -126,7 +115,7 @@ class EstimatorNode(Node):
                 self._report(WARN, dropped)
                 return
             try:
-                value = convert(msg)
+                value = state_input(self.model, topic, msg)
             except (HctRovError, ValueError) as exc:
                 self._report(WARN, f'{topic}: sample dropped: {exc}')
                 return
@@ -142,12 +131,6 @@ class EstimatorNode(Node):
                     self._answers[topic] = stamp
                     self._step_on_sample()
         return receive
-
-    @staticmethod
-    def _planned_payload(msg: TrajectorySetpoint) -> float | None:
-        # The plan's payload, when it has one, so that every node changes it at one instant.
-        planned = msg.payload_kg
-        return float(planned) if math.isfinite(planned) and planned >= 0 else None
 
     def _on_payload(self, msg: Float64) -> None:
         if math.isfinite(msg.data) and msg.data >= 0:
@@ -175,11 +158,8 @@ class EstimatorNode(Node):
 
     def _report_if_starved(self) -> None:
         now = self._now_ns() * 1e-9
-        for channel in ('encoders', 'load_cells'):
-            stamp = self.state.latest_stamp(channel)
-            if stamp is None or now - stamp > self.state.settings.input_timeout:
-                self._step()  # says why there is no estimate
-                return
+        if not (self.state.fresh('encoders', now) and self.state.fresh('load_cells', now)):
+            self._step()  # says why there is no estimate
 
     def _step(self) -> None:
         self._ticks += 1
