@@ -62,7 +62,9 @@ def test_a_sample_stamped_in_the_past_is_dropped_and_reported(processes, peer, l
     n.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 200)
     n.create_subscription(JointState, '/hct_rov/winches/encoders', encoders.append, 50)
     pub = n.create_publisher(JointState, '/hct_rov/winches/encoders', 10)
-    assert peer.spin_until(lambda: len(poses) > 20, timeout=40), est.stderr
+    # Both streams it reads: the peer may hear one topic a while before the other.
+    assert peer.spin_until(lambda: len(poses) > 20 and encoders and truth, timeout=40), \
+        est.stderr
     stale = encoders[-1]
     stale.header.stamp.sec -= 1
     stale.position = [v + 0.5 for v in stale.position]  # half a metre off: it would show
