@@ -105,10 +105,17 @@
       # critically damped at 3 rad/s.  # assumed
       kp: [9.0, 9.0, 9.0, 9.0, 9.0, 9.0]     # [1/s^2]
       kd: [6.0, 6.0, 6.0, 6.0, 6.0, 6.0]     # [1/s]
-      # The P term acts on at most this error: far from the reference (a restart mid-move)
-      # the vehicle closes the gap at a bounded pull.  # assumed
-      max_position_error: 0.1                # [m]
-      max_angle_error: 0.2                   # [rad]
+      # The pose error asks for at most these speeds: far from the reference (a restart
+      # mid-move) the vehicle comes back at the planner's limits.  # assumed
+      max_approach_speed: 0.1                # [m/s]
+      max_approach_rate: 0.2                 # [rad/s]
+      # The world-aware controller (README, "When the world is not the model"): off here
+      # until the graph weighs and replays it too; `hct-rov robustness` turns it on.
+      # Disturbance observer (the wrench the model does not explain, fed forward).
+      disturbance_bandwidth: 0.0             # [rad/s]; 0: off (2.0 in the robustness runs)
+      # Weigh hold: drums locked while a payload's weight transfers and this long after.
+      weigh_payload: false
+      weigh_settle: 0.5                      # [s]
 
     allocation:
       cable_weight: 1.0        # H diagonal per cable
@@ -135,6 +142,19 @@
       wave_amplitude: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]    # [N, N m]
       wave_period: 4.0                                  # [s]
       floor_z: -0.5            # stiff floor for the body origin [m]  # assumed
+      # Pool walls for the body origin [x_min, x_max, y_min, y_max] [m]: the frame's sides
+      # less half the hull.  # assumed
+      walls: [0.25, 2.95, 0.25, 4.17]
+      # Box hull [length, width, height] [m] and its centre in base_link [m]: below the cable
+      # attachments, just submerged at home; buoyancy falls as it breaches the surface
+      # (environment.surface_height).  # assumed
+      hull_size: [0.9, 0.9, 0.6]
+      hull_center: [0.0, 0.0, -0.31]
+      # The water's damping on the plant, body axes: linear [N s/m, N m s/rad] and quadratic
+      # [N s^2/m^2, N m s^2/rad^2], of the order of a BlueROV2 Heavy scaled to 76 kg. The
+      # controller's model (vehicle.damping_*) neglects it, as the paper does.  # assumed
+      damping_linear: [20.0, 25.0, 30.0, 4.0, 4.0, 3.0]
+      damping_quadratic: [120.0, 150.0, 180.0, 8.0, 8.0, 6.0]
       # Actuators.  # assumed (no T200 or winch data in the paper)
       thruster_time_constant: 0.05   # [s]
       thruster_deadband: 0.5         # [N]

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -21,6 +22,13 @@ EXIT_USAGE = 2
 
 class CliError(HctRovError):
     """Bad command-line input."""
+
+
+def payload_value(text: str) -> float | str:
+    """--payload: a mass in water [kg] or "unknown"."""
+    if text.strip().lower() == 'unknown':
+        return 'unknown'
+    return finite_float(text)
 
 
 def finite_float(text: str) -> float:
@@ -294,8 +302,9 @@ def _scenario_inputs(args: argparse.Namespace):
     return config, params, model_from_parameters(params), mission
 
 
-def fly(args: argparse.Namespace, mode: str, payload: float, out: Path, through_ros: bool,
-        estimator: str, faults: Sequence[str] = ()) -> dict[str, Any]:
+def fly(args: argparse.Namespace, mode: str, payload: float | str, out: Path,
+        through_ros: bool, estimator: str, faults: Sequence[str] = (),
+        truth: Sequence[str] = ()) -> dict[str, Any]:
     """One scenario, offline or through the ROS graph: write it under `out`, return its summary.
 
     `estimator`: ground_truth, kinetostatic or kinetostatic_no_imu (offline only).
@@ -304,9 +313,12 @@ def fly(args: argparse.Namespace, mode: str, payload: float, out: Path, through_
 
     from hct_rov_sim.plots import write_plots
 
-    if not math.isfinite(payload) or payload < 0:
-        raise CliError(f'--payload: expected a mass in water >= 0 [kg], got {payload}')
+    from hct_rov_sim.truth import parse_assignment
+
+    if payload != 'unknown' and (not math.isfinite(payload) or payload < 0):
+        raise CliError(f'--payload: expected a mass in water >= 0 [kg] or "unknown", got {payload}')
     config, params, model, mission = _scenario_inputs(args)
+    params = {**params, **dict(parse_assignment(text) for text in truth)}
     from hct_rov_sim.faults import Fault
 
     injected = [Fault.parse(text, model) for text in faults]
@@ -334,14 +346,16 @@ def fly(args: argparse.Namespace, mode: str, payload: float, out: Path, through_
         result.summary['through'] = 'offline'
     result.summary['plots'] = [str(p) for p in write_plots(
         result.columns, result.rows, out / 'plots',
-        f'{mode.upper()} {payload:g} kg ({"ROS graph" if through_ros else "offline"})')]
+        f'{mode.upper()} {payload if isinstance(payload, str) else format(payload, "g")} kg '
+        f'({"ROS graph" if through_ros else "offline"})')]
     result.write(out)
     return result.summary
 
 
 def cmd_scenario(args: argparse.Namespace) -> int:
     out = Path(args.out)
-    s = fly(args, args.mode, args.payload, out, args.through_ros, args.estimator, args.fault)
+    s = fly(args, args.mode, args.payload, out, args.through_ros, args.estimator, args.fault,
+            args.truth)
     print(json.dumps(s, indent=2))
     print(f'\nwrote {out / "timeseries.csv"}, {out / "summary.json"} and {len(s["plots"])} plots '
           f'in {out / "plots"}' + (f', the bag in {s["bag"]}' if 'bag' in s else ''),
@@ -671,8 +685,16 @@ def _configure_estimate(p: argparse.ArgumentParser) -> None:
 def _configure_scenario(p: argparse.ArgumentParser) -> None:
     _add_config(p)
     p.add_argument('--mode', choices=('rov', 'hct'), required=True)
-    p.add_argument('--payload', type=finite_float, required=True, metavar='KG',
-                   help='mass in water of the object attached at the goal [kg]')
+    p.add_argument('--payload', type=payload_value, required=True, metavar='KG',
+                   help='mass in water of the object attached at the goal, as the plan has it '
+                        '[kg], or "unknown" (the plan carries none; the suite weighs it)')
+    p.add_argument('--truth', action='append', default=[], metavar='KEY=VALUE',
+                   help='make the simulated world differ from the model (repeatable; VALUE a '
+                        'YAML scalar or flow list): payload_kg, mass, displaced_mass, com, cob, '
+                        'thruster_efficiency, load_cell_bias, load_cell_scale, encoder_offset, '
+                        'cable_axial_stiffness, anchor_offsets, disturbance, current, '
+                        'wave_amplitude; e.g. --truth payload_kg=200 --truth '
+                        'disturbance=[4,-3,-15,0,0,1.5]')
     p.add_argument('--mission', type=Path, help='mission file (default: config/missions/paper.yaml)')
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument('--offline', action='store_true',
@@ -751,6 +773,52 @@ def _configure_replay(p: argparse.ArgumentParser) -> None:
                    help='a command differing by more than this counts as different (1e-9)')
 
 
+def _configure_robustness(p: argparse.ArgumentParser) -> None:
+    _add_config(p)
+    p.add_argument('--mission', type=Path, help='mission file (default: config/missions/paper.yaml)')
+    p.add_argument('--out', required=True, help='output directory')
+    p.add_argument('--jobs', type=int, default=os.cpu_count() or 2,
+                   help='cases run in parallel (default: the CPU count)')
+    p.add_argument('--case', action='append', default=[], metavar='NAME',
+                   help='run only this case (repeatable); default: the whole matrix')
+    p.add_argument('--through-ros', action='store_true',
+                   help='also fly a subset (nominal, payload_unknown, trim_+2kg; or the '
+                        '--case ones) through the node graph in lockstep, and check that it '
+                        'gives the offline verdicts')
+
+
+def cmd_robustness(args: argparse.Namespace) -> int:
+    from hct_rov_control.model import default_config_path
+    from hct_rov_sim.robustness import CASES, case_named, run_matrix
+
+    if args.jobs < 1:
+        raise CliError(f'--jobs: expected a count >= 1, got {args.jobs}')
+    config = Path(args.config or default_config_path())
+    mission = Path(args.mission or default_config_path().parent / 'missions' / 'paper.yaml')
+    cases = [case_named(n) for n in args.case] if args.case else list(CASES)
+    out = Path(args.out)
+    rows = run_matrix(config, mission, out, args.jobs, cases)
+    print((out / 'robustness.md').read_text())
+    ok = all(r['passed'] for r in rows)
+    if args.through_ros:
+        from hct_rov_sim.robustness import THROUGH_ROS, run_through_ros_subset
+
+        subset = [c for c in cases if c.name in THROUGH_ROS] if not args.case else cases
+        offline = {r['case']: r for r in rows}
+        ros = run_through_ros_subset(config, mission, out / 'ros', subset,
+                                     int(os.environ.get('ROS_DOMAIN_ID', '0')))
+        print((out / 'ros' / 'robustness.md').read_text())
+        for r in ros:
+            same = r['passed'] == offline[r['case']]['passed']
+            print(f"{r['case']}: offline {'passed' if offline[r['case']]['passed'] else 'FAILED'}, "
+                  f"through ROS {'passed' if r['passed'] else 'FAILED'}"
+                  + ('' if same else '  <- verdicts differ'))
+            ok &= r['passed'] and same
+    print(f'wrote {out / "robustness.md"}, {out / "robustness.json"}, {out / "robustness.png"} '
+          f'and a folder per case', file=sys.stderr)
+    return 0 if ok else 1
+
+
 def _configure_demo(p: argparse.ArgumentParser) -> None:
     _add_config(p)
     p.add_argument('--mission', type=Path,
@@ -777,6 +845,9 @@ COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
     'paper': ('the paper\'s four scenarios and comparison.md/json', _configure_paper, cmd_paper),
     'replay': ('feed a bag\'s recorded inputs through the control core again and compare the '
                'commands (tune gains offline on pool data)', _configure_replay, cmd_replay),
+    'robustness': ('the mission in worlds unlike the model (payload, trim, thrusters, '
+                   'sensors, survey): a table of verdicts', _configure_robustness,
+                   cmd_robustness),
     'bench': ('benchmarks against the alternatives, measured in the same run',
               _configure_bench, cmd_bench),
     'demo': ('the main job: the paper\'s HCT 250 kg mission through the ROS graph, with a bag, '

@@ -1,13 +1,19 @@
-"""The control law: model feedforward plus PD on the pose error taken on SE(3).
+"""The control law: model feedforward plus a velocity-limited PD on the SE(3) pose error,
+plus the disturbance observer's estimate.
 
-    a_cmd = a_ref + Kd (v_ref - v) + Kp sat(e),   e = [p_ref - p ; log3(R_ref R')]
-    tau_a = required_wrench(a_cmd)                (hct_rov_control.dynamics)
+    e     = [p_ref - p ; log3(R_ref R')]
+    v_cmd = v_ref + sat(Kp / Kd e)                  (Kp e + Kd (v_ref - v) when unsaturated)
+    a_cmd = a_ref + Kd (v_cmd - v)
+    tau_a = required_wrench(a_cmd, disturbance=d_hat)   (hct_rov_control.dynamics)
 
 All vectors are world axes. The gains act on accelerations, so they are natural frequencies
 squared and damping rates [1/s^2, 1/s] independent of the vehicle's mass. sat() caps the
-position error's norm at `max_position_error` and the rotation vector's at `max_angle_error`:
-a vehicle far from its reference (an allocator restarted mid-move, a released hold) closes the
-gap at a bounded pull instead of a kick that outruns the winches and slackens the cables.
+approach speed the position error asks for at `max_approach_speed` and the rotation's at
+`max_approach_rate`: a vehicle far from its reference (an allocator restarted mid-move, a
+released hold) comes back at the planner's speeds, its pull growing only with the speed error,
+instead of a kick that outruns the winches and slackens the cables. Unlike a cap on the error
+itself, the limit leaves the steady pull to the observer, which holds any wrench the actuators
+can give: the P term no longer has to fight a mismatched payload.
 """
 
 from __future__ import annotations
@@ -28,13 +34,14 @@ FloatArray = np.ndarray
 
 @dataclass(frozen=True)
 class Gains:
-    """PD gains per world axis [x, y, z, rx, ry, rz]: kp [1/s^2], kd [1/s]; the errors the
-    P term acts on are capped at max_position_error [m] and max_angle_error [rad]."""
+    """PD gains per world axis [x, y, z, rx, ry, rz]: kp [1/s^2], kd [1/s] (> 0); the speeds
+    the pose error asks for are capped at max_approach_speed [m/s] and max_approach_rate
+    [rad/s] (the planner's default limits)."""
 
     kp: FloatArray
     kd: FloatArray
-    max_position_error: float = 0.1
-    max_angle_error: float = 0.2
+    max_approach_speed: float = 0.1
+    max_approach_rate: float = 0.2
 
     @staticmethod
     def from_parameters(params: Mapping[str, Any]) -> 'Gains':
@@ -51,11 +58,15 @@ class Gains:
             if arr.size != 6 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
                 raise ModelError(name, value, 'expected a scalar or 6 finite gains >= 0')
             return arr
-        return Gains(kp=six('control.kp', 9.0), kd=six('control.kd', 6.0),
-                     max_position_error=positive_parameter(
-                         params, 'control.max_position_error', Gains.max_position_error),
-                     max_angle_error=positive_parameter(
-                         params, 'control.max_angle_error', Gains.max_angle_error))
+        kd = six('control.kd', 6.0)
+        if np.any(kd <= 0):
+            raise ModelError('control.kd', params.get('control.kd'), 'expected gains > 0: the '
+                             'velocity loop is what the pose error drives')
+        return Gains(kp=six('control.kp', 9.0), kd=kd,
+                     max_approach_speed=positive_parameter(
+                         params, 'control.max_approach_speed', Gains.max_approach_speed),
+                     max_approach_rate=positive_parameter(
+                         params, 'control.max_approach_rate', Gains.max_approach_rate))
 
 
 @dataclass(frozen=True)
@@ -99,15 +110,20 @@ class ControlLaw:
             self.body = RigidBody(self.model, payload)
 
     def wrench(self, oMb: pin.SE3, twist: FloatArray, oMref: pin.SE3, ref_twist: FloatArray,
-               ref_accel: FloatArray) -> tuple[FloatArray, TrackingError]:
-        """tau_a (6,) [N, N m] and the tracking error at this instant."""
+               ref_accel: FloatArray, disturbance: FloatArray | None = None
+               ) -> tuple[FloatArray, TrackingError]:
+        """tau_a (6,) [N, N m] and the tracking error at this instant; `disturbance`: the
+        unmodelled wrench to cancel (world axes, about the body origin) [N, N m]."""
         e = pose_error(oMref, oMb)
-        de = np.asarray(ref_twist, dtype=float) - np.asarray(twist, dtype=float)
+        twist = np.asarray(twist, dtype=float)
+        de = np.asarray(ref_twist, dtype=float) - twist
         g = self.gains
-        pulled = np.concatenate([_capped(e[:3], g.max_position_error),
-                                 _capped(e[3:], g.max_angle_error)])
-        a_cmd = np.asarray(ref_accel, dtype=float) + g.kd * de + g.kp * pulled
-        return required_wrench(self.body, oMb, twist, a_cmd), TrackingError(e, de)
+        approach = g.kp / g.kd * e
+        v_cmd = np.asarray(ref_twist, dtype=float) + np.concatenate(
+            [_capped(approach[:3], g.max_approach_speed), _capped(approach[3:], g.max_approach_rate)])
+        a_cmd = np.asarray(ref_accel, dtype=float) + g.kd * (v_cmd - twist)
+        return (required_wrench(self.body, oMb, twist, a_cmd, disturbance),
+                TrackingError(e, de))
 
 
 def _capped(v: FloatArray, limit: float) -> FloatArray:

@@ -33,14 +33,20 @@ import pinocchio as pin
 
 from hct_rov_control.allocation import Allocation, AllocationSettings, Allocator, Mode, Status
 from hct_rov_control.control import ControlLaw, Gains, TrackingError
+from hct_rov_control.disturbance import DisturbanceObserver
 from hct_rov_control.dynamics import Payload
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.health import (ActuatorMonitor, HealthSettings, abandon_message,
                                     abandon_reason, failure_message)
 from hct_rov_control.kinematics import cable_geometry, se3_to_pose
 from hct_rov_control.model import HctRovModel, positive_parameter
+from hct_rov_control.payload import PayloadEstimate, PayloadIdentifier
 
 FloatArray = np.ndarray
+
+
+#: A weigh hold locks the drums only while the reference moves slower than this [m/s, rad/s].
+WEIGH_MAX_SPEED = 5e-3
 
 
 class WinchMode(IntEnum):
@@ -78,6 +84,9 @@ class Reference:
     twist: FloatArray
     accel: FloatArray
     payload_kg: float | None = None
+    #: the share [0, 1] of the plan's object the gripper holds (its ramps included); negative
+    #: when the plan has no payload events. Between 0 and 1 the controller weighs the object.
+    payload_fraction: float = -1.0
 
 
 @dataclass(frozen=True)
@@ -108,6 +117,8 @@ class ControlOutput:
     hold_reason: str
     abandoned: bool
     events: tuple[Event, ...] = field(default=())
+    payload: PayloadEstimate | None = None
+    disturbance: FloatArray | None = None  #: the observer's d_hat [N, N m] (world axes)
 
     @property
     def safe_hold(self) -> bool:
@@ -150,10 +161,16 @@ def controller_parameters(model: HctRovModel) -> list[ParameterSpec]:
          'Largest wrench error component counted as achieved [N, N m].'),
         ('control.kp', gains.kp.tolist(), 'Pose gains per world axis [1/s^2].'),
         ('control.kd', gains.kd.tolist(), 'Velocity gains per world axis [1/s].'),
-        ('control.max_position_error', gains.max_position_error,
-         'Position error the P term acts on, at most [m].'),
-        ('control.max_angle_error', gains.max_angle_error,
-         'Rotation error the P term acts on, at most [rad].'))]
+        ('control.max_approach_speed', gains.max_approach_speed,
+         'Speed the position error asks for, at most [m/s].'),
+        ('control.max_approach_rate', gains.max_approach_rate,
+         'Angular rate the rotation error asks for, at most [rad/s].'),
+        ('control.disturbance_bandwidth', Controller.DISTURBANCE_BANDWIDTH,
+         'Disturbance observer bandwidth [rad/s]; 0 turns it off.'),
+        ('control.weigh_settle', Controller.WEIGH_SETTLE,
+         'Weigh hold after a payload ramp ends [s] (drums locked, load cells weigh).'),
+        ('control.weigh_payload', False, 'Lock the drums and weigh the payload at each '
+         'attach/detach, and fly on the weighed mass (the plan\'s is the prior).'))]
     specs += [ParameterSpec(f'health.{name}', default, f'Actuator monitor: {name} (README, '
                             '"Faults").', read_only=True)
               for name, default in vars(HealthSettings()).items()]
@@ -164,6 +181,7 @@ def controller_parameters(model: HctRovModel) -> list[ParameterSpec]:
 class _Received:
     value: Any
     received: float
+    stamp: float = math.nan  #: the instant it describes [s] (the state's)
 
 
 class Controller:
@@ -176,6 +194,8 @@ class Controller:
     """
 
     INPUT_TIMEOUT = 0.5  #: default [s]
+    DISTURBANCE_BANDWIDTH = 0.0  #: default [rad/s]: off until the graph weighs too (README)
+    WEIGH_SETTLE = 0.5  #: default [s]
 
     def __init__(self, model: HctRovModel, params: Mapping[str, Any] | None = None) -> None:
         params = params or {}
@@ -183,6 +203,9 @@ class Controller:
         self.monitor = ActuatorMonitor(model, HealthSettings.from_parameters(params))
         self.allocator = Allocator(model)
         self.law = ControlLaw(model)
+        self.observer = DisturbanceObserver(model, self.DISTURBANCE_BANDWIDTH)
+        self.weigh_payload = False
+        self.payload = PayloadIdentifier(model, self.WEIGH_SETTLE)
         self.input_timeout = self.INPUT_TIMEOUT
         self.user_disabled: list[str] = []
         self._payload_kg = 0.0  #: the `payload` input, when the reference carries none
@@ -192,7 +215,10 @@ class Controller:
         self._esc: _Received | None = None
         self._hold_lengths = np.zeros(model.m)
         self._short_since: float | None = None
+        self._feasible_pose: pin.SE3 | None = None  #: the last pose with a feasible wrench
         self.stop_pose: pin.SE3 | None = None  #: the pose held once the mission is abandoned
+        self._executed_as_allocated = False  #: the commands since the last estimate went out as allocated
+        self._observed: _Received | None = None  #: the state the observer last learned from
         self._last = self._hold(0.0, '', ()).commands  #: what the hardware executes
         self.configure(params)()
 
@@ -216,9 +242,19 @@ class Controller:
         timeout = positive_parameter(values, 'input_timeout', self.INPUT_TIMEOUT)
         settings = AllocationSettings.from_parameters(self.model, values)
         gains = Gains.from_parameters(values)
+        bandwidth = positive_parameter(values, 'control.disturbance_bandwidth',
+                                       self.DISTURBANCE_BANDWIDTH, allow_zero=True)
+        settle = positive_parameter(values, 'control.weigh_settle', self.WEIGH_SETTLE,
+                                    allow_zero=True)
+        weigh = values.get('control.weigh_payload', False)
+        if not isinstance(weigh, bool):
+            raise ModelError('control.weigh_payload', weigh, 'expected true or false')
 
         def commit() -> None:
             self.input_timeout = timeout
+            self.observer.bandwidth = bandwidth
+            self.payload.settle = settle
+            self.weigh_payload = weigh
             self.law.gains = gains
             self.allocator.set_settings(settings)
             self.allocator.set_mode(Mode(mode))
@@ -232,9 +268,12 @@ class Controller:
 
     # -- inputs -------------------------------------------------------------------------------
 
-    def receive_state(self, oMb: pin.SE3, twist: FloatArray, received: float) -> None:
-        """The estimated pose and world-axes twist (6,), arrived at `received` [s]."""
-        self._state = _Received((oMb, np.asarray(twist, dtype=float)), received)
+    def receive_state(self, oMb: pin.SE3, twist: FloatArray, received: float,
+                      stamp: float | None = None) -> None:
+        """The estimated pose and world-axes twist (6,) of the instant `stamp` [s] (default:
+        `received`), arrived at `received` [s]."""
+        self._state = _Received((oMb, np.asarray(twist, dtype=float)), received,
+                                received if stamp is None else stamp)
 
     def receive_reference(self, reference: Reference, received: float) -> None:
         self._reference = _Received(reference, received)
@@ -282,11 +321,10 @@ class Controller:
         if reason:
             return self._safe_hold(now, reason)
         try:
-            events = self._check_actuators(now, self._last if applied is None else applied)
+            executed = self._last if applied is None else applied
+            events = self._check_actuators(now, executed)
             oMb, twist = self._state.value
             ref: Reference = self._reference.value
-            payload = self._payload_kg if ref.payload_kg is None else ref.payload_kg
-            self.law.set_payload(Payload(mass_in_water=payload))
             oMref, ref_twist, ref_accel = (ref.oMref, ref.twist, ref.accel) \
                 if self.stop_pose is None else (self.stop_pose, np.zeros(6), np.zeros(6))
             for label, v in (('estimate', oMb.translation), ('reference', oMref.translation),
@@ -294,19 +332,65 @@ class Controller:
                              ('reference accel', ref_accel)):
                 if not np.all(np.isfinite(v)):
                     raise ValueError(f'{label} is not finite: {np.asarray(v).tolist()}')
-            wrench, error = self.law.wrench(oMb, twist, oMref, ref_twist, ref_accel)
+            # The observer learns once per new estimate, and only from commands executed as
+            # allocated.
+            new_state = self._state is not self._observed
+            if new_state:
+                # The state's own instant: the velocity change between two estimates answers
+                # the commands sent between their instants, not between their arrivals.
+                # Out of a hold the cables are taken up and the thrusters spin up: for the
+                # monitor's arming time the vehicle does not answer its commands as modelled.
+                self.observer.update(self._state.stamp, twist,
+                                     learn=self._executed_as_allocated and
+                                     self.monitor.armed(now))
+                self._observed = self._state
+                self._executed_as_allocated = True
+            learned = self.observer.estimate
+            prior = self._payload_kg if ref.payload_kg is None else ref.payload_kg
+            if self.weigh_payload:
+                payload = self._identify_payload(now, ref, oMb, executed)
+                carried = self.payload.feedforward(prior, ref.payload_fraction)
+            else:
+                payload, carried = PayloadEstimate(now, prior, 0.0, 'plan', False), prior
+            self.law.set_payload(Payload(mass_in_water=carried))
+            wrench, error = self.law.wrench(oMb, twist, oMref, ref_twist, ref_accel, learned)
             result = self.allocator.solve(se3_to_pose(oMb), wrench)
             events += self._check_abandon(now, result, oMb)
         except (HctRovError, ValueError) as exc:
             return self._safe_hold(now, f'allocation failed: {exc}', error=True)
         cables = self.model.cables.names
+        # Locked drums weigh only with load cells to read them, and only under a reference
+        # that stands still: a drum locked under a moving vehicle would overload its cable.
+        weighing = payload.weighing and result.mode is Mode.HCT and \
+            self._fresh(self._cells, now) is not None and \
+            float(np.linalg.norm(ref.twist[:3])) <= WEIGH_MAX_SPEED and \
+            float(np.linalg.norm(ref.twist[3:])) <= WEIGH_MAX_SPEED
         modes = np.array([WinchMode.SLACK if result.mode is Mode.ROV or n in result.disabled
-                          else WinchMode.TENSION for n in cables], dtype=int)
+                          else WinchMode.HOLD if weighing else WinchMode.TENSION
+                          for n in cables], dtype=int)
         lengths = cable_geometry(self.model, se3_to_pose(oMref)).lengths
         self._last = Commands(result.thrusts, modes, lengths, result.tensions)
         self._hold_lengths = result.cable_lengths
+        if new_state:
+            self.observer.start(self._state.stamp, self.law.body, oMb, twist)
+        self.observer.record(now, self.law.body, oMb, twist, result.wrench_achieved)
+        self._executed_as_allocated &= result.status is Status.OK and not weighing
         return ControlOutput(now, self._last, oMb, result, wrench, error, '',
-                             self.stop_pose is not None, tuple(events))
+                             self.stop_pose is not None, tuple(events), payload,
+                             learned.copy())
+
+    def _identify_payload(self, now: float, ref: Reference, oMb: pin.SE3,
+                          executed: Commands) -> PayloadEstimate:
+        """The payload estimate of this step: weighed by the load cells while the drums are
+        locked for a payload event (hct mode), else the observer's drift from the last weigh."""
+        cells, esc = self._fresh(self._cells, now), self._fresh(self._esc, now)
+        prior = self._payload_kg if ref.payload_kg is None and ref.payload_fraction < 0 \
+            else ref.payload_kg
+        locked = self.allocator.mode is Mode.HCT and cells is not None and bool(
+            np.all(np.asarray(executed.modes) != WinchMode.TENSION))
+        return self.payload.update(now, prior, ref.payload_fraction, oMb, cells,
+                                   executed.thrusts if esc is None else esc,
+                                   float(self.observer.estimate[2]), locked)
 
     def _check_actuators(self, now: float, applied: Commands) -> list[Event]:
         """Feed the monitor what the hardware executes and reports; leave out what it declares
@@ -320,13 +404,18 @@ class Controller:
         return [Event('failure', f.t, f.reason, failure_message(f), f.name) for f in failures]
 
     def _check_abandon(self, now: float, result: Allocation, oMb: pin.SE3) -> list[Event]:
-        """Degraded and short of the wanted wrench for health.abort_time: hold this pose."""
-        short = bool(self.monitor.failed) and result.status is Status.INFEASIBLE_BEST_EFFORT
+        """Short of the wanted wrench for health.abort_time: hold a pose. Degraded (an actuator
+        failed), the pose of that instant; beyond capacity with every actuator healthy (a
+        payload heavier than they can carry), the last pose whose wrench they could give."""
+        short = result.status is Status.INFEASIBLE_BEST_EFFORT
+        if not short:
+            self._feasible_pose = oMb
         self._short_since = (self._short_since if self._short_since is not None else now) \
             if short else None
         if self.stop_pose is None and self._short_since is not None and \
                 now - self._short_since >= self.monitor.settings.abort_time - 1e-9:
-            self.stop_pose = oMb.copy()
+            self.stop_pose = (oMb if self.monitor.failed or self._feasible_pose is None
+                              else self._feasible_pose).copy()
             reason = abandon_reason(self.monitor.failed, result.wrench_error,
                                     self.monitor.settings.abort_time)
             return [Event('abandon', now, reason, abandon_message(reason))]
@@ -342,6 +431,8 @@ class Controller:
     def _safe_hold(self, now: float, reason: str, error: bool = False) -> ControlOutput:
         """Thrusters at 0 N, winches holding; nothing is judged until the actuators re-arm."""
         self.monitor.hold(now)
+        self.observer.reset()
+        self._executed_as_allocated = False
         out = self._hold(now, reason, (Event('safe_hold', now, reason, f'safe hold: {reason}',
                                              level='error' if error else 'warn'),))
         self._last = out.commands

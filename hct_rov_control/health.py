@@ -98,6 +98,10 @@ class ActuatorMonitor:
         """
         self._judge_from = t + self.settings.arming_time
 
+    def armed(self, t: float) -> bool:
+        """Whether evidence at t [s] counts: not within `arming_time` of a hold."""
+        return t >= self._judge_from - 1e-9
+
     def update(self, t: float, tension_cmd: FloatArray, tension: FloatArray,
                thrust_cmd: FloatArray, thrust: FloatArray | None) -> list[ActuatorFailure]:
         """One sample at time t [s]: commanded and measured tensions [N] and thrusts [N]
@@ -153,10 +157,13 @@ class ActuatorMonitor:
 
 
 def abandon_reason(failed: list[str], wrench_error: FloatArray, abort_time: float) -> str:
-    """Why a degraded mission is abandoned, in the words the loop, the node and the bag share:
-    the failed actuators and the largest wrench error component [N, N m] after abort_time [s]."""
-    return (f'with {", ".join(failed)} out the actuators miss up to '
-            f'{float(np.max(np.abs(wrench_error))):.0f} N of the wanted wrench for {abort_time:g} s')
+    """Why a mission is abandoned, in the words the loop, the node and the bag share: the
+    failed actuators (none: beyond capacity), the largest wrench error component and the
+    missing wrench [fx, fy, fz, mx, my, mz] [N, N m] after abort_time [s]."""
+    missing = ', '.join(f'{v:.0f}' for v in np.asarray(wrench_error, dtype=float))
+    who = f'with {", ".join(failed)} out' if failed else 'beyond capacity:'
+    return (f'{who} the actuators miss up to {float(np.max(np.abs(wrench_error))):.0f} N of '
+            f'the wanted wrench for {abort_time:g} s (missing [{missing}] N, N m)')
 
 
 # What allocator_node says on /diagnostics when the monitor acts, and how a bag reader gets the

@@ -33,6 +33,7 @@ GRAPH_TOPICS: dict[str, str] = {
     'estimated_pose': 'geometry_msgs/msg/PoseWithCovarianceStamped',
     'odom': 'nav_msgs/msg/Odometry',
     'allocation': 'hct_rov_msgs/msg/AllocationResult',
+    'payload_estimate': 'hct_rov_msgs/msg/PayloadEstimate',
     'wrench_command': 'geometry_msgs/msg/WrenchStamped',
     'ground_truth': 'nav_msgs/msg/Odometry',
     'ground_truth/actuators': 'sensor_msgs/msg/JointState',
@@ -67,6 +68,13 @@ STATE_CHANNELS = {'thrusters/command': 'thrusts', 'winches/command': 'released',
 _MODE_SLACK = 3  # hct_rov_msgs/WinchCommand.MODE_SLACK
 
 
+def payload_fraction(reference) -> float:
+    """The plan's share [0, 1] of its object at the gripper a TrajectorySetpoint carries, or -1
+    (no payload events)."""
+    f = reference.payload_fraction
+    return float(f) if math.isfinite(f) and 0.0 <= f <= 1.0 else -1.0
+
+
 def planned_payload(reference) -> float | None:
     """The plan's mass in water [kg] a TrajectorySetpoint carries, or None (it has none)."""
     kg = reference.payload_kg
@@ -88,7 +96,11 @@ def state_input(model, topic: str, msg) -> Any:
         return by_name(msg, 'effort', cables, topic)
     if topic == 'imu':
         q = msg.orientation
-        return rotation_from_quaternion(q.x, q.y, q.z, q.w)
+        R = rotation_from_quaternion(q.x, q.y, q.z, q.w)
+        if R is None or msg.angular_velocity_covariance[0] < 0:  # REP 145: -1 = no rate
+            return R
+        w = msg.angular_velocity
+        return R, np.array([w.x, w.y, w.z])
     if topic == 'pressure':
         return model.water.height(msg.fluid_pressure)
     if topic == 'thrusters/command':

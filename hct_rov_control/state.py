@@ -9,7 +9,10 @@ in-process loop and `hct-rov replay` feed it the same inputs and take the same o
 - the released cables: a cable the winches were commanded to slacken says nothing of the pose;
 - usability: a diverged or ill-conditioned estimate is not for control, and the warm start,
   the twist filter and the last good pose are left as they were;
-- the twist: the estimates differenced on SE(3) and low-passed at `twist_cutoff`.
+- the state: a Kalman filter (`state_filter.StateFilter`) fusing the kinetostatic pose and
+  its covariance, the IMU's angular rate and the dynamics driven by the load cells and the
+  thrust commands; its pose and twist are what the controller flies on. `twist_cutoff` 0
+  falls back to the kinetostatic pose with its difference low-passed (the former twist).
 
 Every input comes with two times [s]: `stamp`, the instant it describes (header stamp), and
 `received`, when it arrived (the caller's clock; staleness is judged on it, so that a sender
@@ -33,8 +36,11 @@ import pinocchio as pin
 from hct_rov_control.estimation import (Estimate, EstimateStatus, Estimator, EstimatorSettings,
                                         Measurement)
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.kinematics import (quaternion_from_rotation, rotation,
+from hct_rov_control.dynamics import required_wrench
+from hct_rov_control.kinematics import (fill_wrench_matrix_at, pose_to_se3,
+                                        quaternion_from_rotation, rotation,
                                         rotation_from_quaternion)
+from hct_rov_control.state_filter import FilterSettings, StateFilter
 from hct_rov_control.model import HctRovModel, positive_parameter
 
 FloatArray = np.ndarray
@@ -56,14 +62,25 @@ class StateSettings:
     estimator: EstimatorSettings
     input_timeout: float = 0.3
     twist_cutoff: float = 3.0
+    use_filter: bool = False  #: off until the graph flies on it too (README)
+    filter: FilterSettings = FilterSettings()
 
     @staticmethod
     def from_parameters(params: Mapping[str, Any]) -> 'StateSettings':
         d = StateSettings(EstimatorSettings())
+        f = FilterSettings()
+        use = params.get('state_filter.enabled', False)
+        if not isinstance(use, bool):
+            raise ModelError('state_filter.enabled', use, 'expected true or false')
         return StateSettings(
             estimator=EstimatorSettings.from_parameters(params),
             input_timeout=positive_parameter(params, 'input_timeout', d.input_timeout),
-            twist_cutoff=positive_parameter(params, 'twist_cutoff', d.twist_cutoff))
+            twist_cutoff=positive_parameter(params, 'twist_cutoff', d.twist_cutoff),
+            use_filter=use,
+            filter=FilterSettings(*(positive_parameter(params, f'state_filter.{name}',
+                                                       getattr(f, name))
+                                    for name in ('accel_noise', 'bias_noise', 'min_sigma',
+                                                 'rate_sigma'))))
 
 
 @dataclass(frozen=True)
@@ -113,15 +130,19 @@ class StateEstimator:
         self.quaternion: tuple[float, float, float, float] | None = None  #: its orientation
         self.twist = np.zeros(6)
         self._t: float | None = None      #: its instant [s]
+        self.filter = StateFilter(self.settings.filter) if self.settings.use_filter else None
+        self._W = np.empty((6, model.m + model.p))
 
     def seed(self, position: FloatArray, quaternion: Sequence[float], twist: FloatArray,
              t: float) -> None:
         """Start from a published state: position [m] (3,) and orientation (x, y, z, w) at the
         instant t [s] (the warm start), moving at twist [m/s, rad/s] (6,). `hct-rov replay`
         starts from a bag's first estimate."""
-        self._set_pose(np.asarray(position, dtype=float), tuple(map(float, quaternion)))
+        oMb = self._set_pose(np.asarray(position, dtype=float), tuple(map(float, quaternion)))
         self._t = t
         self.twist = np.asarray(twist, dtype=float).copy()
+        if self.filter is not None:
+            self.filter.reset(oMb, self.twist, t, np.full(6, self.filter.s.min_sigma))
 
     def _set_pose(self, position: FloatArray, quaternion: tuple[float, ...]) -> pin.SE3:
         oMb = pin.SE3(rotation_from_quaternion(*quaternion), position.copy())
@@ -132,7 +153,8 @@ class StateEstimator:
     def receive(self, channel: str, value: Any, stamp: float, received: float | None = None
                 ) -> None:
         """One input: `encoders` (paid-out lengths [m], (m,)), `load_cells` (tensions [N],
-        (m,)), `imu` (oRb (3, 3), or None for an invalid orientation), `depth` (height of the
+        (m,)), `imu` (oRb (3, 3), or (oRb, body angular rate [rad/s] (3,)), or None for an
+        invalid orientation), `depth` (height of the
         body origin [m]), `thrusts` (the thrust commands [N], (p,)), `released` (the cables
         commanded slack, (m,) bool), `payload` (the plan's mass in water at the gripper
         [kg], as the reference carries it), `declared_payload` (the same from the `payload`
@@ -174,9 +196,10 @@ class StateEstimator:
             degraded.append('no thruster command (assumed 0 N)')
         released = self._pick('released', now, t)  # none known: the load cells decide
         imu = self._pick('imu', now, t)
+        R_imu, rate = _imu_parts(None if imu is None else imu.value)
         if imu is None:
             degraded.append('no IMU')
-        elif imu.value is None:
+        elif R_imu is None:
             degraded.append('IMU orientation invalid')
         depth = self._pick('depth', now, t)
         if depth is None or not math.isfinite(depth.value):
@@ -187,7 +210,7 @@ class StateEstimator:
                 lengths=enc.value, tensions=cells.value,
                 thrusts=np.zeros(self.model.p) if thrusts is None else thrusts.value,
                 payload_kg=0.0 if payload is None else float(payload.value),
-                imu_rotation=None if imu is None else imu.value,
+                imu_rotation=R_imu,
                 depth=None if depth is None or not math.isfinite(depth.value) else depth.value,
                 released=None if released is None else released.value))
         except HctRovError as exc:
@@ -201,14 +224,39 @@ class StateEstimator:
                 f'{est.condition_number:.3g}, excluded cables: '
                 f'{", ".join(est.excluded_cables) or "none"}); not published', 'error')
         last, last_t = self.oMb, self._t
-        # The state is the pose as published: a replay that starts from a recorded estimate
-        # then starts from the very bits the node went on from.
-        oMb = self._set_pose(est.pose[:3], quaternion_from_rotation(rotation(est.pose[3:])))
-        self._filter_twist(t, oMb, last, last_t)
+        if self.filter is None:
+            # The state is the pose as published: a replay that starts from a recorded
+            # estimate then starts from the very bits the node went on from.
+            oMb = self._set_pose(est.pose[:3], quaternion_from_rotation(rotation(est.pose[3:])))
+            self._filter_twist(t, oMb, last, last_t)
+        else:
+            forces = np.concatenate([np.where(np.isfinite(cells.value), cells.value,
+                                              est.tensions),
+                                     np.zeros(self.model.p) if thrusts is None else thrusts.value])
+            measured = pose_to_se3(est.pose)
+            accel = self._model_accel(measured, forces, 0.0 if payload is None
+                                      else float(payload.value))
+            sigma = np.sqrt(np.maximum(np.diag(est.covariance)[:6], 0.0))
+            rate_world = None if rate is None or R_imu is None else R_imu @ rate
+            oMf, twist = self.filter.step(t, measured, sigma, accel, rate_world)
+            self._set_pose(oMf.translation, quaternion_from_rotation(oMf.rotation))
+            self.estimator.oMb = measured  # the kinetostatics warm-start from their own
+            self.twist, self._t = twist.copy(), t
         message = est.status.value + (f', degraded: {", ".join(degraded)}' if degraded else '')
         level = 'ok' if est.status is EstimateStatus.OK and not degraded else 'warn'
         return StateUpdate(t, est, True, self.oMb, self.quaternion, self.twist, tuple(degraded),
                            message, level)
+
+    def _model_accel(self, oMb: pin.SE3, forces: FloatArray, payload_kg: float) -> FloatArray:
+        """a_u (6,): the world-axes acceleration the measured actuator forces [t; f] give the
+        model at oMb moving at the filter's twist [m/s^2, rad/s^2]."""
+        body = self.estimator._body(payload_kg)
+        fill_wrench_matrix_at(self.model, oMb.translation, oMb.rotation, self._W)
+        twist = self.twist
+        drive = self._W @ forces - required_wrench(body, oMb, twist, np.zeros(6))
+        Rb = np.zeros((6, 6))
+        Rb[:3, :3] = Rb[3:, 3:] = oMb.rotation
+        return np.linalg.solve(Rb @ body.mass_matrix() @ Rb.T, drive)
 
     def _no_estimate(self, t: float, message: str) -> StateUpdate:
         return StateUpdate(t, None, False, self.oMb, self.quaternion, self.twist, (), message,
@@ -225,3 +273,13 @@ class StateEstimator:
             alpha = 1.0 - math.exp(-2.0 * math.pi * self.settings.twist_cutoff * dt)
             self.twist = self.twist + alpha * (raw - self.twist)
         self._t = t
+
+
+def _imu_parts(value: Any) -> tuple[FloatArray | None, FloatArray | None]:
+    """(oRb, body rate) from an `imu` input: a rotation, a (rotation, rate) pair, or None."""
+    if value is None:
+        return None, None
+    if isinstance(value, tuple):
+        R, rate = value
+        return R, (None if rate is None else np.asarray(rate, dtype=float))
+    return value, None

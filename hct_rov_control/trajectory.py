@@ -13,7 +13,7 @@ linear then angular [m/s, rad/s, m/s^2, rad/s^2].
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -311,7 +311,7 @@ class Event:
 
     t: float
     kind: str
-    mass_in_water: float = 0.0
+    mass_in_water: float | None = 0.0  #: [kg]; None: an attach of unknown mass
 
 
 @dataclass
@@ -325,15 +325,29 @@ class Plan:
     payload_ramp: float = 1.0
 
     def payload_at(self, t: float) -> float:
-        """Mass in water held at the gripper at time t [s], ramping at each event."""
-        mass = 0.0
+        """Mass in water the plan has at the gripper at time t [s], ramping at each event (an
+        attach of unknown mass counts 0 kg: the plan carries no payload, the suite finds it)."""
+        return self._ramped(t, lambda e: e.mass_in_water or 0.0)
+
+    def payload_fraction_at(self, t: float) -> float:
+        """The share [0, 1] of the attached object's weight at the gripper at time t [s]: what
+        the world does, whatever mass the plan believes."""
+        return self._ramped(t, lambda e: 1.0)
+
+    @property
+    def payload_known(self) -> bool:
+        """Every attach event has a mass."""
+        return all(e.mass_in_water is not None for e in self.events)
+
+    def _ramped(self, t: float, attached: Callable[['Event'], float]) -> float:
+        value = 0.0
         for event in self.events:
             if t <= event.t:
                 break
-            target = event.mass_in_water if event.kind == 'attach_payload' else 0.0
+            target = attached(event) if event.kind == 'attach_payload' else 0.0
             fraction = min(1.0, (t - event.t) / self.payload_ramp) if self.payload_ramp > 0 else 1.0
-            mass = mass + (target - mass) * fraction
-        return mass
+            value = value + (target - value) * fraction
+        return value
 
     def shifted(self, t0: float) -> 'Plan':
         """The same plan starting at time t0 [s] instead of 0 (a node's clock)."""
@@ -358,16 +372,25 @@ class Plan:
 
 
 EVENT_KINDS = ('attach_payload', 'detach_payload')
+#: A mission's (or `--payload`'s) word for a payload whose mass nobody knows in advance.
+UNKNOWN = 'unknown'
+
+
+def is_unknown(value: Any) -> bool:
+    """A payload declared "unknown" (any case)."""
+    return isinstance(value, str) and value.strip().lower() == UNKNOWN
 
 
 def load_mission(path: str | Path, model: HctRovModel, limits: Limits,
-                 payload_kg: float | None = None) -> Plan:
+                 payload_kg: float | str | None = None) -> Plan:
     """Read a mission file (see config/missions/paper.yaml) into a plan starting at home.
 
     Steps, in order: ``{goto: POSE|home, duration: S}`` or ``{goto: ..., until: T}`` (arrive at
     absolute time T) or ``{goto: ...}`` (the shortest duration); ``{dwell: S}``;
     ``{event: attach_payload}`` or ``{event: detach_payload}``. `payload_kg` overrides the file's
-    ``payload_kg``; ``payload_ramp_s`` (default 1 s) is how long an attach or detach takes.
+    ``payload_kg``; either may be "unknown" (the plan then carries no payload: its attach
+    events have mass None). ``payload_ramp_s`` (default 1 s) is how long an attach or detach
+    takes.
 
     Raises:
         ModelError: naming the step and field that is wrong.
@@ -385,9 +408,12 @@ def load_mission(path: str | Path, model: HctRovModel, limits: Limits,
     if isinstance(ramp, bool) or not isinstance(ramp, (int, float)) or not math.isfinite(ramp) \
             or ramp < 0:
         raise ModelError('mission.payload_ramp_s', ramp, 'expected a time >= 0 [s]')
-    if isinstance(mass, bool) or not isinstance(mass, (int, float)) or not math.isfinite(mass) \
-            or mass < 0:
-        raise ModelError('mission.payload_kg', mass, 'expected a mass in water >= 0 [kg]')
+    if is_unknown(mass):
+        mass = None
+    elif isinstance(mass, bool) or not isinstance(mass, (int, float)) or \
+            not math.isfinite(mass) or mass < 0:
+        raise ModelError('mission.payload_kg', mass,
+                         'expected a mass in water >= 0 [kg] or "unknown"')
     pose = model.home.copy()
     t = 0.0
     segments: list[Segment] = []
@@ -420,8 +446,8 @@ def load_mission(path: str | Path, model: HctRovModel, limits: Limits,
         elif 'event' in step:
             if step['event'] not in EVENT_KINDS:
                 raise ModelError(f'{where}.event', step['event'], f'expected one of {EVENT_KINDS}')
-            events.append(Event(t, step['event'],
-                                float(mass) if step['event'] == 'attach_payload' else 0.0))
+            events.append(Event(t, step['event'], (None if mass is None else float(mass))
+                                if step['event'] == 'attach_payload' else 0.0))
         else:
             raise ModelError(where, dict(step), 'expected a goto, dwell or event step')
     if not segments:

@@ -35,9 +35,13 @@ class ThrusterSettings:
 class Thrusters:
     """p T200s: deadband, saturation at force_min..force_max, first-order lag, stuck-at-zero."""
 
-    def __init__(self, model: HctRovModel, settings: ThrusterSettings | None = None) -> None:
+    def __init__(self, model: HctRovModel, settings: ThrusterSettings | None = None,
+                 efficiency: FloatArray | None = None) -> None:
         self.model = model
         self.settings = settings or ThrusterSettings()
+        #: real thrust / command per thruster (a fouled propeller, a low battery): the ESC
+        #: still reports the commanded force, since it only knows the RPM it was asked for
+        self.efficiency = np.ones(model.p) if efficiency is None else np.asarray(efficiency, float)
         self.force = np.zeros(model.p)
         self.command = np.zeros(model.p)
         self.failed = np.zeros(model.p, dtype=bool)
@@ -56,7 +60,11 @@ class Thrusters:
         alpha = 1.0 - math.exp(-dt / self.settings.time_constant)
         self.force += alpha * (self.command - self.force)
         self.force[self.failed] = 0.0
-        return self.force
+        return self.force if self._nominal else self.force * self.efficiency
+
+    @property
+    def _nominal(self) -> bool:
+        return bool(np.all(self.efficiency == 1.0))
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,8 @@ from hct_rov_control.model import HctRovModel
 from hct_rov_control.recording import typestore
 from hct_rov_control.trajectory import Plan
 from hct_rov_sim.closed_loop import (ScenarioResult, ScenarioSettings, columns_of,
-                                     limit_violations, record_faults, response_entry, summarize)
+                                     limit_violations, record_faults, response_entry, summarize,
+                                     world_summary)
 
 FloatArray = np.ndarray
 
@@ -102,17 +103,20 @@ REQUIRED = ('allocation', 'reference', 'ground_truth', 'ground_truth/actuators',
             'wrench_command')
 
 
-def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str, payload_kg: float,
-                      settings: ScenarioSettings, namespace: str = '/hct_rov',
-                      wall_time: float = 0.0,
-                      faults: list[dict[str, Any]] | None = None) -> ScenarioResult:
+def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str,
+                      payload_kg: float | str, settings: ScenarioSettings,
+                      namespace: str = '/hct_rov', wall_time: float = 0.0,
+                      faults: list[dict[str, Any]] | None = None,
+                      truth: dict[str, Any] | None = None,
+                      world_kg: float | None = None) -> ScenarioResult:
     """Rebuild the scenario's time series and summary from what the nodes published.
 
-    `plan` is the mission as loaded (starting at 0). Raises BagError when a needed topic is
-    missing or the mission never started.
+    `plan` is the mission as loaded (starting at 0); `truth` and `world_kg` what the mock's
+    world was (default: the model's, the plan's payload). Raises BagError when a needed topic
+    is missing or the mission never started.
     """
     streams = read_streams(bag, namespace, [*REQUIRED, 'payload', 'estimated_pose',
-                                            '/diagnostics'])
+                                            '/diagnostics', 'payload_estimate'])
     reasons = _failure_reasons(streams['/diagnostics'])
     for topic in REQUIRED:
         if not streams[topic].msgs:
@@ -132,7 +136,7 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str, payl
     actuator_names = cables + thrusters
     index = {name: streams[name].at(times) for name in
              ('reference', 'ground_truth', 'ground_truth/actuators', 'wrench_command',
-              'payload')}
+              'payload', 'payload_estimate')}
     columns = columns_of(model)
     rows = np.zeros((len(keep), len(columns)))
     worst_missing, first_infeasible = 0.0, None
@@ -156,6 +160,9 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str, payl
         w = streams['wrench_command'].msgs[max(index['wrench_command'][row], 0)]
         kp = index['payload'][row]
         payload = float(streams['payload'].msgs[kp].data) if kp >= 0 else 0.0
+        ke = index['payload_estimate'][row]
+        estimate = float(streams['payload_estimate'].msgs[ke].mass_in_water) if ke >= 0 \
+            else np.nan
         true_actuators = _ordered(act.name, act.effort, actuator_names)
         ref_pose, true_pose = _pose(r.pose), _pose(g.pose.pose)
         wanted, achieved = np.array(_wrench(a.wrench_wanted)), np.array(_wrench(a.wrench_achieved))
@@ -168,12 +175,22 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str, payl
             _wrench(w.wrench), _ordered(a.cable_names, a.tensions, cables),
             true_actuators[:len(cables)], _ordered(a.thruster_names, a.thrusts, thrusters),
             true_actuators[len(cables):],
-            (payload, min(int(a.status), 3), np.linalg.norm(ref_pose[:3] - true_pose[:3]))])
+            (payload, min(int(a.status), 3), np.linalg.norm(ref_pose[:3] - true_pose[:3]),
+             estimate)])
     c = {name: i for i, name in enumerate(columns)}
     violations = limit_violations(model, rows[:, [c[f'tension_cmd_{n}'] for n in cables]],
                                   rows[:, [c[f'thrust_cmd_{n}'] for n in thrusters]])
     summary = summarize(model, plan, mode, payload_kg, columns, rows, settings, violations,
                         worst_missing, first_infeasible, float(times[-1] - t0), wall_time)
+    if truth and truth.get('payload_kg') is not None:
+        # What the mock's world held: its object on the plan's schedule (the payload topic
+        # carries the plan's belief).
+        rows[:, c['payload_kg']] = [plan.payload_fraction_at(t) * truth['payload_kg']
+                                    for t in rows[:, c['t']]]
+    if world_kg is None:  # the mock flew the plan's object
+        attached = [e.mass_in_water for e in plan.events if e.kind == 'attach_payload']
+        world_kg = (attached[0] or 0.0) if attached else 0.0
+    summary.update(world_summary(truth or {}, plan, world_kg, columns, rows))
     status = rows[:, c['allocation_status']]
     summary['safe_hold_s'] = float(np.sum(status == _SAFE_HOLD) / max(len(times), 1)
                                    * (times[-1] - times[0]))

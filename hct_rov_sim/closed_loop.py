@@ -24,7 +24,7 @@ from hct_rov_control.controller import Controller, Reference
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.model import HctRovModel, positive_parameter
 from hct_rov_control.state import StateEstimator, StateSettings, StateUpdate
-from hct_rov_control.trajectory import Limits, Plan, load_mission
+from hct_rov_control.trajectory import UNKNOWN, Limits, Plan, is_unknown, load_mission
 from hct_rov_sim.faults import Fault
 from hct_rov_sim.hardware import Measurements, SimulatedHardware
 
@@ -84,15 +84,20 @@ def columns_of(model: HctRovModel) -> list[str]:
     cols += [f'tension_{n}' for n in model.cables.names]
     cols += [f'thrust_cmd_{n}' for n in model.thrusters.names]
     cols += [f'thrust_{n}' for n in model.thrusters.names]
-    cols += ['payload_kg', 'allocation_status', 'position_error']
+    cols += ['payload_kg', 'allocation_status', 'position_error', 'payload_estimate_kg']
     return cols
 
 
-def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, payload_kg: float,
-                 mission: str | Path, estimator: str = 'ground_truth',
+def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
+                 payload_kg: float | str, mission: str | Path, estimator: str = 'ground_truth',
                  use_imu: bool = True, faults: Sequence[Fault] = (),
                  node_params: Mapping[str, Mapping[str, Any]] | None = None) -> ScenarioResult:
     """Fly `mission` in `mode` ("hct" or "rov") with `payload_kg` attached at its event.
+
+    `payload_kg` is what the plan believes ("unknown": nothing). The world's payload is
+    `sim.truth.payload_kg` when set, else the plan's (for "unknown", the mission file's), and
+    `sim.truth.*` may change the rest of the world too (hct_rov_sim.truth); the controller
+    never sees it.
 
     The loop steps `SimulatedHardware` and calls the pipeline's core objects, the same ones
     estimator_node and allocator_node call (`hct_rov_control.state.StateEstimator`,
@@ -109,12 +114,11 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
         raise ModelError('estimator', estimator, 'expected "ground_truth" or "kinetostatic"')
     if mode not in ('hct', 'rov'):
         raise ModelError('mode', mode, 'expected "hct" or "rov"')
-    if not (math.isfinite(payload_kg) and payload_kg >= 0):
-        raise ModelError('payload', payload_kg, 'expected a mass in water >= 0 [kg]')
     wall0 = time.perf_counter()
     node_params = node_params or {}
     settings = ScenarioSettings.from_parameters(params)
-    plan: Plan = load_mission(mission, model, Limits.from_parameters(params), payload_kg)
+    plan: Plan = load_mission(mission, model, Limits.from_parameters(params),
+                              checked_payload(payload_kg))
     controller = Controller(model, {**params, **node_params.get('allocator_node', {}),
                                     'mode': mode})
     start = plan.sample(0.0)
@@ -123,6 +127,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
         start.pose, ControlLaw(model).wrench(start.oMb, np.zeros(6), start.oMb, np.zeros(6),
                                              np.zeros(6))[0])
     hardware = SimulatedHardware(model, params, start.pose, first.tensions)
+    world_kg = world_payload(plan, mission, model, params, hardware.truth.payload_kg)
     plant = hardware.plant
     state = StateEstimator(model, StateSettings.from_parameters(
         {**params, **node_params.get('estimator_node', {})}), start.pose) \
@@ -143,8 +148,9 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
     first_infeasible = None
     for tick in range(n_ticks):
         t = tick * steps_per_tick * settings.dt
-        mass = plan.payload_at(t)
-        hardware.set_payload(mass)  # the world follows the plan
+        mass = plan.payload_at(t)  # what the plan believes
+        fraction = plan.payload_fraction_at(t)
+        hardware.set_payload(fraction * world_kg)  # the world's object, on the plan's schedule
         ref = plan.sample(t)
         while pending and pending[0].t <= t + 1e-9:
             fault = pending.pop(0)
@@ -162,7 +168,9 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
             if update.oMb is not None:
                 est_errors.append(float(np.linalg.norm(update.oMb.translation
                                                        - plant.oMb.translation)))
-        controller.receive_reference(Reference(ref.oMb, ref.twist, ref.accel, mass), t)
+        controller.receive_reference(Reference(ref.oMb, ref.twist, ref.accel,
+                                               mass if plan.payload_known else None,
+                                               fraction if plan.events else -1.0), t)
         out = controller.step(t)
         for event in out.events:
             if event.kind in ('failure', 'abandon'):
@@ -175,7 +183,9 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
         if state is not None:  # what acts on the vehicle until the next sample
             state.receive('thrusts', cmd.thrusts, t)
             state.receive('released', cmd.released, t)
-            state.receive('payload', mass, t)
+            # The payload the controller found (the plan's is only its prior).
+            state.receive('payload', mass if out.payload is None else
+                          out.payload.mass_in_water, t)
         result = out.allocation
         if result is not None and result.status is Status.INFEASIBLE_BEST_EFFORT:
             worst_missing = max(worst_missing, float(np.max(np.abs(result.wrench_error))))
@@ -188,7 +198,8 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
             cmd.tensions, hardware.winches.tension, cmd.thrusts, hardware.thrusters.force,
             (plant.payload.mass_in_water, STATUS_SAFE_HOLD if result is None else
              STATUS_CODE[result.status],
-             float(np.linalg.norm(ref.oMb.translation - plant.oMb.translation)))])
+             float(np.linalg.norm(ref.oMb.translation - plant.oMb.translation)),
+             np.nan if out.payload is None else out.payload.mass_in_water)])
         for _ in range(steps_per_tick):
             hardware.step(settings.dt)
         if not np.all(np.isfinite(plant.oMb.translation)):
@@ -196,6 +207,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
     summary = summarize(model, plan, mode, payload_kg, columns, rows, settings, violations,
                         worst_missing, first_infeasible, plant.t, time.perf_counter() - wall0)
     record_faults(summary, fault_log, response, controller.monitor.failed, abandoned_at)
+    summary.update(world_summary(hardware.truth.describe(), plan, world_kg, columns, rows))
     summary['estimator'] = estimator if state is None else \
         f'kinetostatic ({"with" if use_imu else "without"} IMU and depth)'
     if est_errors:
@@ -203,6 +215,40 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str, paylo
         summary['estimation_rms_position_error_m'] = float(np.sqrt(np.mean(e**2)))
         summary['estimation_max_position_error_m'] = float(np.max(e))
     return ScenarioResult(columns, rows, summary)
+
+
+def checked_payload(payload_kg: float | str) -> float | str:
+    """A plan's payload: a mass in water >= 0 [kg] or "unknown".
+
+    Raises:
+        ModelError: anything else (named "payload").
+    """
+    if is_unknown(payload_kg):
+        return UNKNOWN
+    if isinstance(payload_kg, bool) or not isinstance(payload_kg, (int, float)) or \
+            not (math.isfinite(payload_kg) and payload_kg >= 0):
+        raise ModelError('payload', payload_kg, 'expected a mass in water >= 0 [kg] or "unknown"')
+    return float(payload_kg)
+
+
+def world_payload(plan: Plan, mission: str | Path, model: HctRovModel,
+                  params: Mapping[str, Any], truth_kg: float | None) -> float:
+    """The mass in water of the world's object [kg]: the truth's, else the plan's, else (an
+    unknown plan) the mission file's.
+
+    Raises:
+        ModelError: the plan and the mission file both say unknown and the truth is silent.
+    """
+    if truth_kg is not None:
+        return truth_kg
+    attached = [e.mass_in_water for e in plan.events if e.kind == 'attach_payload']
+    if plan.payload_known:
+        return attached[0] if attached else 0.0
+    file_plan = load_mission(mission, model, Limits.from_parameters(params))
+    if not file_plan.payload_known:
+        raise ModelError('sim.truth.payload_kg', None, 'the payload is unknown to the plan and '
+                         'to the mission file: say the world\'s with --truth payload_kg=KG')
+    return next((e.mass_in_water for e in file_plan.events if e.kind == 'attach_payload'), 0.0)
 
 
 def feed_sensors(state: StateEstimator, z: Measurements, t: float, use_imu: bool = True
@@ -213,7 +259,7 @@ def feed_sensors(state: StateEstimator, z: Measurements, t: float, use_imu: bool
     state.receive('load_cells', z.load_cells, t)
     if use_imu:
         R = z.imu_rotation
-        state.receive('imu', R if np.all(np.isfinite(R)) else None, t)
+        state.receive('imu', (R, z.imu_rate) if np.all(np.isfinite(R)) else None, t)
         state.receive('depth', z.depth, t)
     return state.step(t)
 
@@ -239,8 +285,50 @@ def record_faults(summary: dict[str, Any], faults: list[dict[str, Any]],
     summary['final_state'] = 'abandoned' if abandoned_at is not None else (
         'degraded' if failed else 'nominal')
     if abandoned_at is not None:
-        summary['failure_reason'] = (f'mission abandoned at t = {abandoned_at:.2f} s; '
+        summary['success'] = False  # the mission was not flown to its end
+        why = next((r['reason'] for r in response if r['action'].startswith('mission abandoned')),
+                   '')
+        summary['failure_reason'] = (f'mission abandoned at t = {abandoned_at:.2f} s'
+                                     + (f' ({why})' if why else '') + '; '
                                      + summary['failure_reason']).rstrip('; ')
+
+
+def world_summary(truth: Mapping[str, Any], plan: Plan, world_kg: float,
+                  columns: list[str], rows: np.ndarray) -> dict[str, Any]:
+    """What the world was (`truth`, `world_payload_kg`) and how well the controller found its
+    payload: the last estimate and its error [kg], and `payload_identified_s`, how long after
+    the lift-off (the attach event) the estimate came within 2 % of the truth for good."""
+    c = {name: k for k, name in enumerate(columns)}
+    t, est = rows[:, c['t']], rows[:, c['payload_estimate_kg']]
+    held = rows[:, c['payload_kg']]
+    out: dict[str, Any] = {'truth': dict(truth), 'world_payload_kg': world_kg,
+                           'payload_estimate_kg': None, 'payload_estimate_error_kg': None,
+                           'payload_identified_s': None}
+    finite = np.isfinite(est)
+    if finite.any():
+        last = int(np.flatnonzero(finite)[-1])
+        out['payload_estimate_kg'] = float(est[last])
+        out['payload_estimate_error_kg'] = float(est[last] - held[last])
+    attach = next((e.t for e in plan.events if e.kind == 'attach_payload'), None)
+    detach = next((e.t for e in plan.events if e.kind == 'detach_payload'), math.inf)
+    if attach is not None and world_kg > 0 and finite.any():
+        window = (t >= attach) & (t < detach) & finite
+        good = np.abs(est - world_kg) <= 0.02 * world_kg
+        bad_after = np.flatnonzero(window & ~good)
+        last_bad = float(t[bad_after[-1]]) if bad_after.size else attach
+        out['payload_identified_s'] = None if bad_after.size and bad_after[-1] == \
+            np.flatnonzero(window)[-1] else round(last_bad - attach + 0.01, 3)
+    return out
+
+
+def thrust_step_rms(model: HctRovModel, columns: list[str], rows: np.ndarray,
+                    before: float) -> float:
+    """RMS of the thrust commands' step-to-step change before t = `before` [s] [N]: how much of
+    the command is noise (a T200 fed a noisy command hums and heats)."""
+    c = {name: k for k, name in enumerate(columns)}
+    keep = rows[:, c['t']] < before
+    f = rows[keep][:, [c[f'thrust_cmd_{n}'] for n in model.thrusters.names]]
+    return float(np.sqrt(np.mean(np.diff(f, axis=0) ** 2))) if len(f) > 1 else 0.0
 
 
 def limit_violations(model: HctRovModel, tensions: FloatArray, thrusts: FloatArray) -> int:
@@ -300,6 +388,8 @@ def summarize(model: HctRovModel, plan: Plan, mode: str, payload_kg: float,
         'max_abs_thrust_carrying_N': float(np.max(np.abs(
             rows[t >= attach_t + plan.payload_ramp][:, thrust_cols]), initial=0.0)),
         'max_tension_N': float(np.max(rows[:, tension_cols])) if tension_cols else 0.0,
+        'thrust_step_rms_N': thrust_step_rms(model, columns, rows, attach_t if plan.events
+                                             else math.inf),
         'rms_position_error_m': float(np.sqrt(np.mean(err**2))),
         'max_position_error_m': float(np.max(err)),
         'goal_reached_s': goal_reached, 'home_reached_s': home_reached,

@@ -17,10 +17,13 @@ from typing import Any
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.launcher import Launcher
 from hct_rov_control.model import HctRovModel
-from hct_rov_control.trajectory import Limits, load_mission
+from hct_rov_control.trajectory import Limits, is_unknown, load_mission
 from hct_rov_sim.bag_series import scenario_from_bag
-from hct_rov_sim.closed_loop import ScenarioResult, ScenarioSettings
+from hct_rov_sim.closed_loop import (ScenarioResult, ScenarioSettings, checked_payload,
+                                     world_payload)
 from hct_rov_sim.faults import Fault
+from hct_rov_sim.truth import PREFIX as TRUTH_PREFIX
+from hct_rov_sim.truth import Truth
 
 #: Simulated time the graph holds home before the mission, for the cables to take their
 #: tension and the estimator to converge [s].
@@ -34,14 +37,19 @@ class GraphRunError(HctRovError):
 
 
 def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any], mode: str,
-                    payload_kg: float, mission: Path, out: Path, domain_id: int,
+                    payload_kg: float | str, mission: Path, out: Path, domain_id: int,
                     estimator: str = 'kinetostatic', timeout: float = 1800.0,
-                    faults: Sequence[Fault] = ()) -> ScenarioResult:
+                    faults: Sequence[Fault] = (),
+                    node_params: Mapping[str, Mapping[str, Any]] | None = None
+                    ) -> ScenarioResult:
     """Fly `mission` in `mode` with `payload_kg` through the node graph; write the bag into
     `out/bag` and the launch output into `out/launch.log`.
 
     `faults` go to the mock hardware, timed from the mission start; the allocator's actuator
     monitor has to find them from the load cells and the ESC telemetry.
+    `payload_kg` is the plan's (a mass, or "unknown"); `sim.truth.*` in `params` go to the
+    mock hardware, whose world then differs from the model (hct_rov_sim.truth).
+    `node_params`: per-node parameters on top of the run's ({"allocator_node": {...}}).
     `estimator`: "kinetostatic" runs estimator_node on the noisy winch, load-cell, IMU and depth
     topics; "ground_truth" leaves it out and has the mock hardware publish the true pose as
     estimated_pose and odom (a perfect positioning system, as the offline default).
@@ -55,7 +63,9 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
     if estimator not in ('kinetostatic', 'ground_truth'):
         raise ModelError('estimator', estimator, 'expected "kinetostatic" or "ground_truth"')
     settings = ScenarioSettings.from_parameters(params)
-    plan = load_mission(mission, model, Limits.from_parameters(params), payload_kg)
+    plan = load_mission(mission, model, Limits.from_parameters(params), checked_payload(payload_kg))
+    truth = Truth.from_parameters(params, model)
+    world_kg = world_payload(plan, mission, model, params, truth.payload_kg)
     out = Path(out)
     bag = out / 'bag'
     if bag.exists():
@@ -66,7 +76,9 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
     lockstep = ['thrusters/command', 'winches/command', 'reference']
     overrides: dict[str, dict[str, object]] = {
         'allocator_node': {'mode': mode, 'step_on': 'estimate'},
-        'trajectory_node': {'mission_payload_kg': float(payload_kg),
+        'trajectory_node': {'mission_payload_kg': -1.0 if is_unknown(payload_kg)
+                            else float(payload_kg),
+                            'mission_payload_unknown': is_unknown(payload_kg),
                             'mission_start_delay': MISSION_START_DELAY,
                             'exit_after_mission': float(settings.settle_time) + 0.2,
                             'feasibility_mode': mode, 'rate': 100.0},
@@ -77,8 +89,14 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
                                # Correctness over liveness: a loaded machine may stall a node
                                # for a moment, and stepping without its answer would change
                                # the physics; the timeout only bridges the nodes' start-up.
-                               'lockstep_timeout': 2.0},
+                               'lockstep_timeout': 2.0,
+                               # The world's object, whatever the plan believes.
+                               **{k: v for k, v in params.items() if k.startswith(TRUTH_PREFIX)},
+                               **({TRUTH_PREFIX + 'payload_kg': world_kg}
+                                  if is_unknown(payload_kg) else {})},
     }
+    for node, values in (node_params or {}).items():
+        overrides.setdefault(node, {}).update(values)
     wall0 = time.perf_counter()
     with (out / 'launch.log').open('w') as log:
         launcher = Launcher(config, NAMESPACE, mission, use_sim_time=True, domain_id=domain_id,
@@ -93,8 +111,10 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
     if 'trajectory_node' not in launcher.finished:
         raise GraphRunError(f'the graph did not finish the mission within {timeout:g} s of wall '
                             f'time; see {out / "launch.log"}')
+    truth_seen = dict(truth.describe(), **({'payload_kg': world_kg}
+                                           if is_unknown(payload_kg) else {}))
     result = scenario_from_bag(bag, model, plan, mode, payload_kg, settings, NAMESPACE, wall,
-                               [f.describe(model) for f in faults])
+                               [f.describe(model) for f in faults], truth_seen, world_kg)
     result.summary['estimator'] = ('kinetostatic (estimator_node: encoders, load cells, IMU and '
                                    'depth)' if estimator == 'kinetostatic' else
                                    'ground_truth (mock positioning)')

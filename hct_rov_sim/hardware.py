@@ -20,6 +20,7 @@ from hct_rov_control.model import HctRovModel
 from hct_rov_sim.actuators import ThrusterSettings, Thrusters, Winches, WinchSettings
 from hct_rov_sim.plant import Environment, Plant
 from hct_rov_sim.sensors import NoiseSettings, Sensors
+from hct_rov_sim.truth import Truth
 
 FloatArray = np.ndarray
 
@@ -41,14 +42,23 @@ class Measurements:
 
 
 class SimulatedHardware:
-    """Everything below the command topics, stepped at a fixed dt."""
+    """Everything below the command topics, stepped at a fixed dt.
+
+    `model` is what the controller believes; `sim.truth.*` in `params` (hct_rov_sim.truth)
+    makes the world differ from it: the plant, actuators and sensors follow `self.world`.
+    """
 
     def __init__(self, model: HctRovModel, params: Mapping[str, Any], pose: FloatArray,
                  initial_tensions: FloatArray | None = None, noise: NoiseSettings | None = None) -> None:
         self.model = model
-        self.plant = Plant(model, Environment.from_parameters(params), pose)
-        self.thrusters = Thrusters(model, ThrusterSettings.from_parameters(params))
-        settings = WinchSettings.from_parameters(params)
+        self.truth = Truth.from_parameters(params, model)
+        # The model's parameters under the simulation's: a node passes only its sim.* ones.
+        world_params = self.truth.world_parameters({**model.parameters, **params})
+        self.world = world = self.truth.world_model(model, world_params)
+        self.plant = Plant(world, Environment.from_parameters(world_params), pose)
+        self.thrusters = Thrusters(world, ThrusterSettings.from_parameters(params),
+                                   self.truth.per_item('thruster_efficiency', model.p, 1.0))
+        settings = WinchSettings.from_parameters(world_params)
         self._W = np.empty((6, model.m + model.p))
         geometric = self._geometry()
         tensions = model.cables.tension_min if initial_tensions is None else initial_tensions
@@ -56,13 +66,16 @@ class SimulatedHardware:
                                settings)
         self.winches.compute_tension(geometric, 1e-3)
         self.sensors = Sensors(noise or NoiseSettings.from_parameters(params))
+        self._cell_bias = self.truth.per_item('load_cell_bias', model.m, 0.0)
+        self._cell_scale = self.truth.per_item('load_cell_scale', model.m, 1.0)
+        self._encoder_offset = self.truth.per_item('encoder_offset', model.m, 0.0)
         self.dead_encoders = np.zeros(model.m, dtype=bool)
         self.dead_load_cells = np.zeros(model.m, dtype=bool)
         self.dead_imu = False
 
     def _geometry(self) -> FloatArray:
         oMb = self.plant.oMb
-        return fill_wrench_matrix_at(self.model, oMb.translation, oMb.rotation, self._W)
+        return fill_wrench_matrix_at(self.world, oMb.translation, oMb.rotation, self._W)
 
     @property
     def t(self) -> float:
@@ -97,6 +110,7 @@ class SimulatedHardware:
             self.dead_imu = True
 
     def set_payload(self, mass_in_water: float, inertial_mass: float = 0.0) -> None:
+        """The mass in water at the gripper [kg], as the world has it."""
         if mass_in_water != self.plant.payload.mass_in_water:
             self.plant.set_payload(Payload(mass_in_water, inertial_mass))
 
@@ -115,9 +129,10 @@ class SimulatedHardware:
         R, rate = self.sensors.imu(p.oMb, p.nu[3:])
         if self.dead_imu:
             R, rate = np.full((3, 3), np.nan), np.full(3, np.nan)
-        encoders = self.sensors.encoders(self.winches.paid_out)
+        encoders = self.sensors.encoders(self.winches.paid_out + self._encoder_offset)
         encoders[self.dead_encoders] = np.nan
-        load_cells = self.sensors.load_cells(self.winches.tension)
+        load_cells = self.sensors.load_cells(self._cell_scale * self.winches.tension
+                                             + self._cell_bias)
         load_cells[self.dead_load_cells] = np.nan
         return Measurements(
             t=p.t, encoders=encoders, load_cells=load_cells, imu_rotation=R, imu_rate=rate, depth=self.sensors.depth(float(p.oMb.translation[2])),

@@ -47,6 +47,7 @@ from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
 
 from hct_rov_control.exceptions import ModelError
+from hct_rov_control.messages import payload_fraction
 from hct_rov_control.model import default_config_path, read_parameters_file
 from hct_rov_control.nodes.common import (OK, WARN, array_to_twist, declare, declare_model,
                                           diagnostic, run, se3_to_pose_msg)
@@ -54,6 +55,8 @@ from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint, WinchCommand
 from hct_rov_sim.faults import Fault
 from hct_rov_sim.hardware import SimulatedHardware
+from hct_rov_sim.truth import PREFIX as TRUTH_PREFIX
+from hct_rov_sim.truth import Truth
 
 #: At most this much simulated time per timer callback [s]: a stalled process catches up by
 #: skipping, not by a burst of thousands of steps.
@@ -77,6 +80,11 @@ class MockHardwareNode(Node):
         sim = {name: declare(self, name, value, f'Simulation parameter (README, "Simulation"); '
                              f'default {value!r}.', read_only=True, dynamic_typing=True)
                for name, value in defaults.items() if name.startswith('sim.')}
+        # The world where it differs from the model ('' : as the model): hct_rov_sim.truth.
+        sim.update({TRUTH_PREFIX + key: declare(
+            self, TRUTH_PREFIX + key, '', f'The simulated world\'s {key} where it differs from '
+            'the model (README, "When the world is not the model"); "" for the model\'s.',
+            read_only=True, dynamic_typing=True) for key in Truth.keys()})
         self.publish_rate = declare(self, 'publish_rate', 100.0, 'Sensor publication rate [Hz]; '
                                     'with publish_clock, the simulated-time step.', read_only=True)
         self.command_timeout = declare(self, 'command_timeout', 0.5, 'Commands older than this '
@@ -225,7 +233,11 @@ class MockHardwareNode(Node):
         return [list(names).index(n) for n in known]
 
     def _on_reference(self, msg: TrajectorySetpoint) -> None:
-        if math.isfinite(msg.payload_kg) and msg.payload_kg >= 0.0:
+        fraction = payload_fraction(msg)
+        if fraction >= 0.0 and self.hw.truth.payload_kg is not None:
+            # The world's object, on the plan's schedule, whatever mass the plan believes.
+            self.hw.set_payload(fraction * self.hw.truth.payload_kg)
+        elif math.isfinite(msg.payload_kg) and msg.payload_kg >= 0.0:
             self.hw.set_payload(float(msg.payload_kg))  # the plan's, in step with the others
         if msg.time_from_start >= 0.0:
             self.mission_start = Time.from_msg(msg.header.stamp).nanoseconds * 1e-9 - \

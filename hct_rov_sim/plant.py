@@ -5,8 +5,10 @@
 M is the free-flyer's rigid-body inertia (Table 1, plus the payload's inertial mass at the
 gripper) plus the 6x6 added mass; nu is the body-frame twist, nu_r = nu - (water current in
 body axes). tau_ext holds the payload's weight in water, a configurable disturbance (constant
-plus sinusoidal waves) and a stiff contact with the pool floor. The defaults are the paper's
-simplifications: neutral buoyancy, no damping, no added mass, no current.
+plus sinusoidal waves) and stiff contacts with the pool floor and walls. Buoyancy falls as the
+hull (a box of `sim.hull_size` at `sim.hull_center`) breaches the water surface (`environment.surface_height`).
+The plant's hydrodynamic damping is its own (`sim.damping_*`, plausible values, assumed): the
+controller's model may neglect it, as the paper does.
 """
 
 from __future__ import annotations
@@ -40,7 +42,11 @@ class Environment:
         wave_amplitude: amplitude of a sinusoidal wrench, world axes [N, N m] (6,).
         wave_period: its period [s].
         floor_z: height of the stiff floor contact for the body origin [m].
-        floor_stiffness: [N/m]; floor_damping: [N s/m].
+        floor_stiffness: [N/m]; floor_damping: [N s/m] (the walls' too).
+        walls: [x_min, x_max, y_min, y_max] the body origin stays within [m] (pool walls).
+        hull_size: the box hull's [length, width, height] [m].
+        hull_center: its centre in base_link [m] (3,).
+        surface_z: the water surface's height [m]; above it the hull displaces no water.
     """
 
     current: FloatArray = field(default_factory=lambda: np.zeros(3))
@@ -50,6 +56,10 @@ class Environment:
     floor_z: float = -0.5
     floor_stiffness: float = 2e5
     floor_damping: float = 5e3
+    walls: FloatArray = field(default_factory=lambda: np.array([-np.inf, np.inf, -np.inf, np.inf]))
+    hull_size: FloatArray = field(default_factory=lambda: np.array([0.9, 0.9, 0.6]))
+    hull_center: FloatArray = field(default_factory=lambda: np.array([0.0, 0.0, -0.31]))
+    surface_z: float = np.inf
 
     @staticmethod
     def from_parameters(params: Mapping[str, Any]) -> 'Environment':
@@ -77,7 +87,12 @@ class Environment:
             wave_period=num('sim.wave_period', d.wave_period, positive=True),
             floor_z=num('sim.floor_z', d.floor_z),
             floor_stiffness=num('sim.floor_stiffness', d.floor_stiffness, positive=True),
-            floor_damping=num('sim.floor_damping', d.floor_damping))
+            floor_damping=num('sim.floor_damping', d.floor_damping),
+            walls=_walls(vec('sim.walls', d.walls) if 'sim.walls' in params else d.walls),
+            hull_size=vec('sim.hull_size', d.hull_size),
+            hull_center=vec('sim.hull_center', d.hull_center),
+            surface_z=num('environment.surface_height', d.surface_z)
+            if 'environment.surface_height' in params else d.surface_z)
 
     def external_wrench(self, t: float) -> FloatArray:
         """Disturbance plus waves at time t [s] (world axes, about the body origin)."""
@@ -149,13 +164,29 @@ class Plant:
         return 0.5 * float(self.nu @ M @ self.nu) + potential
 
     def floor_wrench(self) -> FloatArray:
-        """Unilateral stiff contact keeping the body origin above `floor_z`."""
-        depth = self.env.floor_z - self.oMb.translation[2]
-        if depth <= 0.0:
+        """Unilateral stiff contacts keeping the body origin above `floor_z` and inside the
+        walls."""
+        env = self.env
+        p = self.oMb.translation
+        # Penetration of each contact: floor (+z), walls (+x, -x, +y, -y).
+        depths = (env.floor_z - p[2], env.walls[0] - p[0], p[0] - env.walls[1],
+                  env.walls[2] - p[1], p[1] - env.walls[3])
+        if max(depths) <= 0.0:
             return _NO_WRENCH
-        vz = self.twist_world[2]
-        force = max(0.0, self.env.floor_stiffness * depth - self.env.floor_damping * vz)
-        return np.r_[0.0, 0.0, force, 0.0, 0.0, 0.0]
+        v = self.twist_world
+        out = np.zeros(6)
+        for depth, axis, sign in zip(depths, (2, 0, 0, 1, 1), (1.0, 1.0, -1.0, 1.0, -1.0)):
+            if depth > 0.0:
+                push = env.floor_stiffness * depth - env.floor_damping * sign * v[axis]
+                out[axis] += sign * max(0.0, push)
+        return out
+
+    def submerged_fraction(self) -> float:
+        """Share [0, 1] of the box hull under the surface (upright hull; the tilt the vehicle
+        may take, 0.35 rad, changes it little)."""
+        h = float(self.env.hull_size[2])
+        bottom = float(self.oMb.act(self.env.hull_center)[2]) - 0.5 * h
+        return min(1.0, max(0.0, (self.env.surface_z - bottom) / h))
 
     def step(self, dt: float, actuator_wrench: FloatArray) -> None:
         """Advance by dt [s] under the actuators' wrench (world axes, about the body origin).
@@ -166,6 +197,11 @@ class Plant:
         R = self.oMb.rotation
         r = R @ self._lever_sum
         static = np.array([0.0, 0.0, self._vertical_force, r[1], -r[0], 0.0])  # (R v) x z
+        dry = 1.0 - self.submerged_fraction()
+        if dry > 0.0:  # the breached share of the hull displaces nothing
+            lost = dry * self.model.vehicle.displaced_mass * self.model.gravity
+            rc = R @ self.model.vehicle.cob
+            static -= np.array([0.0, 0.0, lost, rc[1] * lost, -rc[0] * lost, 0.0])
         external = static + self.env.external_wrench(self.t) + self.floor_wrench() + \
             actuator_wrench
         tau = rotate_wrench(R.T, external)
@@ -178,3 +214,10 @@ class Plant:
         q_next = pin.integrate(body.pin_model, configuration(self.oMb), self.nu * dt)
         self.oMb = pin.XYZQUATToSE3(q_next)
         self.t += dt
+
+
+def _walls(walls: FloatArray) -> FloatArray:
+    if not (walls[0] < walls[1] and walls[2] < walls[3]):
+        raise ModelError('sim.walls', walls.tolist(), 'expected [x_min, x_max, y_min, y_max] '
+                         'with x_min < x_max and y_min < y_max [m]')
+    return walls

@@ -34,12 +34,18 @@ REQUIRED = {'mode', 'payload_kg', 'success', 'failure_reason', 'max_abs_thrust_N
 
 
 def test_summaries_have_every_key_and_no_limit_violation(outcomes):
-    for summary in outcomes.values():
+    for key, summary in outcomes.items():
         assert REQUIRED <= set(summary)
         assert summary['limit_violations'] == 0
         assert summary['sim_time_s'] == pytest.approx(85.0, abs=0.05)
-        # No false alarm from the actuator monitor on a healthy vehicle, saturated or not.
-        assert summary['final_state'] == 'nominal' and summary['response'] == []
+        # No false alarm from the actuator monitor on a healthy vehicle, saturated or not;
+        # beyond capacity (rov, 250 kg) the mission is abandoned, no actuator blamed.
+        if key == ('rov', 250.0):
+            assert summary['final_state'] == 'abandoned' and summary['failed_actuators'] == []
+            assert [r['action'].split(':')[0] for r in summary['response']] == \
+                ['mission abandoned']
+        else:
+            assert summary['final_state'] == 'nominal' and summary['response'] == []
     hct, rov = outcomes[('hct', 15.0)], outcomes[('rov', 15.0)]
     assert 1 - hct['max_abs_thrust_carrying_N'] / rov['max_abs_thrust_carrying_N'] >= 0.95
 
@@ -55,8 +61,11 @@ def test_rov_15kg_succeeds_on_thrusters_alone(outcomes):
 def test_rov_250kg_fails_and_says_why(outcomes):
     s = outcomes[('rov', 250.0)]
     assert not s['success']
-    assert s['failure_reason'].startswith('thrusters saturated, cannot lift')
-    assert 'from t = 40.' in s['failure_reason']
+    # Beyond capacity: abandoned half a second into the shortfall, holding the last pose the
+    # actuators could hold, and the reason gives the missing wrench.
+    assert s['failure_reason'].startswith('mission abandoned at t = 40.')
+    assert 'beyond capacity' in s['failure_reason'] and 'missing [' in s['failure_reason']
+    assert 'thrusters saturated, cannot lift: from t = 40.' in s['failure_reason']
     assert s['max_abs_thrust_N'] == pytest.approx(60.0)
     assert s['home_reached_s'] is None
     assert s['saturation_fraction'] > 0.4
@@ -131,7 +140,8 @@ def test_paper_command_writes_the_comparison(tmp_path):
     assert set(comparison['scenarios']) == {'rov_15kg', 'rov_250kg', 'hct_15kg', 'hct_250kg'}
     runs = comparison['scenarios']
     assert not runs['rov_250kg']['success']
-    assert runs['rov_250kg']['failure_reason'].startswith('thrusters saturated, cannot lift')
+    assert 'beyond capacity' in runs['rov_250kg']['failure_reason']
+    assert 'thrusters saturated, cannot lift' in runs['rov_250kg']['failure_reason']
     assert runs['hct_250kg']['success'] and runs['rov_15kg']['success']
     expected = 1 - runs['hct_15kg']['max_abs_thrust_N'] / runs['rov_15kg']['max_abs_thrust_N']
     assert comparison['thrust_reduction_15kg'] == expected

@@ -40,7 +40,8 @@ def test_paper_through_ros_gives_the_four_outcomes(processes, tmp_path):
     assert runs['rov_15kg']['success'] and runs['hct_15kg']['success']
     assert runs['hct_250kg']['success']
     assert not runs['rov_250kg']['success']
-    assert runs['rov_250kg']['failure_reason'].startswith('thrusters saturated, cannot lift')
+    assert 'beyond capacity' in runs['rov_250kg']['failure_reason']
+    assert 'thrusters saturated, cannot lift' in runs['rov_250kg']['failure_reason']
     for name in runs:
         assert (out / name / 'bag' / 'metadata.yaml').is_file()
         assert runs[name]['limit_violations'] == 0

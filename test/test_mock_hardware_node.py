@@ -10,7 +10,12 @@ from hct_rov_msgs.msg import ThrusterCommand, WinchCommand
 
 
 def test_mock_hardware_follows_commands_and_holds_without_them(processes, peer, lirmm):
-    node = processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov')
+    # The paper's water (no damping, a hull far below the surface): the rise below checks the
+    # integrator against F = m a.
+    node = processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov',
+                          '-p', 'sim.damping_linear:=[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]',
+                          '-p', 'sim.damping_quadratic:=[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]',
+                          '-p', 'sim.hull_center:=[0.0, 0.0, -10.0]')
     n = peer.node
     got = {'encoders': [], 'load_cells': [], 'imu': [], 'pressure': [], 'truth': []}
     n.create_subscription(JointState, '/hct_rov/winches/encoders', got['encoders'].append, 50)
@@ -66,7 +71,12 @@ def test_mock_hardware_follows_commands_and_holds_without_them(processes, peer, 
 
 
 def test_mock_hardware_ignores_a_command_with_unknown_names(processes, peer, lirmm):
-    node = processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov')
+    # The paper's water (no damping, a hull far below the surface): the rise below checks the
+    # integrator against F = m a.
+    node = processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov',
+                          '-p', 'sim.damping_linear:=[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]',
+                          '-p', 'sim.damping_quadratic:=[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]',
+                          '-p', 'sim.hull_center:=[0.0, 0.0, -10.0]')
     truth = []
     peer.node.create_subscription(Odometry, '/hct_rov/ground_truth', truth.append, 50)
     pub = peer.node.create_publisher(ThrusterCommand, '/hct_rov/thrusters/command', 10)

@@ -5,7 +5,8 @@ Subscribes:  winches/load_cells and thrusters/state (sensor_msgs/JointState: the
              (std_msgs/Float64, mass in water [kg]), odom (nav_msgs/Odometry: the state
              estimate, pose and world-axes twist in one message, as estimator_node or any
              other estimator publishes it).
-Publishes:   thrusters/command, winches/command, allocation, wrench_command, markers,
+Publishes:   thrusters/command, winches/command, allocation, wrench_command,
+             payload_estimate (hct_rov_msgs/PayloadEstimate), markers,
              /diagnostics.
 
 The node converts messages to the controller's inputs and its outputs to messages; every
@@ -34,13 +35,14 @@ from hct_rov_control.allocation import Status
 from hct_rov_control.controller import (Controller, ControlOutput, Reference,
                                         controller_parameters)
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.messages import by_name, planned_payload
+from hct_rov_control.messages import by_name, payload_fraction, planned_payload
 from hct_rov_control.nodes.common import (ERROR, OK, WARN, StampGuard, all_parameters,
                                           array_to_wrench, declare, declare_model,
                                           diagnostic, pose_msg_to_se3, run, twist_to_array,
                                           validated_update)
 from hct_rov_control.nodes.markers import actuator_markers
-from hct_rov_msgs.msg import AllocationResult, ThrusterCommand, TrajectorySetpoint, WinchCommand
+from hct_rov_msgs.msg import (AllocationResult, PayloadEstimate, ThrusterCommand,
+                              TrajectorySetpoint, WinchCommand)
 
 _STATUS = {Status.OK: AllocationResult.STATUS_OK, Status.SATURATED: AllocationResult.STATUS_SATURATED,
            Status.INFEASIBLE_BEST_EFFORT: AllocationResult.STATUS_INFEASIBLE_BEST_EFFORT}
@@ -84,6 +86,7 @@ class AllocatorNode(Node):
         self.pub_winches = self.create_publisher(WinchCommand, 'winches/command', qos)
         self.pub_allocation = self.create_publisher(AllocationResult, 'allocation', qos)
         self.pub_wrench = self.create_publisher(WrenchStamped, 'wrench_command', qos)
+        self.pub_payload = self.create_publisher(PayloadEstimate, 'payload_estimate', qos)
         self.pub_markers = self.create_publisher(MarkerArray, 'markers', 10)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._last_state = ''
@@ -141,7 +144,7 @@ class AllocatorNode(Node):
     def _on_reference(self, msg: TrajectorySetpoint) -> None:
         self.controller.receive_reference(Reference(
             pose_msg_to_se3(msg.pose), twist_to_array(msg.twist), twist_to_array(msg.accel),
-            planned_payload(msg)), self._received(msg))
+            planned_payload(msg), payload_fraction(msg)), self._received(msg))
         self._reference_ns = Time.from_msg(msg.header.stamp).nanoseconds
         if self.step_on == 'estimate':
             self._step_on_inputs()
@@ -155,7 +158,8 @@ class AllocatorNode(Node):
         # Pose and twist in one message: a step never pairs one estimate's pose with
         # another's twist.
         self.controller.receive_state(pose_msg_to_se3(msg.pose.pose),
-                                      twist_to_array(msg.twist.twist), self._received(msg))
+                                      twist_to_array(msg.twist.twist), self._received(msg),
+                                      Time.from_msg(msg.header.stamp).nanoseconds * 1e-9)
         self._pose_ns = Time.from_msg(msg.header.stamp).nanoseconds
         if self.step_on == 'estimate':
             self._step_on_inputs()
@@ -199,6 +203,14 @@ class AllocatorNode(Node):
         ws.header.frame_id = self.model.frame_id
         array_to_wrench(out.wrench, ws.wrench)
         self.pub_wrench.publish(ws)
+        if out.payload is not None:
+            p = out.payload
+            estimate = PayloadEstimate(mass_in_water=float(p.mass_in_water),
+                                       sigma=float(p.sigma), source=p.source,
+                                       weighing=bool(p.weighing))
+            estimate.header.stamp = stamp
+            estimate.header.frame_id = 'base_link'
+            self.pub_payload.publish(estimate)
         if self._ticks % 10 == 0:
             self.pub_markers.publish(actuator_markers(self.model, out.oMb, result.tensions,
                                                       result.thrusts, stamp, 'allocator'))

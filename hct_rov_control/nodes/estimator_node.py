@@ -67,6 +67,13 @@ class EstimatorNode(Node):
             declare(self, f'estimator.{name}', getattr(SETTINGS.estimator, name),
                     f'Estimator noise/model figure {name} (README, "Pose estimation").',
                     read_only=True)
+        declare(self, 'state_filter.enabled', SETTINGS.use_filter, 'Fly on the Kalman-filtered '
+                'pose and twist (README, "When the world is not the model"); false: the '
+                'kinetostatic pose and its low-passed difference.', read_only=True)
+        for name in ('accel_noise', 'bias_noise', 'min_sigma', 'rate_sigma'):
+            declare(self, f'state_filter.{name}', getattr(SETTINGS.filter, name),
+                    f'State filter figure {name} (hct_rov_control/state_filter.py).',
+                    read_only=True)
         self.state = StateEstimator(self.model, StateSettings.from_parameters(
             all_parameters(self)))
         self.step_on = declare(self, 'step_on', 'timer', '"timer": estimate at `rate`; '

@@ -33,7 +33,7 @@ from hct_rov_control.kinematics import pose_to_se3
 from hct_rov_control.nodes.common import (OK, WARN, all_parameters, array_to_twist, declare,
                                           declare_model, diagnostic, pose_msg_to_se3, run,
                                           se3_to_pose_msg, validated_update)
-from hct_rov_control.trajectory import (Limits, Plan, Segment, Setpoint, check_goal,
+from hct_rov_control.trajectory import (UNKNOWN, Limits, Plan, Segment, Setpoint, check_goal,
                                         check_wrench_feasible, goal_from_quaternion_pose,
                                         load_mission, segment_from)
 from hct_rov_msgs.action import MoveTo
@@ -78,6 +78,8 @@ class TrajectoryNode(Node):
                 read_only=True)
         declare(self, 'mission_payload_kg', -1.0, 'Override of the mission file\'s payload_kg '
                 '[kg]; < 0 keeps the file\'s.', read_only=True)
+        declare(self, 'mission_payload_unknown', False, 'Fly the mission with no payload '
+                'planned (its mass "unknown"): the allocator weighs it.', read_only=True)
         self.mission_delay = declare(
             self, 'mission_start_delay', 0.0, 'Hold home this long before flying the mission, '
             'so the estimator and the cable tensions settle first [s].', read_only=True)
@@ -125,9 +127,12 @@ class TrajectoryNode(Node):
         mission = self.get_parameter('mission_file').value
         if mission:
             override = self.get_parameter('mission_payload_kg').value
+            if self.get_parameter('mission_payload_unknown').value:
+                override = UNKNOWN
             # Loaded (and refused, when bad) now; flown from the first tick that has a clock.
             self.mission = load_mission(mission, self.model, self.limits,
-                                        override if override >= 0 else None)
+                                        override if override == UNKNOWN or override >= 0
+                                        else None)
             self.get_logger().info(f'mission {mission}: {self.mission.duration:.1f} s, '
                                    f'{len(self.mission.events)} events, starting '
                                    f'{self.mission_delay:g} s after the clock runs')
@@ -277,9 +282,12 @@ class TrajectoryNode(Node):
         due = [e for e in self.plan.events[self._events_done:] if e.t <= now]
         self._events_done += len(due)
         mass = self.plan.payload_at(now) if self.plan.events else None
+        fraction = self.plan.payload_fraction_at(now) if self.plan.events else -1.0
         for event in due:
-            self.get_logger().info(f'mission event {event.kind} ({event.mass_in_water:g} kg in '
-                                   f'water, over {self.plan.payload_ramp:g} s)')
+            kg = 'unknown mass' if event.mass_in_water is None else \
+                f'{event.mass_in_water:g} kg in water'
+            self.get_logger().info(f'mission event {event.kind} ({kg}, over '
+                                   f'{self.plan.payload_ramp:g} s)')
         if mass is not None and mass != self.payload.mass_in_water:
             # The mission's payload profile, ramps included, is the one everyone follows.
             self.payload = Payload(mass_in_water=mass)
@@ -287,7 +295,8 @@ class TrajectoryNode(Node):
         msg = TrajectorySetpoint(progress=float(sp.progress), segment=int(sp.segment),
                                  holding=bool(sp.holding),
                                  time_from_start=float(now - self.plan_start),
-                                 payload_kg=-1.0 if mass is None else float(mass))
+                                 payload_kg=-1.0 if mass is None or not self.plan.payload_known
+                                 else float(mass), payload_fraction=float(fraction))
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = self.model.frame_id
         se3_to_pose_msg(sp.oMb, msg.pose)

@@ -16,3 +16,8 @@ float64 time_from_start
 # included); negative (the default) when the plan has no payload events. Nodes apply it from
 # here when it is set, so that every one of them changes payload at the same instant.
 float64 payload_kg -1.0
+# The share [0, 1] of the plan's object the gripper holds at this instant (its ramps included),
+# whether or not the plan knows the object's mass; negative when the plan has no payload
+# events. Between 0 and 1 the object's weight is being transferred: the allocator may weigh
+# it (control.weigh_payload), and the mock hardware hangs that share of its true object.
+float64 payload_fraction -1.0

@@ -1,0 +1,104 @@
+"""The filtered state: pose, twist and unmodelled acceleration from the kinetostatic pose, the
+IMU's rate and the dynamics driven by the measured actuator forces.
+
+An error-state Kalman filter on SE(3) x R^6 x R^6, one 3-state block [position, velocity,
+acceleration bias] per world axis (x, y, z, rx, ry, rz), the axes uncoupled:
+
+- predict over dt with a = a_u + beta, where a_u = M_w^-1 (W(pose) [t; f] - b(x)) is what the
+  load cells t, the thrust commands f and the model (b: weight, buoyancy, payload, Coriolis)
+  give, and beta the unmodelled rest (a random walk); the pose moves by `pin.exp3` on SO(3);
+- update with the forward-kinetostatics pose (its covariance's diagonal as the noise) and,
+  with the IMU, the angular rate.
+
+Because the dynamics carry the motion between samples, the filter smooths the twist without
+the lag of a low-pass: the velocity comes from the forces, the pose only corrects it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+FloatArray = np.ndarray
+
+
+@dataclass(frozen=True)
+class FilterSettings:
+    """accel_noise: white acceleration the model misses [m/s^2/sqrt(Hz)] (rotations: [rad/s^2/
+    sqrt(Hz)]); bias_noise: how fast the unmodelled acceleration may change [m/s^3/sqrt(Hz)];
+    min_sigma: the smallest pose noise believed [m, rad]; rate_sigma: the IMU rate's [rad/s]."""
+
+    accel_noise: float = 0.01
+    bias_noise: float = 0.2
+    min_sigma: float = 2e-4
+    rate_sigma: float = 2e-3
+
+
+class StateFilter:
+    """The filter's state: `oMb`, `twist` (world axes) and `bias` (6,) [m/s^2, rad/s^2]."""
+
+    def __init__(self, settings: FilterSettings | None = None) -> None:
+        self.s = settings or FilterSettings()
+        self.oMb: pin.SE3 | None = None
+        self.twist = np.zeros(6)
+        self.bias = np.zeros(6)
+        self.t: float | None = None
+        self.P = np.zeros((6, 3, 3))
+
+    def reset(self, oMb: pin.SE3, twist: FloatArray, t: float, sigma: FloatArray) -> None:
+        """Start at oMb moving at twist, with pose noise sigma (6,) [m, rad]."""
+        self.oMb, self.twist, self.t = oMb.copy(), np.asarray(twist, dtype=float).copy(), t
+        self.bias = np.zeros(6)
+        self.P = np.zeros((6, 3, 3))
+        self.P[:, 0, 0] = np.maximum(sigma, self.s.min_sigma) ** 2
+        self.P[:, 1, 1] = 0.05 ** 2
+        self.P[:, 2, 2] = 1.0
+
+    def step(self, t: float, oMb_meas: pin.SE3, sigma: FloatArray, accel: FloatArray,
+             rate: FloatArray | None = None) -> tuple[pin.SE3, FloatArray]:
+        """Predict to t [s] under `accel` (a_u, world axes, (6,)), then correct with the
+        measured pose (noise sigma (6,) [m, rad]) and the world-axes angular rate (3,) if any.
+        Returns the filtered pose and twist."""
+        if self.oMb is None or self.t is None or not t > self.t or t - self.t > 0.5:
+            self.reset(oMb_meas, self.twist if self.oMb is not None else np.zeros(6), t, sigma)
+            return self.oMb, self.twist
+        dt = t - self.t
+        a = np.asarray(accel, dtype=float) + self.bias
+        v = self.twist
+        step = v * dt + 0.5 * a * dt * dt
+        R = pin.exp3(step[3:]) @ self.oMb.rotation
+        p = self.oMb.translation + step[:3]
+        self.twist = v + a * dt
+        F = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+        qa, qb = self.s.accel_noise ** 2, self.s.bias_noise ** 2
+        Q = np.array([[qa * dt ** 3 / 3, qa * dt ** 2 / 2, 0.0],
+                      [qa * dt ** 2 / 2, qa * dt, 0.0],
+                      [0.0, 0.0, qb * dt]])
+        self.P = F @ self.P @ F.T + Q
+        # The pose innovation, all six axes at once (rotation on the manifold).
+        y = np.concatenate([oMb_meas.translation - p, pin.log3(oMb_meas.rotation @ R.T)])
+        r = np.maximum(np.asarray(sigma, dtype=float), self.s.min_sigma) ** 2
+        dx = self._update(0, y, r)
+        if rate is not None and np.all(np.isfinite(rate)):
+            y_w = np.zeros(6)
+            y_w[3:] = np.asarray(rate) - (self.twist[3:] + dx[3:, 1])
+            dx_w = self._update(1, y_w, np.full(6, self.s.rate_sigma ** 2), axes=slice(3, 6))
+            dx += dx_w
+        self.oMb = pin.SE3(pin.exp3(dx[3:, 0]) @ R, p + dx[:3, 0])
+        self.twist = self.twist + dx[:, 1]
+        self.bias = self.bias + dx[:, 2]
+        self.t = t
+        return self.oMb, self.twist
+
+    def _update(self, row: int, y: FloatArray, r: FloatArray,
+                axes: slice = slice(0, 6)) -> FloatArray:
+        """One scalar measurement of state `row` per axis: the correction (6, 3)."""
+        P = self.P[axes]
+        S = P[:, row, row] + r[axes]
+        K = P[:, :, row] / S[:, None]
+        dx = np.zeros((6, 3))
+        dx[axes] = K * y[axes][:, None]
+        self.P[axes] = P - K[:, :, None] * P[:, row, :][:, None, :]
+        return dx

@@ -1,0 +1,11 @@
+# The mass in water held at the gripper, as the allocator finds it (README, "When the world is
+# not the model"). Published by allocator_node at its rate on `payload_estimate`.
+std_msgs/Header header
+# [kg], and its 1-sigma [kg] (0 when it is the plan's prior).
+float64 mass_in_water
+float64 sigma
+# "plan" (the prior: nothing weighed yet), "load_cells" (a weigh hold), "load_cells+observer"
+# (the last weigh plus the disturbance observer's drift since) or "observer" (rov mode).
+string source
+# True while the drums are locked to weigh.
+bool weighing
