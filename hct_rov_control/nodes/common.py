@@ -150,6 +150,13 @@ def run(node_class: Callable[[], Node], args: list[str] | None = None) -> None:
         name = getattr(node_class, 'NODE_NAME', node_class.__name__)
         rclpy.logging.get_logger(name).fatal(f'configuration error: {exc}')
         raise SystemExit(2) from None
+    except Exception:
+        if rclpy.ok():
+            raise
+        # SIGINT shut the context down while the executor was inside a callback, which then
+        # fails on it (measured under ros2 launch: "Unable to convert call argument" from
+        # take_message, exit code 1). That is a stop, not a crash.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
