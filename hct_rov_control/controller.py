@@ -7,15 +7,21 @@ in-process loop and `hct-rov replay` feed it the same inputs and take the same o
 1. staleness: without a reference and a state no older than `input_timeout`, the safe hold;
 2. the actuator monitor: the commands the hardware is executing against what the load cells
    and the ESCs report; a failed actuator leaves the allocation;
-3. the control law (feedforward + PD on SE(3)) toward the reference, or toward the pose held
-   once the mission is abandoned, with the plan's payload;
-4. the allocation QP;
-5. abandon/hold: degraded and short of the wrench for `health.abort_time`, hold this pose;
-6. the commands: thrusts, and per winch a mode (tension, or slack for a cable left out or in
-   rov mode), the reference's cable length and the tension.
+3. on a new estimate, the disturbance observer learns (`control.disturbance_bandwidth`; 0,
+   the shipped default, is off);
+4. the payload: the plan's, or with `control.weigh_payload` the one the load cells weigh
+   in a weigh hold (hct_rov_control.payload);
+5. the control law (feedforward + velocity-limited PD on SE(3) + the observer's estimate)
+   toward the reference, or toward the pose held once the mission is abandoned;
+6. the allocation QP;
+7. abandon/hold: short of the wrench for `health.abort_time` (degraded: hold this pose;
+   beyond capacity with every actuator healthy: the last pose whose wrench they could give);
+8. the commands: thrusts, and per winch a mode (tension; hold in a weigh; slack for a cable
+   left out or in rov mode), the reference's cable length and the tension.
 
-Its outputs are the commands, the allocation, and events (an actuator failed, the mission
-abandoned, a safe hold), each with its time and reason. The safe hold is thrusters at 0 N and
+Its outputs are the commands, the allocation, the payload estimate, the observer's estimate
+and events (an actuator failed, the mission abandoned, a safe hold), each with its time and
+reason. The safe hold is thrusters at 0 N and
 every winch in MODE_HOLD at the last allocated lengths. Times are seconds of the caller's clock;
 an input's `received` time is when it arrived, which staleness is judged on.
 """
