@@ -340,7 +340,8 @@ class Controller:
                     raise ValueError(f'{label} is not finite: {np.asarray(v).tolist()}')
             # The observer learns once per new estimate, and only from commands executed as
             # allocated.
-            new_state = self._state is not self._observed
+            # (Off, it costs nothing: no model evaluation on the control path.)
+            new_state = self.observer.bandwidth > 0.0 and self._state is not self._observed
             if new_state:
                 # The state's own instant: the velocity change between two estimates answers
                 # the commands sent between their instants, not between their arrivals.
@@ -379,7 +380,8 @@ class Controller:
         self._hold_lengths = result.cable_lengths
         if new_state:
             self.observer.start(self._state.stamp, self.law.body, oMb, twist)
-        self.observer.record(now, self.law.body, oMb, twist, result.wrench_achieved)
+        if self.observer.bandwidth > 0.0:
+            self.observer.record(now, self.law.body, oMb, twist, result.wrench_achieved)
         self._executed_as_allocated &= result.status is Status.OK and not weighing
         return ControlOutput(now, self._last, oMb, result, wrench, error, '',
                              self.stop_pose is not None, tuple(events), payload,
