@@ -23,7 +23,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from hct_rov_control.dynamics import RigidBody, required_wrench
+from hct_rov_control.dynamics import RigidBody, required_wrench, world_mass_matrix
 from hct_rov_control.model import HctRovModel
 
 FloatArray = np.ndarray
@@ -80,9 +80,8 @@ class DisturbanceObserver:
 
     def start(self, t: float, body: RigidBody, oMb: pin.SE3, twist: FloatArray) -> None:
         """The state sample of t [s] the next update differences against."""
-        Rb = np.zeros((6, 6))
-        Rb[:3, :3] = Rb[3:, 3:] = oMb.rotation
-        self._state = (t, np.asarray(twist, dtype=float).copy(), Rb @ body.mass_matrix() @ Rb.T)
+        self._state = (t, np.asarray(twist, dtype=float).copy(),
+                       world_mass_matrix(body, oMb.rotation))
         self._drives = [d for d in self._drives[-1:]]  # the command in force carries over
 
     def record(self, t: float, body: RigidBody, oMb: pin.SE3, twist: FloatArray,

@@ -36,7 +36,7 @@ import pinocchio as pin
 from hct_rov_control.estimation import (Estimate, EstimateStatus, Estimator, EstimatorSettings,
                                         Measurement)
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.dynamics import required_wrench
+from hct_rov_control.dynamics import required_wrench, world_mass_matrix
 from hct_rov_control.kinematics import (fill_wrench_matrix_at, pose_to_se3,
                                         quaternion_from_rotation, rotation,
                                         rotation_from_quaternion)
@@ -254,9 +254,7 @@ class StateEstimator:
         fill_wrench_matrix_at(self.model, oMb.translation, oMb.rotation, self._W)
         twist = self.twist
         drive = self._W @ forces - required_wrench(body, oMb, twist, np.zeros(6))
-        Rb = np.zeros((6, 6))
-        Rb[:3, :3] = Rb[3:, 3:] = oMb.rotation
-        return np.linalg.solve(Rb @ body.mass_matrix() @ Rb.T, drive)
+        return np.linalg.solve(world_mass_matrix(body, oMb.rotation), drive)
 
     def _no_estimate(self, t: float, message: str) -> StateUpdate:
         return StateUpdate(t, None, False, self.oMb, self.quaternion, self.twist, (), message,
