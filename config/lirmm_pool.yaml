@@ -125,6 +125,25 @@
       smoothing_weight: 0.0    # lambda: pull toward the previous solution
       wrench_tolerance: 1.0e-3 # [N, N m]
 
+    health:
+      # The actuator monitor (README, "Faults"); read at start-up only.
+      detection_time: 0.1            # disagreement this long declares a failure [s]
+      cable_min_command: 20.0        # a cable commanded less is not judged [N]
+      cable_loss_fraction: 0.2       # a cable reading under this share of its command: lost
+      thrust_tolerance: 1.5          # thrust disagreement tolerated [N], plus ...
+      thrust_tolerance_fraction: 0.2 # ... this share of the expected force
+      thrust_settle_time: 0.1        # a thruster waits this much longer [s]
+      thruster_time_constant: 0.05   # the T200's spin-up lag the telemetry follows [s]
+      abort_time: 0.5                # degraded and short of the wrench this long: abandon [s]
+      arming_time: 1.0               # after a safe hold or a driver outage, no judging [s]
+      telemetry_latency: 0.1         # a sample may answer a command this old [s]
+      max_gap: 0.05                  # samples or commands further apart: a gap [s] (> telemetry period)
+      sample_timeout: 0.3            # a sample older than this is no evidence [s]
+      take_up_time: 2.0              # a cable out of slack is judged once taut, or after this [s]
+      retest_time: 5.0               # a failed thruster is put on trial after this, doubling [s]
+      recovery_time: 1.0             # consistent this long on trial: back in the allocation [s]
+      thruster_probe_force: 4.0      # a thruster on trial is held near this force [N]
+
     esc:
       # Thrust -> ESC pulse width for a real T200 driver (hct_rov_control/esc.py).
       # assumed placeholder, NOT T200 data: replace with Blue Robotics' published curve at

@@ -68,6 +68,11 @@ class SolverError(HctRovError):
         super().__init__(f'allocation QP not solved: {status} after {iterations} iterations')
 
 
+#: The largest QP weight accepted: beyond it the QP's conditioning (with weights of 1 next to
+#: it) no longer gives a usable solution in double precision.
+MAX_WEIGHT = 1e12
+
+
 @dataclass(frozen=True)
 class AllocationSettings:
     """Weights and tolerances of the allocation QP.
@@ -102,15 +107,15 @@ class AllocationSettings:
                 arr = np.full(count, arr[0])
             if arr.size != count:
                 raise ModelError(name, value, f'expected a scalar or {count} weights, got {arr.size}')
-            if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-                raise ModelError(name, value, 'weights must be finite and > 0')
+            if not np.all(np.isfinite(arr)) or np.any(arr <= 0) or np.any(arr > MAX_WEIGHT):
+                raise ModelError(name, value, f'weights must be in (0, {MAX_WEIGHT:g}]')
             return arr
 
-        def scalar(name: str, default: float, lowest: float) -> float:
+        def scalar(name: str, default: float, lowest: float, top: float = MAX_WEIGHT) -> float:
             value = params.get(name, default)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                    not np.isfinite(value) or value < lowest:
-                raise ModelError(name, value, f'expected a finite number >= {lowest}')
+                    not np.isfinite(value) or value < lowest or value > top:
+                raise ModelError(name, value, f'expected a finite number in [{lowest:g}, {top:g}]')
             return float(value)
 
         return AllocationSettings(
@@ -119,7 +124,7 @@ class AllocationSettings:
             slack_weight=scalar('allocation.slack_weight', 1e8, 1.0),
             slack_weight_best_effort=scalar('allocation.slack_weight_best_effort', 1e5, 1.0),
             smoothing_weight=scalar('allocation.smoothing_weight', 0.0, 0.0),
-            wrench_tolerance=scalar('allocation.wrench_tolerance', 1e-3, 0.0),
+            wrench_tolerance=scalar('allocation.wrench_tolerance', 1e-3, 0.0, 100.0),
         )
 
 
@@ -196,6 +201,7 @@ class Allocator:
         self._names = model.cables.names + model.thrusters.names
         self._mode = Mode(mode)
         self._enabled = np.ones(self._n, dtype=bool)
+        self._limits: dict[str, tuple[float, float]] = {}
         self._x_min_model = np.r_[model.cables.tension_min, model.thrusters.force_min]
         self._x_max_model = np.r_[model.cables.tension_max, model.thrusters.force_max]
         self._core: _native.AllocationCore | None = None
@@ -223,13 +229,18 @@ class Allocator:
         self._enabled[self._names.index(name)] = enabled
         self._rebuild()
 
-    def set_disabled(self, names: Iterable[str]) -> None:
-        """Disable exactly these actuators and enable all others."""
-        names = list(names)
-        unknown = [n for n in names if n not in self._names]
+    def set_disabled(self, names: Iterable[str],
+                     limits: Mapping[str, tuple[float, float]] | None = None) -> None:
+        """Disable exactly these actuators and enable all others; `limits` narrows the bounds
+        of some enabled ones to (low, high) [N] inside their own (an actuator on trial)."""
+        names, limits = list(names), dict(limits or {})
+        unknown = [n for n in [*names, *limits] if n not in self._names]
         if unknown:
             raise ModelError('actuator', unknown, f'unknown actuator; known: {", ".join(self._names)}')
-        self._enabled = np.array([n not in names for n in self._names])
+        enabled = np.array([n not in names for n in self._names])
+        if np.array_equal(enabled, self._enabled) and limits == self._limits:
+            return  # nothing changed: keep the QP (and its warm start)
+        self._enabled, self._limits = enabled, limits
         self._rebuild()
 
     @property
@@ -255,6 +266,13 @@ class Allocator:
         k = len(self._cols)
         self._x_min = np.where(active, self._x_min_model, 0.0)
         self._x_max = np.where(active, self._x_max_model, 0.0)
+        narrowed = np.zeros(self._n, dtype=bool)
+        for name, (low, high) in self._limits.items():
+            i = self._names.index(name)
+            if active[i]:
+                self._x_min[i] = np.clip(low, self._x_min_model[i], self._x_max_model[i])
+                self._x_max[i] = np.clip(high, self._x_min[i], self._x_max_model[i])
+                narrowed[i] = True
         self._box_min = np.r_[self._x_min[self._cols], np.full(6, -_SLACK_BOX)]
         self._box_max = np.r_[self._x_max[self._cols], np.full(6, _SLACK_BOX)]
         weights = np.r_[s.cable_weight, s.thruster_weight][self._cols] + s.smoothing_weight
@@ -273,8 +291,9 @@ class Allocator:
         self._core = _native.AllocationCore(
             self.model.geometry, self._cols.tolist(), self._x_min, self._x_max,
             near=1e-6 * np.maximum(self._x_max_model - self._x_min_model, 1.0),
-            low_is_capacity=active & (np.arange(self._n) >= self._m),  # thrusters only
-            high_is_capacity=active, H_diag=np.diag(self._H),
+            # A band narrowed on purpose is not the actuator's capacity.
+            low_is_capacity=active & ~narrowed & (np.arange(self._n) >= self._m),  # thrusters
+            high_is_capacity=active & ~narrowed, H_diag=np.diag(self._H),
             H_best_effort_diag=np.r_[weights, np.full(6, s.slack_weight_best_effort)],
             lb=self._box_min, ub=self._box_max, caps=[MAX_ITER, MAX_ITER_IN],
             best_effort_caps=[BEST_EFFORT_MAX_ITER, BEST_EFFORT_MAX_ITER_IN], eps_abs=EPS_ABS)

@@ -304,8 +304,9 @@ def _scenario_inputs(args: argparse.Namespace):
 
 def fly(args: argparse.Namespace, mode: str, payload: float | str, out: Path,
         through_ros: bool, estimator: str, faults: Sequence[str] = (),
-        truth: Sequence[str] = ()) -> dict[str, Any]:
-    """One scenario, offline or through the ROS graph: write it under `out`, return its summary.
+        truth: Sequence[str] = (), real_time: bool = False) -> dict[str, Any]:
+    """One scenario, offline or through the ROS graph (in lockstep, or in wall-clock time with
+    `real_time`): write it under `out`, return its summary.
 
     `estimator`: ground_truth, kinetostatic or kinetostatic_no_imu (offline only).
     """
@@ -330,7 +331,7 @@ def fly(args: argparse.Namespace, mode: str, payload: float | str, out: Path,
                            'always fuses the IMU and depth it receives)')
         domain = int(os.environ.get('ROS_DOMAIN_ID', '0'))
         result = run_through_ros(model, config, params, mode, payload, mission, out, domain,
-                                 estimator, faults=injected)
+                                 estimator, faults=injected, real_time=real_time)
     else:
         from hct_rov_sim.closed_loop import run_scenario
 
@@ -354,8 +355,10 @@ def fly(args: argparse.Namespace, mode: str, payload: float | str, out: Path,
 
 def cmd_scenario(args: argparse.Namespace) -> int:
     out = Path(args.out)
+    if args.real_time and not args.through_ros:
+        raise CliError('--real-time: only with --through-ros (the offline loop has no clock)')
     s = fly(args, args.mode, args.payload, out, args.through_ros, args.estimator, args.fault,
-            args.truth)
+            args.truth, args.real_time)
     print(json.dumps(s, indent=2))
     print(f'\nwrote {out / "timeseries.csv"}, {out / "summary.json"} and {len(s["plots"])} plots '
           f'in {out / "plots"}' + (f', the bag in {s["bag"]}' if 'bag' in s else ''),
@@ -702,6 +705,9 @@ def _configure_scenario(p: argparse.ArgumentParser) -> None:
     where.add_argument('--through-ros', action='store_true',
                        help='every node as its own process on the mock hardware, in simulated '
                             'time; also records the bag into OUT/bag')
+    p.add_argument('--real-time', action='store_true',
+                   help='with --through-ros: wall-clock time, no lockstep, every node on its '
+                        'own timer, as at the pool (the same outputs)')
     p.add_argument('--out', required=True, help='output directory')
     p.add_argument('--estimator', choices=('ground_truth', 'kinetostatic', 'kinetostatic_no_imu'),
                    default='ground_truth',
@@ -819,6 +825,21 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
+def cmd_check_driver(args: argparse.Namespace) -> int:
+    from hct_rov_control.model import load_model
+    from hct_rov_control.nodes.driver_check import check_driver
+
+    return check_driver(load_model(args.config), args.namespace, args.duration)
+
+
+def _configure_check_driver(p: argparse.ArgumentParser) -> None:
+    _add_config(p)
+    p.add_argument('--namespace', default='/hct_rov', help='the driver\'s namespace (/hct_rov)')
+    p.add_argument('--duration', type=finite_float, default=2.0,
+                   help='how long to listen to the driver\'s start-up state before '
+                        'commanding it [s] (2); the whole check takes about 10 s more')
+
+
 def _configure_demo(p: argparse.ArgumentParser) -> None:
     _add_config(p)
     p.add_argument('--mission', type=Path,
@@ -848,6 +869,9 @@ COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
     'robustness': ('the mission in worlds unlike the model (payload, trim, thrusters, '
                    'sensors, survey): a table of verdicts', _configure_robustness,
                    cmd_robustness),
+    'check-driver': ('check a live winch/ESC driver (the mock, or yours) against the '
+                     'real-hardware contract: a pass/fail table', _configure_check_driver,
+                     cmd_check_driver),
     'bench': ('benchmarks against the alternatives, measured in the same run',
               _configure_bench, cmd_bench),
     'demo': ('the main job: the paper\'s HCT 250 kg mission through the ROS graph, with a bag, '

@@ -32,6 +32,10 @@ from hct_rov_control.model import HctRovModel, positive_parameter
 FloatArray = np.ndarray
 
 
+#: The gains' physical range [1/s^2], [1/s].
+MAX_KP, MAX_KD = 2500.0, 100.0
+
+
 @dataclass(frozen=True)
 class Gains:
     """PD gains per world axis [x, y, z, rx, ry, rz]: kp [1/s^2], kd [1/s] (> 0); the speeds
@@ -47,26 +51,32 @@ class Gains:
     def from_parameters(params: Mapping[str, Any]) -> 'Gains':
         """`control.kp` and `control.kd` (scalars or 6 values); default: critically damped at
         3 rad/s (kp 9, kd 6)."""
-        def six(name: str, default: float) -> FloatArray:
+        def six(name: str, default: float, top: float) -> FloatArray:
             value = params.get(name, default)
+            what = f'expected a scalar or 6 finite gains in [0, {top:g}]'
             try:
                 arr = np.atleast_1d(np.asarray(value, dtype=float))
             except (TypeError, ValueError):
-                raise ModelError(name, value, 'expected a scalar or 6 finite gains >= 0') from None
+                raise ModelError(name, value, what) from None
             if arr.size == 1:
                 arr = np.full(6, arr[0])
-            if arr.size != 6 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
-                raise ModelError(name, value, 'expected a scalar or 6 finite gains >= 0')
+            if arr.size != 6 or not np.all(np.isfinite(arr)) or np.any(arr < 0) or \
+                    np.any(arr > top):
+                raise ModelError(name, value, what)
             return arr
-        kd = six('control.kd', 6.0)
+        # The physical range: a 100 Hz loop with 10-30 ms of latency cannot close a pose loop
+        # much beyond 50 rad/s (kp = 2500) or damp it beyond kd = 100.
+        kd = six('control.kd', 6.0, MAX_KD)
         if np.any(kd <= 0):
             raise ModelError('control.kd', params.get('control.kd'), 'expected gains > 0: the '
                              'velocity loop is what the pose error drives')
-        return Gains(kp=six('control.kp', 9.0), kd=kd,
+        return Gains(kp=six('control.kp', 9.0, MAX_KP), kd=kd,
                      max_approach_speed=positive_parameter(
-                         params, 'control.max_approach_speed', Gains.max_approach_speed),
+                         params, 'control.max_approach_speed', Gains.max_approach_speed,
+                         maximum=2.0),
                      max_approach_rate=positive_parameter(
-                         params, 'control.max_approach_rate', Gains.max_approach_rate))
+                         params, 'control.max_approach_rate', Gains.max_approach_rate,
+                         maximum=3.0))
 
 
 @dataclass(frozen=True)

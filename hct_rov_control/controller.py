@@ -40,10 +40,10 @@ import pinocchio as pin
 from hct_rov_control.allocation import Allocation, AllocationSettings, Allocator, Mode, Status
 from hct_rov_control.control import ControlLaw, Gains, TrackingError
 from hct_rov_control.disturbance import DisturbanceObserver
-from hct_rov_control.dynamics import Payload
+from hct_rov_control.dynamics import MAX_PAYLOAD_KG, Payload
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.health import (ActuatorMonitor, HealthSettings, abandon_message,
-                                    abandon_reason, failure_message)
+from hct_rov_control.health import (ActuatorMonitor, HealthSettings, MonitorEvent,
+                                    abandon_message, abandon_reason, monitor_message)
 from hct_rov_control.kinematics import cable_geometry, se3_to_pose
 from hct_rov_control.model import HctRovModel, positive_parameter
 from hct_rov_control.payload import PayloadEstimate, PayloadIdentifier
@@ -177,8 +177,8 @@ def controller_parameters(model: HctRovModel) -> list[ParameterSpec]:
          'Weigh hold after a payload ramp ends [s] (drums locked, load cells weigh).'),
         ('control.weigh_payload', False, 'Lock the drums and weigh the payload at each '
          'attach/detach, and fly on the weighed mass (the plan\'s is the prior).'))]
-    specs += [ParameterSpec(f'health.{name}', default, f'Actuator monitor: {name} (README, '
-                            '"Faults").', read_only=True)
+    specs += [ParameterSpec(f'health.{name}', default, HealthSettings.description(name),
+                            read_only=True)
               for name, default in vars(HealthSettings()).items()]
     return specs
 
@@ -219,13 +219,15 @@ class Controller:
         self._reference: _Received | None = None
         self._cells: _Received | None = None
         self._esc: _Received | None = None
-        self._hold_lengths = np.zeros(model.m)
+        self._hold_lengths = np.full(model.m, np.nan)  #: the last allocated [m]; NaN: none yet
+        self._encoders: _Received | None = None
         self._short_since: float | None = None
         self._feasible_pose: pin.SE3 | None = None  #: the last pose with a feasible wrench
         self.stop_pose: pin.SE3 | None = None  #: the pose held once the mission is abandoned
         self._executed_as_allocated = False  #: the commands since the last estimate went out as allocated
         self._observed: _Received | None = None  #: the state the observer last learned from
         self._last = self._hold(0.0, '', ()).commands  #: what the hardware executes
+        self._last_t: float | None = None  #: when `_last` was sent [s]
         self.configure(params)()
 
     # -- configuration ------------------------------------------------------------------------
@@ -245,13 +247,13 @@ class Controller:
         if unknown:
             raise ModelError('disabled_actuators', unknown, 'unknown actuator; known: '
                              + ', '.join(known))
-        timeout = positive_parameter(values, 'input_timeout', self.INPUT_TIMEOUT)
+        timeout = positive_parameter(values, 'input_timeout', self.INPUT_TIMEOUT, maximum=10.0)
         settings = AllocationSettings.from_parameters(self.model, values)
         gains = Gains.from_parameters(values)
         bandwidth = positive_parameter(values, 'control.disturbance_bandwidth',
-                                       self.DISTURBANCE_BANDWIDTH, allow_zero=True)
+                                       self.DISTURBANCE_BANDWIDTH, allow_zero=True, maximum=50.0)
         settle = positive_parameter(values, 'control.weigh_settle', self.WEIGH_SETTLE,
-                                    allow_zero=True)
+                                    allow_zero=True, maximum=60.0)
         weigh = values.get('control.weigh_payload', False)
         if not isinstance(weigh, bool):
             raise ModelError('control.weigh_payload', weigh, 'expected true or false')
@@ -269,8 +271,21 @@ class Controller:
         return commit
 
     def _apply_disabled(self) -> None:
-        """The operator's masks plus what the monitor found failed."""
-        self.allocator.set_disabled(sorted(set(self.user_disabled) | set(self.monitor.failed)))
+        """The operator's masks plus what the monitor has out of service; the actuators on
+        trial held near their probe force."""
+        self.allocator.set_disabled(sorted(set(self.user_disabled) |
+                                           set(self.monitor.out_of_service)),
+                                    self.monitor.probe_limits())
+
+    def clear_failures(self) -> str:
+        """The operator's reset: every actuator the monitor declared failed is taken back, and
+        an abandoned mission resumes (the reference is followed again). Returns what it did."""
+        names = self.monitor.clear()
+        resumed = self.stop_pose is not None
+        self.stop_pose, self._short_since = None, None
+        self._apply_disabled()
+        said = f'cleared: {", ".join(names)}' if names else 'no actuator was failed'
+        return said + ('; the abandoned mission resumes' if resumed else '')
 
     # -- inputs -------------------------------------------------------------------------------
 
@@ -284,13 +299,23 @@ class Controller:
     def receive_reference(self, reference: Reference, received: float) -> None:
         self._reference = _Received(reference, received)
 
-    def receive_load_cells(self, tensions: FloatArray, received: float) -> None:
-        """What the load cells read [N] (m,): the monitor's evidence on the cables."""
+    def receive_load_cells(self, tensions: FloatArray, received: float,
+                           stamp: float | None = None) -> None:
+        """What the load cells read [N] (m,) at `stamp` [s] (default: `received`): the
+        monitor's evidence on the cables."""
         self._cells = _Received(np.asarray(tensions, dtype=float), received)
+        self.monitor.cells(received if stamp is None else stamp, self._cells.value)
 
-    def receive_esc(self, thrusts: FloatArray, received: float) -> None:
-        """The force each ESC reports [N] (p,): the monitor's evidence on the thrusters."""
+    def receive_esc(self, thrusts: FloatArray, received: float,
+                    stamp: float | None = None) -> None:
+        """The force each ESC reports [N] (p,) at `stamp` [s] (default: `received`): the
+        monitor's evidence on the thrusters."""
         self._esc = _Received(np.asarray(thrusts, dtype=float), received)
+        self.monitor.esc(received if stamp is None else stamp, self._esc.value)
+
+    def receive_encoders(self, lengths: FloatArray, received: float) -> None:
+        """What the winch encoders read [m] (m,): the lengths a hold command carries."""
+        self._encoders = _Received(np.asarray(lengths, dtype=float), received)
 
     def receive_payload(self, kg: float) -> None:
         """The mass in water at the gripper [kg], for references that carry no plan's payload.
@@ -298,8 +323,9 @@ class Controller:
         Raises:
             ModelError: not a finite mass >= 0.
         """
-        if not (math.isfinite(kg) and kg >= 0.0):
-            raise ModelError('payload', kg, 'mass in water must be finite and >= 0 [kg]')
+        if not (math.isfinite(kg) and 0.0 <= kg <= MAX_PAYLOAD_KG):
+            raise ModelError('payload', kg, f'mass in water must be in [0, {MAX_PAYLOAD_KG:g}] '
+                             '[kg]')
         self._payload_kg = float(kg)
 
     def _fresh(self, item: _Received | None, now: float) -> Any:
@@ -323,12 +349,17 @@ class Controller:
         `applied`: the commands the hardware is executing, which the monitor judges the
         evidence against (default: this controller's last ones; a replay that changes the
         gains passes the recorded ones, which the recorded sensors answer)."""
+        executed = self._last if applied is None else applied
+        if self._last_t is not None:  # in force since the last step, stamped with it
+            self.monitor.command(self._last_t, executed.tensions, executed.thrusts,
+                                 executed.modes)
+        self._last_t = now
         reason = self.stale_input(now)
         if reason:
             return self._safe_hold(now, reason)
+        events: list[Event] = []
         try:
-            executed = self._last if applied is None else applied
-            events = self._check_actuators(now, executed)
+            events += self._check_actuators(now)
             oMb, twist = self._state.value
             ref: Reference = self._reference.value
             oMref, ref_twist, ref_accel = (ref.oMref, ref.twist, ref.accel) \
@@ -364,7 +395,8 @@ class Controller:
             result = self.allocator.solve(se3_to_pose(oMb), wrench)
             events += self._check_abandon(now, result, oMb)
         except (HctRovError, ValueError) as exc:
-            return self._safe_hold(now, f'allocation failed: {exc}', error=True)
+            # What the monitor found before the failure is still said.
+            return self._safe_hold(now, f'allocation failed: {exc}', error=True, events=events)
         cables = self.model.cables.names
         # Locked drums weigh only with load cells to read them, and only under a reference
         # that stands still: a drum locked under a moving vehicle would overload its cable.
@@ -400,16 +432,14 @@ class Controller:
                                    executed.thrusts if esc is None else esc,
                                    float(self.observer.estimate[2]), locked)
 
-    def _check_actuators(self, now: float, applied: Commands) -> list[Event]:
-        """Feed the monitor what the hardware executes and reports; leave out what it declares
-        failed. Without fresh load cells there is no evidence either way."""
-        cells, esc = self._fresh(self._cells, now), self._fresh(self._esc, now)
-        if cells is None:
-            return []
-        failures = self.monitor.update(now, applied.tensions, cells, applied.thrusts, esc)
-        if failures:
+    def _check_actuators(self, now: float) -> list[Event]:
+        """The monitor judges the samples received since the last step; the allocation
+        follows what it has out of service and on trial."""
+        found: list[MonitorEvent] = self.monitor.update(now)
+        if found:
             self._apply_disabled()
-        return [Event('failure', f.t, f.reason, failure_message(f), f.name) for f in failures]
+        return [Event(e.kind, e.t, e.reason, monitor_message(e), e.name,
+                      'error' if e.kind == 'failure' else 'warn') for e in found]
 
     def _check_abandon(self, now: float, result: Allocation, oMb: pin.SE3) -> list[Event]:
         """Short of the wanted wrench for health.abort_time: hold a pose. Degraded (an actuator
@@ -430,18 +460,26 @@ class Controller:
         return []
 
     def _hold(self, now: float, reason: str, events: Sequence[Event]) -> ControlOutput:
+        """Thrusters at 0 N, every drum locked where it is. The lengths are what the encoders
+        read (the last allocated ones when no reading is fresh, NaN before either): a driver
+        that servoes a held drum to `length` then keeps it where it is."""
         m = self.model.m
+        measured = self._fresh(self._encoders, now)
+        lengths = self._hold_lengths if measured is None else np.where(
+            np.isfinite(measured), measured, self._hold_lengths)
         commands = Commands(np.zeros(self.model.p), np.full(m, WinchMode.HOLD, dtype=int),
-                            self._hold_lengths.copy(), np.zeros(m))
+                            np.array(lengths, dtype=float), np.zeros(m))
         return ControlOutput(now, commands, None, None, None, None, reason,
                              self.stop_pose is not None, tuple(events))
 
-    def _safe_hold(self, now: float, reason: str, error: bool = False) -> ControlOutput:
+    def _safe_hold(self, now: float, reason: str, error: bool = False,
+                   events: Sequence[Event] = ()) -> ControlOutput:
         """Thrusters at 0 N, winches holding; nothing is judged until the actuators re-arm."""
         self.monitor.hold(now)
         self.observer.reset()
         self._executed_as_allocated = False
-        out = self._hold(now, reason, (Event('safe_hold', now, reason, f'safe hold: {reason}',
-                                             level='error' if error else 'warn'),))
+        out = self._hold(now, reason, (*events, Event('safe_hold', now, reason,
+                                                      f'safe hold: {reason}',
+                                                      level='error' if error else 'warn')))
         self._last = out.commands
         return out

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 import yaml
 
 from hct_rov_control import _native
@@ -263,17 +264,18 @@ def load_model(path: str | Path | None = None) -> HctRovModel:
 
 
 def positive_parameter(params: Mapping[str, Any], name: str, default: float,
-                       allow_zero: bool = False) -> float:
+                       allow_zero: bool = False, maximum: float = math.inf) -> float:
     """An optional setting `name` (`default` when absent) that must be a finite number > 0
-    (>= 0 with `allow_zero`).
+    (>= 0 with `allow_zero`) and at most `maximum` (its physical range).
 
     Raises:
         ModelError: naming the parameter and the value.
     """
     value = params.get(name, default)
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-            or value < 0 or (value == 0 and not allow_zero):
-        raise ModelError(name, value, 'expected a finite number ' + ('>= 0' if allow_zero else '> 0'))
+            or value < 0 or (value == 0 and not allow_zero) or value > maximum:
+        raise ModelError(name, value, 'expected a finite number ' + ('>= 0' if allow_zero else '> 0')
+                         + (f' and <= {maximum:g}' if math.isfinite(maximum) else ''))
     return float(value)
 
 
@@ -414,13 +416,29 @@ def model_from_parameters(params: Mapping[str, Any]) -> HctRovModel:
                 raise ModelError('cables.anchors', anchors.tolist(),
                                  f'cables {k + 1} and {i + 1} share an anchor')
 
+    if m >= 3:
+        spread = anchors - anchors.mean(axis=0)
+        if np.linalg.matrix_rank(spread, tol=1e-6) < 2:
+            raise ModelError('cables.anchors', anchors.tolist(), 'the anchors are collinear: '
+                             'the cables cannot hold the vehicle across that line')
+
     thruster_names = _names(params, 'thrusters.names')
+    shared = sorted(set(cable_names) & set(thruster_names))
+    if shared:
+        raise ModelError('thrusters.names', list(thruster_names),
+                         f'{", ".join(shared)} also names a cable: every actuator needs its own '
+                         'name (masks, /diagnostics and the messages go by name)')
     p = len(thruster_names)
     if p == 0 and m == 0:
         raise ModelError('thrusters.names', [], 'the vehicle has neither cables nor thrusters')
     positions = _points(params, 'thrusters.positions', p, 'thrusters')
     directions = _directions(params, p)
     f_min, f_max = _limits(params, 'thrusters.force_min', 'thrusters.force_max', p, 'thruster')
+    if np.any(f_min > 0) or np.any(f_max < 0):
+        bad = 'thrusters.force_min' if np.any(f_min > 0) else 'thrusters.force_max'
+        raise ModelError(bad, (f_min if bad.endswith('min') else f_max).tolist(),
+                         'each thruster must be able to give 0 N (force_min <= 0 <= force_max): '
+                         'the safe hold stops them')
     # The wrench map's rank does not depend on the pose, so check it in the body frame.
     wt = np.vstack([directions.T, np.cross(positions, directions).T]) if p else np.zeros((6, 0))
     rank = int(np.linalg.matrix_rank(wt, tol=1e-6))
@@ -460,6 +478,14 @@ def model_from_parameters(params: Mapping[str, Any]) -> HctRovModel:
         home=_vector(params, 'mission.home', 6, ' [X, Y, Z, roll, pitch, yaw]'),
         parameters=dict(params),
     )
+    home = model.home
+    R = pin.rpy.rpyToMatrix(*home[3:])
+    below = [cable_names[i] for i in range(m)
+             if anchors[i, 2] <= (home[:3] + R @ attachments[i])[2]]
+    if below:
+        raise ModelError('cables.anchors', anchors.tolist(), f'the anchor of {", ".join(below)} '
+                         'is not above its attachment at mission.home: a cable can only pull '
+                         'the vehicle up toward its anchor')
     for arr in (anchors, attachments, positions, directions, t_min, t_max, f_min, f_max, wt):
         arr.setflags(write=False)
     return model

@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -42,6 +42,7 @@ from hct_rov_control.kinematics import (fill_wrench_matrix_at, pose_to_se3,
                                         rotation_from_quaternion)
 from hct_rov_control.state_filter import FilterSettings, StateFilter
 from hct_rov_control.model import HctRovModel, positive_parameter
+from hct_rov_control.sensor_watch import SensorEvent, SensorWatch, load_cell_reason
 
 FloatArray = np.ndarray
 
@@ -74,7 +75,8 @@ class StateSettings:
             raise ModelError('state_filter.enabled', use, 'expected true or false')
         return StateSettings(
             estimator=EstimatorSettings.from_parameters(params),
-            input_timeout=positive_parameter(params, 'input_timeout', d.input_timeout),
+            input_timeout=positive_parameter(params, 'input_timeout', d.input_timeout,
+                                             maximum=10.0),
             twist_cutoff=positive_parameter(params, 'twist_cutoff', d.twist_cutoff),
             use_filter=use,
             filter=FilterSettings(*(positive_parameter(params, f'state_filter.{name}',
@@ -97,6 +99,8 @@ class StateUpdate:
         twist: world-axes velocity [m/s, rad/s] (6,).
         degraded: the optional inputs left out ("no IMU", ...).
         message: what /diagnostics says; level: "ok", "warn" or "error".
+        events: the sensor channels that went out of the estimate or came back at this step
+            (hct_rov_control.sensor_watch).
     """
 
     t: float
@@ -108,6 +112,7 @@ class StateUpdate:
     degraded: tuple[str, ...]
     message: str
     level: str
+    events: tuple[SensorEvent, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -132,6 +137,7 @@ class StateEstimator:
         self._t: float | None = None      #: its instant [s]
         self.filter = StateFilter(self.settings.filter) if self.settings.use_filter else None
         self._W = np.empty((6, model.m + model.p))
+        self.watch = SensorWatch()
 
     def seed(self, position: FloatArray, quaternion: Sequence[float], twist: FloatArray,
              t: float) -> None:
@@ -182,8 +188,39 @@ class StateEstimator:
         return None
 
     def step(self, now: float, t: float | None = None) -> StateUpdate:
-        """Estimate the instant t [s] (default now) from the inputs in at time now [s]."""
+        """Estimate the instant t [s] (default now) from the inputs in at time now [s]; the
+        update says which sensor channels went out of the estimate or came back."""
         t = now if t is None else t
+        update = self._step(now, t)
+        judged, evaluated = self._channels_out(now, t, update)
+        events = self.watch.update(t, judged, evaluated)
+        return replace(update, events=tuple(events)) if events else update
+
+    def _channels_out(self, now: float, t: float, update: StateUpdate
+                      ) -> tuple[dict[str, str], set[str] | None]:
+        """The channels this estimate left out, with why; and which it could judge."""
+        topics = {'winches/encoders': self._pick('encoders', now, t),
+                  'winches/load_cells': self._pick('load_cells', now, t)}
+        stale = f'missing or older than {self.settings.input_timeout:g} s'
+        judged = {topic: stale for topic, item in topics.items() if item is None}
+        if judged:
+            return judged, set(topics)
+        for channel in () if update.estimate is None else update.estimate.missing_channels:
+            kind, _, cable = channel.partition(':')
+            k = self.model.cables.names.index(cable)
+            if kind == 'load_cell':
+                judged[channel] = load_cell_reason(cable, topics['winches/load_cells'].value[k])
+            else:
+                judged[channel] = (f'reads {topics["winches/encoders"].value[k]:.4g} m (NaN or '
+                                   'out of range)')
+        for text, channel in (('no IMU', 'imu'), ('IMU orientation invalid', 'imu'),
+                              ('no depth', 'pressure')):
+            if text in update.degraded:
+                judged[channel] = ('orientation invalid' if 'invalid' in text
+                                   else f'no valid sample within {self.settings.input_timeout:g} s')
+        return judged, None
+
+    def _step(self, now: float, t: float) -> StateUpdate:
         enc, cells = self._pick('encoders', now, t), self._pick('load_cells', now, t)
         if enc is None or cells is None:
             missing = [n for n, v in (('winches/encoders', enc), ('winches/load_cells', cells))

@@ -268,8 +268,11 @@ def goal_from_quaternion_pose(position: Sequence[float], quaternion_xyzw: Sequen
         raise GoalRejected('pose', values, 'must be finite')
     x, y, z, w = quaternion_xyzw
     quat = pin.Quaternion(w, x, y, z)
-    if quat.norm() < 1e-9:
-        raise GoalRejected('orientation', list(quaternion_xyzw), 'zero quaternion')
+    norm = quat.norm()
+    if not math.isfinite(norm) or norm < 1e-9:
+        # A norm that overflows would normalise to NaN, or to the identity: refuse it.
+        raise GoalRejected('orientation', list(quaternion_xyzw),
+                           f'quaternion norm must be finite and > 0 (is {norm:g})')
     quat.normalize()
     return se3_to_pose(pin.SE3(quat.matrix(), np.asarray(position, dtype=float)))
 

@@ -96,8 +96,9 @@ class Winches:
     (l_i > L_i, l_i the anchor-attachment distance) and exactly zero otherwise: a cable paid
     out past the geometric distance goes slack. Modes, as in hct_rov_msgs/WinchCommand:
     tension (track the commanded tension within the bandwidth), length (servo L to the
-    commanded length), hold (lock the drum), slack (free-spool: `slack_margin` of cable beyond
-    the distance, so the cable carries nothing).
+    commanded length), hold (lock the drum; the brake slips at the cable's `tension_max`),
+    slack (free-spool: `slack_margin` of cable beyond the distance, so the cable carries
+    nothing).
     """
 
     def __init__(self, model: HctRovModel, lengths: FloatArray,
@@ -160,6 +161,15 @@ class Winches:
         # Damping as a fraction of the critical value for the vehicle's mass on this spring.
         c = 2.0 * s.damping_ratio * np.sqrt(k * self.model.vehicle.mass)
         tension = np.where(stretch > 0.0, np.maximum(k * stretch + c * rate, 0.0), 0.0)
+        # Hold: the brake locks the drum but slips at the cable's rated tension, so a vehicle
+        # moving when the drums lock is stopped without overloading a cable (a rigid lock
+        # took a cable to 1.5 kN on its 1 kN rating: 250 kg moving at 0.3 m/s).
+        rating = self.model.cables.tension_max
+        slipping = self._mode_masks()[3] & (tension > rating)
+        if slipping.any():
+            tension = np.where(slipping, rating, tension)
+            self.paid_out = np.where(slipping, np.maximum(
+                self.paid_out, self.initial_lengths(geometric, rating, s)), self.paid_out)
         tension[self.broken] = 0.0
         self.tension = tension
         return tension
@@ -176,6 +186,17 @@ class Winches:
         wanted = np.where(tension_mode,
                           self._geometric_rate + (self.tension - self.tension_cmd) * wc / k,
                           np.where(length_mode, wc * (self.length_cmd - self.paid_out), 0.0))
+        if self._last_geometric is not None:
+            # A slack cable in tension mode: the drum has no load to push against, so its
+            # torque spins it up toward full speed until the cable is taut again (without this
+            # the tension loop's gain, tuned for a stretched cable, took 25 s to take up 0.2 m).
+            # It slows down as the slack closes, so as to meet the taut cable nearly at rest
+            # (at 1 cm/s, which also takes up a cable that is just not taut).
+            slack = self.paid_out - self._last_geometric
+            loose = tension_mode & (slack >= 0.0) & ~self.broken
+            closing = np.maximum(np.sqrt(2.0 * s.max_acceleration * np.maximum(slack, 0.0)),
+                                 0.01)
+            wanted = np.where(loose, self._geometric_rate - closing, wanted)
         wanted = np.minimum(np.maximum(wanted, -s.max_speed), s.max_speed)
         step = s.max_acceleration * dt
         speed = self.speed + np.minimum(np.maximum(wanted - self.speed, -step), step)

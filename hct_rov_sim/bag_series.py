@@ -16,7 +16,8 @@ import numpy as np
 import pinocchio as pin
 from rosbags.highlevel import AnyReader
 
-from hct_rov_control.health import reason_in_message
+from hct_rov_control.health import event_in_message
+from hct_rov_control.sensor_watch import sensor_event_in_message
 from hct_rov_control.kinematics import se3_to_pose
 from hct_rov_control.model import HctRovModel
 from hct_rov_control.recording import typestore
@@ -86,17 +87,22 @@ def _ordered(names, values, wanted) -> list[float]:
     return [float(values[names.index(n)]) for n in wanted]
 
 
-def _failure_reasons(diagnostics: Stream) -> dict[str, str]:
-    """Failed actuator (or "abandoned") -> the reason allocator_node gave first on
-    /diagnostics."""
-    reasons: dict[str, str] = {}
-    for array in diagnostics.msgs:
+def _monitor_events(diagnostics: Stream) -> list[tuple[float, str, str, str]]:
+    """(stamp [s], kind, actuator or channel, reason) of each monitor event and abandon
+    allocator_node said on /diagnostics, and each sensor channel estimator_node left out or
+    took back, in order: the same events the in-process loop gives."""
+    events = []
+    for t, array in zip(diagnostics.t, diagnostics.msgs):
         for status in array.status:
-            found = reason_in_message(status.message) \
-                if status.name.endswith('allocator_node') else None
+            found = None
+            if status.name.endswith('allocator_node'):
+                found = event_in_message(status.message)
+            elif status.name.endswith('estimator_node'):
+                sensor = sensor_event_in_message(status.message)
+                found = sensor and (f'sensor_{sensor[0]}', *sensor[1:])
             if found:
-                reasons.setdefault(*found)
-    return reasons
+                events.append((float(t), *found))
+    return events
 
 
 REQUIRED = ('allocation', 'reference', 'ground_truth', 'ground_truth/actuators',
@@ -117,7 +123,7 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str,
     """
     streams = read_streams(bag, namespace, [*REQUIRED, 'payload', 'estimated_pose',
                                             '/diagnostics', 'payload_estimate'])
-    reasons = _failure_reasons(streams['/diagnostics'])
+    said = _monitor_events(streams['/diagnostics'])
     for topic in REQUIRED:
         if not streams[topic].msgs:
             raise BagError(f'{namespace}/{topic}: no messages in {bag}')
@@ -140,20 +146,23 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str,
     columns = columns_of(model)
     rows = np.zeros((len(keep), len(columns)))
     worst_missing, first_infeasible = 0.0, None
-    response: list[dict[str, Any]] = []
-    left_out: list[str] = []
+    # What the allocator's monitor did, when, and why, from its /diagnostics.
+    inside = [e for e in said if e[1] != 'abandon' and 0.0 <= e[0] - t0 <= end + 1e-6]
+    response = [response_entry(kind, t - t0, reason, name) for t, kind, name, reason in inside]
+    failed: list[str] = []  # declared and not recovered, as the loop's monitor.failed
+    for _, kind, name, _ in inside:
+        if kind == 'failure' and name not in failed:
+            failed.append(name)
+        elif kind == 'recovered' and name in failed:
+            failed.remove(name)
+    abandon_reasons = [reason for _, kind, _, reason in said if kind == 'abandon']
     abandoned_at = None
     for row, (k, t) in enumerate(zip(keep, times)):
         a = alloc.msgs[k]
-        for name in a.disabled:  # what the allocator's monitor found failed, when
-            if name not in left_out:
-                left_out.append(name)
-                response.append(response_entry('failure', t - t0,
-                                               reasons.get(name, a.status_text), name))
         if abandoned_at is None and a.status_text.startswith('abandoned'):
             abandoned_at = float(t - t0)
-            response.append(response_entry('abandon', abandoned_at,
-                                           reasons.get('abandoned', a.status_text)))
+            response.append(response_entry('abandon', abandoned_at, abandon_reasons[0]
+                                           if abandon_reasons else a.status_text))
         r = ref.msgs[max(index['reference'][row], 0)]
         g = streams['ground_truth'].msgs[max(index['ground_truth'][row], 0)]
         act = streams['ground_truth/actuators'].msgs[max(index['ground_truth/actuators'][row], 0)]
@@ -196,7 +205,8 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str,
                                    * (times[-1] - times[0]))
     summary['control_rate_hz'] = float((len(times) - 1) / max(times[-1] - times[0], 1e-9))
     summary.update(_estimation_errors(streams, t0, end))
-    record_faults(summary, faults or [], response, left_out, abandoned_at)
+    response.sort(key=lambda entry: entry['t'])
+    record_faults(summary, faults or [], response, failed, abandoned_at)
     return ScenarioResult(columns, rows, summary)
 
 

@@ -159,10 +159,13 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
         z = hardware.measure()
         controller.receive_load_cells(z.load_cells, t)
         controller.receive_esc(z.true_thrusts, t)  # the ESC telemetry of the mock
+        controller.receive_encoders(z.encoders, t)
         if state is None:
             controller.receive_state(plant.oMb, plant.twist_world, t)
         else:
             update = feed_sensors(state, z, t, use_imu)
+            response += [response_entry(f'sensor_{e.kind}', e.t, e.reason, e.channel)
+                         for e in update.events]
             if update.usable:
                 controller.receive_state(update.oMb, update.twist, t)
             if update.oMb is not None:
@@ -173,7 +176,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
                                                fraction if plan.events else -1.0), t)
         out = controller.step(t)
         for event in out.events:
-            if event.kind in ('failure', 'abandon'):
+            if event.kind != 'safe_hold':
                 response.append(response_entry(event.kind, event.t, event.reason, event.name))
             if event.kind == 'abandon':
                 abandoned_at = t
@@ -265,14 +268,26 @@ def feed_sensors(state: StateEstimator, z: Measurements, t: float, use_imu: bool
 
 
 def response_entry(kind: str, t: float, reason: str, name: str = '') -> dict[str, Any]:
-    """One line of a summary's `response`: what the controller did at t [s], and why (offline
-    from its events, through ROS from allocator_node's /diagnostics)."""
+    """One line of a summary's `response`: what the suite did at t [s], and why (offline from
+    the controller's and the estimator's events, through ROS from allocator_node's and
+    estimator_node's /diagnostics)."""
     if kind == 'failure':
         action = f'{name} left out of the allocation; the rest carry on'
+    elif kind == 'probe':
+        action = f'{name} back in the allocation on trial, near its probe force'
+    elif kind == 'recovered':
+        action = f'{name} back in the allocation'
+    elif kind == 'sensor_excluded':
+        action = f'sensor {name} left out of the estimate; the others carry on'
+    elif kind == 'sensor_restored':
+        action = f'sensor {name} back in the estimate'
     else:
         action = ('mission abandoned: hold the pose of that instant with what is left, every '
                   'actuator inside its limits')
-    return {'t': round(float(t), 6), 'action': action, 'reason': reason}
+    entry = {'t': round(float(t), 6), 'kind': kind, 'action': action, 'reason': reason}
+    if not name:
+        return entry
+    return {**entry, 'channel' if kind.startswith('sensor_') else 'actuator': name}
 
 
 def record_faults(summary: dict[str, Any], faults: list[dict[str, Any]],

@@ -1,10 +1,13 @@
-"""A scenario through the ROS graph: every node as its own process on the mock hardware, in
-simulated time, recorded into a rosbag2, then summarised from what the nodes published
-(no rclpy here: the launcher starts processes, the bag is read with rosbags).
+"""A scenario through the ROS graph: every node as its own process on the mock hardware,
+recorded into a rosbag2, then summarised from what the nodes published (no rclpy here: the
+launcher starts processes, the bag is read with rosbags).
 
-The mock hardware is the /clock source in lockstep with the allocator's commands, so the
-control loop runs at its nominal 100 Hz of simulated time however loaded the machine is, and
-the run takes as long as the graph needs, usually less than real time.
+By default the mock hardware is the /clock source in lockstep with the allocator's commands,
+so the control loop runs at its nominal 100 Hz of simulated time however loaded the machine
+is, and the run takes as long as the graph needs, usually less than real time. With
+`real_time` the graph runs as at the pool: wall-clock time, every node on its own timer, the
+mock stepping its plant on the wall clock; messages arrive late, in bursts and out of step,
+and the outputs are the same files.
 """
 
 from __future__ import annotations
@@ -40,8 +43,8 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
                     payload_kg: float | str, mission: Path, out: Path, domain_id: int,
                     estimator: str = 'kinetostatic', timeout: float = 1800.0,
                     faults: Sequence[Fault] = (),
-                    node_params: Mapping[str, Mapping[str, Any]] | None = None
-                    ) -> ScenarioResult:
+                    node_params: Mapping[str, Mapping[str, Any]] | None = None,
+                    real_time: bool = False) -> ScenarioResult:
     """Fly `mission` in `mode` with `payload_kg` through the node graph; write the bag into
     `out/bag` and the launch output into `out/launch.log`.
 
@@ -50,6 +53,7 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
     `payload_kg` is the plan's (a mass, or "unknown"); `sim.truth.*` in `params` go to the
     mock hardware, whose world then differs from the model (hct_rov_sim.truth).
     `node_params`: per-node parameters on top of the run's ({"allocator_node": {...}}).
+    `real_time`: wall-clock time, no lockstep (the estimator and the allocator on their timers).
     `estimator`: "kinetostatic" runs estimator_node on the noisy winch, load-cell, IMU and depth
     topics; "ground_truth" leaves it out and has the mock hardware publish the true pose as
     estimated_pose and odom (a perfect positioning system, as the offline default).
@@ -75,14 +79,17 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
     # that no node of the control loop falls behind.
     lockstep = ['thrusters/command', 'winches/command', 'reference']
     overrides: dict[str, dict[str, object]] = {
-        'allocator_node': {'mode': mode, 'step_on': 'estimate'},
+        'allocator_node': {'mode': mode, 'step_on': 'timer' if real_time else 'estimate'},
         'trajectory_node': {'mission_payload_kg': -1.0 if is_unknown(payload_kg)
                             else float(payload_kg),
                             'mission_payload_unknown': is_unknown(payload_kg),
                             'mission_start_delay': MISSION_START_DELAY,
                             'exit_after_mission': float(settings.settle_time) + 0.2,
-                            'feasibility_mode': mode, 'rate': 100.0},
-        'estimator_node': {'step_on': 'sensors'},
+                            'feasibility_mode': mode, 'rate': 100.0,
+                            # In lockstep the estimator waits for the reference, and the mock's
+                            # vehicle starts at home; in wall-clock time, where the estimate says.
+                            'start_at': 'estimate' if real_time else 'home'},
+        'estimator_node': {'step_on': 'timer' if real_time else 'sensors'},
         'mock_hardware_node': {'publish_positioning': estimator == 'ground_truth',
                                'lockstep_topics': list(lockstep),
                                'faults': [f'{f.kind}:{f.index}@{f.t!r}' for f in faults] or [''],
@@ -99,7 +106,8 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
         overrides.setdefault(node, {}).update(values)
     wall0 = time.perf_counter()
     with (out / 'launch.log').open('w') as log:
-        launcher = Launcher(config, NAMESPACE, mission, use_sim_time=True, domain_id=domain_id,
+        launcher = Launcher(config, NAMESPACE, mission, use_sim_time=not real_time,
+                            domain_id=domain_id,
                             out=log, record=bag, overrides=overrides, respawn_limit=0,
                             stop_on_failure=True,
                             without=('estimator_node',) if estimator == 'ground_truth' else ())
@@ -119,5 +127,6 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
                                    'depth)' if estimator == 'kinetostatic' else
                                    'ground_truth (mock positioning)')
     result.summary['through'] = 'ros'
+    result.summary['clock'] = 'wall (real time)' if real_time else 'simulated (lockstep)'
     result.summary['bag'] = str(bag)
     return result

@@ -48,9 +48,11 @@ from visualization_msgs.msg import MarkerArray
 
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.messages import payload_fraction
-from hct_rov_control.model import default_config_path, read_parameters_file
-from hct_rov_control.nodes.common import (OK, WARN, array_to_twist, declare, declare_model,
-                                          diagnostic, run, se3_to_pose_msg)
+from hct_rov_control.dynamics import MAX_PAYLOAD_KG
+from hct_rov_control.model import (default_config_path, positive_parameter,
+                                   read_parameters_file)
+from hct_rov_control.nodes.common import (ERROR, OK, WARN, array_to_twist, declare,
+                                          declare_model, diagnostic, run, se3_to_pose_msg)
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint, WinchCommand
 from hct_rov_sim.faults import Fault
@@ -132,7 +134,8 @@ class MockHardwareNode(Node):
                 raise ModelError(name, value, 'expected a finite number >= 0')
         if len(pose) != 6 or not all(math.isfinite(v) for v in pose):
             raise ModelError('initial_pose', pose, 'expected 6 finite numbers')
-        self.dt = float(sim.get('sim.dt', 1e-3))
+        # The plant's step: stiff cables (EA 1.2 MN over a few metres) need 1 ms or less.
+        self.dt = positive_parameter(sim, 'sim.dt', 1e-3, maximum=0.01)
         self.steps_per_period = int(round(1.0 / (self.publish_rate * self.dt)))
         if self.publish_clock and (self.steps_per_period < 1 or abs(
                 self.steps_per_period * self.dt * self.publish_rate - 1.0) > 1e-9):
@@ -142,6 +145,7 @@ class MockHardwareNode(Node):
         self.hw = SimulatedHardware(self.model, sim, np.asarray(pose, dtype=float),
                                     np.zeros(self.model.m))
         self.hw.safe_state()
+        self._diverged = False
 
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.create_subscription(WinchCommand, 'winches/command', self._on_winches, qos)
@@ -237,7 +241,7 @@ class MockHardwareNode(Node):
         if fraction >= 0.0 and self.hw.truth.payload_kg is not None:
             # The world's object, on the plan's schedule, whatever mass the plan believes.
             self.hw.set_payload(fraction * self.hw.truth.payload_kg)
-        elif math.isfinite(msg.payload_kg) and msg.payload_kg >= 0.0:
+        elif self._payload_ok(msg.payload_kg, 'reference'):
             self.hw.set_payload(float(msg.payload_kg))  # the plan's, in step with the others
         if msg.time_from_start >= 0.0:
             self.mission_start = Time.from_msg(msg.header.stamp).nanoseconds * 1e-9 - \
@@ -256,8 +260,17 @@ class MockHardwareNode(Node):
             self._report(WARN, text)
 
     def _on_payload(self, msg: Float64) -> None:
-        if math.isfinite(msg.data) and msg.data >= 0:
+        if self._payload_ok(msg.data, 'payload'):
             self.hw.set_payload(float(msg.data))
+
+    def _payload_ok(self, kg: float, topic: str) -> bool:
+        """A mass in water the world can hold; else the message is refused, and said."""
+        if math.isfinite(kg) and 0.0 <= kg <= MAX_PAYLOAD_KG:
+            return True
+        if kg != -1.0:  # -1: a reference without a plan's payload
+            self._report(WARN, f'{topic}: payload {kg:g} kg refused: expected a mass in water '
+                               f'in [0, {MAX_PAYLOAD_KG:g}] kg')
+        return False
 
     # -- the loop, following the node clock -----------------------------------------------------
 
@@ -352,6 +365,16 @@ class MockHardwareNode(Node):
 
     def _publish(self) -> None:
         self._ticks += 1
+        if not np.all(np.isfinite(self.hw.plant.pose)):
+            # A diverged simulation publishes nothing (the suite's watchdogs then hold), and
+            # says so: it never reports "running" on NaN.
+            if not self._diverged:
+                self._diverged = True
+                text = (f'the simulation diverged at t = {self._now():.3f} s (pose '
+                        f'{self.hw.plant.pose.tolist()}): no more samples; restart the mock')
+                self.get_logger().error(text)
+                self._report(ERROR, text)
+            return
         m = self.hw.measure()
         stamp = self._stamp()
         cables = list(self.model.cables.names)

@@ -253,6 +253,8 @@ class _Run:
         if topic in ('winches/encoders', 'winches/load_cells', 'imu', 'pressure'):
             if topic == 'winches/load_cells':
                 controller.receive_load_cells(value, t)
+            elif topic == 'winches/encoders':
+                controller.receive_encoders(value, t)
             self.sample[topic] = stamp
             if len(self.sample) == len(self.sample_topics) and \
                     len(set(self.sample.values())) == 1 and stamp > self.estimated and \

@@ -122,8 +122,10 @@ def run_through_ros_subset(config: Path, mission: Path, out: Path, cases: Sequen
 def row_of(case: Case, s: Mapping[str, Any]) -> dict[str, Any]:
     """A case's verdict and figures from its scenario summary."""
     final = s['final_state']
-    passed = (s['success'] and not s['failed_actuators']) if case.expect == 'success' else (
-        final == 'abandoned' and not s['failed_actuators'] and s['limit_violations'] == 0)
+    # No fault is injected: every actuator declared failed, recovered or not, is a false alarm.
+    alarms = sorted({r['actuator'] for r in s['response'] if r['kind'] == 'failure'})
+    passed = (s['success'] and not alarms) if case.expect == 'success' else (
+        final == 'abandoned' and not alarms and s['limit_violations'] == 0)
     return {
         'case': case.name, 'differs': case.what, 'expected': case.expect, 'passed': bool(passed),
         'success': s['success'],
@@ -134,7 +136,7 @@ def row_of(case: Case, s: Mapping[str, Any]) -> dict[str, Any]:
         'thrust_step_rms_N': s['thrust_step_rms_N'],
         'payload_estimate_error_kg': s.get('payload_estimate_error_kg'),
         'payload_identified_s': s.get('payload_identified_s'),
-        'false_alarms': list(s['failed_actuators']), 'final_state': final,
+        'false_alarms': alarms, 'final_state': final,
         'reason': s['failure_reason']}
 
 

@@ -10,6 +10,7 @@ import quadprog
 
 from hct_rov_control.allocation import AllocationSettings, Allocator, Mode, Status
 from hct_rov_control.dynamics import Payload, payload_wrench
+from hct_rov_control.exceptions import ModelError
 from hct_rov_control.kinematics import rotation, wrench_matrices
 
 from conftest import hct_rov
@@ -166,6 +167,22 @@ def test_a_broken_cable_is_carried_by_the_other_three(lirmm):
     result = allocator.solve(goal(lirmm), support(lirmm, goal(lirmm), 15))
     assert result.tensions[1] == 0.0
     assert result.status is not Status.INFEASIBLE_BEST_EFFORT
+
+
+def test_an_actuator_on_trial_stays_in_its_narrowed_band_and_is_not_called_saturated(lirmm):
+    """The monitor's trial: a cable and a thruster back in the allocation, held near their
+    probe forces; the others carry the rest, and the narrowed band is not "saturated"."""
+    allocator = Allocator(lirmm)
+    w = support(lirmm, goal(lirmm), 15)
+    allocator.set_disabled(['cable2', 't3'])
+    allocator.set_disabled([], {'cable2': (36.0, 44.0), 't3': (3.6, 4.4)})
+    result = allocator.solve(goal(lirmm), w)
+    assert 36.0 - 1e-6 <= result.tensions[1] <= 44.0 + 1e-6
+    assert 3.6 - 1e-6 <= result.thrusts[2] <= 4.4 + 1e-6
+    assert result.status is Status.OK and result.saturated == () and result.disabled == ()
+    np.testing.assert_allclose(result.wrench_achieved, w, atol=1e-3)
+    with pytest.raises(ModelError, match='cable9'):
+        allocator.set_disabled([], {'cable9': (1.0, 2.0)})
 
 
 def test_unknown_actuator_name_is_an_error_naming_it(lirmm):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Parameter as ParameterMsg
@@ -133,6 +134,36 @@ def test_allocator_node_refuses_a_bad_config(processes, tmp_path):
     out, err = proc.communicate(timeout=30)
     assert proc.returncode == 2
     assert 'vehicle.mass: must be > 0' in err + out
+    assert 'Traceback' not in err
+
+
+@pytest.mark.parametrize('content, said', [
+    ('drop anchors', 'configuration error: cables.anchors: missing from the parameters'),
+    ('', 'configuration error: frame_id: missing from the parameters'),
+    (b'\xff\xfe/\x00*\x00:\x00', 'configuration error: '),  # UTF-16: refused either way
+    ('/**:\n  ros__parameters:\n  bad: [\n', 'configuration error: the ROS arguments were '
+     "refused: failed to initialize rcl: Couldn't parse params file"),
+])
+def test_a_node_refuses_a_params_file_without_the_model_or_one_ros_cannot_parse(
+        processes, tmp_path, content, said):
+    """No silent defaults: a model key missing from the file (or no model at all: an empty or
+    UTF-16 file) is refused by name, as `hct-rov model` does; a file rcl cannot parse is a
+    configuration error too. Exit code 2, no traceback."""
+    bad = tmp_path / 'bad.yaml'
+    if content == 'drop anchors':
+        lines = (REPO / 'config' / 'lirmm_pool.yaml').read_text().splitlines()
+        start = next(k for k, line in enumerate(lines) if line.strip().startswith('anchors:'))
+        end = next(k for k in range(start, len(lines)) if ']' in lines[k])  # a flow list
+        bad.write_text('\n'.join(lines[:start] + lines[end + 1:]) + '\n')
+    elif isinstance(content, bytes):
+        bad.write_bytes(content)
+    else:
+        bad.write_text(content)
+    proc = processes.python('-m', 'hct_rov_control.nodes.allocator_node', '--ros-args',
+                            '--params-file', str(bad))
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 2, err
+    assert said in err + out, err
     assert 'Traceback' not in err
 
 

@@ -20,11 +20,19 @@ def params():
     return read_parameters_file(REPO / 'config' / 'lirmm_pool.yaml')
 
 
+def _outcome(params, mode: str, kg: float) -> dict:
+    return run_scenario(model_from_parameters(params), params, mode, kg, PAPER).summary
+
+
 @pytest.fixture(scope='module')
 def outcomes(params):
-    model = model_from_parameters(params)
-    return {(mode, kg): run_scenario(model, params, mode, kg, PAPER).summary
-            for mode in ('rov', 'hct') for kg in (15.0, 250.0)}
+    """The paper's four, two at a time (one process per core)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    keys = [(mode, kg) for mode in ('rov', 'hct') for kg in (15.0, 250.0)]
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        summaries = list(pool.map(_outcome, [params] * len(keys), *zip(*keys)))
+    return dict(zip(keys, summaries))
 
 
 REQUIRED = {'mode', 'payload_kg', 'success', 'failure_reason', 'max_abs_thrust_N',

@@ -1,4 +1,5 @@
-"""The actuator monitor: what it declares failed, when, and what it does not take as evidence."""
+"""The actuator monitor: what it declares failed, when, what it does not take as evidence, and
+how a failed actuator comes back."""
 
 from __future__ import annotations
 
@@ -9,14 +10,37 @@ from hct_rov_control.exceptions import ModelError
 from hct_rov_control.health import ActuatorMonitor, HealthSettings
 
 DT = 0.01
+TENSION, SLACK = 0, 3
 
 
-def feed(monitor, t0, t1, tension_cmd, tension, thrust_cmd, thrust):
-    """Feed constant samples every DT from t0 to t1 [s]; returns the failures with their times."""
-    found = []
-    for t in np.arange(t0, t1 + 1e-9, DT):
-        found += monitor.update(float(t), tension_cmd, tension, thrust_cmd, thrust)
-    return found
+class Bench:
+    """A monitor fed as the controller feeds it: each step the command of the previous step,
+    stamped with it, then the samples received since, then `update`."""
+
+    def __init__(self, model, settings=None):
+        self.model = model
+        self.monitor = ActuatorMonitor(model, settings)
+        self.found = []
+        self.modes = np.full(model.m, TENSION)
+
+    def run(self, t0, t1, tension_cmd, tension, thrust_cmd, thrust, *, latency=0.0,
+            sample_every=DT, modes=None):
+        """Steps every DT from t0 to t1 [s]; the hardware answers commands `latency` [s] late
+        (constant commands here, so only the stamps matter); samples every `sample_every`."""
+        modes = self.modes if modes is None else np.asarray(modes)
+        for t in np.arange(t0, t1 + 1e-9, DT):
+            t = float(t)
+            self.monitor.command(t - DT, tension_cmd, thrust_cmd, modes)
+            if round(t / sample_every, 6) % 1 == 0:
+                stamp = t - latency
+                self.monitor.cells(stamp, tension)
+                if thrust is not None:
+                    self.monitor.esc(stamp, thrust)
+            self.found += self.monitor.update(t)
+        return self
+
+    def names(self, kind='failure'):
+        return [e.name for e in self.found if e.kind == kind]
 
 
 @pytest.fixture
@@ -26,51 +50,199 @@ def nominal(lirmm):
 
 def test_a_broken_cable_is_declared_after_the_detection_time(lirmm, nominal):
     tensions, thrusts = nominal
-    monitor = ActuatorMonitor(lirmm)
-    assert feed(monitor, 0.0, 1.0, tensions, tensions, thrusts, thrusts) == []
+    bench = Bench(lirmm).run(0.0, 1.0, tensions, tensions, thrusts, thrusts)
+    assert bench.found == []
     broken = tensions.copy()
     broken[1] = 1.0
-    found = feed(monitor, 1.01, 2.0, tensions, broken, thrusts, thrusts)
+    bench.run(1.01, 2.0, tensions, broken, thrusts, thrusts)
+    found = [e for e in bench.found if e.kind == 'failure']
     assert [f.name for f in found] == ['cable2']
     assert found[0].t == pytest.approx(1.01 + 0.1)
     assert found[0].reason.startswith('load cell reads 1.0 N under a commanded 200.0 N')
-    assert monitor.failed == ['cable2']
+    assert bench.monitor.failed == ['cable2'] == bench.monitor.out_of_service
 
 
 def test_a_thruster_following_its_spin_up_lag_is_healthy_and_a_dead_one_is_not(lirmm, nominal):
     tensions, thrusts = nominal
     monitor = ActuatorMonitor(lirmm)
     lagged = np.zeros(lirmm.p)
-    for t in np.arange(0.0, 1.0, DT):  # a step command, reported through the T200's lag
-        lagged += (thrusts - lagged) * (1 - np.exp(-DT / 0.05))
-        assert monitor.update(float(t), tensions, tensions, thrusts, lagged) == []
+    zero = np.zeros(lirmm.p)
+    modes = np.zeros(lirmm.m)
+    for t in np.arange(0.0, 1.0, DT):  # a step command at 0, reported through the T200's lag
+        monitor.command(float(t) - DT, tensions, zero if t == 0.0 else thrusts, modes)
+        if t > 0.0:
+            lagged += (thrusts - lagged) * (1 - np.exp(-DT / 0.05))
+        monitor.esc(float(t), lagged)
+        assert monitor.update(float(t)) == []
     dead = thrusts.copy()
     dead[4] = 0.0
-    found = feed(monitor, 1.0, 2.0, tensions, tensions, thrusts, dead)
-    assert [f.name for f in found] == ['t5']
-    assert found[0].t == pytest.approx(1.0 + 0.2)  # detection plus settle time
+    bench = Bench(lirmm)
+    bench.monitor = monitor
+    bench.run(1.0, 2.0, tensions, tensions, thrusts, dead)
+    assert bench.names() == ['t5']
+    assert bench.found[0].t == pytest.approx(1.0 + 0.2)  # detection plus settle time
 
 
 def test_nan_readings_and_small_commands_are_not_evidence(lirmm, nominal):
     tensions, thrusts = nominal
-    monitor = ActuatorMonitor(lirmm)
     nan = np.full(lirmm.m, np.nan)
-    assert feed(monitor, 0.0, 2.0, tensions, nan, thrusts, None) == []
+    assert Bench(lirmm).run(0.0, 2.0, tensions, nan, thrusts, None).found == []
     small = np.full(lirmm.m, 10.0)  # under cable_min_command: a slack reading is expected
-    assert feed(monitor, 2.0, 4.0, small, np.zeros(lirmm.m), thrusts, thrusts) == []
+    assert Bench(lirmm).run(0.0, 2.0, small, np.zeros(lirmm.m), thrusts, thrusts).found == []
 
 
 def test_out_of_a_safe_hold_nothing_is_judged_for_the_arming_time(lirmm, nominal):
     """After an allocator restart the cables read 0 N while the winches take up the slack the
     drifting vehicle left: not a failure. A cable still slack after arming is."""
     tensions, thrusts = nominal
-    monitor = ActuatorMonitor(lirmm)
-    monitor.hold(5.0)
+    bench = Bench(lirmm).run(4.0, 5.0, tensions, tensions, thrusts, thrusts)
+    bench.monitor.hold(5.0)
     slack = np.zeros(lirmm.m)
-    assert feed(monitor, 5.01, 5.99, tensions, slack, thrusts, thrusts) == []
-    found = feed(monitor, 6.0, 6.5, tensions, slack, thrusts, thrusts)
-    assert sorted(f.name for f in found) == ['cable1', 'cable2', 'cable3', 'cable4']
-    assert all(f.t == pytest.approx(6.0 + 0.1) for f in found)
+    assert bench.run(5.01, 5.99, tensions, slack, thrusts, thrusts).found == []
+    bench.run(6.0, 6.5, tensions, slack, thrusts, thrusts)
+    assert sorted(bench.names()) == ['cable1', 'cable2', 'cable3', 'cable4']
+    assert all(f.t == pytest.approx(6.0 + 0.1) for f in bench.found)
+
+
+def test_a_sample_is_judged_against_the_commands_of_its_own_stamp(lirmm, nominal):
+    """Telemetry that arrives late answers the commands of its stamp, not the latest ones: a
+    thrust step is not a failure when the samples describing the time before it come in after
+    it (wall clock, a busy machine)."""
+    tensions, thrusts = nominal
+    monitor = ActuatorMonitor(lirmm)
+    modes = np.zeros(lirmm.m)
+    steady = thrusts.copy()
+    for t in np.arange(0.0, 1.0, DT):
+        monitor.command(float(t) - DT, tensions, steady, modes)
+        monitor.esc(float(t), steady)
+        monitor.cells(float(t), tensions)
+        assert monitor.update(float(t)) == []
+    # The command steps to -20 N at 1.0 s, and the hardware's samples arrive 0.25 s late (a
+    # stalled driver). Each still describes the old command at its stamp.
+    stepped = np.full(lirmm.p, -20.0)
+    found = []
+    for k, t in enumerate(np.arange(1.0, 2.0, DT)):
+        monitor.command(float(t) - DT, tensions, stepped, modes)
+        stamp = float(t) - 0.25
+        reported = steady if stamp < 1.0 else stepped
+        monitor.esc(stamp, reported)
+        monitor.cells(stamp, tensions)
+        found += monitor.update(float(t))
+    assert found == []
+
+
+def test_stale_samples_and_gaps_are_not_evidence(lirmm, nominal):
+    """A driver killed mid-move: its last samples are not judged against later commands; nor is
+    the first evidence after a gap, when the hardware may still be executing late commands."""
+    tensions, thrusts = nominal
+    bench = Bench(lirmm).run(0.0, 1.0, tensions, tensions, thrusts, thrusts)
+    m = bench.monitor
+    # Samples stop at 1.0; the commands go on; the last sample comes in 0.4 s late.
+    for t in np.arange(1.01, 1.4, DT):
+        m.command(float(t) - DT, tensions * 3, thrusts * 3, bench.modes)
+        assert m.update(float(t)) == []
+    m.cells(1.0, tensions)
+    m.esc(1.0, thrusts)
+    assert m.update(1.4) == []  # 0.4 s old, over sample_timeout (0.3 s)
+    # The samples resume after the 0.4 s gap answering the old commands: a restarted driver
+    # is not judged for arming_time.
+    bench.run(1.41, 2.3, tensions * 3, tensions * 0.1, thrusts * 3, thrusts * 0)
+    assert bench.found == []
+    # Past it, the same disagreement is a failure.
+    bench.run(2.31, 2.8, tensions * 3, tensions * 0.1, thrusts * 3, thrusts * 0)
+    assert sorted(bench.names()) == sorted(lirmm.cables.names + lirmm.thrusters.names)
+    assert min(e.t for e in bench.found) >= 1.41 + 1.0 + 0.1 - 1e-9
+
+
+def test_a_short_gap_restarts_the_count(lirmm, nominal):
+    """A disagreement counts only over continuous evidence: every 0.08 s a 0.06 s gap (over
+    max_gap 0.05 s) restarts it, and evidence within telemetry_latency of a gap is skipped."""
+    tensions, thrusts = nominal
+    dead = thrusts.copy()
+    dead[0] = 0.0
+    bench = Bench(lirmm).run(0.0, 1.0, tensions, tensions, thrusts, thrusts)
+    bench.run(1.0, 3.0, tensions, tensions, thrusts, dead, sample_every=0.06)
+    assert bench.found == []
+    bench.run(3.01, 3.5, tensions, tensions, thrusts, dead)
+    assert bench.names() == ['t1']
+
+
+def test_a_cable_out_of_slack_is_judged_once_taut(lirmm, nominal):
+    """rov -> hct at run time: the winches take up the slack; reading 0 N meanwhile is no
+    failure. Once taut, a cable that goes slack again is; a cable never taut is judged after
+    take_up_time."""
+    tensions, thrusts = nominal
+    settings = HealthSettings(take_up_time=2.0)
+    bench = Bench(lirmm, settings)
+    zero = np.zeros(lirmm.m)
+    bench.run(0.0, 1.0, zero, zero, thrusts, thrusts, modes=np.full(lirmm.m, SLACK))
+    # Taken up at 1.0: cables 1-3 become taut at 1.5 s, cable 4 never.
+    bench.run(1.0, 1.5, tensions, zero, thrusts, thrusts)
+    taut = tensions.copy()
+    taut[3] = 0.0
+    bench.run(1.51, 2.9, tensions, taut, thrusts, thrusts)
+    assert bench.found == []
+    bench.run(2.91, 3.2, tensions, taut, thrusts, thrusts)
+    assert bench.names() == ['cable4']
+    assert bench.found[0].t == pytest.approx(1.0 - DT + 2.0 + 0.1, abs=0.021)
+    slack_again = taut.copy()
+    slack_again[0] = 0.0
+    bench.run(3.21, 3.4, tensions, slack_again, thrusts, thrusts)
+    assert bench.names() == ['cable4', 'cable1']
+
+
+def test_a_failed_actuator_is_probed_again_and_taken_back_when_consistent(lirmm, nominal):
+    """A false alarm (here: a thruster that stalled for a moment) comes back: retest_time
+    after the failure it is put on trial near its probe force, and consistent evidence for
+    recovery_time takes it back. A truly dead one fails its trial, and the next trial waits
+    twice as long."""
+    tensions, thrusts = nominal
+    bench = Bench(lirmm)
+    stalled = thrusts.copy()
+    stalled[2] = 0.0
+    bench.run(0.0, 0.5, tensions, tensions, thrusts, thrusts)
+    bench.run(0.51, 1.0, tensions, tensions, thrusts, stalled)
+    assert bench.names() == ['t3']
+    failed_at = bench.found[0].t
+    m = bench.monitor
+    assert m.out_of_service == ['t3'] and m.probe_limits() == {}
+    # Out of service the allocation commands it 0 N.
+    off = thrusts.copy()
+    off[2] = 0.0
+    bench.run(1.01, failed_at + 5.0 - 0.02, tensions, tensions, off, off)
+    assert bench.names('probe') == []
+    bench.run(failed_at + 5.0 - 0.01, failed_at + 5.01, tensions, tensions, off, off)
+    assert bench.names('probe') == ['t3']
+    assert m.out_of_service == [] and m.probe_limits() == {'t3': (3.6, 4.4)}
+    probed = thrusts.copy()
+    probed[2] = 4.0
+    bench.run(failed_at + 5.02, failed_at + 6.5, tensions, tensions, probed, probed)
+    assert bench.names('recovered') == ['t3'] and m.failed == []
+    # A dead thruster fails its trial; the next one is 10 s later.
+    bench.run(failed_at + 6.51, failed_at + 7.0, tensions, tensions, thrusts, stalled)
+    assert bench.names() == ['t3', 't3']
+    second = bench.found[-1].t
+    bench.run(second + 0.01, second + 5.02, tensions, tensions, off, off)
+    assert bench.names('probe') == ['t3']  # not yet
+    bench.run(second + 5.03, second + 10.01, tensions, tensions, off, off)
+    assert bench.names('probe') == ['t3', 't3']
+    bench.run(second + 10.02, second + 10.5, tensions, tensions, probed, off)
+    assert bench.names() == ['t3', 't3', 't3']
+
+
+def test_a_failed_cable_stays_out_until_the_operator_clears_it(lirmm, nominal):
+    """No automatic trial for a cable: it would put an unvouched length into the estimate."""
+    tensions, thrusts = nominal
+    broken = tensions.copy()
+    broken[0] = 0.0
+    bench = Bench(lirmm).run(0.0, 0.5, tensions, broken, thrusts, thrusts)
+    assert bench.monitor.failed == ['cable1']
+    out = tensions.copy()
+    out[0] = 0.0
+    bench.run(0.51, 30.0, out, broken, thrusts, thrusts)
+    assert bench.names('probe') == [] and bench.monitor.out_of_service == ['cable1']
+    assert bench.monitor.clear() == ['cable1']
+    assert bench.monitor.failed == [] and bench.monitor.out_of_service == []
 
 
 def test_settings_are_validated(lirmm):
@@ -78,16 +250,29 @@ def test_settings_are_validated(lirmm):
         HealthSettings.from_parameters({'health.arming_time': -1.0})
     with pytest.raises(ModelError, match='health.cable_loss_fraction'):
         HealthSettings.from_parameters({'health.cable_loss_fraction': 1.5})
+    with pytest.raises(ModelError, match=r'health.telemetry_latency.*<= 2'):
+        HealthSettings.from_parameters({'health.telemetry_latency': 1e308})
 
 
-def test_the_diagnostics_wording_gives_the_reason_back():
-    """allocator_node writes these; a bag reader takes the reason back out of them."""
-    from hct_rov_control.health import (ActuatorFailure, abandon_message, failure_message,
-                                        reason_in_message)
+def test_the_diagnostics_wording_gives_the_event_back():
+    """allocator_node writes these; a bag reader takes the event back out of them."""
+    from hct_rov_control.health import (MonitorEvent, abandon_message, event_in_message,
+                                        monitor_message)
 
-    failure = ActuatorFailure('cable2', 4.6, 'load cell reads 0.3 N under a commanded 62.1 N')
-    assert reason_in_message(failure_message(failure)) == ('cable2', failure.reason)
-    assert reason_in_message(abandon_message('with cable2 out ...')) == \
-        ('abandoned', 'with cable2 out ...')
-    assert reason_in_message('allocation failed: singular') is None
-    assert reason_in_message('ok (hct)') is None
+    for kind in ('failure', 'probe', 'recovered'):
+        event = MonitorEvent(kind, 'cable2', 4.6, 'load cell reads 0.3 N under a commanded 62.1 N')
+        assert event_in_message(monitor_message(event)) == (kind, 'cable2', event.reason)
+    assert event_in_message(abandon_message('with cable2 out ...')) == \
+        ('abandon', '', 'with cable2 out ...')
+    assert event_in_message('allocation failed: singular') is None
+    assert event_in_message('ok (hct)') is None
+
+
+def test_the_shipped_configuration_states_every_setting_at_its_default():
+    """The params file an operator edits lists every health.* setting (none hidden), with the
+    values the code defaults to."""
+    from hct_rov_control.model import default_config_path, read_parameters_file
+
+    params = read_parameters_file(default_config_path())
+    shipped = {k[len('health.'):]: v for k, v in params.items() if k.startswith('health.')}
+    assert shipped == vars(HealthSettings())

@@ -12,7 +12,6 @@ import threading
 import time
 
 import numpy as np
-import pytest
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 
@@ -195,18 +194,28 @@ def running(pid: int) -> bool:
         return False
 
 
-@pytest.mark.parametrize('module', ['hct_rov_control.nodes.allocator_node',
-                                    'hct_rov_control.nodes.estimator_node'])
-def test_a_second_sigint_during_shutdown_still_exits_cleanly(processes, module):
-    """Ctrl-C in a terminal reaches every process of the group and ros2 launch then forwards its
-    own: the node gets SIGINT twice, the second in the middle of its cleanup."""
-    for _ in range(3):
-        node = processes.node(module, '-r', '__ns:=/hct_rov')
-        time.sleep(3.0)  # up and spinning (holding or saying what it lacks)
-        assert node.poll() is None
-        node.send_signal(signal.SIGINT)
-        time.sleep(0.02)
-        node.send_signal(signal.SIGINT)
-        _, err = node.communicate(timeout=20)
-        assert node.returncode == 0, err[-2000:]
-        assert 'Traceback' not in err, err[-2000:]
+ROS_LOG_LINE = re.compile(r'^\[(DEBUG|INFO|WARN|ERROR)\] \[\d+\.\d+\] \[[\w.]+\]: ')
+
+
+def test_every_node_exits_0_on_sigint_whatever_it_is_doing(processes):
+    """Ctrl-C at a random moment of a running graph (the mock driving it, so every timer and
+    subscription is busy), reaching each process twice as a terminal and ros2 launch deliver
+    it: every node exits 0, and its stderr holds only its own log lines (no traceback, no
+    "Exception ignored", no rcl error)."""
+    modules = [spec.module for spec in NODES]
+    rng = np.random.default_rng(7)
+    for trial in range(3):
+        nodes = [processes.node(module, '-r', '__ns:=/hct_rov') for module in modules]
+        time.sleep(2.5 + rng.uniform(0.0, 1.0))  # up, and in the middle of something
+        assert all(node.poll() is None for node in nodes)
+        for node in nodes:
+            node.send_signal(signal.SIGINT)
+        time.sleep(rng.uniform(0.0, 0.05))
+        for node in nodes:
+            if node.poll() is None:
+                node.send_signal(signal.SIGINT)
+        for module, node in zip(modules, nodes):
+            _, err = node.communicate(timeout=20)
+            assert node.returncode == 0, (trial, module, err[-2000:])
+            stray = [line for line in err.splitlines() if line and not ROS_LOG_LINE.match(line)]
+            assert stray == [], (trial, module, stray[:20])

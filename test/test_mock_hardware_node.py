@@ -142,3 +142,24 @@ def test_mock_hardware_as_the_clock_steps_in_lockstep_with_the_commands(processe
     peer.spin_for(2.0)
     assert len(clock) - before <= 5
     assert node.poll() is None
+
+
+def test_mock_hardware_refuses_a_payload_beyond_reason_and_says_so(processes, peer):
+    """1e9 kg on the payload topic turned the simulation to NaN for good while the mock said
+    "running"; it is refused by name now, and the world stays finite."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from std_msgs.msg import Float64
+
+    node = processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov')
+    truth, said = [], []
+    peer.node.create_subscription(Odometry, '/hct_rov/ground_truth', truth.append, 50)
+    peer.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                  lambda m: said.extend(s.message for s in m.status), 50)
+    pub = peer.node.create_publisher(Float64, '/hct_rov/payload', 10)
+    assert peer.spin_until(lambda: len(truth) > 5 and pub.get_subscription_count(), timeout=30)
+    pub.publish(Float64(data=1e9))
+    assert peer.spin_until(lambda: any('payload: payload 1e+09 kg refused' in m for m in said),
+                           timeout=10), said[-5:]
+    peer.spin_for(0.5)
+    p = truth[-1].pose.pose.position
+    assert np.all(np.isfinite([p.x, p.y, p.z])) and node.poll() is None

@@ -88,6 +88,15 @@ def test_per_actuator_limits_are_accepted(params):
     ('frame_id', '', 'non-empty frame name'),
     ('vehicle.damping_linear', [-1, 0, 0, 0, 0, 0], 'damping must be >= 0'),
     ('thrusters.directions', [0.0] * 24, 'zero direction'),
+    # Geometries that cannot work:
+    ('cables.anchors', [0.0, 0.0, 0.5, 3.2, 0.0, 3.34, 3.2, 4.42, 3.34, 0.0, 4.42, 3.34],
+     'the anchor of cable1 is not above its attachment at mission.home'),
+    ('cables.anchors', [0.0, 0.0, 3.34, 1.0, 1.0, 3.34, 2.0, 2.0, 3.34, 3.0, 3.0, 3.34],
+     'the anchors are collinear'),
+    ('thrusters.names', ['t1', 't2', 't3', 'cable1', 't5', 't6', 't7', 't8'],
+     'cable1 also names a cable'),
+    ('thrusters.force_min', 5.0, 'each thruster must be able to give 0 N'),
+    ('thrusters.force_max', -5.0, 'each thruster must be able to give 0 N'),
 ])
 def test_bad_values_raise_model_error_naming_the_parameter(params, name, value, message):
     params = dict(params)

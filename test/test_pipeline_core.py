@@ -96,10 +96,29 @@ def test_a_bad_parameter_is_refused_by_name_and_nothing_changes(lirmm):
     for values, name in (({'mode': 'submarine'}, 'mode'),
                          ({'disabled_actuators': ['t9']}, 'disabled_actuators'),
                          ({'input_timeout': -1.0}, 'input_timeout'),
-                         ({'control.kp': 'fast'}, 'control.kp')):
+                         ({'control.kp': 'fast'}, 'control.kp'),
+                         # Every run-time parameter has a physical range: 1e308 is no value.
+                         ({'input_timeout': 1e308}, r'input_timeout.*<= 10'),
+                         ({'control.kp': 1e308}, r'control.kp.*\[0, 2500\]'),
+                         ({'control.kd': 1e308}, 'control.kd'),
+                         ({'control.max_approach_speed': 1e308}, 'control.max_approach_speed'),
+                         ({'allocation.slack_weight': 1e308}, r'allocation.slack_weight.*1e\+12'),
+                         ({'allocation.thruster_weight': 1e308}, 'allocation.thruster_weight'),
+                         ({'control.disturbance_bandwidth': 1e308},
+                          'control.disturbance_bandwidth')):
         with pytest.raises(ModelError, match=name):
             c.configure(values)
     assert c.allocator.mode.value == 'hct' and c.input_timeout == Controller.INPUT_TIMEOUT
+    with pytest.raises(ModelError, match=r'payload: mass in water must be in \[0, 10000\]'):
+        c.receive_payload(1e9)
+
+
+def test_a_goal_quaternion_whose_norm_overflows_is_refused():
+    from hct_rov_control.exceptions import GoalRejected
+    from hct_rov_control.trajectory import goal_from_quaternion_pose
+
+    with pytest.raises(GoalRejected, match='quaternion norm must be finite and > 0'):
+        goal_from_quaternion_pose([1.0, 2.0, 0.5], [1e200, 1e200, 0.0, 1e200])
 
 
 def test_a_lost_cable_is_left_out_and_commanded_slack(lirmm):

@@ -189,3 +189,35 @@ def test_plant_gravity_shortcut_matches_the_dynamics_functions(lirmm):
     expected = hydrostatic_wrench(model, R) + payload_wrench(model, R, plant.payload)
     r = R @ plant._lever_sum
     np.testing.assert_allclose([0, 0, plant._vertical_force, r[1], -r[0], 0], expected, atol=1e-9)
+
+
+def test_drums_locked_under_a_moving_loaded_vehicle_slip_at_the_rating(lirmm):
+    """The safe hold (MODE_HOLD) mid-move: 250 kg going down at 0.3 m/s when the drums lock.
+    The brakes slip at tension_max, so no cable is overloaded (a rigid lock: 1.5 kN on the
+    1 kN cables), and the vehicle stops within a few centimetres."""
+    from hct_rov_control.allocation import Allocator
+    from hct_rov_control.dynamics import RigidBody, required_wrench
+    from hct_rov_sim.hardware import SimulatedHardware
+
+    pose = lirmm.home.copy()
+    pose[2] = 0.4
+    hw = SimulatedHardware(lirmm, {}, pose)
+    hw.set_payload(250.0)
+    allocator, body = Allocator(lirmm), RigidBody(lirmm, Payload(mass_in_water=250.0))
+    for _ in range(2000):  # hanging still, in tension mode on the static allocation
+        r = allocator.solve(hw.plant.pose, required_wrench(body, hw.plant.oMb, np.zeros(6),
+                                                           np.zeros(6)))
+        hw.command_winches(np.full(lirmm.m, MODE_TENSION), r.cable_lengths, r.tensions)
+        hw.command_thrusters(r.thrusts)
+        hw.step(1e-3)
+    hw.plant.nu[:3] = hw.plant.oMb.rotation.T @ np.array([0.0, 0.0, -0.3])
+    z0 = hw.plant.pose[2]
+    hw.safe_state()
+    peak, lowest = 0.0, z0
+    for _ in range(3000):
+        hw.step(1e-3)
+        peak = max(peak, float(np.max(hw.winches.tension / lirmm.cables.tension_max)))
+        lowest = min(lowest, hw.plant.pose[2])
+    assert peak <= 1.0 + 1e-9
+    assert z0 - lowest < 0.1
+    assert np.linalg.norm(hw.plant.twist_world[:3]) < 0.02  # stopped

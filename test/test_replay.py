@@ -139,7 +139,7 @@ def test_bad_replay_arguments_are_refused_by_name(graph_bag, tmp_path):
     for args, message in ((['--set', 'kp'], '--set: expected [NODE:]KEY=VALUE'),
                           (['--set', 'pilot:control.kp=4'], "unknown node 'pilot'"),
                           (['--set', 'control.kp=fast'], 'control.kp: expected a scalar or 6 '
-                                                         'finite gains >= 0')):
+                                                         'finite gains in [0, 2500]')):
         proc, _ = replay(graph_bag, tmp_path / 'x', *args)
         assert proc.returncode == 2 and message in proc.stderr, (args, proc.stderr)
     proc, _ = replay(tmp_path / 'nothing', tmp_path / 'y')

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 
 from hct_rov_control.kinematics import pose_to_se3
 from hct_rov_control.nodes.common import pose_msg_to_se3, se3_to_pose_msg
@@ -22,7 +22,8 @@ def position(msg: TrajectorySetpoint) -> np.ndarray:
 
 
 def start_node(processes, peer, *extra):
-    node = processes.node('hct_rov_control.nodes.trajectory_node', '-r', '__ns:=/hct_rov', *extra)
+    node = processes.node('hct_rov_control.nodes.trajectory_node', '-r', '__ns:=/hct_rov',
+                          '-p', 'start_at:=home', *extra)
     refs: list[TrajectorySetpoint] = []
     peer.node.create_subscription(TrajectorySetpoint, '/hct_rov/reference', refs.append, 100)
     assert peer.spin_until(lambda: len(refs) > 3, timeout=30), node.stderr
@@ -30,8 +31,24 @@ def start_node(processes, peer, *extra):
 
 
 
+def mirror_reference_as_estimate(peer, offset=(0.0, 0.0, 0.0)):
+    """A perfect vehicle: its estimated pose is the reference (plus `offset` [m])."""
+    pub = peer.node.create_publisher(PoseWithCovarianceStamped, '/hct_rov/estimated_pose', 10)
+
+    def follow(ref: TrajectorySetpoint) -> None:
+        msg = PoseWithCovarianceStamped()
+        msg.header = ref.header
+        msg.pose.pose = ref.pose
+        msg.pose.pose.position.x += offset[0]
+        msg.pose.pose.position.y += offset[1]
+        msg.pose.pose.position.z += offset[2]
+        pub.publish(msg)
+    peer.node.create_subscription(TrajectorySetpoint, '/hct_rov/reference', follow, 100)
+
+
 def test_goal_from_another_process_gives_a_reference_that_ends_there(processes, peer, lirmm):
     node, refs = start_node(processes, peer)
+    mirror_reference_as_estimate(peer)
     # The reference starts at home and holds.
     np.testing.assert_allclose(position(refs[-1]), lirmm.home[:3], atol=1e-9)
     goal = [1.5, 2.0, 0.6, 0.0, 0.0, 0.3]
@@ -54,6 +71,20 @@ def test_goal_from_another_process_gives_a_reference_that_ends_there(processes, 
               for a, b in zip(refs, refs[1:])]
     assert max(speeds) < 0.5
     assert node.poll() is None
+
+
+def test_the_move_to_result_fails_when_the_estimate_is_not_at_the_goal(processes, peer):
+    """The reference arrives, the vehicle (its estimate) stays 0.3 m off: `goal --wait` says
+    so and exits 1, whatever the reference did."""
+    start_node(processes, peer, '-p', 'arrival_timeout:=1.0')
+    mirror_reference_as_estimate(peer, offset=(0.3, 0.0, 0.0))
+    client = processes.python('-m', 'hct_rov_control.cli', 'goal', '1.5', '2.0', '0.6', '0', '0',
+                              '0.3', '--duration', '2', '--wait', '--timeout', '60')
+    assert peer.spin_until(lambda: client.poll() is not None, timeout=60)
+    out, err = client.communicate()
+    assert client.returncode == 1, (out, err)
+    assert 'not arrived: the reference reached the goal but the estimate is 0.300 m from it, ' \
+        'over mission.tolerance 0.05 m 1 s later' in err, err
 
 
 def test_pre_emption_over_ros_keeps_the_reference_continuous(processes, peer, lirmm):
@@ -179,4 +210,28 @@ def test_a_burst_of_1000_goals_in_a_second_leaves_a_consistent_plan(processes, p
     rejected = [s.message for d in diagnostics for s in d.status if 'goal' in s.message.lower()
                 or 'frame_id' in s.message or 'finite' in s.message]
     assert len(rejected) >= 10 and all('rejected' in r for r in rejected)
+    assert node.poll() is None
+
+
+def test_the_reference_starts_where_the_estimate_says_the_vehicle_is(processes, peer, lirmm):
+    """A vehicle powered up 0.44 m from home is held where it is: no reference before the first
+    estimate, then the estimated pose, with no goal and no plan."""
+    node = processes.node('hct_rov_control.nodes.trajectory_node', '-r', '__ns:=/hct_rov')
+    refs: list[TrajectorySetpoint] = []
+    peer.node.create_subscription(TrajectorySetpoint, '/hct_rov/reference', refs.append, 100)
+    diagnostics: list[DiagnosticArray] = []
+    peer.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 100)
+    waiting = lambda: any('waiting for the first estimated_pose' in s.message  # noqa: E731
+                          for d in diagnostics for s in d.status)
+    assert peer.spin_until(waiting, timeout=30), node.stderr
+    assert refs == []
+    away = lirmm.home + np.array([0.4, -0.1, -0.15, 0.0, 0.0, 0.1])
+    pub = peer.node.create_publisher(PoseWithCovarianceStamped, '/hct_rov/estimated_pose', 10)
+    msg = PoseWithCovarianceStamped()
+    msg.header.frame_id = 'pool'
+    se3_to_pose_msg(pose_to_se3(away), msg.pose.pose)
+    assert peer.spin_until(lambda: pub.get_subscription_count() > 0, timeout=20)
+    pub.publish(msg)
+    assert peer.spin_until(lambda: refs and refs[-1].holding, timeout=20)
+    assert all(np.linalg.norm(position(r) - away[:3]) < 1e-9 for r in refs)
     assert node.poll() is None

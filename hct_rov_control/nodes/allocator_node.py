@@ -1,13 +1,15 @@
 """allocator_node: the control side of the pipeline (hct_rov_control.controller.Controller).
 
 Subscribes:  winches/load_cells and thrusters/state (sensor_msgs/JointState: the actuator
-             monitor's evidence), reference (hct_rov_msgs/TrajectorySetpoint), payload
+             monitor's evidence), winches/encoders (the lengths a hold command carries), reference (hct_rov_msgs/TrajectorySetpoint), payload
              (std_msgs/Float64, mass in water [kg]), odom (nav_msgs/Odometry: the state
              estimate, pose and world-axes twist in one message, as estimator_node or any
              other estimator publishes it).
 Publishes:   thrusters/command, winches/command, allocation, wrench_command,
              payload_estimate (hct_rov_msgs/PayloadEstimate), markers,
              /diagnostics.
+Serves:      clear_failures (std_srvs/Trigger): the operator takes back every actuator the
+             monitor declared failed, and an abandoned mission resumes.
 
 The node converts messages to the controller's inputs and its outputs to messages; every
 decision (staleness, the monitor, the law, the QP, abandon/hold, the winch modes) is the
@@ -29,6 +31,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from hct_rov_control.allocation import Status
@@ -38,7 +41,8 @@ from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.messages import by_name, payload_fraction, planned_payload
 from hct_rov_control.nodes.common import (ERROR, OK, WARN, StampGuard, all_parameters,
                                           array_to_wrench, declare, declare_model,
-                                          diagnostic, pose_msg_to_se3, run, twist_to_array,
+                                          diagnostic, log_at, pose_msg_to_se3, run,
+                                          twist_to_array,
                                           validated_update)
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import (AllocationResult, PayloadEstimate, ThrusterCommand,
@@ -76,6 +80,7 @@ class AllocatorNode(Node):
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self._pose_ns = self._reference_ns = self._stepped_ns = -1
         for kind, topic, handler in (
+                (JointState, 'winches/encoders', self._on_encoders),
                 (JointState, 'winches/load_cells', self._on_load_cells),
                 (JointState, 'thrusters/state', self._on_esc),
                 (TrajectorySetpoint, 'reference', self._on_reference),
@@ -89,6 +94,7 @@ class AllocatorNode(Node):
         self.pub_payload = self.create_publisher(PayloadEstimate, 'payload_estimate', qos)
         self.pub_markers = self.create_publisher(MarkerArray, 'markers', 10)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_service(Trigger, 'clear_failures', self._clear_failures)
         self._last_state = ''
         self._ticks = 0
         if self.step_on == 'timer':
@@ -131,15 +137,29 @@ class AllocatorNode(Node):
         (in lockstep, a step's messages arrive before its clock tick)."""
         return max(self._now(), Time.from_msg(msg.header.stamp).nanoseconds * 1e-9)
 
+    def _on_encoders(self, msg: JointState) -> None:
+        self.controller.receive_encoders(
+            by_name(msg, 'position', self.model.cables.names, 'winches/encoders'),
+            self._received(msg))
+
     def _on_load_cells(self, msg: JointState) -> None:
+        # The monitor matches each sample to the commands in force at its stamp.
         self.controller.receive_load_cells(
             by_name(msg, 'effort', self.model.cables.names, 'winches/load_cells'),
-            self._received(msg))
+            self._received(msg), Time.from_msg(msg.header.stamp).nanoseconds * 1e-9)
 
     def _on_esc(self, msg: JointState) -> None:
         self.controller.receive_esc(
             by_name(msg, 'effort', self.model.thrusters.names, 'thrusters/state'),
-            self._received(msg))
+            self._received(msg), Time.from_msg(msg.header.stamp).nanoseconds * 1e-9)
+
+    def _clear_failures(self, request: Trigger.Request, response: Trigger.Response
+                        ) -> Trigger.Response:
+        response.message = self.controller.clear_failures()
+        response.success = True
+        self.get_logger().warning(f'clear_failures: {response.message}')
+        self.pub_diagnostics.publish(diagnostic(self, WARN, f'clear_failures: {response.message}'))
+        return response
 
     def _on_reference(self, msg: TrajectorySetpoint) -> None:
         self.controller.receive_reference(Reference(
@@ -190,8 +210,9 @@ class AllocatorNode(Node):
         stamp = Time(nanoseconds=t_ns, clock_type=self.get_clock().clock_type).to_msg()
         for event in out.events:
             if event.kind != 'safe_hold':
-                self.get_logger().error(event.message)
-                self.pub_diagnostics.publish(diagnostic(self, ERROR, event.message))
+                log_at(self, _LEVEL[event.level], event.message)
+                self.pub_diagnostics.publish(diagnostic(self, _LEVEL[event.level],
+                                                        event.message))
         self._publish_commands(stamp, out)
         self._publish_allocation(stamp, out)
         if out.safe_hold:
@@ -226,10 +247,9 @@ class AllocatorNode(Node):
     def _report(self, level: int, message: str, values: dict | None = None) -> None:
         state = f'{level}:{message.split(" (")[0]}'
         if state != self._last_state:
-            log = self.get_logger().warning if level else self.get_logger().info
-            log(message)
+            log_at(self, level, message)
             self._last_state = state
-        if level or self._ticks % 10 == 0:
+        if level != OK or self._ticks % 10 == 0:
             self.pub_diagnostics.publish(diagnostic(self, level, message, values))
 
     # -- outputs ------------------------------------------------------------------------------

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
+import threading
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -20,15 +22,27 @@ import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from hct_rov_control.exceptions import HctRovError
+from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.kinematics import quaternion_from_rotation, se3_from_pose_message
 from hct_rov_control.model import (MODEL_PARAMETERS, HctRovModel, default_config_path,
-                                   model_from_parameters, read_parameters_file)
+                                   model_from_parameters)
 
 FloatArray = np.ndarray
 
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
                           DiagnosticStatus.STALE)
+
+
+def log_at(node: Node, level: bytes, message: str) -> None:
+    """Log `message` at the severity of a diagnostic `level` (a bytes constant: b'\\x00' is
+    truthy, so `if level` would take OK for a warning). One call site per severity: rclpy
+    raises when one site changes severity between calls."""
+    if level == OK:
+        node.get_logger().info(message)
+    elif level == WARN:
+        node.get_logger().warning(message)
+    else:
+        node.get_logger().error(message)
 
 
 # -- parameters ------------------------------------------------------------------------------
@@ -53,19 +67,28 @@ def declare(node: Node, name: str, default: Any, description: str, *,
 
 
 def declare_model(node: Node) -> HctRovModel:
-    """Declare the shared model (read-only; defaults: the bundled LIRMM file) and validate it.
+    """Declare the shared model (read-only, no defaults) and validate it with the rules of
+    `hct-rov model`: a model key missing from the parameters file is refused by name, never
+    filled in from the bundled LIRMM file (the optional ones take the loader's defaults).
 
     Raises:
         ModelError: naming the first bad parameter; the node must not start half-configured.
     """
-    defaults = read_parameters_file(default_config_path())
     values = {}
     for spec in MODEL_PARAMETERS:
-        if spec.name not in defaults:
-            continue
-        values[spec.name] = declare(node, spec.name, defaults[spec.name], spec.description,
-                                    read_only=True, dynamic_typing=True)
-    return model_from_parameters(values)
+        descriptor = ParameterDescriptor(description=spec.description, read_only=True,
+                                         dynamic_typing=True)
+        value = node.declare_parameter(spec.name, None, descriptor).value
+        if value is not None:
+            values[spec.name] = value
+    try:
+        return model_from_parameters(values)
+    except ModelError as exc:
+        if exc.reason == 'missing':
+            raise ModelError(exc.parameter, None, 'missing from the parameters: pass the shared '
+                             f'model with --ros-args --params-file (e.g. '
+                             f'{default_config_path()})') from None
+        raise
 
 
 def parameter_values(node: Node, prefix: str) -> dict[str, Any]:
@@ -126,20 +149,40 @@ def die_with_launcher() -> None:
 def run(node_class: Callable[[], Node], args: list[str] | None = None) -> None:
     """The console-script body of every node: spin until Ctrl-C or shutdown, then clean up.
 
+    SIGINT and SIGTERM only ask the spin loop to stop: it stops between two callbacks, never
+    inside one. (With rclpy's own handler the signal shut the context down, or raised
+    KeyboardInterrupt, wherever the node was: measured, "publisher's context is invalid" from a
+    timer, "Unable to convert call argument" from take_message, and "Exception ignored in
+    Future.__del__" from a task half-built when the interrupt hit.)
+
     A configuration error (a `ModelError`, or a parameter of the wrong type) is logged with the
     parameter's name and ends the process with exit code 2: no node runs half-configured.
     """
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
-    from hct_rov_control.exceptions import GoalRejected, ModelError
+    from hct_rov_control.exceptions import GoalRejected
 
     die_with_launcher()
-    rclpy.init(args=args)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: BLE001 - rcl's own error: a params file it cannot parse
+        name = getattr(node_class, 'NODE_NAME', node_class.__name__)
+        print(f'[FATAL] [{name}]: configuration error: the ROS arguments were refused: '
+              f'{str(exc).strip().splitlines()[0]}', file=sys.stderr)
+        raise SystemExit(2) from None
     node = None
     try:
         node = node_class()
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        # A node ends itself with rclpy.try_shutdown() (trajectory_node after its mission).
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         # Stopping. A second Ctrl-C must not break the cleanup half-way: a terminal's reaches
         # every process of the group, and ros2 launch then forwards its own (measured: a

@@ -32,7 +32,8 @@ from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.messages import STATE_CHANNELS, state_input
 from hct_rov_control.nodes.common import (ERROR, OK, WARN, StampGuard, all_parameters,
                                           array_to_twist, declare, declare_model,
-                                          diagnostic, run)
+                                          diagnostic, log_at, run)
+from hct_rov_control.sensor_watch import sensor_message
 from hct_rov_control.state import StateEstimator, StateSettings, StateUpdate
 from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint, WinchCommand
 
@@ -174,6 +175,10 @@ class EstimatorNode(Node):
         # The estimate is of the sample's instant, which the clock may not show yet.
         t_ns = max(now, self._sample_ns) if self.step_on == 'sensors' else now
         update = self.state.step(t_ns * 1e-9)
+        for event in update.events:  # a channel out of the estimate, or back: said once
+            level = WARN if event.kind == 'excluded' else OK
+            log_at(self, level, sensor_message(event))
+            self.pub_diagnostics.publish(diagnostic(self, level, sensor_message(event)))
         if update.usable:
             self._publish(t_ns, update)
             self._published_ns = t_ns
@@ -207,10 +212,10 @@ class EstimatorNode(Node):
         # Log changes of state, at most once a second (slack flicker at low tension is normal).
         now = self._now_ns() * 1e-9
         if message != self._last_message and now - self._last_log >= 1.0:
-            (self.get_logger().warning if level else self.get_logger().info)(message)
+            log_at(self, level, message)
             self._last_message = message
             self._last_log = now
-        if level or self._ticks % 50 == 0:
+        if level != OK or self._ticks % 50 == 0:
             self.pub_diagnostics.publish(diagnostic(self, level, message, values))
 
 

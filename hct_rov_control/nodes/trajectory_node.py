@@ -29,7 +29,8 @@ from std_msgs.msg import Float64
 from hct_rov_control.allocation import Allocator, Mode
 from hct_rov_control.dynamics import Payload, RigidBody
 from hct_rov_control.exceptions import GoalRejected, HctRovError, ModelError
-from hct_rov_control.kinematics import pose_to_se3
+from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
+from hct_rov_control.model import positive_parameter
 from hct_rov_control.nodes.common import (OK, WARN, all_parameters, array_to_twist, declare,
                                           declare_model, diagnostic, pose_msg_to_se3, run,
                                           se3_to_pose_msg, validated_update)
@@ -38,6 +39,9 @@ from hct_rov_control.trajectory import (UNKNOWN, Limits, Plan, Segment, Setpoint
                                         load_mission, segment_from)
 from hct_rov_msgs.action import MoveTo
 from hct_rov_msgs.msg import TrajectorySetpoint
+
+#: The longest move a goal may ask for [s].
+MAX_DURATION = 3600.0
 
 LIMIT_PARAMETERS = (
     ('trajectory.max_linear_velocity', 'Speed limit of planned moves [m/s].'),
@@ -96,13 +100,24 @@ class TrajectoryNode(Node):
         declare(self, 'feasibility_mode', 'hct', 'Actuation assumed by the goal wrench check: '
                 '"hct", "rov" or "off".')
         declare(self, 'path_points', 50, 'Poses in the published path.')
-        self.limits = Limits.from_parameters(all_parameters(self))
-        self.feasibility_mode = self.get_parameter('feasibility_mode').value
+        declare(self, 'mission.tolerance', 0.05, 'A goal is reached when the estimated pose is '
+                'this close to it [m] (the MoveTo result\'s success).')
+        declare(self, 'arrival_timeout', 10.0, 'After the reference arrives, how long the '
+                'estimate may take to come within mission.tolerance before MoveTo fails [s].')
+        self._configure(all_parameters(self))()
         validated_update(self, self._configure)
 
+        self.start_at = declare(
+            self, 'start_at', 'estimate', 'Where the reference starts: "estimate", the first '
+            'estimated pose (nothing is published before it, so a vehicle powered up away from '
+            'home is held where it is); "home", mission.home at once (lockstep simulation, whose '
+            'vehicle starts there).', read_only=True)
+        if self.start_at not in ('estimate', 'home'):
+            raise ModelError('start_at', self.start_at, 'expected "estimate" or "home"')
         self.payload = Payload()
         self.estimated = None
-        self.plan: Plan = Plan([Segment(self.model.home, self.model.home, 1.0, self._now())], [])
+        self.plan: Plan | None = self._hold_plan(self.model.home) \
+            if self.start_at == 'home' else None
         self._events_done = 0
         self._goal_serial = 0
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -154,10 +169,13 @@ class TrajectoryNode(Node):
         points = values['path_points']
         if not isinstance(points, int) or not 2 <= points <= 10000:
             raise ModelError('path_points', points, 'expected an integer in [2, 10000]')
+        tolerance = positive_parameter(values, 'mission.tolerance', 0.05, maximum=1.0)
+        arrival = positive_parameter(values, 'arrival_timeout', 10.0, maximum=600.0)
 
         def commit() -> None:
             self.limits = limits
             self.feasibility_mode = mode
+            self.tolerance, self.arrival_timeout = tolerance, arrival
         return commit
 
     # -- time ---------------------------------------------------------------------------------
@@ -172,7 +190,14 @@ class TrajectoryNode(Node):
             self.payload = Payload(mass_in_water=msg.data)
 
     def _current(self) -> Setpoint:
+        if self.plan is None:
+            raise GoalRejected('goal', 'before the first estimated pose', 'the reference starts '
+                               'where the vehicle is (start_at: estimate): no estimate yet')
         return self.plan.sample(self._now())
+
+    def _hold_plan(self, pose) -> Plan:
+        return Plan([Segment(np.asarray(pose, dtype=float), np.asarray(pose, dtype=float), 1.0,
+                             self._now())], [])
 
     def plan_to(self, goal: np.ndarray, frame_id: str, duration: float = 0.0) -> Segment:
         """Validate `goal` and replace the running plan by a move to it.
@@ -181,8 +206,9 @@ class TrajectoryNode(Node):
             GoalRejected: the goal (or the path to it) is not acceptable; the plan is unchanged.
         """
         goal = check_goal(goal, frame_id, self.model, self.limits)
-        if not (math.isfinite(duration) and duration >= 0):
-            raise GoalRejected('duration', duration, 'must be finite and >= 0 (0: shortest)')
+        if not (math.isfinite(duration) and 0 <= duration <= MAX_DURATION):
+            raise GoalRejected('duration', duration, f'must be in [0, {MAX_DURATION:g}] s (0: '
+                               'shortest)')
         current = self._current()
         seg = segment_from(current, goal, self.limits, duration or None,
                            index=current.segment + 1)
@@ -249,8 +275,34 @@ class TrajectoryNode(Node):
             if sp.holding:
                 break
             await self._sleep(0.1)
-        handle.succeed()
-        return self._result(oMgoal, True, 'arrived')
+        # The reference is there; the vehicle is there when its estimate says so.
+        arrived_ref = self._now()
+        while rclpy.ok(context=self.context):
+            error = self._estimated_error(oMgoal)
+            if error is not None and error <= self.tolerance:
+                handle.succeed()
+                return self._result(oMgoal, True, 'arrived')
+            if self._now() - arrived_ref >= self.arrival_timeout or \
+                    serial != self._goal_serial or handle.is_cancel_requested:
+                break
+            await self._sleep(0.1)
+        if handle.is_cancel_requested:
+            handle.canceled()
+            return self._result(oMgoal, False, 'canceled')
+        handle.abort()
+        if serial != self._goal_serial:
+            return self._result(oMgoal, False, 'pre-empted by a newer goal')
+        error = self._estimated_error(oMgoal)
+        said = 'no estimated pose to confirm it' if error is None else (
+            f'the estimate is {error:.3f} m from it, over mission.tolerance {self.tolerance:g} m')
+        return self._result(oMgoal, False, f'not arrived: the reference reached the goal but '
+                            f'{said} {self.arrival_timeout:g} s later')
+
+    def _estimated_error(self, oMgoal) -> float | None:
+        """The estimated pose's distance to the goal [m]; None without an estimate."""
+        if self.estimated is None:
+            return None
+        return distance_to_goal(pose_msg_to_se3(self.estimated.pose.pose), oMgoal)[0]
 
     def _result(self, oMgoal, success: bool, message: str) -> MoveTo.Result:
         # The final error is the estimate's when there is one, else the reference's.
@@ -268,6 +320,8 @@ class TrajectoryNode(Node):
 
     def _publish(self) -> None:
         now = self._now()
+        if self.plan is None and not self._start_at_estimate(now):
+            return
         if self.mission is not None and now > 0.0:  # with use_sim_time, 0 until /clock runs
             self._start_mission(now)
         if self.exit_after_mission >= 0 and self.mission_end is not None and \
@@ -309,6 +363,20 @@ class TrajectoryNode(Node):
                 self, OK, 'holding' if sp.holding else 'moving',
                 {'segment': sp.segment, 'progress': f'{sp.progress:.3f}',
                  'payload_kg': self.payload.mass_in_water}))
+
+    def _start_at_estimate(self, now: float) -> bool:
+        """Hold the first estimated pose; until there is one, say what is awaited (1 Hz)."""
+        if self.estimated is None:
+            self._ticks += 1
+            if self._ticks % self._diagnostics_every == 1:
+                self.pub_diagnostics.publish(diagnostic(
+                    self, WARN, 'waiting for the first estimated_pose: the reference starts '
+                    'where the vehicle is'))
+            return False
+        pose = se3_to_pose(pose_msg_to_se3(self.estimated.pose.pose))
+        self.plan, self.plan_start = self._hold_plan(pose), now
+        self.get_logger().info(f'holding the first estimated pose {np.round(pose, 3).tolist()}')
+        return True
 
     def _publish_path(self) -> None:
         path = Path()

@@ -1,0 +1,77 @@
+"""`hct-rov check-driver` against live drivers: the bundled mock and a small driver written from
+the README's contract pass; a driver that breaks rules fails, one clear line per rule."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+import pytest
+
+from hct_rov_control.contract import Check, Stream, stream_checks, table
+
+from conftest import HELPERS, REPO
+
+
+def check(processes, *driver: str) -> subprocess.CompletedProcess:
+    processes.python(*driver)
+    return subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', 'check-driver',
+                           '--duration', '1'], cwd=REPO, env=processes.env,
+                          capture_output=True, text=True, timeout=120)
+
+
+def verdicts(out: str) -> dict[str, str]:
+    return {m.group(1).strip(): m.group(2) for m in
+            re.finditer(r'^\| ([^|]+) \| (pass|FAIL|warn) \|', out, re.MULTILINE)}
+
+
+def test_the_bundled_mock_passes_every_check(processes):
+    proc = check(processes, '-m', 'hct_rov_sim.mock_hardware_node', '--ros-args',
+                 '--params-file', str(REPO / 'config' / 'lirmm_pool.yaml'), '-r',
+                 '__ns:=/hct_rov')
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    found = verdicts(proc.stdout)
+    assert set(found.values()) == {'pass'}, proc.stdout
+    for name in ('MODE_TENSION', 'MODE_HOLD', 'MODE_SLACK', 'slack -> taut',
+                 'watchdog: thrusters stop', 'watchdog: drums hold', 'start-up: drums held',
+                 'winches/encoders: stamps', 'thrusters/state: names', 'pressure: type'):
+        assert found[name] == 'pass', name
+    assert re.search(r'all \d+ checks passed', proc.stdout)
+
+
+def test_a_driver_written_from_the_contract_passes(processes):
+    proc = check(processes, str(HELPERS / 'toy_driver.py'))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    found = verdicts(proc.stdout)
+    assert 'FAIL' not in found.values(), proc.stdout
+    assert found['imu: published'] == 'warn'  # optional, and said
+
+
+def test_a_driver_that_breaks_rules_fails_on_each_with_the_figure(processes):
+    proc = check(processes, str(HELPERS / 'toy_driver.py'), '--unstamped', '--rate', '20',
+                 '--no-watchdog', '--no-slack')
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    found = verdicts(proc.stdout)
+    failed = {name for name, v in found.items() if v == 'FAIL'}
+    assert {'winches/encoders: rate', 'winches/encoders: stamps', 'MODE_SLACK',
+            'watchdog: thrusters stop'} <= failed, proc.stdout
+    assert 'MODE_TENSION' not in failed and 'MODE_HOLD' not in failed
+    assert re.search(r'\| winches/encoders: rate \| FAIL \| 2\d\.\d Hz \| >= 50 Hz \|',
+                     proc.stdout), proc.stdout
+    assert re.search(r'\| watchdog: thrusters stop \| FAIL \| stopped 1\.\d\d s after',
+                     proc.stdout), proc.stdout
+    assert re.search(r'\d+ of \d+ checks failed', proc.stdout)
+
+
+@pytest.mark.parametrize('names, ok', [(('cable2', 'cable1'), True),
+                                       (('winch1', 'winch2'), False)])
+def test_stream_checks_take_names_in_any_order_and_refuse_others(names, ok):
+    stream = Stream('winches/encoders')
+    for k in range(1, 200):
+        stream.add(0.01 * k + 0.002, 0.01 * k, names, [2])
+    found = {c.name: c for c in stream_checks(stream, ['cable1', 'cable2'])}
+    assert found['winches/encoders: names'].failed is not ok
+    assert not found['winches/encoders: rate'].failed  # 100 Hz
+    assert not found['winches/encoders: sample age'].failed  # 2 ms
+    assert 'all' in table([Check('a', 'pass', '', '')])

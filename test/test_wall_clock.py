@@ -1,0 +1,113 @@
+"""The graph in wall-clock time, as at the pool: no lockstep, a loaded machine, a driver that
+dies and comes back. What is judged by time (the actuator monitor, the watchdogs) is judged
+here on the wall clock, with two CPU-bound processes competing for the cores."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import subprocess
+import sys
+import threading
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Odometry
+
+from hct_rov_msgs.msg import AllocationResult, TrajectorySetpoint
+
+from conftest import REPO
+
+SHORT = ('payload_kg: 250\nsteps:\n  - {goto: [1.6, 2.211, 0.8, 0, 0, -0.322645], duration: 3}\n'
+         '  - {event: attach_payload}\n  - {goto: home, until: 6}\n')
+
+HOG = 'while True: pass'
+
+
+@pytest.fixture
+def hogs(processes):
+    """Two CPU-bound processes, one per core of the CI machine."""
+    return [processes.python('-c', HOG) for _ in range(2)]
+
+
+def test_a_mission_in_wall_clock_time_under_cpu_load_has_no_false_alarm(processes, hogs,
+                                                                         tmp_path):
+    """The HCT 250 kg lift of a short mission, every node on its own timer, on the estimate,
+    while two hogs take the cores: no actuator is declared failed, no limit is violated, and
+    the goal and home are reached.
+
+    The tracking is worse than in lockstep (measured 52-66 mm max on a quiet machine, 130 mm
+    with the hogs, against 24 mm): during the 1 s ramp of 250 kg (2.5 kN/s) the commands reach
+    the winches 10-30 ms after the world's weight changed, 25-75 N short on the PD's 684 N/m
+    (README, "Wall-clock time"); so the bound here is 0.2 m, not mission.tolerance."""
+    mission = tmp_path / 'short.yaml'
+    mission.write_text(SHORT)
+    proc = subprocess.run(
+        [sys.executable, '-m', 'hct_rov_control.cli', 'scenario', '--mode', 'hct', '--payload',
+         '250', '--mission', str(mission), '--through-ros', '--real-time', '--estimator',
+         'kinetostatic', '--out', str(tmp_path / 'run'), '--allow-failure'],
+        cwd=REPO, env=processes.env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    s = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    log = (tmp_path / 'run' / 'launch.log').read_text()
+    assert s['clock'] == 'wall (real time)'
+    assert [r for r in s['response'] if r['kind'] == 'failure'] == [], log[-4000:]
+    assert s['failed_actuators'] == [] and s['limit_violations'] == 0
+    assert s['goal_reached_s'] is not None and s['home_reached_s'] is not None, log[-4000:]
+    assert s['max_position_error_m'] < 0.2, s['failure_reason']
+    # The control side ran on the wall clock at (nearly) its rate, the hogs notwithstanding.
+    assert s['control_rate_hz'] > 80.0
+
+
+def test_a_driver_killed_mid_move_and_restarted_3_s_later_is_resumed_with_every_actuator(
+        processes, hogs, peer, lirmm):
+    """`hct-rov launch --no-mock-hardware` with the mock as the user's driver: SIGKILLed in the
+    middle of a move and started again 3 s later. The allocator holds safely meanwhile, the
+    monitor judges nothing on the dead driver's last samples, and once the driver is back the
+    move ends at the goal with all 12 actuators in the allocation."""
+    allocations, refs, truth = [], [], []
+    peer.node.create_subscription(AllocationResult, '/hct_rov/allocation', allocations.append, 50)
+    peer.node.create_subscription(TrajectorySetpoint, '/hct_rov/reference', refs.append, 50)
+    peer.node.create_subscription(Odometry, '/hct_rov/ground_truth', truth.append, 50)
+    launcher = subprocess.Popen([sys.executable, '-m', 'hct_rov_control.cli', 'launch',
+                                 '--no-mock-hardware'], env=processes.env, cwd=REPO,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    processes.started.append(launcher)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(launcher.stdout), daemon=True)
+    reader.start()
+
+    def driver():
+        return processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov')
+
+    mock = driver()
+    ok = lambda: any(a.status == AllocationResult.STATUS_OK for a in allocations[-5:])  # noqa: E731
+    assert peer.spin_until(ok, timeout=90), ''.join(lines[-30:])
+    goal = lirmm.home + np.array([0.0, 0.0, -0.3, 0.0, 0.0, 0.0])
+    client = processes.python('-m', 'hct_rov_control.cli', 'goal', *map(str, goal), '--duration',
+                              '6', '--wait', '--timeout', '120')
+    assert peer.spin_until(lambda: refs and 0.2 < refs[-1].progress < 0.5, timeout=30)
+    before_kill = len(lines)
+    mock.send_signal(signal.SIGKILL)
+    mock.wait(timeout=10)
+    peer.spin_for(3.0)
+    # Meanwhile: the safe hold, and no verdict on the dead driver's samples.
+    assert any(a.status == AllocationResult.STATUS_SAFE_HOLD for a in allocations[-20:])
+    mock = driver()
+    allocations.clear()
+    assert peer.spin_until(lambda: client.poll() is not None, timeout=90), ''.join(lines[-30:])
+    out, err = client.communicate()
+    assert client.returncode == 0 and 'arrived' in out, (out, err, ''.join(lines[before_kill:]))
+    assert peer.spin_until(lambda: len(allocations) > 50, timeout=10)
+    after = ''.join(lines[before_kill:])
+    assert not re.search(r'\b(t\d|cable\d) failed: ', after), after
+    assert all(a.disabled == [] and a.status != AllocationResult.STATUS_SAFE_HOLD
+               for a in allocations[-50:])
+    p = truth[-1].pose.pose.position
+    assert np.linalg.norm(np.array([p.x, p.y, p.z]) - goal[:3]) < 0.02
+    launcher.send_signal(signal.SIGINT)
+    assert launcher.wait(timeout=30) == 0
+    reader.join(timeout=5)
+    mock.send_signal(signal.SIGINT)
+    assert mock.wait(timeout=30) == 0
