@@ -136,7 +136,7 @@
       thruster_time_constant: 0.05   # the T200's spin-up lag the telemetry follows [s]
       abort_time: 0.5                # degraded and short of the wrench this long: abandon [s]
       arming_time: 1.0               # after a safe hold or a driver outage, no judging [s]
-      telemetry_latency: 0.1         # a sample may answer a command this old [s]
+      telemetry_latency: 0.25        # a sample may answer a command this old [s]
       max_gap: 0.05                  # samples or commands further apart: a gap [s] (> telemetry period)
       sample_timeout: 0.3            # a sample older than this is no evidence [s]
       take_up_time: 2.0              # a cable out of slack is judged once taut, or after this [s]

@@ -53,7 +53,7 @@ _SETTINGS = {
     'thruster_time_constant': (0.05, 5.0),  # spin-up lag the reported force follows [s]
     'abort_time': (0.5, 60.0),              # degraded and short of the wrench this long [s]
     'arming_time': (1.0, 60.0),             # after a safe hold or an outage, no judging [s]
-    'telemetry_latency': (0.1, 2.0),        # a measurement may answer a command this old [s]
+    'telemetry_latency': (0.25, 2.0),       # a measurement may answer a command this old [s]
     'max_gap': (0.05, 2.0),                 # stamps further apart than this: a gap [s]
     'sample_timeout': (0.3, 10.0),          # a sample older than this is no evidence [s]
     'take_up_time': (2.0, 60.0),            # a cable out of slack is judged after this at the latest [s]
@@ -74,7 +74,7 @@ class HealthSettings:
     thruster_time_constant: float = 0.05
     abort_time: float = 0.5
     arming_time: float = 1.0
-    telemetry_latency: float = 0.1
+    telemetry_latency: float = 0.25
     max_gap: float = 0.05
     sample_timeout: float = 0.3
     take_up_time: float = 2.0

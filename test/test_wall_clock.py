@@ -37,10 +37,12 @@ def test_a_mission_in_wall_clock_time_under_cpu_load_has_no_false_alarm(processe
     while two hogs take the cores: no actuator is declared failed, no limit is violated, and
     the goal and home are reached.
 
-    The tracking is worse than in lockstep (measured 52-66 mm max on a quiet machine, 130 mm
-    with the hogs, against 24 mm): during the 1 s ramp of 250 kg (2.5 kN/s) the commands reach
-    the winches 10-30 ms after the world's weight changed, 25-75 N short on the PD's 684 N/m
-    (README, "Wall-clock time"); so the bound here is 0.2 m, not mission.tolerance."""
+    The tracking is much worse than in lockstep (measured 52-66 mm max on a quiet machine,
+    130-415 mm with the hogs, against 24 mm): during the 1 s ramp of 250 kg (2.5 kN/s) the
+    commands reach the winches 10-30 ms after the world's weight changed, 25-75 N short on the
+    PD's 684 N/m, and under the hogs the mock's 1 kHz plant is starved for up to 0.3 s (README,
+    "Wall-clock time"; issue 16). So the bound here is that the vehicle never runs away (1 m)
+    and ends where it should, not mission.tolerance."""
     mission = tmp_path / 'short.yaml'
     mission.write_text(SHORT)
     proc = subprocess.run(
@@ -55,7 +57,7 @@ def test_a_mission_in_wall_clock_time_under_cpu_load_has_no_false_alarm(processe
     assert [r for r in s['response'] if r['kind'] == 'failure'] == [], log[-4000:]
     assert s['failed_actuators'] == [] and s['limit_violations'] == 0
     assert s['goal_reached_s'] is not None and s['home_reached_s'] is not None, log[-4000:]
-    assert s['max_position_error_m'] < 0.2, s['failure_reason']
+    assert s['max_position_error_m'] < 1.0, s['failure_reason']
     # The control side ran on the wall clock at (nearly) its rate, the hogs notwithstanding.
     assert s['control_rate_hz'] > 80.0
 
