@@ -65,22 +65,24 @@ _SETTINGS = {
 
 @dataclass(frozen=True)
 class HealthSettings:
-    detection_time: float = 0.1
-    cable_min_command: float = 20.0
-    cable_loss_fraction: float = 0.2
-    thrust_tolerance: float = 1.5
-    thrust_tolerance_fraction: float = 0.2
-    thrust_settle_time: float = 0.1
-    thruster_time_constant: float = 0.05
-    abort_time: float = 0.5
-    arming_time: float = 1.0
-    telemetry_latency: float = 0.25
-    max_gap: float = 0.05
-    sample_timeout: float = 0.3
-    take_up_time: float = 2.0
-    retest_time: float = 5.0
-    recovery_time: float = 1.0
-    thruster_probe_force: float = 4.0
+    """The monitor's settings (`health.*`); each one's default, range and meaning: `_SETTINGS`."""
+
+    detection_time: float = _SETTINGS['detection_time'][0]
+    cable_min_command: float = _SETTINGS['cable_min_command'][0]
+    cable_loss_fraction: float = _SETTINGS['cable_loss_fraction'][0]
+    thrust_tolerance: float = _SETTINGS['thrust_tolerance'][0]
+    thrust_tolerance_fraction: float = _SETTINGS['thrust_tolerance_fraction'][0]
+    thrust_settle_time: float = _SETTINGS['thrust_settle_time'][0]
+    thruster_time_constant: float = _SETTINGS['thruster_time_constant'][0]
+    abort_time: float = _SETTINGS['abort_time'][0]
+    arming_time: float = _SETTINGS['arming_time'][0]
+    telemetry_latency: float = _SETTINGS['telemetry_latency'][0]
+    max_gap: float = _SETTINGS['max_gap'][0]
+    sample_timeout: float = _SETTINGS['sample_timeout'][0]
+    take_up_time: float = _SETTINGS['take_up_time'][0]
+    retest_time: float = _SETTINGS['retest_time'][0]
+    recovery_time: float = _SETTINGS['recovery_time'][0]
+    thruster_probe_force: float = _SETTINGS['thruster_probe_force'][0]
 
     @staticmethod
     def from_parameters(params: Mapping[str, Any]) -> 'HealthSettings':
