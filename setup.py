@@ -70,6 +70,15 @@ NATIVE = Pybind11Extension(
     cxx_std=17,
     extra_compile_args=['-O3'],
 )
+# The simulated hardware's inner step (it shares the wrench matrix of the control core).
+NATIVE_SIM = Pybind11Extension(
+    'hct_rov_sim._native',
+    sources=sorted(glob('hct_rov_sim/native/*.cpp')),
+    depends=glob('hct_rov_sim/native/*.hpp') + glob('hct_rov_control/native/kinematics.hpp'),
+    include_dirs=['hct_rov_control/native', *native_include_dirs()],
+    cxx_std=17,
+    extra_compile_args=['-O3'],
+)
 
 setup(
     name=PACKAGE,
@@ -83,7 +92,7 @@ setup(
         (f'share/{PACKAGE}/config/missions', glob('config/missions/*.yaml')),
         (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
     ],
-    ext_modules=[NATIVE],
+    ext_modules=[NATIVE, NATIVE_SIM],
     cmdclass={'build_ext': BuildNative},
     install_requires=['setuptools'],
     zip_safe=False,

@@ -537,25 +537,28 @@ def cmd_bench(args: argparse.Namespace) -> int:
             report = bench.run(model, count=args.problems or 200)
         print(json.dumps(report) if args.json else bench.format_table(report))
         return 0
-    # scenario: the in-process loop's speed against real time, for the paper's four.
+    if args.target == 'graph':
+        from hct_rov_control.benchmarks import graph
+        from hct_rov_control.model import default_config_path
+        from hct_rov_control.rosenv import REPO
+
+        if not (args.duration > 0 and 1.0 <= args.rate <= 1000.0):
+            raise CliError(f'--duration {args.duration:g} / --rate {args.rate:g}: expected a '
+                           'duration > 0 s and a rate in [1, 1000] Hz')
+        config = (args.config or default_config_path()).resolve()
+        report = graph.run(config, default_config_path().parent / 'missions' / 'paper.yaml',
+                           int(os.environ.get('ROS_DOMAIN_ID', '0')),
+                           REPO / 'build' / 'bench_graph', args.duration, args.rate)
+        print(json.dumps(report) if args.json else graph.format_table(report))
+        return 0
+    # scenario: the in-process loop against real time, the compiled simulator against Python.
     from hct_rov_control.model import default_config_path, read_parameters_file
-    from hct_rov_sim.closed_loop import run_scenario
+    from hct_rov_sim import loop_benchmark
 
     params = read_parameters_file(args.config or default_config_path())
-    mission = default_config_path().parent / 'missions' / 'paper.yaml'
-    rows = {}
-    for mode, kg in (('rov', 15.0), ('rov', 250.0), ('hct', 15.0), ('hct', 250.0)):
-        s = run_scenario(model, params, mode, kg, mission).summary
-        rows[f'{mode}_{kg:g}kg'] = {'sim_time_s': s['sim_time_s'], 'wall_time_s': s['wall_time_s'],
-                                    'wall_over_sim': s['wall_time_s'] / s['sim_time_s'],
-                                    'success': s['success']}
-    if args.json:
-        print(json.dumps({'scenarios': rows}))
-    else:
-        print('| scenario | simulated [s] | wall [s] | wall / simulated |\n| --- | ---: | ---: | ---: |')
-        for name, r in rows.items():
-            print(f"| {name} | {r['sim_time_s']:.1f} | {r['wall_time_s']:.2f} | "
-                  f"{r['wall_over_sim']:.3f} |")
+    report = loop_benchmark.run(model, params,
+                                default_config_path().parent / 'missions' / 'paper.yaml')
+    print(json.dumps(report) if args.json else loop_benchmark.format_table(report))
     return 0
 
 
@@ -754,13 +757,19 @@ def _configure_paper(p: argparse.ArgumentParser) -> None:
 
 
 def _configure_bench(p: argparse.ArgumentParser) -> None:
-    p.add_argument('target', choices=('allocation', 'estimation', 'scenario'),
+    p.add_argument('target', choices=('allocation', 'estimation', 'scenario', 'graph'),
                    help='allocation: the QP against the alternatives; estimation: ours against '
-                        'scipy least_squares; scenario: the in-process loop against real time')
+                        'scipy least_squares; scenario: the in-process loop against real time, '
+                        'with the compiled simulator and its Python specification; graph: the '
+                        'node graph in wall-clock time against an rclpy floor')
     _add_config(p)
     p.add_argument('--problems', type=int, default=None,
                    help='problem count (allocation 10000, estimation 200)')
     p.add_argument('--json', action='store_true', help='print one JSON object')
+    p.add_argument('--duration', type=float, default=20.0,
+                   help='graph: seconds measured per run (floor, burst floor, suite twice)')
+    p.add_argument('--rate', type=float, default=100.0,
+                   help='graph: the sensors\' and the control side\'s rate [Hz]')
 
 
 def _configure_replay(p: argparse.ArgumentParser) -> None:

@@ -120,37 +120,48 @@ class MonitorEvent:
 class _Commands:
     """The commands sent, by stamp, and what a healthy thruster reports between them.
 
-    Entry k: stamp c_k [s], tensions (m,), thrusts (p,), modes (m,), and e_k, the force a
-    healthy thruster reports at c_k (the earlier commands through the spin-up lag)."""
+    Entry k: stamp c_k [s], tensions (m,), thrusts (p,), and e_k, the force a healthy thruster
+    reports at c_k (the earlier commands through the spin-up lag); `modes`: the last winch
+    modes. The entries are rows of one buffer (a window is a slice of it, not a stack of
+    arrays: this runs on every sample)."""
 
     def __init__(self, m: int, p: int, time_constant: float) -> None:
         self.m, self.p, self.T = m, p, time_constant
         self.stamps: list[float] = []
-        self.values: list[FloatArray] = []  # [tensions; thrusts; e at the stamp]
-        self.modes: list[FloatArray] = []
+        self.modes: FloatArray | None = None
+        self._rows = np.empty((64, m + 2 * p))  # [tensions; thrusts; e at the stamp]
+        self._first = 0  # the row of stamps[0]
 
     def add(self, stamp: float, tensions: FloatArray, thrusts: FloatArray,
             modes: FloatArray) -> None:
         m, p = self.m, self.p
-        if self.stamps:
-            c, v = self.stamps[-1], self.values[-1]
+        n = len(self.stamps)
+        if n:
+            c, v = self.stamps[-1], self._rows[self._first + n - 1]
             f, e = v[m:m + p], v[m + p:]
             e_now = f + (e - f) * math.exp(-max(stamp - c, 0.0) / self.T)
         else:
             e_now = np.zeros(p)
+        if self._first + n == len(self._rows):  # full: slide down, or grow
+            rows = self._rows if 2 * n <= len(self._rows) else np.empty((2 * len(self._rows),
+                                                                         m + 2 * p))
+            rows[:n] = self._rows[self._first:self._first + n]
+            self._rows, self._first = rows, 0
+        row = self._rows[self._first + n]
+        row[:m], row[m:m + p], row[m + p:] = tensions, thrusts, e_now
         self.stamps.append(stamp)
-        self.values.append(np.r_[tensions, thrusts, e_now])
-        self.modes.append(np.asarray(modes))
+        self.modes = modes
 
     def forget_before(self, t: float) -> None:
         """Drop what no sample stamped after t [s] can need (the entry in force at t stays)."""
         k = bisect.bisect_right(self.stamps, t) - 1
         if k > 0:
-            del self.stamps[:k], self.values[:k], self.modes[:k]
+            del self.stamps[:k]
+            self._first += k
 
     def expected(self, k: int, tau: float) -> FloatArray:
         m, p = self.m, self.p
-        v = self.values[k]
+        v = self._rows[self._first + k]
         f, e = v[m:m + p], v[m + p:]
         return f + (e - f) * math.exp(-max(tau - self.stamps[k], 0.0) / self.T)
 
@@ -164,11 +175,15 @@ class _Commands:
         if k0 < 0:
             return None
         k1 = bisect.bisect_right(self.stamps, end + 1e-9) - 1
-        rows = np.array(self.values[k0:k1 + 1])
         m, p = self.m, self.p
-        forces = np.vstack([rows[1:, m + p:], self.expected(k0, start), self.expected(k1, end)])
-        return (rows[:, :m].min(axis=0), rows[:, :m].max(axis=0), forces.min(axis=0),
-                forces.max(axis=0))
+        rows = self._rows[self._first + k0:self._first + k1 + 1]
+        e0, e1 = self.expected(k0, start), self.expected(k1, end)
+        f_low, f_high = np.minimum(e0, e1), np.maximum(e0, e1)
+        if k1 > k0:
+            lagged = rows[1:, m + p:]
+            f_low, f_high = np.minimum(lagged.min(axis=0), f_low), np.maximum(lagged.max(axis=0), f_high)
+        tensions = rows[:, :m]
+        return tensions.min(axis=0), tensions.max(axis=0), f_low, f_high
 
 
 class ActuatorMonitor:
@@ -259,7 +274,7 @@ class ActuatorMonitor:
             if stamp - history.stamps[-1] > s.max_gap + 1e-9:
                 self._commands_from = stamp + s.telemetry_latency
                 self._since[:] = np.nan
-            out_of_slack = (history.modes[-1] == SLACK) & (modes != SLACK)
+            out_of_slack = (history.modes == SLACK) & (modes != SLACK)
             self._taking_up |= out_of_slack
             self._take_up_until = np.where(out_of_slack, stamp + s.take_up_time,
                                            self._take_up_until)
@@ -340,6 +355,8 @@ class ActuatorMonitor:
         agree[:] = np.where(good, np.where(np.isnan(agree), stamp, agree), np.nan)
         events = []
         wait = s.detection_time + (s.thrust_settle_time if stream == 1 else 0.0)
+        if not self.probing and not np.any(stamp - since >= wait - 1e-9):
+            return events  # nothing due (NaN: no disagreement) and nobody on trial
         for j in range(len(values)):
             k = idx.start + j
             name = self.names[k]

@@ -121,7 +121,8 @@ class Winches:
         modes = np.asarray(modes, dtype=int)
         lengths = np.asarray(lengths, dtype=float)
         tensions = np.asarray(tensions, dtype=float)
-        bad = ~np.isfinite(lengths) | ~np.isfinite(tensions) | ~np.isin(modes, (0, 1, 2, 3))
+        bad = ~np.isfinite(lengths) | ~np.isfinite(tensions) | (modes < MODE_TENSION) | \
+            (modes > MODE_SLACK)
         # A malformed entry holds that winch rather than doing something unspecified.
         self.mode = np.where(bad, MODE_HOLD, modes)
         self._masks = None

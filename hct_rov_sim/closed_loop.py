@@ -91,7 +91,8 @@ def columns_of(model: HctRovModel) -> list[str]:
 def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
                  payload_kg: float | str, mission: str | Path, estimator: str = 'ground_truth',
                  use_imu: bool = True, faults: Sequence[Fault] = (),
-                 node_params: Mapping[str, Mapping[str, Any]] | None = None) -> ScenarioResult:
+                 node_params: Mapping[str, Mapping[str, Any]] | None = None,
+                 compiled_sim: bool = True) -> ScenarioResult:
     """Fly `mission` in `mode` ("hct" or "rov") with `payload_kg` attached at its event.
 
     `payload_kg` is what the plan believes ("unknown": nothing). The world's payload is
@@ -108,7 +109,9 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
     and `response` say what the controller did about them, and when.
 
     `node_params`: per-node parameters ({"estimator_node": {...}, "allocator_node": {...}},
-    as a parameters file's node blocks give them) on top of `params`.
+    as a parameters file's node blocks give them) on top of `params`. `compiled_sim`: False
+    steps the simulator's Python specification (the benchmark's baseline), not its compiled
+    step.
     """
     if estimator not in ('ground_truth', 'kinetostatic'):
         raise ModelError('estimator', estimator, 'expected "ground_truth" or "kinetostatic"')
@@ -126,7 +129,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
     first = Allocator(model, controller.allocator.settings, Mode(mode)).solve(
         start.pose, ControlLaw(model).wrench(start.oMb, np.zeros(6), start.oMb, np.zeros(6),
                                              np.zeros(6))[0])
-    hardware = SimulatedHardware(model, params, start.pose, first.tensions)
+    hardware = SimulatedHardware(model, params, start.pose, first.tensions, native=compiled_sim)
     world_kg = world_payload(plan, mission, model, params, hardware.truth.payload_kg)
     plant = hardware.plant
     state = StateEstimator(model, StateSettings.from_parameters(
@@ -203,8 +206,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
              STATUS_CODE[result.status],
              float(np.linalg.norm(ref.oMb.translation - plant.oMb.translation)),
              np.nan if out.payload is None else out.payload.mass_in_water)])
-        for _ in range(steps_per_tick):
-            hardware.step(settings.dt)
+        hardware.step(settings.dt, steps_per_tick)
         if not np.all(np.isfinite(plant.oMb.translation)):
             raise ModelError('sim.dt', settings.dt, f'the simulation diverged at t = {t:.3f} s')
     summary = summarize(model, plan, mode, payload_kg, columns, rows, settings, violations,
@@ -350,10 +352,11 @@ def limit_violations(model: HctRovModel, tensions: FloatArray, thrusts: FloatArr
     """Commanded values outside the actuators' limits, or not finite (any shape of rows)."""
     lo_f, hi_f = model.thrusters.force_min, model.thrusters.force_max
     t, f = np.asarray(tensions), np.asarray(thrusts)
-    with np.errstate(invalid='ignore'):
-        out = int(np.sum(f < lo_f - 1e-9) + np.sum(f > hi_f + 1e-9)
-                  + np.sum(t > model.cables.tension_max + 1e-9) + np.sum(t < -1e-9))
-    return out + int(np.sum(~np.isfinite(t))) + int(np.sum(~np.isfinite(f)))
+    # A NaN fails both comparisons, so it counts once, as any value out of its band.
+    inside_f = (f >= lo_f - 1e-9) & (f <= hi_f + 1e-9)
+    inside_t = (t >= -1e-9) & (t <= model.cables.tension_max + 1e-9)
+    return int(inside_f.size - np.count_nonzero(inside_f)) + \
+        int(inside_t.size - np.count_nonzero(inside_t))
 
 
 def summarize(model: HctRovModel, plan: Plan, mode: str, payload_kg: float,

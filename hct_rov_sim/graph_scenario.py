@@ -5,7 +5,7 @@ launcher starts processes, the bag is read with rosbags).
 By default the mock hardware is the /clock source in lockstep with the allocator's commands,
 so the control loop runs at its nominal 100 Hz of simulated time however loaded the machine
 is, and the run takes as long as the graph needs, usually less than real time. With
-`real_time` the graph runs as at the pool: wall-clock time, every node on its own timer, the
+`real_time` the graph runs as at the pool: wall-clock time, the chain event-driven, the
 mock stepping its plant on the wall clock; messages arrive late, in bursts and out of step,
 and the outputs are the same files.
 """
@@ -53,7 +53,8 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
     `payload_kg` is the plan's (a mass, or "unknown"); `sim.truth.*` in `params` go to the
     mock hardware, whose world then differs from the model (hct_rov_sim.truth).
     `node_params`: per-node parameters on top of the run's ({"allocator_node": {...}}).
-    `real_time`: wall-clock time, no lockstep (the estimator and the allocator on their timers).
+    `real_time`: wall-clock time, no lockstep (the estimator and the allocator step on each
+    sample and estimate as it arrives, as at the pool).
     `estimator`: "kinetostatic" runs estimator_node on the noisy winch, load-cell, IMU and depth
     topics; "ground_truth" leaves it out and has the mock hardware publish the true pose as
     estimated_pose and odom (a perfect positioning system, as the offline default).
@@ -79,7 +80,7 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
     # that no node of the control loop falls behind.
     lockstep = ['thrusters/command', 'winches/command', 'reference']
     overrides: dict[str, dict[str, object]] = {
-        'allocator_node': {'mode': mode, 'step_on': 'timer' if real_time else 'estimate'},
+        'allocator_node': {'mode': mode, 'step_on': 'arrival' if real_time else 'estimate'},
         'trajectory_node': {'mission_payload_kg': -1.0 if is_unknown(payload_kg)
                             else float(payload_kg),
                             'mission_payload_unknown': is_unknown(payload_kg),
@@ -89,7 +90,7 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
                             # In lockstep the estimator waits for the reference, and the mock's
                             # vehicle starts at home; in wall-clock time, where the estimate says.
                             'start_at': 'estimate' if real_time else 'home'},
-        'estimator_node': {'step_on': 'timer' if real_time else 'sensors'},
+        'estimator_node': {'step_on': 'arrival' if real_time else 'sensors'},
         'mock_hardware_node': {'publish_positioning': estimator == 'ground_truth',
                                'lockstep_topics': list(lockstep),
                                'faults': [f'{f.kind}:{f.index}@{f.t!r}' for f in faults] or [''],

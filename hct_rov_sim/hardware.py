@@ -14,9 +14,10 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from hct_rov_control.dynamics import Payload
+from hct_rov_control.dynamics import Payload, configuration
 from hct_rov_control.kinematics import fill_wrench_matrix_at
 from hct_rov_control.model import HctRovModel
+from hct_rov_sim import _native
 from hct_rov_sim.actuators import ThrusterSettings, Thrusters, Winches, WinchSettings
 from hct_rov_sim.plant import Environment, Plant
 from hct_rov_sim.sensors import NoiseSettings, Sensors
@@ -46,10 +47,15 @@ class SimulatedHardware:
 
     `model` is what the controller believes; `sim.truth.*` in `params` (hct_rov_sim.truth)
     makes the world differ from it: the plant, actuators and sensors follow `self.world`.
+
+    `native`: step with the compiled inner step (hct_rov_sim/native/hardware.hpp, about 50x
+    faster); False steps the Python objects' own `step` methods, its readable specification
+    (the two agree to 1e-9: test_native_sim.py).
     """
 
     def __init__(self, model: HctRovModel, params: Mapping[str, Any], pose: FloatArray,
-                 initial_tensions: FloatArray | None = None, noise: NoiseSettings | None = None) -> None:
+                 initial_tensions: FloatArray | None = None, noise: NoiseSettings | None = None,
+                 native: bool = True) -> None:
         self.model = model
         self.truth = Truth.from_parameters(params, model)
         # The model's parameters under the simulation's: a node passes only its sim.* ones.
@@ -72,6 +78,36 @@ class SimulatedHardware:
         self.dead_encoders = np.zeros(model.m, dtype=bool)
         self.dead_load_cells = np.zeros(model.m, dtype=bool)
         self.dead_imu = False
+        self._native = self._compiled(world, settings) if native else None
+
+    def _compiled(self, world: HctRovModel, settings: WinchSettings) -> _native.Hardware:
+        env = self.plant.env
+        v = world.vehicle
+        hw = _native.Hardware(
+            world.cables.anchors, world.cables.attachments, world.thrusters.body_wrench,
+            water=dict(current=env.current, disturbance=env.disturbance,
+                       wave_amplitude=env.wave_amplitude, wave_period=env.wave_period,
+                       floor_z=env.floor_z, floor_stiffness=env.floor_stiffness,
+                       floor_damping=env.floor_damping, walls=env.walls,
+                       hull_height=float(env.hull_size[2]), hull_center=env.hull_center,
+                       surface_z=env.surface_z, displaced_weight=v.displaced_mass * world.gravity,
+                       cob=v.cob),
+            reels=dict(axial_stiffness=settings.axial_stiffness,
+                       damping_ratio=settings.damping_ratio, bandwidth=settings.bandwidth,
+                       max_speed=settings.max_speed, max_acceleration=settings.max_acceleration,
+                       slack_margin=settings.slack_margin,
+                       tension_max=self.model.cables.tension_max,
+                       vehicle_mass=self.model.vehicle.mass),
+            thruster_time_constant=self.thrusters.settings.time_constant)
+        self._compiled_body(hw)
+        return hw
+
+    def _compiled_body(self, hw: _native.Hardware) -> None:
+        plant = self.plant
+        inertia = plant.body.pin_model.inertias[1]
+        hw.set_body(plant._M_inv, inertia.mass, inertia.lever, inertia.inertia,
+                    plant.body.added_mass, plant.body._damping_linear,
+                    plant.body._damping_quadratic, plant._vertical_force, plant._lever_sum)
 
     def _geometry(self) -> FloatArray:
         oMb = self.plant.oMb
@@ -113,10 +149,25 @@ class SimulatedHardware:
         """The mass in water at the gripper [kg], as the world has it."""
         if mass_in_water != self.plant.payload.mass_in_water:
             self.plant.set_payload(Payload(mass_in_water, inertial_mass))
+            if self._native is not None:
+                self._compiled_body(self._native)
 
-    def step(self, dt: float) -> None:
-        """Advance everything by dt [s]: cable tensions at the current pose, thrust lag, the
-        rigid body, then the reels."""
+    def step(self, dt: float, n: int = 1) -> None:
+        """Advance everything by n steps of dt [s], each: cable tensions at the current pose,
+        thrust lag, the rigid body, then the reels."""
+        if self._native is None:
+            for _ in range(n):
+                self._step_python(dt)
+            return
+        p, w, th = self.plant, self.winches, self.thrusters
+        q = configuration(p.oMb)
+        p.t = self._native.step(
+            n, dt, p.t, q, p.nu, p.nu_dot, w.paid_out, w.speed, w.tension, w._last_geometric,
+            w._geometric_rate, w.mode, w.length_cmd, w.tension_cmd, w.broken, w.slipped,
+            th.force, th.command, th.efficiency, th.failed)
+        p.oMb = pin.XYZQUATToSE3(q)
+
+    def _step_python(self, dt: float) -> None:
         m = self.model.m
         geometric = self._geometry()
         tension = self.winches.compute_tension(geometric, dt)

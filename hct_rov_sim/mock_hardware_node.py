@@ -286,8 +286,7 @@ class MockHardwareNode(Node):
         steps = int(self._pending / self.dt + 1e-9)
         self._pending -= steps * self.dt
         self._inject_due_faults()
-        for _ in range(steps):
-            self.hw.step(self.dt)
+        self.hw.step(self.dt, steps)
         self._publish()
 
     # -- the loop, as the clock -----------------------------------------------------------------
@@ -319,8 +318,7 @@ class MockHardwareNode(Node):
         """One sensor period of simulated time: the plant, /clock, then the sensors."""
         self._watchdog(self._now())
         self._inject_due_faults()
-        for _ in range(self.steps_per_period):
-            self.hw.step(self.dt)
+        self.hw.step(self.dt, self.steps_per_period)
         self._sim_ns += int(round(1e9 / self.publish_rate))
         self._step_wall = time.monotonic()
         self._publish_time()

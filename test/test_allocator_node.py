@@ -30,8 +30,9 @@ def home_inputs(lirmm):
 
 
 def test_allocator_node_commands_then_safe_hold(processes, peer, lirmm):
+    # On its timer: the same estimate message (one stamp) is fed again and again.
     node = processes.node('hct_rov_control.nodes.allocator_node', '-r', '__ns:=/hct_rov',
-                          '-p', 'input_timeout:=0.3')
+                          '-p', 'input_timeout:=0.3', '-p', 'step_on:=timer')
     n = peer.node
     thrusters, winches, allocations, diagnostics = [], [], [], []
     n.create_subscription(ThrusterCommand, '/hct_rov/thrusters/command', thrusters.append, 50)
@@ -165,6 +166,46 @@ def test_a_node_refuses_a_params_file_without_the_model_or_one_ros_cannot_parse(
     assert proc.returncode == 2, err
     assert said in err + out, err
     assert 'Traceback' not in err
+
+
+def test_allocator_node_steps_once_per_new_estimate_as_it_arrives(processes, peer, lirmm):
+    """The default step_on "arrival": one allocation per estimate stamp, none for a repeat,
+    commands carrying the estimate's stamp as the sample they answer; the watchdog still holds
+    once the estimates stop."""
+    node = processes.node('hct_rov_control.nodes.allocator_node', '-r', '__ns:=/hct_rov',
+                          '-p', 'input_timeout:=0.3')
+    n = peer.node
+    thrusters, allocations = [], []
+    n.create_subscription(ThrusterCommand, '/hct_rov/thrusters/command', thrusters.append, 100)
+    n.create_subscription(AllocationResult, '/hct_rov/allocation', allocations.append, 100)
+    pub_ref = n.create_publisher(TrajectorySetpoint, '/hct_rov/reference', 10)
+    pub_pose = n.create_publisher(Odometry, '/hct_rov/odom', 10)
+    ref, est = home_inputs(lirmm)
+    stamps = []
+
+    def feed():
+        ref.header.stamp = est.header.stamp = n.get_clock().now().to_msg()
+        stamps.append(est.header.stamp.sec * 1_000_000_000 + est.header.stamp.nanosec)
+        pub_ref.publish(ref)
+        pub_pose.publish(est)
+
+    timer = n.create_timer(0.05, feed)
+    ok = lambda: [a for a in allocations if a.status == AllocationResult.STATUS_OK]  # noqa: E731
+    assert peer.spin_until(lambda: len(ok()) >= 5, timeout=30), node.stderr
+    timer.cancel()
+    peer.spin_for(0.1)
+    for _ in range(3):  # the same estimate again: no new step
+        pub_pose.publish(est)
+    peer.spin_for(0.15)
+    answered = [c.sample_stamp.sec * 1_000_000_000 + c.sample_stamp.nanosec for c in thrusters]
+    active = [s for s in answered if s > 0]
+    # One command per estimate (20 Hz here, whatever the `rate`), each answering its own.
+    assert len(active) == len(set(active)) and set(active) <= set(stamps)
+    assert len(active) >= len([s for s in stamps if s >= active[0]]) - 1  # once discovered
+    assert peer.spin_until(lambda: allocations[-1].status == AllocationResult.STATUS_SAFE_HOLD,
+                           timeout=5)  # starved: the watchdog holds
+    assert 'is stale' in allocations[-1].status_text
+    assert thrusters[-1].sample_stamp.sec == 0 and thrusters[-1].sample_stamp.nanosec == 0
 
 
 def test_estimates_stamped_in_the_past_hold_safely_then_recover(processes, peer, lirmm):

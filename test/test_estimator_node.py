@@ -77,3 +77,60 @@ def test_a_sample_stamped_in_the_past_is_dropped_and_reported(processes, peer, l
     p, q = poses[-1].pose.pose.position, truth[-1].pose.pose.position
     assert np.linalg.norm([p.x - q.x, p.y - q.y, p.z - q.z]) < 0.01
     assert hw.poll() is None and est.poll() is None
+
+
+def test_each_winch_sample_is_estimated_once_stamped_with_its_stamp(processes, peer, lirmm):
+    """The default step_on "arrival": an estimate as soon as the encoders and the load cells of
+    one stamp are both in, stamped with it (the IMU and pressure are optional); a lone encoder
+    sample, or a repeat, gives none."""
+    from sensor_msgs.msg import JointState
+
+    from hct_rov_control.kinematics import cable_geometry
+    from hct_rov_sim.actuators import Winches, WinchSettings
+
+    est = processes.node('hct_rov_control.nodes.estimator_node', '-r', '__ns:=/hct_rov')
+    n = peer.node
+    odoms = []
+    n.create_subscription(Odometry, '/hct_rov/odom', odoms.append, 100)
+    pub_enc = n.create_publisher(JointState, '/hct_rov/winches/encoders', 10)
+    pub_cells = n.create_publisher(JointState, '/hct_rov/winches/load_cells', 10)
+    # Hanging still at home on 100 N a cable (the lengths those tensions stretch to).
+    tensions = np.full(lirmm.m, 100.0)
+    geometric = cable_geometry(lirmm, lirmm.home).lengths
+    lengths = Winches.initial_lengths(geometric, tensions, WinchSettings())
+    names = list(lirmm.cables.names)
+    sent = []
+
+    def sample(encoders_too: bool = True, cells_too: bool = True):
+        stamp = n.get_clock().now().to_msg()
+        sent.append(stamp.sec * 1_000_000_000 + stamp.nanosec)
+        enc = JointState(name=names, position=[float(v) for v in lengths])
+        cells = JointState(name=names, effort=[float(v) for v in tensions])
+        enc.header.stamp = cells.header.stamp = stamp
+        if encoders_too:
+            pub_enc.publish(enc)
+        if cells_too:
+            pub_cells.publish(cells)
+        return enc, cells
+
+    timer = n.create_timer(0.05, sample)
+    assert peer.spin_until(lambda: len(odoms) >= 5, timeout=30), est.stderr
+    timer.cancel()
+    peer.spin_for(0.2)
+    stamps = [o.header.stamp.sec * 1_000_000_000 + o.header.stamp.nanosec for o in odoms]
+    assert len(stamps) == len(set(stamps)) and set(stamps) <= set(sent)
+    seen = len(odoms)
+    enc, _ = sample(cells_too=False)  # the encoders alone: not a sample yet
+    peer.spin_for(0.3)
+    assert len(odoms) == seen
+    pub_enc.publish(enc)  # a repeat
+    peer.spin_for(0.1)
+    assert len(odoms) == seen
+    cells = JointState(name=names, effort=[float(v) for v in tensions])
+    cells.header.stamp = enc.header.stamp
+    pub_cells.publish(cells)  # now complete: estimated at once, with the sample's stamp
+    assert peer.spin_until(lambda: len(odoms) == seen + 1, timeout=5)
+    assert odoms[-1].header.stamp == enc.header.stamp
+    p = odoms[-1].pose.pose.position
+    assert np.linalg.norm([p.x, p.y, p.z] - lirmm.home[:3]) < 0.05
+    assert est.poll() is None

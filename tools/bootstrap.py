@@ -188,7 +188,8 @@ def step_msgs(deps_key: str) -> None:
 
 def step_package() -> None:
     key = digest(ROOT / 'setup.py', ROOT / 'setup.cfg', ROOT / 'package.xml',
-                 ROOT / 'hct_rov_control' / 'native', sys.version)
+                 ROOT / 'hct_rov_control' / 'native', ROOT / 'hct_rov_sim' / 'native',
+                 sys.version)
     if up_to_date('package', key) and (VENV / 'bin' / 'hct-rov').exists():
         return
     say('installing hct_rov (editable) into .venv')

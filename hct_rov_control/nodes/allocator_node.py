@@ -53,6 +53,9 @@ _STATUS = {Status.OK: AllocationResult.STATUS_OK, Status.SATURATED: AllocationRe
 _LEVEL = {'warn': WARN, 'error': ERROR}
 
 
+STEP_ON = ('arrival', 'estimate', 'timer')
+
+
 class AllocatorNode(Node):
 
     NODE_NAME = 'allocator_node'
@@ -63,13 +66,14 @@ class AllocatorNode(Node):
         rate = declare(self, 'rate', 100.0, 'Control and allocation rate [Hz].', read_only=True)
         if not (isinstance(rate, float) and math.isfinite(rate) and 0.0 < rate <= 2000.0):
             raise ModelError('rate', rate, 'expected a rate in (0, 2000] Hz')
-        self.step_on = declare(self, 'step_on', 'timer', '"timer": allocate at `rate`; '
-                               '"estimate": allocate once per new estimate (odom), as soon as a '
-                               'reference at least as recent is in (no added latency; for '
-                               'simulated-time lockstep, with the reference at least as fast '
-                               'as the estimates).', read_only=True)
-        if self.step_on not in ('timer', 'estimate'):
-            raise ModelError('step_on', self.step_on, 'expected "timer" or "estimate"')
+        self.step_on = declare(self, 'step_on', 'arrival', '"arrival": allocate once per new '
+                               'estimate (odom) as soon as it arrives, with the latest reference '
+                               '(wall-clock: no added latency); "estimate": once per new '
+                               'estimate, as soon as a reference at least as recent is in '
+                               '(simulated-time lockstep, with the reference at least as fast '
+                               'as the estimates); "timer": at `rate`.', read_only=True)
+        if self.step_on not in STEP_ON:
+            raise ModelError('step_on', self.step_on, 'expected one of ' + ', '.join(STEP_ON))
         for spec in controller_parameters(self.model):
             declare(self, spec.name, spec.default, spec.description, read_only=spec.read_only,
                     dynamic_typing=spec.dynamic_typing)
@@ -180,9 +184,15 @@ class AllocatorNode(Node):
         self.controller.receive_state(pose_msg_to_se3(msg.pose.pose),
                                       twist_to_array(msg.twist.twist), self._received(msg),
                                       Time.from_msg(msg.header.stamp).nanoseconds * 1e-9)
-        self._pose_ns = Time.from_msg(msg.header.stamp).nanoseconds
+        pose_ns = Time.from_msg(msg.header.stamp).nanoseconds
+        self._pose_ns = pose_ns
         if self.step_on == 'estimate':
             self._step_on_inputs()
+        elif self.step_on == 'arrival' and pose_ns != self._stepped_ns:
+            # A new estimate (the stamp guard dropped older ones; a smaller stamp it let
+            # through is the estimator's new timeline), not a repeat of the last one.
+            self._stepped_ns = pose_ns
+            self._step()
 
     def _step_on_inputs(self) -> None:
         """Step once per estimate, when the reference has caught up with it: the command then
@@ -213,7 +223,10 @@ class AllocatorNode(Node):
                 log_at(self, _LEVEL[event.level], event.message)
                 self.pub_diagnostics.publish(diagnostic(self, _LEVEL[event.level],
                                                         event.message))
-        self._publish_commands(stamp, out)
+        # The sensor sample behind the estimate these commands answer (none in a safe hold).
+        sample = Time(nanoseconds=0 if out.safe_hold else max(self._pose_ns, 0),
+                      clock_type=self.get_clock().clock_type).to_msg()
+        self._publish_commands(stamp, sample, out)
         self._publish_allocation(stamp, out)
         if out.safe_hold:
             self._report(_LEVEL[out.events[-1].level], f'safe hold: {out.hold_reason}')
@@ -254,17 +267,17 @@ class AllocatorNode(Node):
 
     # -- outputs ------------------------------------------------------------------------------
 
-    def _publish_commands(self, stamp, out: ControlOutput) -> None:
+    def _publish_commands(self, stamp, sample, out: ControlOutput) -> None:
         cmd = out.commands
         thrusters = ThrusterCommand(names=list(self.model.thrusters.names),
-                                    force=[float(f) for f in cmd.thrusts])
+                                    force=[float(f) for f in cmd.thrusts], sample_stamp=sample)
         thrusters.header.stamp = stamp
         thrusters.header.frame_id = 'base_link'
         self.pub_thrusters.publish(thrusters)
         winches = WinchCommand(names=list(self.model.cables.names),
                                mode=[int(v) for v in cmd.modes],
                                length=[float(v) for v in cmd.lengths],
-                               tension=[float(t) for t in cmd.tensions])
+                               tension=[float(t) for t in cmd.tensions], sample_stamp=sample)
         winches.header.stamp = stamp
         winches.header.frame_id = self.model.frame_id
         self.pub_winches.publish(winches)

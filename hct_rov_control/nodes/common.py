@@ -10,6 +10,7 @@ import os
 import signal
 import sys
 import threading
+from pathlib import Path
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -146,6 +147,28 @@ def die_with_launcher() -> None:
         raise SystemExit('the launcher that started this node is gone: not starting')
 
 
+#: HCT_ROV_EXECUTOR: "events" (rclpy's EventsExecutor), "single" (SingleThreadedExecutor) or
+#: "auto" (the default: events on the wall clock, single under use_sim_time).
+EXECUTORS = ('auto', 'events', 'single')
+
+
+def _executor(node: Node, single: type):
+    """The executor to spin `node` with. On the wall clock, rclpy's EventsExecutor: measured
+    with `hct-rov bench graph` at 100 Hz, the graph's CPU fell from 98 % to 77 % of one core
+    and the sensor-to-command latency from 4.9 to 4.0 ms (p50). Under use_sim_time (the
+    lockstep), the SingleThreadedExecutor, whose timers on the ROS clock the lockstep was
+    proven with."""
+    choice = os.environ.get('HCT_ROV_EXECUTOR', 'auto')
+    if choice not in EXECUTORS:
+        raise ModelError('HCT_ROV_EXECUTOR', choice, 'expected one of ' + ', '.join(EXECUTORS))
+    if choice == 'auto':
+        choice = 'single' if node.get_parameter('use_sim_time').value else 'events'
+    if choice == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    return single()
+
+
 def run(node_class: Callable[[], Node], args: list[str] | None = None) -> None:
     """The console-script body of every node: spin until Ctrl-C or shutdown, then clean up.
 
@@ -178,11 +201,22 @@ def run(node_class: Callable[[], Node], args: list[str] | None = None) -> None:
     node = None
     try:
         node = node_class()
-        executor = SingleThreadedExecutor()
+        executor = _executor(node, SingleThreadedExecutor)
         executor.add_node(node)
-        # A node ends itself with rclpy.try_shutdown() (trajectory_node after its mission).
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
+        profile = os.environ.get('HCT_ROV_PROFILE')  # a directory: cProfile each node there
+        if profile:
+            import cProfile
+            profiler = cProfile.Profile()
+            profiler.enable()
+        try:
+            # A node ends itself with rclpy.try_shutdown() (trajectory_node after its mission).
+            while not stop.is_set() and rclpy.ok():
+                executor.spin_once(timeout_sec=0.05)
+        finally:
+            if profile:
+                profiler.disable()
+                Path(profile).mkdir(parents=True, exist_ok=True)
+                profiler.dump_stats(str(Path(profile) / f'{node.get_name()}.prof'))
     except (KeyboardInterrupt, ExternalShutdownException):
         # Stopping. A second Ctrl-C must not break the cleanup half-way: a terminal's reaches
         # every process of the group, and ros2 launch then forwards its own (measured: a

@@ -40,8 +40,11 @@ from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint, WinchCommand
 SETTINGS = StateSettings(EstimatorSettings())
 _LEVEL = {'ok': OK, 'warn': WARN, 'error': ERROR}
 
+STEP_ON = ('arrival', 'sensors', 'timer')
 #: One sensor sample: what step_on "sensors" waits for, all with the same stamp.
 SAMPLE_TOPICS = ('winches/encoders', 'winches/load_cells', 'imu', 'pressure')
+#: One winch sample: what step_on "arrival" estimates as soon as both are in, with one stamp.
+WINCH_TOPICS = ('winches/encoders', 'winches/load_cells')
 #: What acted on the vehicle until the sample: step_on "sensors" also waits for these to answer
 #: the previous estimate (each once it has been seen at all), so that an estimate never uses
 #: an older command than the one the vehicle got, however the messages were scheduled.
@@ -77,13 +80,16 @@ class EstimatorNode(Node):
                     read_only=True)
         self.state = StateEstimator(self.model, StateSettings.from_parameters(
             all_parameters(self)))
-        self.step_on = declare(self, 'step_on', 'timer', '"timer": estimate at `rate`; '
+        self.step_on = declare(self, 'step_on', 'arrival', '"arrival": once per winch sample, '
+                               'as soon as its encoders and load cells (one stamp) are in, with '
+                               'the latest IMU and pressure (wall-clock: no added latency); '
                                '"sensors": once per sensor sample, when the encoders, the load '
-                               'cells, the IMU and the pressure of one stamp are all in (for '
-                               'simulated-time lockstep: no added latency, the same data every '
-                               'run).', read_only=True)
-        if self.step_on not in ('timer', 'sensors'):
-            raise ModelError('step_on', self.step_on, 'expected "timer" or "sensors"')
+                               'cells, the IMU and the pressure of one stamp are all in and the '
+                               'commands have answered the last estimate (simulated-time '
+                               'lockstep: the same data every run); "timer": at `rate`.',
+                               read_only=True)
+        if self.step_on not in STEP_ON:
+            raise ModelError('step_on', self.step_on, 'expected one of ' + ', '.join(STEP_ON))
         self._sample_ns = -1  # stamp of the sensor sample estimated last (step_on: sensors)
         self._sample: dict[str, int] = {}  # latest stamp of each sample topic [ns]
         self._answers: dict[str, int] = {}  # latest stamp of each ANSWER_TOPICS topic [ns]
@@ -107,8 +113,10 @@ class EstimatorNode(Node):
         if self.step_on == 'timer':
             self.create_timer(1.0 / rate, self._step)
         else:
-            # Without sensors nothing triggers a step: report that at the rate.
-            self.create_timer(1.0 / rate, self._report_if_starved)
+            # Without sensors nothing triggers a step: report that at the rate (in lockstep:
+            # the clock waits for it), or at 10 Hz at most on the wall clock.
+            self.create_timer(1.0 / rate if self.step_on == 'sensors' else max(1.0 / rate, 0.1),
+                              self._report_if_starved)
 
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
@@ -131,7 +139,11 @@ class EstimatorNode(Node):
             if value is not None or channel != 'payload':  # else: a plan without a payload
                 # Arrived now, or at its stamp when the clock is behind it (lockstep).
                 self.state.receive(channel, value, stamp * 1e-9, max(now, stamp) * 1e-9)
-            if self.step_on == 'sensors':
+            if self.step_on == 'arrival':
+                if topic in WINCH_TOPICS:
+                    self._sample[topic] = stamp
+                    self._step_on_arrival(now)
+            elif self.step_on == 'sensors':
                 if topic in SAMPLE_TOPICS:
                     self._sample[topic] = stamp
                     self._step_on_sample(superseding=True)
@@ -164,17 +176,27 @@ class EstimatorNode(Node):
         else:
             self._pending_ns = min(stamps)
 
+    def _step_on_arrival(self, now_ns: int) -> None:
+        """Estimate a winch sample newer than the last one as soon as both of its topics are
+        in: the instant of its stamp, from the inputs in now (the commands stamped before it)."""
+        stamps = {self._sample.get(topic, -1) for topic in WINCH_TOPICS}
+        if len(stamps) == 1 and min(stamps) > self._sample_ns:
+            self._sample_ns = min(stamps)
+            self._step(now_ns, self._sample_ns)
+
     def _report_if_starved(self) -> None:
         now = self._now_ns() * 1e-9
         if not (self.state.fresh('encoders', now) and self.state.fresh('load_cells', now)):
             self._step()  # says why there is no estimate
 
-    def _step(self) -> None:
+    def _step(self, now: int | None = None, t_ns: int | None = None) -> None:
+        """Estimate the instant t_ns (default: now) from the inputs in at now [ns]."""
         self._ticks += 1
-        now = self._now_ns()
-        # The estimate is of the sample's instant, which the clock may not show yet.
-        t_ns = max(now, self._sample_ns) if self.step_on == 'sensors' else now
-        update = self.state.step(t_ns * 1e-9)
+        now = self._now_ns() if now is None else now
+        if t_ns is None:
+            # The estimate is of the sample's instant, which the clock may not show yet.
+            now = t_ns = max(now, self._sample_ns) if self.step_on == 'sensors' else now
+        update = self.state.step(now * 1e-9, t_ns * 1e-9)
         for event in update.events:  # a channel out of the estimate, or back: said once
             level = WARN if event.kind == 'excluded' else OK
             log_at(self, level, sensor_message(event))

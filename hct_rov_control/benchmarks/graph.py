@@ -1,0 +1,254 @@
+"""`hct-rov bench graph`: the control graph in wall-clock time against an rclpy floor measured
+in the same run (no rclpy here: the processes are started and read from outside).
+
+The floor is three minimal rclpy processes with the suite's middleware and environment
+(`hct_rov_control.nodes.bench_floor`): a `sensor_msgs/JointState` published at the rate,
+relayed once, received; its two hops are the floor of a sensor -> estimate -> command chain.
+A second floor sends `burst` messages per cycle from the publisher and the relay: the suite's
+count, for the per-message cost.
+
+The suite is the whole graph on the mock hardware (`hct-rov launch --mission paper.yaml`),
+once as configured and once with the estimator and the allocator on their timers (the chain
+before it was event-driven), each watched by `hct_rov_control.nodes.bench_probe`:
+
+- a hop: a message's arrival at the probe minus its header stamp;
+- end to end: `thrusters/command`'s arrival minus the stamp of the winch sample it answers.
+  The command's `sample_stamp` is its estimate's stamp; the sample is the newest
+  `winches/encoders` stamped at or before it (the same stamp with step_on "arrival");
+- rates and stamp gaps (consecutive header stamps more than 1.5 periods apart) per topic;
+- CPU per process from /proc over the measured window [% of one core].
+"""
+
+from __future__ import annotations
+
+import bisect
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hct_rov_control.rosenv import ros_environment
+
+NAMESPACE = '/hct_rov'
+SUITE_NODES = ('mock_hardware_node', 'estimator_node', 'allocator_node', 'trajectory_node')
+#: Messages the suite publishes per control cycle (mock 7, estimator 2, allocator 5,
+#: trajectory 1): the burst floor's count.
+SUITE_MESSAGES_PER_CYCLE = 15
+WARM_UP = 6.0  #: [s] after the start: discovery, the nodes' start-up, the mission's start
+
+
+def cpu_seconds(pid: int) -> float:
+    """User plus system CPU time of a process so far [s] (Linux /proc)."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def percentiles(values_ms: Sequence[float]) -> dict[str, float]:
+    v = np.asarray(values_ms, dtype=float)
+    if v.size == 0:
+        return {'p50': float('nan'), 'p99': float('nan'), 'max': float('nan'), 'count': 0}
+    return {'p50': float(np.percentile(v, 50)), 'p99': float(np.percentile(v, 99)),
+            'max': float(v.max()), 'count': int(v.size)}
+
+
+def _in_window(rows: list[list[int]], start_ns: int, end_ns: int) -> list[list[int]]:
+    return [r for r in rows if start_ns <= r[0] <= end_ns]
+
+
+def _stream(rows: list[list[int]], seconds: float, rate: float) -> dict[str, float]:
+    stamps = np.array([r[1] for r in rows], dtype=np.int64)
+    gaps = np.diff(stamps) * 1e-6 if stamps.size > 1 else np.zeros(0)
+    return {'rate_hz': len(rows) / seconds,
+            'gaps': int(np.sum(gaps > 1.5e3 / rate)),
+            'max_gap_ms': float(gaps.max()) if gaps.size else float('nan')}
+
+
+class _Processes:
+    """Child processes with CPU accounting over a window."""
+
+    def __init__(self, env: Mapping[str, str]) -> None:
+        self.env = dict(env)
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.cpu_percent: dict[str, float] = {}
+
+    def start(self, name: str, argv: list[str], log) -> None:
+        self.procs[name] = subprocess.Popen(argv, env=self.env, stdout=log,
+                                            stderr=subprocess.STDOUT, start_new_session=True)
+
+    def measure(self, pids: Mapping[str, int], duration: float) -> tuple[int, int]:
+        """Wait `duration` [s], accounting the CPU of `pids` over it (`cpu_percent`); returns
+        the window's start and end on the system clock [ns], which the nodes stamp with."""
+        cpu0 = {n: cpu_seconds(p) for n, p in pids.items()}
+        t0, start_ns = time.monotonic(), time.time_ns()
+        time.sleep(duration)
+        end_ns, wall = time.time_ns(), time.monotonic() - t0
+        self.cpu_percent = {n: 100.0 * (cpu_seconds(p) - cpu0[n]) / wall
+                            for n, p in pids.items()}
+        return start_ns, end_ns
+
+    def stop(self, timeout: float = 10.0) -> None:
+        for proc in self.procs.values():
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        for proc in self.procs.values():
+            try:
+                proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+def run_floor(domain_id: int, rate: float, duration: float, work: Path, burst: int = 1
+              ) -> dict[str, Any]:
+    """The three-process rclpy floor: hops, rates, gaps, CPU of the publisher and the relay."""
+    env = ros_environment(domain_id)
+    work.mkdir(parents=True, exist_ok=True)
+    out = work / f'floor_{burst}.json'
+    module = [sys.executable, '-m', 'hct_rov_control.nodes.bench_floor']
+    procs = _Processes(env)
+    with (work / f'floor_{burst}.log').open('w') as log:
+        procs.start('receiver', [*module, 'receiver', '--out', str(out)], log)
+        procs.start('relay', [*module, 'relay', '--burst', str(burst)], log)
+        procs.start('publisher', [*module, 'publisher', '--rate', str(rate), '--burst',
+                                  str(burst)], log)
+        try:
+            time.sleep(WARM_UP / 2)
+            start_ns, end_ns = procs.measure({n: p.pid for n, p in procs.procs.items()},
+                                             duration)
+        finally:
+            procs.stop()
+    seen = json.loads(out.read_text())
+    sample = _in_window(seen['floor/sample'], start_ns, end_ns)
+    relayed = _in_window(seen['floor/relayed'], start_ns, end_ns)
+    cpu = {n: procs.cpu_percent[n] for n in ('publisher', 'relay')}
+    return {'burst': burst,
+            'one_hop_ms': percentiles([(a - s) * 1e-6 for a, s in sample]),
+            'end_to_end_ms': percentiles([(a - s) * 1e-6 for a, s in relayed]),
+            'cpu_percent': {'total': sum(cpu.values()), **cpu,
+                            'receiver': procs.cpu_percent['receiver']},
+            'rate_hz': {'floor/relayed': _stream(relayed, duration, rate)['rate_hz']},
+            'stamp_gaps': {'floor/relayed': _stream(relayed, duration, rate)['gaps']}}
+
+
+def run_suite(config: Path, mission: Path, domain_id: int, rate: float, duration: float,
+              work: Path, chain: str = 'arrival') -> dict[str, Any]:
+    """The graph on the mock in wall-clock time, watched by the probe. `chain`: "arrival"
+    (the estimator and the allocator as configured by default: on each sample and estimate)
+    or "timer" (each on its own timer at the rate)."""
+    from hct_rov_control.launcher import Launcher
+
+    estimator_on, allocator_on = ('arrival', 'arrival') if chain == 'arrival' else ('timer', 'timer')
+    overrides = {'mock_hardware_node': {'publish_rate': float(rate)},
+                 'estimator_node': {'rate': float(rate), 'step_on': estimator_on},
+                 'allocator_node': {'rate': float(rate), 'step_on': allocator_on},
+                 'trajectory_node': {'mission_start_delay': 1.0}}
+    work.mkdir(parents=True, exist_ok=True)
+    out = work / f'suite_{chain}.json'
+    with (work / f'suite_{chain}.log').open('w') as log:
+        launcher = Launcher(config, NAMESPACE, mission, domain_id=domain_id, out=log,
+                            overrides=overrides, respawn_limit=0)
+        procs = _Processes(launcher.env)
+        try:
+            launcher.start()
+            procs.start('probe', [sys.executable, '-m', 'hct_rov_control.nodes.bench_probe',
+                                  '--out', str(out), '--ros-args', '-r', f'__ns:={NAMESPACE}'],
+                        log)
+            time.sleep(WARM_UP)
+            dead = {n: p.returncode for n, p in launcher.procs.items() if p.poll() is not None}
+            if dead:
+                raise RuntimeError(f'bench graph: node(s) exited during the warm-up: {dead}; '
+                                   f'see {work / f"suite_{chain}.log"}')
+            start_ns, end_ns = procs.measure({n: launcher.procs[n].pid for n in SUITE_NODES},
+                                             duration)
+        finally:
+            procs.stop()
+            launcher.stop()
+    seen = json.loads(out.read_text())
+    topics = {t: _in_window(rows, start_ns, end_ns) for t, rows in seen['topics'].items()}
+    encoder_stamps = sorted(r[1] for r in seen['topics']['winches/encoders'])
+    e2e = []
+    for arrival, _stamp, sample in topics['thrusters/command']:
+        k = bisect.bisect_right(encoder_stamps, sample) - 1
+        if sample > 0 and k >= 0:
+            e2e.append((arrival - encoder_stamps[k]) * 1e-6)
+    streams = {t: _stream(rows, duration, rate) for t, rows in topics.items()}
+    cpu = dict(procs.cpu_percent)
+    return {'chain': chain,
+            'end_to_end_ms': percentiles(e2e),
+            'hops_ms': {t: percentiles([(r[0] - r[1]) * 1e-6 for r in rows])
+                        for t, rows in topics.items()},
+            'cpu_percent': {'total': sum(cpu.values()), **cpu},
+            'rate_hz': {t: s['rate_hz'] for t, s in streams.items()},
+            'stamp_gaps': {t: s['gaps'] for t, s in streams.items()},
+            'max_stamp_gap_ms': {t: s['max_gap_ms'] for t, s in streams.items()},
+            'failed_actuators': seen['failed_actuators']}
+
+
+def run(config: Path, mission: Path, domain_id: int, work: Path, duration: float = 20.0,
+        rate: float = 100.0) -> dict[str, Any]:
+    """The floors, then the suite event-driven and on timers; the ratios between them."""
+    load = list(os.getloadavg())
+    floor = run_floor(domain_id, rate, duration, work)
+    burst = run_floor(domain_id, rate, duration, work, burst=SUITE_MESSAGES_PER_CYCLE)
+    suite = run_suite(config, mission, domain_id, rate, duration, work)
+    timer = run_suite(config, mission, domain_id, rate, duration, work, chain='timer')
+
+    def ratio(a: float, b: float) -> float:
+        return a / b if b > 0 else float('nan')
+    e, f = suite['end_to_end_ms'], floor['end_to_end_ms']
+    ratios = {'end_to_end_p50': ratio(e['p50'], f['p50']),
+              'end_to_end_p99': ratio(e['p99'], f['p99']),
+              'cpu_total': ratio(suite['cpu_percent']['total'], floor['cpu_percent']['total']),
+              'cpu_total_vs_burst_floor': ratio(suite['cpu_percent']['total'],
+                                                burst['cpu_percent']['total']),
+              'thrusters_command_hop_p50': ratio(suite['hops_ms']['thrusters/command']['p50'],
+                                                 floor['one_hop_ms']['p50']),
+              'timer_chain_over_arrival_p50': ratio(timer['end_to_end_ms']['p50'], e['p50']),
+              'rate_achieved': ratio(suite['rate_hz']['thrusters/command'], rate)}
+    return {'load': load, 'rate_hz': rate, 'duration_s': duration, 'floor': floor,
+            'floor_burst': burst, 'suite': suite, 'suite_timer': timer, 'ratios': ratios,
+            'load_after': list(os.getloadavg())}
+
+
+def format_table(report: dict[str, Any]) -> str:
+    f, b, s, t = report['floor'], report['floor_burst'], report['suite'], report['suite_timer']
+    r = report['ratios']
+
+    def lat(p: Mapping[str, float]) -> str:
+        return f"{p['p50']:.2f} / {p['p99']:.2f} / {p['max']:.1f}"
+    load = ', '.join(f'{v:.2f}' for v in report['load'])
+    lines = [f"rate {report['rate_hz']:g} Hz, {report['duration_s']:g} s per run, load "
+             f"(1, 5, 15 min) {load} before, "
+             f"{', '.join(f'{v:.2f}' for v in report['load_after'])} after", '',
+             '| | floor | suite (event-driven) | suite (timers) | suite / floor |',
+             '| --- | --- | --- | --- | ---: |',
+             f"| one hop, p50 / p99 / max [ms] | {lat(f['one_hop_ms'])} | thrusters/command: "
+             f"{lat(s['hops_ms']['thrusters/command'])} | "
+             f"{lat(t['hops_ms']['thrusters/command'])} | {r['thrusters_command_hop_p50']:.1f} |",
+             f"| sensor stamp -> command received, p50 / p99 / max [ms] | two hops: "
+             f"{lat(f['end_to_end_ms'])} | {lat(s['end_to_end_ms'])} | "
+             f"{lat(t['end_to_end_ms'])} | {r['end_to_end_p50']:.1f} / "
+             f"{r['end_to_end_p99']:.1f} |",
+             f"| CPU [% of one core] | {f['cpu_percent']['publisher']:.1f} (publisher) + "
+             f"{f['cpu_percent']['relay']:.1f} (relay); {b['burst']} msgs/cycle: "
+             f"{b['cpu_percent']['total']:.1f} | "
+             + ', '.join(f"{n.replace('_node', '')} {s['cpu_percent'][n]:.1f}"
+                         for n in SUITE_NODES) + f": **{s['cpu_percent']['total']:.1f}** | "
+             f"{t['cpu_percent']['total']:.1f} | {r['cpu_total']:.1f} "
+             f"({r['cpu_total_vs_burst_floor']:.2f} of the burst floor) |",
+             f"| rate [Hz] (thrusters/command) | {f['rate_hz']['floor/relayed']:.1f} | "
+             f"{s['rate_hz']['thrusters/command']:.1f} | {t['rate_hz']['thrusters/command']:.1f}"
+             f" | {r['rate_achieved']:.3f} of the rate |",
+             '| stamp gaps > 1.5 periods | ' + str(f['stamp_gaps']['floor/relayed']) + ' | '
+             + ', '.join(f'{k} {v}' for k, v in s['stamp_gaps'].items()) + ' | '
+             + ', '.join(f'{k} {v}' for k, v in t['stamp_gaps'].items()) + ' | |',
+             f"| actuators declared failed | | {', '.join(s['failed_actuators']) or 'none'} | "
+             f"{', '.join(t['failed_actuators']) or 'none'} | |"]
+    return '\n'.join(lines)

@@ -1,0 +1,80 @@
+"""The suite's probe in `hct-rov bench graph`: records, for the control chain's topics, when
+each message arrived and the stamps it carries, and writes them as JSON when stopped.
+
+    python -m hct_rov_control.nodes.bench_probe --out FILE --ros-args -r __ns:=/hct_rov
+
+Per topic, rows of [arrival, header stamp] [ns]; the commands add their `sample_stamp` (the
+sensor sample they answer); /diagnostics keeps the allocator's actuator failures by name.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from hct_rov_control.health import event_in_message
+from hct_rov_control.nodes.common import run
+from hct_rov_msgs.msg import ThrusterCommand, WinchCommand
+
+QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+#: topic -> type: the chain from the winch sample to the commands.
+CHAIN = {'winches/encoders': JointState, 'winches/load_cells': JointState,
+         'estimated_pose': PoseWithCovarianceStamped, 'odom': Odometry,
+         'thrusters/command': ThrusterCommand, 'winches/command': WinchCommand}
+
+
+def _ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+class BenchProbe(Node):
+    def __init__(self, out: Path) -> None:
+        super().__init__('bench_probe')
+        self.out = out
+        self.seen: dict[str, list[list[int]]] = {topic: [] for topic in CHAIN}
+        self.failures: list[str] = []
+        for topic, kind in CHAIN.items():
+            self.create_subscription(kind, topic, self._receiver(topic), QOS)
+        self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
+
+    def _receiver(self, topic: str):
+        seen = self.seen[topic]
+        clock = self.get_clock()
+        answers = topic.endswith('/command')
+
+        def receive(msg) -> None:
+            row = [clock.now().nanoseconds, _ns(msg.header.stamp)]
+            if answers:
+                row.append(_ns(msg.sample_stamp))
+            seen.append(row)
+        return receive
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            event = event_in_message(status.message)
+            if event is not None and event[0] == 'failure' and event[1] not in self.failures:
+                self.failures.append(event[1])
+
+    def destroy_node(self) -> None:
+        self.out.write_text(json.dumps({'topics': self.seen, 'failed_actuators': self.failures}))
+        super().destroy_node()
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog='bench_probe', description=__doc__.split('\n\n')[0])
+    parser.add_argument('--out', type=Path, required=True, help='the JSON file to write')
+    args, _ros_args = parser.parse_known_args(sys.argv[1:] if argv is None else argv)
+    run(lambda: BenchProbe(args.out))
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,107 @@
+// hct_rov_sim._native: the simulated hardware's inner step, compiled (hardware.hpp).
+#include <pybind11/eigen.h>
+#include <pybind11/pybind11.h>
+
+#include "hardware.hpp"
+
+namespace py = pybind11;
+using namespace hct_rov;
+using namespace hct_rov::sim;
+
+namespace {
+
+using RowMatrixX3d = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+using RowMatrix6Xd = Eigen::Matrix<double, 6, Eigen::Dynamic, Eigen::RowMajor>;
+
+Hardware make_hardware(const RowMatrixX3d& anchors, const RowMatrixX3d& attachments,
+                       const RowMatrix6Xd& thruster_body, const py::dict& water,
+                       const py::dict& reels, double thruster_time_constant) {
+  if (anchors.rows() != attachments.rows())
+    throw std::invalid_argument("anchors and attachments: one row per cable");
+  Water w;
+  w.current = water["current"].cast<Vector3d>();
+  w.disturbance = water["disturbance"].cast<Vector6d>();
+  w.wave_amplitude = water["wave_amplitude"].cast<Vector6d>();
+  w.wave_period = water["wave_period"].cast<double>();
+  w.floor_z = water["floor_z"].cast<double>();
+  w.floor_stiffness = water["floor_stiffness"].cast<double>();
+  w.floor_damping = water["floor_damping"].cast<double>();
+  w.walls = water["walls"].cast<Eigen::Vector4d>();
+  w.hull_height = water["hull_height"].cast<double>();
+  w.hull_center = water["hull_center"].cast<Vector3d>();
+  w.surface_z = water["surface_z"].cast<double>();
+  w.displaced_weight = water["displaced_weight"].cast<double>();
+  w.cob = water["cob"].cast<Vector3d>();
+  Reels r{reels["axial_stiffness"].cast<double>(), reels["damping_ratio"].cast<double>(),
+          reels["bandwidth"].cast<double>(),       reels["max_speed"].cast<double>(),
+          reels["max_acceleration"].cast<double>(), reels["slack_margin"].cast<double>(),
+          reels["tension_max"].cast<VectorXd>(),   reels["vehicle_mass"].cast<double>()};
+  if (r.tension_max.size() != anchors.rows())
+    throw std::invalid_argument("tension_max: one rating per cable");
+  return Hardware(Geometry{anchors.transpose(), attachments.transpose(), thruster_body}, w, r,
+                  thruster_time_constant);
+}
+
+void set_body(Hardware& hw, const Matrix6d& M_inv, double mass, const Vector3d& com,
+              const Eigen::Matrix3d& rotational_inertia, const Matrix6d& added_mass,
+              const Vector6d& damping_linear, const Vector6d& damping_quadratic,
+              double vertical_force, const Vector3d& lever_sum) {
+  Body b;
+  b.M_inv = M_inv;
+  // pinocchio's (mass, com, inertia about the com), as pin.Inertia in dynamics.free_flyer.
+  b.inertia = pinocchio::Inertia(mass, com, pinocchio::Symmetric3(rotational_inertia));
+  b.added_mass = added_mass;
+  b.damping_linear = damping_linear;
+  b.damping_quadratic = damping_quadratic;
+  b.vertical_force = vertical_force;
+  b.lever_sum = lever_sum;
+  hw.set_body(b);
+}
+
+double step(Hardware& hw, int n, double dt, double t, Eigen::Ref<Vector7d> q,
+            Eigen::Ref<Vector6d> nu, Eigen::Ref<Vector6d> nu_dot, Eigen::Ref<VectorXd> paid_out,
+            Eigen::Ref<VectorXd> speed, Eigen::Ref<VectorXd> tension,
+            Eigen::Ref<VectorXd> last_geometric, Eigen::Ref<VectorXd> geometric_rate,
+            Eigen::Ref<const Modes> mode, Eigen::Ref<const VectorXd> length_cmd,
+            Eigen::Ref<const VectorXd> tension_cmd, Eigen::Ref<const Mask> broken,
+            Eigen::Ref<const Mask> slipped, Eigen::Ref<VectorXd> force,
+            Eigen::Ref<const VectorXd> command, Eigen::Ref<const VectorXd> efficiency,
+            Eigen::Ref<const Mask> failed) {
+  const Eigen::Index m = hw.geometry().m(), p = hw.geometry().p();
+  for (auto size : {paid_out.size(), speed.size(), tension.size(), last_geometric.size(),
+                    geometric_rate.size(), mode.size(), length_cmd.size(), tension_cmd.size(),
+                    broken.size(), slipped.size()})
+    if (size != m) throw std::invalid_argument("winch state: expected " + std::to_string(m) + " entries");
+  for (auto size : {force.size(), command.size(), efficiency.size(), failed.size()})
+    if (size != p) throw std::invalid_argument("thruster state: expected " + std::to_string(p) + " entries");
+  if (!(dt > 0.0) || n < 0) throw std::invalid_argument("step: expected dt > 0 and n >= 0");
+  State s{q, nu, nu_dot, paid_out, speed, tension, last_geometric, geometric_rate, mode,
+          length_cmd, tension_cmd, broken, slipped, force, command, efficiency, failed};
+  py::gil_scoped_release release;  // a mock node's executor may serve callbacks meanwhile
+  return hw.step(s, n, dt, t);
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_native, mod) {
+  mod.doc() = "The simulated hardware's inner step, compiled (hct_rov_sim/native/hardware.hpp).";
+  py::class_<Hardware>(mod, "Hardware")
+      .def(py::init(&make_hardware), py::arg("anchors"), py::arg("attachments"),
+           py::arg("thruster_body"), py::arg("water"), py::arg("reels"),
+           py::arg("thruster_time_constant"),
+           "The world's geometry (anchors (m, 3) world, attachments (m, 3) body [m], "
+           "thruster_body (6, p)), water and pool figures, winch figures, T200 lag [s].")
+      .def("set_body", &set_body, py::arg("M_inv"), py::arg("mass"), py::arg("com"),
+           py::arg("rotational_inertia"), py::arg("added_mass"), py::arg("damping_linear"),
+           py::arg("damping_quadratic"), py::arg("vertical_force"), py::arg("lever_sum"),
+           "The rigid body with its payload.")
+      .def("step", &step, py::arg("n"), py::arg("dt"), py::arg("t"), py::arg("q").noconvert(),
+           py::arg("nu").noconvert(), py::arg("nu_dot").noconvert(),
+           py::arg("paid_out").noconvert(), py::arg("speed").noconvert(),
+           py::arg("tension").noconvert(), py::arg("last_geometric").noconvert(),
+           py::arg("geometric_rate").noconvert(), py::arg("mode"), py::arg("length_cmd"),
+           py::arg("tension_cmd"), py::arg("broken"), py::arg("slipped"),
+           py::arg("force").noconvert(), py::arg("command"), py::arg("efficiency"),
+           py::arg("failed"),
+           "n steps of dt [s] from t [s], in place on the state arrays; returns the time after.");
+}
