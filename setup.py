@@ -12,13 +12,15 @@ from setuptools import find_packages, setup
 PACKAGE = 'hct_rov'
 
 # Node executables: `ros2 run hct_rov <name>`. The launcher's node table
-# (hct_rov_control/launcher/nodes.py) and launch/hct_rov.launch.py refer to these names.
+# (hct_rov_control/launcher.py) and launch/hct_rov.launch.py refer to these names.
 NODES = {
     'allocator_node': 'hct_rov_control.nodes.allocator_node:main',
     'trajectory_node': 'hct_rov_control.nodes.trajectory_node:main',
     'estimator_node': 'hct_rov_control.nodes.estimator_node:main',
     'mock_hardware_node': 'hct_rov_sim.mock_hardware_node:main',
     'recorder_node': 'hct_rov_control.nodes.recorder_node:main',
+    # estimator_node, allocator_node and trajectory_node in one process (ROS 2 composition).
+    'control_container': 'hct_rov_control.nodes.control_container:main',
 }
 
 

@@ -383,7 +383,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
         raise CliError(f'--record: {args.record} exists; rosbag2 will not overwrite a bag')
     launcher = Launcher(config, args.namespace, args.mission, args.use_sim_time, args.network,
                         domain, mock_hardware=not args.no_mock_hardware,
-                        respawn_limit=args.respawn, record=args.record)
+                        respawn_limit=args.respawn, record=args.record, compose=args.compose)
     launcher.say('launcher', f'ROS_DOMAIN_ID={domain}, discovery '
                              f'{"SUBNET" if args.network else "LOCALHOST"}, namespace '
                              f'{args.namespace}; Ctrl-C stops everything')
@@ -735,6 +735,9 @@ def _configure_launch(p: argparse.ArgumentParser) -> None:
     p.add_argument('--no-mock-hardware', action='store_true',
                    help='leave out mock_hardware_node: real winch and ESC drivers run instead')
     p.add_argument('--respawn', type=int, default=3, help='restarts per crashed node (3)')
+    p.add_argument('--compose', action='store_true',
+                   help='estimator, allocator and trajectory nodes in one process '
+                        '(control_container): a fraction of the CPU and latency')
     p.add_argument('--duration', type=finite_float, help='stop after this long [s]')
     p.add_argument('--record', type=Path, metavar='DIR',
                    help='also record every topic into this rosbag2 MCAP bag')

@@ -94,6 +94,16 @@ class Reference:
     #: when the plan has no payload events. Between 0 and 1 the controller weighs the object.
     payload_fraction: float = -1.0
 
+    def advanced(self, dt: float) -> 'Reference':
+        """The reference dt [s] later (or earlier), to second order in its twist and
+        acceleration: the plan's setpoint of another instant, between two of its samples."""
+        v, w = self.twist[:3], self.twist[3:]
+        a, alpha = self.accel[:3], self.accel[3:]
+        oMref = pin.SE3(pin.exp3(w * dt + 0.5 * alpha * dt * dt) @ self.oMref.rotation,
+                        self.oMref.translation + v * dt + 0.5 * a * dt * dt)
+        return Reference(oMref, self.twist + self.accel * dt, self.accel, self.payload_kg,
+                         self.payload_fraction)
+
 
 @dataclass(frozen=True)
 class Event:
@@ -296,8 +306,12 @@ class Controller:
         self._state = _Received((oMb, np.asarray(twist, dtype=float)), received,
                                 received if stamp is None else stamp)
 
-    def receive_reference(self, reference: Reference, received: float) -> None:
-        self._reference = _Received(reference, received)
+    def receive_reference(self, reference: Reference, received: float,
+                          stamp: float | None = None) -> None:
+        """The plan's setpoint of the instant `stamp` [s] (default: `received`), arrived at
+        `received` [s]. A step controls toward it advanced to its estimate's instant: on the
+        wall clock the latest reference is up to a period older than the estimate."""
+        self._reference = _Received(reference, received, received if stamp is None else stamp)
 
     def receive_load_cells(self, tensions: FloatArray, received: float,
                            stamp: float | None = None) -> None:
@@ -362,6 +376,9 @@ class Controller:
             events += self._check_actuators(now)
             oMb, twist = self._state.value
             ref: Reference = self._reference.value
+            lead = self._state.stamp - self._reference.stamp  # 0 in lockstep and offline
+            if lead != 0.0 and abs(lead) <= self.input_timeout:
+                ref = ref.advanced(lead)
             oMref, ref_twist, ref_accel = (ref.oMref, ref.twist, ref.accel) \
                 if self.stop_pose is None else (self.stop_pose, np.zeros(6), np.zeros(6))
             for label, v in (('estimate', oMb.translation), ('reference', oMref.translation),

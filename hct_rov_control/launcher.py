@@ -12,6 +12,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
@@ -38,9 +39,33 @@ NODES: tuple[NodeSpec, ...] = (
 )
 
 
+#: With `compose`, the control nodes in one process (hct_rov_control/nodes/control_container.py).
+CONTAINER = NodeSpec('control_container', 'hct_rov_control.nodes.control_container')
+COMPOSED = ('estimator_node', 'allocator_node', 'trajectory_node')
+
 #: Nodes that exit with 0 only when asked to finish (a simulated duration, a mission flown):
 #: their end is the launch's end.
-SHUTDOWN_ON_EXIT = ('mock_hardware_node', 'trajectory_node')
+SHUTDOWN_ON_EXIT = ('mock_hardware_node', 'trajectory_node', 'control_container')
+
+
+def composed_parameters(per_node: Mapping[str, Mapping[str, object]]) -> dict[str, object]:
+    """The parameters of the composed nodes as one set: rcl applies a process's `-p` overrides
+    to every node in it, so two nodes cannot be given different values of one name.
+
+    Raises:
+        ValueError: two composed nodes would need different values of one parameter (names
+            both, and the values).
+    """
+    merged: dict[str, object] = {}
+    owner: dict[str, str] = {}
+    for node in COMPOSED:
+        for name, value in per_node.get(node, {}).items():
+            if name in merged and merged[name] != value:
+                raise ValueError(f'compose: {owner[name]} needs {name}={merged[name]!r} and '
+                                 f'{node} needs {name}={value!r}; one process gives its nodes '
+                                 'one value (run them as separate nodes)')
+            merged[name], owner[name] = value, node
+    return merged
 
 #: Started by `--record`; it records every topic, so it starts first and stops last.
 RECORDER = NodeSpec('recorder_node', 'hct_rov_control.nodes.recorder_node')
@@ -68,10 +93,13 @@ class Launcher:
                  mock_hardware: bool = True, respawn_limit: int = 3,
                  out: TextIO = sys.stdout, record: Path | None = None,
                  overrides: dict[str, dict[str, object]] | None = None,
-                 without: tuple[str, ...] = (), stop_on_failure: bool = False) -> None:
+                 without: tuple[str, ...] = (), stop_on_failure: bool = False,
+                 compose: bool = False) -> None:
         """`overrides`: extra parameters per executable, on top of node_parameters();
         `without`: executables to leave out (a scenario without estimator_node);
-        `stop_on_failure`: end the launch when a node fails past its respawn limit."""
+        `stop_on_failure`: end the launch when a node fails past its respawn limit;
+        `compose`: run estimator_node, allocator_node and trajectory_node in one process
+        (control_container), their overrides merged (composed_parameters)."""
         self.config = Path(config).resolve()
         self.namespace = namespace
         self.mission = Path(mission).resolve() if mission else None
@@ -84,7 +112,17 @@ class Launcher:
             raise ValueError(f'without: unknown node(s) {sorted(unknown)}')
         self.specs = [s for s in NODES if (mock_hardware or not s.mock_hardware)
                       and s.executable not in without]
-        self.overrides = overrides or {}
+        self.overrides = dict(overrides or {})
+        if compose:
+            if set(without) & set(COMPOSED):
+                raise ValueError(f'compose: the container runs all of {", ".join(COMPOSED)}; '
+                                 f'without {sorted(set(without) & set(COMPOSED))} it cannot')
+            per_node = {spec.executable: {**node_parameters(spec, self.mission, use_sim_time),
+                                          **self.overrides.get(spec.executable, {})}
+                        for spec in NODES if spec.executable in COMPOSED}
+            self.overrides[CONTAINER.executable] = composed_parameters(per_node)
+            self.specs = [s for s in self.specs if s.executable not in COMPOSED] + [CONTAINER]
+        self.composed = compose
         self.record = Path(record).resolve() if record else None
         if self.record is not None:
             self.specs.append(RECORDER)
@@ -107,6 +145,9 @@ class Launcher:
         nodes = {spec.executable: {**node_parameters(spec, self.mission, self.use_sim_time),
                                    **self.overrides.get(spec.executable, {})}
                  for spec in self.specs if spec is not RECORDER}
+        if CONTAINER.executable in nodes:  # each composed node was given all of them
+            shared = nodes.pop(CONTAINER.executable)
+            nodes.update({name: dict(shared) for name in COMPOSED})
         return encode_metadata({'config': str(self.config), 'config_text': self.config.read_text(),
                                 'namespace': self.namespace, 'nodes': nodes})
 

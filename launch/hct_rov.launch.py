@@ -1,5 +1,8 @@
 """ros2 launch hct_rov hct_rov.launch.py [use_mock_hardware:=true] [params_file:=...]
-[namespace:=/hct_rov] [mission_file:=...] [use_sim_time:=false]
+[namespace:=/hct_rov] [mission_file:=...] [use_sim_time:=false] [compose:=false]
+
+compose:=true runs estimator_node, allocator_node and trajectory_node in one process
+(control_container): the same nodes and topics, a fraction of the CPU and latency.
 
 The node table is hct_rov_control.launcher.NODES, the one `hct-rov launch` uses.
 """
@@ -12,7 +15,8 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from hct_rov_control.launcher import NODES, node_parameters
+from hct_rov_control.launcher import (COMPOSED, CONTAINER, NODES, composed_parameters,
+                                      node_parameters)
 
 
 def _nodes(context):
@@ -21,10 +25,19 @@ def _nodes(context):
     mission = LaunchConfiguration('mission_file').perform(context) or None
     sim_time = LaunchConfiguration('use_sim_time').perform(context).lower() == 'true'
     namespace = LaunchConfiguration('namespace').perform(context)
-    return [Node(package='hct_rov', executable=spec.executable, namespace=namespace,
-                 parameters=[config, node_parameters(spec, mission, sim_time)], output='screen',
-                 respawn=True, respawn_delay=1.0)
-            for spec in NODES if mock or not spec.mock_hardware]
+    compose = LaunchConfiguration('compose').perform(context).lower() == 'true'
+    specs = [spec for spec in NODES if (mock or not spec.mock_hardware)
+             and not (compose and spec.executable in COMPOSED)]
+    nodes = [Node(package='hct_rov', executable=spec.executable, namespace=namespace,
+                  parameters=[config, node_parameters(spec, mission, sim_time)], output='screen',
+                  respawn=True, respawn_delay=1.0) for spec in specs]
+    if compose:
+        shared = composed_parameters({spec.executable: node_parameters(spec, mission, sim_time)
+                                      for spec in NODES if spec.executable in COMPOSED})
+        nodes.append(Node(package='hct_rov', executable=CONTAINER.executable,
+                          namespace=namespace, parameters=[config, shared], output='screen',
+                          respawn=True, respawn_delay=1.0))
+    return nodes
 
 
 def generate_launch_description():
@@ -35,5 +48,6 @@ def generate_launch_description():
         DeclareLaunchArgument('mission_file', default_value=''),
         DeclareLaunchArgument('use_sim_time', default_value='false'),
         DeclareLaunchArgument('namespace', default_value='/hct_rov'),
+        DeclareLaunchArgument('compose', default_value='false'),
         OpaqueFunction(function=_nodes),
     ])

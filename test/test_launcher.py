@@ -12,11 +12,13 @@ import threading
 import time
 
 import numpy as np
+import pytest
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
 
-from hct_rov_control.launcher import NODES
-from hct_rov_msgs.msg import AllocationResult, TrajectorySetpoint
+from hct_rov_control.launcher import COMPOSED, CONTAINER, NODES, Launcher
+from hct_rov_msgs.msg import AllocationResult, ThrusterCommand, TrajectorySetpoint
 
 from conftest import REPO, hct_rov
 
@@ -115,8 +117,9 @@ def test_launch_file_uses_the_launcher_node_table():
     assert ('hct_rov_control.launcher', 'NODES') in imports
     assert ('hct_rov_control.launcher', 'node_parameters') in imports
     assert "DeclareLaunchArgument('use_mock_hardware'" in source
+    assert "DeclareLaunchArgument('compose'" in source
     setup = (REPO / 'setup.py').read_text()
-    for node in NODES:
+    for node in (*NODES, CONTAINER):
         assert f"'{node.executable}': '{node.module}:main'" in setup
 
 
@@ -219,3 +222,51 @@ def test_every_node_exits_0_on_sigint_whatever_it_is_doing(processes):
             assert node.returncode == 0, (trial, module, err[-2000:])
             stray = [line for line in err.splitlines() if line and not ROS_LOG_LINE.match(line)]
             assert stray == [], (trial, module, stray[:20])
+
+
+def _ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def test_the_control_container_runs_the_three_nodes_in_one_process(processes, peer):
+    """control_container on the mock: the three nodes under their own names, the chain flowing
+    (each command answers a winch sample), and Ctrl-C ends it with 0 and nothing on stderr."""
+    mock = processes.node(NODES[0].module, '-r', '__ns:=/hct_rov')
+    box = processes.node(CONTAINER.module, '-r', '__ns:=/hct_rov')
+    n = peer.node
+    commands, encoders = [], []
+    n.create_subscription(ThrusterCommand, '/hct_rov/thrusters/command', commands.append, 100)
+    n.create_subscription(JointState, '/hct_rov/winches/encoders', encoders.append, 100)
+
+    def answered():
+        samples = {_ns(e.header.stamp) for e in encoders}
+        return [c for c in commands if _ns(c.sample_stamp) in samples]
+    assert peer.spin_until(lambda: len(answered()) > 20, timeout=40)
+    names = {name for name, ns in n.get_node_names_and_namespaces() if ns == '/hct_rov'}
+    assert set(COMPOSED) <= names
+    # One command per sample, never one answering a sample twice.
+    answers = [_ns(c.sample_stamp) for c in answered()]
+    assert len(answers) == len(set(answers))
+    for proc in (box, mock):
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=20)
+        assert proc.returncode == 0, err[-2000:]
+        stray = [line for line in err.splitlines() if line and not ROS_LOG_LINE.match(line)]
+        assert stray == [], stray[:20]
+
+
+def test_compose_refuses_overrides_its_nodes_cannot_share(tmp_path):
+    """One process gives its nodes one value of a name: two different ones are refused with
+    both nodes and values named, before anything starts."""
+    config = REPO / 'config' / 'lirmm_pool.yaml'
+    with pytest.raises(ValueError, match=r"estimator_node needs rate=50\.0 and allocator_node "
+                                         r"needs rate=100\.0"):
+        Launcher(config, compose=True, overrides={'estimator_node': {'rate': 50.0},
+                                                  'allocator_node': {'rate': 100.0}})
+    with pytest.raises(ValueError, match='without'):
+        Launcher(config, compose=True, without=('estimator_node',))
+    launcher = Launcher(config, compose=True, mission=REPO / 'config' / 'missions' / 'paper.yaml',
+                        overrides={'allocator_node': {'mode': 'rov'}})
+    assert [s.executable for s in launcher.specs] == ['mock_hardware_node', 'control_container']
+    shared = launcher.overrides['control_container']
+    assert shared['mode'] == 'rov' and shared['mission_file'].endswith('paper.yaml')

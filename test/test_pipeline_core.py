@@ -269,3 +269,33 @@ def test_the_twist_is_the_low_passed_difference_of_published_poses(lirmm):
 def test_receive_refuses_an_unknown_channel(lirmm):
     with pytest.raises(ModelError, match='channel'):
         StateEstimator(lirmm).receive('sonar', 1.0, 0.0)
+
+
+def test_a_reference_older_than_the_estimate_is_advanced_to_its_instant(lirmm):
+    """On the wall clock the latest reference is up to a period older than the estimate: the
+    step controls toward the plan of the estimate's instant (second order: within 0.1 mm and
+    1e-4 rad of the plan's own sample 10 ms later, mid-move with a yaw turn)."""
+    from hct_rov_control.trajectory import Limits, load_mission
+    from hct_rov_control.model import default_config_path, read_parameters_file
+
+    params = read_parameters_file(default_config_path())
+    plan = load_mission(default_config_path().parent / 'missions' / 'paper.yaml', lirmm,
+                        Limits.from_parameters(params), 250.0)
+    for t in (3.0, 6.5, 12.0):
+        a, b = plan.sample(t), plan.sample(t + 0.01)
+        ahead = Reference(a.oMb, a.twist, a.accel).advanced(0.01)
+        assert np.linalg.norm(ahead.oMref.translation - b.oMb.translation) < 1e-4
+        assert np.linalg.norm(pin.log3(ahead.oMref.rotation.T @ b.oMb.rotation)) < 1e-4
+        np.testing.assert_allclose(ahead.twist, b.twist, atol=2e-3)
+    # In the controller, at the mission's top speed (0.047 m/s): the same inputs with the
+    # reference 10 ms older than the estimate command what the reference of the estimate's
+    # instant commands (taken as of that instant, the old one is 0.3 N off).
+    a, b = plan.sample(20.0), plan.sample(20.01)
+    out = []
+    for ref, ref_stamp in ((Reference(a.oMb, a.twist, a.accel, 0.0), 20.0),
+                           (Reference(b.oMb, b.twist, b.accel, 0.0), 20.01)):
+        c = Controller(lirmm, {'mode': 'hct'})
+        c.receive_state(b.oMb, b.twist, 20.01, 20.01)
+        c.receive_reference(ref, 20.01, ref_stamp)
+        out.append(c.step(20.01))
+    np.testing.assert_allclose(out[0].wrench, out[1].wrench, atol=0.05)

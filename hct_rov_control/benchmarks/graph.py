@@ -138,11 +138,12 @@ def run_floor(domain_id: int, rate: float, duration: float, work: Path, burst: i
 
 
 def run_suite(config: Path, mission: Path, domain_id: int, rate: float, duration: float,
-              work: Path, chain: str = 'arrival') -> dict[str, Any]:
+              work: Path, chain: str = 'arrival', compose: bool = False) -> dict[str, Any]:
     """The graph on the mock in wall-clock time, watched by the probe. `chain`: "arrival"
     (the estimator and the allocator as configured by default: on each sample and estimate)
-    or "timer" (each on its own timer at the rate)."""
-    from hct_rov_control.launcher import Launcher
+    or "timer" (each on its own timer at the rate); `compose`: the control nodes in one
+    process (control_container)."""
+    from hct_rov_control.launcher import CONTAINER, Launcher
 
     estimator_on, allocator_on = ('arrival', 'arrival') if chain == 'arrival' else ('timer', 'timer')
     overrides = {'mock_hardware_node': {'publish_rate': float(rate)},
@@ -150,10 +151,12 @@ def run_suite(config: Path, mission: Path, domain_id: int, rate: float, duration
                  'allocator_node': {'rate': float(rate), 'step_on': allocator_on},
                  'trajectory_node': {'mission_start_delay': 1.0}}
     work.mkdir(parents=True, exist_ok=True)
-    out = work / f'suite_{chain}.json'
-    with (work / f'suite_{chain}.log').open('w') as log:
+    label = chain + ('_composed' if compose else '')
+    out = work / f'suite_{label}.json'
+    with (work / f'suite_{label}.log').open('w') as log:
         launcher = Launcher(config, NAMESPACE, mission, domain_id=domain_id, out=log,
-                            overrides=overrides, respawn_limit=0)
+                            overrides=overrides, respawn_limit=0, compose=compose)
+        processes = ('mock_hardware_node', CONTAINER.executable) if compose else SUITE_NODES
         procs = _Processes(launcher.env)
         try:
             launcher.start()
@@ -164,8 +167,8 @@ def run_suite(config: Path, mission: Path, domain_id: int, rate: float, duration
             dead = {n: p.returncode for n, p in launcher.procs.items() if p.poll() is not None}
             if dead:
                 raise RuntimeError(f'bench graph: node(s) exited during the warm-up: {dead}; '
-                                   f'see {work / f"suite_{chain}.log"}')
-            start_ns, end_ns = procs.measure({n: launcher.procs[n].pid for n in SUITE_NODES},
+                                   f'see {work / f"suite_{label}.log"}')
+            start_ns, end_ns = procs.measure({n: launcher.procs[n].pid for n in processes},
                                              duration)
         finally:
             procs.stop()
@@ -180,7 +183,7 @@ def run_suite(config: Path, mission: Path, domain_id: int, rate: float, duration
             e2e.append((arrival - encoder_stamps[k]) * 1e-6)
     streams = {t: _stream(rows, duration, rate) for t, rows in topics.items()}
     cpu = dict(procs.cpu_percent)
-    return {'chain': chain,
+    return {'chain': chain, 'composed': compose,
             'end_to_end_ms': percentiles(e2e),
             'hops_ms': {t: percentiles([(r[0] - r[1]) * 1e-6 for r in rows])
                         for t, rows in topics.items()},
@@ -198,57 +201,73 @@ def run(config: Path, mission: Path, domain_id: int, work: Path, duration: float
     floor = run_floor(domain_id, rate, duration, work)
     burst = run_floor(domain_id, rate, duration, work, burst=SUITE_MESSAGES_PER_CYCLE)
     suite = run_suite(config, mission, domain_id, rate, duration, work)
+    composed = run_suite(config, mission, domain_id, rate, duration, work, compose=True)
     timer = run_suite(config, mission, domain_id, rate, duration, work, chain='timer')
 
     def ratio(a: float, b: float) -> float:
         return a / b if b > 0 else float('nan')
-    e, f = suite['end_to_end_ms'], floor['end_to_end_ms']
-    ratios = {'end_to_end_p50': ratio(e['p50'], f['p50']),
-              'end_to_end_p99': ratio(e['p99'], f['p99']),
-              'cpu_total': ratio(suite['cpu_percent']['total'], floor['cpu_percent']['total']),
-              'cpu_total_vs_burst_floor': ratio(suite['cpu_percent']['total'],
-                                                burst['cpu_percent']['total']),
-              'thrusters_command_hop_p50': ratio(suite['hops_ms']['thrusters/command']['p50'],
-                                                 floor['one_hop_ms']['p50']),
-              'timer_chain_over_arrival_p50': ratio(timer['end_to_end_ms']['p50'], e['p50']),
-              'rate_achieved': ratio(suite['rate_hz']['thrusters/command'], rate)}
+    f = floor['end_to_end_ms']
+
+    def ratios_of(run: Mapping[str, Any]) -> dict[str, float]:
+        e = run['end_to_end_ms']
+        return {'end_to_end_p50': ratio(e['p50'], f['p50']),
+                'end_to_end_p99': ratio(e['p99'], f['p99']),
+                'cpu_total': ratio(run['cpu_percent']['total'], floor['cpu_percent']['total']),
+                'cpu_total_vs_burst_floor': ratio(run['cpu_percent']['total'],
+                                                  burst['cpu_percent']['total']),
+                'thrusters_command_hop_p50': ratio(run['hops_ms']['thrusters/command']['p50'],
+                                                   floor['one_hop_ms']['p50']),
+                'rate_achieved': ratio(run['rate_hz']['thrusters/command'], rate)}
+    ratios = {**ratios_of(suite),
+              'timer_chain_over_arrival_p50': ratio(timer['end_to_end_ms']['p50'],
+                                                    suite['end_to_end_ms']['p50']),
+              'composed': ratios_of(composed), 'timer': ratios_of(timer)}
     return {'load': load, 'rate_hz': rate, 'duration_s': duration, 'floor': floor,
-            'floor_burst': burst, 'suite': suite, 'suite_timer': timer, 'ratios': ratios,
-            'load_after': list(os.getloadavg())}
+            'floor_burst': burst, 'suite': suite, 'suite_composed': composed,
+            'suite_timer': timer, 'ratios': ratios, 'load_after': list(os.getloadavg())}
 
 
 def format_table(report: dict[str, Any]) -> str:
-    f, b, s, t = report['floor'], report['floor_burst'], report['suite'], report['suite_timer']
+    f, b = report['floor'], report['floor_burst']
+    runs = (report['suite'], report['suite_composed'], report['suite_timer'])
     r = report['ratios']
 
     def lat(p: Mapping[str, float]) -> str:
         return f"{p['p50']:.2f} / {p['p99']:.2f} / {p['max']:.1f}"
+
+    def cpu(run: Mapping[str, Any]) -> str:
+        per = ', '.join(f"{n.replace('_node', '')} {v:.1f}"
+                        for n, v in run['cpu_percent'].items() if n != 'total')
+        return f"{per}: **{run['cpu_percent']['total']:.1f}**"
+
+    def row(label: str, floor_cell: str, cell, ratio_cell: str) -> str:
+        return f'| {label} | {floor_cell} | ' + ' | '.join(cell(x) for x in runs) + \
+            f' | {ratio_cell} |'
     load = ', '.join(f'{v:.2f}' for v in report['load'])
+    after = ', '.join(f'{v:.2f}' for v in report['load_after'])
+    c = r['composed']
     lines = [f"rate {report['rate_hz']:g} Hz, {report['duration_s']:g} s per run, load "
-             f"(1, 5, 15 min) {load} before, "
-             f"{', '.join(f'{v:.2f}' for v in report['load_after'])} after", '',
-             '| | floor | suite (event-driven) | suite (timers) | suite / floor |',
-             '| --- | --- | --- | --- | ---: |',
-             f"| one hop, p50 / p99 / max [ms] | {lat(f['one_hop_ms'])} | thrusters/command: "
-             f"{lat(s['hops_ms']['thrusters/command'])} | "
-             f"{lat(t['hops_ms']['thrusters/command'])} | {r['thrusters_command_hop_p50']:.1f} |",
-             f"| sensor stamp -> command received, p50 / p99 / max [ms] | two hops: "
-             f"{lat(f['end_to_end_ms'])} | {lat(s['end_to_end_ms'])} | "
-             f"{lat(t['end_to_end_ms'])} | {r['end_to_end_p50']:.1f} / "
-             f"{r['end_to_end_p99']:.1f} |",
-             f"| CPU [% of one core] | {f['cpu_percent']['publisher']:.1f} (publisher) + "
-             f"{f['cpu_percent']['relay']:.1f} (relay); {b['burst']} msgs/cycle: "
-             f"{b['cpu_percent']['total']:.1f} | "
-             + ', '.join(f"{n.replace('_node', '')} {s['cpu_percent'][n]:.1f}"
-                         for n in SUITE_NODES) + f": **{s['cpu_percent']['total']:.1f}** | "
-             f"{t['cpu_percent']['total']:.1f} | {r['cpu_total']:.1f} "
-             f"({r['cpu_total_vs_burst_floor']:.2f} of the burst floor) |",
-             f"| rate [Hz] (thrusters/command) | {f['rate_hz']['floor/relayed']:.1f} | "
-             f"{s['rate_hz']['thrusters/command']:.1f} | {t['rate_hz']['thrusters/command']:.1f}"
-             f" | {r['rate_achieved']:.3f} of the rate |",
-             '| stamp gaps > 1.5 periods | ' + str(f['stamp_gaps']['floor/relayed']) + ' | '
-             + ', '.join(f'{k} {v}' for k, v in s['stamp_gaps'].items()) + ' | '
-             + ', '.join(f'{k} {v}' for k, v in t['stamp_gaps'].items()) + ' | |',
-             f"| actuators declared failed | | {', '.join(s['failed_actuators']) or 'none'} | "
-             f"{', '.join(t['failed_actuators']) or 'none'} | |"]
+             f"(1, 5, 15 min) {load} before, {after} after", '',
+             '| | floor | suite: 4 processes, event-driven | suite: composed, event-driven | '
+             'suite: 4 processes, timers | suite / floor (4 processes; composed) |',
+             '| --- | --- | --- | --- | --- | ---: |',
+             row('one hop, p50 / p99 / max [ms]', lat(f['one_hop_ms']),
+                 lambda x: 'thrusters/command ' + lat(x['hops_ms']['thrusters/command']),
+                 f"{r['thrusters_command_hop_p50']:.1f}; {c['thrusters_command_hop_p50']:.1f}"),
+             row('sensor stamp -> command received, p50 / p99 / max [ms]',
+                 'two hops: ' + lat(f['end_to_end_ms']), lambda x: lat(x['end_to_end_ms']),
+                 f"{r['end_to_end_p50']:.1f} / {r['end_to_end_p99']:.1f}; "
+                 f"{c['end_to_end_p50']:.1f} / {c['end_to_end_p99']:.1f}"),
+             row('CPU [% of one core]', f"{f['cpu_percent']['publisher']:.1f} (publisher) + "
+                 f"{f['cpu_percent']['relay']:.1f} (relay); {b['burst']} msgs/cycle: "
+                 f"{b['cpu_percent']['total']:.1f}", cpu,
+                 f"{r['cpu_total']:.1f} ({r['cpu_total_vs_burst_floor']:.2f} of the burst "
+                 f"floor); {c['cpu_total']:.1f} ({c['cpu_total_vs_burst_floor']:.2f})"),
+             row('rate [Hz] (thrusters/command)', f"{f['rate_hz']['floor/relayed']:.1f}",
+                 lambda x: f"{x['rate_hz']['thrusters/command']:.1f}",
+                 f"{r['rate_achieved']:.3f}; {c['rate_achieved']:.3f} of the rate"),
+             row('stamp gaps > 1.5 periods', str(f['stamp_gaps']['floor/relayed']),
+                 lambda x: ', '.join(f'{k} {v}' for k, v in x['stamp_gaps'].items()), ''),
+             row('actuators declared failed', '',
+                 lambda x: ', '.join(x['failed_actuators']) or 'none', '')]
     return '\n'.join(lines)

@@ -166,10 +166,11 @@ class AllocatorNode(Node):
         return response
 
     def _on_reference(self, msg: TrajectorySetpoint) -> None:
+        self._reference_ns = Time.from_msg(msg.header.stamp).nanoseconds
         self.controller.receive_reference(Reference(
             pose_msg_to_se3(msg.pose), twist_to_array(msg.twist), twist_to_array(msg.accel),
-            planned_payload(msg), payload_fraction(msg)), self._received(msg))
-        self._reference_ns = Time.from_msg(msg.header.stamp).nanoseconds
+            planned_payload(msg), payload_fraction(msg)), self._received(msg),
+            self._reference_ns * 1e-9)
         if self.step_on == 'estimate':
             self._step_on_inputs()
 

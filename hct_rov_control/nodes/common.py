@@ -169,8 +169,11 @@ def _executor(node: Node, single: type):
     return single()
 
 
-def run(node_class: Callable[[], Node], args: list[str] | None = None) -> None:
+def run(node_class: Callable[[], Node] | Sequence[Callable[[], Node]],
+        args: list[str] | None = None) -> None:
     """The console-script body of every node: spin until Ctrl-C or shutdown, then clean up.
+
+    `node_class`: one node, or several in one process on one executor (control_container).
 
     SIGINT and SIGTERM only ask the spin loop to stop: it stops between two callbacks, never
     inside one. (With rclpy's own handler the signal shut the context down, or raised
@@ -187,6 +190,11 @@ def run(node_class: Callable[[], Node], args: list[str] | None = None) -> None:
 
     from hct_rov_control.exceptions import GoalRejected
 
+    classes = list(node_class) if isinstance(node_class, Sequence) else [node_class]
+
+    def name_of(cls) -> str:
+        return getattr(cls, 'NODE_NAME', getattr(cls, '__name__', 'node'))
+
     die_with_launcher()
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
@@ -194,16 +202,18 @@ def run(node_class: Callable[[], Node], args: list[str] | None = None) -> None:
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - rcl's own error: a params file it cannot parse
-        name = getattr(node_class, 'NODE_NAME', node_class.__name__)
-        print(f'[FATAL] [{name}]: configuration error: the ROS arguments were refused: '
-              f'{str(exc).strip().splitlines()[0]}', file=sys.stderr)
+        print(f'[FATAL] [{name_of(classes[0])}]: configuration error: the ROS arguments were '
+              f'refused: {str(exc).strip().splitlines()[0]}', file=sys.stderr)
         raise SystemExit(2) from None
-    node = None
+    nodes: list[Node] = []
+    starting = classes[0]
     try:
-        node = node_class()
-        executor = _executor(node, SingleThreadedExecutor)
-        executor.add_node(node)
-        profile = os.environ.get('HCT_ROV_PROFILE')  # a directory: cProfile each node there
+        for starting in classes:
+            nodes.append(starting())
+        executor = _executor(nodes[0], SingleThreadedExecutor)
+        for node in nodes:
+            executor.add_node(node)
+        profile = os.environ.get('HCT_ROV_PROFILE')  # a directory: cProfile each process there
         if profile:
             import cProfile
             profiler = cProfile.Profile()
@@ -216,7 +226,8 @@ def run(node_class: Callable[[], Node], args: list[str] | None = None) -> None:
             if profile:
                 profiler.disable()
                 Path(profile).mkdir(parents=True, exist_ok=True)
-                profiler.dump_stats(str(Path(profile) / f'{node.get_name()}.prof'))
+                name = nodes[0].get_name() if len(nodes) == 1 else 'control_container'
+                profiler.dump_stats(str(Path(profile) / f'{name}.prof'))
     except (KeyboardInterrupt, ExternalShutdownException):
         # Stopping. A second Ctrl-C must not break the cleanup half-way: a terminal's reaches
         # every process of the group, and ros2 launch then forwards its own (measured: a
@@ -224,8 +235,7 @@ def run(node_class: Callable[[], Node], args: list[str] | None = None) -> None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     except (ModelError, GoalRejected, InvalidParameterTypeException,
             InvalidParameterValueException) as exc:
-        name = getattr(node_class, 'NODE_NAME', node_class.__name__)
-        rclpy.logging.get_logger(name).fatal(f'configuration error: {exc}')
+        rclpy.logging.get_logger(name_of(starting)).fatal(f'configuration error: {exc}')
         raise SystemExit(2) from None
     except Exception:
         if rclpy.ok():
@@ -236,7 +246,7 @@ def run(node_class: Callable[[], Node], args: list[str] | None = None) -> None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-        if node is not None:
+        for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
 
