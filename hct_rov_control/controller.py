@@ -93,16 +93,25 @@ class Reference:
     #: the share [0, 1] of the plan's object the gripper holds (its ramps included); negative
     #: when the plan has no payload events. Between 0 and 1 the controller weighs the object.
     payload_fraction: float = -1.0
+    #: d(payload_kg)/dt [kg/s] and d(payload_fraction)/dt [1/s]: a ramp's slope, else 0
+    payload_kg_rate: float = 0.0
+    payload_fraction_rate: float = 0.0
 
-    def advanced(self, dt: float) -> 'Reference':
+    def advanced(self, dt: float, payload_dt: float = 0.0) -> 'Reference':
         """The reference dt [s] later (or earlier), to second order in its twist and
-        acceleration: the plan's setpoint of another instant, between two of its samples."""
+        acceleration, and its payload payload_dt [s] later along its ramp: the plan's setpoint
+        of another instant, between two of its samples."""
         v, w = self.twist[:3], self.twist[3:]
         a, alpha = self.accel[:3], self.accel[3:]
         oMref = pin.SE3(pin.exp3(w * dt + 0.5 * alpha * dt * dt) @ self.oMref.rotation,
                         self.oMref.translation + v * dt + 0.5 * a * dt * dt)
-        return Reference(oMref, self.twist + self.accel * dt, self.accel, self.payload_kg,
-                         self.payload_fraction)
+        kg, fraction = self.payload_kg, self.payload_fraction
+        if kg is not None:
+            kg = max(kg + self.payload_kg_rate * payload_dt, 0.0)
+        if fraction >= 0.0:
+            fraction = min(max(fraction + self.payload_fraction_rate * payload_dt, 0.0), 1.0)
+        return Reference(oMref, self.twist + self.accel * dt, self.accel, kg, fraction,
+                         self.payload_kg_rate, self.payload_fraction_rate)
 
 
 @dataclass(frozen=True)
@@ -376,9 +385,14 @@ class Controller:
             events += self._check_actuators(now)
             oMb, twist = self._state.value
             ref: Reference = self._reference.value
-            lead = self._state.stamp - self._reference.stamp  # 0 in lockstep and offline
-            if lead != 0.0 and abs(lead) <= self.input_timeout:
-                ref = ref.advanced(lead)
+            # On the wall clock the latest reference is older than the estimate, and older
+            # still than the instant these commands start to act: the pose is taken at the
+            # estimate's instant, the payload's ramp at now (0 in lockstep and offline).
+            lead = self._state.stamp - self._reference.stamp
+            payload_lead = now - self._reference.stamp
+            if (lead != 0.0 or payload_lead != 0.0) and \
+                    max(abs(lead), abs(payload_lead)) <= self.input_timeout:
+                ref = ref.advanced(lead, payload_lead)
             oMref, ref_twist, ref_accel = (ref.oMref, ref.twist, ref.accel) \
                 if self.stop_pose is None else (self.stop_pose, np.zeros(6), np.zeros(6))
             for label, v in (('estimate', oMb.translation), ('reference', oMref.translation),

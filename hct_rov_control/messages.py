@@ -75,6 +75,14 @@ def payload_fraction(reference) -> float:
     return float(f) if math.isfinite(f) and 0.0 <= f <= 1.0 else -1.0
 
 
+def payload_rates(reference) -> tuple[float, float]:
+    """The plan's payload ramp rates a TrajectorySetpoint carries [kg/s, 1/s] (0 when not
+    finite, or absent: a bag recorded before the fields existed)."""
+    rates = (getattr(reference, 'payload_kg_rate', 0.0),
+             getattr(reference, 'payload_fraction_rate', 0.0))
+    return tuple(float(v) if math.isfinite(v) else 0.0 for v in rates)
+
+
 def planned_payload(reference) -> float | None:
     """The plan's mass in water [kg] a TrajectorySetpoint carries, or None (it has none)."""
     kg = reference.payload_kg

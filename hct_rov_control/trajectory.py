@@ -337,6 +337,14 @@ class Plan:
         the world does, whatever mass the plan believes."""
         return self._ramped(t, lambda e: 1.0)
 
+    def payload_rates_at(self, t: float) -> tuple[float, float]:
+        """d/dt of payload_at [kg/s] and of payload_fraction_at [1/s] just after t [s]: the
+        slopes of the ramps (piecewise linear in t, so a forward difference is exact but within
+        1e-4 s of a ramp's end)."""
+        h = 1e-4
+        return ((self.payload_at(t + h) - self.payload_at(t)) / h,
+                (self.payload_fraction_at(t + h) - self.payload_fraction_at(t)) / h)
+
     @property
     def payload_known(self) -> bool:
         """Every attach event has a mass."""

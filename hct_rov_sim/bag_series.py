@@ -121,7 +121,7 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str,
     world was (default: the model's, the plan's payload). Raises BagError when a needed topic
     is missing or the mission never started.
     """
-    streams = read_streams(bag, namespace, [*REQUIRED, 'payload', 'estimated_pose',
+    streams = read_streams(bag, namespace, [*REQUIRED, 'payload', 'odom',
                                             '/diagnostics', 'payload_estimate'])
     said = _monitor_events(streams['/diagnostics'])
     for topic in REQUIRED:
@@ -211,8 +211,9 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str,
 
 
 def _estimation_errors(streams: dict[str, Stream], t0: float, end: float) -> dict[str, float]:
-    """RMS and max distance between estimated_pose and the ground truth of the same stamp."""
-    est, truth = streams['estimated_pose'], streams['ground_truth']
+    """RMS and max distance between the estimate (odom: every one) and the ground truth of
+    the same stamp."""
+    est, truth = streams['odom'], streams['ground_truth']
     inside = [k for k, t in enumerate(est.t) if 0.0 <= t - t0 <= end]
     if not inside:
         return {}

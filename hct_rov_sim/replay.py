@@ -36,7 +36,8 @@ from hct_rov_control.controller import Commands, Controller, Reference
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.kinematics import se3_from_pose_message, se3_to_pose
 from hct_rov_control.messages import (GRAPH_TOPICS, STATE_CHANNELS, absolute_topic, by_name,
-                                      payload_fraction, planned_payload, state_input)
+                                      payload_fraction, payload_rates, planned_payload,
+                                      state_input)
 from hct_rov_control.model import (HctRovModel, model_from_parameters, parse_parameters,
                                    read_parameters_file)
 from hct_rov_control.recording import LAUNCH_METADATA_KEY, decode_metadata, typestore
@@ -269,7 +270,7 @@ class _Run:
             self.reference = msg
             controller.receive_reference(Reference(
                 se3_from_pose_message(msg.pose), _vec(msg.twist), _vec(msg.accel),
-                planned_payload(msg), payload_fraction(msg)), t)
+                planned_payload(msg), payload_fraction(msg), *payload_rates(msg)), t)
             if msg.time_from_start >= 0.0:
                 self.t0 = t - msg.time_from_start
         elif topic == 'payload':

@@ -299,3 +299,31 @@ def test_a_reference_older_than_the_estimate_is_advanced_to_its_instant(lirmm):
         c.receive_reference(ref, 20.01, ref_stamp)
         out.append(c.step(20.01))
     np.testing.assert_allclose(out[0].wrench, out[1].wrench, atol=0.05)
+
+
+def test_the_payload_ramp_is_advanced_to_the_instant_the_commands_act(lirmm):
+    """The plan's payload ramp rates (the trajectory_node puts them in the reference) carry
+    its mass and share forward to `now`, clipped to the object: on the wall clock the
+    allocator acts a period and a hop after the reference's stamp (2.5 kN/s at the paper's
+    grasp: 10 ms late is 25 N short, 3.6 cm of sag)."""
+    from hct_rov_control.model import default_config_path, read_parameters_file
+    from hct_rov_control.trajectory import Limits, load_mission
+
+    params = read_parameters_file(default_config_path())
+    plan = load_mission(default_config_path().parent / 'missions' / 'paper.yaml', lirmm,
+                        Limits.from_parameters(params), 250.0)
+    grasp = next(e.t for e in plan.events if e.kind == 'attach_payload')
+    kg_rate, fraction_rate = plan.payload_rates_at(grasp + 0.3)
+    assert kg_rate == pytest.approx(250.0 / plan.payload_ramp, rel=1e-6)
+    assert fraction_rate == pytest.approx(1.0 / plan.payload_ramp, rel=1e-6)
+    assert plan.payload_rates_at(grasp - 1.0) == (0.0, 0.0)
+    assert plan.payload_rates_at(grasp + plan.payload_ramp + 1.0) == (0.0, 0.0)
+    ref = Reference(pose_to_se3(lirmm.home), np.zeros(6), np.zeros(6),
+                    plan.payload_at(grasp + 0.3), plan.payload_fraction_at(grasp + 0.3),
+                    kg_rate, fraction_rate)
+    ahead = ref.advanced(0.0, 0.01)
+    assert ahead.payload_kg == pytest.approx(plan.payload_at(grasp + 0.31), abs=1e-6)
+    assert ahead.payload_fraction == pytest.approx(plan.payload_fraction_at(grasp + 0.31),
+                                                   abs=1e-9)
+    assert ref.advanced(0.0, 5.0).payload_fraction == 1.0  # never past the whole object
+    np.testing.assert_array_equal(ahead.oMref.translation, ref.oMref.translation)

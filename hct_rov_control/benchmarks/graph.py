@@ -4,8 +4,8 @@ in the same run (no rclpy here: the processes are started and read from outside)
 The floor is three minimal rclpy processes with the suite's middleware and environment
 (`hct_rov_control.nodes.bench_floor`): a `sensor_msgs/JointState` published at the rate,
 relayed once, received; its two hops are the floor of a sensor -> estimate -> command chain.
-A second floor sends `burst` messages per cycle from the publisher and the relay: the suite's
-count, for the per-message cost.
+A second floor has the suite's messages and wake-ups per cycle with no work in them
+(bench_floor's `mimic`): rclpy's own cost of the suite's graph, as four processes or composed.
 
 The suite is the whole graph on the mock hardware (`hct-rov launch --mission paper.yaml`),
 once as configured and once with the estimator and the allocator on their timers (the chain
@@ -38,9 +38,6 @@ from hct_rov_control.rosenv import ros_environment
 
 NAMESPACE = '/hct_rov'
 SUITE_NODES = ('mock_hardware_node', 'estimator_node', 'allocator_node', 'trajectory_node')
-#: Messages the suite publishes per control cycle (mock 7, estimator 2, allocator 5,
-#: trajectory 1): the burst floor's count.
-SUITE_MESSAGES_PER_CYCLE = 15
 WARM_UP = 6.0  #: [s] after the start: discovery, the nodes' start-up, the mission's start
 
 
@@ -105,19 +102,17 @@ class _Processes:
                 proc.wait()
 
 
-def run_floor(domain_id: int, rate: float, duration: float, work: Path, burst: int = 1
-              ) -> dict[str, Any]:
+def run_floor(domain_id: int, rate: float, duration: float, work: Path) -> dict[str, Any]:
     """The three-process rclpy floor: hops, rates, gaps, CPU of the publisher and the relay."""
     env = ros_environment(domain_id)
     work.mkdir(parents=True, exist_ok=True)
-    out = work / f'floor_{burst}.json'
+    out = work / 'floor.json'
     module = [sys.executable, '-m', 'hct_rov_control.nodes.bench_floor']
     procs = _Processes(env)
-    with (work / f'floor_{burst}.log').open('w') as log:
+    with (work / 'floor.log').open('w') as log:
         procs.start('receiver', [*module, 'receiver', '--out', str(out)], log)
-        procs.start('relay', [*module, 'relay', '--burst', str(burst)], log)
-        procs.start('publisher', [*module, 'publisher', '--rate', str(rate), '--burst',
-                                  str(burst)], log)
+        procs.start('relay', [*module, 'relay'], log)
+        procs.start('publisher', [*module, 'publisher', '--rate', str(rate)], log)
         try:
             time.sleep(WARM_UP / 2)
             start_ns, end_ns = procs.measure({n: p.pid for n, p in procs.procs.items()},
@@ -128,13 +123,42 @@ def run_floor(domain_id: int, rate: float, duration: float, work: Path, burst: i
     sample = _in_window(seen['floor/sample'], start_ns, end_ns)
     relayed = _in_window(seen['floor/relayed'], start_ns, end_ns)
     cpu = {n: procs.cpu_percent[n] for n in ('publisher', 'relay')}
-    return {'burst': burst,
-            'one_hop_ms': percentiles([(a - s) * 1e-6 for a, s in sample]),
+    return {'one_hop_ms': percentiles([(a - s) * 1e-6 for a, s in sample]),
             'end_to_end_ms': percentiles([(a - s) * 1e-6 for a, s in relayed]),
             'cpu_percent': {'total': sum(cpu.values()), **cpu,
                             'receiver': procs.cpu_percent['receiver']},
             'rate_hz': {'floor/relayed': _stream(relayed, duration, rate)['rate_hz']},
             'stamp_gaps': {'floor/relayed': _stream(relayed, duration, rate)['gaps']}}
+
+
+def run_mimic(domain_id: int, rate: float, duration: float, work: Path, composed: bool = False
+              ) -> dict[str, Any]:
+    """The floor with the suite's message counts and wake-ups: its four nodes' topics and
+    triggers with no work (bench_floor MIMICS), as four processes or, `composed`, as the mock
+    and one process of the other three. CPU per process [% of one core]."""
+    from hct_rov_control.nodes.bench_floor import MIMICS
+
+    env = ros_environment(domain_id)
+    work.mkdir(parents=True, exist_ok=True)
+    groups = [['mock_hardware'], ['estimator', 'allocator', 'trajectory']] if composed else \
+        [[role] for role in MIMICS]
+    procs = _Processes(env)
+    label = 'composed' if composed else 'processes'
+    with (work / f'mimic_{label}.log').open('w') as log:
+        for group in groups:
+            procs.start('+'.join(group), [sys.executable, '-m', 'hct_rov_control.nodes.bench_floor',
+                                          'mimic', '--as', ','.join(group), '--rate', str(rate)],
+                        log)
+        try:
+            time.sleep(WARM_UP / 2)
+            procs.measure({n: p.pid for n, p in procs.procs.items()}, duration)
+        finally:
+            procs.stop()
+    return {'composed': composed, 'messages_per_cycle': {
+                'published': sum(1.0 / every for _t, _s, pubs in MIMICS.values()
+                                 for _topic, every in pubs),
+                'received': sum(len(subs) for _t, subs, _p in MIMICS.values())},
+            'cpu_percent': {'total': sum(procs.cpu_percent.values()), **procs.cpu_percent}}
 
 
 def run_suite(config: Path, mission: Path, domain_id: int, rate: float, duration: float,
@@ -199,7 +223,8 @@ def run(config: Path, mission: Path, domain_id: int, work: Path, duration: float
     """The floors, then the suite event-driven and on timers; the ratios between them."""
     load = list(os.getloadavg())
     floor = run_floor(domain_id, rate, duration, work)
-    burst = run_floor(domain_id, rate, duration, work, burst=SUITE_MESSAGES_PER_CYCLE)
+    mimic = run_mimic(domain_id, rate, duration, work)
+    mimic_composed = run_mimic(domain_id, rate, duration, work, composed=True)
     suite = run_suite(config, mission, domain_id, rate, duration, work)
     composed = run_suite(config, mission, domain_id, rate, duration, work, compose=True)
     timer = run_suite(config, mission, domain_id, rate, duration, work, chain='timer')
@@ -208,27 +233,29 @@ def run(config: Path, mission: Path, domain_id: int, work: Path, duration: float
         return a / b if b > 0 else float('nan')
     f = floor['end_to_end_ms']
 
-    def ratios_of(run: Mapping[str, Any]) -> dict[str, float]:
+    def ratios_of(run: Mapping[str, Any], same_counts: Mapping[str, Any]) -> dict[str, float]:
         e = run['end_to_end_ms']
         return {'end_to_end_p50': ratio(e['p50'], f['p50']),
                 'end_to_end_p99': ratio(e['p99'], f['p99']),
                 'cpu_total': ratio(run['cpu_percent']['total'], floor['cpu_percent']['total']),
-                'cpu_total_vs_burst_floor': ratio(run['cpu_percent']['total'],
-                                                  burst['cpu_percent']['total']),
+                'cpu_total_vs_same_counts_floor': ratio(run['cpu_percent']['total'],
+                                                        same_counts['cpu_percent']['total']),
                 'thrusters_command_hop_p50': ratio(run['hops_ms']['thrusters/command']['p50'],
                                                    floor['one_hop_ms']['p50']),
                 'rate_achieved': ratio(run['rate_hz']['thrusters/command'], rate)}
-    ratios = {**ratios_of(suite),
+    ratios = {**ratios_of(suite, mimic),
               'timer_chain_over_arrival_p50': ratio(timer['end_to_end_ms']['p50'],
                                                     suite['end_to_end_ms']['p50']),
-              'composed': ratios_of(composed), 'timer': ratios_of(timer)}
+              'composed': ratios_of(composed, mimic_composed), 'timer': ratios_of(timer, mimic)}
     return {'load': load, 'rate_hz': rate, 'duration_s': duration, 'floor': floor,
-            'floor_burst': burst, 'suite': suite, 'suite_composed': composed,
+            'floor_same_counts': mimic, 'floor_same_counts_composed': mimic_composed,
+            'suite': suite, 'suite_composed': composed,
             'suite_timer': timer, 'ratios': ratios, 'load_after': list(os.getloadavg())}
 
 
 def format_table(report: dict[str, Any]) -> str:
-    f, b = report['floor'], report['floor_burst']
+    f = report['floor']
+    mimic, mimic_c = report['floor_same_counts'], report['floor_same_counts_composed']
     runs = (report['suite'], report['suite_composed'], report['suite_timer'])
     r = report['ratios']
 
@@ -259,10 +286,15 @@ def format_table(report: dict[str, Any]) -> str:
                  f"{r['end_to_end_p50']:.1f} / {r['end_to_end_p99']:.1f}; "
                  f"{c['end_to_end_p50']:.1f} / {c['end_to_end_p99']:.1f}"),
              row('CPU [% of one core]', f"{f['cpu_percent']['publisher']:.1f} (publisher) + "
-                 f"{f['cpu_percent']['relay']:.1f} (relay); {b['burst']} msgs/cycle: "
-                 f"{b['cpu_percent']['total']:.1f}", cpu,
-                 f"{r['cpu_total']:.1f} ({r['cpu_total_vs_burst_floor']:.2f} of the burst "
-                 f"floor); {c['cpu_total']:.1f} ({c['cpu_total_vs_burst_floor']:.2f})"),
+                 f"{f['cpu_percent']['relay']:.1f} (relay)", cpu,
+                 f"{r['cpu_total']:.1f}; {c['cpu_total']:.1f}"),
+             row('CPU of the floor with the same messages and wake-ups [% of one core]',
+                 f"{mimic['messages_per_cycle']['published']:.1f} published and "
+                 f"{mimic['messages_per_cycle']['received']} received a cycle",
+                 lambda x: '' if x['chain'] == 'timer' else
+                 f"{(mimic_c if x['composed'] else mimic)['cpu_percent']['total']:.1f}",
+                 f"suite / it: {r['cpu_total_vs_same_counts_floor']:.2f}; "
+                 f"{c['cpu_total_vs_same_counts_floor']:.2f}"),
              row('rate [Hz] (thrusters/command)', f"{f['rate_hz']['floor/relayed']:.1f}",
                  lambda x: f"{x['rate_hz']['thrusters/command']:.1f}",
                  f"{r['rate_achieved']:.3f}; {c['rate_achieved']:.3f} of the rate"),

@@ -38,7 +38,7 @@ from hct_rov_control.allocation import Status
 from hct_rov_control.controller import (Controller, ControlOutput, Reference,
                                         controller_parameters)
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.messages import by_name, payload_fraction, planned_payload
+from hct_rov_control.messages import by_name, payload_fraction, payload_rates, planned_payload
 from hct_rov_control.nodes.common import (ERROR, OK, WARN, StampGuard, all_parameters,
                                           array_to_wrench, declare, declare_model,
                                           diagnostic, log_at, pose_msg_to_se3, run,
@@ -169,7 +169,8 @@ class AllocatorNode(Node):
         self._reference_ns = Time.from_msg(msg.header.stamp).nanoseconds
         self.controller.receive_reference(Reference(
             pose_msg_to_se3(msg.pose), twist_to_array(msg.twist), twist_to_array(msg.accel),
-            planned_payload(msg), payload_fraction(msg)), self._received(msg),
+            planned_payload(msg), payload_fraction(msg), *payload_rates(msg)),
+            self._received(msg),
             self._reference_ns * 1e-9)
         if self.step_on == 'estimate':
             self._step_on_inputs()

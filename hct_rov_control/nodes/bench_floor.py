@@ -1,16 +1,20 @@
 """The rclpy floor of `hct-rov bench graph`: what three minimal rclpy processes cost and take
 on this machine, with the suite's middleware and environment.
 
-    python -m hct_rov_control.nodes.bench_floor publisher --rate HZ [--burst N]
-    python -m hct_rov_control.nodes.bench_floor relay [--burst N]
+    python -m hct_rov_control.nodes.bench_floor publisher --rate HZ
+    python -m hct_rov_control.nodes.bench_floor relay
     python -m hct_rov_control.nodes.bench_floor receiver --out FILE
+    python -m hct_rov_control.nodes.bench_floor mimic --as ROLE[,ROLE...] --rate HZ
 
 The publisher sends a `sensor_msgs/JointState` (4 joints, as winches/encoders) stamped with
 its clock on `floor/sample` at `rate`; the relay republishes each on `floor/relayed` with the
 stamp it came with; the receiver records (arrival, stamp) [ns] of both and writes them as JSON
-to FILE when it is stopped (SIGINT). `--burst N` sends N messages per period instead of one
-(the publisher) or per message received (the relay): a floor with the suite's message counts
-per cycle.
+to FILE when it is stopped (SIGINT).
+
+`mimic` is the floor with the suite's message counts and wake-ups per cycle: each ROLE is a
+node that subscribes to and publishes (empty-handed, `sensor_msgs/JointState`) the topics of
+one of the suite's nodes, on the same triggers (`MIMICS`); several ROLEs share one process, as
+control_container's nodes do.
 """
 
 from __future__ import annotations
@@ -36,33 +40,63 @@ def _sample() -> JointState:
 
 
 class FloorPublisher(Node):
-    def __init__(self, rate: float, burst: int) -> None:
+    def __init__(self, rate: float) -> None:
         super().__init__('floor_publisher')
-        self.burst = burst
         self.msg = _sample()
         self.pub = self.create_publisher(JointState, TOPICS[0], QOS)
-        self.extra = self.create_publisher(JointState, 'floor/extra', QOS)
         self.create_timer(1.0 / rate, self._tick)
 
     def _tick(self) -> None:
         self.msg.header.stamp = self.get_clock().now().to_msg()
         self.pub.publish(self.msg)
-        for _ in range(self.burst - 1):
-            self.extra.publish(self.msg)
 
 
 class FloorRelay(Node):
-    def __init__(self, burst: int) -> None:
+    def __init__(self) -> None:
         super().__init__('floor_relay')
-        self.burst = burst
         self.pub = self.create_publisher(JointState, TOPICS[1], QOS)
-        self.extra = self.create_publisher(JointState, 'floor/extra_relayed', QOS)
-        self.create_subscription(JointState, TOPICS[0], self._on_sample, QOS)
+        self.create_subscription(JointState, TOPICS[0], self.pub.publish, QOS)
 
-    def _on_sample(self, msg: JointState) -> None:
-        self.pub.publish(msg)
-        for _ in range(self.burst - 1):
-            self.extra.publish(msg)
+
+#: role -> (trigger: "timer" or the topic whose arrival publishes, subscriptions, publications
+#: (topic, every n-th trigger)): the suite's nodes at 100 Hz, with no work but the messages.
+MIMICS = {
+    'mock_hardware': ('timer', ('winches/command', 'thrusters/command', 'reference'),
+                      (('winches/encoders', 1), ('winches/load_cells', 1),
+                       ('thrusters/state', 1), ('imu', 1), ('pressure', 1), ('ground_truth', 1),
+                       ('ground_truth/actuators', 1))),
+    'estimator': ('winches/load_cells', ('thrusters/command', 'winches/command', 'reference',
+                                         'winches/encoders', 'winches/load_cells', 'imu',
+                                         'pressure'),
+                  (('odom', 1), ('estimated_pose', 10))),
+    'allocator': ('odom', ('winches/encoders', 'winches/load_cells', 'thrusters/state',
+                           'reference', 'odom'),
+                  (('thrusters/command', 1), ('winches/command', 1), ('allocation', 1),
+                   ('wrench_command', 1), ('payload_estimate', 1))),
+    'trajectory': ('timer', ('estimated_pose',), (('reference', 1),)),
+}
+
+
+class FloorMimic(Node):
+    def __init__(self, role: str, rate: float) -> None:
+        super().__init__(f'floor_{role}')
+        trigger, subscriptions, publications = MIMICS[role]
+        self.msg = _sample()
+        self.pubs = [(self.create_publisher(JointState, f'mimic/{t}', QOS), every)
+                     for t, every in publications]
+        self.count = 0
+        for topic in subscriptions:
+            self.create_subscription(JointState, f'mimic/{topic}',
+                                     self._tick if topic == trigger else (lambda _m: None), QOS)
+        if trigger == 'timer':
+            self.create_timer(1.0 / rate, self._tick)
+
+    def _tick(self, _msg: JointState | None = None) -> None:
+        self.count += 1
+        self.msg.header.stamp = self.get_clock().now().to_msg()
+        for pub, every in self.pubs:
+            if self.count % every == 0:
+                pub.publish(self.msg)
 
 
 class FloorReceiver(Node):
@@ -90,15 +124,24 @@ class FloorReceiver(Node):
 def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(prog='bench_floor', description=__doc__.split('\n\n')[0])
-    parser.add_argument('role', choices=('publisher', 'relay', 'receiver'))
+    parser.add_argument('role', choices=('publisher', 'relay', 'receiver', 'mimic'))
+    parser.add_argument('--as', dest='mimic', default='',
+                        help='mimic: the suite node(s) to mimic, comma-separated: ' +
+                             ', '.join(MIMICS))
     parser.add_argument('--rate', type=float, default=100.0, help='publisher rate [Hz]')
-    parser.add_argument('--burst', type=int, default=1, help='messages per period')
     parser.add_argument('--out', type=Path, help='receiver: the JSON file to write')
     args, _ros_args = parser.parse_known_args(argv)  # rclpy reads its own from sys.argv
     if args.role == 'publisher':
-        run(lambda: FloorPublisher(args.rate, args.burst))
+        run(lambda: FloorPublisher(args.rate))
     elif args.role == 'relay':
-        run(lambda: FloorRelay(args.burst))
+        run(FloorRelay)
+    elif args.role == 'mimic':
+        roles = [r for r in args.mimic.split(',') if r]
+        unknown = [r for r in roles if r not in MIMICS]
+        if not roles or unknown:
+            parser.error(f'mimic --as {args.mimic!r}: expected one or more of '
+                         f'{", ".join(MIMICS)}')
+        run([lambda r=r: FloorMimic(r, args.rate) for r in roles])
     else:
         if args.out is None:
             parser.error('receiver: --out FILE is required')

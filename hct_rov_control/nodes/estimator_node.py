@@ -5,8 +5,9 @@ Subscribes: thrusters/command (hct_rov_msgs/ThrusterCommand), winches/command
             (the plan's payload_kg), payload (std_msgs/Float64), then the sensors:
             winches/encoders, winches/load_cells (sensor_msgs/JointState), imu (sensor_msgs/Imu),
             pressure (sensor_msgs/FluidPressure, absolute, at the body origin).
-Publishes:  odom (nav_msgs/Odometry, the twist in world axes), estimated_pose
-            (geometry_msgs/PoseWithCovarianceStamped), /diagnostics.
+Publishes:  odom (nav_msgs/Odometry, the twist in world axes: every estimate),
+            estimated_pose (geometry_msgs/PoseWithCovarianceStamped, the same pose at
+            `pose_rate`), /diagnostics.
 
 The node converts messages to the estimator's inputs and publishes what it returns; what an
 estimate uses, leaves out or refuses is the estimator's. Commands and the payload are
@@ -61,6 +62,11 @@ class EstimatorNode(Node):
         rate = declare(self, 'rate', 100.0, 'Estimation rate [Hz].', read_only=True)
         if not (isinstance(rate, float) and math.isfinite(rate) and rate > 0):
             raise ModelError('rate', rate, 'expected a finite number > 0')
+        pose_rate = declare(self, 'pose_rate', 10.0, 'Largest rate of estimated_pose (RViz, '
+                            'trajectory_node) [Hz]; odom carries every estimate.', read_only=True)
+        if not (isinstance(pose_rate, float) and math.isfinite(pose_rate) and pose_rate > 0):
+            raise ModelError('pose_rate', pose_rate, 'expected a finite number > 0 [Hz]')
+        self._pose_period_ns = int(1e9 / pose_rate)
         declare(self, 'input_timeout', SETTINGS.input_timeout, 'Inputs older than this are not '
                 'used [s].', read_only=True)
         declare(self, 'twist_cutoff', SETTINGS.twist_cutoff, 'Low-pass cutoff of the '
@@ -94,6 +100,7 @@ class EstimatorNode(Node):
         self._sample: dict[str, int] = {}  # latest stamp of each sample topic [ns]
         self._answers: dict[str, int] = {}  # latest stamp of each ANSWER_TOPICS topic [ns]
         self._published_ns = -1  # stamp of the last estimate published
+        self._pose_published_ns = -(1 << 62)  # ... and of the last estimated_pose
         self._pending_ns = -1    # a complete sample waiting for the answers
 
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -226,9 +233,11 @@ class EstimatorNode(Node):
         odom.child_frame_id = 'base_link'
         odom.pose = msg.pose
         array_to_twist(update.twist, odom.twist.twist)
-        # odom first: an allocator that steps on estimated_pose then has this step's twist.
         self.pub_odom.publish(odom)
-        self.pub_pose.publish(msg)
+        # The same pose for RViz and trajectory_node, at a few Hz: off the control path.
+        if t_ns - self._pose_published_ns >= self._pose_period_ns - 1000:
+            self.pub_pose.publish(msg)
+            self._pose_published_ns = t_ns
 
     def _report(self, level: int, message: str, values: dict | None = None) -> None:
         # Log changes of state, at most once a second (slack flicker at low tension is normal).

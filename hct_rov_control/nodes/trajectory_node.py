@@ -337,6 +337,8 @@ class TrajectoryNode(Node):
         self._events_done += len(due)
         mass = self.plan.payload_at(now) if self.plan.events else None
         fraction = self.plan.payload_fraction_at(now) if self.plan.events else -1.0
+        kg_rate, fraction_rate = self.plan.payload_rates_at(now) if self.plan.events \
+            else (0.0, 0.0)
         for event in due:
             kg = 'unknown mass' if event.mass_in_water is None else \
                 f'{event.mass_in_water:g} kg in water'
@@ -350,7 +352,9 @@ class TrajectoryNode(Node):
                                  holding=bool(sp.holding),
                                  time_from_start=float(now - self.plan_start),
                                  payload_kg=-1.0 if mass is None or not self.plan.payload_known
-                                 else float(mass), payload_fraction=float(fraction))
+                                 else float(mass), payload_fraction=float(fraction),
+                                 payload_kg_rate=float(kg_rate) if self.plan.payload_known
+                                 else 0.0, payload_fraction_rate=float(fraction_rate))
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = self.model.frame_id
         se3_to_pose_msg(sp.oMb, msg.pose)

@@ -21,3 +21,7 @@ float64 payload_kg -1.0
 # events. Between 0 and 1 the object's weight is being transferred: the allocator may weigh
 # it (control.weigh_payload), and the mock hardware hangs that share of its true object.
 float64 payload_fraction -1.0
+# The rates of the two above at this instant [kg/s, 1/s]: a ramp's slope, 0 outside ramps. A
+# node acting later than the stamp (the allocator, a period and a hop after it) advances them.
+float64 payload_kg_rate 0.0
+float64 payload_fraction_rate 0.0
