@@ -15,7 +15,8 @@ before it was event-driven), each watched by `hct_rov_control.nodes.bench_probe`
 - end to end: `thrusters/command`'s arrival minus the stamp of the winch sample it answers.
   The command's `sample_stamp` is its estimate's stamp; the sample is the newest
   `winches/encoders` stamped at or before it (the same stamp with step_on "arrival");
-- rates and stamp gaps (consecutive header stamps more than 1.5 periods apart) per topic;
+- rates and stamp gaps (consecutive header stamps more than 1.5 of the topic's median period
+  apart) per topic;
 - CPU per process from /proc over the measured window [% of one core].
 """
 
@@ -59,11 +60,14 @@ def _in_window(rows: list[list[int]], start_ns: int, end_ns: int) -> list[list[i
     return [r for r in rows if start_ns <= r[0] <= end_ns]
 
 
-def _stream(rows: list[list[int]], seconds: float, rate: float) -> dict[str, float]:
+def _stream(rows: list[list[int]], seconds: float) -> dict[str, float]:
+    """Rate [Hz], and stamp gaps: consecutive stamps more than 1.5 of the topic's own median
+    period apart (estimated_pose runs at its pose_rate, the chain at the rate)."""
     stamps = np.array([r[1] for r in rows], dtype=np.int64)
     gaps = np.diff(stamps) * 1e-6 if stamps.size > 1 else np.zeros(0)
+    period = float(np.median(gaps)) if gaps.size else float('nan')
     return {'rate_hz': len(rows) / seconds,
-            'gaps': int(np.sum(gaps > 1.5e3 / rate)),
+            'gaps': int(np.sum(gaps > 1.5 * period)),
             'max_gap_ms': float(gaps.max()) if gaps.size else float('nan')}
 
 
@@ -127,8 +131,8 @@ def run_floor(domain_id: int, rate: float, duration: float, work: Path) -> dict[
             'end_to_end_ms': percentiles([(a - s) * 1e-6 for a, s in relayed]),
             'cpu_percent': {'total': sum(cpu.values()), **cpu,
                             'receiver': procs.cpu_percent['receiver']},
-            'rate_hz': {'floor/relayed': _stream(relayed, duration, rate)['rate_hz']},
-            'stamp_gaps': {'floor/relayed': _stream(relayed, duration, rate)['gaps']}}
+            'rate_hz': {'floor/relayed': _stream(relayed, duration)['rate_hz']},
+            'stamp_gaps': {'floor/relayed': _stream(relayed, duration)['gaps']}}
 
 
 def run_mimic(domain_id: int, rate: float, duration: float, work: Path, composed: bool = False
@@ -205,7 +209,7 @@ def run_suite(config: Path, mission: Path, domain_id: int, rate: float, duration
         k = bisect.bisect_right(encoder_stamps, sample) - 1
         if sample > 0 and k >= 0:
             e2e.append((arrival - encoder_stamps[k]) * 1e-6)
-    streams = {t: _stream(rows, duration, rate) for t, rows in topics.items()}
+    streams = {t: _stream(rows, duration) for t, rows in topics.items()}
     cpu = dict(procs.cpu_percent)
     return {'chain': chain, 'composed': compose,
             'end_to_end_ms': percentiles(e2e),
@@ -298,7 +302,7 @@ def format_table(report: dict[str, Any]) -> str:
              row('rate [Hz] (thrusters/command)', f"{f['rate_hz']['floor/relayed']:.1f}",
                  lambda x: f"{x['rate_hz']['thrusters/command']:.1f}",
                  f"{r['rate_achieved']:.3f}; {c['rate_achieved']:.3f} of the rate"),
-             row('stamp gaps > 1.5 periods', str(f['stamp_gaps']['floor/relayed']),
+             row('stamp gaps > 1.5 median periods', str(f['stamp_gaps']['floor/relayed']),
                  lambda x: ', '.join(f'{k} {v}' for k, v in x['stamp_gaps'].items()), ''),
              row('actuators declared failed', '',
                  lambda x: ', '.join(x['failed_actuators']) or 'none', '')]
