@@ -18,6 +18,12 @@ from hct_rov_msgs.msg import AllocationResult, ThrusterCommand, TrajectorySetpoi
 from conftest import REPO
 
 
+def input_publishers(n):
+    """The peer's publishers of the reference and the estimate."""
+    return (n.create_publisher(TrajectorySetpoint, '/hct_rov/reference', 10),
+            n.create_publisher(Odometry, '/hct_rov/odom', 10))
+
+
 def home_inputs(lirmm):
     """A reference and an estimate, both at home, in `pool`."""
     ref = TrajectorySetpoint()
@@ -170,16 +176,16 @@ def test_a_node_refuses_a_params_file_without_the_model_or_one_ros_cannot_parse(
 
 def test_allocator_node_steps_once_per_new_estimate_as_it_arrives(processes, peer, lirmm):
     """The default step_on "arrival": one allocation per estimate stamp, none for a repeat,
-    commands carrying the estimate's stamp as the sample they answer; the watchdog still holds
-    once the estimates stop."""
+    commands carrying the estimate's stamp as the sample they answer; once the estimates stop
+    it steps at `rate` on the last one (4 Hz here: after 0.375 s), and holds after
+    input_timeout."""
     node = processes.node('hct_rov_control.nodes.allocator_node', '-r', '__ns:=/hct_rov',
-                          '-p', 'input_timeout:=0.3')
+                          '-p', 'input_timeout:=0.3', '-p', 'rate:=4.0')
     n = peer.node
     thrusters, allocations = [], []
     n.create_subscription(ThrusterCommand, '/hct_rov/thrusters/command', thrusters.append, 100)
     n.create_subscription(AllocationResult, '/hct_rov/allocation', allocations.append, 100)
-    pub_ref = n.create_publisher(TrajectorySetpoint, '/hct_rov/reference', 10)
-    pub_pose = n.create_publisher(Odometry, '/hct_rov/odom', 10)
+    pub_ref, pub_pose = input_publishers(n)
     ref, est = home_inputs(lirmm)
     stamps = []
 
@@ -218,8 +224,7 @@ def test_estimates_stamped_in_the_past_hold_safely_then_recover(processes, peer,
     allocations, diagnostics = [], []
     n.create_subscription(AllocationResult, '/hct_rov/allocation', allocations.append, 100)
     n.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 200)
-    pub_ref = n.create_publisher(TrajectorySetpoint, '/hct_rov/reference', 10)
-    pub_pose = n.create_publisher(Odometry, '/hct_rov/odom', 10)
+    pub_ref, pub_pose = input_publishers(n)
     ref, est = home_inputs(lirmm)
     offset = {'s': 0}
 
@@ -243,3 +248,51 @@ def test_estimates_stamped_in_the_past_hold_safely_then_recover(processes, peer,
                for s in d.status)
     assert peer.spin_until(ok, timeout=5)  # the new timeline, accepted
     assert node.poll() is None
+
+
+def test_with_the_estimates_gone_the_monitor_still_finds_a_broken_cable(processes, peer, lirmm):
+    """A cable breaks and the estimator falls silent (it cannot fix the pose any more): the
+    allocator, stepping on estimates, keeps stepping at its rate on the last one, so the
+    load cell's 0 N is judged within the monitor's time, long before the input_timeout hold
+    (1 s here). Before, it waited for the hold: a 250 kg break was found in 0.54 s."""
+    from sensor_msgs.msg import JointState
+
+    node = processes.node('hct_rov_control.nodes.allocator_node', '-r', '__ns:=/hct_rov',
+                          '-p', 'input_timeout:=1.0')
+    n = peer.node
+    winches, diagnostics = [], []
+    n.create_subscription(WinchCommand, '/hct_rov/winches/command', winches.append, 100)
+    n.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 200)
+    pub_ref = n.create_publisher(TrajectorySetpoint, '/hct_rov/reference', 10)
+    pub_pose = n.create_publisher(Odometry, '/hct_rov/odom', 10)
+    pub_cells = n.create_publisher(JointState, '/hct_rov/winches/load_cells', 10)
+    ref, est = home_inputs(lirmm)
+    ref.payload_kg = 100.0  # the cables carry it: each well above the judged minimum
+    state = {'estimates': True, 'broken': False}
+
+    def feed():
+        stamp = n.get_clock().now().to_msg()
+        ref.header.stamp = est.header.stamp = stamp
+        pub_ref.publish(ref)
+        if state['estimates']:
+            pub_pose.publish(est)
+        if winches:  # healthy cells read what was commanded; a broken one reads 0 N
+            cells = JointState(name=list(winches[-1].names),
+                               effort=[0.0 if state['broken'] and name == 'cable2' else t
+                                       for name, t in zip(winches[-1].names,
+                                                          winches[-1].tension)])
+            cells.header.stamp = stamp
+            pub_cells.publish(cells)
+
+    n.create_timer(0.01, feed)
+    assert peer.spin_until(lambda: winches and min(winches[-1].tension) > 50.0, timeout=30), \
+        node.stderr
+    peer.spin_for(1.5)  # past the arming time, healthy
+    failed = lambda: [s for d in diagnostics for s in d.status  # noqa: E731
+                      if s.message.startswith('cable2 failed')]
+    assert not failed()
+    state['estimates'], state['broken'] = False, True
+    t0 = n.get_clock().now().nanoseconds * 1e-9
+    assert peer.spin_until(failed, timeout=5)
+    found = n.get_clock().now().nanoseconds * 1e-9 - t0
+    assert found < 0.6, found  # detection 0.1 s and a period, not the 1 s hold

@@ -101,8 +101,16 @@ class AllocatorNode(Node):
         self.create_service(Trigger, 'clear_failures', self._clear_failures)
         self._last_state = ''
         self._ticks = 0
+        self._period = 1.0 / rate
+        self._stepped_at = -math.inf  # node time of the last step [s]
         if self.step_on == 'timer':
-            self.create_timer(1.0 / rate, self._step)
+            self.create_timer(self._period, self._step)
+        elif self.step_on == 'arrival':
+            # Estimates late or gone (an estimator that cannot fix the pose after a cable
+            # broke): step at `rate` on the last one, as the timer chain does, so that the
+            # monitor keeps judging the telemetry and the watchdog holds after input_timeout
+            # (measured before this: a 250 kg cable break found in 0.54 s, not 0.1 s).
+            self.create_timer(self._period, self._step_if_late)
         else:
             # Without estimates there is nothing to answer: the watchdog still holds safely.
             self.create_timer(self.controller.input_timeout, self._hold_if_starved)
@@ -203,6 +211,10 @@ class AllocatorNode(Node):
             self._stepped_ns = self._pose_ns
             self._step()
 
+    def _step_if_late(self) -> None:
+        if self._now() - self._stepped_at > 1.5 * self._period:
+            self._step()
+
     def _hold_if_starved(self) -> None:
         if self.controller.stale_input(self._step_ns() * 1e-9):
             self._step()
@@ -217,6 +229,7 @@ class AllocatorNode(Node):
 
     def _step(self) -> None:
         self._ticks += 1
+        self._stepped_at = self._now()
         t_ns = self._step_ns()
         out = self.controller.step(t_ns * 1e-9)
         stamp = Time(nanoseconds=t_ns, clock_type=self.get_clock().clock_type).to_msg()
