@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from hct_rov_control.exceptions import HctRovError
 from hct_rov_control.rosenv import ros_environment
 
 NAMESPACE = '/hct_rov'
@@ -194,7 +195,7 @@ def run_suite(config: Path, mission: Path, domain_id: int, rate: float, duration
             time.sleep(WARM_UP)
             dead = {n: p.returncode for n, p in launcher.procs.items() if p.poll() is not None}
             if dead:
-                raise RuntimeError(f'bench graph: node(s) exited during the warm-up: {dead}; '
+                raise HctRovError(f'bench graph: node(s) exited during the warm-up: {dead}; '
                                    f'see {work / f"suite_{label}.log"}')
             start_ns, end_ns = procs.measure({n: launcher.procs[n].pid for n in processes},
                                              duration)
