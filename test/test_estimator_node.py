@@ -79,14 +79,27 @@ def test_a_sample_stamped_in_the_past_is_dropped_and_reported(processes, peer, l
     assert hw.poll() is None and est.poll() is None
 
 
+def hanging_samples(lirmm):
+    """The encoders' and load cells' JointStates of a vehicle hanging still at home on 100 N a
+    cable (the lengths those tensions stretch to), unstamped."""
+    from sensor_msgs.msg import JointState
+
+    from hct_rov_control.kinematics import cable_geometry
+    from hct_rov_sim.actuators import Winches, WinchSettings
+
+    tensions = np.full(lirmm.m, 100.0)
+    lengths = Winches.initial_lengths(cable_geometry(lirmm, lirmm.home).lengths, tensions,
+                                      WinchSettings())
+    names = list(lirmm.cables.names)
+    return (JointState(name=names, position=[float(v) for v in lengths]),
+            JointState(name=names, effort=[float(v) for v in tensions]))
+
+
 def test_each_winch_sample_is_estimated_once_stamped_with_its_stamp(processes, peer, lirmm):
     """The default step_on "arrival": an estimate as soon as the encoders and the load cells of
     one stamp are both in, stamped with it (the IMU and pressure are optional); a lone encoder
     sample, or a repeat, gives none."""
     from sensor_msgs.msg import JointState
-
-    from hct_rov_control.kinematics import cable_geometry
-    from hct_rov_sim.actuators import Winches, WinchSettings
 
     est = processes.node('hct_rov_control.nodes.estimator_node', '-r', '__ns:=/hct_rov')
     n = peer.node
@@ -94,18 +107,12 @@ def test_each_winch_sample_is_estimated_once_stamped_with_its_stamp(processes, p
     n.create_subscription(Odometry, '/hct_rov/odom', odoms.append, 100)
     pub_enc = n.create_publisher(JointState, '/hct_rov/winches/encoders', 10)
     pub_cells = n.create_publisher(JointState, '/hct_rov/winches/load_cells', 10)
-    # Hanging still at home on 100 N a cable (the lengths those tensions stretch to).
-    tensions = np.full(lirmm.m, 100.0)
-    geometric = cable_geometry(lirmm, lirmm.home).lengths
-    lengths = Winches.initial_lengths(geometric, tensions, WinchSettings())
-    names = list(lirmm.cables.names)
     sent = []
 
     def sample(encoders_too: bool = True, cells_too: bool = True):
         stamp = n.get_clock().now().to_msg()
         sent.append(stamp.sec * 1_000_000_000 + stamp.nanosec)
-        enc = JointState(name=names, position=[float(v) for v in lengths])
-        cells = JointState(name=names, effort=[float(v) for v in tensions])
+        enc, cells = hanging_samples(lirmm)
         enc.header.stamp = cells.header.stamp = stamp
         if encoders_too:
             pub_enc.publish(enc)
@@ -126,11 +133,45 @@ def test_each_winch_sample_is_estimated_once_stamped_with_its_stamp(processes, p
     pub_enc.publish(enc)  # a repeat
     peer.spin_for(0.1)
     assert len(odoms) == seen
-    cells = JointState(name=names, effort=[float(v) for v in tensions])
+    _, cells = hanging_samples(lirmm)
     cells.header.stamp = enc.header.stamp
     pub_cells.publish(cells)  # now complete: estimated at once, with the sample's stamp
     assert peer.spin_until(lambda: len(odoms) == seen + 1, timeout=5)
     assert odoms[-1].header.stamp == enc.header.stamp
     p = odoms[-1].pose.pose.position
     assert np.linalg.norm([p.x, p.y, p.z] - lirmm.home[:3]) < 0.05
+    assert est.poll() is None
+
+
+def test_a_driver_clock_that_restarts_is_followed_after_the_stamp_guard(processes, peer, lirmm):
+    """The winch driver's stamps jump 10 s back and stay there (its clock restarted): the
+    samples are refused at first, then, after twice input_timeout, estimated again on the new
+    timeline, one estimate per sample."""
+    from sensor_msgs.msg import JointState
+
+    est = processes.node('hct_rov_control.nodes.estimator_node', '-r', '__ns:=/hct_rov')
+    n = peer.node
+    odoms = []
+    n.create_subscription(Odometry, '/hct_rov/odom', odoms.append, 100)
+    pub_enc = n.create_publisher(JointState, '/hct_rov/winches/encoders', 10)
+    pub_cells = n.create_publisher(JointState, '/hct_rov/winches/load_cells', 10)
+    offset = {'s': 0}
+
+    def sample():
+        stamp = n.get_clock().now().to_msg()
+        stamp.sec -= offset['s']
+        enc, cells = hanging_samples(lirmm)
+        enc.header.stamp = cells.header.stamp = stamp
+        pub_enc.publish(enc)
+        pub_cells.publish(cells)
+
+    n.create_timer(0.05, sample)
+    assert peer.spin_until(lambda: len(odoms) >= 5, timeout=30), est.stderr
+    offset['s'] = 10
+    jumped = n.get_clock().now().nanoseconds - 5_000_000_000
+    back = lambda: [o for o in odoms  # noqa: E731
+                    if o.header.stamp.sec * 1_000_000_000 + o.header.stamp.nanosec < jumped]
+    assert peer.spin_until(lambda: len(back()) >= 5, timeout=10), est.stderr
+    stamps = [o.header.stamp.sec * 1_000_000_000 + o.header.stamp.nanosec for o in back()]
+    assert stamps == sorted(set(stamps))  # one per sample, in order, on the new timeline
     assert est.poll() is None

@@ -184,10 +184,12 @@ class EstimatorNode(Node):
             self._pending_ns = min(stamps)
 
     def _step_on_arrival(self, now_ns: int) -> None:
-        """Estimate a winch sample newer than the last one as soon as both of its topics are
-        in: the instant of its stamp, from the inputs in now (the commands stamped before it)."""
+        """Estimate a new winch sample as soon as both of its topics are in: the instant of its
+        stamp, from the inputs in now (the commands stamped before it). New: not the last one
+        estimated (the stamp guard dropped older ones; a smaller stamp it let through is the
+        driver's new timeline, after a restart of its clock)."""
         stamps = {self._sample.get(topic, -1) for topic in WINCH_TOPICS}
-        if len(stamps) == 1 and min(stamps) > self._sample_ns:
+        if len(stamps) == 1 and -1 not in stamps and min(stamps) != self._sample_ns:
             self._sample_ns = min(stamps)
             self._step(now_ns, self._sample_ns)
 
