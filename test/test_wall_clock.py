@@ -33,16 +33,15 @@ def hogs(processes):
 
 def test_a_mission_in_wall_clock_time_under_cpu_load_has_no_false_alarm(processes, hogs,
                                                                          tmp_path):
-    """The HCT 250 kg lift of a short mission, every node on its own timer, on the estimate,
-    while two hogs take the cores: no actuator is declared failed, no limit is violated, and
-    the goal and home are reached.
+    """The HCT 250 kg lift of a short mission on the wall clock (the chain event-driven), on
+    the estimate, while two hogs take the cores: no actuator is declared failed, no limit is
+    violated, and the goal and home are reached.
 
-    The tracking is much worse than in lockstep (measured 52-66 mm max on a quiet machine,
-    130-415 mm with the hogs, against 24 mm): during the 1 s ramp of 250 kg (2.5 kN/s) the
-    commands reach the winches 10-30 ms after the world's weight changed, 25-75 N short on the
-    PD's 684 N/m, and under the hogs the mock's 1 kHz plant is starved for up to 0.3 s (README,
-    "Wall-clock time"; issue 16). So the bound here is that the vehicle never runs away (1 m)
-    and ends where it should, not mission.tolerance."""
+    Session 7 measured this lift on timers at 52-66 mm max on a quiet machine and 130-415 mm
+    with the hogs, against 24 mm in lockstep (late commands through the 2.5 kN/s grasp, a
+    starved mock). With issue 16's chain the paper's mission under the hogs stays within
+    its 50 mm (README, "Wall-clock time"); this short lift is faster, so the bound here stays
+    that the vehicle never runs away (1 m) and ends where it should."""
     mission = tmp_path / 'short.yaml'
     mission.write_text(SHORT)
     proc = subprocess.run(
