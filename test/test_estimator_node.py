@@ -95,18 +95,25 @@ def hanging_samples(lirmm):
             JointState(name=names, effort=[float(v) for v in tensions]))
 
 
+def estimator_on_winch_samples(processes, peer):
+    """estimator_node alone, the odom it publishes, and the peer's publishers of the winch
+    sample topics."""
+    from sensor_msgs.msg import JointState
+
+    est = processes.node('hct_rov_control.nodes.estimator_node', '-r', '__ns:=/hct_rov')
+    odoms = []
+    peer.node.create_subscription(Odometry, '/hct_rov/odom', odoms.append, 100)
+    return (est, odoms,
+            peer.node.create_publisher(JointState, '/hct_rov/winches/encoders', 10),
+            peer.node.create_publisher(JointState, '/hct_rov/winches/load_cells', 10))
+
+
 def test_each_winch_sample_is_estimated_once_stamped_with_its_stamp(processes, peer, lirmm):
     """The default step_on "arrival": an estimate as soon as the encoders and the load cells of
     one stamp are both in, stamped with it (the IMU and pressure are optional); a lone encoder
     sample, or a repeat, gives none."""
-    from sensor_msgs.msg import JointState
-
-    est = processes.node('hct_rov_control.nodes.estimator_node', '-r', '__ns:=/hct_rov')
+    est, odoms, pub_enc, pub_cells = estimator_on_winch_samples(processes, peer)
     n = peer.node
-    odoms = []
-    n.create_subscription(Odometry, '/hct_rov/odom', odoms.append, 100)
-    pub_enc = n.create_publisher(JointState, '/hct_rov/winches/encoders', 10)
-    pub_cells = n.create_publisher(JointState, '/hct_rov/winches/load_cells', 10)
     sent = []
 
     def sample(encoders_too: bool = True, cells_too: bool = True):
@@ -147,14 +154,8 @@ def test_a_driver_clock_that_restarts_is_followed_after_the_stamp_guard(processe
     """The winch driver's stamps jump 10 s back and stay there (its clock restarted): the
     samples are refused at first, then, after twice input_timeout, estimated again on the new
     timeline, one estimate per sample."""
-    from sensor_msgs.msg import JointState
-
-    est = processes.node('hct_rov_control.nodes.estimator_node', '-r', '__ns:=/hct_rov')
+    est, odoms, pub_enc, pub_cells = estimator_on_winch_samples(processes, peer)
     n = peer.node
-    odoms = []
-    n.create_subscription(Odometry, '/hct_rov/odom', odoms.append, 100)
-    pub_enc = n.create_publisher(JointState, '/hct_rov/winches/encoders', 10)
-    pub_cells = n.create_publisher(JointState, '/hct_rov/winches/load_cells', 10)
     offset = {'s': 0}
 
     def sample():
