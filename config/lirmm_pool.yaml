@@ -109,12 +109,12 @@
       # mid-move) the vehicle comes back at the planner's limits.  # assumed
       max_approach_speed: 0.1                # [m/s]
       max_approach_rate: 0.2                 # [rad/s]
-      # The world-aware controller (README, "When the world is not the model"): off here
-      # until the graph weighs and replays it too; `hct-rov robustness` turns it on.
+      # The world-aware controller (README, "When the world is not the model").
       # Disturbance observer (the wrench the model does not explain, fed forward).
-      disturbance_bandwidth: 0.0             # [rad/s]; 0: off (2.0 in the robustness runs)
-      # Weigh hold: drums locked while a payload's weight transfers and this long after.
-      weigh_payload: false
+      disturbance_bandwidth: 2.0             # [rad/s]; 0: off (the paper's PD alone)
+      # Weigh hold: drums locked while a payload's weight transfers and this long after;
+      # the weighed mass replaces the plan's (a prior). false: fly on the plan's.
+      weigh_payload: true
       weigh_settle: 0.5                      # [s]
 
     allocation:
@@ -150,6 +150,12 @@
       # your supply voltage.
       force_N: [-70.0, 0.0, 0.0, 60.0]
       pwm_us: [1100.0, 1475.0, 1525.0, 1900.0]
+
+    state_filter:
+      # estimator_node flies on a Kalman filter fusing the kinetostatic pose, the IMU's rate
+      # and the dynamics (README, "When the world is not the model"); false: the kinetostatic
+      # pose and its differenced, low-passed twist (`twist_cutoff`).
+      enabled: true
 
     sim:
       dt: 0.001                # plant step [s] (1 kHz)

@@ -194,7 +194,7 @@ def controller_parameters(model: HctRovModel) -> list[ParameterSpec]:
          'Disturbance observer bandwidth [rad/s]; 0 turns it off.'),
         ('control.weigh_settle', Controller.WEIGH_SETTLE,
          'Weigh hold after a payload ramp ends [s] (drums locked, load cells weigh).'),
-        ('control.weigh_payload', False, 'Lock the drums and weigh the payload at each '
+        ('control.weigh_payload', Controller.WEIGH_PAYLOAD, 'Lock the drums and weigh the payload at each '
          'attach/detach, and fly on the weighed mass (the plan\'s is the prior).'))]
     specs += [ParameterSpec(f'health.{name}', default, HealthSettings.description(name),
                             read_only=True)
@@ -219,7 +219,8 @@ class Controller:
     """
 
     INPUT_TIMEOUT = 0.5  #: default [s]
-    DISTURBANCE_BANDWIDTH = 0.0  #: default [rad/s]: off until the graph weighs too (README)
+    DISTURBANCE_BANDWIDTH = 2.0  #: default [rad/s] (README, "When the world is not the model")
+    WEIGH_PAYLOAD = True  #: default: weigh holds at each attach/detach
     WEIGH_SETTLE = 0.5  #: default [s]
 
     def __init__(self, model: HctRovModel, params: Mapping[str, Any] | None = None) -> None:
@@ -229,7 +230,7 @@ class Controller:
         self.allocator = Allocator(model)
         self.law = ControlLaw(model)
         self.observer = DisturbanceObserver(model, self.DISTURBANCE_BANDWIDTH)
-        self.weigh_payload = False
+        self.weigh_payload = self.WEIGH_PAYLOAD
         self.payload = PayloadIdentifier(model, self.WEIGH_SETTLE)
         self.input_timeout = self.INPUT_TIMEOUT
         self.user_disabled: list[str] = []
@@ -273,7 +274,7 @@ class Controller:
                                        self.DISTURBANCE_BANDWIDTH, allow_zero=True, maximum=50.0)
         settle = positive_parameter(values, 'control.weigh_settle', self.WEIGH_SETTLE,
                                     allow_zero=True, maximum=60.0)
-        weigh = values.get('control.weigh_payload', False)
+        weigh = values.get('control.weigh_payload', self.WEIGH_PAYLOAD)
         if not isinstance(weigh, bool):
             raise ModelError('control.weigh_payload', weigh, 'expected true or false')
 

@@ -32,6 +32,7 @@ GRAPH_TOPICS: dict[str, str] = {
     'payload': 'std_msgs/msg/Float64',
     'estimated_pose': 'geometry_msgs/msg/PoseWithCovarianceStamped',
     'odom': 'nav_msgs/msg/Odometry',
+    'filter_state': 'hct_rov_msgs/msg/FilterState',
     'allocation': 'hct_rov_msgs/msg/AllocationResult',
     'payload_estimate': 'hct_rov_msgs/msg/PayloadEstimate',
     'wrench_command': 'geometry_msgs/msg/WrenchStamped',
@@ -119,3 +120,27 @@ def state_input(model, topic: str, msg) -> Any:
         return planned_payload(msg)
     raise ModelError('topic', topic, 'no estimator input; expected one of '
                      + ', '.join(STATE_CHANNELS))
+
+
+def fill_filter_state(msg, checkpoint) -> None:
+    """Write a `state.FilterCheckpoint` into a hct_rov_msgs/FilterState (estimator_node)."""
+    msg.bias = [float(v) for v in checkpoint.bias]
+    msg.covariance = [float(v) for v in checkpoint.covariance]
+    msg.kinetostatic_pose = [float(v) for v in checkpoint.measured_pose]
+
+
+def filter_checkpoint(msg):
+    """The `state.FilterCheckpoint` a hct_rov_msgs/FilterState carries (`hct-rov replay`).
+
+    Raises:
+        ModelError: a field of the wrong size or not finite (names the field).
+    """
+    from hct_rov_control.state import FilterCheckpoint
+    parts = {}
+    for field, size in (('bias', 6), ('covariance', 54), ('kinetostatic_pose', 6)):
+        value = np.asarray(getattr(msg, field), dtype=float)
+        if value.shape != (size,) or not np.all(np.isfinite(value)):
+            raise ModelError(f'filter_state.{field}', value.tolist(),
+                             f'expected {size} finite numbers')
+        parts[field] = value
+    return FilterCheckpoint(parts['bias'], parts['covariance'], parts['kinetostatic_pose'])

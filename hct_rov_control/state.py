@@ -63,14 +63,14 @@ class StateSettings:
     estimator: EstimatorSettings
     input_timeout: float = 0.3
     twist_cutoff: float = 3.0
-    use_filter: bool = False  #: off until the graph flies on it too (README)
+    use_filter: bool = True  #: the Kalman filter (README, "When the world is not the model")
     filter: FilterSettings = FilterSettings()
 
     @staticmethod
     def from_parameters(params: Mapping[str, Any]) -> 'StateSettings':
         d = StateSettings(EstimatorSettings())
         f = FilterSettings()
-        use = params.get('state_filter.enabled', False)
+        use = params.get('state_filter.enabled', d.use_filter)
         if not isinstance(use, bool):
             raise ModelError('state_filter.enabled', use, 'expected true or false')
         return StateSettings(
@@ -116,6 +116,19 @@ class StateUpdate:
 
 
 @dataclass(frozen=True)
+class FilterCheckpoint:
+    """What the state filter carries beyond the published pose and twist, so that a replay
+    can go on from a recorded estimate exactly (`hct_rov_msgs/FilterState`): the unmodelled
+    acceleration `bias` (6,) [m/s^2, rad/s^2], the `covariance` (54,) (6 world axes x the 3 x 3
+    block [position, velocity, bias], row-major), and the kinetostatic pose the next estimate
+    warm-starts from, `measured_pose` (6,) [m, rad] (`kinematics.pose_to_se3`'s form)."""
+
+    bias: FloatArray
+    covariance: FloatArray
+    measured_pose: FloatArray
+
+
+@dataclass(frozen=True)
 class _Input:
     stamp: float
     received: float
@@ -136,19 +149,36 @@ class StateEstimator:
         self.twist = np.zeros(6)
         self._t: float | None = None      #: its instant [s]
         self.filter = StateFilter(self.settings.filter) if self.settings.use_filter else None
+        self._measured_pose: FloatArray | None = None  #: the filter's warm start (checkpoint)
         self._W = np.empty((6, model.m + model.p))
         self.watch = SensorWatch()
 
     def seed(self, position: FloatArray, quaternion: Sequence[float], twist: FloatArray,
-             t: float) -> None:
+             t: float, checkpoint: FilterCheckpoint | None = None) -> None:
         """Start from a published state: position [m] (3,) and orientation (x, y, z, w) at the
-        instant t [s] (the warm start), moving at twist [m/s, rad/s] (6,). `hct-rov replay`
-        starts from a bag's first estimate."""
+        instant t [s] (the warm start), moving at twist [m/s, rad/s] (6,), with the state
+        filter's `checkpoint` of that estimate (without it the filter starts afresh).
+        `hct-rov replay` starts from a bag's first estimate (with the filter: its first
+        checkpoint)."""
         oMb = self._set_pose(np.asarray(position, dtype=float), tuple(map(float, quaternion)))
         self._t = t
         self.twist = np.asarray(twist, dtype=float).copy()
-        if self.filter is not None:
+        if self.filter is None:
+            return
+        if checkpoint is None:
             self.filter.reset(oMb, self.twist, t, np.full(6, self.filter.s.min_sigma))
+            return
+        self.filter.resume(oMb, self.twist, t, checkpoint.bias, checkpoint.covariance)
+        self._measured_pose = np.array(checkpoint.measured_pose, dtype=float)
+        self.estimator.oMb = pose_to_se3(self._measured_pose)
+
+    def checkpoint(self) -> FilterCheckpoint | None:
+        """The state filter's state at the last usable estimate, or None without a filter
+        (the published pose and twist are then the whole state)."""
+        if self.filter is None or self._measured_pose is None:
+            return None
+        return FilterCheckpoint(self.filter.bias.copy(), self.filter.P.ravel().copy(),
+                                self._measured_pose.copy())
 
     def _set_pose(self, position: FloatArray, quaternion: tuple[float, ...]) -> pin.SE3:
         oMb = pin.SE3(rotation_from_quaternion(*quaternion), position.copy())
@@ -276,8 +306,12 @@ class StateEstimator:
             sigma = np.sqrt(np.maximum(np.diag(est.covariance)[:6], 0.0))
             rate_world = None if rate is None or R_imu is None else R_imu @ rate
             oMf, twist = self.filter.step(t, measured, sigma, accel, rate_world)
-            self._set_pose(oMf.translation, quaternion_from_rotation(oMf.rotation))
+            # The filter goes on from the pose as published, so that a replay seeded from a
+            # recorded estimate and its checkpoint goes on from the very same bits.
+            self.filter.oMb = self._set_pose(oMf.translation,
+                                             quaternion_from_rotation(oMf.rotation)).copy()
             self.estimator.oMb = measured  # the kinetostatics warm-start from their own
+            self._measured_pose = np.array(est.pose, dtype=float)
             self.twist, self._t = twist.copy(), t
         message = est.status.value + (f', degraded: {", ".join(degraded)}' if degraded else '')
         level = 'ok' if est.status is EstimateStatus.OK and not degraded else 'warn'

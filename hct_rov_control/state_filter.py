@@ -56,6 +56,14 @@ class StateFilter:
         self.P[:, 1, 1] = 0.05 ** 2
         self.P[:, 2, 2] = 1.0
 
+    def resume(self, oMb: pin.SE3, twist: FloatArray, t: float, bias: FloatArray,
+               covariance: FloatArray) -> None:
+        """Continue from a recorded state (`hct-rov replay`): oMb moving at twist at t [s],
+        with the unmodelled acceleration bias (6,) and the covariance (6, 3, 3), or flat."""
+        self.oMb, self.twist, self.t = oMb.copy(), np.asarray(twist, dtype=float).copy(), t
+        self.bias = np.array(bias, dtype=float).reshape(6)
+        self.P = np.array(covariance, dtype=float).reshape(6, 3, 3)
+
     def step(self, t: float, oMb_meas: pin.SE3, sigma: FloatArray, accel: FloatArray,
              rate: FloatArray | None = None) -> tuple[pin.SE3, FloatArray]:
         """Predict to t [s] under `accel` (a_u, world axes, (6,)), then correct with the

@@ -36,8 +36,8 @@ from hct_rov_control.controller import Commands, Controller, Reference
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.kinematics import se3_from_pose_message, se3_to_pose
 from hct_rov_control.messages import (GRAPH_TOPICS, STATE_CHANNELS, absolute_topic, by_name,
-                                      payload_fraction, payload_rates, planned_payload,
-                                      state_input)
+                                      filter_checkpoint, payload_fraction, payload_rates,
+                                      planned_payload, state_input)
 from hct_rov_control.model import (HctRovModel, model_from_parameters, parse_parameters,
                                    read_parameters_file)
 from hct_rov_control.recording import LAUNCH_METADATA_KEY, decode_metadata, typestore
@@ -50,13 +50,14 @@ FloatArray = np.ndarray
 NEEDED = {'winches/encoders': True, 'winches/load_cells': True, 'reference': True,
           'thrusters/command': True, 'winches/command': True, 'allocation': True,
           'imu': False, 'pressure': False, 'thrusters/state': False, 'payload': False,
-          'odom': False, 'ground_truth': False, '/parameter_events': False}
+          'odom': False, 'filter_state': False, 'ground_truth': False,
+          '/parameter_events': False}
 TOPICS = {topic: (GRAPH_TOPICS[topic], needed) for topic, needed in NEEDED.items()}
 NODES = ('estimator_node', 'allocator_node')
 
 # Causal order within one stamp (module docstring).
 _SENSORS, _ESTIMATE, _REFERENCE, _PARAMETERS, _STEP, _COMMANDS = range(6)
-_ORDER = {'odom': _ESTIMATE, 'winches/encoders': _SENSORS, 'winches/load_cells': _SENSORS, 'imu': _SENSORS,
+_ORDER = {'odom': _ESTIMATE, 'filter_state': _ESTIMATE, 'winches/encoders': _SENSORS, 'winches/load_cells': _SENSORS, 'imu': _SENSORS,
           'pressure': _SENSORS, 'thrusters/state': _SENSORS, 'reference': _REFERENCE,
           'payload': _REFERENCE, '/parameter_events': _PARAMETERS, 'allocation': _STEP,
           'thrusters/command': _COMMANDS, 'winches/command': _COMMANDS}
@@ -230,9 +231,15 @@ class _Run:
         self.state = StateEstimator(model, StateSettings.from_parameters(params['estimator_node']))
         self.controller = Controller(model, params['allocator_node'])
         self.allocator_params = dict(params['allocator_node'])
-        #: estimator_node's first estimate: before it the node was not running, or had nothing
-        #: usable, and its state was the initial one.
-        self.first_estimate = next((s for s, _, _, t, _ in items if t == 'odom'), None)
+        #: The estimate the replay's estimator goes on from: estimator_node's first one in the
+        #: bag (before it the node was not running, or had nothing usable, or the recorder had
+        #: not heard it yet). With the state filter: the first with its `filter_state`
+        #: checkpoint; the estimates before it go to the controller as recorded.
+        self.checkpoints = {s: m for s, _, _, t, m in items if t == 'filter_state'}
+        odoms = [s for s, _, _, t, _ in items if t == 'odom']
+        if self.state.filter is not None and self.checkpoints:
+            odoms = [s for s in odoms if s in self.checkpoints]
+        self.first_estimate = odoms[0] if odoms else None
         self.sample_topics = {'winches/encoders', 'winches/load_cells'} | (
             {t for _, _, _, t, _ in items if t in ('imu', 'pressure')})
         self.sample: dict[str, int] = {}  # latest stamp of each topic of the estimator's sample
@@ -291,13 +298,17 @@ class _Run:
             self.last_winch = (modes, by_name(msg, 'length', self.cables, topic),
                                by_name(msg, 'tension', self.cables, topic))
             self.recorded.setdefault(stamp, {})['winches'] = self.last_winch
-        elif topic == 'odom' and stamp == self.first_estimate and self.estimated < 0:
+        elif topic == 'odom' and self.estimated < 0:
             # The replay starts in the state the bag first shows: estimator_node's estimates
             # before the recorder heard it (discovery takes a moment) are not in the bag.
-            p, q, twist = msg.pose.pose.position, msg.pose.pose.orientation, _vec(msg.twist.twist)
-            state.seed([p.x, p.y, p.z], (q.x, q.y, q.z, q.w), twist, t)
+            twist = _vec(msg.twist.twist)
             controller.receive_state(se3_from_pose_message(msg.pose.pose), twist, t)
-            self.estimated = stamp
+            if stamp == self.first_estimate:
+                p, q = msg.pose.pose.position, msg.pose.pose.orientation
+                checkpoint = self.checkpoints.get(stamp)
+                state.seed([p.x, p.y, p.z], (q.x, q.y, q.z, q.w), twist, t,
+                           None if checkpoint is None else filter_checkpoint(checkpoint))
+                self.estimated = stamp
         elif topic == 'ground_truth':
             self.truth = msg
         elif topic == 'allocation':

@@ -7,7 +7,8 @@ Subscribes: thrusters/command (hct_rov_msgs/ThrusterCommand), winches/command
             pressure (sensor_msgs/FluidPressure, absolute, at the body origin).
 Publishes:  odom (nav_msgs/Odometry, the twist in world axes: every estimate),
             estimated_pose (geometry_msgs/PoseWithCovarianceStamped, the same pose at
-            `pose_rate`), /diagnostics.
+            `pose_rate`), with the state filter on filter_state (hct_rov_msgs/FilterState,
+            with estimated_pose: what a replay goes on from), /diagnostics.
 
 The node converts messages to the estimator's inputs and publishes what it returns; what an
 estimate uses, leaves out or refuses is the estimator's. Commands and the payload are
@@ -30,13 +31,13 @@ from std_msgs.msg import Float64
 
 from hct_rov_control.estimation import EstimatorSettings
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.messages import STATE_CHANNELS, state_input
+from hct_rov_control.messages import STATE_CHANNELS, fill_filter_state, state_input
 from hct_rov_control.nodes.common import (ERROR, OK, WARN, StampGuard, all_parameters,
                                           array_to_twist, declare, declare_model,
                                           diagnostic, log_at, run)
 from hct_rov_control.sensor_watch import sensor_message
 from hct_rov_control.state import StateEstimator, StateSettings, StateUpdate
-from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint, WinchCommand
+from hct_rov_msgs.msg import FilterState, ThrusterCommand, TrajectorySetpoint, WinchCommand
 
 SETTINGS = StateSettings(EstimatorSettings())
 _LEVEL = {'ok': OK, 'warn': WARN, 'error': ERROR}
@@ -113,6 +114,8 @@ class EstimatorNode(Node):
         self.create_subscription(Float64, 'payload', self._on_payload, qos)
         self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, 'estimated_pose', qos)
         self.pub_odom = self.create_publisher(Odometry, 'odom', qos)
+        self.pub_filter = None if self.state.filter is None else \
+            self.create_publisher(FilterState, 'filter_state', qos)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._ticks = 0
         self._last_message = ''
@@ -240,6 +243,12 @@ class EstimatorNode(Node):
         if t_ns - self._pose_published_ns >= self._pose_period_ns - 1000:
             self.pub_pose.publish(msg)
             self._pose_published_ns = t_ns
+            checkpoint = self.state.checkpoint()
+            if checkpoint is not None:
+                state = FilterState()
+                state.header = msg.header
+                fill_filter_state(state, checkpoint)
+                self.pub_filter.publish(state)
 
     def _report(self, level: int, message: str, values: dict | None = None) -> None:
         # Log changes of state, at most once a second (slack flicker at low tension is normal).
