@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import IntEnum
 from typing import Any
 
@@ -131,7 +131,8 @@ class Event:
 class ControlOutput:
     """One step: the commands; the pose controlled on, the allocation, wrench [N, N m] and
     tracking error (None in a safe hold, with its reason in hold_reason); whether the mission
-    is abandoned; the events."""
+    is abandoned; the events; the payload believed at the gripper (in a safe hold: the last
+    one, restamped; None before any step)."""
 
     t: float
     commands: Commands
@@ -246,6 +247,7 @@ class Controller:
         self.stop_pose: pin.SE3 | None = None  #: the pose held once the mission is abandoned
         self._executed_as_allocated = False  #: the commands since the last estimate went out as allocated
         self._observed: _Received | None = None  #: the state the observer last learned from
+        self._payload_out: PayloadEstimate | None = None  #: the last step's payload
         self._last = self._hold(0.0, '', ()).commands  #: what the hardware executes
         self._last_t: float | None = None  #: when `_last` was sent [s]
         self.configure(params)()
@@ -447,6 +449,7 @@ class Controller:
         if self.observer.bandwidth > 0.0:
             self.observer.record(now, self.law.body, oMb, twist, result.wrench_achieved)
         self._executed_as_allocated &= result.status is Status.OK and not weighing
+        self._payload_out = payload
         return ControlOutput(now, self._last, oMb, result, wrench, error, '',
                              self.stop_pose is not None, tuple(events), payload,
                              learned.copy())
@@ -501,8 +504,11 @@ class Controller:
             np.isfinite(measured), measured, self._hold_lengths)
         commands = Commands(np.zeros(self.model.p), np.full(m, WinchMode.HOLD, dtype=int),
                             np.array(lengths, dtype=float), np.zeros(m))
+        # The payload believed last still hangs at the gripper: said on, for the estimator.
+        payload = None if self._payload_out is None else replace(self._payload_out, t=now,
+                                                                 weighing=False)
         return ControlOutput(now, commands, None, None, None, None, reason,
-                             self.stop_pose is not None, tuple(events))
+                             self.stop_pose is not None, tuple(events), payload)
 
     def _safe_hold(self, now: float, reason: str, error: bool = False,
                    events: Sequence[Event] = ()) -> ControlOutput:

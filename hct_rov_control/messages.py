@@ -64,8 +64,11 @@ def by_name(msg, field: str, names: Sequence[str], topic: str) -> FloatArray:
 
 #: topic -> the StateEstimator channel its messages feed (estimator_node, `hct-rov replay`).
 STATE_CHANNELS = {'thrusters/command': 'thrusts', 'winches/command': 'released',
-                  'reference': 'payload', 'winches/encoders': 'encoders',
+                  'reference': 'payload', 'payload_estimate': 'weighed_payload',
+                  'winches/encoders': 'encoders',
                   'winches/load_cells': 'load_cells', 'imu': 'imu', 'pressure': 'depth'}
+#: The channels whose message may say nothing (a plan without a payload, a bad mass).
+PAYLOAD_CHANNELS = ('payload', 'weighed_payload')
 _MODE_SLACK = 3  # hct_rov_msgs/WinchCommand.MODE_SLACK
 
 
@@ -93,7 +96,7 @@ def planned_payload(reference) -> float | None:
 def state_input(model, topic: str, msg) -> Any:
     """The value a message of `topic` gives its StateEstimator channel (`STATE_CHANNELS`):
     lengths [m], tensions [N], oRb (None: no rotation), the height of a pressure [m], thrusts
-    [N], the cables commanded slack, the plan's payload [kg] (None: none).
+    [N], the cables commanded slack, the plan's or the weighed payload [kg] (None: none).
 
     Raises:
         ModelError: the message's names are not the model's (names the topic).
@@ -118,6 +121,9 @@ def state_input(model, topic: str, msg) -> Any:
         return by_name(msg, 'mode', cables, topic) == _MODE_SLACK
     if topic == 'reference':
         return planned_payload(msg)
+    if topic == 'payload_estimate':
+        kg = msg.mass_in_water
+        return float(kg) if math.isfinite(kg) and kg >= 0 else None
     raise ModelError('topic', topic, 'no estimator input; expected one of '
                      + ', '.join(STATE_CHANNELS))
 

@@ -48,9 +48,11 @@ FloatArray = np.ndarray
 
 #: The inputs a StateEstimator takes, by name (`receive`).
 CHANNELS = ('encoders', 'load_cells', 'imu', 'depth', 'thrusts', 'released', 'payload',
-            'declared_payload')
+            'weighed_payload', 'declared_payload')
 #: Chosen stamped strictly before the estimated instant: they act on the vehicle until it.
-_BEFORE = ('thrusts', 'released', 'payload')  # the declared payload: latest, unstamped
+_BEFORE = ('thrusts', 'released', 'payload', 'weighed_payload')  # declared: latest, unstamped
+#: States that change on events: never stale.
+_EVENTS = ('payload', 'weighed_payload', 'declared_payload')
 #: Entries kept per channel: enough to pick "the latest before S" when the next ones are in.
 _HISTORY = 4
 
@@ -193,8 +195,10 @@ class StateEstimator:
         invalid orientation), `depth` (height of the
         body origin [m]), `thrusts` (the thrust commands [N], (p,)), `released` (the cables
         commanded slack, (m,) bool), `payload` (the plan's mass in water at the gripper
-        [kg], as the reference carries it), `declared_payload` (the same from the `payload`
-        topic: used only while no plan's payload has come)."""
+        [kg], as the reference carries it), `weighed_payload` (the controller's estimate of
+        it, `payload_estimate`: used before the plan's of the same stamp or older),
+        `declared_payload` (the same from the `payload` topic: used only while no plan's
+        payload has come)."""
         if channel not in self._inputs:
             raise ModelError('channel', channel, 'expected one of ' + ', '.join(CHANNELS))
         self._inputs[channel].append(_Input(stamp, stamp if received is None else received,
@@ -211,7 +215,7 @@ class StateEstimator:
         for item in reversed(self._inputs[channel]):
             if channel in _BEFORE and item.stamp >= t:
                 continue
-            if channel not in ('payload', 'declared_payload') and \
+            if channel not in _EVENTS and \
                     now - item.received > self.settings.input_timeout:
                 return None
             return item
@@ -271,7 +275,7 @@ class StateEstimator:
         depth = self._pick('depth', now, t)
         if depth is None or not math.isfinite(depth.value):
             degraded.append('no depth')
-        payload = self._pick('payload', now, t) or self._pick('declared_payload', now, t)
+        payload = self._payload(now, t)
         try:
             est = self.estimator.estimate(Measurement(
                 lengths=enc.value, tensions=cells.value,
@@ -317,6 +321,14 @@ class StateEstimator:
         level = 'ok' if est.status is EstimateStatus.OK and not degraded else 'warn'
         return StateUpdate(t, est, True, self.oMb, self.quaternion, self.twist, tuple(degraded),
                            message, level)
+
+    def _payload(self, now: float, t: float) -> _Input | None:
+        """The mass at the gripper: the controller's (weighed) one, unless the plan's is newer
+        (a controller that stopped saying it); else the plan's, else the declared one."""
+        plan = self._pick('payload', now, t) or self._pick('declared_payload', now, t)
+        weighed = self._pick('weighed_payload', now, t)
+        return weighed if weighed is not None and (plan is None or weighed.stamp >= plan.stamp) \
+            else plan
 
     def _model_accel(self, oMb: pin.SE3, forces: FloatArray, payload_kg: float) -> FloatArray:
         """a_u (6,): the world-axes acceleration the measured actuator forces [t; f] give the

@@ -189,9 +189,11 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
         if state is not None:  # what acts on the vehicle until the next sample
             state.receive('thrusts', cmd.thrusts, t)
             state.receive('released', cmd.released, t)
-            # The payload the controller found (the plan's is only its prior).
-            state.receive('payload', mass if out.payload is None else
-                          out.payload.mass_in_water, t)
+            # The plan's payload, and the one the controller found (the plan's is only its
+            # prior), as estimator_node gets them from `reference` and `payload_estimate`.
+            state.receive('payload', mass, t)
+            if out.payload is not None:
+                state.receive('weighed_payload', out.payload.mass_in_water, t)
         result = out.allocation
         if result is not None and result.status is Status.INFEASIBLE_BEST_EFFORT:
             worst_missing = max(worst_missing, float(np.max(np.abs(result.wrench_error))))

@@ -35,7 +35,8 @@ from rosbags.highlevel import AnyReader
 from hct_rov_control.controller import Commands, Controller, Reference
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.kinematics import se3_from_pose_message, se3_to_pose
-from hct_rov_control.messages import (GRAPH_TOPICS, STATE_CHANNELS, absolute_topic, by_name,
+from hct_rov_control.messages import (GRAPH_TOPICS, PAYLOAD_CHANNELS, STATE_CHANNELS,
+                                      absolute_topic, by_name,
                                       filter_checkpoint, payload_fraction, payload_rates,
                                       planned_payload, state_input)
 from hct_rov_control.model import (HctRovModel, model_from_parameters, parse_parameters,
@@ -50,6 +51,7 @@ FloatArray = np.ndarray
 NEEDED = {'winches/encoders': True, 'winches/load_cells': True, 'reference': True,
           'thrusters/command': True, 'winches/command': True, 'allocation': True,
           'imu': False, 'pressure': False, 'thrusters/state': False, 'payload': False,
+          'payload_estimate': False,
           'odom': False, 'filter_state': False, 'ground_truth': False,
           '/parameter_events': False}
 TOPICS = {topic: (GRAPH_TOPICS[topic], needed) for topic, needed in NEEDED.items()}
@@ -60,7 +62,8 @@ _SENSORS, _ESTIMATE, _REFERENCE, _PARAMETERS, _STEP, _COMMANDS = range(6)
 _ORDER = {'odom': _ESTIMATE, 'filter_state': _ESTIMATE, 'winches/encoders': _SENSORS, 'winches/load_cells': _SENSORS, 'imu': _SENSORS,
           'pressure': _SENSORS, 'thrusters/state': _SENSORS, 'reference': _REFERENCE,
           'payload': _REFERENCE, '/parameter_events': _PARAMETERS, 'allocation': _STEP,
-          'thrusters/command': _COMMANDS, 'winches/command': _COMMANDS}
+          'thrusters/command': _COMMANDS, 'winches/command': _COMMANDS,
+          'payload_estimate': _COMMANDS}
 
 
 class ReplayError(HctRovError):
@@ -256,7 +259,7 @@ class _Run:
         state, controller = self.state, self.controller
         if topic in STATE_CHANNELS:
             value = state_input(self.model, topic, msg)  # as estimator_node reads it
-            if value is not None or topic != 'reference':  # else: a plan without a payload
+            if value is not None or STATE_CHANNELS[topic] not in PAYLOAD_CHANNELS:
                 state.receive(STATE_CHANNELS[topic], value, t, t)
         if topic in ('winches/encoders', 'winches/load_cells', 'imu', 'pressure'):
             if topic == 'winches/load_cells':

@@ -6,7 +6,7 @@ the loop; the table says, per case, what differs, whether the mission succeeded,
 and estimation errors, the peaks, the payload estimate's error, the false alarms (no fault is
 injected, so every actuator declared failed is one) and the final state. The matrix flies
 the world-aware controller (`WORLD_AWARE`: the disturbance observer, the weigh holds, the
-state filter), whatever the configuration says.
+state filter; the shipped default), whatever the configuration says.
 """
 
 from __future__ import annotations
@@ -34,9 +34,13 @@ class Case:
     expect: str = 'success'
 
 
-#: The world-aware controller the matrix flies (opt-in in the shipped configuration).
+#: The world-aware controller the matrix flies (the shipped default; set here so that a
+#: configuration that turns a piece off still gets the matrix's verdicts on the whole).
 WORLD_AWARE = {'control.disturbance_bandwidth': 2.0, 'control.weigh_payload': True}
 WORLD_AWARE_ESTIMATOR = {'state_filter.enabled': True}
+#: The paper's controller: the plan's payload fed forward plus PD, nothing learned
+#: (allocator_node parameters; the comparisons and the stored pre-observer references).
+PAPERS_CONTROLLER = {'control.disturbance_bandwidth': 0.0, 'control.weigh_payload': False}
 
 ANCHORS_1CM = [0.01, 0.0, 0.0, 0.0, 0.01, 0.0, -0.01, 0.0, 0.0, 0.0, -0.01, 0.0]
 
@@ -61,6 +65,11 @@ CASES: tuple[Case, ...] = (
     Case('combined', 'payload 240 kg, trim +1 kg, COM 5 mm, current 0.05 m/s, thrusters 90 %',
          {'payload_kg': 240.0, 'displaced_mass': 77.35, 'com': [0.005, 0.0, 0.0],
           'current': [0.05, 0.0, 0.0], 'thruster_efficiency': 0.9}),
+    Case('nominal_15kg', 'the 15 kg mission: the world is the model', payload_kg=15.0),
+    Case('payload_unknown_15kg', 'payload 15 kg, plan: unknown', {'payload_kg': 15.0},
+         'unknown'),
+    Case('trim_+2kg_15kg', 'the 15 kg mission, buoyant by 2 kg', {'displaced_mass': 78.35},
+         15.0),
     Case('beyond_capacity_300kg', 'payload 300 kg, plan 250 kg', {'payload_kg': 300.0},
          expect='abandoned'),
 )

@@ -118,10 +118,13 @@ def test_a_step_of_a_malformed_state_is_refused_with_the_field_named(world):
 
 def test_the_paper_mission_flies_within_0_1_mm_of_the_python_1_khz_reference(params):
     """The compiled step against the trajectory of the Python simulator at 1 kHz (stored:
-    test/data/paper_hct_250kg_python_sim.npz, made before the step was compiled)."""
+    test/data/paper_hct_250kg_python_sim.npz, made before the step was compiled, with the
+    paper's controller: no disturbance observer, no weigh holds)."""
     model = load_model(None)
     mission = default_config_path().parent / 'missions' / 'paper.yaml'
-    result = run_scenario(model, params, 'hct', 250.0, mission)
+    from hct_rov_sim.robustness import PAPERS_CONTROLLER
+    result = run_scenario(model, params, 'hct', 250.0, mission,
+                          node_params={'allocator_node': PAPERS_CONTROLLER})
     ref = np.load(REFERENCE)['rows']
     c = {n: k for k, n in enumerate(result.columns)}
     rows = result.rows[::10]

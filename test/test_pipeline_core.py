@@ -3,6 +3,8 @@ abandon/hold, commands) and the state estimator (what an estimate uses, leaves o
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -11,7 +13,8 @@ from hct_rov_control.controller import Commands, Controller, Reference, WinchMod
 from hct_rov_control.estimation import Estimator
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.kinematics import cable_geometry, pose_to_se3, rotation_from_quaternion
-from hct_rov_control.state import StateEstimator
+from hct_rov_control.estimation import EstimatorSettings
+from hct_rov_control.state import StateEstimator, StateSettings
 
 from test_estimation import consistent
 
@@ -246,7 +249,7 @@ def test_an_unusable_estimate_leaves_the_state_as_it_was(lirmm):
 
 
 def test_the_twist_is_the_low_passed_difference_of_published_poses(lirmm):
-    state = StateEstimator(lirmm)
+    state = StateEstimator(lirmm, StateSettings(EstimatorSettings(), use_filter=False))
     a = lirmm.home.copy()
     b = a.copy()
     b[2] -= 0.001  # 1 mm down in 10 ms: 0.1 m/s
@@ -258,12 +261,51 @@ def test_the_twist_is_the_low_passed_difference_of_published_poses(lirmm):
     # The state is the pose as a subscriber reads it back from the published quaternion: a
     # replay seeded from the message continues from the same bits.
     assert np.array_equal(rotation_from_quaternion(*update.quaternion), update.oMb.rotation)
-    seeded = StateEstimator(lirmm)
+    seeded = StateEstimator(lirmm, state.settings)
     seeded.seed(update.oMb.translation, update.quaternion, update.twist, update.t)
+    assert seeded.checkpoint() is None  # without the filter the pose and twist are the state
     z = consistent(lirmm, b.copy(), kg=0.0)
     for s in (state, seeded):
         feed_sample(s, z, 1.02)
     assert np.array_equal(state.step(1.02).oMb.homogeneous, seeded.step(1.02).oMb.homogeneous)
+
+
+def test_seeded_from_a_published_estimate_and_its_checkpoint_the_filter_goes_on_exactly(lirmm):
+    """What `hct-rov replay` relies on: an estimator started from a published pose, twist and
+    filter_state continues bit for bit; without the checkpoint it does not."""
+    from hct_rov_control.messages import fill_filter_state, filter_checkpoint
+    from hct_rov_msgs.msg import FilterState
+
+    rng = np.random.default_rng(3)
+    poses = [lirmm.home.copy() for _ in range(40)]
+    for k, pose in enumerate(poses):
+        pose[2] -= 0.002 * k  # sinking at 0.2 m/s
+    samples = []
+    for pose in poses:
+        z = consistent(lirmm, pose.copy(), kg=0.0)
+        samples.append(replace(z, lengths=np.asarray(z.lengths) + rng.normal(0.0, 1e-4,
+                                                                                 lirmm.m)))
+    live = StateEstimator(lirmm)
+    assert live.filter is not None  # the shipped default
+    for k, z in enumerate(samples[:30]):
+        feed_sample(live, z, 1.0 + 0.01 * k)
+        update = live.step(1.0 + 0.01 * k)
+    msg = FilterState()
+    fill_filter_state(msg, live.checkpoint())
+    resumed, fresh = StateEstimator(lirmm), StateEstimator(lirmm)
+    for s, checkpoint in ((resumed, filter_checkpoint(msg)), (fresh, None)):
+        s.seed(update.oMb.translation, update.quaternion, update.twist, update.t, checkpoint)
+    for k, z in enumerate(samples[30:], start=30):
+        t = 1.0 + 0.01 * k
+        for s in (live, resumed, fresh):
+            feed_sample(s, z, t)
+        a, b, c = live.step(t), resumed.step(t), fresh.step(t)
+        assert np.array_equal(a.oMb.homogeneous, b.oMb.homogeneous) and \
+            np.array_equal(a.twist, b.twist)
+    assert not np.array_equal(a.twist, c.twist)
+    msg.covariance = msg.covariance[:53]
+    with pytest.raises(ModelError, match='filter_state.covariance'):
+        filter_checkpoint(msg)
 
 
 def test_receive_refuses_an_unknown_channel(lirmm):

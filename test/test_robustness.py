@@ -13,7 +13,7 @@ from hct_rov_control.exceptions import ModelError
 from hct_rov_control.model import default_config_path, read_parameters_file
 from hct_rov_sim.closed_loop import run_scenario
 from hct_rov_sim.hardware import SimulatedHardware
-from hct_rov_sim.robustness import CASES, Case, run_matrix
+from hct_rov_sim.robustness import CASES, PAPERS_CONTROLLER, Case, run_matrix
 from hct_rov_sim.truth import Truth, parse_assignment
 
 REPO = Path(__file__).resolve().parents[1]
@@ -66,13 +66,41 @@ def test_a_payload_beyond_capacity_ends_abandoned_naming_the_missing_wrench(matr
     assert row['peak_tension_N'] <= 1000.0 + 1.0
 
 
-def test_the_shipped_controller_is_the_papers_until_the_graph_weighs_too(mission):
-    """The world-aware pieces are opt-in: with the shipped configuration a 20 % lighter
-    payload is flown on the plan's 250 kg (the observer off), as before."""
+def test_the_shipped_controller_weighs_what_the_papers_pd_flies_blind(mission):
+    """The shipped configuration is the world-aware controller: a 20 % lighter payload is
+    weighed and flown; the paper's PD alone flies the plan's 250 kg and fails."""
     params = read_parameters_file(CONFIG)
-    s = run_scenario(_model(), {**params, 'sim.truth.payload_kg': 200.0}, 'hct', 250.0,
-                     mission, 'ground_truth').summary
-    assert s['payload_estimate_kg'] == 250.0 and not s['success']
+    world = {**params, 'sim.truth.payload_kg': 200.0}
+    shipped = run_scenario(_model(), world, 'hct', 250.0, mission, 'ground_truth').summary
+    assert shipped['success'] and abs(shipped['payload_estimate_kg'] - 200.0) < 1.0, shipped
+    papers = run_scenario(_model(), world, 'hct', 250.0, mission, 'ground_truth',
+                          node_params={'allocator_node': PAPERS_CONTROLLER}).summary
+    assert papers['payload_estimate_kg'] == 250.0 and not papers['success']
+
+
+def test_a_heavier_payload_is_a_surprise_not_a_broken_cable(mission):
+    """The issue's false alarm: 100 kg planned, 120 kg true, cables far below their limit.
+    The monitor must not call the cables broken; the weigh finds 120 kg."""
+    params = read_parameters_file(CONFIG)
+    s = run_scenario(_model(), {**params, 'sim.truth.payload_kg': 120.0}, 'hct', 100.0,
+                     mission, 'kinetostatic').summary
+    assert [r for r in s['response'] if r['kind'] == 'failure'] == [], s['response']
+    assert s['success'] and abs(s['payload_estimate_kg'] - 120.0) < 2.4, s
+
+
+def test_a_vehicle_on_the_floor_is_not_a_failed_actuator(tmp_path):
+    """Sent below a floor it cannot pass (the plant's floor raised to z = 0.8), the vehicle
+    rests on it: no cable or thruster is declared failed, no limit is violated, and the
+    mission ends in the specified safe state, with the missing wrench named."""
+    params = read_parameters_file(CONFIG)
+    mission = tmp_path / 'floor.yaml'
+    mission.write_text('payload_kg: 15\nsteps:\n  - {goto: [1.6, 2.211, 0.7, 0, 0, -0.322645], '
+                       'duration: 6}\n  - {dwell: 2}\n  - {goto: home, until: 14}\n')
+    s = run_scenario(_model(), {**params, 'sim.floor_z': 0.8}, 'hct', 15.0, mission,
+                     'kinetostatic').summary
+    assert [r for r in s['response'] if r['kind'] == 'failure'] == [], s['response']
+    assert s['limit_violations'] == 0 and s['final_state'] == 'abandoned', s
+    assert 'beyond capacity' in s['failure_reason'] and 'missing [' in s['failure_reason']
 
 
 def test_the_truth_changes_the_world_and_never_the_controller(mission):

@@ -241,6 +241,16 @@ class AllocatorNode(Node):
         # The sensor sample behind the estimate these commands answer (none in a safe hold).
         sample = Time(nanoseconds=0 if out.safe_hold else max(self._pose_ns, 0),
                       clock_type=self.get_clock().clock_type).to_msg()
+        if out.payload is not None:
+            # Before the commands: estimator_node's next estimate uses it (an answer it waits
+            # for in lockstep), so it must not trail the sample the commands bring about.
+            p = out.payload
+            estimate = PayloadEstimate(mass_in_water=float(p.mass_in_water),
+                                       sigma=float(p.sigma), source=p.source,
+                                       weighing=bool(p.weighing))
+            estimate.header.stamp = stamp
+            estimate.header.frame_id = 'base_link'
+            self.pub_payload.publish(estimate)
         self._publish_commands(stamp, sample, out)
         self._publish_allocation(stamp, out)
         if out.safe_hold:
@@ -252,14 +262,6 @@ class AllocatorNode(Node):
         ws.header.frame_id = self.model.frame_id
         array_to_wrench(out.wrench, ws.wrench)
         self.pub_wrench.publish(ws)
-        if out.payload is not None:
-            p = out.payload
-            estimate = PayloadEstimate(mass_in_water=float(p.mass_in_water),
-                                       sigma=float(p.sigma), source=p.source,
-                                       weighing=bool(p.weighing))
-            estimate.header.stamp = stamp
-            estimate.header.frame_id = 'base_link'
-            self.pub_payload.publish(estimate)
         if self._ticks % 10 == 0:
             self.pub_markers.publish(actuator_markers(self.model, out.oMb, result.tensions,
                                                       result.thrusts, stamp, 'allocator'))

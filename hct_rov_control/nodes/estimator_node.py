@@ -2,7 +2,9 @@
 
 Subscribes: thrusters/command (hct_rov_msgs/ThrusterCommand), winches/command
             (hct_rov_msgs/WinchCommand: a cable commanded MODE_SLACK is left out), reference
-            (the plan's payload_kg), payload (std_msgs/Float64), then the sensors:
+            (the plan's payload_kg), payload_estimate (hct_rov_msgs/PayloadEstimate: the
+            mass allocator_node weighed, before the plan's), payload (std_msgs/Float64), then
+            the sensors:
             winches/encoders, winches/load_cells (sensor_msgs/JointState), imu (sensor_msgs/Imu),
             pressure (sensor_msgs/FluidPressure, absolute, at the body origin).
 Publishes:  odom (nav_msgs/Odometry, the twist in world axes: every estimate),
@@ -31,13 +33,15 @@ from std_msgs.msg import Float64
 
 from hct_rov_control.estimation import EstimatorSettings
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.messages import STATE_CHANNELS, fill_filter_state, state_input
+from hct_rov_control.messages import (PAYLOAD_CHANNELS, STATE_CHANNELS, fill_filter_state,
+                                      state_input)
 from hct_rov_control.nodes.common import (ERROR, OK, WARN, StampGuard, all_parameters,
                                           array_to_twist, declare, declare_model,
                                           diagnostic, log_at, run)
 from hct_rov_control.sensor_watch import sensor_message
 from hct_rov_control.state import StateEstimator, StateSettings, StateUpdate
-from hct_rov_msgs.msg import FilterState, ThrusterCommand, TrajectorySetpoint, WinchCommand
+from hct_rov_msgs.msg import (FilterState, PayloadEstimate, ThrusterCommand, TrajectorySetpoint,
+                              WinchCommand)
 
 SETTINGS = StateSettings(EstimatorSettings())
 _LEVEL = {'ok': OK, 'warn': WARN, 'error': ERROR}
@@ -50,7 +54,7 @@ WINCH_TOPICS = ('winches/encoders', 'winches/load_cells')
 #: What acted on the vehicle until the sample: step_on "sensors" also waits for these to answer
 #: the previous estimate (each once it has been seen at all), so that an estimate never uses
 #: an older command than the one the vehicle got, however the messages were scheduled.
-ANSWER_TOPICS = ('thrusters/command', 'winches/command', 'reference')
+ANSWER_TOPICS = ('thrusters/command', 'winches/command', 'reference', 'payload_estimate')
 
 
 class EstimatorNode(Node):
@@ -107,7 +111,8 @@ class EstimatorNode(Node):
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.stamps = StampGuard(self.state.settings.input_timeout)
         for topic, kind in (('thrusters/command', ThrusterCommand), ('winches/command', WinchCommand),
-                            ('reference', TrajectorySetpoint), ('winches/encoders', JointState),
+                            ('reference', TrajectorySetpoint),
+                            ('payload_estimate', PayloadEstimate), ('winches/encoders', JointState),
                             ('winches/load_cells', JointState), ('imu', Imu),
                             ('pressure', FluidPressure)):
             self.create_subscription(kind, topic, self._receiver(topic), qos)
@@ -146,7 +151,7 @@ class EstimatorNode(Node):
                 self._report(WARN, f'{topic}: sample dropped: {exc}')
                 return
             stamp = Time.from_msg(msg.header.stamp).nanoseconds
-            if value is not None or channel != 'payload':  # else: a plan without a payload
+            if value is not None or channel not in PAYLOAD_CHANNELS:  # else: none said
                 # Arrived now, or at its stamp when the clock is behind it (lockstep).
                 self.state.receive(channel, value, stamp * 1e-9, max(now, stamp) * 1e-9)
             if self.step_on == 'arrival':
