@@ -721,8 +721,9 @@ def _configure_scenario(p: argparse.ArgumentParser) -> None:
     p.add_argument('--allow-failure', action='store_true',
                    help='exit 0 even when the scenario fails (rov with 250 kg does)')
     p.add_argument('--fault', action='append', default=[], metavar='KIND:INDEX@TIME_S',
-                   help='inject a fault (repeatable): KIND thruster, cable, encoder, load_cell or '
-                        'imu; INDEX 1-based; TIME_S from the mission start, e.g. cable:2@60')
+                   help='inject a fault (repeatable): KIND thruster, cable, slack (the winch '
+                        'slips), encoder, load_cell, imu or drop (the object falls off the '
+                        'gripper); INDEX 1-based; TIME_S from the mission start, e.g. cable:2@60')
 
 
 def _configure_launch(p: argparse.ArgumentParser) -> None:

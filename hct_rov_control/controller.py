@@ -473,6 +473,12 @@ class Controller:
         found: list[MonitorEvent] = self.monitor.update(now)
         if found:
             self._apply_disabled()
+        if any(e.kind == 'load_lost' for e in found):
+            # What pulled the vehicle down is gone: fly on no payload at once (the observer
+            # would take seconds to unlearn it, and the thrusters would lift the vehicle out).
+            self.payload.lost(now, float(self.observer.estimate[2]))
+            self.observer.reset()
+            self._executed_as_allocated = False
         return [Event(e.kind, e.t, e.reason, monitor_message(e), e.name,
                       'error' if e.kind == 'failure' else 'warn') for e in found]
 

@@ -108,8 +108,9 @@ class ActuatorFailure:
 
 @dataclass(frozen=True)
 class MonitorEvent:
-    """What the monitor did: kind "failure", "probe" (a failed actuator back on trial) or
-    "recovered"; the actuator; the sample stamp or time [s]; why."""
+    """What the monitor did: kind "failure", "probe" (a failed actuator back on trial),
+    "recovered", or "load_lost" (every judged cable slack at once: name "cables"); the
+    actuator; the sample stamp or time [s]; why."""
 
     kind: str
     name: str
@@ -209,6 +210,7 @@ class ActuatorMonitor:
         self._commands_from = -math.inf    # after a gap in the commands
         self._judge_from = -math.inf       # after a safe hold
         self._taking_up = np.zeros(m, dtype=bool)  # cables out of slack, not yet taut
+        self._common_cause = True  # every judged cable slack at once may be a load lost
         self._take_up_until = np.zeros(m)
         self._failed_count = dict.fromkeys(self.names, 0)
         self._retest_at: dict[str, float] = {}
@@ -349,7 +351,12 @@ class ActuatorMonitor:
                 >= 0.5 * s.thruster_probe_force
             judged = judged | bad
         bad &= finite
+        if stream == 0 and self._common_cause and np.count_nonzero(bad) >= 2 and \
+                np.array_equal(bad, judged & finite):
+            return self._load_lost(stamp, values, t_low, bad)
         good = finite & ~bad & judged
+        if stream == 0 and np.any(good):
+            self._common_cause = True  # taut again: the next all-slack is a new event
         since, agree = self._since[idx], self._agree[idx]
         since[:] = np.where(bad, np.where(np.isnan(since), stamp, since), np.nan)
         agree[:] = np.where(good, np.where(np.isnan(agree), stamp, agree), np.nan)
@@ -384,6 +391,28 @@ class ActuatorMonitor:
                 agree[j] = np.nan
         return events
 
+    def _load_lost(self, stamp: float, values: FloatArray, commanded: FloatArray,
+                   lost: FloatArray) -> list[MonitorEvent]:
+        """Every cable judged reads slack at once: not that many breaks at one instant, but the
+        vehicle freed of its load (a dropped payload) and moving toward the anchors faster
+        than the drums reel in. The cables are taken up (judged again once taut, or after
+        `take_up_time`, as out of MODE_SLACK); said once, until a cable reads taut again:
+        cables still slack after the take-up are failures."""
+        s = self.settings
+        idx = slice(0, self.model.m)
+        # Once: cables still slack after the take-up are judged as they come (failures).
+        self._common_cause = False
+        self._taking_up |= lost
+        self._take_up_until = np.where(lost, stamp + s.take_up_time, self._take_up_until)
+        self._since[idx] = np.nan
+        self._agree[idx] = np.nan
+        names = [n for n, k in zip(self.model.cables.names, lost) if k]
+        reason = (f'{", ".join(names)} read {", ".join(f"{v:.1f}" for v in values[lost])} N '
+                  f'under commanded {", ".join(f"{v:.0f}" for v in commanded[lost])} N at '
+                  f'once: the vehicle was freed of its load (a dropped payload?), not '
+                  f'{len(names)} broken cables')
+        return [MonitorEvent('load_lost', 'cables', float(stamp), reason)]
+
     def _declare(self, name: str, stamp: float, reason: str) -> MonitorEvent:
         self.probing.pop(name, None)
         self._failed_count[name] += 1
@@ -408,7 +437,9 @@ def abandon_reason(failed: list[str], wrench_error: FloatArray, abort_time: floa
 # event back out: one wording, written and parsed here.
 _WORDING = {'failure': (' failed: ', '; left out of the allocation'),
             'probe': (' on trial: ', ''),
-            'recovered': (' recovered: ', '; back in the allocation')}
+            'recovered': (' recovered: ', '; back in the allocation'),
+            'load_lost': (' lost their load: ', '; the payload is taken as gone and the cables '
+                          'are taken up')}
 _ABANDONED = ('mission abandoned: ', '; holding this pose, every actuator inside its limits '
               '(the clear_failures service resumes)')
 

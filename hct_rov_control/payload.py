@@ -39,7 +39,8 @@ MIN_SHARE = 0.2
 class PayloadEstimate:
     """mass_in_water [kg] and its 1-sigma [kg] at t [s]; source "plan" (the prior, before any
     event), "load_cells" (a weigh hold), "load_cells+observer" (the last weigh plus the
-    observer's drift since) or "observer" (no weigh: rov mode); weighing: in a weigh hold."""
+    observer's drift since), "observer" (no weigh: rov mode) or "lost" (the object fell off:
+    every cable freed at once); weighing: in a weigh hold."""
 
     t: float
     mass_in_water: float
@@ -140,6 +141,15 @@ class PayloadIdentifier:
         self.estimate = PayloadEstimate(t, mass, self.estimate.sigma if self.object_kg
                                         is not None else 0.0, source, weighing)
         return self.estimate
+
+    def lost(self, t: float, observer_z: float) -> None:
+        """The object fell off at t [s] (the monitor saw every cable freed at once): nothing
+        is carried from now on, whatever the plan says, until a weigh finds otherwise; the
+        observer's vertical force [N] now is the new zero of its drift."""
+        self.object_kg = 0.0
+        self._base = None
+        self._observer_z0 = observer_z
+        self.estimate = PayloadEstimate(t, 0.0, self.estimate.sigma, 'lost', False)
 
     def feedforward(self, prior_kg: float | None, fraction: float) -> float:
         """The mass the control law carries [kg]: the weighed object's share (`fraction` of

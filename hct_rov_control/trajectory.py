@@ -153,6 +153,9 @@ class Segment:
         q1 = np.r_[self.oM1.translation, rot_end]
         self._c = _quintic_coefficients(q0, np.r_[v0[:3], R0.T @ v0[3:]],
                                         np.r_[a0[:3], R0.T @ a0[3:]], q1, self.T)
+        # Leaving a rotation at rest, r(t) stays on one axis u: Jr(r) u = u, so the world
+        # rate is R r' and the angular acceleration R r'' exactly (no Jr derivative needed).
+        self._one_axis = not np.any(v0[3:]) and not np.any(a0[3:])
 
     @property
     def t_end(self) -> float:
@@ -175,7 +178,10 @@ class Segment:
         q, dq, ddq = self._q(tau)
         r = q[3:]
         R = self.oM0.rotation @ pin.exp3(r)
-        if 0.0 < tau < 1.0:
+        if 0.0 < tau < 1.0 and self._one_axis:
+            twist = np.concatenate([dq[:3], R @ dq[3:]])
+            accel = np.concatenate([ddq[:3], R @ ddq[3:]])
+        elif 0.0 < tau < 1.0:
             omega = self._omega(r, dq[3:])
             # Angular acceleration: the exact derivative of `_omega` needs d/dt Jr; a central
             # difference on the closed-form rate is accurate to ~1e-9 here.

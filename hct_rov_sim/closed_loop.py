@@ -281,6 +281,8 @@ def response_entry(kind: str, t: float, reason: str, name: str = '') -> dict[str
         action = f'{name} back in the allocation on trial, near its probe force'
     elif kind == 'recovered':
         action = f'{name} back in the allocation'
+    elif kind == 'load_lost':
+        action = 'the payload taken as gone; the cables taken up, none declared broken'
     elif kind == 'sensor_excluded':
         action = f'sensor {name} left out of the estimate; the others carry on'
     elif kind == 'sensor_restored':

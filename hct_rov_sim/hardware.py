@@ -78,6 +78,7 @@ class SimulatedHardware:
         self.dead_encoders = np.zeros(model.m, dtype=bool)
         self.dead_load_cells = np.zeros(model.m, dtype=bool)
         self.dead_imu = False
+        self.payload_dropped = False  #: a `drop` fault: the object fell off the gripper
         self._native = self._compiled(world, settings) if native else None
 
     def _compiled(self, world: HctRovModel, settings: WinchSettings) -> _native.Hardware:
@@ -129,10 +130,13 @@ class SimulatedHardware:
         self.winches.hold()
 
     def inject(self, fault) -> None:
-        """Apply a `hct_rov_sim.faults.Fault`: the actuator stops or slips, or the sensor reads
-        NaN."""
+        """Apply a `hct_rov_sim.faults.Fault`: the actuator stops or slips, the sensor reads
+        NaN, or the object falls off the gripper."""
         k = fault.index - 1
-        if fault.kind == 'thruster':
+        if fault.kind == 'drop':
+            self.set_payload(0.0)
+            self.payload_dropped = True
+        elif fault.kind == 'thruster':
             self.thrusters.fail(k)
         elif fault.kind == 'cable':
             self.winches.break_cable(k)
@@ -146,7 +150,9 @@ class SimulatedHardware:
             self.dead_imu = True
 
     def set_payload(self, mass_in_water: float, inertial_mass: float = 0.0) -> None:
-        """The mass in water at the gripper [kg], as the world has it."""
+        """The mass in water at the gripper [kg], as the world has it (none once dropped)."""
+        if self.payload_dropped:
+            mass_in_water = inertial_mass = 0.0
         if mass_in_water != self.plant.payload.mass_in_water:
             self.plant.set_payload(Payload(mass_in_water, inertial_mass))
             if self._native is not None:

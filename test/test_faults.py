@@ -95,6 +95,29 @@ def test_a_lost_sensor_channel_degrades_the_estimate_and_the_mission_goes_on(set
     assert s['estimation_rms_position_error_m'] < 0.005
 
 
+def test_an_imu_lost_while_the_cables_are_nearly_slack_is_flown_through(setup):
+    """At 1.5 s, before the grasp, the cables at their 5 N minimum: the kinetostatic pose
+    alone is then poorly determined; the state filter's dynamics carry it (before the filter
+    was the default the mission was abandoned)."""
+    s = fly(setup, 'imu:1@1.5', estimator='kinetostatic')
+    assert s['success'], s['failure_reason']
+    assert s['max_position_error_m'] < 0.05 and s['failed_actuators'] == []
+
+
+@pytest.mark.parametrize('estimator', ['ground_truth', 'kinetostatic'])
+def test_a_dropped_payload_is_a_surprise_not_four_broken_cables(setup, estimator):
+    """The object falls off mid-lift: every cable goes slack at once as the freed vehicle
+    rises. No cable is declared broken; the payload is taken as gone and the vehicle comes
+    back to its reference in the water."""
+    s = fly(setup, 'drop:1@4.5', estimator=estimator)
+    assert [r['kind'] for r in s['response']] == ['load_lost'], s['response']
+    assert FAULT_T < s['response'][0]['t'] <= FAULT_T + 0.05
+    assert 'not 4 broken cables' in s['response'][0]['reason']
+    assert s['failed_actuators'] == [] and s['final_state'] == 'nominal'
+    assert s['max_position_error_m'] < 0.15 and s['home_reached_s'] is not None
+    assert s['payload_estimate_kg'] < 5.0
+
+
 @pytest.mark.parametrize('text, message', [
     ('cable:9@1', 'cable index must be in 1..4'),
     ('laser:1@2', "unknown kind 'laser'"),
@@ -150,13 +173,15 @@ def test_the_readme_fault_table_matches_what_the_suite_does(setup):
     ('thruster:5@4.5', '250', 'ground_truth', 'degraded'),
     ('cable:2@4.5', '250', 'ground_truth', 'abandoned'),
     ('slack:2@4.5', '15', 'kinetostatic', 'degraded'),
+    ('drop:1@4.5', '250', 'kinetostatic', 'nominal'),
 ])
 def test_faults_through_the_ros_graph_match_the_offline_loop(processes, tmp_path, fault, payload,
                                                              estimator, final_state):
     """The mock hardware injects the fault; allocator_node's monitor finds it from the load
     cells and the ESC telemetry and responds as the offline loop does, at the same times, for
     the same reason. The slack case flies on estimator_node's estimate, which must leave the
-    released cable out as the offline estimator does."""
+    released cable out as the offline estimator does; the drop (the mock lets the object go
+    whatever the plan says) must be a load lost, not four broken cables, in both."""
     import json
 
     mission = tmp_path / 'short.yaml'
@@ -180,5 +205,6 @@ def test_faults_through_the_ros_graph_match_the_offline_loop(processes, tmp_path
         # The same words, the measured figures aside: "load cell reads ...", "ESC reports ...".
         assert a['reason'].split()[:2] == b['reason'].split()[:2], (a['reason'], b['reason'])
     assert ros['faults'] == offline['faults']
+    assert ros['success'] == offline['success']
     if estimator == 'kinetostatic':
-        assert ros['success'] and ros['estimation_rms_position_error_m'] < 0.01
+        assert ros['estimation_rms_position_error_m'] < 0.01

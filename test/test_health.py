@@ -99,9 +99,33 @@ def test_out_of_a_safe_hold_nothing_is_judged_for_the_arming_time(lirmm, nominal
     bench.monitor.hold(5.0)
     slack = np.zeros(lirmm.m)
     assert bench.run(5.01, 5.99, tensions, slack, thrusts, thrusts).found == []
-    bench.run(6.0, 6.5, tensions, slack, thrusts, thrusts)
+    bench.run(6.0, 8.5, tensions, slack, thrusts, thrusts)
+    # Every cable slack at once: first taken for a freed vehicle, its cables taken up ...
+    assert [(e.kind, e.t) for e in bench.found[:1]] == [('load_lost', pytest.approx(6.0))]
+    # ... and still slack after the take-up time (2 s), broken.
+    failures = [e for e in bench.found if e.kind == 'failure']
     assert sorted(bench.names()) == ['cable1', 'cable2', 'cable3', 'cable4']
-    assert all(f.t == pytest.approx(6.0 + 0.1) for f in bench.found)
+    assert all(f.t == pytest.approx(6.0 + 2.0 + 0.1, abs=0.011) for f in failures)
+
+
+def test_every_cable_slack_at_once_is_a_load_lost_once_until_taut_again(lirmm, nominal):
+    """A dropped payload: the freed vehicle outruns the drums and every cable reads 0 N at
+    once. Not four failures: one load_lost, and the cables are taken up; taut again, a later
+    drop is said again; one cable slack alone is still a break."""
+    tensions, thrusts = nominal
+    bench = Bench(lirmm).run(0.0, 1.0, tensions, tensions, thrusts, thrusts)
+    slack = np.zeros(lirmm.m)
+    bench.run(1.01, 1.5, tensions, slack, thrusts, thrusts)
+    bench.run(1.51, 2.5, tensions, tensions, thrusts, thrusts)  # taken up: taut again
+    bench.run(2.51, 3.0, tensions, slack, thrusts, thrusts)
+    assert [e.kind for e in bench.found] == ['load_lost', 'load_lost']
+    assert bench.found[0].name == 'cables' and 'not 4 broken cables' in bench.found[0].reason
+    assert bench.monitor.failed == []
+    one = tensions.copy()
+    one[2] = 0.0
+    bench.run(3.01, 4.0, tensions, tensions, thrusts, thrusts)
+    bench.run(4.01, 4.5, tensions, one, thrusts, thrusts)
+    assert bench.names() == ['cable3']
 
 
 def test_a_sample_is_judged_against_the_commands_of_its_own_stamp(lirmm, nominal):
@@ -146,11 +170,13 @@ def test_stale_samples_and_gaps_are_not_evidence(lirmm, nominal):
     assert m.update(1.4) == []  # 0.4 s old, over sample_timeout (0.3 s)
     # The samples resume after the 0.4 s gap answering the old commands: a restarted driver
     # is not judged for arming_time.
-    bench.run(1.41, 2.3, tensions * 3, tensions * 0.1, thrusts * 3, thrusts * 0)
+    low = tensions * 3
+    low[:2] = tensions[:2] * 0.1  # two cables low (all at once would be a load lost)
+    bench.run(1.41, 2.3, tensions * 3, low, thrusts * 3, thrusts * 0)
     assert bench.found == []
     # Past it, the same disagreement is a failure.
-    bench.run(2.31, 2.8, tensions * 3, tensions * 0.1, thrusts * 3, thrusts * 0)
-    assert sorted(bench.names()) == sorted(lirmm.cables.names + lirmm.thrusters.names)
+    bench.run(2.31, 2.8, tensions * 3, low, thrusts * 3, thrusts * 0)
+    assert sorted(bench.names()) == sorted(lirmm.cables.names[:2] + lirmm.thrusters.names)
     assert min(e.t for e in bench.found) >= 1.41 + 1.0 + 0.1 - 1e-9
 
 

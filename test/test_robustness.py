@@ -88,6 +88,25 @@ def test_a_heavier_payload_is_a_surprise_not_a_broken_cable(mission):
     assert s['success'] and abs(s['payload_estimate_kg'] - 120.0) < 2.4, s
 
 
+def test_a_released_payload_is_weighed_off(tmp_path):
+    """Attach 250 kg, lift it 0.3 m, detach it, go home: the weigh at the detach takes the
+    feedforward back to nothing, on the estimate, with no false alarm."""
+    params = read_parameters_file(CONFIG)
+    mission = tmp_path / 'release.yaml'
+    mission.write_text('payload_kg: 250\nsteps:\n'
+                       '  - {goto: [1.6, 2.211, 0.5, 0, 0, -0.322645], duration: 12}\n'
+                       '  - {event: attach_payload}\n'
+                       '  - {goto: [1.6, 2.211, 0.8, 0, 0, -0.322645], duration: 8}\n'
+                       '  - {event: detach_payload}\n  - {goto: home, until: 32}\n')
+    result = run_scenario(_model(), params, 'hct', 250.0, mission, 'kinetostatic')
+    s = result.summary
+    assert s['success'] and s['max_position_error_m'] < 0.03, s
+    assert [r for r in s['response'] if r['kind'] == 'failure'] == []
+    t, weighed = result.column('t'), result.column('payload_estimate_kg')
+    assert np.all(np.abs(weighed[t >= 22.0]) < 0.02 * 250.0)  # 1 s after the release
+    assert weighed[(t > 14.0) & (t < 20.0)].min() > 0.98 * 250.0
+
+
 def test_a_vehicle_on_the_floor_is_not_a_failed_actuator(tmp_path):
     """Sent below a floor it cannot pass (the plant's floor raised to z = 0.8), the vehicle
     rests on it: no cable or thruster is declared failed, no limit is violated, and the

@@ -5,7 +5,8 @@ std_msgs/Header header
 float64 mass_in_water
 float64 sigma
 # "plan" (the prior: nothing weighed yet), "load_cells" (a weigh hold), "load_cells+observer"
-# (the last weigh plus the disturbance observer's drift since) or "observer" (rov mode).
+# (the last weigh plus the disturbance observer's drift since), "observer" (rov mode) or
+# "lost" (the object fell off: every cable freed at once, allocator_node's /diagnostics says so).
 string source
 # True while the drums are locked to weigh.
 bool weighing
