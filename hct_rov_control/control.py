@@ -116,8 +116,7 @@ class ControlLaw:
         return self.body.payload
 
     def set_payload(self, payload: Payload) -> None:
-        if payload != self.body.payload:
-            self.body = RigidBody(self.model, payload)
+        self.body = self.body.with_payload(payload)
 
     def wrench(self, oMb: pin.SE3, twist: FloatArray, oMref: pin.SE3, ref_twist: FloatArray,
                ref_accel: FloatArray, disturbance: FloatArray | None = None

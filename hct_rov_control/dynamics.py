@@ -14,6 +14,8 @@ water at the gripper and any disturbance. Twists and accelerations passed in are
 
 from __future__ import annotations
 
+import copy
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -98,6 +100,18 @@ class RigidBody:
         self._mass_matrix: FloatArray | None = None
         self._q0 = pin.neutral(self.pin_model)
         self._zero = np.zeros(6)
+
+    def with_payload(self, payload: Payload) -> 'RigidBody':
+        """This body holding `payload`: the same pinocchio model (shared, not rebuilt) when
+        its inertial mass is this one's, since the mass in water only weighs at the gripper
+        (a weighed payload changes by grams every step)."""
+        if payload == self.payload:
+            return self
+        if payload.inertial_mass != self.payload.inertial_mass:
+            return RigidBody(self.model, payload)
+        body = copy.copy(self)
+        body.payload = payload
+        return body
 
     def mass_matrix(self, q: FloatArray | None = None) -> FloatArray:
         """M (6, 6) in body coordinates, rigid body plus added mass.

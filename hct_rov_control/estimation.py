@@ -194,9 +194,10 @@ class Estimator:
     def _body(self, kg: float) -> RigidBody:
         body = self._bodies.get(kg)
         if body is None:
-            self._bodies = {kg: RigidBody(self.model, Payload(mass_in_water=kg)
-                                          if kg else NO_PAYLOAD)}
-            body = self._bodies[kg]
+            last = next(iter(self._bodies.values()), None)
+            payload = Payload(mass_in_water=kg) if kg else NO_PAYLOAD
+            body = RigidBody(self.model, payload) if last is None else last.with_payload(payload)
+            self._bodies = {kg: body}
         return body
 
     def _validate(self, z: Measurement) -> None:
