@@ -588,6 +588,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
         print(f"  peak thrust {s['max_abs_thrust_N']:.1f} N, peak tension "
               f"{s['max_tension_N']:.0f} N, {s['limit_violations']} limit violations; "
               f"{s['sim_time_s']:.0f} s simulated in {s['wall_time_s']:.0f} s")
+        if s.get('thrust_step_rms_N') is not None:
+            print(f"  thrust commands' step-to-step RMS before the grasp "
+                  f"{s['thrust_step_rms_N']:.2f} N (sensor noise reaching the T200s)")
     from hct_rov_sim.replay import model_for, node_parameters, replay, write_replay_plots
 
     bag = Path(ros['bag'])
