@@ -195,8 +195,9 @@ def controller_parameters(model: HctRovModel) -> list[ParameterSpec]:
          'Disturbance observer bandwidth [rad/s]; 0 turns it off.'),
         ('control.weigh_settle', Controller.WEIGH_SETTLE,
          'Weigh hold after a payload ramp ends [s] (drums locked, load cells weigh).'),
-        ('control.weigh_payload', Controller.WEIGH_PAYLOAD, 'Lock the drums and weigh the payload at each '
-         'attach/detach, and fly on the weighed mass (the plan\'s is the prior).'))]
+        ('control.weigh_payload', Controller.WEIGH_PAYLOAD, 'Lock the drums and weigh the '
+         'payload at each attach/detach, and fly on the weighed mass (the plan\'s is the '
+         'prior).'))]
     specs += [ParameterSpec(f'health.{name}', default, HealthSettings.description(name),
                             read_only=True)
               for name, default in vars(HealthSettings()).items()]
