@@ -263,8 +263,7 @@ def test_with_the_estimates_gone_the_monitor_still_finds_a_broken_cable(processe
     winches, diagnostics = [], []
     n.create_subscription(WinchCommand, '/hct_rov/winches/command', winches.append, 100)
     n.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 200)
-    pub_ref = n.create_publisher(TrajectorySetpoint, '/hct_rov/reference', 10)
-    pub_pose = n.create_publisher(Odometry, '/hct_rov/odom', 10)
+    pub_ref, pub_pose = input_publishers(n)
     pub_cells = n.create_publisher(JointState, '/hct_rov/winches/load_cells', 10)
     ref, est = home_inputs(lirmm)
     ref.payload_kg = 100.0  # the cables carry it: each well above the judged minimum
