@@ -21,11 +21,13 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from hct_rov_control.kinematics import cross3, rotate_wrench
+from hct_rov_control import _native
+from hct_rov_control.kinematics import cross3
 from hct_rov_control.model import HctRovModel
 
 FloatArray = np.ndarray
 _Z = np.array([0.0, 0.0, 1.0])
+_ZERO6 = np.zeros(6)
 
 
 #: The largest mass in water at the gripper the suite takes [kg]: ten times what the four
@@ -71,20 +73,11 @@ def configuration(oMb: pin.SE3) -> FloatArray:
     return pin.SE3ToXYZQUAT(oMb)
 
 
-def local_velocity(R: FloatArray, twist: FloatArray) -> FloatArray:
-    """Body-frame twist nu (6,) from a world-axes twist [v; omega]."""
-    return np.concatenate([R.T @ twist[:3], R.T @ twist[3:]])
-
-
-def local_acceleration(R: FloatArray, twist: FloatArray, accel: FloatArray) -> FloatArray:
-    """Body-frame nu_dot (6,) (pinocchio's spatial acceleration) from world-axes classical
-    accelerations: the linear part loses the omega x v term of a rotating frame."""
-    nu = local_velocity(R, twist)
-    return np.concatenate([R.T @ accel[:3] - cross3(nu[3:], nu[:3]), R.T @ accel[3:]])
-
-
 class RigidBody:
-    """Inertial, Coriolis and damping terms of the vehicle (and payload) in body coordinates."""
+    """Inertial, Coriolis and damping terms of the vehicle (and payload) in body coordinates.
+
+    `native`: the compiled body (hct_rov_control/native/dynamics.hpp) that `required_wrench`
+    evaluates and the simulated plant integrates."""
 
     def __init__(self, model: HctRovModel, payload: Payload = NO_PAYLOAD) -> None:
         self.model = model
@@ -100,6 +93,10 @@ class RigidBody:
         self._mass_matrix: FloatArray | None = None
         self._q0 = pin.neutral(self.pin_model)
         self._zero = np.zeros(6)
+        inertia = self.pin_model.inertias[1]
+        self.native = _native.Body(self.mass_matrix(), inertia.mass, inertia.lever,
+                                   inertia.inertia, self.added_mass, self._damping_linear,
+                                   self._damping_quadratic, *static_load(model, payload))
 
     def with_payload(self, payload: Payload) -> 'RigidBody':
         """This body holding `payload`: the same pinocchio model (shared, not rebuilt) when
@@ -111,6 +108,7 @@ class RigidBody:
             return RigidBody(self.model, payload)
         body = copy.copy(self)
         body.payload = payload
+        body.native = self.native.with_static(*static_load(self.model, payload))
         return body
 
     def mass_matrix(self, q: FloatArray | None = None) -> FloatArray:
@@ -127,15 +125,6 @@ class RigidBody:
     def coriolis(self, nu: FloatArray) -> FloatArray:
         """C_RB(nu) nu (6,) of the rigid body, body coordinates (configuration-free too)."""
         return pin.rnea(self.pin_model, self.pin_data, self._q0, nu, self._zero)
-
-    def body_forces(self, q: FloatArray, nu: FloatArray, nu_dot: FloatArray) -> FloatArray:
-        """M nu_dot + C(nu) nu + D(nu) nu in body coordinates (6,)."""
-        tau = pin.rnea(self.pin_model, self.pin_data, q, nu, nu_dot).copy()
-        if self._has_added_mass:
-            tau += self.added_mass @ nu_dot + added_mass_coriolis(self.added_mass, nu)
-        if self._has_damping:
-            tau += self.damping(nu)
-        return tau
 
     def hydrodynamics(self, nu_r: FloatArray) -> FloatArray:
         """C_A(nu_r) nu_r + D(nu_r) nu_r (6,), or zeros without added mass and damping."""
@@ -181,6 +170,17 @@ def payload_wrench(model: HctRovModel, R: FloatArray, payload: Payload) -> Float
     return np.concatenate([force, cross3(R @ model.vehicle.gripper, force)])
 
 
+def static_load(model: HctRovModel, payload: Payload) -> tuple[float, FloatArray]:
+    """Weight, buoyancy and the payload's weight in water all act along world z at body-fixed
+    points (COM, COB, gripper): their wrench is [F z; (R v) x z], hydrostatic_wrench +
+    payload_wrench, from the force F [N] and the lever sum v = sum f_i r_i [N m] returned."""
+    v, g = model.vehicle, model.gravity
+    force = (v.displaced_mass - v.mass - payload.mass_in_water) * g
+    lever_sum = (-v.mass * g * v.com + v.displaced_mass * g * v.cob
+                 - payload.mass_in_water * g * v.gripper)
+    return force, lever_sum
+
+
 def required_wrench(body: RigidBody, oMb: pin.SE3, twist: FloatArray, accel: FloatArray,
                     disturbance: FloatArray | None = None) -> FloatArray:
     """tau_a (6,): the actuator wrench that gives the vehicle `accel` at `oMb` moving at `twist`.
@@ -192,12 +192,5 @@ def required_wrench(body: RigidBody, oMb: pin.SE3, twist: FloatArray, accel: Flo
         accel: world-axes classical acceleration [m/s^2, rad/s^2].
         disturbance: known external wrench (world axes, about the body origin), if any.
     """
-    R = oMb.rotation
-    q = configuration(oMb)
-    nu = local_velocity(R, twist)
-    nu_dot = local_acceleration(R, twist, accel)
-    tau = rotate_wrench(R, body.body_forces(q, nu, nu_dot))
-    w_ext = payload_wrench(body.model, R, body.payload)
-    if disturbance is not None:
-        w_ext = w_ext + disturbance
-    return tau - hydrostatic_wrench(body.model, R) - w_ext
+    return body.native.required_wrench(oMb.rotation, twist, accel,
+                                       _ZERO6 if disturbance is None else disturbance)

@@ -31,16 +31,12 @@ import numpy as np
 import pinocchio as pin
 
 from hct_rov_control import _native
-from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody, required_wrench
+from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody, static_load
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
 from hct_rov_control.model import HctRovModel
 
 FloatArray = np.ndarray
-
-
-def _skew(v: FloatArray) -> FloatArray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 class EstimateStatus(str, Enum):
@@ -181,10 +177,6 @@ class Estimator:
         self._lo = np.r_[np.zeros(m), model.thrusters.force_min]
         self._hi = np.r_[model.cables.tension_max, model.thrusters.force_max]
         self._tension_ceiling = 2.0 * model.cables.tension_max  # a load cell beyond reads wrong
-        v, g = model.vehicle, model.gravity
-        # Static forces act along z at body points, so their moment is z x (R sum_k F_k r_k):
-        # the vehicle's share of that lever sum, to which each measurement adds its payload's.
-        self._vehicle_lever_sum = -v.mass * g * v.com + v.displaced_mass * g * v.cob
         self.oMb = pose_to_se3(model.home if initial_pose is None else initial_pose)
         self._bodies: dict[float, RigidBody] = {}
 
@@ -245,20 +237,16 @@ class Estimator:
         R_imu = z.imu_rotation if z.imu_rotation is not None else (
             pin.rpy.rpyToMatrix(np.asarray(z.imu_rpy, dtype=float)) if z.imu_rpy is not None
             else None)
-        v = model.vehicle
-        g = model.gravity
         twist = np.zeros(6) if z.twist is None else np.asarray(z.twist, dtype=float)
         accel = np.zeros(6) if z.accel is None else np.asarray(z.accel, dtype=float)
-        lever_sum = self._vehicle_lever_sum - (z.payload_kg * g) * v.gripper
-        vertical = (v.mass - v.displaced_mass + z.payload_kg) * g
+        # Static forces act along z at body points: the solver takes their sum and lever sum.
+        force, lever_sum = static_load(model, Payload(mass_in_water=float(z.payload_kg)))
         # The inertial part of tau (M a + C v + D v) at the starting guess; it hardly changes
         # over the few millimetres an estimate moves, and is zero at rest.
         inertial = np.zeros(6)
         if twist.any() or accel.any():
-            static = np.array([0.0, 0.0, vertical, *(_Z_SKEW @ (self.oMb.rotation @ lever_sum))])
-            # The rigid body (a pinocchio model per payload) only for this term.
-            inertial = required_wrench(self._body(float(z.payload_kg)), self.oMb, twist,
-                                       accel) - static
+            inertial = self._body(float(z.payload_kg)).native.inertial_wrench(
+                self.oMb.rotation, twist, accel)
         tension_w = (tension_ok | released).astype(float)
         f_cmd = np.asarray(z.thrusts, dtype=float)
         hi = self._hi
@@ -270,7 +258,7 @@ class Estimator:
             taut=taut.astype(float), length_ok=(length_ok & ~released).astype(float),
             tension_w=tension_w, R_imu=R_imu, depth=z.depth,
             stretch=0.0 if math.isinf(s.axial_stiffness) else 1.0 / s.axial_stiffness,
-            lever_sum=lever_sum, vertical=vertical, inertial=inertial, lo=self._lo, hi=hi)
+            lever_sum=lever_sum, vertical=-force, inertial=inertial, lo=self._lo, hi=hi)
         return _Problem(
             native=native, x0=np.concatenate((t_meas, f_cmd)),
             excluded=() if taut.all() else
@@ -315,6 +303,3 @@ class Estimator:
         if estimate.usable:  # else the last good pose stays the warm start
             self.oMb = oMb
         return estimate
-
-
-_Z_SKEW = _skew(np.array([0.0, 0.0, 1.0]))

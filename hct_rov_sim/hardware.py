@@ -104,11 +104,7 @@ class SimulatedHardware:
         return hw
 
     def _compiled_body(self, hw: _native.Hardware) -> None:
-        plant = self.plant
-        inertia = plant.body.pin_model.inertias[1]
-        hw.set_body(plant._M_inv, inertia.mass, inertia.lever, inertia.inertia,
-                    plant.body.added_mass, plant.body._damping_linear,
-                    plant.body._damping_quadratic, plant._vertical_force, plant._lever_sum)
+        hw.set_body(self.plant.body.native)  # the plant's body, compiled once for both
 
     def _geometry(self) -> FloatArray:
         oMb = self.plant.oMb

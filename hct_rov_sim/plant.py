@@ -21,8 +21,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from hct_rov_control.dynamics import (NO_PAYLOAD, Payload, RigidBody, configuration,
-                                      hydrostatic_wrench, payload_wrench)
+from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody, configuration, static_load
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.kinematics import pose_to_se3, rotate_wrench, se3_to_pose
 from hct_rov_control.model import HctRovModel
@@ -131,15 +130,8 @@ class Plant:
         self.body = RigidBody(self.model, payload)
         self._M_inv = np.linalg.inv(self.body.mass_matrix())
         # Weight, buoyancy and the payload all act along world z at body-fixed points, so their
-        # wrench is [F z ; (R v) x z] with F and v = sum f_i r_i fixed per payload: the same
-        # as hydrostatic_wrench + payload_wrench, without three cross products per step.
-        check = hydrostatic_wrench(self.model, np.eye(3)) + \
-            payload_wrench(self.model, np.eye(3), payload)
-        v = self.model.vehicle
-        g = self.model.gravity
-        self._vertical_force = float(check[2])
-        self._lever_sum = (-v.mass * g * v.com + v.displaced_mass * g * v.cob
-                           - payload.mass_in_water * g * v.gripper)
+        # wrench is [F z ; (R v) x z] with F and v fixed per payload (dynamics.static_load).
+        self._vertical_force, self._lever_sum = static_load(self.model, payload)
 
     @property
     def pose(self) -> FloatArray:

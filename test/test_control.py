@@ -7,8 +7,9 @@ import pinocchio as pin
 import pytest
 
 from hct_rov_control.control import ControlLaw, Gains, pose_error
-from hct_rov_control.dynamics import Payload, RigidBody, required_wrench
-from hct_rov_control.kinematics import pose_to_se3, rotation
+from hct_rov_control.dynamics import (Payload, RigidBody, added_mass_coriolis, hydrostatic_wrench,
+                                      payload_wrench, required_wrench)
+from hct_rov_control.kinematics import pose_to_se3, rotate_wrench, rotation
 from hct_rov_control.model import model_from_parameters
 
 ZERO = np.zeros(6)
@@ -39,6 +40,37 @@ def test_linear_and_angular_acceleration_go_through_the_full_inertia(lirmm):
     w = required_wrench(body, oMb, ZERO, np.r_[0, 0, 0, alpha])
     R = oMb.rotation
     np.testing.assert_allclose(w[3:], R @ lirmm.vehicle.inertia @ R.T @ alpha, atol=1e-9)
+
+
+def test_the_compiled_wrench_is_pinocchios_rnea_plus_added_mass_damping_and_statics(lirmm):
+    """required_wrench (hct_rov_control/native/dynamics.hpp) against eq. 1 composed here from
+    pin.rnea, on a body with every term: added mass, both dampings, a payload's inertia."""
+    params = {**lirmm.parameters, 'vehicle.added_mass': [40.0, 50.0, 60.0, 3.0, 3.0, 2.0],
+              'vehicle.damping_linear': [20.0, 25.0, 30.0, 4.0, 4.0, 3.0],
+              'vehicle.damping_quadratic': [120.0, 150.0, 180.0, 8.0, 8.0, 6.0]}
+    model = model_from_parameters(params)
+    rng = np.random.default_rng(7)
+    for payload in (Payload(), Payload(250.0, 30.0)):
+        body = RigidBody(model, payload)
+        for _ in range(5):
+            oMb = pin.SE3(pin.exp3(rng.normal(scale=0.4, size=3)), rng.normal(size=3))
+            twist, accel, d = rng.normal(size=(3, 6))
+            R = oMb.rotation
+            nu = np.r_[R.T @ twist[:3], R.T @ twist[3:]]
+            nu_dot = np.r_[R.T @ accel[:3] - np.cross(nu[3:], nu[:3]), R.T @ accel[3:]]
+            tau = pin.rnea(body.pin_model, body.pin_data, pin.SE3ToXYZQUAT(oMb), nu, nu_dot) + \
+                body.added_mass @ nu_dot + added_mass_coriolis(body.added_mass, nu) + \
+                body.damping(nu)
+            expected = rotate_wrench(R, tau) - hydrostatic_wrench(model, R) - \
+                payload_wrench(model, R, payload) - d
+            np.testing.assert_allclose(required_wrench(body, oMb, twist, accel, d), expected,
+                                       rtol=0, atol=1e-9)
+        # A payload weighed to another mass shares the model: only the static load changes.
+        heavier = body.with_payload(Payload(payload.mass_in_water + 10.0, payload.inertial_mass))
+        assert heavier.pin_model is body.pin_model
+        np.testing.assert_allclose(
+            required_wrench(heavier, oMb, ZERO, ZERO) - required_wrench(body, oMb, ZERO, ZERO),
+            -payload_wrench(model, R, Payload(10.0)), atol=1e-9)
 
 
 def test_spinning_body_needs_the_gyroscopic_moment(lirmm):

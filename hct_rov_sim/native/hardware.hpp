@@ -13,12 +13,14 @@
 #include <pinocchio/multibody/liegroup.hpp>
 #include <pinocchio/spatial.hpp>
 
+#include "dynamics.hpp"
 #include "kinematics.hpp"
 
 namespace hct_rov::sim {
 
-using Matrix6d = Eigen::Matrix<double, 6, 6>;
-using Vector6d = Eigen::Matrix<double, 6, 1>;
+using hct_rov::Body;  // the control core's rigid body: one model of the forces
+using hct_rov::Matrix6d;
+using hct_rov::Vector6d;
 using Vector7d = Eigen::Matrix<double, 7, 1>;
 using Eigen::Vector3d;
 using Eigen::VectorXd;
@@ -26,17 +28,6 @@ using Mask = Eigen::Matrix<bool, Eigen::Dynamic, 1>;
 using Modes = Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>;
 
 enum : std::int64_t { kTension = 0, kLength = 1, kHold = 2, kSlack = 3 };  // WinchCommand
-
-/// The rigid body with its payload (hct_rov_control.dynamics.RigidBody): changes at a grasp.
-struct Body {
-  Matrix6d M_inv;                ///< (rigid body + added mass)^-1, body axes
-  pinocchio::Inertia inertia;    ///< rigid body (+ the payload's inertial mass)
-  Matrix6d added_mass;           ///< M_A, body axes
-  Vector6d damping_linear;       ///< [N s/m, N m s/rad]
-  Vector6d damping_quadratic;    ///< [N s^2/m^2, N m s^2/rad^2]
-  double vertical_force = 0.0;   ///< weight, buoyancy and payload along world z [N]
-  Vector3d lever_sum;            ///< sum f_i r_i of those forces' body points [N m]
-};
 
 /// Water and pool (hct_rov_sim.plant.Environment) and the hull's buoyancy.
 struct Water {
@@ -131,9 +122,7 @@ class Hardware {
   void plant_step(State& s, const Eigen::Matrix3d& R, const Vector3d& p, double dt, double t,
                   const Vector6d& actuators) const {
     const Water& w = water_;
-    const Vector3d r = R * body_.lever_sum;
-    Vector6d external;
-    external << 0.0, 0.0, body_.vertical_force, r(1), -r(0), 0.0;  // (R v) x z
+    Vector6d external = body_.static_wrench(R);
     const double bottom = (R * w.hull_center + p)(2) - 0.5 * w.hull_height;
     const double dry = 1.0 - std::min(1.0, std::max(0.0, (w.surface_z - bottom) / w.hull_height));
     if (dry > 0.0) {  // the breached share of the hull displaces nothing
@@ -151,24 +140,11 @@ class Hardware {
     Vector6d nu_r = s.nu;
     nu_r.head<3>() -= R.transpose() * w.current;
     const pinocchio::Motion v(s.nu);
-    Vector6d drag = tau - body_.inertia.vxiv(v).toVector();
-    if (!body_.added_mass.isZero(0.0)) drag -= added_mass_coriolis(nu_r);
-    drag -= (body_.damping_linear + body_.damping_quadratic.cwiseProduct(nu_r.cwiseAbs()))
-                .cwiseProduct(nu_r);
-    s.nu_dot = body_.M_inv * drag;
+    s.nu_dot = body_.M_inv * (tau - body_.inertia.vxiv(v).toVector() - body_.hydrodynamics(nu_r));
     s.nu += dt * s.nu_dot;
     Vector7d q_next;
     pinocchio::SpecialEuclideanOperationTpl<3, double>().integrate(s.q, s.nu * dt, q_next);
     s.q = q_next;
-  }
-
-  /// C_A(nu) nu (Fossen 2011, eq. 6.43): [w x p1; v x p1 + w x p2], p = M_A nu.
-  Vector6d added_mass_coriolis(const Vector6d& nu) const {
-    const Vector6d pa = body_.added_mass * nu;
-    const Vector3d v = nu.head<3>(), om = nu.tail<3>(), p1 = pa.head<3>(), p2 = pa.tail<3>();
-    Vector6d out;
-    out << om.cross(p1), v.cross(p1) + om.cross(p2);
-    return out;
   }
 
   /// Unilateral stiff contacts keeping the body origin above the floor and inside the walls.

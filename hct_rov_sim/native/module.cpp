@@ -42,22 +42,6 @@ Hardware make_hardware(const RowMatrixX3d& anchors, const RowMatrixX3d& attachme
                   thruster_time_constant);
 }
 
-void set_body(Hardware& hw, const Matrix6d& M_inv, double mass, const Vector3d& com,
-              const Eigen::Matrix3d& rotational_inertia, const Matrix6d& added_mass,
-              const Vector6d& damping_linear, const Vector6d& damping_quadratic,
-              double vertical_force, const Vector3d& lever_sum) {
-  Body b;
-  b.M_inv = M_inv;
-  // pinocchio's (mass, com, inertia about the com), as pin.Inertia in dynamics.free_flyer.
-  b.inertia = pinocchio::Inertia(mass, com, pinocchio::Symmetric3(rotational_inertia));
-  b.added_mass = added_mass;
-  b.damping_linear = damping_linear;
-  b.damping_quadratic = damping_quadratic;
-  b.vertical_force = vertical_force;
-  b.lever_sum = lever_sum;
-  hw.set_body(b);
-}
-
 double step(Hardware& hw, int n, double dt, double t, Eigen::Ref<Vector7d> q,
             Eigen::Ref<Vector6d> nu, Eigen::Ref<Vector6d> nu_dot, Eigen::Ref<VectorXd> paid_out,
             Eigen::Ref<VectorXd> speed, Eigen::Ref<VectorXd> tension,
@@ -85,16 +69,16 @@ double step(Hardware& hw, int n, double dt, double t, Eigen::Ref<Vector7d> q,
 
 PYBIND11_MODULE(_native, mod) {
   mod.doc() = "The simulated hardware's inner step, compiled (hct_rov_sim/native/hardware.hpp).";
+  py::module_::import("hct_rov_control._native");  // registers Body, which set_body takes
   py::class_<Hardware>(mod, "Hardware")
       .def(py::init(&make_hardware), py::arg("anchors"), py::arg("attachments"),
            py::arg("thruster_body"), py::arg("water"), py::arg("reels"),
            py::arg("thruster_time_constant"),
            "The world's geometry (anchors (m, 3) world, attachments (m, 3) body [m], "
            "thruster_body (6, p)), water and pool figures, winch figures, T200 lag [s].")
-      .def("set_body", &set_body, py::arg("M_inv"), py::arg("mass"), py::arg("com"),
-           py::arg("rotational_inertia"), py::arg("added_mass"), py::arg("damping_linear"),
-           py::arg("damping_quadratic"), py::arg("vertical_force"), py::arg("lever_sum"),
-           "The rigid body with its payload.")
+      .def("set_body", &Hardware::set_body, py::arg("body"),
+           "The rigid body with its payload (hct_rov_control._native.Body, shared with the "
+           "control core: one model of the forces).")
       .def("step", &step, py::arg("n"), py::arg("dt"), py::arg("t"), py::arg("q").noconvert(),
            py::arg("nu").noconvert(), py::arg("nu_dot").noconvert(),
            py::arg("paid_out").noconvert(), py::arg("speed").noconvert(),

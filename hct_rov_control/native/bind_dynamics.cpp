@@ -1,0 +1,55 @@
+// Python bindings: the rigid body's wrenches.
+#include "bindings.hpp"
+#include "dynamics.hpp"
+
+namespace py = pybind11;
+
+namespace hct_rov {
+namespace {
+
+Body make_body(const Matrix6d& mass_matrix, double mass, const Eigen::Vector3d& com,
+               const Eigen::Matrix3d& rotational_inertia, const Matrix6d& added_mass,
+               const Vector6d& damping_linear, const Vector6d& damping_quadratic,
+               double vertical_force, const Eigen::Vector3d& lever_sum) {
+  Body b;
+  b.M_inv = mass_matrix.inverse();
+  // pinocchio's (mass, com, inertia about the com), as pin.Inertia in dynamics.free_flyer.
+  b.inertia = pinocchio::Inertia(mass, com, pinocchio::Symmetric3(rotational_inertia));
+  b.added_mass = added_mass;
+  b.damping_linear = damping_linear;
+  b.damping_quadratic = damping_quadratic;
+  b.vertical_force = vertical_force;
+  b.lever_sum = lever_sum;
+  return b;
+}
+
+}  // namespace
+
+void bind_dynamics(py::module_& mod) {
+  py::class_<Body>(mod, "Body")
+      .def(py::init(&make_body), py::arg("mass_matrix"), py::arg("mass"), py::arg("com"),
+           py::arg("rotational_inertia"), py::arg("added_mass"), py::arg("damping_linear"),
+           py::arg("damping_quadratic"), py::arg("vertical_force"), py::arg("lever_sum"),
+           "mass_matrix (6, 6) body axes (rigid body + added mass) [kg, kg m^2]; the rigid "
+           "body's mass [kg], com [m] and inertia about it [kg m^2]; added mass (6, 6); linear "
+           "and quadratic damping (6,); the static load along world z [N] and its lever sum "
+           "[N m] (hct_rov_control.dynamics.static_load).")
+      .def("with_static", [](const Body& b, double vertical_force, const Eigen::Vector3d& lever_sum) {
+             Body out = b;
+             out.vertical_force = vertical_force;
+             out.lever_sum = lever_sum;
+             return out;
+           }, py::arg("vertical_force"), py::arg("lever_sum"),
+           "A copy under another static load (a payload's mass in water).")
+      .def_readonly("M_inv", &Body::M_inv)
+      .def_readonly("vertical_force", &Body::vertical_force)
+      .def_readonly("lever_sum", &Body::lever_sum)
+      .def("inertial_wrench", &Body::inertial_wrench, py::arg("R"), py::arg("twist"),
+           py::arg("accel"),
+           "M a + C v + D v (6,) in world axes about the body origin [N, N m].")
+      .def("required_wrench", &Body::required_wrench, py::arg("R"), py::arg("twist"),
+           py::arg("accel"), py::arg("disturbance"),
+           "tau_a (6,) [N, N m] (hct_rov_control.dynamics.required_wrench).");
+}
+
+}  // namespace hct_rov
