@@ -18,6 +18,7 @@ can give: the P term no longer has to fight a mismatched payload.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -137,5 +138,5 @@ class ControlLaw:
 
 def _capped(v: FloatArray, limit: float) -> FloatArray:
     """v scaled down to norm `limit` when longer (direction kept)."""
-    norm = float(np.linalg.norm(v))
+    norm = math.sqrt(float(v @ v))
     return v if norm <= limit else v * (limit / norm)

@@ -44,7 +44,7 @@ from hct_rov_control.dynamics import MAX_PAYLOAD_KG, Payload
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.health import (ActuatorMonitor, HealthSettings, MonitorEvent,
                                     abandon_message, abandon_reason, monitor_message)
-from hct_rov_control.kinematics import cable_geometry, se3_to_pose
+from hct_rov_control.kinematics import fill_wrench_matrix_at, se3_to_pose
 from hct_rov_control.model import HctRovModel, positive_parameter
 from hct_rov_control.payload import PayloadEstimate, PayloadIdentifier
 
@@ -242,6 +242,7 @@ class Controller:
         self._cells: _Received | None = None
         self._esc: _Received | None = None
         self._hold_lengths = np.full(model.m, np.nan)  #: the last allocated [m]; NaN: none yet
+        self._W = np.empty((6, model.m + model.p))  #: scratch: the wrench matrix at the reference
         self._encoders: _Received | None = None
         self._short_since: float | None = None
         self._feasible_pose: pin.SE3 | None = None  #: the last pose with a feasible wrench
@@ -399,11 +400,12 @@ class Controller:
                 ref = ref.advanced(lead, payload_lead)
             oMref, ref_twist, ref_accel = (ref.oMref, ref.twist, ref.accel) \
                 if self.stop_pose is None else (self.stop_pose, np.zeros(6), np.zeros(6))
-            for label, v in (('estimate', oMb.translation), ('reference', oMref.translation),
-                             ('estimate twist', twist), ('reference twist', ref_twist),
-                             ('reference accel', ref_accel)):
-                if not np.all(np.isfinite(v)):
-                    raise ValueError(f'{label} is not finite: {np.asarray(v).tolist()}')
+            inputs = (('estimate', oMb.translation), ('reference', oMref.translation),
+                      ('estimate twist', twist), ('reference twist', ref_twist),
+                      ('reference accel', ref_accel))
+            if not np.isfinite(np.concatenate([v for _, v in inputs])).all():
+                label, v = next((label, v) for label, v in inputs if not np.isfinite(v).all())
+                raise ValueError(f'{label} is not finite: {np.asarray(v).tolist()}')
             # The observer learns once per new estimate, and only from commands executed as
             # allocated.
             # (Off, it costs nothing: no model evaluation on the control path.)
@@ -442,7 +444,7 @@ class Controller:
         modes = np.array([WinchMode.SLACK if result.mode is Mode.ROV or n in result.disabled
                           else WinchMode.HOLD if weighing else WinchMode.TENSION
                           for n in cables], dtype=int)
-        lengths = cable_geometry(self.model, se3_to_pose(oMref)).lengths
+        lengths = fill_wrench_matrix_at(self.model, oMref.translation, oMref.rotation, self._W)
         self._last = Commands(result.thrusts, modes, lengths, result.tensions)
         self._hold_lengths = result.cable_lengths
         if new_state:

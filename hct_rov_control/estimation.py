@@ -201,14 +201,14 @@ class Estimator:
                 raise ModelError(name, list(np.ravel(value)), f'expected {size} numbers')
             # A bad encoder or load cell is one channel lost (prepare() leaves it out); the
             # thrust priors come from our own commands, so a bad one is a caller's bug.
-            if name == 'thrusts' and not np.all(np.isfinite(arr)):
+            if name == 'thrusts' and not np.isfinite(arr).all():
                 raise ModelError(name, arr.tolist(), 'must be finite')
         if z.released is not None and np.shape(z.released) != (m,):
             raise ModelError('released', list(np.ravel(z.released)), f'expected {m} flags')
         if not (math.isfinite(z.payload_kg) and z.payload_kg >= 0):
             raise ModelError('payload', z.payload_kg, 'expected a mass in water >= 0 [kg]')
         if z.imu_rpy is not None and (np.shape(z.imu_rpy) != (3,) or
-                                      not np.all(np.isfinite(z.imu_rpy))):
+                                      not np.isfinite(z.imu_rpy).all()):
             raise ModelError('imu_rpy', z.imu_rpy, 'expected 3 finite angles [rad]')
         if z.depth is not None and not math.isfinite(z.depth):
             raise ModelError('depth', z.depth, 'must be finite')
@@ -285,7 +285,7 @@ class Estimator:
         pose = se3_to_pose(oMb)
         # Unconverged with a residual far beyond its noise (chi-square ~ one per residual) is a
         # failure; unconverged near the noise floor is a flat valley (slack cables), not one.
-        if not np.all(np.isfinite(pose)) or (not converged and cost > 25.0 * rows):
+        if not np.isfinite(pose).all() or (not converged and cost > 25.0 * rows):
             status = EstimateStatus.DIVERGED
         elif cond > s.ill_conditioned or \
                 not np.all(np.diag(covariance)[:3] <= s.max_position_sigma ** 2):

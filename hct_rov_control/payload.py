@@ -165,7 +165,7 @@ class PayloadIdentifier:
 
     def _vertical_force(self, oMb: pin.SE3, tensions: FloatArray, thrusts: FloatArray) -> float | None:
         t = np.asarray(tensions, dtype=float)
-        if not np.all(np.isfinite(t)):
+        if not np.isfinite(t).all():
             return None
         fill_wrench_matrix_at(self.model, oMb.translation, oMb.rotation, self._W)
         return float(self._W[2] @ np.concatenate([t, np.asarray(thrusts, dtype=float)]))

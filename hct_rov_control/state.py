@@ -36,7 +36,6 @@ import pinocchio as pin
 from hct_rov_control.estimation import (Estimate, EstimateStatus, Estimator, EstimatorSettings,
                                         Measurement)
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.dynamics import required_wrench, world_mass_matrix
 from hct_rov_control.kinematics import (fill_wrench_matrix_at, pose_to_se3,
                                         quaternion_from_rotation, rotation,
                                         rotation_from_quaternion)
@@ -335,9 +334,7 @@ class StateEstimator:
         model at oMb moving at the filter's twist [m/s^2, rad/s^2]."""
         body = self.estimator._body(payload_kg)
         fill_wrench_matrix_at(self.model, oMb.translation, oMb.rotation, self._W)
-        twist = self.twist
-        drive = self._W @ forces - required_wrench(body, oMb, twist, np.zeros(6))
-        return np.linalg.solve(world_mass_matrix(body, oMb.rotation), drive)
+        return body.native.acceleration(oMb.rotation, self.twist, self._W @ forces)
 
     def _no_estimate(self, t: float, message: str) -> StateUpdate:
         return StateUpdate(t, None, False, self.oMb, self.quaternion, self.twist, (), message,

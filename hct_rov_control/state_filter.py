@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from hct_rov_control import _native
+
 FloatArray = np.ndarray
 
 
@@ -41,6 +43,9 @@ class StateFilter:
 
     def __init__(self, settings: FilterSettings | None = None) -> None:
         self.s = settings or FilterSettings()
+        # The step is compiled (native/state_filter.hpp); the state stays in these arrays.
+        self._noise = _native.FilterNoise(self.s.accel_noise, self.s.bias_noise,
+                                          self.s.min_sigma, self.s.rate_sigma)
         self.oMb: pin.SE3 | None = None
         self.twist = np.zeros(6)
         self.bias = np.zeros(6)
@@ -72,41 +77,12 @@ class StateFilter:
         if self.oMb is None or self.t is None or not t > self.t or t - self.t > 0.5:
             self.reset(oMb_meas, self.twist if self.oMb is not None else np.zeros(6), t, sigma)
             return self.oMb, self.twist
-        dt = t - self.t
-        a = np.asarray(accel, dtype=float) + self.bias
-        v = self.twist
-        step = v * dt + 0.5 * a * dt * dt
-        R = pin.exp3(step[3:]) @ self.oMb.rotation
-        p = self.oMb.translation + step[:3]
-        self.twist = v + a * dt
-        F = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
-        qa, qb = self.s.accel_noise ** 2, self.s.bias_noise ** 2
-        Q = np.array([[qa * dt ** 3 / 3, qa * dt ** 2 / 2, 0.0],
-                      [qa * dt ** 2 / 2, qa * dt, 0.0],
-                      [0.0, 0.0, qb * dt]])
-        self.P = F @ self.P @ F.T + Q
-        # The pose innovation, all six axes at once (rotation on the manifold).
-        y = np.concatenate([oMb_meas.translation - p, pin.log3(oMb_meas.rotation @ R.T)])
-        r = np.maximum(np.asarray(sigma, dtype=float), self.s.min_sigma) ** 2
-        dx = self._update(0, y, r)
-        if rate is not None and np.all(np.isfinite(rate)):
-            y_w = np.zeros(6)
-            y_w[3:] = np.asarray(rate) - (self.twist[3:] + dx[3:, 1])
-            dx_w = self._update(1, y_w, np.full(6, self.s.rate_sigma ** 2), axes=slice(3, 6))
-            dx += dx_w
-        self.oMb = pin.SE3(pin.exp3(dx[3:, 0]) @ R, p + dx[:3, 0])
-        self.twist = self.twist + dx[:, 1]
-        self.bias = self.bias + dx[:, 2]
+        rate = None if rate is None or not np.isfinite(rate).all() else rate
+        R, p = _native.filter_step(self._noise, t - self.t, self.oMb.rotation,
+                                   self.oMb.translation, self.twist, self.bias,
+                                   self.P.reshape(18, 3), oMb_meas.rotation,
+                                   oMb_meas.translation, sigma, accel, rate)
+        self.oMb = pin.SE3(R, p)
         self.t = t
         return self.oMb, self.twist
 
-    def _update(self, row: int, y: FloatArray, r: FloatArray,
-                axes: slice = slice(0, 6)) -> FloatArray:
-        """One scalar measurement of state `row` per axis: the correction (6, 3)."""
-        P = self.P[axes]
-        S = P[:, row, row] + r[axes]
-        K = P[:, :, row] / S[:, None]
-        dx = np.zeros((6, 3))
-        dx[axes] = K * y[axes][:, None]
-        self.P[axes] = P - K[:, :, None] * P[:, row, :][:, None, :]
-        return dx

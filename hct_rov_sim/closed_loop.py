@@ -146,7 +146,6 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
     n_ticks = int(end * settings.control_rate) + 1
     columns = columns_of(model)
     rows = np.zeros((n_ticks, len(columns)))
-    violations = 0
     worst_missing = 0.0
     first_infeasible = None
     for tick in range(n_ticks):
@@ -199,18 +198,24 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
             worst_missing = max(worst_missing, float(np.max(np.abs(result.wrench_error))))
             if first_infeasible is None:
                 first_infeasible = t
-        violations += limit_violations(model, cmd.tensions, cmd.thrusts)
         wrench = np.zeros(6) if out.wrench is None else out.wrench
         rows[tick] = np.concatenate([
             (t,), ref.pose, plant.pose, ref.twist, plant.twist_world, ref.accel, wrench,
             cmd.tensions, hardware.winches.tension, cmd.thrusts, hardware.thrusters.force,
             (plant.payload.mass_in_water, STATUS_SAFE_HOLD if result is None else
-             STATUS_CODE[result.status],
-             float(np.linalg.norm(ref.oMb.translation - plant.oMb.translation)),
+             STATUS_CODE[result.status], 0.0,  # position_error: after the loop
              np.nan if out.payload is None else out.payload.mass_in_water)])
         hardware.step(settings.dt, steps_per_tick)
-        if not np.all(np.isfinite(plant.oMb.translation)):
+        if not np.isfinite(plant.oMb.translation).all():
             raise ModelError('sim.dt', settings.dt, f'the simulation diverged at t = {t:.3f} s')
+    # Judged on the recorded rows at once rather than tick by tick (the same numbers).
+    c = {name: k for k, name in enumerate(columns)}
+    rows[:, c['position_error']] = np.linalg.norm(
+        rows[:, [c['ref_x'], c['ref_y'], c['ref_z']]] -
+        rows[:, [c['true_x'], c['true_y'], c['true_z']]], axis=1)
+    violations = limit_violations(
+        model, rows[:, [c[f'tension_cmd_{n}'] for n in model.cables.names]],
+        rows[:, [c[f'thrust_cmd_{n}'] for n in model.thrusters.names]])
     summary = summarize(model, plan, mode, payload_kg, columns, rows, settings, violations,
                         worst_missing, first_infeasible, plant.t, time.perf_counter() - wall0)
     record_faults(summary, fault_log, response, controller.monitor.failed, abandoned_at)
@@ -266,7 +271,7 @@ def feed_sensors(state: StateEstimator, z: Measurements, t: float, use_imu: bool
     state.receive('load_cells', z.load_cells, t)
     if use_imu:
         R = z.imu_rotation
-        state.receive('imu', (R, z.imu_rate) if np.all(np.isfinite(R)) else None, t)
+        state.receive('imu', (R, z.imu_rate) if np.isfinite(R).all() else None, t)
         state.receive('depth', z.depth, t)
     return state.step(t)
 

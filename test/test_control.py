@@ -65,6 +65,9 @@ def test_the_compiled_wrench_is_pinocchios_rnea_plus_added_mass_damping_and_stat
                 payload_wrench(model, R, payload) - d
             np.testing.assert_allclose(required_wrench(body, oMb, twist, accel, d), expected,
                                        rtol=0, atol=1e-9)
+            # The forward dynamics the state filter predicts with invert it.
+            a = body.native.acceleration(R, twist, expected + d)
+            np.testing.assert_allclose(a, accel, rtol=0, atol=1e-9)
         # A payload weighed to another mass shares the model: only the static load changes.
         heavier = body.with_payload(Payload(payload.mass_in_water + 10.0, payload.inertial_mass))
         assert heavier.pin_model is body.pin_model

@@ -1,6 +1,7 @@
-// Python bindings: the rigid body's wrenches.
+// Python bindings: the rigid body's wrenches, and the state filter's step on them.
 #include "bindings.hpp"
 #include "dynamics.hpp"
+#include "state_filter.hpp"
 
 namespace py = pybind11;
 
@@ -47,9 +48,34 @@ void bind_dynamics(py::module_& mod) {
       .def("inertial_wrench", &Body::inertial_wrench, py::arg("R"), py::arg("twist"),
            py::arg("accel"),
            "M a + C v + D v (6,) in world axes about the body origin [N, N m].")
+      .def("acceleration", &Body::acceleration, py::arg("R"), py::arg("twist"),
+           py::arg("wrench"),
+           "The world-axes acceleration (6,) [m/s^2, rad/s^2] the actuators' wrench gives.")
       .def("required_wrench", &Body::required_wrench, py::arg("R"), py::arg("twist"),
            py::arg("accel"), py::arg("disturbance"),
            "tau_a (6,) [N, N m] (hct_rov_control.dynamics.required_wrench).");
+
+  py::class_<FilterNoise>(mod, "FilterNoise")
+      .def(py::init<double, double, double, double>(), py::arg("accel_noise"),
+           py::arg("bias_noise"), py::arg("min_sigma"), py::arg("rate_sigma"));
+
+  mod.def("filter_step",
+          [](const FilterNoise& noise, double dt, Eigen::Matrix3d R, Eigen::Vector3d p,
+             Eigen::Ref<Vector6d> twist, Eigen::Ref<Vector6d> bias, Eigen::Ref<Covariance> P,
+             const Eigen::Matrix3d& R_meas, const Eigen::Vector3d& p_meas,
+             const Vector6d& sigma, const Vector6d& accel,
+             const std::optional<Eigen::Vector3d>& rate) {
+            if (!(dt > 0.0)) throw std::invalid_argument("filter_step: expected dt > 0");
+            filter_step(noise, dt, R, p, twist, bias, P, R_meas, p_meas, sigma, accel,
+                        rate.has_value(), rate.value_or(Eigen::Vector3d::Zero()));
+            return std::make_pair(R, p);
+          },
+          py::arg("noise"), py::arg("dt"), py::arg("R"), py::arg("p"),
+          py::arg("twist").noconvert(), py::arg("bias").noconvert(), py::arg("P").noconvert(),
+          py::arg("R_meas"), py::arg("p_meas"), py::arg("sigma"), py::arg("accel"),
+          py::arg("rate"),
+          "One predict-and-correct step over dt [s] (state_filter.StateFilter.step): twist, "
+          "bias (6,) and P (18, 3) in place; returns the pose (R, p).");
 }
 
 }  // namespace hct_rov

@@ -71,6 +71,19 @@ struct Body {
     return out;
   }
 
+  /// The world-axes classical acceleration [m/s^2, rad/s^2] that the actuators' `wrench`
+  /// (world axes, about the body origin) gives the body at R moving at `twist`: the inverse
+  /// of `required_wrench` without disturbance, M_w^-1 (wrench - b) with M_w = R M R'.
+  Vector6d acceleration(const Eigen::Matrix3d& R, const Vector6d& twist,
+                        const Vector6d& wrench) const {
+    const Vector6d drive = wrench - required_wrench(R, twist, Vector6d::Zero(), Vector6d::Zero());
+    Vector6d body_drive, out;
+    body_drive << R.transpose() * drive.head<3>(), R.transpose() * drive.tail<3>();
+    const Vector6d a = M_inv * body_drive;
+    out << R * a.head<3>(), R * a.tail<3>();
+    return out;
+  }
+
   /// tau_a: the actuator wrench (world axes, about the body origin) [N, N m] that gives the
   /// vehicle `accel` at R moving at `twist`, with a known external `disturbance`.
   Vector6d required_wrench(const Eigen::Matrix3d& R, const Vector6d& twist,
