@@ -49,7 +49,7 @@ class CommandHistory {
 
   /// Drops what no sample stamped after t [s] can need (the entry in force at t stays).
   void forget_before(double t) {
-    const std::ptrdiff_t k = in_force(t) ;
+    const std::ptrdiff_t k = in_force(t);
     if (k > 0) entries_.erase(entries_.begin(), entries_.begin() + k);
   }
 
