@@ -18,12 +18,11 @@ hold), and d_hat stays inside what the actuators can give at all.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pinocchio as pin
 
-from hct_rov_control.dynamics import RigidBody, required_wrench, world_mass_matrix
+from hct_rov_control import _native
+from hct_rov_control.dynamics import RigidBody
 from hct_rov_control.model import HctRovModel
 
 FloatArray = np.ndarray
@@ -38,6 +37,7 @@ class DisturbanceObserver:
     It learns once per new state sample, from the velocity change since the previous one and
     the commands that acted in between (a controller may step several times on one estimate,
     or once across two: it must never read "no new estimate" as "the vehicle did not move").
+    The arithmetic is compiled (native/disturbance.hpp).
 
     Args:
         model: the vehicle.
@@ -46,50 +46,42 @@ class DisturbanceObserver:
 
     def __init__(self, model: HctRovModel, bandwidth: float = 2.0) -> None:
         self.model = model
-        self.bandwidth = bandwidth
-        self.estimate = np.zeros(6)
         self.limit = capacity(model)
-        self._state: tuple[float, FloatArray, FloatArray] | None = None  #: (t, twist, M_w)
-        self._drives: list[tuple[float, FloatArray]] = []  #: (from t, tau_a - b) since
+        # At most 64 commands between two samples: a stalled estimator must not grow them.
+        self._core = _native.DisturbanceObserverCore(bandwidth, self.limit, MAX_STEP, 64)
+
+    @property
+    def bandwidth(self) -> float:
+        return self._core.bandwidth
+
+    @bandwidth.setter
+    def bandwidth(self, value: float) -> None:
+        self._core.bandwidth = value
+
+    @property
+    def estimate(self) -> FloatArray:
+        """d_hat (6,) [N, N m], a copy."""
+        return self._core.estimate
 
     def reset(self) -> None:
         """Forget the last sample (after a gap or a hold): the next one only starts over."""
-        self._state = None
-        self._drives.clear()
+        self._core.reset()
 
     def update(self, t: float, twist: FloatArray, learn: bool) -> FloatArray:
         """d_hat with the state sample of t [s] (world-axes twist), new since the last call.
 
         `learn`: the commands since the last sample were executed as allocated (no
         saturation, no best-effort answer, no hold); otherwise d_hat is kept as it was."""
-        twist = np.asarray(twist, dtype=float)
-        last, drives = self._state, self._drives
-        if last is not None and learn and self.bandwidth > 0.0 and drives:
-            t0, v0, M_w = last
-            dt = t - t0
-            if 0.0 < dt <= MAX_STEP:
-                impulse = np.zeros(6)  # the drive integrated over [t0, t], piecewise constant
-                for k, (since, drive) in enumerate(drives):
-                    until = drives[k + 1][0] if k + 1 < len(drives) else t
-                    impulse += drive * max(0.0, min(until, t) - max(since, t0))
-                residual = (M_w @ (twist - v0) - impulse) / dt
-                alpha = 1.0 - math.exp(-self.bandwidth * dt)
-                self.estimate = np.clip(self.estimate + alpha * (residual - self.estimate),
-                                        -self.limit, self.limit)
-        return self.estimate
+        return self._core.update(t, twist, learn)
 
     def start(self, t: float, body: RigidBody, oMb: pin.SE3, twist: FloatArray) -> None:
         """The state sample of t [s] the next update differences against."""
-        self._state = (t, np.asarray(twist, dtype=float).copy(),
-                       world_mass_matrix(body, oMb.rotation))
-        self._drives = [d for d in self._drives[-1:]]  # the command in force carries over
+        self._core.start(t, body.native, oMb.rotation, twist)
 
     def record(self, t: float, body: RigidBody, oMb: pin.SE3, twist: FloatArray,
                commanded: FloatArray) -> None:
         """The wrench commanded at t [s] (world axes), which acts until the next command."""
-        bias = required_wrench(body, oMb, np.asarray(twist, dtype=float), np.zeros(6))
-        self._drives.append((t, np.asarray(commanded, dtype=float) - bias))
-        del self._drives[:-64]  # bounded: a stalled estimator must not grow it
+        self._core.record(t, body.native, oMb.rotation, twist, commanded)
 
 
 def capacity(model: HctRovModel) -> FloatArray:

@@ -140,14 +140,6 @@ class RigidBody:
         return (self._damping_linear + self._damping_quadratic * np.abs(nu)) * nu
 
 
-def world_mass_matrix(body: RigidBody, R: FloatArray) -> FloatArray:
-    """M in world axes (6, 6) at orientation R: the mass matrix that maps the world-axes
-    acceleration [m/s^2, rad/s^2] to the world-axes wrench [N, N m]."""
-    Rb = np.zeros((6, 6))
-    Rb[:3, :3] = Rb[3:, 3:] = R
-    return Rb @ body.mass_matrix() @ Rb.T
-
-
 def added_mass_coriolis(M_A: FloatArray, nu: FloatArray) -> FloatArray:
     """C_A(nu) nu for added mass M_A (Fossen 2011, eq. 6.43): [w x p1; v x p1 + w x p2]."""
     p = M_A @ nu

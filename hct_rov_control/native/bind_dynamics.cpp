@@ -1,5 +1,7 @@
-// Python bindings: the rigid body's wrenches, and the state filter's step on them.
+// Python bindings: the rigid body's wrenches, and the disturbance observer and the state
+// filter's step on them.
 #include "bindings.hpp"
+#include "disturbance.hpp"
 #include "dynamics.hpp"
 #include "state_filter.hpp"
 
@@ -13,6 +15,7 @@ Body make_body(const Matrix6d& mass_matrix, double mass, const Eigen::Vector3d& 
                const Vector6d& damping_linear, const Vector6d& damping_quadratic,
                double vertical_force, const Eigen::Vector3d& lever_sum) {
   Body b;
+  b.M = mass_matrix;
   b.M_inv = mass_matrix.inverse();
   // pinocchio's (mass, com, inertia about the com), as pin.Inertia in dynamics.free_flyer.
   b.inertia = pinocchio::Inertia(mass, com, pinocchio::Symmetric3(rotational_inertia));
@@ -54,6 +57,23 @@ void bind_dynamics(py::module_& mod) {
       .def("required_wrench", &Body::required_wrench, py::arg("R"), py::arg("twist"),
            py::arg("accel"), py::arg("disturbance"),
            "tau_a (6,) [N, N m] (hct_rov_control.dynamics.required_wrench).");
+
+  py::class_<DisturbanceObserverCore>(mod, "DisturbanceObserverCore")
+      .def(py::init<double, const Vector6d&, double, std::size_t>(), py::arg("bandwidth"),
+           py::arg("limit"), py::arg("max_step"), py::arg("max_drives"))
+      .def_property("bandwidth", &DisturbanceObserverCore::bandwidth,
+                    &DisturbanceObserverCore::set_bandwidth)
+      .def_property_readonly("estimate", [](const DisturbanceObserverCore& o) -> Vector6d {
+        return o.estimate();  // a copy: the caller keeps it past the next update
+      })
+      .def("reset", &DisturbanceObserverCore::reset)
+      .def("update", [](DisturbanceObserverCore& o, double t, const Vector6d& twist, bool learn)
+               -> Vector6d { return o.update(t, twist, learn); },
+           py::arg("t"), py::arg("twist"), py::arg("learn"))
+      .def("start", &DisturbanceObserverCore::start, py::arg("t"), py::arg("body"), py::arg("R"),
+           py::arg("twist"))
+      .def("record", &DisturbanceObserverCore::record, py::arg("t"), py::arg("body"),
+           py::arg("R"), py::arg("twist"), py::arg("commanded"));
 
   py::class_<FilterNoise>(mod, "FilterNoise")
       .def(py::init<double, double, double, double>(), py::arg("accel_noise"),

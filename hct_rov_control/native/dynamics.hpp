@@ -13,7 +13,8 @@ using Vector6d = Eigen::Matrix<double, 6, 1>;
 
 /// One free body with its payload (hct_rov_control.dynamics.RigidBody): changes at a grasp.
 struct Body {
-  Matrix6d M_inv;                 ///< (rigid body + added mass)^-1, body axes
+  Matrix6d M;                     ///< rigid body + added mass, body axes [kg, kg m, kg m^2]
+  Matrix6d M_inv;                 ///< its inverse
   pinocchio::Inertia inertia;     ///< rigid body (+ the payload's inertial mass)
   Matrix6d added_mass;            ///< M_A, body axes
   Vector6d damping_linear;        ///< [N s/m, N m s/rad]
@@ -82,6 +83,15 @@ struct Body {
     const Vector6d a = M_inv * body_drive;
     out << R * a.head<3>(), R * a.tail<3>();
     return out;
+  }
+
+  /// M_w = [R 0; 0 R] M [R 0; 0 R]': the mass matrix in world axes at orientation R, mapping
+  /// the world-axes acceleration to the world-axes wrench.
+  Matrix6d world_mass_matrix(const Eigen::Matrix3d& R) const {
+    Matrix6d Rb = Matrix6d::Zero();
+    Rb.topLeftCorner<3, 3>() = R;
+    Rb.bottomRightCorner<3, 3>() = R;
+    return Rb * M * Rb.transpose();
   }
 
   /// tau_a: the actuator wrench (world axes, about the body origin) [N, N m] that gives the

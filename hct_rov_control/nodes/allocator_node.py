@@ -83,6 +83,8 @@ class AllocatorNode(Node):
 
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self._pose_ns = self._reference_ns = self._stepped_ns = -1
+        #: step_on "estimate": the latest stamp of each sensor input the step reads [ns]
+        self._sensor_ns: dict[str, int] = {}
         for kind, topic, handler in (
                 (JointState, 'winches/encoders', self._on_encoders),
                 (JointState, 'winches/load_cells', self._on_load_cells),
@@ -153,17 +155,25 @@ class AllocatorNode(Node):
         self.controller.receive_encoders(
             by_name(msg, 'position', self.model.cables.names, 'winches/encoders'),
             self._received(msg))
+        self._sensor_in('winches/encoders', msg)
 
     def _on_load_cells(self, msg: JointState) -> None:
         # The monitor matches each sample to the commands in force at its stamp.
         self.controller.receive_load_cells(
             by_name(msg, 'effort', self.model.cables.names, 'winches/load_cells'),
             self._received(msg), Time.from_msg(msg.header.stamp).nanoseconds * 1e-9)
+        self._sensor_in('winches/load_cells', msg)
 
     def _on_esc(self, msg: JointState) -> None:
         self.controller.receive_esc(
             by_name(msg, 'effort', self.model.thrusters.names, 'thrusters/state'),
             self._received(msg), Time.from_msg(msg.header.stamp).nanoseconds * 1e-9)
+        self._sensor_in('thrusters/state', msg)
+
+    def _sensor_in(self, topic: str, msg) -> None:
+        if self.step_on == 'estimate':
+            self._sensor_ns[topic] = Time.from_msg(msg.header.stamp).nanoseconds
+            self._step_on_inputs()
 
     def _clear_failures(self, request: Trigger.Request, response: Trigger.Response
                         ) -> Trigger.Response:
@@ -205,10 +215,16 @@ class AllocatorNode(Node):
             self._step()
 
     def _step_on_inputs(self) -> None:
-        """Step once per estimate, when the reference has caught up with it: the command then
-        uses the estimate, reference and payload of one instant."""
-        if self._pose_ns > self._stepped_ns and self._reference_ns >= self._pose_ns >= 0:
-            self._stepped_ns = self._pose_ns
+        """Step once per estimate, when the reference and the sensor samples the step reads
+        (load cells, ESC telemetry, encoders) have caught up with it: the command then uses
+        the estimate, reference, payload and samples of one instant, as the in-process loop
+        and `hct-rov replay` do. The estimate can overtake its own sample's load cells on the
+        way here (measured: a replay off by 2e-9 N in about one lockstep run in six). A
+        stream not heard since the last step (stopped) does not hold the steps back."""
+        pose = self._pose_ns
+        if pose > self._stepped_ns and self._reference_ns >= pose >= 0 and all(
+                s >= pose for s in self._sensor_ns.values() if s >= self._stepped_ns):
+            self._stepped_ns = pose
             self._step()
 
     def _step_if_late(self) -> None:
