@@ -69,9 +69,10 @@ class AllocatorNode(Node):
         self.step_on = declare(self, 'step_on', 'arrival', '"arrival": allocate once per new '
                                'estimate (odom) as soon as it arrives, with the latest reference '
                                '(wall-clock: no added latency); "estimate": once per new '
-                               'estimate, as soon as a reference at least as recent is in '
-                               '(simulated-time lockstep, with the reference at least as fast '
-                               'as the estimates); "timer": at `rate`.', read_only=True)
+                               'estimate, as soon as a reference and the sensor samples at '
+                               'least as recent are in (simulated-time lockstep, with the '
+                               'reference at least as fast as the estimates); "timer": at '
+                               '`rate`.', read_only=True)
         if self.step_on not in STEP_ON:
             raise ModelError('step_on', self.step_on, 'expected one of ' + ', '.join(STEP_ON))
         for spec in controller_parameters(self.model):
