@@ -45,9 +45,6 @@ void bind_dynamics(py::module_& mod) {
              return out;
            }, py::arg("vertical_force"), py::arg("lever_sum"),
            "A copy under another static load (a payload's mass in water).")
-      .def_readonly("M_inv", &Body::M_inv)
-      .def_readonly("vertical_force", &Body::vertical_force)
-      .def_readonly("lever_sum", &Body::lever_sum)
       .def("inertial_wrench", &Body::inertial_wrench, py::arg("R"), py::arg("twist"),
            py::arg("accel"),
            "M a + C v + D v (6,) in world axes about the body origin [N, N m].")
