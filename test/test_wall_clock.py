@@ -87,9 +87,14 @@ def test_a_driver_killed_mid_move_and_restarted_3_s_later_is_resumed_with_every_
     ok = lambda: any(a.status == AllocationResult.STATUS_OK for a in allocations[-5:])  # noqa: E731
     assert peer.spin_until(ok, timeout=90), ''.join(lines[-30:])
     goal = lirmm.home + np.array([0.0, 0.0, -0.3, 0.0, 0.0, 0.0])
+    assert peer.spin_until(lambda: refs, timeout=10)
+    held_segment = refs[-1].segment
     client = processes.python('-m', 'hct_rov_control.cli', 'goal', *map(str, goal), '--duration',
                               '6', '--wait', '--timeout', '120')
-    assert peer.spin_until(lambda: refs and 0.2 < refs[-1].progress < 0.5, timeout=30)
+    # In the goal's move (the hold of the first estimate has a progress of its own: killing on
+    # it would kill before the goal is sent, measured under load).
+    assert peer.spin_until(lambda: refs[-1].segment > held_segment and
+                           0.2 < refs[-1].progress < 0.5, timeout=60)
     before_kill = len(lines)
     mock.send_signal(signal.SIGKILL)
     mock.wait(timeout=10)
@@ -104,8 +109,17 @@ def test_a_driver_killed_mid_move_and_restarted_3_s_later_is_resumed_with_every_
     assert peer.spin_until(lambda: len(allocations) > 50, timeout=10)
     after = ''.join(lines[before_kill:])
     assert not re.search(r'\b(t\d|cable\d) failed: ', after), after
-    assert all(a.disabled == [] and a.status != AllocationResult.STATUS_SAFE_HOLD
-               for a in allocations[-50:])
+    # Every actuator is back, and the allocator is allocating. A hold among the last steps can
+    # only be the watchdog's, on an input a starved process sent late (measured with four
+    # hogs on two cores: the mock or the trajectory node silent for 0.5-0.8 s, a hold on a
+    # stale estimate or reference, then ok again): that is the hold doing its job.
+    last = allocations[-50:]
+    assert all(a.disabled == [] for a in last), [a.disabled for a in last]
+    holds = [a.status_text for a in last if a.status == AllocationResult.STATUS_SAFE_HOLD]
+    assert all(re.search(r'(estimate|reference) is stale', h) for h in holds), holds
+    assert len(holds) < len(last) / 2 and \
+        peer.spin_until(lambda: allocations[-1].status != AllocationResult.STATUS_SAFE_HOLD,
+                        timeout=10), holds
     p = truth[-1].pose.pose.position  # "arrived" is the estimate's word; the truth agrees
     assert np.linalg.norm(np.array([p.x, p.y, p.z]) - goal[:3]) < lirmm.parameters.get(
         'mission.tolerance', 0.05)
