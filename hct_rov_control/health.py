@@ -28,19 +28,17 @@ No rclpy here: allocator_node and the in-process loop share it.
 
 from __future__ import annotations
 
-import bisect
-import math
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from hct_rov_control import _native
 from hct_rov_control.model import HctRovModel, positive_parameter
 
 FloatArray = np.ndarray
-
-SLACK = 3  #: hct_rov_msgs/WinchCommand.MODE_SLACK
 
 #: The physical range of each setting: (default, largest accepted).
 _SETTINGS = {
@@ -118,75 +116,6 @@ class MonitorEvent:
     reason: str
 
 
-class _Commands:
-    """The commands sent, by stamp, and what a healthy thruster reports between them.
-
-    Entry k: stamp c_k [s], tensions (m,), thrusts (p,), and e_k, the force a healthy thruster
-    reports at c_k (the earlier commands through the spin-up lag); `modes`: the last winch
-    modes. The entries are rows of one buffer (a window is a slice of it, not a stack of
-    arrays: this runs on every sample)."""
-
-    def __init__(self, m: int, p: int, time_constant: float) -> None:
-        self.m, self.p, self.T = m, p, time_constant
-        self.stamps: list[float] = []
-        self.modes: FloatArray | None = None
-        self._rows = np.empty((64, m + 2 * p))  # [tensions; thrusts; e at the stamp]
-        self._first = 0  # the row of stamps[0]
-
-    def add(self, stamp: float, tensions: FloatArray, thrusts: FloatArray,
-            modes: FloatArray) -> None:
-        m, p = self.m, self.p
-        n = len(self.stamps)
-        if n:
-            c, v = self.stamps[-1], self._rows[self._first + n - 1]
-            f, e = v[m:m + p], v[m + p:]
-            e_now = f + (e - f) * math.exp(-max(stamp - c, 0.0) / self.T)
-        else:
-            e_now = np.zeros(p)
-        if self._first + n == len(self._rows):  # full: slide down, or grow
-            rows = self._rows if 2 * n <= len(self._rows) else np.empty((2 * len(self._rows),
-                                                                         m + 2 * p))
-            rows[:n] = self._rows[self._first:self._first + n]
-            self._rows, self._first = rows, 0
-        row = self._rows[self._first + n]
-        row[:m], row[m:m + p], row[m + p:] = tensions, thrusts, e_now
-        self.stamps.append(stamp)
-        self.modes = modes
-
-    def forget_before(self, t: float) -> None:
-        """Drop what no sample stamped after t [s] can need (the entry in force at t stays)."""
-        k = bisect.bisect_right(self.stamps, t) - 1
-        if k > 0:
-            del self.stamps[:k]
-            self._first += k
-
-    def expected(self, k: int, tau: float) -> FloatArray:
-        m, p = self.m, self.p
-        v = self._rows[self._first + k]
-        f, e = v[m:m + p], v[m + p:]
-        return f + (e - f) * math.exp(-max(tau - self.stamps[k], 0.0) / self.T)
-
-    def window(self, start: float, end: float) -> tuple[FloatArray, FloatArray, FloatArray,
-                                                         FloatArray] | None:
-        """Over [start, end] [s]: the lowest and highest commanded tension (m,) and the lowest
-        and highest force a healthy thruster reports (p,); None when no command was in force
-        at `start`. Between two commands the lagged force is monotone, so its extremes are
-        at the window's ends and at the commands' stamps."""
-        k0 = bisect.bisect_right(self.stamps, start + 1e-9) - 1
-        if k0 < 0:
-            return None
-        k1 = bisect.bisect_right(self.stamps, end + 1e-9) - 1
-        m, p = self.m, self.p
-        rows = self._rows[self._first + k0:self._first + k1 + 1]
-        e0, e1 = self.expected(k0, start), self.expected(k1, end)
-        f_low, f_high = np.minimum(e0, e1), np.maximum(e0, e1)
-        if k1 > k0:
-            lagged = rows[1:, m + p:]
-            f_low, f_high = np.minimum(lagged.min(axis=0), f_low), np.maximum(lagged.max(axis=0), f_high)
-        tensions = rows[:, :m]
-        return tensions.min(axis=0), tensions.max(axis=0), f_low, f_high
-
-
 class ActuatorMonitor:
     """Judges cables and thrusters from the commands sent against the measurements."""
 
@@ -200,18 +129,11 @@ class ActuatorMonitor:
     # -- state --------------------------------------------------------------------------------
 
     def reset(self) -> None:
-        m, n = self.model.m, self.model.m + self.model.p
-        self._commands = _Commands(m, self.model.p, self.settings.thruster_time_constant)
+        # The commands in force around each sample's stamp, the evidence and its clocks are
+        # the compiled core's (native/health.hpp); the failures, trials and words are here.
+        self._core = _native.MonitorCore(self.model.m, self.model.p,
+                                         dataclasses.asdict(self.settings))
         self._samples: list[tuple[float, int, FloatArray]] = []  # (stamp, stream, values)
-        self._since = np.full(n, np.nan)   # first stamp of the current disagreement
-        self._agree = np.full(n, np.nan)   # first stamp of consistent evidence under a probe
-        self._last_stamp = [-math.inf, -math.inf]  # per stream: cells 0, ESC 1
-        self._stream_from = [-math.inf, -math.inf]  # per stream: judge samples from this stamp
-        self._commands_from = -math.inf    # after a gap in the commands
-        self._judge_from = -math.inf       # after a safe hold
-        self._taking_up = np.zeros(m, dtype=bool)  # cables out of slack, not yet taut
-        self._common_cause = True  # every judged cable slack at once may be a load lost
-        self._take_up_until = np.zeros(m)
         self._failed_count = dict.fromkeys(self.names, 0)
         self._retest_at: dict[str, float] = {}
         self.probing: dict[str, float] = {}  # actuator on trial -> since [s]
@@ -242,14 +164,12 @@ class ActuatorMonitor:
         under its command, which the check would take for a broken one (measured: two cables
         declared failed after an allocator respawn mid-move).
         """
-        self._judge_from = t + self.settings.arming_time
+        self._core.hold(t)
         self._samples.clear()
-        self._since[:] = np.nan
-        self._agree[:] = np.nan
 
     def armed(self, t: float) -> bool:
         """Whether evidence at t [s] counts: not within `arming_time` of a hold."""
-        return t >= self._judge_from - 1e-9
+        return self._core.armed(t)
 
     def clear(self) -> list[str]:
         """Take every failed actuator back (the operator's call); returns their names."""
@@ -258,30 +178,20 @@ class ActuatorMonitor:
         self.probing.clear()
         self._retest_at.clear()
         self._failed_count = dict.fromkeys(self.names, 0)
-        self._since[:] = np.nan
-        self._agree[:] = np.nan
+        self._core.forget_evidence()
         return names
 
     # -- inputs -------------------------------------------------------------------------------
 
     def command(self, stamp: float, tensions: FloatArray, thrusts: FloatArray,
                 modes: FloatArray) -> None:
-        """The commands sent at `stamp` [s]: tensions [N] (m,), thrusts [N] (p,), winch modes."""
-        s = self.settings
-        history = self._commands
-        modes = np.asarray(modes)
-        if history.stamps:
-            if stamp <= history.stamps[-1]:
-                return  # already known (a replay passes the same commands again)
-            if stamp - history.stamps[-1] > s.max_gap + 1e-9:
-                self._commands_from = stamp + s.telemetry_latency
-                self._since[:] = np.nan
-            out_of_slack = (history.modes == SLACK) & (modes != SLACK)
-            self._taking_up |= out_of_slack
-            self._take_up_until = np.where(out_of_slack, stamp + s.take_up_time,
-                                           self._take_up_until)
-        history.add(stamp, np.asarray(tensions, dtype=float), np.asarray(thrusts, dtype=float),
-                    modes)
+        """The commands sent at `stamp` [s]: tensions [N] (m,), thrusts [N] (p,), winch modes.
+
+        Already known (a replay passes the same commands again): ignored. After a gap longer
+        than `max_gap` nothing is judged for `telemetry_latency`; a cable out of MODE_SLACK is
+        judged from its first taut reading, or `take_up_time` later."""
+        self._core.command(stamp, np.asarray(tensions, dtype=float),
+                           np.asarray(thrusts, dtype=float), np.asarray(modes, dtype=np.int64))
 
     def cells(self, stamp: float, tensions: FloatArray) -> None:
         """A load-cell sample [N] (m,) stamped `stamp` [s]; judged at the next `update`."""
@@ -302,71 +212,34 @@ class ActuatorMonitor:
                 del self._retest_at[name]
                 self.probing[name] = now
                 k = self.names.index(name)
-                self._agree[k] = self._since[k] = np.nan
+                self._core.agree[k] = self._core.since[k] = np.nan
                 events.append(MonitorEvent('probe', name, now, 'back in the allocation on '
                                            'trial, held near the probe force'))
         samples, self._samples = sorted(self._samples, key=lambda x: (x[0], x[1])), []
         for stamp, stream, values in samples:
             events += self._judge(now, stamp, stream, values)
-        oldest = now - self.settings.sample_timeout - self.settings.telemetry_latency
-        self._commands.forget_before(oldest)
+        self._core.forget_commands_before(
+            now - self.settings.sample_timeout - self.settings.telemetry_latency)
         return events
 
     def _judge(self, now: float, stamp: float, stream: int, values: FloatArray
                ) -> list[MonitorEvent]:
-        s = self.settings
-        m, p = self.model.m, self.model.p
-        idx = slice(0, m) if stream == 0 else slice(m, m + p)
-        last = self._last_stamp[stream]
-        if not stamp > last:
-            return []  # a repeat, or stamped in the past: no new evidence
-        self._last_stamp[stream] = stamp
-        if math.isfinite(last) and stamp - last > s.max_gap + 1e-9:
-            # A gap: the hardware may be working through late commands (after an outage
-            # longer than a timeout, a restarted driver, from rest).
-            wait = s.arming_time if stamp - last > s.sample_timeout else s.telemetry_latency
-            self._stream_from[stream] = stamp + wait
-        window = self._commands.window(stamp - s.telemetry_latency, stamp)
-        if window is None or now - stamp > s.sample_timeout + 1e-9 or \
-                stamp < max(self._stream_from[stream], self._commands_from,
-                            self._judge_from) - 1e-9:
-            self._since[idx] = np.nan
-            self._agree[idx] = np.nan
+        """One sample (stream 0: load cells, 1: ESC telemetry): the core weighs the evidence
+        and runs the clocks; what it finds due is declared here."""
+        core = self._core
+        verdict = core.judge(now, stamp, stream, values, bool(self.probing))
+        if verdict == _native.Verdict.NOTHING:
             return []
-        t_low, t_high, f_low, f_high = window
-        finite = np.isfinite(values)
-        if stream == 0:
-            judged = t_low >= s.cable_min_command
-            bad = judged & (values < s.cable_loss_fraction * t_low)
-            # Out of slack: judged from the first taut reading, or after the take-up time.
-            self._taking_up &= ~((judged & ~bad & finite) | (stamp >= self._take_up_until))
-            judged &= ~self._taking_up
-            bad &= judged
-        else:
-            def tolerance(f: FloatArray) -> FloatArray:
-                return s.thrust_tolerance + s.thrust_tolerance_fraction * np.abs(f)
-            bad = (values < f_low - tolerance(f_low)) | (values > f_high + tolerance(f_high))
-            # Evidence of health needs a force a dead thruster could not fake.
-            judged = np.minimum(np.abs(f_low), np.abs(f_high)) * (np.sign(f_low) == np.sign(f_high)) \
-                >= 0.5 * s.thruster_probe_force
-            judged = judged | bad
-        bad &= finite
-        if stream == 0 and self._common_cause and np.count_nonzero(bad) >= 2 and \
-                np.array_equal(bad, judged & finite):
-            return self._load_lost(stamp, values, t_low, bad)
-        good = finite & ~bad & judged
-        if stream == 0 and np.any(good):
-            self._common_cause = True  # taut again: the next all-slack is a new event
-        since, agree = self._since[idx], self._agree[idx]
-        since[:] = np.where(bad, np.where(np.isnan(since), stamp, since), np.nan)
-        agree[:] = np.where(good, np.where(np.isnan(agree), stamp, agree), np.nan)
-        events = []
+        if verdict == _native.Verdict.LOAD_LOST:
+            return [self._load_lost(stamp, values, core.t_low, core.lost)]
+        s = self.settings
+        first = 0 if stream == 0 else self.model.m
+        since, agree = core.since[first:first + len(values)], core.agree[first:first + len(values)]
+        t_low, f_low, f_high = core.t_low, core.f_low, core.f_high
         wait = s.detection_time + (s.thrust_settle_time if stream == 1 else 0.0)
-        if not self.probing and not np.any(stamp - since >= wait - 1e-9):
-            return events  # nothing due (NaN: no disagreement) and nobody on trial
+        events = []
         for j in range(len(values)):
-            k = idx.start + j
-            name = self.names[k]
+            name = self.names[first + j]
             on_trial = name in self.probing
             if name in self.failures and not on_trial:
                 continue
@@ -392,26 +265,18 @@ class ActuatorMonitor:
         return events
 
     def _load_lost(self, stamp: float, values: FloatArray, commanded: FloatArray,
-                   lost: FloatArray) -> list[MonitorEvent]:
+                   lost: FloatArray) -> MonitorEvent:
         """Every cable judged reads slack at once: not that many breaks at one instant, but the
         vehicle freed of its load (a dropped payload) and moving toward the anchors faster
-        than the drums reel in. The cables are taken up (judged again once taut, or after
-        `take_up_time`, as out of MODE_SLACK); said once, until a cable reads taut again:
-        cables still slack after the take-up are failures."""
-        s = self.settings
-        idx = slice(0, self.model.m)
-        # Once: cables still slack after the take-up are judged as they come (failures).
-        self._common_cause = False
-        self._taking_up |= lost
-        self._take_up_until = np.where(lost, stamp + s.take_up_time, self._take_up_until)
-        self._since[idx] = np.nan
-        self._agree[idx] = np.nan
+        than the drums reel in. The core has the cables taken up (judged again once taut, or
+        after `take_up_time`, as out of MODE_SLACK) and says it once, until a cable reads
+        taut again: cables still slack after the take-up are failures."""
         names = [n for n, k in zip(self.model.cables.names, lost) if k]
         reason = (f'{", ".join(names)} read {", ".join(f"{v:.1f}" for v in values[lost])} N '
                   f'under commanded {", ".join(f"{v:.0f}" for v in commanded[lost])} N at '
                   f'once: the vehicle was freed of its load (a dropped payload?), not '
                   f'{len(names)} broken cables')
-        return [MonitorEvent('load_lost', 'cables', float(stamp), reason)]
+        return MonitorEvent('load_lost', 'cables', float(stamp), reason)
 
     def _declare(self, name: str, stamp: float, reason: str) -> MonitorEvent:
         self.probing.pop(name, None)
