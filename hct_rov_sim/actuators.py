@@ -48,9 +48,11 @@ class Thrusters:
 
     def set_command(self, forces: FloatArray) -> None:
         f = np.asarray(forces, dtype=float)
-        f = np.where(np.isfinite(f), f, 0.0)  # a NaN command is no thrust, never NaN thrust
-        f = np.where(np.abs(f) < self.settings.deadband, 0.0, f)
-        self.command = np.clip(f, self.model.thrusters.force_min, self.model.thrusters.force_max)
+        # A NaN command is no thrust, never NaN thrust. (minimum/maximum: np.clip's dispatch
+        # costs more than the clipping, at the command rate.)
+        f = np.where(np.isfinite(f) & (np.abs(f) >= self.settings.deadband), f, 0.0)
+        self.command = np.minimum(np.maximum(f, self.model.thrusters.force_min),
+                                  self.model.thrusters.force_max)
 
     def fail(self, index: int) -> None:
         """Thruster `index` (0-based) stops for good."""
@@ -127,7 +129,8 @@ class Winches:
         self.mode = np.where(bad, MODE_HOLD, modes)
         self._masks = None
         self.length_cmd = np.where(bad, self.paid_out, lengths)
-        self.tension_cmd = np.where(bad, 0.0, np.clip(tensions, 0.0, self.model.cables.tension_max))
+        self.tension_cmd = np.where(bad, 0.0, np.minimum(np.maximum(tensions, 0.0),
+                                                         self.model.cables.tension_max))
 
     def hold(self) -> None:
         self.mode[:] = MODE_HOLD

@@ -158,12 +158,12 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
             fault = pending.pop(0)
             hardware.inject(fault)
             fault_log.append(dict(fault.describe(model), t=round(t, 6)))
-        z = hardware.measure()
+        z = hardware.measure()  # the plant as it stands until hardware.step below
         controller.receive_load_cells(z.load_cells, t)
         controller.receive_esc(z.true_thrusts, t)  # the ESC telemetry of the mock
         controller.receive_encoders(z.encoders, t)
         if state is None:
-            controller.receive_state(plant.oMb, plant.twist_world, t)
+            controller.receive_state(plant.oMb, z.true_twist, t)
         else:
             update = feed_sensors(state, z, t, use_imu)
             response += [response_entry(f'sensor_{e.kind}', e.t, e.reason, e.channel)
@@ -200,7 +200,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
                 first_infeasible = t
         wrench = np.zeros(6) if out.wrench is None else out.wrench
         rows[tick] = np.concatenate([
-            (t,), ref.pose, plant.pose, ref.twist, plant.twist_world, ref.accel, wrench,
+            (t,), ref.pose, plant.pose, ref.twist, z.true_twist, ref.accel, wrench,
             cmd.tensions, hardware.winches.tension, cmd.thrusts, hardware.thrusters.force,
             (plant.payload.mass_in_water, STATUS_SAFE_HOLD if result is None else
              STATUS_CODE[result.status], 0.0,  # position_error: after the loop
