@@ -63,7 +63,7 @@ def test_a_mission_in_wall_clock_time_under_cpu_load_has_no_false_alarm(processe
 
 
 def test_a_driver_killed_mid_move_and_restarted_3_s_later_is_resumed_with_every_actuator(
-        processes, hogs, peer, lirmm):
+        processes, hogs, peer, lirmm, tmp_path):
     """`hct-rov launch --no-mock-hardware` with the mock as the user's driver: SIGKILLed in the
     middle of a move and started again 3 s later. The allocator holds safely meanwhile, the
     monitor judges nothing on the dead driver's last samples, and once the driver is back the
@@ -72,8 +72,17 @@ def test_a_driver_killed_mid_move_and_restarted_3_s_later_is_resumed_with_every_
     peer.node.create_subscription(AllocationResult, '/hct_rov/allocation', allocations.append, 50)
     peer.node.create_subscription(TrajectorySetpoint, '/hct_rov/reference', refs.append, 50)
     peer.node.create_subscription(Odometry, '/hct_rov/ground_truth', truth.append, 50)
+    # The restarted mock starts at home, 0.3 m from the goal, with its cables just taut: the
+    # estimator takes a few seconds to fix the pose again, then the vehicle closes the gap at
+    # control.max_approach_speed (0.1 m/s). After a 3 s outage and a mock that takes seconds
+    # to start on a loaded machine, that is more than the goal's default 10 s arrival_timeout
+    # (measured once in CI: "not arrived").
+    config = tmp_path / 'pool.yaml'
+    config.write_text((REPO / 'config' / 'lirmm_pool.yaml').read_text() +
+                      '\n/**/trajectory_node:\n  ros__parameters:\n    arrival_timeout: 40.0\n')
     launcher = subprocess.Popen([sys.executable, '-m', 'hct_rov_control.cli', 'launch',
-                                 '--no-mock-hardware'], env=processes.env, cwd=REPO,
+                                 '--no-mock-hardware', '--config', str(config)],
+                                env=processes.env, cwd=REPO,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     processes.started.append(launcher)
     lines: list[str] = []
