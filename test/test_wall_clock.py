@@ -10,10 +10,12 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 
 import numpy as np
 import pytest
 from nav_msgs.msg import Odometry
+from rclpy.time import Time
 
 from hct_rov_msgs.msg import AllocationResult, TrajectorySetpoint
 
@@ -114,7 +116,13 @@ def test_a_driver_killed_mid_move_and_restarted_3_s_later_is_resumed_with_every_
     allocations.clear()
     assert peer.spin_until(lambda: client.poll() is not None, timeout=90), ''.join(lines[-30:])
     out, err = client.communicate()
-    assert client.returncode == 0 and 'arrived' in out, (out, err, ''.join(lines[before_kill:]))
+    # On failure, how old the last message of each stream this peer got is [s]: which stopped.
+    last = {name: round(time.time() - Time.from_msg(stream[-1].header.stamp).nanoseconds * 1e-9,
+                        2) if stream else None for name, stream in
+            (('reference', refs), ('allocation', allocations), ('ground_truth', truth))}
+    assert client.returncode == 0 and 'arrived' in out, (
+        out[-600:], err, last, [a.status_text for a in allocations[-3:]],
+        ''.join(lines[before_kill:])[-2500:])
     assert peer.spin_until(lambda: len(allocations) > 50, timeout=10)
     after = ''.join(lines[before_kill:])
     assert not re.search(r'\b(t\d|cable\d) failed: ', after), after

@@ -136,7 +136,9 @@ class TrajectoryNode(Node):
                                    cancel_callback=lambda _g: CancelResponse.ACCEPT)
         self._ticks = 0
         self._diagnostics_every = max(1, int(rate))  # about 1 Hz
-        self.create_timer(1.0 / rate, self._publish)
+        #: (node time [s], future) of each coroutine waiting in `_sleep`, woken by the tick
+        self._sleepers: list[tuple[float, Future]] = []
+        self.create_timer(1.0 / rate, self._tick)
         self.plan_start = self._now()
         self.mission: Plan | None = None
         mission = self.get_parameter('mission_file').value
@@ -239,13 +241,27 @@ class TrajectoryNode(Node):
             self.pub_diagnostics.publish(diagnostic(self, WARN, str(exc)))
 
     async def _sleep(self, seconds: float) -> None:
-        """Yield to the executor for `seconds` of node time (the node is single-threaded)."""
+        """Yield to the executor for `seconds` of node time (the node is single-threaded),
+        to the next tick of the reference timer after it.
+
+        No timer is created or destroyed while the node spins: the events executors' timers
+        managers have lost running timers when others came and went (rclcpp's did:
+        ros2/rclcpp#2375, #2586). Seen once with a timer per sleep, a driver killed on a
+        loaded machine: the action's feedback went on while no reference reached the
+        allocator for the remaining 15 s (the cause not confirmed; README "Wall-clock
+        time")."""
         done = Future()
-        timer = self.create_timer(seconds, lambda: done.done() or done.set_result(None))
-        try:
-            await done
-        finally:
-            self.destroy_timer(timer)
+        self._sleepers.append((self._now() + seconds, done))
+        await done
+
+    def _tick(self) -> None:
+        if self._sleepers:
+            now = self._now()
+            due = [done for t, done in self._sleepers if t <= now]
+            self._sleepers = [(t, done) for t, done in self._sleepers if t > now]
+            for done in due:
+                done.set_result(None)
+        self._publish()
 
     async def _execute(self, handle) -> MoveTo.Result:
         target = handle.request.target
