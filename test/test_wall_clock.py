@@ -78,7 +78,7 @@ def test_a_driver_killed_mid_move_and_restarted_3_s_later_is_resumed_with_every_
     # estimator takes a few seconds to fix the pose again, then the vehicle closes the gap at
     # control.max_approach_speed (0.1 m/s). After a 3 s outage and a mock that takes seconds
     # to start on a loaded machine, that is more than the goal's default 10 s arrival_timeout
-    # (measured once in CI: "not arrived").
+    # (a goal failed so once in CI, its output cut short in the log: the reading that fits).
     config = tmp_path / 'pool.yaml'
     config.write_text((REPO / 'config' / 'lirmm_pool.yaml').read_text() +
                       '\n/**/trajectory_node:\n  ros__parameters:\n    arrival_timeout: 40.0\n')
