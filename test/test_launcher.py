@@ -66,9 +66,14 @@ def test_launch_runs_the_graph_respawns_and_stops_cleanly(processes, peer, lirmm
     assert all(line.startswith('[') for line in lines)  # every line says whose it is
 
     goal = lirmm.home + np.array([0.0, 0.0, -0.3, 0.0, 0.0, 0.0])
+    assert peer.spin_until(lambda: refs, timeout=10)
+    held_segment = refs[-1].segment
     client = processes.python('-m', 'hct_rov_control.cli', 'goal', *map(str, goal), '--duration',
                               '6', '--wait', '--timeout', '120')
-    assert peer.spin_until(lambda: refs and 0.2 < refs[-1].progress < 0.5, timeout=30)
+    # In the goal's move: the hold of the first estimate has a progress of its own, and on a
+    # loaded machine the goal can come after it (measured: the kill landed before the goal).
+    assert peer.spin_until(lambda: refs[-1].segment > held_segment and
+                           0.2 < refs[-1].progress < 0.5, timeout=60)
     before_kill = len(lines)
     os.kill(first['allocator_node'][0], signal.SIGKILL)
     assert peer.spin_until(lambda: len(pids().get('allocator_node', [])) == 2,

@@ -117,11 +117,11 @@ def test_a_driver_killed_mid_move_and_restarted_3_s_later_is_resumed_with_every_
     assert peer.spin_until(lambda: client.poll() is not None, timeout=90), ''.join(lines[-30:])
     out, err = client.communicate()
     # On failure, how old the last message of each stream this peer got is [s]: which stopped.
-    last = {name: round(time.time() - Time.from_msg(stream[-1].header.stamp).nanoseconds * 1e-9,
+    ages = {name: round(time.time() - Time.from_msg(stream[-1].header.stamp).nanoseconds * 1e-9,
                         2) if stream else None for name, stream in
             (('reference', refs), ('allocation', allocations), ('ground_truth', truth))}
     assert client.returncode == 0 and 'arrived' in out, (
-        out[-600:], err, last, [a.status_text for a in allocations[-3:]],
+        out[-600:], err, ages, [a.status_text for a in allocations[-3:]],
         ''.join(lines[before_kill:])[-2500:])
     assert peer.spin_until(lambda: len(allocations) > 50, timeout=10)
     after = ''.join(lines[before_kill:])
