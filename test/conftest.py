@@ -46,6 +46,14 @@ def ros_env():
     release_domain_id(domain)
 
 
+def in_move_after(refs: list, segment: int):
+    """A condition for `Peer.spin_until`: the last reference received is 20-50 % into a
+    segment after `segment`, i.e. in the goal's move. The hold of the first estimate has a
+    progress of its own, and on a loaded machine a goal can come after it (measured: a kill
+    meant for the middle of a move landed before the goal was sent)."""
+    return lambda: bool(refs) and refs[-1].segment > segment and 0.2 < refs[-1].progress < 0.5
+
+
 class Peer:
     """An rclpy node inside the test process, in the test's own ROS domain."""
 

@@ -20,7 +20,7 @@ from sensor_msgs.msg import JointState
 from hct_rov_control.launcher import COMPOSED, CONTAINER, NODES, Launcher
 from hct_rov_msgs.msg import AllocationResult, ThrusterCommand, TrajectorySetpoint
 
-from conftest import REPO, hct_rov
+from conftest import REPO, hct_rov, in_move_after
 
 
 def alive(pid: int) -> bool:
@@ -70,10 +70,7 @@ def test_launch_runs_the_graph_respawns_and_stops_cleanly(processes, peer, lirmm
     held_segment = refs[-1].segment
     client = processes.python('-m', 'hct_rov_control.cli', 'goal', *map(str, goal), '--duration',
                               '6', '--wait', '--timeout', '120')
-    # In the goal's move: the hold of the first estimate has a progress of its own, and on a
-    # loaded machine the goal can come after it (measured: the kill landed before the goal).
-    assert peer.spin_until(lambda: refs[-1].segment > held_segment and
-                           0.2 < refs[-1].progress < 0.5, timeout=60)
+    assert peer.spin_until(in_move_after(refs, held_segment), timeout=60)
     before_kill = len(lines)
     os.kill(first['allocator_node'][0], signal.SIGKILL)
     assert peer.spin_until(lambda: len(pids().get('allocator_node', [])) == 2,

@@ -19,7 +19,7 @@ from rclpy.time import Time
 
 from hct_rov_msgs.msg import AllocationResult, TrajectorySetpoint
 
-from conftest import REPO
+from conftest import REPO, in_move_after
 
 SHORT = ('payload_kg: 250\nsteps:\n  - {goto: [1.6, 2.211, 0.8, 0, 0, -0.322645], duration: 3}\n'
          '  - {event: attach_payload}\n  - {goto: home, until: 6}\n')
@@ -102,10 +102,7 @@ def test_a_driver_killed_mid_move_and_restarted_3_s_later_is_resumed_with_every_
     held_segment = refs[-1].segment
     client = processes.python('-m', 'hct_rov_control.cli', 'goal', *map(str, goal), '--duration',
                               '6', '--wait', '--timeout', '120')
-    # In the goal's move (the hold of the first estimate has a progress of its own: killing on
-    # it would kill before the goal is sent, measured under load).
-    assert peer.spin_until(lambda: refs[-1].segment > held_segment and
-                           0.2 < refs[-1].progress < 0.5, timeout=60)
+    assert peer.spin_until(in_move_after(refs, held_segment), timeout=60)
     before_kill = len(lines)
     mock.send_signal(signal.SIGKILL)
     mock.wait(timeout=10)
