@@ -12,7 +12,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
@@ -72,14 +72,20 @@ RECORDER = NodeSpec('recorder_node', 'hct_rov_control.nodes.recorder_node')
 RECORDER_READY_TIMEOUT = 20.0  #: [s] of wall time
 
 
-def node_parameters(spec: NodeSpec, mission: Path | None, use_sim_time: bool) -> dict[str, object]:
+def node_parameters(spec: NodeSpec, mission: Path | None, use_sim_time: bool,
+                    graph: Sequence[NodeSpec] = ()) -> dict[str, object]:
     """Per-node parameters on top of the parameters file (the launch file uses this too).
 
-    With `use_sim_time` the mock hardware is the /clock source and every other node follows it.
+    With `use_sim_time` the mock hardware is the /clock source and every other node of
+    `graph` (the nodes launched together) follows it: the mock's first step waits for all of
+    their /clock subscriptions, one per node (the container's nodes have one each).
     """
     params: dict[str, object] = {}
     if use_sim_time:
         params['publish_clock' if spec.mock_hardware else 'use_sim_time'] = True
+        if spec.mock_hardware and graph:
+            params['clock_subscribers'] = sum(len(COMPOSED) if s is CONTAINER else 1
+                                              for s in graph if not s.mock_hardware)
     if mission is not None and spec.executable == 'trajectory_node':
         params['mission_file'] = str(mission)
     return params
@@ -142,7 +148,8 @@ class Launcher:
         top of it), for the bag: `hct-rov replay` reruns the control core with it."""
         from hct_rov_control.recording import encode_metadata  # rosbags: only when recording
 
-        nodes = {spec.executable: {**node_parameters(spec, self.mission, self.use_sim_time),
+        nodes = {spec.executable: {**node_parameters(spec, self.mission, self.use_sim_time,
+                                                     self.specs),
                                    **self.overrides.get(spec.executable, {})}
                  for spec in self.specs if spec is not RECORDER}
         if CONTAINER.executable in nodes:  # each composed node was given all of them
@@ -158,7 +165,7 @@ class Launcher:
 
     def _start(self, spec: NodeSpec) -> None:
         ros_args = ['--ros-args', '--params-file', str(self.config), '-r', f'__ns:={self.namespace}']
-        params = node_parameters(spec, self.mission, self.use_sim_time)
+        params = node_parameters(spec, self.mission, self.use_sim_time, self.specs)
         if spec is RECORDER:
             params['output'] = str(self.record)
             params['launch_metadata'] = self.metadata()

@@ -28,6 +28,11 @@ time reaches it, which ends a launch that waits for the simulation.
 
 from __future__ import annotations
 
+# First, before the seconds of imports below: a Ctrl-C during them stops the node.
+from hct_rov_control.nodes.stop import catch_stop_signals_early
+
+catch_stop_signals_early(__name__, 'mock_hardware_node')
+
 import math
 import time
 
@@ -69,6 +74,13 @@ LOCKSTEP_TYPES = {'thrusters/command': ThrusterCommand, 'winches/command': Winch
                   'reference': TrajectorySetpoint, 'estimated_pose': PoseWithCovarianceStamped,
                   'odom': Odometry}
 LOCKSTEP_DEFAULT = ('thrusters/command', 'winches/command')
+#: With publish_clock, how often the mock looks for the graph at start-up [s], how long every
+#: answering publisher must have been there before the first step (their nodes' subscriptions,
+#: made just before, are then matched too), and how long each start-up step is held [s, wall
+#: time].
+START_POLL, START_MATCH = 0.02, 0.2
+#: How long the first step waits for the graph at most [s, wall time].
+START_LIMIT = 10.0
 
 
 class MockHardwareNode(Node):
@@ -102,6 +114,12 @@ class MockHardwareNode(Node):
         self.lockstep_timeout = declare(self, 'lockstep_timeout', 0.25, 'With publish_clock: '
                                         'step anyway when the commands have not answered the '
                                         'last step within this wall time [s].', read_only=True)
+        self.clock_subscribers = declare(
+            self, 'clock_subscribers', 0, 'With publish_clock: the first step waits (at most '
+            f'{START_LIMIT:g} s of wall time) until /clock has this many subscriptions, so that '
+            'every node, a recorder included, hears the run from its first step (the launcher '
+            'counts its nodes); 0 to wait only for a publisher of every lockstep topic.',
+            read_only=True)
         self.sim_duration = declare(self, 'sim_duration', 0.0, 'Exit (code 0) once the '
                                     'simulated time reaches this [s]; 0 for never.',
                                     read_only=True)
@@ -128,6 +146,9 @@ class MockHardwareNode(Node):
                                  ('lockstep_timeout', self.lockstep_timeout, 0.0)):
             if not (isinstance(value, float) and math.isfinite(value) and value > low):
                 raise ModelError(name, value, 'expected a finite number > 0')
+        if not (isinstance(self.clock_subscribers, int) and self.clock_subscribers >= 0):
+            raise ModelError('clock_subscribers', self.clock_subscribers,
+                             'expected a count >= 0')
         for name, value in (('real_time_factor', self.real_time_factor),
                             ('sim_duration', self.sim_duration)):
             if not (isinstance(value, float) and math.isfinite(value) and value >= 0):
@@ -186,7 +207,10 @@ class MockHardwareNode(Node):
                 self.real_time_factor > 0 else self.lockstep_timeout / 5
             self.create_timer(period, self._clock_timer,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
-            self._publish_time()
+            self._started = False
+            self._ready_since: float | None = None
+            self._start_timer = self.create_timer(
+                START_POLL, self._start_when_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
         else:
             self.create_timer(1.0 / self.publish_rate, self._tick)
         self.get_logger().info(
@@ -223,8 +247,12 @@ class MockHardwareNode(Node):
 
     def _stamped(self, topic: str):
         def answered(msg) -> None:
+            if not self._started:
+                return  # stamped before any /clock: a node's time is 0 until the first one
             self._answered_ns[topic] = Time.from_msg(msg.header.stamp).nanoseconds
             self._maybe_publish_positioning()
+            if self._answered() and self._starting:
+                self._end_start_up('every lockstep topic answered it')
             if self.real_time_factor == 0 and self._answered():
                 self._advance()
         return answered
@@ -295,7 +323,67 @@ class MockHardwareNode(Node):
         """Every lockstep topic has answered the current step."""
         return min(self._answered_ns.values()) >= self._sim_ns
 
+    def _graph_missing(self) -> list[str]:
+        """What the first step still waits for: a publisher of every lockstep topic (its node
+        is then up: each node makes its subscriptions before its publishers), and
+        `clock_subscribers` on /clock (every node that follows the clock, an estimator or a
+        recorder that answers nothing included)."""
+        missing = [f'a publisher of {t}' for t in self.lockstep_topics
+                   if self.count_publishers(self.resolve_topic_name(t)) == 0]
+        heard = self.pub_clock.get_subscription_count()
+        if heard < self.clock_subscribers:
+            missing.append(f'{self.clock_subscribers} subscriptions of /clock (has {heard})')
+        return missing
+
+    def _start_when_ready(self) -> None:
+        """The start-up: the first step once the graph can hear it, then a step every
+        START_MATCH until one is answered.
+
+        Published at once, the first step went out before the other nodes were matched (a
+        recorder then missed the run's start). And the first steps are not answered anyway:
+        a node's timers on the ROS clock start with the clock, so the first reference (and
+        the commands, which wait for it) answer the second or third step; the mock used to
+        wait `lockstep_timeout` (2 s in the scenario runs) for each. The first step waits at
+        most START_LIMIT with `clock_subscribers`, else `lockstep_timeout`; the start-up ends
+        with the first answered step, or after `lockstep_timeout` (the graph is not
+        answering: the usual timeout applies from then on)."""
+        now = time.monotonic()
+        if not self._started:
+            missing = self._graph_missing()
+            if missing:
+                self._ready_since = None
+            elif self._ready_since is None:
+                self._ready_since = now
+            matched = self._ready_since is not None and now - self._ready_since >= START_MATCH
+            limit = START_LIMIT if self.clock_subscribers else self.lockstep_timeout
+            if not matched and now - self._step_wall > limit:
+                self.get_logger().warning(f'starting the clock after {limit:g} s without '
+                                          + ', '.join(missing or ['the matching time']))
+            if matched or now - self._step_wall > limit:
+                self._started = True
+                self._step_wall = self._start_wall = now
+                self._publish_time()
+            return
+        if now - self._start_wall > self.lockstep_timeout:
+            self._end_start_up('the graph did not answer')
+        elif now - self._step_wall >= START_MATCH:
+            self._advance()
+
+    def _end_start_up(self, why: str) -> None:
+        self._start_timer.cancel()
+        if self.real_time_factor > 0:  # paced from here, not from the node's construction
+            self._wall0 = time.monotonic() - self._sim_ns * 1e-9 / self.real_time_factor
+        unanswered = round(self._sim_ns * 1e-9 * self.publish_rate)
+        self.get_logger().info(f'start-up over at t = {self._sim_ns * 1e-9:.2f} s ({why}; '
+                               f'{unanswered} steps before it went unanswered)')
+
+    @property
+    def _starting(self) -> bool:
+        return not self._started or not self._start_timer.is_canceled()
+
     def _clock_timer(self) -> None:
+        if self._starting:
+            return
         late = time.monotonic() - self._step_wall > self.lockstep_timeout
         if self.real_time_factor > 0:
             due = self._wall0 + (self._sim_ns * 1e-9 + 1.0 / self.publish_rate) / \

@@ -27,10 +27,11 @@ def _nodes(context):
     namespace = LaunchConfiguration('namespace').perform(context)
     compose = LaunchConfiguration('compose').perform(context).lower() == 'true'
     specs = [spec for spec in NODES if (mock or not spec.mock_hardware)
-             and not (compose and spec.executable in COMPOSED)]
+             and not (compose and spec.executable in COMPOSED)] + ([CONTAINER] if compose else [])
     nodes = [Node(package='hct_rov', executable=spec.executable, namespace=namespace,
-                  parameters=[config, node_parameters(spec, mission, sim_time)], output='screen',
-                  respawn=True, respawn_delay=1.0) for spec in specs]
+                  parameters=[config, node_parameters(spec, mission, sim_time, specs)],
+                  output='screen',
+                  respawn=True, respawn_delay=1.0) for spec in specs if spec is not CONTAINER]
     if compose:
         shared = composed_parameters({spec.executable: node_parameters(spec, mission, sim_time)
                                       for spec in NODES if spec.executable in COMPOSED})

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +18,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
-from hct_rov_control.launcher import COMPOSED, CONTAINER, NODES, Launcher
+from hct_rov_control.launcher import COMPOSED, CONTAINER, NODES, RECORDER, Launcher
 from hct_rov_msgs.msg import AllocationResult, ThrusterCommand, TrajectorySetpoint
 
 from conftest import REPO, hct_rov, in_move_after
@@ -202,16 +203,23 @@ def running(pid: int) -> bool:
 ROS_LOG_LINE = re.compile(r'^\[(DEBUG|INFO|WARN|ERROR)\] \[\d+\.\d+\] \[[\w.]+\]: ')
 
 
-def test_every_node_exits_0_on_sigint_whatever_it_is_doing(processes):
+def test_every_node_exits_0_on_sigint_whatever_it_is_doing(processes, peer):
     """Ctrl-C at a random moment of a running graph (the mock driving it, so every timer and
     subscription is busy), reaching each process twice as a terminal and ros2 launch deliver
     it: every node exits 0, and its stderr holds only its own log lines (no traceback, no
     "Exception ignored", no rcl error)."""
     modules = [spec.module for spec in NODES]
+    names = {spec.executable for spec in NODES}
     rng = np.random.default_rng(7)
     for trial in range(3):
         nodes = [processes.node(module, '-r', '__ns:=/hct_rov') for module in modules]
-        time.sleep(2.5 + rng.uniform(0.0, 1.0))  # up, and in the middle of something
+        # Up first: a fixed wait is not enough on a loaded machine (measured with two CPU
+        # hogs: 2.8 to 4.7 s to import and build the four nodes), and a signal in the middle
+        # of `import pinocchio` is Python's KeyboardInterrupt, not a node's stop.
+        assert peer.spin_until(lambda: names <= {
+            n for n, ns in peer.node.get_node_names_and_namespaces() if ns == '/hct_rov'},
+            timeout=60), trial
+        time.sleep(rng.uniform(0.0, 1.0))  # in the middle of something
         assert all(node.poll() is None for node in nodes)
         for node in nodes:
             node.send_signal(signal.SIGINT)
@@ -224,6 +232,40 @@ def test_every_node_exits_0_on_sigint_whatever_it_is_doing(processes):
             assert node.returncode == 0, (trial, module, err[-2000:])
             stray = [line for line in err.splitlines() if line and not ROS_LOG_LINE.match(line)]
             assert stray == [], (trial, module, stray[:20])
+
+
+def _catches_sigterm(pid: int) -> bool:
+    """The process has a handler of its own for SIGTERM (Python's default has none)."""
+    with open(f'/proc/{pid}/status') as f:
+        caught = next(line for line in f if line.startswith('SigCgt:')).split()[1]
+    return bool(int(caught, 16) >> (signal.SIGTERM - 1) & 1)
+
+
+def test_a_node_asked_to_stop_during_its_imports_exits_0_without_starting(processes):
+    """Ctrl-C in the seconds a node spends importing: caught from the module's first line, so
+    the node exits 0 without starting, and neither prints a traceback nor loses the signal
+    and runs on (which Python's own handler did once in 40 under load)."""
+    import importlib.util
+
+    for spec in [*NODES, CONTAINER, RECORDER]:
+        # The catch comes before any other import (pinocchio alone takes a second).
+        tree = ast.parse(Path(importlib.util.find_spec(spec.module).origin).read_text())
+        body = [n for n in tree.body if not (isinstance(n, ast.Expr) and
+                                             isinstance(n.value, ast.Constant))]
+        body = [n for n in body if not (isinstance(n, ast.ImportFrom) and n.module == '__future__')]
+        assert ast.unparse(body[0]) == 'from hct_rov_control.nodes.stop import ' \
+            'catch_stop_signals_early', spec.module
+        assert ast.unparse(body[1]) == f"catch_stop_signals_early(__name__, '{spec.executable}')"
+        node = processes.node(spec.module, '-r', '__ns:=/hct_rov')
+        deadline = time.monotonic() + 30
+        while not _catches_sigterm(node.pid):
+            assert node.poll() is None and time.monotonic() < deadline, spec.module
+            time.sleep(0.001)
+        node.send_signal(signal.SIGINT)
+        _, err = node.communicate(timeout=60)
+        assert node.returncode == 0, (spec.module, err[-2000:])
+        # Nothing started: not a log line, let alone a traceback.
+        assert err.strip() == '', (spec.module, err[-2000:])
 
 
 def _ns(stamp) -> int:

@@ -20,6 +20,11 @@ triggers a step.
 
 from __future__ import annotations
 
+# First, before the seconds of imports below: a Ctrl-C during them stops the node.
+from hct_rov_control.nodes.stop import catch_stop_signals_early
+
+catch_stop_signals_early(__name__, 'allocator_node')
+
 import math
 
 import numpy as np

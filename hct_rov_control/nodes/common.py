@@ -9,7 +9,6 @@ from __future__ import annotations
 import os
 import signal
 import sys
-import threading
 from pathlib import Path
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -24,6 +23,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from hct_rov_control.exceptions import HctRovError, ModelError
+from hct_rov_control.nodes import stop
+from hct_rov_control.nodes.stop import catch_stop_signals
 from hct_rov_control.kinematics import quaternion_from_rotation, se3_from_pose_message
 from hct_rov_control.model import (MODEL_PARAMETERS, HctRovModel, default_config_path,
                                    model_from_parameters)
@@ -148,22 +149,22 @@ def die_with_launcher() -> None:
 
 
 #: HCT_ROV_EXECUTOR: "events" (rclpy's EventsExecutor), "single" (SingleThreadedExecutor) or
-#: "auto" (the default: events on the wall clock, single under use_sim_time).
+#: "auto" (the default: events).
 EXECUTORS = ('auto', 'events', 'single')
 
 
-def _executor(node: Node, single: type):
-    """The executor to spin `node` with. On the wall clock, rclpy's EventsExecutor: measured
-    with `hct-rov bench graph` at 100 Hz, the graph's CPU fell from 98 % to 77 % of one core
-    and the sensor-to-command latency from 4.9 to 4.0 ms (p50). Under use_sim_time (the
-    lockstep), the SingleThreadedExecutor, whose timers on the ROS clock the lockstep was
-    proven with."""
+def _executor(single: type):
+    """The executor to spin `node` with: rclpy's EventsExecutor, on the wall clock and under
+    use_sim_time alike. Measured with `hct-rov bench graph` at 100 Hz on the wall clock, the
+    graph's CPU fell from 98 % to 77 % of one core and the sensor-to-command latency from 4.9
+    to 4.0 ms (p50); in lockstep, one short mission through the graph (estimator included)
+    took 28 s instead of 41 s of wall time and half the CPU, with the same summary to the last
+    digit. The SingleThreadedExecutor's wait set is rebuilt in Python for every callback: the
+    recorder, with a subscription per topic, spent three quarters of its time there."""
     choice = os.environ.get('HCT_ROV_EXECUTOR', 'auto')
     if choice not in EXECUTORS:
         raise ModelError('HCT_ROV_EXECUTOR', choice, 'expected one of ' + ', '.join(EXECUTORS))
-    if choice == 'auto':
-        choice = 'single' if node.get_parameter('use_sim_time').value else 'events'
-    if choice == 'events':
+    if choice in ('auto', 'events'):
         from rclpy.experimental import EventsExecutor
         return EventsExecutor()
     return single()
@@ -196,9 +197,9 @@ def run(node_class: Callable[[], Node] | Sequence[Callable[[], Node]],
         return getattr(cls, 'NODE_NAME', getattr(cls, '__name__', 'node'))
 
     die_with_launcher()
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
+    catch_stop_signals()  # again: main() may be called without the module's early catch
+    if stop.requested.is_set():
+        return  # asked to stop during the imports: nothing to start, nothing to clean up
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - rcl's own error: a params file it cannot parse
@@ -210,7 +211,7 @@ def run(node_class: Callable[[], Node] | Sequence[Callable[[], Node]],
     try:
         for starting in classes:
             nodes.append(starting())
-        executor = _executor(nodes[0], SingleThreadedExecutor)
+        executor = _executor(SingleThreadedExecutor)
         for node in nodes:
             executor.add_node(node)
         profile = os.environ.get('HCT_ROV_PROFILE')  # a directory: cProfile each process there
@@ -220,7 +221,7 @@ def run(node_class: Callable[[], Node] | Sequence[Callable[[], Node]],
             profiler.enable()
         try:
             # A node ends itself with rclpy.try_shutdown() (trajectory_node after its mission).
-            while not stop.is_set() and rclpy.ok():
+            while not stop.requested.is_set() and rclpy.ok():
                 executor.spin_once(timeout_sec=0.05)
         finally:
             if profile:

@@ -15,6 +15,11 @@ override on the command line reaches every node of the process, as rcl applies i
 
 from __future__ import annotations
 
+# First, before the seconds of imports below: a Ctrl-C during them stops the node.
+from hct_rov_control.nodes.stop import catch_stop_signals_early
+
+catch_stop_signals_early(__name__, 'control_container')
+
 from hct_rov_control.nodes.allocator_node import AllocatorNode
 from hct_rov_control.nodes.common import run
 from hct_rov_control.nodes.estimator_node import EstimatorNode

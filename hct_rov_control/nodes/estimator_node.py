@@ -19,6 +19,11 @@ subscribed before the sensors: in a burst of messages the executor hands them ov
 
 from __future__ import annotations
 
+# First, before the seconds of imports below: a Ctrl-C during them stops the node.
+from hct_rov_control.nodes.stop import catch_stop_signals_early
+
+catch_stop_signals_early(__name__, 'estimator_node')
+
 import math
 
 import numpy as np

@@ -7,6 +7,11 @@ Without topics it records every topic it discovers, including ones that appear l
 
 from __future__ import annotations
 
+# First, before the seconds of imports below: a Ctrl-C during them stops the node.
+from hct_rov_control.nodes.stop import catch_stop_signals_early
+
+catch_stop_signals_early(__name__, 'recorder_node')
+
 import math
 import sys
 

@@ -12,6 +12,11 @@ it pre-empts the running move without a jump; after arrival the last pose is hel
 
 from __future__ import annotations
 
+# First, before the seconds of imports below: a Ctrl-C during them stops the node.
+from hct_rov_control.nodes.stop import catch_stop_signals_early
+
+catch_stop_signals_early(__name__, 'trajectory_node')
+
 import math
 
 import numpy as np
