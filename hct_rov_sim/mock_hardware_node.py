@@ -74,10 +74,9 @@ LOCKSTEP_TYPES = {'thrusters/command': ThrusterCommand, 'winches/command': Winch
                   'reference': TrajectorySetpoint, 'estimated_pose': PoseWithCovarianceStamped,
                   'odom': Odometry}
 LOCKSTEP_DEFAULT = ('thrusters/command', 'winches/command')
-#: With publish_clock, how often the mock looks for the graph at start-up [s], how long every
-#: answering publisher must have been there before the first step (their nodes' subscriptions,
-#: made just before, are then matched too), and how long each start-up step is held [s, wall
-#: time].
+#: With publish_clock, how often the mock looks for the graph before its first step [s], and
+#: how long the graph must have been there (the nodes' subscriptions, made just before their
+#: publishers, are then matched too) [s, wall time].
 START_POLL, START_MATCH = 0.02, 0.2
 #: How long the first step waits for the graph at most [s, wall time].
 START_LIMIT = 10.0
@@ -191,7 +190,13 @@ class MockHardwareNode(Node):
         self._holding_reason = 'no command received yet'
         self._ticks = 0
         if self.publish_clock:
-            self._sim_ns = 0
+            # The first step is one period in, not 0: a node's timers on the ROS clock were
+            # made at time 0 (before any /clock) and tick one period later, so that is the
+            # first step the reference, and the commands that wait for it, can answer. (From
+            # 0, the first step was never answered and cost `lockstep_timeout`; worse, the
+            # allocator answered the estimate of 0 with the reference of the next step, which
+            # `hct-rov replay` cannot pair, once the recorder heard the run from its start.)
+            self._sim_ns = int(round(1e9 / self.publish_rate))
             self._answered_ns = {topic: -1 for topic in self.lockstep_topics}
             self._positioning_due = False
             for topic in self.lockstep_topics:
@@ -251,8 +256,6 @@ class MockHardwareNode(Node):
                 return  # stamped before any /clock: a node's time is 0 until the first one
             self._answered_ns[topic] = Time.from_msg(msg.header.stamp).nanoseconds
             self._maybe_publish_positioning()
-            if self._answered() and self._starting:
-                self._end_start_up('every lockstep topic answered it')
             if self.real_time_factor == 0 and self._answered():
                 self._advance()
         return answered
@@ -336,53 +339,33 @@ class MockHardwareNode(Node):
         return missing
 
     def _start_when_ready(self) -> None:
-        """The start-up: the first step once the graph can hear it, then a step every
-        START_MATCH until one is answered.
+        """The first step, once the graph can hear it (`_graph_missing`) for START_MATCH.
 
-        Published at once, the first step went out before the other nodes were matched (a
-        recorder then missed the run's start). And the first steps are not answered anyway:
-        a node's timers on the ROS clock start with the clock, so the first reference (and
-        the commands, which wait for it) answer the second or third step; the mock used to
-        wait `lockstep_timeout` (2 s in the scenario runs) for each. The first step waits at
-        most START_LIMIT with `clock_subscribers`, else `lockstep_timeout`; the start-up ends
-        with the first answered step, or after `lockstep_timeout` (the graph is not
-        answering: the usual timeout applies from then on)."""
+        Published at once, it went out before the other nodes were matched: they missed the
+        run's first steps, and so did the bag. Without the graph it goes out after
+        START_LIMIT with `clock_subscribers`, after `lockstep_timeout` without."""
         now = time.monotonic()
-        if not self._started:
-            missing = self._graph_missing()
-            if missing:
-                self._ready_since = None
-            elif self._ready_since is None:
-                self._ready_since = now
-            matched = self._ready_since is not None and now - self._ready_since >= START_MATCH
-            limit = START_LIMIT if self.clock_subscribers else self.lockstep_timeout
-            if not matched and now - self._step_wall > limit:
-                self.get_logger().warning(f'starting the clock after {limit:g} s without '
-                                          + ', '.join(missing or ['the matching time']))
-            if matched or now - self._step_wall > limit:
-                self._started = True
-                self._step_wall = self._start_wall = now
-                self._publish_time()
+        missing = self._graph_missing()
+        if missing:
+            self._ready_since = None
+        elif self._ready_since is None:
+            self._ready_since = now
+        matched = self._ready_since is not None and now - self._ready_since >= START_MATCH
+        limit = START_LIMIT if self.clock_subscribers else self.lockstep_timeout
+        if not matched and now - self._step_wall <= limit:
             return
-        if now - self._start_wall > self.lockstep_timeout:
-            self._end_start_up('the graph did not answer')
-        elif now - self._step_wall >= START_MATCH:
-            self._advance()
-
-    def _end_start_up(self, why: str) -> None:
+        if not matched:
+            self.get_logger().warning(f'starting the clock after {limit:g} s without '
+                                      + ', '.join(missing or ['the matching time']))
         self._start_timer.cancel()
+        self._started = True
+        self._step_wall = now
         if self.real_time_factor > 0:  # paced from here, not from the node's construction
-            self._wall0 = time.monotonic() - self._sim_ns * 1e-9 / self.real_time_factor
-        unanswered = round(self._sim_ns * 1e-9 * self.publish_rate)
-        self.get_logger().info(f'start-up over at t = {self._sim_ns * 1e-9:.2f} s ({why}; '
-                               f'{unanswered} steps before it went unanswered)')
-
-    @property
-    def _starting(self) -> bool:
-        return not self._started or not self._start_timer.is_canceled()
+            self._wall0 = now - self._sim_ns * 1e-9 / self.real_time_factor
+        self._publish_time()
 
     def _clock_timer(self) -> None:
-        if self._starting:
+        if not self._started:
             return
         late = time.monotonic() - self._step_wall > self.lockstep_timeout
         if self.real_time_factor > 0:

@@ -147,43 +147,33 @@ def test_mock_hardware_as_the_clock_steps_in_lockstep_with_the_commands(processe
     assert node.poll() is None
 
 
-def test_the_clock_starts_when_its_listeners_are_there_and_the_start_up_steps_fast(processes,
-                                                                                  peer):
+def test_the_clock_starts_one_period_in_once_its_listeners_are_there(processes, peer):
     """clock_subscribers: no /clock until that many subscriptions (a recorder then holds the
-    run from its first step), t = 0 first; then, unanswered, a start-up step every 0.2 s for
-    lockstep_timeout, and one per lockstep_timeout after it, said in the log."""
+    run from its first step); the first step is one period in, the first a node's timer on
+    the ROS clock ticks at; unanswered, one step per lockstep_timeout from then on."""
     from rosgraph_msgs.msg import Clock
 
     node = processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov',
-                          '-p', 'publish_clock:=true', '-p', 'lockstep_timeout:=1.5',
+                          '-p', 'publish_clock:=true', '-p', 'lockstep_timeout:=1.0',
                           '-p', 'clock_subscribers:=2')
     n = peer.node
     n.create_publisher(ThrusterCommand, '/hct_rov/thrusters/command', 10)
     n.create_publisher(WinchCommand, '/hct_rov/winches/command', 10)
-    clock: list[tuple[float, int]] = []
-
-    def on_clock(msg):
-        clock.append((time.monotonic(), msg.clock.sec * 1_000_000_000 + msg.clock.nanosec))
-    n.create_subscription(Clock, '/clock', on_clock, 100)
-    # Up (its ground truth flows) but one listener short: no clock.
+    clock: list[int] = []
+    n.create_subscription(Clock, '/clock',
+                          lambda msg: clock.append(msg.clock.sec * 10**9 + msg.clock.nanosec), 100)
+    # Up (in the graph) but one listener short: no clock.
     assert peer.spin_until(lambda: n.count_publishers('/hct_rov/ground_truth') > 0, timeout=60)
     peer.spin_for(2.0)
     assert clock == []
     n.create_subscription(Clock, '/clock', lambda msg: None, 100)
     assert peer.spin_until(lambda: clock, timeout=9.0), node.stderr
-    assert clock[0][1] == 0
-    peer.spin_for(1.5 + 3.0)
-    start = clock[0][0]
-    start_up = [ns for wall, ns in clock if wall - start < 1.4]
-    after = [ns for wall, ns in clock if wall - start > 1.6 + 0.2]
-    # 0.2 s a step in the 1.5 s start-up: 7 at most; a loaded machine does fewer.
-    assert 4 <= len(start_up) <= 8, [(round(w - start, 2), ns) for w, ns in clock]
-    # Then 1.5 s a step: 2 in the last 2.7 s at most.
-    assert len(after) <= 2, [(round(w - start, 2), ns) for w, ns in clock]
-    assert [ns for _, ns in clock] == [i * 10_000_000 for i in range(len(clock))]
+    peer.spin_for(2.5)
+    # 10 ms first; then 1 s a step unanswered: two or three in 2.5 s, fewer under load.
+    assert 1 <= len(clock) <= 4 and clock == [(i + 1) * 10_000_000 for i in range(len(clock))]
     node.send_signal(signal.SIGINT)
     _, err = node.communicate(timeout=30)
-    assert 'start-up over at t = ' in err and '(the graph did not answer; ' in err, err[-2000:]
+    assert node.returncode == 0 and 'starting the clock after' not in err, err[-2000:]
 
 
 def test_mock_hardware_refuses_a_payload_beyond_reason_and_says_so(processes, peer):
