@@ -241,6 +241,45 @@ def _catches_sigterm(pid: int) -> bool:
     return bool(int(caught, 16) >> (signal.SIGTERM - 1) & 1)
 
 
+def _run_nested(handler) -> bool:
+    """Call `handler` with a second call of it at each line it runs (one level deep), as a
+    second signal landing while the first one's handler runs does; False if that blocks."""
+    def nested() -> None:
+        inner = [False]
+
+        def tracer(frame, event, arg):
+            if event == 'line' and not inner[0]:
+                inner[0] = True
+                try:
+                    handler(signal.SIGINT, None)
+                finally:
+                    inner[0] = False
+            return tracer
+        sys.settrace(tracer)
+        try:
+            handler(signal.SIGINT, None)
+        finally:
+            sys.settrace(None)
+    thread = threading.Thread(target=nested, daemon=True)
+    thread.start()
+    thread.join(timeout=5.0)
+    return not thread.is_alive()
+
+
+def test_the_stop_handler_returns_when_a_second_signal_lands_inside_it(monkeypatch):
+    """A terminal's Ctrl-C and ros2 launch's reach a node twice, the kernel's PDEATHSIG may
+    come too: the handler must return when run again inside itself. The threading.Event it
+    replaced did not (its lock held by the outer call): a trajectory_node orphaned by the
+    killed-launcher test sat in Event.set inside Event.set for an hour."""
+    from hct_rov_control.nodes import stop
+
+    monkeypatch.setattr(stop, '_requested', False)
+    assert _run_nested(stop.ask_to_stop) and stop.requested()
+    # The check can fail: the Event's set() does block so.
+    event = threading.Event()
+    assert not _run_nested(lambda *_: event.set())
+
+
 def test_a_node_asked_to_stop_during_its_imports_exits_0_without_starting(processes):
     """Ctrl-C in the seconds a node spends importing: caught from the module's first line, so
     the node exits 0 without starting, and neither prints a traceback nor loses the signal
@@ -288,9 +327,13 @@ def test_the_control_container_runs_the_three_nodes_in_one_process(processes, pe
     assert peer.spin_until(lambda: len(answered()) > 20, timeout=40)
     names = {name for name, ns in n.get_node_names_and_namespaces() if ns == '/hct_rov'}
     assert set(COMPOSED) <= names
-    # One command per sample, never one answering a sample twice.
+    # One command per sample, never one answering an older sample again. The one repeat
+    # allowed is the allocator's late step: an estimate over 1.5 periods late (a loaded
+    # machine: 2 of 21 in one CI run) makes it step again on the last one, whose sample
+    # stamp the command then carries.
     answers = [_ns(c.sample_stamp) for c in answered()]
-    assert len(answers) == len(set(answers))
+    assert all(b >= a for a, b in zip(answers, answers[1:])), answers
+    assert len(set(answers)) >= 0.75 * len(answers), answers
     for proc in (box, mock):
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=20)

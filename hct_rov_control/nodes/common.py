@@ -198,7 +198,7 @@ def run(node_class: Callable[[], Node] | Sequence[Callable[[], Node]],
 
     die_with_launcher()
     catch_stop_signals()  # again: main() may be called without the module's early catch
-    if stop.requested.is_set():
+    if stop.requested():
         return  # asked to stop during the imports: nothing to start, nothing to clean up
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -221,7 +221,7 @@ def run(node_class: Callable[[], Node] | Sequence[Callable[[], Node]],
             profiler.enable()
         try:
             # A node ends itself with rclpy.try_shutdown() (trajectory_node after its mission).
-            while not stop.requested.is_set() and rclpy.ok():
+            while not stop.requested() and rclpy.ok():
                 executor.spin_once(timeout_sec=0.05)
         finally:
             if profile:

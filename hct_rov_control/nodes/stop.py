@@ -6,7 +6,14 @@ seconds importing pinocchio, proxsuite and rclpy (2.8 to 4.7 s for four nodes un
 hogs). A Ctrl-C there was a traceback; when it hit one of importlib's callbacks it was
 "Exception ignored in: <function _get_module_lock...>" and nothing more: the signal was lost,
 and the node came up and ran on (measured: 1 of 40 early SIGINTs under two hogs, the node still
-spinning 12 s later; `test_no_node_outlives_a_killed_launcher` once failed so).
+spinning 12 s later).
+
+The handler takes no lock. It used to set a `threading.Event`, whose `set()` holds a lock: a
+second signal landing inside the first handler ran the handler again, which waited for that
+lock forever (found: a trajectory_node orphaned by `test_no_node_outlives_a_killed_launcher`,
+py-spy showing `Event.set` inside `Event.set`; the likely reading of a CI failure where
+estimator_node did not exit within 20 s of two SIGINTs). A Python-level handler runs in the
+main thread between bytecodes, so a plain assignment is all it needs.
 """
 
 from __future__ import annotations
@@ -14,20 +21,25 @@ from __future__ import annotations
 import os
 import signal
 import sys
-import threading
 
-#: Set by SIGINT or SIGTERM once `catch_stop_signals()` ran.
-requested = threading.Event()
+_requested = False
 
 
-def _ask(signum: int, frame: object) -> None:
-    requested.set()
+def requested() -> bool:
+    """SIGINT or SIGTERM came since `catch_stop_signals()`."""
+    return _requested
+
+
+def ask_to_stop(signum: int = signal.SIGINT, frame: object = None) -> None:
+    """The handler: re-entrant (a signal may land while it runs), so it takes no lock."""
+    global _requested
+    _requested = True
 
 
 def catch_stop_signals() -> None:
-    """SIGINT and SIGTERM set `requested`, and nothing else (no KeyboardInterrupt)."""
+    """SIGINT and SIGTERM call `ask_to_stop`, and nothing else (no KeyboardInterrupt)."""
     for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, _ask)
+        signal.signal(signum, ask_to_stop)
 
 
 def catch_stop_signals_early(module: str, executable: str) -> None:
