@@ -24,7 +24,6 @@ from rclpy.parameter import Parameter
 
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.nodes import stop
-from hct_rov_control.nodes.stop import catch_stop_signals
 from hct_rov_control.kinematics import quaternion_from_rotation, se3_from_pose_message
 from hct_rov_control.model import (MODEL_PARAMETERS, HctRovModel, default_config_path,
                                    model_from_parameters)
@@ -154,7 +153,7 @@ EXECUTORS = ('auto', 'events', 'single')
 
 
 def _executor(single: type):
-    """The executor to spin `node` with: rclpy's EventsExecutor, on the wall clock and under
+    """The executor the nodes spin on: rclpy's EventsExecutor, on the wall clock and under
     use_sim_time alike. Measured with `hct-rov bench graph` at 100 Hz on the wall clock, the
     graph's CPU fell from 98 % to 77 % of one core and the sensor-to-command latency from 4.9
     to 4.0 ms (p50); in lockstep, one short mission through the graph (estimator included)
@@ -197,7 +196,7 @@ def run(node_class: Callable[[], Node] | Sequence[Callable[[], Node]],
         return getattr(cls, 'NODE_NAME', getattr(cls, '__name__', 'node'))
 
     die_with_launcher()
-    catch_stop_signals()  # again: main() may be called without the module's early catch
+    stop.catch_stop_signals()  # again: main() may be called without the module's early catch
     if stop.requested():
         return  # asked to stop during the imports: nothing to start, nothing to clean up
     try:
