@@ -67,6 +67,9 @@ class SolverError(HctRovError):
         self.iterations = iterations
         super().__init__(f'allocation QP not solved: {status} after {iterations} iterations')
 
+    def __reduce__(self):  # pickles, as every error of the tree does
+        return type(self), (self.status, self.iterations)
+
 
 #: The largest QP weight accepted: beyond it the QP's conditioning (with weights of 1 next to
 #: it) no longer gives a usable solution in double precision.

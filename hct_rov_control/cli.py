@@ -304,11 +304,13 @@ def _scenario_inputs(args: argparse.Namespace):
 
 def fly(args: argparse.Namespace, mode: str, payload: float | str, out: Path,
         through_ros: bool, estimator: str, faults: Sequence[str] = (),
-        truth: Sequence[str] = (), real_time: bool = False) -> dict[str, Any]:
+        truth: Sequence[str] = (), real_time: bool = False,
+        domain_id: int | None = None) -> dict[str, Any]:
     """One scenario, offline or through the ROS graph (in lockstep, or in wall-clock time with
     `real_time`): write it under `out`, return its summary.
 
     `estimator`: ground_truth, kinetostatic or kinetostatic_no_imu (offline only).
+    `domain_id`: the graph's ROS domain (default: ROS_DOMAIN_ID).
     """
     import os
 
@@ -329,7 +331,7 @@ def fly(args: argparse.Namespace, mode: str, payload: float | str, out: Path,
         if estimator == 'kinetostatic_no_imu':
             raise CliError('--estimator kinetostatic_no_imu: only --offline has it (estimator_node '
                            'always fuses the IMU and depth it receives)')
-        domain = int(os.environ.get('ROS_DOMAIN_ID', '0'))
+        domain = int(os.environ.get('ROS_DOMAIN_ID', '0')) if domain_id is None else domain_id
         result = run_through_ros(model, config, params, mode, payload, mission, out, domain,
                                  estimator, faults=injected, real_time=real_time)
     else:
@@ -422,17 +424,31 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 def cmd_paper(args: argparse.Namespace) -> int:
     """The paper's four scenarios (rov/hct x 15/250 kg) and their comparison."""
+    from functools import partial
+
+    from hct_rov_sim.concurrent_runs import run_concurrently
+
+    if args.jobs < 1:
+        raise CliError(f'--jobs: expected a count >= 1, got {args.jobs}')
     out = Path(args.out)
+    names = [(mode, kg, f'{mode}_{kg:g}kg') for mode in ('rov', 'hct') for kg in (15.0, 250.0)]
+    if args.through_ros:
+        taken = [name for _, _, name in names if (out / name / 'bag').exists()]
+        if taken:  # refused before any graph flies, not after the first ones
+            raise CliError(f'--out: {out / taken[0] / "bag"} exists; rosbag2 will not '
+                           f'overwrite a bag (remove {out} or pass another --out)')
     comparison: dict[str, Any] = {'through': 'ros' if args.through_ros else 'offline',
                                   'scenarios': {}}
-    for mode in ('rov', 'hct'):
-        for kg in (15.0, 250.0):
-            name = f'{mode}_{kg:g}kg'
-            print(f'{name} ...', file=sys.stderr, flush=True)
-            # The pose is known, as in the paper: the comparison is about load sharing, and
-            # the ROV-only vehicle's slack cables could not give it anyway.
-            comparison['scenarios'][name] = fly(args, mode, kg, out / name, args.through_ros,
-                                                'ground_truth')
+    print(f'{", ".join(name for _, _, name in names)}: {args.jobs} at a time ...',
+          file=sys.stderr, flush=True)
+    # The pose is known, as in the paper: the comparison is about load sharing, and the
+    # ROV-only vehicle's slack cables could not give it anyway.
+    tasks = [partial(_fly_paper_scenario, args, mode, kg, out / name) for mode, kg, name in names]
+    summaries = run_concurrently(
+        tasks, args.jobs, int(os.environ.get('ROS_DOMAIN_ID', '0')),
+        lambda k, s: print(f'{names[k][2]}: success {s["success"]}, {s["wall_time_s"]:.0f} s',
+                           file=sys.stderr, flush=True))
+    comparison['scenarios'] = {name: s for (_, _, name), s in zip(names, summaries)}
     runs = comparison['scenarios']
     comparison['thrust_reduction_15kg'] = 1.0 - runs['hct_15kg']['max_abs_thrust_N'] / \
         runs['rov_15kg']['max_abs_thrust_N']
@@ -446,6 +462,11 @@ def cmd_paper(args: argparse.Namespace) -> int:
     print(f'wrote {out / "comparison.md"}, {out / "comparison.json"} and a folder per scenario',
           file=sys.stderr)
     return 0
+
+
+def _fly_paper_scenario(args: argparse.Namespace, mode: str, kg: float, out: Path,
+                        domain_id: int) -> dict[str, Any]:
+    return fly(args, mode, kg, out, args.through_ros, 'ground_truth', domain_id=domain_id)
 
 
 def comparison_table(comparison: dict[str, Any]) -> str:
@@ -761,6 +782,9 @@ def _configure_paper(p: argparse.ArgumentParser) -> None:
     p.add_argument('--through-ros', action='store_true',
                    help='through the ROS graph on the mock hardware (a bag per scenario)')
     p.add_argument('--out', required=True, help='output directory')
+    p.add_argument('--jobs', type=int, default=min(4, os.cpu_count() or 1),
+                   help='scenarios flown at once, each graph in a ROS domain of its own '
+                        '(default: the CPU count, at most 4)')
 
 
 def _configure_bench(p: argparse.ArgumentParser) -> None:
@@ -800,7 +824,8 @@ def _configure_robustness(p: argparse.ArgumentParser) -> None:
     p.add_argument('--mission', type=Path, help='mission file (default: config/missions/paper.yaml)')
     p.add_argument('--out', required=True, help='output directory')
     p.add_argument('--jobs', type=int, default=os.cpu_count() or 2,
-                   help='cases run in parallel (default: the CPU count)')
+                   help='cases run in parallel, offline and through the graph (each graph in a '
+                        'ROS domain of its own; default: the CPU count)')
     p.add_argument('--case', action='append', default=[], metavar='NAME',
                    help='run only this case (repeatable); default: the whole matrix')
     p.add_argument('--through-ros', action='store_true',
@@ -828,7 +853,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         subset = [c for c in cases if c.name in THROUGH_ROS] if not args.case else cases
         offline = {r['case']: r for r in rows}
         ros = run_through_ros_subset(config, mission, out / 'ros', subset,
-                                     int(os.environ.get('ROS_DOMAIN_ID', '0')))
+                                     int(os.environ.get('ROS_DOMAIN_ID', '0')), args.jobs)
         print((out / 'ros' / 'robustness.md').read_text())
         for r in ros:
             same = r['passed'] == offline[r['case']]['passed']

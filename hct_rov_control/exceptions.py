@@ -28,6 +28,9 @@ class ModelError(HctRovError):
         self.reason = reason
         super().__init__(f'{parameter}: {reason} (got {_short(value)})')
 
+    def __reduce__(self):  # pickles (a worker process's error reaches its parent whole)
+        return type(self), (self.parameter, self.value, self.reason)
+
 
 class ConfigFileError(ModelError):
     """A parameters file cannot be read or does not have the ROS parameters layout."""
@@ -48,6 +51,9 @@ class GoalRejected(HctRovError):
         self.reason = reason
         super().__init__(f'goal rejected: {field}: {reason} (got {_short(value)})')
 
+    def __reduce__(self):
+        return type(self), (self.field, self.value, self.reason)
+
 
 class AllocationInfeasible(HctRovError):
     """The wanted wrench cannot be produced within the actuator limits.
@@ -67,6 +73,9 @@ class AllocationInfeasible(HctRovError):
         self.where = where
         super().__init__(f'wrench not achievable{" " + where if where else ""}: '
                          f'error {_short(wrench_error)}')
+
+    def __reduce__(self):
+        return type(self), (self.wrench_wanted, self.wrench_error, self.where)
 
 
 class EstimationError(HctRovError):

@@ -142,6 +142,7 @@ class Launcher:
         self._lock = threading.Lock()
         self._recording = threading.Event()
         self._stopping = False
+        self._interrupted = False
 
     def metadata(self) -> str:
         """What each node is started with (the parameters file's text and the parameters on
@@ -251,21 +252,26 @@ class Launcher:
                 proc.wait()
         self.say('launcher', 'all nodes stopped')
 
+    def interrupt(self, signum: int = signal.SIGINT, frame: object = None) -> None:
+        """Ctrl-C's and SIGTERM's handler during `run`: a flag the loop reads, rather than an
+        exception wherever the main thread happens to be (half-way through starting a node,
+        say). A plain assignment: a second signal may land inside it, and a lock taken here
+        (a threading.Event's) would then wait for itself forever (nodes/stop.py)."""
+        self._interrupted = True
+
     def run(self, duration: float | None = None) -> int:
         """Start, supervise until Ctrl-C, SIGTERM, `duration` [s] or the end of the simulation,
         then stop everything."""
-        # Ctrl-C and SIGTERM set a flag the loop reads, rather than raising wherever the main
-        # thread happens to be (half-way through starting a node, say).
-        interrupted = threading.Event()
-        previous = {sig: signal.signal(sig, lambda _s, _f: interrupted.set())
+        self._interrupted = False
+        previous = {sig: signal.signal(sig, self.interrupt)
                     for sig in (signal.SIGINT, signal.SIGTERM)}
         end = None if duration is None else time.monotonic() + duration
         try:
             self.start()
-            while not interrupted.is_set() and (end is None or time.monotonic() < end) and \
+            while not self._interrupted and (end is None or time.monotonic() < end) and \
                     self.supervise_once():
-                interrupted.wait(0.2)
-            if interrupted.is_set():
+                time.sleep(0.2)
+            if self._interrupted:
                 self.say('launcher', 'stopping')
         finally:
             self.stop()

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import signal
 import socket
 import sys
 from collections.abc import Mapping
@@ -78,3 +79,15 @@ def ros_environment(domain_id: int, *, network: bool = False,
     env.setdefault('MPLCONFIGDIR', str(build / 'matplotlib'))
     env['PYTHONUNBUFFERED'] = '1'
     return env
+
+
+def die_with_parent(signum: int = signal.SIGINT) -> bool:
+    """Have the kernel send this process `signum` when its parent dies, however it dies
+    (SIGKILL included). False where that does not exist (not Linux). The caller checks
+    os.getppid() afterwards: a parent gone before this call is not seen."""
+    try:
+        import ctypes
+        PR_SET_PDEATHSIG = 1
+        return ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signum)) == 0
+    except (OSError, AttributeError):
+        return False

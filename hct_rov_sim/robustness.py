@@ -105,27 +105,36 @@ THROUGH_ROS = ('nominal', 'payload_unknown', 'trim_+2kg')
 
 
 def run_through_ros_subset(config: Path, mission: Path, out: Path, cases: Sequence[Case],
-                           domain_id: int) -> list[dict[str, Any]]:
-    """Each case through the node graph in lockstep (one after the other: the graph takes the
-    machine), with the same world-aware controller; writes out/robustness.{json,md}."""
-    from hct_rov_control.model import model_from_parameters, read_parameters_file
-    from hct_rov_sim.graph_scenario import run_through_ros
+                           domain_id: int, jobs: int = 1) -> list[dict[str, Any]]:
+    """Each case through the node graph in lockstep, `jobs` graphs at once (each in a ROS
+    domain of its own, the first in `domain_id`: hct_rov_sim.concurrent_runs), with the same
+    world-aware controller; writes out/robustness.{json,md}."""
+    from functools import partial
 
-    params = read_parameters_file(config)
-    model = model_from_parameters(params)
-    rows = []
-    for case in cases:
-        world = {**params, **{f'sim.truth.{k}': v for k, v in case.truth.items()}}
-        result = run_through_ros(model, config, world, 'hct', case.payload_kg, mission,
-                                 out / case.name, domain_id, 'kinetostatic',
-                                 node_params={'allocator_node': WORLD_AWARE,
-                                              'estimator_node': WORLD_AWARE_ESTIMATOR})
-        result.write(out / case.name)
-        rows.append(row_of(case, result.summary))
+    from hct_rov_sim.concurrent_runs import run_concurrently
+
+    rows = run_concurrently([partial(fly_case_through_ros, config, mission, out, case)
+                             for case in cases], jobs, domain_id)
     out.mkdir(parents=True, exist_ok=True)
     (out / 'robustness.json').write_text(json.dumps({'cases': rows}, indent=2) + '\n')
     (out / 'robustness.md').write_text('Through the ROS graph (lockstep).\n\n' + table(rows))
     return rows
+
+
+def fly_case_through_ros(config: Path, mission: Path, out: Path, case: Case,
+                         domain_id: int) -> dict[str, Any]:
+    """One case through the node graph in `domain_id`; writes out/<case>, returns its row."""
+    from hct_rov_control.model import model_from_parameters, read_parameters_file
+    from hct_rov_sim.graph_scenario import run_through_ros
+
+    params = read_parameters_file(config)
+    world = {**params, **{f'sim.truth.{k}': v for k, v in case.truth.items()}}
+    result = run_through_ros(model_from_parameters(params), config, world, 'hct',
+                             case.payload_kg, mission, out / case.name, domain_id,
+                             'kinetostatic', node_params={'allocator_node': WORLD_AWARE,
+                                                          'estimator_node': WORLD_AWARE_ESTIMATOR})
+    result.write(out / case.name)
+    return row_of(case, result.summary)
 
 
 def row_of(case: Case, s: Mapping[str, Any]) -> dict[str, Any]:

@@ -32,6 +32,22 @@ def hct_rov(*args: str, input: str | None = None, env: dict[str, str] | None = N
                           env=env, input=input, capture_output=True, text=True, timeout=timeout)
 
 
+def hct_rov_concurrently(runs, jobs: int = 2, timeout: float = 600) -> list:
+    """`hct_rov(*args)` for each of `runs`, `jobs` at a time, each in a ROS domain of its own
+    (claimed, then given back): a graph in lockstep waits on its messages as much as it
+    computes, so two share two cores in little more than the time of one."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def one(args):
+        domain = fresh_domain_id()
+        try:
+            return hct_rov(*args, env=ros_environment(domain), timeout=timeout)
+        finally:
+            release_domain_id(domain)
+    with ThreadPoolExecutor(jobs) as pool:
+        return list(pool.map(one, runs))
+
+
 @pytest.fixture(scope='session')
 def lirmm() -> HctRovModel:
     return load_model(REPO / 'config' / 'lirmm_pool.yaml')

@@ -169,31 +169,56 @@ def test_the_readme_fault_table_matches_what_the_suite_does(setup):
         assert s['final_state'] == cells[4], (row, s['final_state'], s['response'])
 
 
-@pytest.mark.parametrize('fault, payload, estimator, final_state', [
+GRAPH_FAULTS = [
     ('thruster:5@4.5', '250', 'ground_truth', 'degraded'),
     ('cable:2@4.5', '250', 'ground_truth', 'abandoned'),
     ('slack:2@4.5', '15', 'kinetostatic', 'degraded'),
     ('drop:1@4.5', '250', 'kinetostatic', 'nominal'),
-])
-def test_faults_through_the_ros_graph_match_the_offline_loop(processes, tmp_path, fault, payload,
+]
+
+
+@pytest.fixture(scope='module')
+def fault_runs(request, tmp_path_factory):
+    """The selected cases' runs, offline and through the graph, two at a time (each graph in
+    a ROS domain of its own): {(fault, where): summary}."""
+    import json
+
+    from conftest import hct_rov_concurrently
+
+    selected = [tuple(item.callspec.params[k] for k in ('fault', 'payload', 'estimator'))
+                for item in request.session.items
+                if getattr(item, 'originalname', '') == 'test_faults_through_the_ros_graph_match_'
+                                                        'the_offline_loop']
+    base = tmp_path_factory.mktemp('fault_runs')
+    mission = base / 'short.yaml'
+    mission.write_text(SHORT)
+    # The graphs first: the offline runs fill in beside the last one.
+    keys = [(case, where) for where in ('through-ros', 'offline') for case in selected]
+    procs = hct_rov_concurrently(
+        [('scenario', '--mode', 'hct', '--payload', payload, '--mission', str(mission),
+          f'--{where}', '--out', str(base / f'{fault}-{where}'), '--fault', fault,
+          '--estimator', estimator, '--allow-failure')
+         for (fault, payload, estimator), where in keys])
+    runs = {}
+    for ((fault, _, _), where), proc in zip(keys, procs):
+        runs[fault, where] = proc.stderr[-3000:] if proc.returncode else \
+            json.loads((base / f'{fault}-{where}' / 'summary.json').read_text())
+    return runs
+
+
+@pytest.mark.parametrize('fault, payload, estimator, final_state', GRAPH_FAULTS)
+def test_faults_through_the_ros_graph_match_the_offline_loop(fault_runs, fault, payload,
                                                              estimator, final_state):
     """The mock hardware injects the fault; allocator_node's monitor finds it from the load
     cells and the ESC telemetry and responds as the offline loop does, at the same times, for
     the same reason. The slack case flies on estimator_node's estimate, which must leave the
     released cable out as the offline estimator does; the drop (the mock lets the object go
     whatever the plan says) must be a load lost, not four broken cables, in both."""
-    import json
-
-    mission = tmp_path / 'short.yaml'
-    mission.write_text(SHORT)
     runs = {}
     for where in ('offline', 'through-ros'):
-        proc = hct_rov('scenario', '--mode', 'hct', '--payload', payload, '--mission',
-                       str(mission), f'--{where}', '--out', str(tmp_path / where), '--fault', fault,
-                       '--estimator', estimator, '--allow-failure', env=processes.env,
-                       timeout=600)
-        assert proc.returncode == 0, proc.stderr[-3000:]
-        runs[where] = json.loads((tmp_path / where / 'summary.json').read_text())
+        run = fault_runs[fault, where]
+        assert isinstance(run, dict), f'{where}: {run}'  # else the CLI's stderr
+        runs[where] = run
     offline, ros = runs['offline'], runs['through-ros']
     assert offline['final_state'] == ros['final_state'] == final_state
     assert offline['failed_actuators'] == ros['failed_actuators']

@@ -275,6 +275,10 @@ def test_the_stop_handler_returns_when_a_second_signal_lands_inside_it(monkeypat
 
     monkeypatch.setattr(stop, '_requested', False)
     assert _run_nested(stop.ask_to_stop) and stop.requested()
+    # The launcher's own (hct-rov launch, and every graph run of the CLI) is as re-entrant.
+    launcher = Launcher.__new__(Launcher)
+    launcher._interrupted = False
+    assert _run_nested(launcher.interrupt) and launcher._interrupted
     # The check can fail: the Event's set() does block so.
     event = threading.Event()
     assert not _run_nested(lambda *_: event.set())

@@ -170,3 +170,25 @@ def test_node_block_overrides_the_shared_block(tmp_path):
     assert shared['vehicle.mass'] == pytest.approx(76.35)
     assert node['vehicle.mass'] == pytest.approx(80.0)
     assert node['rate'] == pytest.approx(50.0)
+
+
+def test_every_error_of_the_tree_pickles_with_its_data():
+    """A worker process's error (robustness matrix, concurrent graph runs) reaches its parent
+    whole: the message and the data it carries. Exceptions whose __init__ takes other
+    arguments than the message do not unpickle by default."""
+    import pickle
+
+    from hct_rov_control.allocation import SolverError
+    from hct_rov_control.exceptions import AllocationInfeasible, GoalRejected
+    from hct_rov_sim.graph_scenario import GraphRunError
+
+    errors = [ModelError('cables.anchors', [1, 2], 'expected 4 anchors'),
+              ConfigFileError('config', '/x.yaml', 'malformed YAML'),
+              GoalRejected('roll', 3.2, 'beyond the limit'),
+              AllocationInfeasible(np.ones(6), np.zeros(6), 'at t = 1 s'),
+              SolverError('PROXQP_MAX_ITER_REACHED', 1000), GraphRunError('the graph did not')]
+    for error in errors:
+        again = pickle.loads(pickle.dumps(error))
+        assert type(again) is type(error) and str(again) == str(error)
+        assert {k: str(v) for k, v in vars(again).items()} == \
+            {k: str(v) for k, v in vars(error).items()}

@@ -24,6 +24,7 @@ from rclpy.parameter import Parameter
 
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.nodes import stop
+from hct_rov_control.rosenv import die_with_parent
 from hct_rov_control.kinematics import quaternion_from_rotation, se3_from_pose_message
 from hct_rov_control.model import (MODEL_PARAMETERS, HctRovModel, default_config_path,
                                    model_from_parameters)
@@ -137,11 +138,7 @@ def die_with_launcher() -> None:
     launcher = os.environ.get('HCT_ROV_LAUNCHER_PID')
     if not launcher:
         return
-    try:
-        import ctypes
-        PR_SET_PDEATHSIG = 1
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGINT)
-    except (OSError, AttributeError):
+    if not die_with_parent(signal.SIGINT):
         return
     if os.getppid() != int(launcher):  # it died before the prctl took hold
         raise SystemExit('the launcher that started this node is gone: not starting')
