@@ -100,7 +100,7 @@ class TrackingError:
 def pose_error(oMref: pin.SE3, oMb: pin.SE3) -> FloatArray:
     """[p_ref - p ; log3(R_ref R')] (6,): world-axes translation and rotation vector."""
     return np.concatenate([oMref.translation - oMb.translation,
-                           pin.log3(oMref.rotation @ oMb.rotation.T)])
+                           pin.log3(oMref.rotation.dot(oMb.rotation.T))])  # `@`, faster
 
 
 class ControlLaw:

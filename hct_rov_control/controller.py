@@ -464,8 +464,9 @@ class Controller:
         cells, esc = self._fresh(self._cells, now), self._fresh(self._esc, now)
         prior = self._payload_kg if ref.payload_kg is None and ref.payload_fraction < 0 \
             else ref.payload_kg
-        locked = self.allocator.mode is Mode.HCT and cells is not None and bool(
-            np.all(np.asarray(executed.modes) != WinchMode.TENSION))
+        # (An int, not the IntEnum: numpy compares with an enum member at three times the cost.)
+        locked = self.allocator.mode is Mode.HCT and cells is not None and \
+            not (np.asarray(executed.modes) == int(WinchMode.TENSION)).any()
         return self.payload.update(now, prior, ref.payload_fraction, oMb, cells,
                                    executed.thrusts if esc is None else esc,
                                    float(self.observer.estimate[2]), locked)

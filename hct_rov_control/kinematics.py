@@ -131,7 +131,8 @@ def cable_geometry(model: HctRovModel, pose: FloatArray) -> CableGeometry:
 def rotate_wrench(R: FloatArray, wrench: FloatArray) -> FloatArray:
     """Re-express a body-axes wrench (6,) or wrench matrix (6, k) in world axes; the moment
     stays about the body origin."""
-    return np.concatenate([R @ wrench[:3], R @ wrench[3:]])
+    # ndarray.dot: the BLAS product `@` calls, bit for bit, at half its dispatch cost here.
+    return np.concatenate([R.dot(wrench[:3]), R.dot(wrench[3:])])
 
 
 def length_jacobian_twist(W_c: FloatArray) -> FloatArray:

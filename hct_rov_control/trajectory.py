@@ -166,7 +166,8 @@ class Segment:
         powers = np.array([1.0, tau, tau**2, tau**3, tau**4, tau**5])
         d1 = np.array([0.0, 1.0, 2 * tau, 3 * tau**2, 4 * tau**3, 5 * tau**4])
         d2 = np.array([0.0, 0.0, 2.0, 6 * tau, 12 * tau**2, 20 * tau**3])
-        return powers @ c, (d1 @ c) / self.T, (d2 @ c) / self.T**2
+        # ndarray.dot: `@`'s BLAS product, bit for bit, at half the dispatch cost (per tick).
+        return powers.dot(c), d1.dot(c) / self.T, d2.dot(c) / self.T**2
 
     def _omega(self, r: FloatArray, dr: FloatArray) -> FloatArray:
         # d/dt exp(r) = exp(r) [Jr(r) r']x, so the world rate is R(t) Jr(r) r'.
@@ -177,10 +178,10 @@ class Segment:
         tau = min(max((t - self.t0) / self.T, 0.0), 1.0)
         q, dq, ddq = self._q(tau)
         r = q[3:]
-        R = self.oM0.rotation @ pin.exp3(r)
+        R = self.oM0.rotation.dot(pin.exp3(r))
         if 0.0 < tau < 1.0 and self._one_axis:
-            twist = np.concatenate([dq[:3], R @ dq[3:]])
-            accel = np.concatenate([ddq[:3], R @ ddq[3:]])
+            twist = np.concatenate([dq[:3], R.dot(dq[3:])])
+            accel = np.concatenate([ddq[:3], R.dot(ddq[3:])])
         elif 0.0 < tau < 1.0:
             omega = self._omega(r, dq[3:])
             # Angular acceleration: the exact derivative of `_omega` needs d/dt Jr; a central

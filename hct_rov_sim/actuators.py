@@ -125,12 +125,15 @@ class Winches:
         tensions = np.asarray(tensions, dtype=float)
         bad = ~np.isfinite(lengths) | ~np.isfinite(tensions) | (modes < MODE_TENSION) | \
             (modes > MODE_SLACK)
+        clipped = np.minimum(np.maximum(tensions, 0.0), self.model.cables.tension_max)
+        self._masks = None
+        if not bad.any():  # the usual case, at the command rate: no np.where to pay for
+            self.mode, self.length_cmd, self.tension_cmd = modes.copy(), lengths.copy(), clipped
+            return
         # A malformed entry holds that winch rather than doing something unspecified.
         self.mode = np.where(bad, MODE_HOLD, modes)
-        self._masks = None
         self.length_cmd = np.where(bad, self.paid_out, lengths)
-        self.tension_cmd = np.where(bad, 0.0, np.minimum(np.maximum(tensions, 0.0),
-                                                         self.model.cables.tension_max))
+        self.tension_cmd = np.where(bad, 0.0, clipped)
 
     def hold(self) -> None:
         self.mode[:] = MODE_HOLD

@@ -60,17 +60,31 @@ class Sensors:
     def __init__(self, settings: NoiseSettings) -> None:
         self.s = settings
         self.rng = np.random.default_rng(settings.seed)
+        self._normals = np.empty(0)
+        self._next = 0
+
+    def _noise(self, scale: float, n: int) -> FloatArray:
+        """`rng.normal(0, scale, n)`, the same numbers: numpy's Generator draws each normal
+        from the bit stream on its own, and normal(0, s) is s times the standard one, so the
+        draws are taken a block at a time (one numpy call per 4096, not one per sensor)."""
+        if self._next + n > len(self._normals):
+            self._normals = np.concatenate([self._normals[self._next:],
+                                            self.rng.standard_normal(NORMALS_BLOCK)])
+            self._next = 0
+        z = self._normals[self._next:self._next + n]
+        self._next += n
+        return scale * z
 
     def encoders(self, paid_out: FloatArray) -> FloatArray:
         """Paid-out cable lengths [m], quantised to the encoder resolution, with noise."""
-        noisy = paid_out + self.rng.normal(0.0, self.s.encoder_noise, paid_out.shape) \
+        noisy = paid_out + self._noise(self.s.encoder_noise, len(paid_out)) \
             if self.s.encoder_noise else paid_out.copy()
         res = self.s.encoder_resolution
         return np.round(noisy / res) * res if res else noisy
 
     def load_cells(self, tensions: FloatArray) -> FloatArray:
         """Tensions [N] with bias and noise."""
-        noise = self.rng.normal(0.0, self.s.load_cell_noise, tensions.shape) \
+        noise = self._noise(self.s.load_cell_noise, len(tensions)) \
             if self.s.load_cell_noise else 0.0
         return tensions + self.s.load_cell_bias + noise
 
@@ -78,11 +92,15 @@ class Sensors:
         """Orientation (a rotation matrix, perturbed by a small random rotation) and body rate."""
         R = oMb.rotation
         if self.s.imu_angle_noise:
-            R = R @ pin.exp3(self.rng.normal(0.0, self.s.imu_angle_noise, 3))
-        rate = omega_body + (self.rng.normal(0.0, self.s.imu_rate_noise, 3)
+            R = R @ pin.exp3(self._noise(self.s.imu_angle_noise, 3))
+        rate = omega_body + (self._noise(self.s.imu_rate_noise, 3)
                              if self.s.imu_rate_noise else 0.0)
         return R, rate
 
     def depth(self, z: float) -> float:
         """Height of the body origin [m] from a pressure sensor."""
-        return z + (float(self.rng.normal(0.0, self.s.depth_noise)) if self.s.depth_noise else 0.0)
+        return z + (float(self._noise(self.s.depth_noise, 1)[0]) if self.s.depth_noise else 0.0)
+
+
+#: Standard normals drawn at once (32 kB; about 180 samples of every sensor).
+NORMALS_BLOCK = 4096

@@ -164,6 +164,27 @@ def test_sensors_are_seeded_and_quantised():
     assert noisy.std() == pytest.approx(2.0, rel=0.1)
 
 
+def test_sensor_noise_drawn_in_blocks_is_the_generators_own_sequence():
+    """The sensors take their normals from the generator 4096 at a time: the readings are
+    bit for bit those of one `rng.normal` call per reading, in the same order, across the
+    blocks' seams (the in-process loop and the graph's results did not move by a bit)."""
+    settings = NoiseSettings(seed=9)
+    sensors, rng = Sensors(settings), np.random.default_rng(9)
+    lengths, tensions = np.array([3.0, 3.1, 3.2, 3.3]), np.array([100.0, 0.0, 250.0, 50.0])
+    res = settings.encoder_resolution
+    oMb = pin.SE3(pin.exp3(np.array([0.1, -0.2, 0.3])), np.zeros(3))
+    for _ in range(1500):  # 1500 x 15 draws: six blocks
+        R, rate = sensors.imu(oMb, np.ones(3))
+        np.testing.assert_array_equal(
+            R, oMb.rotation @ pin.exp3(rng.normal(0.0, settings.imu_angle_noise, 3)))
+        np.testing.assert_array_equal(rate, 1.0 + rng.normal(0.0, settings.imu_rate_noise, 3))
+        np.testing.assert_array_equal(sensors.encoders(lengths), np.round(
+            (lengths + rng.normal(0.0, settings.encoder_noise, 4)) / res) * res)
+        np.testing.assert_array_equal(sensors.load_cells(tensions), tensions + 0.0 +
+                                      rng.normal(0.0, settings.load_cell_noise, 4))
+        assert sensors.depth(-1.0) == -1.0 + float(rng.normal(0.0, settings.depth_noise))
+
+
 def test_force_to_pwm_table(lirmm):
     from hct_rov_control.esc import ForceToPwm
     from hct_rov_control.exceptions import ModelError
