@@ -443,7 +443,8 @@ def cmd_paper(args: argparse.Namespace) -> int:
           file=sys.stderr, flush=True)
     # The pose is known, as in the paper: the comparison is about load sharing, and the
     # ROV-only vehicle's slack cables could not give it anyway.
-    tasks = [partial(_fly_paper_scenario, args, mode, kg, out / name) for mode, kg, name in names]
+    tasks = [partial(_fly_task, args, mode, kg, out / name, args.through_ros, 'ground_truth')
+             for mode, kg, name in names]
     summaries = run_concurrently(
         tasks, args.jobs, int(os.environ.get('ROS_DOMAIN_ID', '0')),
         lambda k, s: print(f'{names[k][2]}: success {s["success"]}, {s["wall_time_s"]:.0f} s',
@@ -464,9 +465,10 @@ def cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
-def _fly_paper_scenario(args: argparse.Namespace, mode: str, kg: float, out: Path,
-                        domain_id: int) -> dict[str, Any]:
-    return fly(args, mode, kg, out, args.through_ros, 'ground_truth', domain_id=domain_id)
+def _fly_task(args: argparse.Namespace, mode: str, kg: float, out: Path, through_ros: bool,
+              estimator: str, domain_id: int) -> dict[str, Any]:
+    """`fly`, as a task of `run_concurrently` (the domain last)."""
+    return fly(args, mode, kg, out, through_ros, estimator, domain_id=domain_id)
 
 
 def comparison_table(comparison: dict[str, Any]) -> str:
@@ -594,12 +596,18 @@ def cmd_demo(args: argparse.Namespace) -> int:
     if (out / 'ros' / 'bag').exists():
         raise CliError(f'--out: {out / "ros" / "bag"} exists; rosbag2 will not overwrite a bag '
                        f'(remove {out} or pass another --out)')
+    from functools import partial
+
+    from hct_rov_sim.concurrent_runs import run_concurrently
+
     print('HCT-ROV, 250 kg, the paper\'s mission (home -> 1 m deeper in 40 s, grasp, home by '
           '80 s): every node as its own process on the mock hardware, in simulated time, '
-          'recorded ...', flush=True)
-    ros = fly(args, 'hct', 250.0, out / 'ros', True, 'kinetostatic')
-    print('... and the same mission in the in-process loop, for comparison ...', flush=True)
-    offline = fly(args, 'hct', 250.0, out / 'offline', False, 'kinetostatic')
+          'recorded; beside it, the same mission in the in-process loop, for comparison ...',
+          flush=True)
+    ros, offline = run_concurrently(
+        [partial(_fly_task, args, 'hct', 250.0, out / where, where == 'ros', 'kinetostatic')
+         for where in ('ros', 'offline')],
+        min(2, os.cpu_count() or 1), int(os.environ.get('ROS_DOMAIN_ID', '0')))
     for label, s in (('ROS graph', ros), ('offline', offline)):
         print(f"\n{label}: success {s['success']}"
               + ('' if s['success'] else f" ({s['failure_reason']})"))

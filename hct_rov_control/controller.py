@@ -77,7 +77,7 @@ class Commands:
     @property
     def released(self) -> FloatArray:
         """The cables commanded slack (m,) bool: the estimator leaves them out."""
-        return np.asarray(self.modes) == WinchMode.SLACK
+        return np.asarray(self.modes) == int(WinchMode.SLACK)  # an int: see _identify_payload
 
 
 @dataclass(frozen=True)

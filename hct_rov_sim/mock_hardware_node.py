@@ -44,7 +44,6 @@ from nav_msgs.msg import Odometry
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import FluidPressure, Imu, JointState
@@ -56,8 +55,8 @@ from hct_rov_control.messages import payload_fraction
 from hct_rov_control.dynamics import MAX_PAYLOAD_KG
 from hct_rov_control.model import (default_config_path, positive_parameter,
                                    read_parameters_file)
-from hct_rov_control.nodes.common import (ERROR, OK, WARN, array_to_twist, declare,
-                                          declare_model, diagnostic, run, se3_to_pose_msg)
+from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, OUTPUT_QOS, WARN, array_to_twist,
+                                          declare, declare_model, diagnostic, run, se3_to_pose_msg)
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint, WinchCommand
 from hct_rov_sim.faults import Fault
@@ -78,7 +77,8 @@ LOCKSTEP_DEFAULT = ('thrusters/command', 'winches/command')
 #: how long the graph must have been there (the nodes' subscriptions, made just before their
 #: publishers, are then matched too) [s, wall time].
 START_POLL, START_MATCH = 0.02, 0.2
-#: How long the first step waits for the graph at most [s, wall time].
+#: How long the first step waits for the graph at most, and then (with `clock_subscribers`)
+#: for its answers [s, wall time].
 START_LIMIT = 10.0
 
 
@@ -167,23 +167,25 @@ class MockHardwareNode(Node):
         self.hw.safe_state()
         self._diverged = False
 
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.create_subscription(WinchCommand, 'winches/command', self._on_winches, qos)
-        self.create_subscription(ThrusterCommand, 'thrusters/command', self._on_thrusters, qos)
-        self.create_subscription(Float64, 'payload', self._on_payload, qos)
-        self.pub_encoders = self.create_publisher(JointState, 'winches/encoders', qos)
-        self.pub_load_cells = self.create_publisher(JointState, 'winches/load_cells', qos)
-        self.pub_imu = self.create_publisher(Imu, 'imu', qos)
-        self.pub_pressure = self.create_publisher(FluidPressure, 'pressure', qos)
-        self.pub_truth = self.create_publisher(Odometry, 'ground_truth', qos)
-        self.pub_actuators = self.create_publisher(JointState, 'ground_truth/actuators', qos)
-        self.pub_esc = self.create_publisher(JointState, 'thrusters/state', qos)
-        self.create_subscription(TrajectorySetpoint, 'reference', self._on_reference, qos)
+        self.create_subscription(WinchCommand, 'winches/command', self._on_winches, INPUT_QOS)
+        self.create_subscription(ThrusterCommand, 'thrusters/command', self._on_thrusters,
+                                 INPUT_QOS)
+        self.create_subscription(Float64, 'payload', self._on_payload, INPUT_QOS)
+        self.pub_encoders = self.create_publisher(JointState, 'winches/encoders', OUTPUT_QOS)
+        self.pub_load_cells = self.create_publisher(JointState, 'winches/load_cells', OUTPUT_QOS)
+        self.pub_imu = self.create_publisher(Imu, 'imu', OUTPUT_QOS)
+        self.pub_pressure = self.create_publisher(FluidPressure, 'pressure', OUTPUT_QOS)
+        self.pub_truth = self.create_publisher(Odometry, 'ground_truth', OUTPUT_QOS)
+        self.pub_actuators = self.create_publisher(JointState, 'ground_truth/actuators',
+                                                    OUTPUT_QOS)
+        self.pub_esc = self.create_publisher(JointState, 'thrusters/state', OUTPUT_QOS)
+        self.create_subscription(TrajectorySetpoint, 'reference', self._on_reference, INPUT_QOS)
         if self.publish_positioning:
-            self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, 'estimated_pose', qos)
-            self.pub_odom = self.create_publisher(Odometry, 'odom', qos)
+            self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, 'estimated_pose',
+                                                  OUTPUT_QOS)
+            self.pub_odom = self.create_publisher(Odometry, 'odom', OUTPUT_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, 'markers', 10)
-        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS)
         self._last_time: float | None = None
         self._pending = 0.0
         self._last_command: dict[str, float | None] = {'winches': None, 'thrusters': None}
@@ -202,11 +204,11 @@ class MockHardwareNode(Node):
             for topic in self.lockstep_topics:
                 if topic not in ('winches/command', 'thrusters/command', 'reference'):
                     self.create_subscription(LOCKSTEP_TYPES[topic], topic,
-                                             self._stamped(topic), qos)
+                                             self._stamped(topic), INPUT_QOS)
             self._late_steps = 0
             self._step_wall = time.monotonic()
             self._wall0 = self._step_wall
-            self.pub_clock = self.create_publisher(ClockMsg, '/clock', 10)
+            self.pub_clock = self.create_publisher(ClockMsg, '/clock', OUTPUT_QOS)
             # The steady timer paces real_time_factor and steps when the commands are late.
             period = 1.0 / (self.publish_rate * self.real_time_factor) if \
                 self.real_time_factor > 0 else self.lockstep_timeout / 5
@@ -326,6 +328,16 @@ class MockHardwareNode(Node):
         """Every lockstep topic has answered the current step."""
         return min(self._answered_ns.values()) >= self._sim_ns
 
+    def _answer_limit(self) -> float:
+        """How long the current step waits for its answers [s, wall time]: lockstep_timeout,
+        but START_LIMIT for the first answers of a graph we know (`clock_subscribers`). The
+        nodes answer their first step after their first-call costs, which a loaded machine
+        stretched past 2 s (two graphs at once: the run then stepped once without its
+        answers, and its results moved by a fraction of a millimetre)."""
+        if self.clock_subscribers and min(self._answered_ns.values()) < 0:
+            return START_LIMIT
+        return self.lockstep_timeout
+
     def _graph_missing(self) -> list[str]:
         """What the first step still waits for: a publisher of every lockstep topic (its node
         is then up: each node makes its subscriptions before its publishers), and
@@ -367,7 +379,8 @@ class MockHardwareNode(Node):
     def _clock_timer(self) -> None:
         if not self._started:
             return
-        late = time.monotonic() - self._step_wall > self.lockstep_timeout
+        limit = self._answer_limit()
+        late = time.monotonic() - self._step_wall > limit
         if self.real_time_factor > 0:
             due = self._wall0 + (self._sim_ns * 1e-9 + 1.0 / self.publish_rate) / \
                 self.real_time_factor
@@ -381,7 +394,7 @@ class MockHardwareNode(Node):
                 late_topics = [t for t, ns in self._answered_ns.items() if ns < self._sim_ns]
                 self.get_logger().info(
                     f'{", ".join(late_topics)} did not answer t = {self._sim_ns * 1e-9:.2f} s '
-                    f'within {self.lockstep_timeout:g} s of wall time: stepping without it '
+                    f'within {limit:g} s of wall time: stepping without it '
                     f'({self._late_steps} such steps so far)')
         self._advance()
 

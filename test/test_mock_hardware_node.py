@@ -146,18 +146,19 @@ def test_mock_hardware_as_the_clock_steps_in_lockstep_with_the_commands(processe
     assert node.poll() is None
 
 
-def test_the_clock_starts_one_period_in_once_its_listeners_are_there(processes, peer):
+def test_the_clock_starts_one_period_in_once_its_listeners_are_there(processes, peer, lirmm):
     """clock_subscribers: no /clock until that many subscriptions (a recorder then holds the
     run from its first step); the first step is one period in, the first a node's timer on
-    the ROS clock ticks at; unanswered, one step per lockstep_timeout from then on."""
+    the ROS clock ticks at, and waits for its first answers beyond lockstep_timeout (a node's
+    first step costs more); once answered, one step per lockstep_timeout unanswered."""
     from rosgraph_msgs.msg import Clock
 
     node = processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov',
                           '-p', 'publish_clock:=true', '-p', 'lockstep_timeout:=1.0',
                           '-p', 'clock_subscribers:=2')
     n = peer.node
-    n.create_publisher(ThrusterCommand, '/hct_rov/thrusters/command', 10)
-    n.create_publisher(WinchCommand, '/hct_rov/winches/command', 10)
+    thrusters = n.create_publisher(ThrusterCommand, '/hct_rov/thrusters/command', 10)
+    winches = n.create_publisher(WinchCommand, '/hct_rov/winches/command', 10)
     clock: list[int] = []
     n.create_subscription(Clock, '/clock',
                           lambda msg: clock.append(msg.clock.sec * 10**9 + msg.clock.nanosec), 100)
@@ -167,9 +168,20 @@ def test_the_clock_starts_one_period_in_once_its_listeners_are_there(processes, 
     assert clock == []
     n.create_subscription(Clock, '/clock', lambda msg: None, 100)
     assert peer.spin_until(lambda: clock, timeout=9.0), node.stderr
+    # 10 ms first, and it waits for its answers longer than lockstep_timeout (1 s).
     peer.spin_for(2.5)
-    # 10 ms first; then 1 s a step unanswered: two or three in 2.5 s, fewer under load.
-    assert 1 <= len(clock) <= 4 and clock == [(i + 1) * 10_000_000 for i in range(len(clock))]
+    assert clock == [10_000_000]
+    hold = (ThrusterCommand(names=list(lirmm.thrusters.names), force=[0.0] * 8),
+            WinchCommand(names=list(lirmm.cables.names), mode=[WinchCommand.MODE_SLACK] * 4,
+                         length=[3.0] * 4, tension=[0.0] * 4))
+    for pub, msg in zip((thrusters, winches), hold):
+        msg.header.stamp.nanosec = 10_000_000
+        pub.publish(msg)
+    assert peer.spin_until(lambda: len(clock) >= 2, timeout=5.0)
+    peer.spin_for(2.5)
+    # Answered: 20 ms at once; then 1 s a step unanswered: two or three in 2.5 s, fewer
+    # under load.
+    assert 2 <= len(clock) <= 5 and clock == [(i + 1) * 10_000_000 for i in range(len(clock))]
     node.send_signal(signal.SIGINT)
     _, err = node.communicate(timeout=30)
     assert node.returncode == 0 and 'starting the clock after' not in err, err[-2000:]

@@ -83,3 +83,60 @@ def test_a_killed_recorder_leaves_a_bag_that_recover_rebuilds(processes, tmp_pat
     assert killed_ns - last < 1.5e9  # at most the last flush period (and a margin) is lost
     again = hct_rov('record', '--recover', str(damaged), '--out', str(rebuilt), env=processes.env)
     assert again.returncode == 2 and 'will not overwrite a bag' in again.stderr
+
+
+def test_a_stalled_recorder_loses_nothing_the_nodes_publish(processes, peer, tmp_path):
+    """A recorder starved for 1.5 s (SIGSTOP) while 750 samples go out at 500 Hz: its
+    shared-memory queue overflows, and DDS resends what it missed from the publisher's
+    history (the nodes' OUTPUT_QOS, the last PUBLISH_HISTORY = 1000) into the recorder's
+    (RECORD_QOS, every sample kept). The bag holds every sample, in order. With the default
+    history of 10 it lost about 500, and with a recorder keeping the last 100 about 1300; a
+    stall longer than the history loses the samples that fell out of it before the resend."""
+    import signal
+    import time
+
+    from rclpy.duration import Duration
+    from rosbags.highlevel import AnyReader
+    from sensor_msgs.msg import JointState
+
+    from hct_rov_control.nodes.common import OUTPUT_QOS, PUBLISH_HISTORY
+
+    assert PUBLISH_HISTORY > 750
+
+    bag = tmp_path / 'bag'
+    rec = processes.python('-m', 'hct_rov_control.nodes.recorder_node', '--ros-args',
+                           '-p', f'output:={bag}', '-p', 'topics:=["/stall"]',
+                           '-p', 'known_topics:=["/stall=sensor_msgs/msg/JointState"]')
+    pub = peer.node.create_publisher(JointState, '/stall', OUTPUT_QOS)
+    assert peer.spin_until(lambda: pub.get_subscription_count() > 0, timeout=60)
+    time.sleep(0.5)
+    sent = 0
+
+    def publish_for(seconds: float, rate: float = 500.0) -> None:
+        nonlocal sent
+        due = time.monotonic()
+        for _ in range(int(seconds * rate)):
+            pub.publish(JointState(position=[float(sent)]))
+            sent += 1
+            due += 1.0 / rate
+            time.sleep(max(0.0, due - time.monotonic()))
+
+    publish_for(0.5)
+    rec.send_signal(signal.SIGSTOP)
+    try:
+        publish_for(1.5)
+    finally:
+        rec.send_signal(signal.SIGCONT)
+    publish_for(0.5)
+    # The recorder has every sample once the publisher's history is acknowledged (DDS resends
+    # on its heartbeat, every few seconds).
+    assert pub.wait_for_all_acked(Duration(seconds=30))
+    time.sleep(0.5)  # ... and written them: its executor takes them after the middleware
+    rec.send_signal(signal.SIGINT)
+    _, err = rec.communicate(timeout=30)
+    assert rec.returncode == 0, err[-2000:]
+    with AnyReader([bag], default_typestore=typestore()) as reader:
+        recorded = [reader.deserialize(raw, c.msgtype).position[0]
+                    for c, _, raw in reader.messages()]
+    assert sent == 1250
+    assert recorded == [float(k) for k in range(sent)]

@@ -32,7 +32,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -44,10 +43,9 @@ from hct_rov_control.controller import (Controller, ControlOutput, Reference,
                                         controller_parameters)
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.messages import by_name, payload_fraction, payload_rates, planned_payload
-from hct_rov_control.nodes.common import (ERROR, OK, WARN, StampGuard, all_parameters,
-                                          array_to_wrench, declare, declare_model,
-                                          diagnostic, log_at, pose_msg_to_se3, run,
-                                          twist_to_array,
+from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, OUTPUT_QOS, WARN, StampGuard,
+                                          all_parameters, array_to_wrench, declare, declare_model,
+                                          diagnostic, log_at, pose_msg_to_se3, run, twist_to_array,
                                           validated_update)
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import (AllocationResult, PayloadEstimate, ThrusterCommand,
@@ -87,7 +85,6 @@ class AllocatorNode(Node):
         self.stamps = StampGuard(self.controller.input_timeout)
         validated_update(self, self._configure)
 
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self._pose_ns = self._reference_ns = self._stepped_ns = -1
         #: step_on "estimate": the latest stamp of each sensor input the step reads [ns]
         self._sensor_ns: dict[str, int] = {}
@@ -98,14 +95,15 @@ class AllocatorNode(Node):
                 (TrajectorySetpoint, 'reference', self._on_reference),
                 (Float64, 'payload', self._on_payload),
                 (Odometry, 'odom', self._on_estimate)):
-            self.create_subscription(kind, topic, self._guarded(topic, handler), qos)
-        self.pub_thrusters = self.create_publisher(ThrusterCommand, 'thrusters/command', qos)
-        self.pub_winches = self.create_publisher(WinchCommand, 'winches/command', qos)
-        self.pub_allocation = self.create_publisher(AllocationResult, 'allocation', qos)
-        self.pub_wrench = self.create_publisher(WrenchStamped, 'wrench_command', qos)
-        self.pub_payload = self.create_publisher(PayloadEstimate, 'payload_estimate', qos)
+            self.create_subscription(kind, topic, self._guarded(topic, handler), INPUT_QOS)
+        self.pub_thrusters = self.create_publisher(ThrusterCommand, 'thrusters/command',
+                                                   OUTPUT_QOS)
+        self.pub_winches = self.create_publisher(WinchCommand, 'winches/command', OUTPUT_QOS)
+        self.pub_allocation = self.create_publisher(AllocationResult, 'allocation', OUTPUT_QOS)
+        self.pub_wrench = self.create_publisher(WrenchStamped, 'wrench_command', OUTPUT_QOS)
+        self.pub_payload = self.create_publisher(PayloadEstimate, 'payload_estimate', OUTPUT_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, 'markers', 10)
-        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS)
         self.create_service(Trigger, 'clear_failures', self._clear_failures)
         self._last_state = ''
         self._ticks = 0

@@ -21,6 +21,7 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.nodes import stop
@@ -30,6 +31,20 @@ from hct_rov_control.model import (MODEL_PARAMETERS, HctRovModel, default_config
                                    model_from_parameters)
 
 FloatArray = np.ndarray
+
+#: The nodes' subscriptions: reliable, the last 10 kept (a node that falls behind works on
+#: its latest inputs, not on a backlog).
+INPUT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: The nodes' publishers: reliable, and the last PUBLISH_HISTORY samples kept for resending.
+#: A subscriber that stalls (a recorder on a loaded machine) overflows its shared-memory
+#: queue within a fraction of a second; DDS then resends what it missed from the writer's
+#: history, so that history is what a stall may last: 10 s at 100 Hz. With 10 kept, the bag of
+#: two lockstep graphs at once on two cores missed 0.35 s of every topic (session 14).
+PUBLISH_HISTORY = 1000
+OUTPUT_QOS = QoSProfile(depth=PUBLISH_HISTORY, reliability=ReliabilityPolicy.RELIABLE)
+#: What a recorder subscribes with: every sample kept until taken, so that the resent backlog
+#: of a stall is not overwritten before the recorder has written it.
+RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
                           DiagnosticStatus.STALE)

@@ -31,7 +31,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from sensor_msgs.msg import FluidPressure, Imu, JointState
 from std_msgs.msg import Float64
@@ -40,8 +39,8 @@ from hct_rov_control.estimation import EstimatorSettings
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.messages import (PAYLOAD_CHANNELS, STATE_CHANNELS, fill_filter_state,
                                       state_input)
-from hct_rov_control.nodes.common import (ERROR, OK, WARN, StampGuard, all_parameters,
-                                          array_to_twist, declare, declare_model,
+from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, OUTPUT_QOS, WARN, StampGuard,
+                                          all_parameters, array_to_twist, declare, declare_model,
                                           diagnostic, log_at, run)
 from hct_rov_control.sensor_watch import sensor_message
 from hct_rov_control.state import StateEstimator, StateSettings, StateUpdate
@@ -113,20 +112,20 @@ class EstimatorNode(Node):
         self._pose_published_ns = -(1 << 62)  # ... and of the last estimated_pose
         self._pending_ns = -1    # a complete sample waiting for the answers
 
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.stamps = StampGuard(self.state.settings.input_timeout)
         for topic, kind in (('thrusters/command', ThrusterCommand), ('winches/command', WinchCommand),
                             ('reference', TrajectorySetpoint),
                             ('payload_estimate', PayloadEstimate), ('winches/encoders', JointState),
                             ('winches/load_cells', JointState), ('imu', Imu),
                             ('pressure', FluidPressure)):
-            self.create_subscription(kind, topic, self._receiver(topic), qos)
-        self.create_subscription(Float64, 'payload', self._on_payload, qos)
-        self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, 'estimated_pose', qos)
-        self.pub_odom = self.create_publisher(Odometry, 'odom', qos)
+            self.create_subscription(kind, topic, self._receiver(topic), INPUT_QOS)
+        self.create_subscription(Float64, 'payload', self._on_payload, INPUT_QOS)
+        self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, 'estimated_pose',
+                                                OUTPUT_QOS)
+        self.pub_odom = self.create_publisher(Odometry, 'odom', OUTPUT_QOS)
         self.pub_filter = None if self.state.filter is None else \
-            self.create_publisher(FilterState, 'filter_state', qos)
-        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+            self.create_publisher(FilterState, 'filter_state', OUTPUT_QOS)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS)
         self._ticks = 0
         self._last_message = ''
         self._last_log = -1e9

@@ -17,10 +17,9 @@ import sys
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from hct_rov_control.exceptions import ModelError
-from hct_rov_control.nodes.common import declare, run
+from hct_rov_control.nodes.common import RECORD_QOS, declare, run
 from hct_rov_control.recording import LAUNCH_METADATA_KEY, BagWriter, decode_metadata
 
 
@@ -85,8 +84,7 @@ class RecorderNode(Node):
         except Exception as exc:  # noqa: BLE001 - an unknown type is skipped, not fatal
             self.get_logger().warning(f'not recording {topic} ({msgtype}): {exc}')
             return
-        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        self.create_subscription(kind, topic, self._writer(topic), qos, raw=True)
+        self.create_subscription(kind, topic, self._writer(topic), RECORD_QOS, raw=True)
 
     def _writer(self, topic: str):
         def write(data: bytes) -> None:

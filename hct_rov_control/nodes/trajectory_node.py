@@ -36,9 +36,9 @@ from hct_rov_control.dynamics import Payload, RigidBody
 from hct_rov_control.exceptions import GoalRejected, HctRovError, ModelError
 from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
 from hct_rov_control.model import positive_parameter
-from hct_rov_control.nodes.common import (OK, WARN, all_parameters, array_to_twist, declare,
-                                          declare_model, diagnostic, pose_msg_to_se3, run,
-                                          se3_to_pose_msg, validated_update)
+from hct_rov_control.nodes.common import (INPUT_QOS, OK, OUTPUT_QOS, WARN, all_parameters,
+                                          array_to_twist, declare, declare_model, diagnostic,
+                                          pose_msg_to_se3, run, se3_to_pose_msg, validated_update)
 from hct_rov_control.trajectory import (UNKNOWN, Limits, Plan, Segment, Setpoint, check_goal,
                                         check_wrench_feasible, goal_from_quaternion_pose,
                                         load_mission, segment_from)
@@ -125,17 +125,16 @@ class TrajectoryNode(Node):
             if self.start_at == 'home' else None
         self._events_done = 0
         self._goal_serial = 0
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.pub_reference = self.create_publisher(TrajectorySetpoint, 'reference', qos)
+        self.pub_reference = self.create_publisher(TrajectorySetpoint, 'reference', OUTPUT_QOS)
         self.pub_path = self.create_publisher(Path, 'path', latched)
         self.pub_payload = self.create_publisher(Float64, 'payload', latched)
-        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal_pose, qos)
-        self.create_subscription(Float64, 'payload', self._on_payload, qos)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS)
+        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal_pose, INPUT_QOS)
+        self.create_subscription(Float64, 'payload', self._on_payload, INPUT_QOS)
         self.create_subscription(PoseWithCovarianceStamped, 'estimated_pose',
-                                 lambda m: setattr(self, 'estimated', m), qos)
+                                 lambda m: setattr(self, 'estimated', m), INPUT_QOS)
         self.action = ActionServer(self, MoveTo, 'move_to', self._execute,
                                    goal_callback=lambda _g: GoalResponse.ACCEPT,
                                    cancel_callback=lambda _g: CancelResponse.ACCEPT)
