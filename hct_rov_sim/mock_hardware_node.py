@@ -55,8 +55,9 @@ from hct_rov_control.messages import payload_fraction
 from hct_rov_control.dynamics import MAX_PAYLOAD_KG
 from hct_rov_control.model import (default_config_path, positive_parameter,
                                    read_parameters_file)
-from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, OUTPUT_QOS, WARN, array_to_twist,
-                                          declare, declare_model, diagnostic, run, se3_to_pose_msg)
+from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, array_to_twist, declare,
+                                          declare_model, diagnostic, output_qos, run,
+                                          se3_to_pose_msg)
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint, WinchCommand
 from hct_rov_sim.faults import Fault
@@ -171,21 +172,20 @@ class MockHardwareNode(Node):
         self.create_subscription(ThrusterCommand, 'thrusters/command', self._on_thrusters,
                                  INPUT_QOS)
         self.create_subscription(Float64, 'payload', self._on_payload, INPUT_QOS)
-        self.pub_encoders = self.create_publisher(JointState, 'winches/encoders', OUTPUT_QOS)
-        self.pub_load_cells = self.create_publisher(JointState, 'winches/load_cells', OUTPUT_QOS)
-        self.pub_imu = self.create_publisher(Imu, 'imu', OUTPUT_QOS)
-        self.pub_pressure = self.create_publisher(FluidPressure, 'pressure', OUTPUT_QOS)
-        self.pub_truth = self.create_publisher(Odometry, 'ground_truth', OUTPUT_QOS)
-        self.pub_actuators = self.create_publisher(JointState, 'ground_truth/actuators',
-                                                    OUTPUT_QOS)
-        self.pub_esc = self.create_publisher(JointState, 'thrusters/state', OUTPUT_QOS)
+        out = output_qos(self.publish_clock)
+        self.pub_encoders = self.create_publisher(JointState, 'winches/encoders', out)
+        self.pub_load_cells = self.create_publisher(JointState, 'winches/load_cells', out)
+        self.pub_imu = self.create_publisher(Imu, 'imu', out)
+        self.pub_pressure = self.create_publisher(FluidPressure, 'pressure', out)
+        self.pub_truth = self.create_publisher(Odometry, 'ground_truth', out)
+        self.pub_actuators = self.create_publisher(JointState, 'ground_truth/actuators', out)
+        self.pub_esc = self.create_publisher(JointState, 'thrusters/state', out)
         self.create_subscription(TrajectorySetpoint, 'reference', self._on_reference, INPUT_QOS)
         if self.publish_positioning:
-            self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, 'estimated_pose',
-                                                  OUTPUT_QOS)
-            self.pub_odom = self.create_publisher(Odometry, 'odom', OUTPUT_QOS)
+            self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, 'estimated_pose', out)
+            self.pub_odom = self.create_publisher(Odometry, 'odom', out)
         self.pub_markers = self.create_publisher(MarkerArray, 'markers', 10)
-        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
         self._last_time: float | None = None
         self._pending = 0.0
         self._last_command: dict[str, float | None] = {'winches': None, 'thrusters': None}
@@ -208,7 +208,7 @@ class MockHardwareNode(Node):
             self._late_steps = 0
             self._step_wall = time.monotonic()
             self._wall0 = self._step_wall
-            self.pub_clock = self.create_publisher(ClockMsg, '/clock', OUTPUT_QOS)
+            self.pub_clock = self.create_publisher(ClockMsg, '/clock', out)
             # The steady timer paces real_time_factor and steps when the commands are late.
             period = 1.0 / (self.publish_rate * self.real_time_factor) if \
                 self.real_time_factor > 0 else self.lockstep_timeout / 5

@@ -88,10 +88,11 @@ def test_a_killed_recorder_leaves_a_bag_that_recover_rebuilds(processes, tmp_pat
 def test_a_stalled_recorder_loses_nothing_the_nodes_publish(processes, peer, tmp_path):
     """A recorder starved for 1.5 s (SIGSTOP) while 750 samples go out at 500 Hz: its
     shared-memory queue overflows, and DDS resends what it missed from the publisher's
-    history (the nodes' OUTPUT_QOS, the last PUBLISH_HISTORY = 1000) into the recorder's
-    (RECORD_QOS, every sample kept). The bag holds every sample, in order. With the default
-    history of 10 it lost about 500, and with a recorder keeping the last 100 about 1300; a
-    stall longer than the history loses the samples that fell out of it before the resend."""
+    history (the nodes' in simulated time, `output_qos(True)`: the last PUBLISH_HISTORY =
+    1000) into the recorder's (RECORD_QOS, every sample kept). The bag holds every sample, in
+    order. With the wall clock's history of 10 it lost about 500, and with a recorder keeping
+    the last 100 about 1300; a stall longer than the history loses the samples that fell out
+    of it before the resend."""
     import signal
     import time
 
@@ -99,7 +100,7 @@ def test_a_stalled_recorder_loses_nothing_the_nodes_publish(processes, peer, tmp
     from rosbags.highlevel import AnyReader
     from sensor_msgs.msg import JointState
 
-    from hct_rov_control.nodes.common import OUTPUT_QOS, PUBLISH_HISTORY
+    from hct_rov_control.nodes.common import PUBLISH_HISTORY, output_qos
 
     assert PUBLISH_HISTORY > 750
 
@@ -107,7 +108,7 @@ def test_a_stalled_recorder_loses_nothing_the_nodes_publish(processes, peer, tmp
     rec = processes.python('-m', 'hct_rov_control.nodes.recorder_node', '--ros-args',
                            '-p', f'output:={bag}', '-p', 'topics:=["/stall"]',
                            '-p', 'known_topics:=["/stall=sensor_msgs/msg/JointState"]')
-    pub = peer.node.create_publisher(JointState, '/stall', OUTPUT_QOS)
+    pub = peer.node.create_publisher(JointState, '/stall', output_qos(simulated_time=True))
     assert peer.spin_until(lambda: pub.get_subscription_count() > 0, timeout=60)
     time.sleep(0.5)
     sent = 0

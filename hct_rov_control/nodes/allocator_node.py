@@ -43,9 +43,9 @@ from hct_rov_control.controller import (Controller, ControlOutput, Reference,
                                         controller_parameters)
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.messages import by_name, payload_fraction, payload_rates, planned_payload
-from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, OUTPUT_QOS, WARN, StampGuard,
-                                          all_parameters, array_to_wrench, declare, declare_model,
-                                          diagnostic, log_at, pose_msg_to_se3, run, twist_to_array,
+from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard, all_parameters,
+                                          array_to_wrench, declare, declare_model, diagnostic,
+                                          log_at, output_qos, pose_msg_to_se3, run, twist_to_array,
                                           validated_update)
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import (AllocationResult, PayloadEstimate, ThrusterCommand,
@@ -96,14 +96,14 @@ class AllocatorNode(Node):
                 (Float64, 'payload', self._on_payload),
                 (Odometry, 'odom', self._on_estimate)):
             self.create_subscription(kind, topic, self._guarded(topic, handler), INPUT_QOS)
-        self.pub_thrusters = self.create_publisher(ThrusterCommand, 'thrusters/command',
-                                                   OUTPUT_QOS)
-        self.pub_winches = self.create_publisher(WinchCommand, 'winches/command', OUTPUT_QOS)
-        self.pub_allocation = self.create_publisher(AllocationResult, 'allocation', OUTPUT_QOS)
-        self.pub_wrench = self.create_publisher(WrenchStamped, 'wrench_command', OUTPUT_QOS)
-        self.pub_payload = self.create_publisher(PayloadEstimate, 'payload_estimate', OUTPUT_QOS)
+        out = output_qos(self.get_parameter('use_sim_time').value)
+        self.pub_thrusters = self.create_publisher(ThrusterCommand, 'thrusters/command', out)
+        self.pub_winches = self.create_publisher(WinchCommand, 'winches/command', out)
+        self.pub_allocation = self.create_publisher(AllocationResult, 'allocation', out)
+        self.pub_wrench = self.create_publisher(WrenchStamped, 'wrench_command', out)
+        self.pub_payload = self.create_publisher(PayloadEstimate, 'payload_estimate', out)
         self.pub_markers = self.create_publisher(MarkerArray, 'markers', 10)
-        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
         self.create_service(Trigger, 'clear_failures', self._clear_failures)
         self._last_state = ''
         self._ticks = 0

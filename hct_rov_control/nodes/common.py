@@ -35,13 +35,26 @@ FloatArray = np.ndarray
 #: The nodes' subscriptions: reliable, the last 10 kept (a node that falls behind works on
 #: its latest inputs, not on a backlog).
 INPUT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-#: The nodes' publishers: reliable, and the last PUBLISH_HISTORY samples kept for resending.
-#: A subscriber that stalls (a recorder on a loaded machine) overflows its shared-memory
-#: queue within a fraction of a second; DDS then resends what it missed from the writer's
-#: history, so that history is what a stall may last: 10 s at 100 Hz. With 10 kept, the bag of
-#: two lockstep graphs at once on two cores missed 0.35 s of every topic (session 14).
+#: How many samples the nodes' publishers keep for resending in simulated time. A subscriber
+#: that stalls (a recorder on a loaded machine) overflows its shared-memory queue within a
+#: fraction of a second; DDS then resends what it missed from the writer's history, so that
+#: history is what a stall may last: 10 s at 100 Hz. With 10 kept, the bag of two lockstep
+#: graphs at once on two cores missed 0.35 s of every topic (session 14).
 PUBLISH_HISTORY = 1000
-OUTPUT_QOS = QoSProfile(depth=PUBLISH_HISTORY, reliability=ReliabilityPolicy.RELIABLE)
+#: ... and on the wall clock, where a resent sample is a stale one: with PUBLISH_HISTORY there,
+#: `hct-rov check-driver` under two CPU hogs measured sample ages of 87-166 ms at p99 (5-32 ms
+#: with 10), and a control node would act on them alike.
+WALL_CLOCK_HISTORY = 10
+
+
+def output_qos(simulated_time: bool) -> QoSProfile:
+    """The nodes' publishers: reliable, keeping PUBLISH_HISTORY samples for resending in
+    simulated time (lockstep: nothing is late, and a bag must miss nothing), and
+    WALL_CLOCK_HISTORY on the wall clock (fresh data first)."""
+    return QoSProfile(depth=PUBLISH_HISTORY if simulated_time else WALL_CLOCK_HISTORY,
+                      reliability=ReliabilityPolicy.RELIABLE)
+
+
 #: What a recorder subscribes with: every sample kept until taken, so that the resent backlog
 #: of a stall is not overwritten before the recorder has written it.
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)

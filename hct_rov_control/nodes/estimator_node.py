@@ -39,9 +39,9 @@ from hct_rov_control.estimation import EstimatorSettings
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.messages import (PAYLOAD_CHANNELS, STATE_CHANNELS, fill_filter_state,
                                       state_input)
-from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, OUTPUT_QOS, WARN, StampGuard,
-                                          all_parameters, array_to_twist, declare, declare_model,
-                                          diagnostic, log_at, run)
+from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard, all_parameters,
+                                          array_to_twist, declare, declare_model, diagnostic,
+                                          log_at, output_qos, run)
 from hct_rov_control.sensor_watch import sensor_message
 from hct_rov_control.state import StateEstimator, StateSettings, StateUpdate
 from hct_rov_msgs.msg import (FilterState, PayloadEstimate, ThrusterCommand, TrajectorySetpoint,
@@ -120,12 +120,12 @@ class EstimatorNode(Node):
                             ('pressure', FluidPressure)):
             self.create_subscription(kind, topic, self._receiver(topic), INPUT_QOS)
         self.create_subscription(Float64, 'payload', self._on_payload, INPUT_QOS)
-        self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, 'estimated_pose',
-                                                OUTPUT_QOS)
-        self.pub_odom = self.create_publisher(Odometry, 'odom', OUTPUT_QOS)
+        out = output_qos(self.get_parameter('use_sim_time').value)
+        self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, 'estimated_pose', out)
+        self.pub_odom = self.create_publisher(Odometry, 'odom', out)
         self.pub_filter = None if self.state.filter is None else \
-            self.create_publisher(FilterState, 'filter_state', OUTPUT_QOS)
-        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS)
+            self.create_publisher(FilterState, 'filter_state', out)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
         self._ticks = 0
         self._last_message = ''
         self._last_log = -1e9

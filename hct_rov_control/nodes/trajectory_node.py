@@ -36,8 +36,8 @@ from hct_rov_control.dynamics import Payload, RigidBody
 from hct_rov_control.exceptions import GoalRejected, HctRovError, ModelError
 from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
 from hct_rov_control.model import positive_parameter
-from hct_rov_control.nodes.common import (INPUT_QOS, OK, OUTPUT_QOS, WARN, all_parameters,
-                                          array_to_twist, declare, declare_model, diagnostic,
+from hct_rov_control.nodes.common import (INPUT_QOS, OK, WARN, all_parameters, array_to_twist,
+                                          declare, declare_model, diagnostic, output_qos,
                                           pose_msg_to_se3, run, se3_to_pose_msg, validated_update)
 from hct_rov_control.trajectory import (UNKNOWN, Limits, Plan, Segment, Setpoint, check_goal,
                                         check_wrench_feasible, goal_from_quaternion_pose,
@@ -127,10 +127,11 @@ class TrajectoryNode(Node):
         self._goal_serial = 0
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.pub_reference = self.create_publisher(TrajectorySetpoint, 'reference', OUTPUT_QOS)
+        out = output_qos(self.get_parameter('use_sim_time').value)
+        self.pub_reference = self.create_publisher(TrajectorySetpoint, 'reference', out)
         self.pub_path = self.create_publisher(Path, 'path', latched)
         self.pub_payload = self.create_publisher(Float64, 'payload', latched)
-        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal_pose, INPUT_QOS)
         self.create_subscription(Float64, 'payload', self._on_payload, INPUT_QOS)
         self.create_subscription(PoseWithCovarianceStamped, 'estimated_pose',
