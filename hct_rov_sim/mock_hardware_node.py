@@ -81,6 +81,11 @@ START_POLL, START_MATCH = 0.02, 0.2
 #: How long the first step waits for the graph at most, and then (with `clock_subscribers`)
 #: for its answers [s, wall time].
 START_LIMIT = 10.0
+#: How long a step waits unanswered before its /clock goes out again [s, wall time]. rclpy
+#: follows /clock best effort, one deep: a node that missed the tick (a loaded machine, its
+#: reader not yet matched) would never answer it. The same time again changes nothing for a
+#: node that had it (its timers fire when the time passes their due, once).
+CLOCK_REPEAT = 0.5
 
 
 class MockHardwareNode(Node):
@@ -207,7 +212,7 @@ class MockHardwareNode(Node):
                                              self._stamped(topic), INPUT_QOS)
             self._late_steps = 0
             self._step_wall = time.monotonic()
-            self._wall0 = self._step_wall
+            self._wall0 = self._clock_wall = self._step_wall
             self.pub_clock = self.create_publisher(ClockMsg, '/clock', out)
             # The steady timer paces real_time_factor and steps when the commands are late.
             period = 1.0 / (self.publish_rate * self.real_time_factor) if \
@@ -379,8 +384,10 @@ class MockHardwareNode(Node):
     def _clock_timer(self) -> None:
         if not self._started:
             return
-        limit = self._answer_limit()
-        late = time.monotonic() - self._step_wall > limit
+        now, limit = time.monotonic(), self._answer_limit()
+        late = now - self._step_wall > limit
+        if not late and now - self._clock_wall > CLOCK_REPEAT and not self._answered():
+            self._publish_clock()
         if self.real_time_factor > 0:
             due = self._wall0 + (self._sim_ns * 1e-9 + 1.0 / self.publish_rate) / \
                 self.real_time_factor
@@ -412,9 +419,13 @@ class MockHardwareNode(Node):
         # The positioning after it: an allocator stepping on it then has this step's clock,
         # and the reference of this step follows it.
         self._publish()
-        self.pub_clock.publish(ClockMsg(clock=Time(nanoseconds=self._sim_ns).to_msg()))
+        self._publish_clock()
         self._positioning_due = self.publish_positioning
         self._maybe_publish_positioning()
+
+    def _publish_clock(self) -> None:
+        self.pub_clock.publish(ClockMsg(clock=Time(nanoseconds=self._sim_ns).to_msg()))
+        self._clock_wall = time.monotonic()
 
     def _maybe_publish_positioning(self) -> None:
         # The perfect fix goes out once this step's reference has (when the clock waits for

@@ -150,7 +150,8 @@ def test_the_clock_starts_one_period_in_once_its_listeners_are_there(processes, 
     """clock_subscribers: no /clock until that many subscriptions (a recorder then holds the
     run from its first step); the first step is one period in, the first a node's timer on
     the ROS clock ticks at, and waits for its first answers beyond lockstep_timeout (a node's
-    first step costs more); once answered, one step per lockstep_timeout unanswered."""
+    first step costs more); once answered, one step per lockstep_timeout unanswered. An
+    unanswered tick goes out again every CLOCK_REPEAT: rclpy follows /clock best effort."""
     from rosgraph_msgs.msg import Clock
 
     node = processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov',
@@ -168,20 +169,24 @@ def test_the_clock_starts_one_period_in_once_its_listeners_are_there(processes, 
     assert clock == []
     n.create_subscription(Clock, '/clock', lambda msg: None, 100)
     assert peer.spin_until(lambda: clock, timeout=9.0), node.stderr
-    # 10 ms first, and it waits for its answers longer than lockstep_timeout (1 s).
+    # 10 ms first, and it waits for its answers longer than lockstep_timeout (1 s), sending
+    # the tick again every CLOCK_REPEAT (0.5 s) for a node that missed it.
     peer.spin_for(2.5)
-    assert clock == [10_000_000]
+    assert 2 <= len(clock) <= 6 and set(clock) == {10_000_000}, clock
     hold = (ThrusterCommand(names=list(lirmm.thrusters.names), force=[0.0] * 8),
             WinchCommand(names=list(lirmm.cables.names), mode=[WinchCommand.MODE_SLACK] * 4,
                          length=[3.0] * 4, tension=[0.0] * 4))
     for pub, msg in zip((thrusters, winches), hold):
         msg.header.stamp.nanosec = 10_000_000
         pub.publish(msg)
-    assert peer.spin_until(lambda: len(clock) >= 2, timeout=5.0)
+    assert peer.spin_until(lambda: 20_000_000 in clock, timeout=5.0)
     peer.spin_for(2.5)
-    # Answered: 20 ms at once; then 1 s a step unanswered: two or three in 2.5 s, fewer
-    # under load.
-    assert 2 <= len(clock) <= 5 and clock == [(i + 1) * 10_000_000 for i in range(len(clock))]
+    # Answered: 20 ms at once; then 1 s a step unanswered (each tick sent twice): two or
+    # three steps in 2.5 s, fewer under load.
+    steps = sorted(set(clock))
+    assert clock == sorted(clock) and 2 <= len(steps) <= 5
+    assert steps == [(i + 1) * 10_000_000 for i in range(len(steps))]
+    assert clock.count(20_000_000) == 2 or len(steps) == 2
     node.send_signal(signal.SIGINT)
     _, err = node.communicate(timeout=30)
     assert node.returncode == 0 and 'starting the clock after' not in err, err[-2000:]
