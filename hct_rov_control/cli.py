@@ -12,6 +12,7 @@ import math
 import os
 import sys
 from collections.abc import Callable, Sequence
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -424,8 +425,6 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 def cmd_paper(args: argparse.Namespace) -> int:
     """The paper's four scenarios (rov/hct x 15/250 kg) and their comparison."""
-    from functools import partial
-
     from hct_rov_sim.concurrent_runs import run_concurrently
 
     if args.jobs < 1:
@@ -596,8 +595,6 @@ def cmd_demo(args: argparse.Namespace) -> int:
     if (out / 'ros' / 'bag').exists():
         raise CliError(f'--out: {out / "ros" / "bag"} exists; rosbag2 will not overwrite a bag '
                        f'(remove {out} or pass another --out)')
-    from functools import partial
-
     from hct_rov_sim.concurrent_runs import run_concurrently
 
     print('HCT-ROV, 250 kg, the paper\'s mission (home -> 1 m deeper in 40 s, grasp, home by '
