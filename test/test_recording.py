@@ -132,7 +132,15 @@ def test_a_stalled_recorder_loses_nothing_the_nodes_publish(processes, peer, tmp
     # The recorder has every sample once the publisher's history is acknowledged (DDS resends
     # on its heartbeat, every few seconds).
     assert pub.wait_for_all_acked(Duration(seconds=30))
-    time.sleep(0.5)  # ... and written them: its executor takes them after the middleware
+    # ... and has written them once its bag stops growing (it goes to disk every flush_period,
+    # 0.5 s): the executor takes the samples after the middleware has acknowledged them.
+    mcap_file = bag / 'bag.mcap'
+    size, still_since, deadline = -1, time.monotonic(), time.monotonic() + 30
+    while time.monotonic() < deadline and time.monotonic() - still_since < 1.5:
+        now_size = mcap_file.stat().st_size if mcap_file.exists() else -1
+        if now_size != size:
+            size, still_since = now_size, time.monotonic()
+        time.sleep(0.1)
     rec.send_signal(signal.SIGINT)
     _, err = rec.communicate(timeout=30)
     assert rec.returncode == 0, err[-2000:]
