@@ -160,6 +160,43 @@ def test_too_few_taut_cables_make_the_estimate_unusable(lirmm, released, usable)
         assert np.sqrt(est.covariance[:3, :3].diagonal()).max() > 0.02
 
 
+@pytest.mark.parametrize('offset', [np.zeros(6), np.array([0.4, -0.6, -0.5, 0.0, 0.0, 0.3])],
+                         ids=['home', 'under_the_surface'])
+def test_a_neutral_vehicle_resting_on_just_taut_cables_has_a_usable_estimate(lirmm, offset):
+    """The mock's start and a safe hold: thrusters off, drums locked, the neutral vehicle at
+    rest with every cable just taut (0 N, the load cells reading noise around it), at home
+    and away from it (a driver restarted where the vehicle was). The slack
+    cables' bounds pin x and y, the depth z, the IMU the attitude: every estimate is usable and
+    within 2 cm. Counted without the bounds, a third of them were ill-conditioned (x,
+    y 1-sigma up to 80 m), no estimate went out, and the allocator, with no state to tension
+    the cables from, held the vehicle on them."""
+    from hct_rov_control.model import default_config_path, read_parameters_file
+    from hct_rov_control.state import StateEstimator, StateSettings
+    from hct_rov_sim.closed_loop import feed_sensors
+    from hct_rov_sim.hardware import SimulatedHardware
+
+    params = read_parameters_file(default_config_path())
+    pose = lirmm.home + offset
+    hardware = SimulatedHardware(lirmm, params, pose, np.zeros(lirmm.m))
+    hardware.safe_state()
+    state = StateEstimator(lirmm, StateSettings.from_parameters(params), lirmm.home)
+    errors, sigmas, slack = [], [], 0
+    for k in range(300):
+        update = feed_sensors(state, hardware.measure(), 0.01 * (k + 1))
+        assert update.usable, (k, update.message)
+        slack += len(update.estimate.excluded_cables)
+        errors.append(np.linalg.norm(update.estimate.pose[:3] - hardware.plant.pose[:3]))
+        sigmas.append(np.sqrt(update.estimate.covariance.diagonal()[:3]).max())
+        hardware.step(1e-3, 10)
+    assert slack > 300  # most samples leave several cables out as slack
+    assert np.linalg.norm(hardware.plant.pose - pose) < 1e-6  # it stayed at rest
+    # Measured: 7 and 13 mm at most, 1.9 and 2.7 mm RMS (home, under the surface).
+    assert max(errors) < 0.02 and np.sqrt(np.mean(np.square(errors))) < 0.004, max(errors)
+    # The bounds count with their slack, not as exact lengths: up to 2.6 and 6.7 mm 1-sigma,
+    # well inside max_position_sigma.
+    assert max(sigmas) < 0.01
+
+
 @pytest.mark.parametrize('channel', ['lengths', 'tensions'])
 @pytest.mark.parametrize('bad', [np.nan, np.inf, -1e4])
 def test_a_lost_encoder_or_load_cell_is_left_out_and_named(lirmm, channel, bad):

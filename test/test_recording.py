@@ -49,6 +49,40 @@ def test_launch_record_writes_a_readable_bag(processes, tmp_path):
         assert sum(summary.statistics.channel_message_counts.values()) == meta['message_count']
 
 
+def stamps_in_bag(bag, topics) -> dict[str, list[int]]:
+    """The header stamps [ns] (/clock: its time) of each of `topics`, in bag order."""
+    store = typestore()
+    found: dict[str, list[int]] = {t: [] for t in topics}
+    with Reader(bag) as reader:
+        for c, _, raw in reader.messages([c for c in reader.connections if c.topic in topics]):
+            msg = store.deserialize_cdr(raw, c.msgtype)
+            stamp = msg.clock if c.topic == '/clock' else msg.header.stamp
+            found[c.topic].append(stamp.sec * 10**9 + stamp.nanosec)
+    return found
+
+
+def test_launch_in_simulated_time_answers_every_step_from_the_start(processes, tmp_path):
+    """`hct-rov launch --use-sim-time` (and the launch file's use_sim_time:=true), no mission,
+    the nodes' default event-driven steps: every /clock step has its estimate and its commands,
+    stamped with it, from the second sample on (the first has no IMU yet), and the mock never
+    steps without them. Before, the vehicle resting on just-taut cables gave ill-conditioned
+    estimates, and the allocator stamped commands with its own /clock, one step behind the
+    estimate when the estimate came first: the lockstep crept at 4 steps a second of wall time
+    for seconds."""
+    bag = tmp_path / 'bag'
+    proc = hct_rov('launch', '--use-sim-time', '--record', str(bag), '--duration', '8',
+                   env=processes.env)
+    assert proc.returncode == 0, proc.stdout[-3000:]
+    assert 'did not answer' not in proc.stdout, proc.stdout[-3000:]
+    found = stamps_in_bag(bag, ('/clock', '/hct_rov/odom', '/hct_rov/thrusters/command'))
+    clock = found['/clock']
+    assert len(clock) > 100 and clock == sorted(clock), clock[:20]
+    steps = clock[1:-1]  # the last may be stepped while the graph stops
+    assert set(steps) <= set(found['/hct_rov/odom']), sorted(set(steps) - set(found['/hct_rov/odom']))[:10]
+    assert set(steps) <= set(found['/hct_rov/thrusters/command']), \
+        sorted(set(steps) - set(found['/hct_rov/thrusters/command']))[:10]
+
+
 def test_a_killed_recorder_leaves_a_bag_that_recover_rebuilds(processes, tmp_path):
     """SIGKILL gives the recorder no chance to close its bag: its flushed chunks hold all but
     the last flush_period, and `hct-rov record --recover` makes a complete bag of them."""

@@ -61,11 +61,14 @@ struct KinetostaticSolution {
   int iterations = 0;
   bool converged = false;
   /// The pose block of (J'J)^-1: world-axes position and rotation vector; inf when J'J is
-  /// not positive definite.
+  /// not positive definite. J counts the slack cables' bounds within kBoundMargin of binding.
   Eigen::Matrix<double, 6, 6> covariance;
   /// Of the weighted pose Jacobian J[:, :6]; inf when it is rank deficient.
   double condition_number = 0.0;
 };
+
+/// A slack cable's bound within this of binding [m] counts in the covariance.
+constexpr double kBoundMargin = 0.01;
 
 class KinetostaticSolver {
  public:
@@ -98,9 +101,11 @@ class KinetostaticSolver {
   }
 
   /// Weighted residuals r and Jacobian J w.r.t. [dp; dtheta; dt; df] (world axes; the pose
-  /// moves as p + dp, exp(dtheta) R).
+  /// moves as p + dp, exp(dtheta) R). `bound_margin` [m]: a slack cable's bound gets a row
+  /// of J once its gap is within this of the paid-out length, not only once it exceeds it,
+  /// with the slack added to the encoder's sigma (the covariance's J; r is the same).
   void residuals(const KinetostaticProblem& q, const KinetostaticState& s, Eigen::VectorXd& r,
-                 Eigen::MatrixXd& J) {
+                 Eigen::MatrixXd& J, double bound_margin = 0.0) {
     const Eigen::Index m = g_.m(), pn = g_.p(), n = m + pn, cols = 6 + n;
     const Eigen::Index rows = m + 6 + n + (q.R_imu ? 3 : 0) + (q.depth ? 1 : 0);
     r.resize(rows);
@@ -112,11 +117,12 @@ class KinetostaticSolver {
     // Lengths: a taut cable's is a measurement; a slack one's bounds the gap from above only.
     for (Eigen::Index i = 0; i < m; ++i) {
       const double gap = l(i) - q.L(i) * (1.0 + t(i) * q.stretch);
-      const bool active = q.length_ok(i) > 0.5 && (q.taut(i) > 0.5 || gap > 0.0);
-      r(i) = active ? gap / noise_.encoder : 0.0;
-      if (active) {
-        J.row(i).head<6>() = -W_.col(i).transpose() / noise_.encoder;  // virtual work
-        J(i, 6 + i) = -q.L(i) * q.stretch / noise_.encoder;
+      const bool read = q.length_ok(i) > 0.5, taut = q.taut(i) > 0.5;
+      r(i) = read && (taut || gap > 0.0) ? gap / noise_.encoder : 0.0;
+      if (read && (taut || gap > -bound_margin)) {
+        const double sigma = noise_.encoder + (taut ? 0.0 : std::max(-gap, 0.0));
+        J.row(i).head<6>() = -W_.col(i).transpose() / sigma;  // virtual work
+        J(i, 6 + i) = -q.L(i) * q.stretch / sigma;
       }
     }
     // Equilibrium: W x - tau, tau = the static wrench (exact in R) + the inertial part.
@@ -202,13 +208,25 @@ class KinetostaticSolver {
       }
     }
     out.iterations = std::min(out.iterations, max_iterations_);
+    // A slack cable whose gap is within s of the paid-out length bounds the pose to about
+    // s: the vehicle cannot move away from its anchor by more, and the other anchors' bounds
+    // keep it from moving toward it. Counted so in the covariance, a neutral vehicle resting
+    // on just-taut cables (the start, a safe hold) has the pose its bounds, the IMU and the
+    // depth give; without, its x and y would seem free, and no estimate would go out until
+    // the allocator tensioned cables it cannot tension without one.
+    const Eigen::MatrixXd* Jc = &out.J;
+    Eigen::MatrixXd J_bounds;
+    if (((q.length_ok.array() > 0.5) && (q.taut.array() <= 0.5)).any()) {
+      residuals(q, s, r_new, J_bounds, kBoundMargin);
+      Jc = &J_bounds;
+    }
     // The first 6 columns of (J'J)^-1 are all the covariance needs.
-    const Eigen::LLT<Eigen::MatrixXd> llt(out.J.transpose() * out.J);
+    const Eigen::LLT<Eigen::MatrixXd> llt(Jc->transpose() * *Jc);
     if (llt.info() == Eigen::Success)
       out.covariance = llt.solve(Eigen::MatrixXd::Identity(out.J.cols(), 6)).topRows<6>();
     else
       out.covariance.setConstant(std::numeric_limits<double>::infinity());
-    const Eigen::VectorXd sv = Eigen::JacobiSVD<Eigen::MatrixXd>(out.J.leftCols<6>()).singularValues();
+    const Eigen::VectorXd sv = Eigen::JacobiSVD<Eigen::MatrixXd>(Jc->leftCols<6>()).singularValues();
     out.condition_number = sv(5) > 0.0 ? sv(0) / sv(5) : std::numeric_limits<double>::infinity();
     return out;
   }

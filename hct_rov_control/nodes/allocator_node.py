@@ -96,7 +96,8 @@ class AllocatorNode(Node):
                 (Float64, 'payload', self._on_payload),
                 (Odometry, 'odom', self._on_estimate)):
             self.create_subscription(kind, topic, self._guarded(topic, handler), INPUT_QOS)
-        out = output_qos(self.get_parameter('use_sim_time').value)
+        self._simulated_time = bool(self.get_parameter('use_sim_time').value)
+        out = output_qos(self._simulated_time)
         self.pub_thrusters = self.create_publisher(ThrusterCommand, 'thrusters/command', out)
         self.pub_winches = self.create_publisher(WinchCommand, 'winches/command', out)
         self.pub_allocation = self.create_publisher(AllocationResult, 'allocation', out)
@@ -242,10 +243,17 @@ class AllocatorNode(Node):
     # -- the step -----------------------------------------------------------------------------
 
     def _step_ns(self) -> int:
-        """Now, or, when stepping on estimates, the estimate's stamp: the commands answer the
-        state of that instant (and a lockstep clock waits for exactly that stamp) [ns]."""
+        """Now; stepping on estimates or on a simulated clock, the last estimate's stamp when
+        the clock has not caught up with it [ns].
+
+        The commands answer the state of that instant, and a lockstep clock waits for exactly
+        that stamp. A simulated clock can lag an estimate of its own latest step: its /clock
+        is one more message, in no order with `odom` (stamped with the lagging clock, each
+        such step cost the mock its `lockstep_timeout`). On the wall clock `arrival` stamps
+        with now: a driver's clock ahead of ours does not put our commands in the future."""
         now = self.get_clock().now().nanoseconds
-        return max(now, self._pose_ns) if self.step_on == 'estimate' else now
+        lockstep = self.step_on == 'estimate' or self._simulated_time
+        return max(now, self._pose_ns) if lockstep else now
 
     def _step(self) -> None:
         self._ticks += 1
