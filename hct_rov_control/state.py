@@ -52,6 +52,8 @@ CHANNELS = ('encoders', 'load_cells', 'imu', 'depth', 'thrusts', 'released', 'pa
 _BEFORE = ('thrusts', 'released', 'payload', 'weighed_payload')  # declared: latest, unstamped
 #: States that change on events: never stale.
 _EVENTS = ('payload', 'weighed_payload', 'declared_payload')
+#: The winch sample every estimate needs: (topic, channel).
+_WINCH_TOPICS = (('winches/encoders', 'encoders'), ('winches/load_cells', 'load_cells'))
 #: Entries kept per channel: enough to pick "the latest before S" when the next ones are in.
 _HISTORY = 4
 
@@ -153,6 +155,7 @@ class StateEstimator:
         self._measured_pose: FloatArray | None = None  #: the filter's warm start (checkpoint)
         self._W = np.empty((6, model.m + model.p))
         self.watch = SensorWatch()
+        self._first_sample: float | None = None  #: the first winch sample's instant [s]
 
     def seed(self, position: FloatArray, quaternion: Sequence[float], twist: FloatArray,
              t: float, checkpoint: FilterCheckpoint | None = None) -> None:
@@ -232,12 +235,13 @@ class StateEstimator:
     def _channels_out(self, now: float, t: float, update: StateUpdate
                       ) -> tuple[dict[str, str], set[str] | None]:
         """The channels this estimate left out, with why; and which it could judge."""
-        topics = {'winches/encoders': self._pick('encoders', now, t),
-                  'winches/load_cells': self._pick('load_cells', now, t)}
-        stale = f'missing or older than {self.settings.input_timeout:g} s'
-        judged = {topic: stale for topic, item in topics.items() if item is None}
-        if judged:
-            return judged, set(topics)
+        topics = {topic: self._pick(channel, now, t) for topic, channel in _WINCH_TOPICS}
+        if any(item is None for item in topics.values()):
+            # One not heard yet is not out of the estimate: the estimate waits for it.
+            stale = f'missing or older than {self.settings.input_timeout:g} s'
+            return {topic: stale for topic, channel in _WINCH_TOPICS
+                    if topics[topic] is None and self._inputs[channel]}, set(topics)
+        judged: dict[str, str] = {}
         for channel in () if update.estimate is None else update.estimate.missing_channels:
             kind, _, cable = channel.partition(':')
             k = self.model.cables.names.index(cable)
@@ -246,20 +250,45 @@ class StateEstimator:
             else:
                 judged[channel] = (f'reads {topics["winches/encoders"].value[k]:.4g} m (NaN or '
                                    'out of range)')
+        unheard = self._unheard()
         for text, channel in (('no IMU', 'imu'), ('IMU orientation invalid', 'imu'),
                               ('no depth', 'pressure')):
             if text in update.degraded:
-                judged[channel] = ('orientation invalid' if 'invalid' in text
-                                   else f'no valid sample within {self.settings.input_timeout:g} s')
+                judged[channel] = (
+                    'orientation invalid' if 'invalid' in text else 'no sample yet'
+                    if channel in unheard else
+                    f'no valid sample within {self.settings.input_timeout:g} s')
         return judged, None
+
+    def _unheard(self) -> list[str]:
+        """The IMU and pressure topics that have sent nothing yet."""
+        return [topic for channel, topic in (('imu', 'imu'), ('depth', 'pressure'))
+                if not self._inputs[channel]]
 
     def _step(self, now: float, t: float) -> StateUpdate:
         enc, cells = self._pick('encoders', now, t), self._pick('load_cells', now, t)
         if enc is None or cells is None:
-            missing = [n for n, v in (('winches/encoders', enc), ('winches/load_cells', cells))
-                       if v is None]
+            picked = {'encoders': enc, 'load_cells': cells}
+            missing = [topic for topic, channel in _WINCH_TOPICS if picked[channel] is None]
+            if not any(self._inputs[channel] for _, channel in _WINCH_TOPICS):
+                # A driver that has not started yet (the nodes start in any order), or is
+                # not running: a warning that says so, not a sensor failure.
+                return StateUpdate(t, None, False, self.oMb, self.quaternion, self.twist, (),
+                                   f'starting: waiting for the first {" and ".join(missing)} '
+                                   'samples', 'warn')
             return self._no_estimate(t, f'no estimate: {" and ".join(missing)} missing or older '
                                         f'than {self.settings.input_timeout:g} s')
+        if self._first_sample is None:
+            self._first_sample = t
+        unheard = self._unheard()
+        if unheard and t == self._first_sample:
+            # The IMU's and the pressure's first samples can come just after the winches'
+            # (other topics, in no order): the first winch sample waits for them, one sample
+            # and no more (a topic whose first samples were lost to discovery must not hold
+            # the estimate back: a lockstep clock waits for it).
+            return StateUpdate(t, None, False, self.oMb, self.quaternion, self.twist, (),
+                               f'starting: waiting for the first {" and ".join(unheard)} '
+                               'sample', 'ok')
         degraded = []
         thrusts = self._pick('thrusts', now, t)
         if thrusts is None:

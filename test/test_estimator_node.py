@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 
@@ -40,11 +40,16 @@ def test_estimate_follows_the_mock_hardware(processes, peer, lirmm):
 
 
 def test_estimator_says_what_is_missing_and_keeps_running(processes, peer):
+    """No driver (not started yet, or not running): /diagnostics warns that the estimate waits
+    for the first winch samples, and says no sensor went out (none was ever in)."""
     est = processes.node('hct_rov_control.nodes.estimator_node', '-r', '__ns:=/hct_rov')
     diags = []
     peer.node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 100)
-    assert peer.spin_until(lambda: any('winches/encoders and winches/load_cells missing' in
-                                       s.message for d in diags for s in d.status), timeout=30)
+    waiting = 'starting: waiting for the first winches/encoders and winches/load_cells samples'
+    assert peer.spin_until(lambda: any(s.message == waiting and s.level == DiagnosticStatus.WARN
+                                       for d in diags for s in d.status), timeout=30)
+    peer.spin_for(0.5)
+    assert not any('left out' in s.message for d in diags for s in d.status)
     assert est.poll() is None
 
 

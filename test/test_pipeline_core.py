@@ -190,10 +190,22 @@ def feed_sample(state, z, t, imu=True, depth=True):
 
 
 def test_no_estimate_without_encoders_or_load_cells(lirmm):
-    update = StateEstimator(lirmm).step(1.0)
-    assert not update.usable and update.estimate is None
+    """Never heard (a driver not started yet, or not running): a warning that the estimate
+    waits for them, no sensor said to be out. Heard, then stopped: an error, each said out."""
+    state = StateEstimator(lirmm)
+    update = state.step(1.0)
+    assert not update.usable and update.estimate is None and update.events == ()
+    assert update.level == 'warn' and update.message == (
+        'starting: waiting for the first winches/encoders and winches/load_cells samples')
+    z = consistent(lirmm, lirmm.home.copy(), kg=0.0)
+    feed_sample(state, z, 1.01)
+    assert state.step(1.01).usable
+    update = state.step(1.5)
+    assert not update.usable and update.estimate is None and update.level == 'error'
     assert update.message == ('no estimate: winches/encoders and winches/load_cells missing or '
                               'older than 0.3 s')
+    assert sorted((e.kind, e.channel) for e in update.events) == [
+        ('excluded', 'winches/encoders'), ('excluded', 'winches/load_cells')]
 
 
 def test_an_estimate_uses_the_commands_and_payload_stamped_before_its_instant(lirmm):
@@ -217,6 +229,7 @@ def test_stale_optional_inputs_are_left_out_and_said(lirmm):
     z = consistent(lirmm, lirmm.home.copy(), kg=0.0)
     state = StateEstimator(lirmm)
     state.receive('imu', pin.rpy.rpyToMatrix(np.asarray(z.imu_rpy)), 0.0)  # 1 s old at 1 s
+    state.receive('depth', z.depth, 0.0)
     state.receive('encoders', np.asarray(z.lengths), 1.0)
     state.receive('load_cells', np.asarray(z.tensions), 1.0)
     update = state.step(1.0)
@@ -225,6 +238,36 @@ def test_stale_optional_inputs_are_left_out_and_said(lirmm):
     state.receive('imu', None, 1.01)  # an orientation that is no rotation
     update = state.step(1.01)
     assert 'IMU orientation invalid' in update.degraded
+
+
+def test_at_start_the_first_imu_and_pressure_samples_are_waited_for_not_left_out(lirmm):
+    """The winches' first sample before the IMU's and the pressure's (other topics, in no
+    order): no estimate yet, said at level ok, and no channel said to be left out. Before,
+    that first estimate said both were left out ("no valid sample within 0.3 s", at t = 0),
+    then back, and on the mock's just-taut cables logged an ill-conditioned ERROR at every
+    start. One sample only: from the second on, a sensor still unheard is left out ("no
+    sample yet"), so that a topic whose first samples discovery lost holds nothing back."""
+    z = consistent(lirmm, lirmm.home.copy(), kg=0.0)
+    state = StateEstimator(lirmm)
+    state.receive('thrusts', np.asarray(z.thrusts), -0.01)
+    feed_sample(state, z, 0.0, imu=False, depth=False)
+    first = state.step(0.0)
+    assert not first.usable and first.estimate is None and first.events == ()
+    assert first.level == 'ok' and first.message == (
+        'starting: waiting for the first imu and pressure sample')
+    feed_sample(state, z, 0.01)
+    second = state.step(0.01)
+    assert second.usable and second.level == 'ok' and second.events == (), second.message
+
+    no_imu = StateEstimator(lirmm)
+    no_imu.receive('thrusts', np.asarray(z.thrusts), -0.01)
+    feed_sample(no_imu, z, 0.0, imu=False)
+    assert no_imu.step(0.0).estimate is None
+    feed_sample(no_imu, z, 0.01, imu=False)  # an IMU unheard (lost, or none fitted)
+    update = no_imu.step(0.01)
+    assert update.estimate is not None and update.degraded == ('no IMU',)
+    assert [(e.kind, e.channel, e.reason) for e in update.events] == [
+        ('excluded', 'imu', 'no sample yet')]
 
 
 def test_a_cable_commanded_slack_is_left_out(lirmm):
