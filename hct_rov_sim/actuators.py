@@ -139,6 +139,11 @@ class Winches:
         self.mode[:] = MODE_HOLD
         self._masks = None
 
+    def commanded(self) -> None:
+        """The commands changed in place (the compiled `set_command`): the modes' masks with
+        them."""
+        self._masks = None
+
     def _mode_masks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         # Modes change at the command rate, the reels step at the plant rate: cache the masks.
         if self._masks is None:

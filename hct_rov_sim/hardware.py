@@ -115,10 +115,23 @@ class SimulatedHardware:
         return self.plant.t
 
     def command_thrusters(self, forces: FloatArray) -> None:
-        self.thrusters.set_command(forces)
+        if self._native is None:
+            self.thrusters.set_command(forces)
+            return
+        th = self.thrusters  # Thrusters.set_command compiled (its numpy costs more, per tick)
+        _native.command_thrusters(np.asarray(forces, dtype=float), th.settings.deadband,
+                                  th.model.thrusters.force_min, th.model.thrusters.force_max,
+                                  th.command)
 
     def command_winches(self, modes, lengths, tensions) -> None:
-        self.winches.set_command(modes, lengths, tensions)
+        w = self.winches
+        if self._native is None:
+            w.set_command(modes, lengths, tensions)
+            return
+        _native.command_winches(np.asarray(modes, dtype=np.int64), np.asarray(lengths, dtype=float),
+                                np.asarray(tensions, dtype=float), w.paid_out,
+                                w.model.cables.tension_max, w.mode, w.length_cmd, w.tension_cmd)
+        w.commanded()
 
     def safe_state(self) -> None:
         """Thrusters at zero, winches holding their length."""

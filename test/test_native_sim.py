@@ -108,6 +108,39 @@ def test_contacts_and_the_surface_step_as_the_python_specification(world, params
     assert hws[1].plant.submerged_fraction() < 1.0 or hws[0].plant.floor_wrench().any()
 
 
+def test_the_compiled_commands_are_the_python_specification_to_the_bit(world):
+    """Thrust commands through the deadband, past the limits, NaN and inf; winch commands in
+    every mode, malformed ones (NaN, an unknown mode) and tensions out of range: the compiled
+    `command_*` leave exactly the arrays `Thrusters`/`Winches.set_command` do (from one state:
+    a malformed entry holds the drum at its paid-out length, which the two steps give to 1e-9,
+    not to the bit)."""
+    model, params = world
+    rng = np.random.default_rng(3)
+    python, compiled = pair(model, params)
+    for trial in range(400):
+        forces = rng.uniform(-90.0, 80.0, model.p)
+        forces[rng.random(model.p) < 0.2] = rng.uniform(-0.6, 0.6)  # around the deadband
+        forces[rng.random(model.p) < 0.05] = rng.choice([np.nan, np.inf, -np.inf, -0.0])
+        modes = rng.integers(-1, 5, model.m)
+        lengths = rng.uniform(2.0, 4.0, model.m)
+        tensions = rng.uniform(-50.0, 1200.0, model.m)
+        lengths[rng.random(model.m) < 0.1] = np.nan
+        tensions[rng.random(model.m) < 0.1] = np.nan
+        for hw in (python, compiled):
+            hw.command_thrusters(forces.tolist() if trial % 2 else forces)
+            hw.command_winches(modes, lengths, tensions)
+        a, b = python.thrusters.command, compiled.thrusters.command
+        assert a.dtype == b.dtype and np.array_equal(a, b) and \
+            np.array_equal(np.signbit(a), np.signbit(b)), (trial, a, b)
+        for name in ('mode', 'length_cmd', 'tension_cmd'):
+            a, b = getattr(python.winches, name), getattr(compiled.winches, name)
+            assert a.dtype == b.dtype and np.array_equal(a, b), (trial, name, a, b)
+    with pytest.raises(ValueError, match='forces: expected 8 entries, got 7'):
+        compiled.command_thrusters(np.zeros(model.p - 1))
+    with pytest.raises(ValueError, match='lengths: expected 4 entries, got 3'):
+        compiled.command_winches([0] * 4, [3.0] * 3, [10.0] * 4)
+
+
 def test_a_step_of_a_malformed_state_is_refused_with_the_field_named(world):
     model, params = world
     hw = SimulatedHardware(model, params, model.home)

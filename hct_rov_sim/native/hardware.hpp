@@ -64,6 +64,35 @@ struct State {
   Eigen::Ref<const Mask> failed;
 };
 
+/// What the ESCs make of thrust commands [N] (actuators.Thrusters.set_command, to the bit): a
+/// NaN command or one inside the deadband is 0 N, the rest clipped to [lo, hi]; into `command`.
+inline void command_thrusters(const Eigen::Ref<const VectorXd>& forces, double deadband,
+                              const Eigen::Ref<const VectorXd>& lo,
+                              const Eigen::Ref<const VectorXd>& hi, Eigen::Ref<VectorXd> command) {
+  for (Eigen::Index j = 0; j < command.size(); ++j) {
+    const double f = std::isfinite(forces(j)) && std::abs(forces(j)) >= deadband ? forces(j) : 0.0;
+    command(j) = std::min(std::max(f, lo(j)), hi(j));
+  }
+}
+
+/// What the winch drivers make of their commands (actuators.Winches.set_command, to the bit):
+/// the tension clipped to [0, tension_max]; a malformed entry (a NaN length or tension, an
+/// unknown mode) holds that drum where it is. Into mode, length_cmd, tension_cmd.
+inline void command_winches(const Eigen::Ref<const Modes>& modes,
+                            const Eigen::Ref<const VectorXd>& lengths,
+                            const Eigen::Ref<const VectorXd>& tensions,
+                            const Eigen::Ref<const VectorXd>& paid_out,
+                            const Eigen::Ref<const VectorXd>& tension_max, Eigen::Ref<Modes> mode,
+                            Eigen::Ref<VectorXd> length_cmd, Eigen::Ref<VectorXd> tension_cmd) {
+  for (Eigen::Index i = 0; i < mode.size(); ++i) {
+    const bool bad = !std::isfinite(lengths(i)) || !std::isfinite(tensions(i)) ||
+                     modes(i) < kTension || modes(i) > kSlack;
+    mode(i) = bad ? kHold : modes(i);
+    length_cmd(i) = bad ? paid_out(i) : lengths(i);
+    tension_cmd(i) = bad ? 0.0 : std::min(std::max(tensions(i), 0.0), tension_max(i));
+  }
+}
+
 class Hardware {
  public:
   Hardware(Geometry geometry, Water water, Reels reels, double thruster_time_constant)

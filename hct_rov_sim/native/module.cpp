@@ -65,6 +65,38 @@ double step(Hardware& hw, int n, double dt, double t, Eigen::Ref<Vector7d> q,
   return hw.step(s, n, dt, t);
 }
 
+void expect_size(const char* name, Eigen::Index size, Eigen::Index expected) {
+  if (size != expected)
+    throw std::invalid_argument(std::string(name) + ": expected " + std::to_string(expected) +
+                                " entries, got " + std::to_string(size));
+}
+
+void thruster_command(const Eigen::Ref<const VectorXd>& forces, double deadband,
+                      const Eigen::Ref<const VectorXd>& lo, const Eigen::Ref<const VectorXd>& hi,
+                      Eigen::Ref<VectorXd> command) {
+  const Eigen::Index p = command.size();
+  expect_size("forces", forces.size(), p);
+  expect_size("force_min", lo.size(), p);
+  expect_size("force_max", hi.size(), p);
+  command_thrusters(forces, deadband, lo, hi, command);
+}
+
+void winch_command(const Eigen::Ref<const Modes>& modes, const Eigen::Ref<const VectorXd>& lengths,
+                   const Eigen::Ref<const VectorXd>& tensions,
+                   const Eigen::Ref<const VectorXd>& paid_out,
+                   const Eigen::Ref<const VectorXd>& tension_max, Eigen::Ref<Modes> mode,
+                   Eigen::Ref<VectorXd> length_cmd, Eigen::Ref<VectorXd> tension_cmd) {
+  const Eigen::Index m = mode.size();
+  expect_size("modes", modes.size(), m);
+  expect_size("lengths", lengths.size(), m);
+  expect_size("tensions", tensions.size(), m);
+  expect_size("paid_out", paid_out.size(), m);
+  expect_size("tension_max", tension_max.size(), m);
+  expect_size("length_cmd", length_cmd.size(), m);
+  expect_size("tension_cmd", tension_cmd.size(), m);
+  command_winches(modes, lengths, tensions, paid_out, tension_max, mode, length_cmd, tension_cmd);
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_native, mod) {
@@ -88,4 +120,14 @@ PYBIND11_MODULE(_native, mod) {
            py::arg("force").noconvert(), py::arg("command"), py::arg("efficiency"),
            py::arg("failed"),
            "n steps of dt [s] from t [s], in place on the state arrays; returns the time after.");
+  mod.def("command_thrusters", &thruster_command, py::arg("forces"), py::arg("deadband"),
+          py::arg("force_min"), py::arg("force_max"), py::arg("command").noconvert(),
+          "The thrust commands [N] as the ESCs take them, into `command` in place "
+          "(Thrusters.set_command, to the bit).");
+  mod.def("command_winches", &winch_command, py::arg("modes"), py::arg("lengths"),
+          py::arg("tensions"), py::arg("paid_out"), py::arg("tension_max"),
+          py::arg("mode").noconvert(), py::arg("length_cmd").noconvert(),
+          py::arg("tension_cmd").noconvert(),
+          "The winch commands as the drivers take them, into mode, length_cmd, tension_cmd in "
+          "place (Winches.set_command, to the bit).");
 }
