@@ -251,13 +251,13 @@ class StateEstimator:
                 judged[channel] = (f'reads {topics["winches/encoders"].value[k]:.4g} m (NaN or '
                                    'out of range)')
         unheard = self._unheard()
+        stale = f'no valid sample within {self.settings.input_timeout:g} s'
         for text, channel in (('no IMU', 'imu'), ('IMU orientation invalid', 'imu'),
                               ('no depth', 'pressure')):
-            if text in update.degraded:
-                judged[channel] = (
-                    'orientation invalid' if 'invalid' in text else 'no sample yet'
-                    if channel in unheard else
-                    f'no valid sample within {self.settings.input_timeout:g} s')
+            if 'invalid' in text and text in update.degraded:
+                judged[channel] = 'orientation invalid'
+            elif text in update.degraded:
+                judged[channel] = 'no sample yet' if channel in unheard else stale
         return judged, None
 
     def _unheard(self) -> list[str]:
