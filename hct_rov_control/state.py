@@ -250,14 +250,13 @@ class StateEstimator:
             else:
                 judged[channel] = (f'reads {topics["winches/encoders"].value[k]:.4g} m (NaN or '
                                    'out of range)')
-        unheard = self._unheard()
         stale = f'no valid sample within {self.settings.input_timeout:g} s'
         for text, channel in (('no IMU', 'imu'), ('IMU orientation invalid', 'imu'),
                               ('no depth', 'pressure')):
             if 'invalid' in text and text in update.degraded:
                 judged[channel] = 'orientation invalid'
             elif text in update.degraded:
-                judged[channel] = 'no sample yet' if channel in unheard else stale
+                judged[channel] = 'no sample yet' if channel in self._unheard() else stale
         return judged, None
 
     def _unheard(self) -> list[str]:
@@ -273,22 +272,20 @@ class StateEstimator:
             if not any(self._inputs[channel] for _, channel in _WINCH_TOPICS):
                 # A driver that has not started yet (the nodes start in any order), or is
                 # not running: a warning that says so, not a sensor failure.
-                return StateUpdate(t, None, False, self.oMb, self.quaternion, self.twist, (),
-                                   f'starting: waiting for the first {" and ".join(missing)} '
-                                   'samples', 'warn')
+                return self._no_estimate(t, f'starting: waiting for the first '
+                                            f'{" and ".join(missing)} samples', 'warn')
             return self._no_estimate(t, f'no estimate: {" and ".join(missing)} missing or older '
                                         f'than {self.settings.input_timeout:g} s')
         if self._first_sample is None:
             self._first_sample = t
-        unheard = self._unheard()
-        if unheard and t == self._first_sample:
-            # The IMU's and the pressure's first samples can come just after the winches'
-            # (other topics, in no order): the first winch sample waits for them, one sample
-            # and no more (a topic whose first samples were lost to discovery must not hold
-            # the estimate back: a lockstep clock waits for it).
-            return StateUpdate(t, None, False, self.oMb, self.quaternion, self.twist, (),
-                               f'starting: waiting for the first {" and ".join(unheard)} '
-                               'sample', 'ok')
+        # The IMU's and the pressure's first samples can come just after the winches' (other
+        # topics, in no order): the first winch sample waits for them, one sample and no more
+        # (a topic whose first samples were lost to discovery must not hold the estimate
+        # back: a lockstep clock waits for it).
+        unheard = self._unheard() if t == self._first_sample else []
+        if unheard:
+            return self._no_estimate(t, f'starting: waiting for the first '
+                                        f'{" and ".join(unheard)} sample', 'ok')
         degraded = []
         thrusts = self._pick('thrusts', now, t)
         if thrusts is None:
@@ -365,9 +362,9 @@ class StateEstimator:
         fill_wrench_matrix_at(self.model, oMb.translation, oMb.rotation, self._W)
         return body.native.acceleration(oMb.rotation, self.twist, self._W @ forces)
 
-    def _no_estimate(self, t: float, message: str) -> StateUpdate:
+    def _no_estimate(self, t: float, message: str, level: str = 'error') -> StateUpdate:
         return StateUpdate(t, None, False, self.oMb, self.quaternion, self.twist, (), message,
-                           'error')
+                           level)
 
     def _filter_twist(self, t: float, oMb: pin.SE3, last: pin.SE3 | None,
                       last_t: float | None) -> None:
