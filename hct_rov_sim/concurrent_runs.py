@@ -107,9 +107,20 @@ def _stop_workers(limit: float = 30.0) -> None:
         time.sleep(0.5)
 
 
+#: How long a starting worker waits for its ROS domain id [s]: one is queued for each.
+WORKER_START_TIMEOUT = 60.0
+
+
+def take_domain(domains) -> int:
+    """A starting worker's ROS domain id, from the queue of them. Blocking: `get_nowait`
+    raises Empty while another starting worker holds the queue's lock, whatever the queue
+    holds (seen once on a fresh clone: `hct-rov paper` failed in a worker's initializer)."""
+    return domains.get(timeout=WORKER_START_TIMEOUT)
+
+
 def _start_worker(domains) -> None:
     global _worker_domain
-    _worker_domain = domains.get_nowait()
+    _worker_domain = take_domain(domains)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     die_with_parent(signal.SIGTERM)
 

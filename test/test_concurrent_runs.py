@@ -15,7 +15,7 @@ import pytest
 
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.rosenv import TEST_DOMAINS
-from hct_rov_sim.concurrent_runs import run_concurrently
+from hct_rov_sim.concurrent_runs import run_concurrently, take_domain
 
 from conftest import REPO
 
@@ -53,6 +53,20 @@ def test_two_workers_fly_in_two_domains_and_return_in_order():
     assert runs[1]['start'] < runs[0]['end'] and runs[0]['start'] < runs[1]['end']
 
 
+def test_a_worker_takes_its_domain_while_another_holds_the_queue():
+    """Two workers starting at once: the one that finds the queue's lock taken waits for it.
+    With `get_nowait` it raised Empty, and the whole run failed in a worker's initializer."""
+    import multiprocessing
+    import threading
+
+    queue = multiprocessing.get_context('spawn').Queue()
+    queue.put(7)
+    time.sleep(0.2)  # in the pipe, as when the workers start
+    queue._rlock.acquire()  # another worker in the middle of its get (private, for the race)
+    threading.Timer(0.3, queue._rlock.release).start()
+    assert take_domain(queue) == 7
+
+
 def test_one_job_runs_here_in_the_callers_domain():
     runs = run_concurrently([partial(_report, k, 0.0) for k in range(3)], 1, 7)
     assert [(r['k'], r['domain'], r['pid']) for r in runs] == [(k, 7, os.getpid())
@@ -76,7 +90,7 @@ def test_a_failing_run_raises_its_own_error_after_the_others_end(tmp_path):
 CALLER = '''
 import sys, time
 from functools import partial
-from hct_rov_sim.concurrent_runs import run_concurrently
+from hct_rov_sim.concurrent_runs import run_concurrently, take_domain
 sys.path.insert(0, sys.argv[1])
 from test_concurrent_runs import _report
 print('ready', flush=True)
