@@ -14,11 +14,13 @@ released hold) comes back at the planner's speeds, its pull growing only with th
 instead of a kick that outruns the winches and slackens the cables. Unlike a cap on the error
 itself, the limit leaves the steady pull to the observer, which holds any wrench the actuators
 can give: the P term no longer has to fight a mismatched payload.
+
+The law is compiled (`native/control_law.hpp`, on the compiled rigid body of
+`hct_rov_control.dynamics`): in numpy it was a tenth of a control step.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -26,7 +28,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody, required_wrench
+from hct_rov_control import _native
+from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.model import HctRovModel, positive_parameter
 
@@ -99,8 +102,11 @@ class TrackingError:
 
 def pose_error(oMref: pin.SE3, oMb: pin.SE3) -> FloatArray:
     """[p_ref - p ; log3(R_ref R')] (6,): world-axes translation and rotation vector."""
-    return np.concatenate([oMref.translation - oMb.translation,
-                           pin.log3(oMref.rotation.dot(oMb.rotation.T))])  # `@`, faster
+    return _native.pose_error(oMref.rotation, oMref.translation, oMb.rotation, oMb.translation)
+
+
+_ZERO6 = np.zeros(6)
+_ZERO6.setflags(write=False)
 
 
 class ControlLaw:
@@ -111,6 +117,16 @@ class ControlLaw:
         self.model = model
         self.gains = gains or Gains.from_parameters({})
         self.body = RigidBody(model, payload)
+
+    @property
+    def gains(self) -> Gains:
+        return self._gains
+
+    @gains.setter
+    def gains(self, gains: Gains) -> None:
+        self._gains = gains
+        self._native_gains = _native.LawGains(gains.kp, gains.kd, gains.max_approach_speed,
+                                              gains.max_approach_rate)
 
     @property
     def payload(self) -> Payload:
@@ -124,19 +140,8 @@ class ControlLaw:
                ) -> tuple[FloatArray, TrackingError]:
         """tau_a (6,) [N, N m] and the tracking error at this instant; `disturbance`: the
         unmodelled wrench to cancel (world axes, about the body origin) [N, N m]."""
-        e = pose_error(oMref, oMb)
-        twist = np.asarray(twist, dtype=float)
-        de = np.asarray(ref_twist, dtype=float) - twist
-        g = self.gains
-        approach = g.kp / g.kd * e
-        v_cmd = np.asarray(ref_twist, dtype=float) + np.concatenate(
-            [_capped(approach[:3], g.max_approach_speed), _capped(approach[3:], g.max_approach_rate)])
-        a_cmd = np.asarray(ref_accel, dtype=float) + g.kd * (v_cmd - twist)
-        return (required_wrench(self.body, oMb, twist, a_cmd, disturbance),
-                TrackingError(e, de))
-
-
-def _capped(v: FloatArray, limit: float) -> FloatArray:
-    """v scaled down to norm `limit` when longer (direction kept)."""
-    norm = math.sqrt(float(v @ v))
-    return v if norm <= limit else v * (limit / norm)
+        wrench, e, de = _native.law_wrench(
+            self.body.native, self._native_gains, oMb.rotation, oMb.translation, twist,
+            oMref.rotation, oMref.translation, ref_twist, ref_accel,
+            _ZERO6 if disturbance is None else disturbance)
+        return wrench, TrackingError(e, de)

@@ -44,7 +44,7 @@ from hct_rov_control.dynamics import MAX_PAYLOAD_KG, Payload
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.health import (ActuatorMonitor, HealthSettings, MonitorEvent,
                                     abandon_message, abandon_reason, monitor_message)
-from hct_rov_control.kinematics import fill_wrench_matrix_at, se3_to_pose
+from hct_rov_control.kinematics import all_finite, fill_wrench_matrix_at, se3_to_pose
 from hct_rov_control.model import HctRovModel, positive_parameter
 from hct_rov_control.payload import PayloadEstimate, PayloadIdentifier
 
@@ -243,6 +243,7 @@ class Controller:
         self._esc: _Received | None = None
         self._hold_lengths = np.full(model.m, np.nan)  #: the last allocated [m]; NaN: none yet
         self._W = np.empty((6, model.m + model.p))  #: scratch: the wrench matrix at the reference
+        self._modes: dict[tuple, FloatArray] = {}  #: the winch modes of each (mode, disabled, weigh)
         self._encoders: _Received | None = None
         self._short_since: float | None = None
         self._feasible_pose: pin.SE3 | None = None  #: the last pose with a feasible wrench
@@ -403,7 +404,7 @@ class Controller:
             inputs = (('estimate', oMb.translation), ('reference', oMref.translation),
                       ('estimate twist', twist), ('reference twist', ref_twist),
                       ('reference accel', ref_accel))
-            if not np.isfinite(np.concatenate([v for _, v in inputs])).all():
+            if not all_finite(np.concatenate([v for _, v in inputs])):
                 label, v = next((label, v) for label, v in inputs if not np.isfinite(v).all())
                 raise ValueError(f'{label} is not finite: {np.asarray(v).tolist()}')
             # The observer learns once per new estimate, and only from commands executed as
@@ -423,7 +424,7 @@ class Controller:
             learned = self.observer.estimate
             prior = self._payload_kg if ref.payload_kg is None else ref.payload_kg
             if self.weigh_payload:
-                payload = self._identify_payload(now, ref, oMb, executed)
+                payload = self._identify_payload(now, ref, oMb, executed, float(learned[2]))
                 carried = self.payload.feedforward(prior, ref.payload_fraction)
             else:
                 payload, carried = PayloadEstimate(now, prior, 0.0, 'plan', False), prior
@@ -434,16 +435,19 @@ class Controller:
         except (HctRovError, ValueError) as exc:
             # What the monitor found before the failure is still said.
             return self._safe_hold(now, f'allocation failed: {exc}', error=True, events=events)
-        cables = self.model.cables.names
         # Locked drums weigh only with load cells to read them, and only under a reference
         # that stands still: a drum locked under a moving vehicle would overload its cable.
         weighing = payload.weighing and result.mode is Mode.HCT and \
             self._fresh(self._cells, now) is not None and \
             float(np.linalg.norm(ref.twist[:3])) <= WEIGH_MAX_SPEED and \
             float(np.linalg.norm(ref.twist[3:])) <= WEIGH_MAX_SPEED
-        modes = np.array([WinchMode.SLACK if result.mode is Mode.ROV or n in result.disabled
-                          else WinchMode.HOLD if weighing else WinchMode.TENSION
-                          for n in cables], dtype=int)
+        modes = self._modes.get((result.mode, result.disabled, weighing))
+        if modes is None:  # one read-only array per case: the commands share it
+            modes = np.array([WinchMode.SLACK if result.mode is Mode.ROV or n in result.disabled
+                              else WinchMode.HOLD if weighing else WinchMode.TENSION
+                              for n in self.model.cables.names], dtype=int)
+            modes.setflags(write=False)
+            self._modes[(result.mode, result.disabled, weighing)] = modes
         lengths = fill_wrench_matrix_at(self.model, oMref.translation, oMref.rotation, self._W)
         self._last = Commands(result.thrusts, modes, lengths, result.tensions)
         self._hold_lengths = result.cable_lengths
@@ -458,9 +462,10 @@ class Controller:
                              learned.copy())
 
     def _identify_payload(self, now: float, ref: Reference, oMb: pin.SE3,
-                          executed: Commands) -> PayloadEstimate:
+                          executed: Commands, observer_z: float) -> PayloadEstimate:
         """The payload estimate of this step: weighed by the load cells while the drums are
-        locked for a payload event (hct mode), else the observer's drift from the last weigh."""
+        locked for a payload event (hct mode), else the drift of the observer's vertical force
+        observer_z [N] from the last weigh."""
         cells, esc = self._fresh(self._cells, now), self._fresh(self._esc, now)
         prior = self._payload_kg if ref.payload_kg is None and ref.payload_fraction < 0 \
             else ref.payload_kg
@@ -468,8 +473,8 @@ class Controller:
         locked = self.allocator.mode is Mode.HCT and cells is not None and \
             not (np.asarray(executed.modes) == int(WinchMode.TENSION)).any()
         return self.payload.update(now, prior, ref.payload_fraction, oMb, cells,
-                                   executed.thrusts if esc is None else esc,
-                                   float(self.observer.estimate[2]), locked)
+                                   executed.thrusts if esc is None else esc, observer_z,
+                                   locked)
 
     def _check_actuators(self, now: float) -> list[Event]:
         """The monitor judges the samples received since the last step; the allocation

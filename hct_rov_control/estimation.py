@@ -33,7 +33,7 @@ import pinocchio as pin
 from hct_rov_control import _native
 from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody, static_load
 from hct_rov_control.exceptions import ModelError
-from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
+from hct_rov_control.kinematics import all_finite, pose_to_se3, se3_to_pose
 from hct_rov_control.model import HctRovModel
 
 FloatArray = np.ndarray
@@ -179,6 +179,7 @@ class Estimator:
         self._tension_ceiling = 2.0 * model.cables.tension_max  # a load cell beyond reads wrong
         self.oMb = pose_to_se3(model.home if initial_pose is None else initial_pose)
         self._bodies: dict[float, RigidBody] = {}
+        self._static: tuple[float, tuple[float, FloatArray]] = (math.nan, (0.0, np.zeros(3)))
 
     def reset(self, pose: Sequence[float]) -> None:
         self.oMb = pose_to_se3(pose)
@@ -192,6 +193,13 @@ class Estimator:
             self._bodies = {kg: body}
         return body
 
+    def _static_load(self, kg: float) -> tuple[float, FloatArray]:
+        """`static_load` with a payload of kg [kg] in water, kept for the last mass: it
+        changes only at a grasp or during a weigh."""
+        if self._static[0] != kg:
+            self._static = (kg, static_load(self.model, Payload(mass_in_water=kg)))
+        return self._static[1]
+
     def _validate(self, z: Measurement) -> None:
         m, p = self.model.m, self.model.p
         for name, value, size in (('lengths', z.lengths, m), ('tensions', z.tensions, m),
@@ -201,7 +209,7 @@ class Estimator:
                 raise ModelError(name, list(np.ravel(value)), f'expected {size} numbers')
             # A bad encoder or load cell is one channel lost (prepare() leaves it out); the
             # thrust priors come from our own commands, so a bad one is a caller's bug.
-            if name == 'thrusts' and not np.isfinite(arr).all():
+            if name == 'thrusts' and not all_finite(arr):
                 raise ModelError(name, arr.tolist(), 'must be finite')
         if z.released is not None and np.shape(z.released) != (m,):
             raise ModelError('released', list(np.ravel(z.released)), f'expected {m} flags')
@@ -240,7 +248,7 @@ class Estimator:
         twist = np.zeros(6) if z.twist is None else np.asarray(z.twist, dtype=float)
         accel = np.zeros(6) if z.accel is None else np.asarray(z.accel, dtype=float)
         # Static forces act along z at body points: the solver takes their sum and lever sum.
-        force, lever_sum = static_load(model, Payload(mass_in_water=float(z.payload_kg)))
+        force, lever_sum = self._static_load(float(z.payload_kg))
         # The inertial part of tau (M a + C v + D v) at the starting guess; it hardly changes
         # over the few millimetres an estimate moves, and is zero at rest.
         inertial = np.zeros(6)
@@ -285,10 +293,10 @@ class Estimator:
         pose = se3_to_pose(oMb)
         # Unconverged with a residual far beyond its noise (chi-square ~ one per residual) is a
         # failure; unconverged near the noise floor is a flat valley (slack cables), not one.
-        if not np.isfinite(pose).all() or (not converged and cost > 25.0 * rows):
+        if not all_finite(pose) or (not converged and cost > 25.0 * rows):
             status = EstimateStatus.DIVERGED
         elif cond > s.ill_conditioned or \
-                not np.all(np.diag(covariance)[:3] <= s.max_position_sigma ** 2):
+                not (covariance.diagonal()[:3] <= s.max_position_sigma ** 2).all():
             status = EstimateStatus.ILL_CONDITIONED
         elif q.missing:
             status = EstimateStatus.SENSOR_EXCLUDED

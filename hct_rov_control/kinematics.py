@@ -6,6 +6,7 @@ Wrenches are in world axes, force first, then the moment about the body origin [
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,6 +88,17 @@ class CableGeometry:
     units: FloatArray
 
 
+def all_finite(x: FloatArray) -> bool:
+    """Every value of the 1-D float array x is finite: a dot with zeros is NaN exactly when
+    one is not, at a third of `np.isfinite(x).all()`'s cost (a hot-path check)."""
+    n = x.size
+    return math.isfinite(x.dot(_ZEROS[:n] if n <= _ZEROS.size else np.zeros(n)))
+
+
+_ZEROS = np.zeros(64)
+_ZEROS.setflags(write=False)
+
+
 def cross3(a: FloatArray, b: FloatArray) -> FloatArray:
     """a x b for 3-vectors.
 
@@ -113,6 +125,13 @@ def fill_wrench_matrix_at(model: HctRovModel, p: FloatArray, R: FloatArray, W: F
     """`fill_wrench_matrix` for a position p (3,) and rotation R (3, 3), as the simulator has
     them. W must be a C-contiguous float64 (6, m + p) array."""
     return _native.fill_wrench_matrix(model.geometry, p, R, W)
+
+
+def actuator_wrench_at(model: HctRovModel, p: FloatArray, R: FloatArray, tensions: FloatArray,
+                       thrusts: FloatArray) -> FloatArray:
+    """W_c t + W_t f (6,) [N, N m]: what cable tensions t (m,) [N] and thrusts f (p,) [N] exert
+    at position p (3,) and rotation R (3, 3), world axes about the body origin."""
+    return _native.actuator_wrench(model.geometry, p, R, tensions, thrusts)
 
 
 def wrench_matrices(model: HctRovModel, pose: FloatArray) -> tuple[CableGeometry, FloatArray, FloatArray]:

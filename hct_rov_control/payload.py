@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from hct_rov_control.kinematics import fill_wrench_matrix_at
+from hct_rov_control.kinematics import actuator_wrench_at
 from hct_rov_control.model import HctRovModel
 
 FloatArray = np.ndarray
@@ -65,7 +65,6 @@ class PayloadIdentifier:
         self.settle = settle
         self.time_constant = time_constant
         self.load_cell_sigma = load_cell_sigma
-        self._W = np.empty((6, model.m + model.p))
         self._force: float | None = None       #: low-passed A_z [N]
         self._last_t: float | None = None
         self._fraction = 0.0
@@ -164,8 +163,7 @@ class PayloadIdentifier:
         return prior_kg or 0.0
 
     def _vertical_force(self, oMb: pin.SE3, tensions: FloatArray, thrusts: FloatArray) -> float | None:
-        t = np.asarray(tensions, dtype=float)
-        if not np.isfinite(t).all():
-            return None
-        fill_wrench_matrix_at(self.model, oMb.translation, oMb.rotation, self._W)
-        return float(self._W[2] @ np.concatenate([t, np.asarray(thrusts, dtype=float)]))
+        """What the cables and thrusters lift [N]; None when a reading is not finite."""
+        force = float(actuator_wrench_at(self.model, oMb.translation, oMb.rotation, tensions,
+                                         thrusts)[2])
+        return force if math.isfinite(force) else None

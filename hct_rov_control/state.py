@@ -36,7 +36,7 @@ import pinocchio as pin
 from hct_rov_control.estimation import (Estimate, EstimateStatus, Estimator, EstimatorSettings,
                                         Measurement)
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.kinematics import (fill_wrench_matrix_at, pose_to_se3,
+from hct_rov_control.kinematics import (actuator_wrench_at, pose_to_se3,
                                         quaternion_from_rotation, rotation,
                                         rotation_from_quaternion)
 from hct_rov_control.state_filter import FilterSettings, StateFilter
@@ -153,7 +153,6 @@ class StateEstimator:
         self._t: float | None = None      #: its instant [s]
         self.filter = StateFilter(self.settings.filter) if self.settings.use_filter else None
         self._measured_pose: FloatArray | None = None  #: the filter's warm start (checkpoint)
-        self._W = np.empty((6, model.m + model.p))
         self.watch = SensorWatch()
         self._first_sample: float | None = None  #: the first winch sample's instant [s]
 
@@ -326,13 +325,12 @@ class StateEstimator:
             oMb = self._set_pose(est.pose[:3], quaternion_from_rotation(rotation(est.pose[3:])))
             self._filter_twist(t, oMb, last, last_t)
         else:
-            forces = np.concatenate([np.where(np.isfinite(cells.value), cells.value,
-                                              est.tensions),
-                                     np.zeros(self.model.p) if thrusts is None else thrusts.value])
             measured = pose_to_se3(est.pose)
-            accel = self._model_accel(measured, forces, 0.0 if payload is None
-                                      else float(payload.value))
-            sigma = np.sqrt(np.maximum(np.diag(est.covariance)[:6], 0.0))
+            accel = self._model_accel(
+                measured, np.where(np.isfinite(cells.value), cells.value, est.tensions),
+                np.zeros(self.model.p) if thrusts is None else thrusts.value,
+                0.0 if payload is None else float(payload.value))
+            sigma = np.sqrt(np.maximum(est.covariance.diagonal()[:6], 0.0))
             rate_world = None if rate is None or R_imu is None else R_imu @ rate
             oMf, twist = self.filter.step(t, measured, sigma, accel, rate_world)
             # The filter goes on from the pose as published, so that a replay seeded from a
@@ -355,12 +353,13 @@ class StateEstimator:
         return weighed if weighed is not None and (plan is None or weighed.stamp >= plan.stamp) \
             else plan
 
-    def _model_accel(self, oMb: pin.SE3, forces: FloatArray, payload_kg: float) -> FloatArray:
-        """a_u (6,): the world-axes acceleration the measured actuator forces [t; f] give the
-        model at oMb moving at the filter's twist [m/s^2, rad/s^2]."""
+    def _model_accel(self, oMb: pin.SE3, tensions: FloatArray, thrusts: FloatArray,
+                     payload_kg: float) -> FloatArray:
+        """a_u (6,): the world-axes acceleration the measured tensions and thrusts [N] give
+        the model at oMb moving at the filter's twist [m/s^2, rad/s^2]."""
         body = self.estimator._body(payload_kg)
-        fill_wrench_matrix_at(self.model, oMb.translation, oMb.rotation, self._W)
-        return body.native.acceleration(oMb.rotation, self.twist, self._W @ forces)
+        return body.native.acceleration(oMb.rotation, self.twist, actuator_wrench_at(
+            self.model, oMb.translation, oMb.rotation, tensions, thrusts))
 
     def _no_estimate(self, t: float, message: str, level: str = 'error') -> StateUpdate:
         return StateUpdate(t, None, False, self.oMb, self.quaternion, self.twist, (), message,

@@ -23,7 +23,7 @@ import pinocchio as pin
 import yaml
 
 from hct_rov_control.exceptions import GoalRejected, ModelError
-from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
+from hct_rov_control.kinematics import pose_to_se3, rpy_from_rotation, se3_to_pose
 from hct_rov_control.model import HctRovModel, positive_parameter
 
 FloatArray = np.ndarray
@@ -198,7 +198,7 @@ class Segment:
             if tau == 0.0:
                 twist = np.r_[dq[:3], self._omega(r, dq[3:])]
                 accel = np.r_[ddq[:3], self.oM0.rotation @ ddq[3:]]
-        pose = se3_to_pose(pin.SE3(R, q[:3].copy()))
+        pose = np.concatenate([q[:3], rpy_from_rotation(R)])  # se3_to_pose, without the SE3
         return Setpoint(t=t, pose=pose, twist=twist, accel=accel, segment=self.index,
                         progress=tau, holding=tau >= 1.0)
 

@@ -22,6 +22,7 @@ from hct_rov_control.allocation import Allocator, Mode, Status
 from hct_rov_control.control import ControlLaw
 from hct_rov_control.controller import Controller, Reference
 from hct_rov_control.exceptions import ModelError
+from hct_rov_control.kinematics import all_finite
 from hct_rov_control.model import HctRovModel, positive_parameter
 from hct_rov_control.state import StateEstimator, StateSettings, StateUpdate
 from hct_rov_control.trajectory import UNKNOWN, Limits, Plan, is_unknown, load_mission
@@ -145,7 +146,8 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
     end = plan.duration + settings.settle_time
     n_ticks = int(end * settings.control_rate) + 1
     columns = columns_of(model)
-    rows = np.zeros((n_ticks, len(columns)))
+    records: list[tuple] = []  #: a row's parts per tick, stacked into rows after the loop
+    payload_known = plan.payload_known
     worst_missing = 0.0
     first_infeasible = None
     for tick in range(n_ticks):
@@ -174,7 +176,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
                 est_errors.append(float(np.linalg.norm(update.oMb.translation
                                                        - plant.oMb.translation)))
         controller.receive_reference(Reference(ref.oMb, ref.twist, ref.accel,
-                                               mass if plan.payload_known else None,
+                                               mass if payload_known else None,
                                                fraction if plan.events else -1.0), t)
         out = controller.step(t)
         for event in out.events:
@@ -199,15 +201,19 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
             if first_infeasible is None:
                 first_infeasible = t
         wrench = np.zeros(6) if out.wrench is None else out.wrench
-        rows[tick] = np.concatenate([
-            (t,), ref.pose, plant.pose, ref.twist, z.true_twist, ref.accel, wrench,
-            cmd.tensions, hardware.winches.tension, cmd.thrusts, hardware.thrusters.force,
-            (plant.payload.mass_in_water, STATUS_SAFE_HOLD if result is None else
-             STATUS_CODE[result.status], 0.0,  # position_error: after the loop
-             np.nan if out.payload is None else out.payload.mass_in_water)])
+        records.append((
+            t, ref.pose, plant.pose, ref.twist, z.true_twist, ref.accel, wrench,
+            cmd.tensions, hardware.winches.tension.copy(), cmd.thrusts,
+            hardware.thrusters.force.copy(),  # (the simulator steps these two in place)
+            plant.payload.mass_in_water, STATUS_SAFE_HOLD if result is None else
+            STATUS_CODE[result.status], 0.0,  # position_error: after the loop
+            np.nan if out.payload is None else out.payload.mass_in_water))
         hardware.step(settings.dt, steps_per_tick)
-        if not np.isfinite(plant.oMb.translation).all():
+        if not all_finite(plant.oMb.translation):
             raise ModelError('sim.dt', settings.dt, f'the simulation diverged at t = {t:.3f} s')
+    # Stacked part by part, not row by row: a concatenation a tick cost a twentieth of one.
+    rows = np.hstack([np.array(part, dtype=float).reshape(n_ticks, -1)
+                      for part in zip(*records)])
     # Judged on the recorded rows at once rather than tick by tick (the same numbers).
     c = {name: k for k, name in enumerate(columns)}
     rows[:, c['position_error']] = np.linalg.norm(

@@ -80,7 +80,7 @@ class Sensors:
         noisy = paid_out + self._noise(self.s.encoder_noise, len(paid_out)) \
             if self.s.encoder_noise else paid_out.copy()
         res = self.s.encoder_resolution
-        return np.round(noisy / res) * res if res else noisy
+        return np.rint(noisy / res) * res if res else noisy  # np.round's own kernel, direct
 
     def load_cells(self, tensions: FloatArray) -> FloatArray:
         """Tensions [N] with bias and noise."""
@@ -92,7 +92,7 @@ class Sensors:
         """Orientation (a rotation matrix, perturbed by a small random rotation) and body rate."""
         R = oMb.rotation
         if self.s.imu_angle_noise:
-            R = R @ pin.exp3(self._noise(self.s.imu_angle_noise, 3))
+            R = R.dot(pin.exp3(self._noise(self.s.imu_angle_noise, 3)))  # `@`, bit for bit
         rate = omega_body + (self._noise(self.s.imu_rate_noise, 3)
                              if self.s.imu_rate_noise else 0.0)
         return R, rate

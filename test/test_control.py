@@ -120,3 +120,54 @@ def test_payload_change_at_run_time(lirmm):
     law.set_payload(Payload(250.0))
     w1, _ = law.wrench(oMb, ZERO, oMb, ZERO, ZERO)
     assert w1[2] - w0[2] == pytest.approx(250 * 9.81)
+
+
+def _law_in_numpy(law, oMb, twist, oMref, ref_twist, ref_accel, disturbance):
+    """The module docstring's equations, in numpy: the compiled law's specification."""
+    g = law.gains
+    e = np.r_[oMref.translation - oMb.translation,
+              pin.log3(oMref.rotation @ oMb.rotation.T)]
+    approach = g.kp / g.kd * e
+
+    def capped(v, limit):
+        norm = np.linalg.norm(v)
+        return v if norm <= limit else v * (limit / norm)
+
+    v_cmd = ref_twist + np.r_[capped(approach[:3], g.max_approach_speed),
+                              capped(approach[3:], g.max_approach_rate)]
+    a_cmd = ref_accel + g.kd * (v_cmd - twist)
+    return required_wrench(law.body, oMb, twist, a_cmd, disturbance), e, ref_twist - twist
+
+
+@pytest.mark.parametrize('trial', range(40))
+def test_the_compiled_law_is_its_equations(lirmm, trial):
+    """Random poses, twists, gains and payloads, near the reference (the caps idle) and far
+    from it (both caps active): the compiled law gives the docstring's equations to 1e-9."""
+    rng = np.random.default_rng(trial)
+    gains = Gains(kp=rng.uniform(0.5, 50.0, 6), kd=rng.uniform(0.5, 20.0, 6),
+                  max_approach_speed=rng.uniform(0.05, 0.5), max_approach_rate=rng.uniform(0.05, 1.0))
+    law = ControlLaw(lirmm, gains, Payload(float(rng.uniform(0.0, 250.0))))
+    oMb = pin.SE3.Random()
+    far = trial % 2 == 0
+    step = np.r_[rng.normal(0, 0.5 if far else 1e-3, 3), rng.normal(0, 0.8 if far else 1e-3, 3)]
+    oMref = pin.SE3(pin.exp3(step[3:]) @ oMb.rotation, oMb.translation + step[:3])
+    twist, ref_twist, ref_accel, d = (rng.normal(0, 0.2, 6) for _ in range(4))
+    disturbance = None if trial % 3 == 0 else 50.0 * d
+    wrench, error = law.wrench(oMb, twist, oMref, ref_twist, ref_accel, disturbance)
+    w, e, de = _law_in_numpy(law, oMb, twist, oMref, ref_twist, ref_accel, disturbance)
+    np.testing.assert_allclose(error.pose, e, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(error.twist, de, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(wrench, w, rtol=1e-12, atol=1e-9)
+
+
+def test_far_from_the_reference_the_law_asks_for_the_approach_speed(lirmm):
+    """2 m off in x at rest: the commanded velocity is the 0.1 m/s cap, so the wrench is the
+    mass times kd times the cap (the added mass in x counts), not kp times 2 m."""
+    law = ControlLaw(lirmm, Gains(kp=np.full(6, 9.0), kd=np.full(6, 6.0)))
+    oMb = pose_to_se3(lirmm.home)
+    ref = pose_to_se3(lirmm.home + np.r_[2.0, 0, 0, 0, 0, 0])
+    w, _ = law.wrench(oMb, ZERO, ref, ZERO, ZERO)
+    mass_x = law.body.mass_matrix()[0, 0]
+    accel = 6.0 * 0.1  # kd * max_approach_speed
+    assert w[0] == pytest.approx(mass_x * accel, rel=1e-9)
+    np.testing.assert_allclose(w[1:3], 0.0, atol=1e-9)

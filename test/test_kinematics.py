@@ -161,3 +161,35 @@ def test_the_compiled_wrench_matrix_refuses_a_wrongly_shaped_output(lirmm):
     _, W_c, W_t = wrench_matrices(lirmm, lirmm.home)
     np.testing.assert_array_equal(W, np.hstack([W_c, W_t]))
     np.testing.assert_allclose(lengths, cable_geometry(lirmm, lirmm.home).lengths)
+
+
+@pytest.mark.parametrize('trial', range(10))
+def test_the_actuator_wrench_is_the_wrench_matrix_times_the_forces(lirmm, trial):
+    from hct_rov_control.kinematics import actuator_wrench_at
+    pose = random_pose()
+    _, W_c, W_t = wrench_matrices(lirmm, pose)
+    t, f = RNG.uniform(0, 900, lirmm.m), RNG.uniform(-40, 50, lirmm.p)
+    np.testing.assert_allclose(actuator_wrench_at(lirmm, pose[:3], rotation(pose[3:]), t, f),
+                               W_c @ t + W_t @ f, rtol=1e-12, atol=1e-9)
+
+
+def test_the_actuator_wrench_names_a_wrongly_sized_input(lirmm):
+    from hct_rov_control.kinematics import actuator_wrench_at
+    R, p = rotation(lirmm.home[3:]), lirmm.home[:3]
+    with pytest.raises(ValueError, match='tensions: expected 4 values'):
+        actuator_wrench_at(lirmm, p, R, np.zeros(3), np.zeros(8))
+    with pytest.raises(ValueError, match='thrusts: expected 8 values'):
+        actuator_wrench_at(lirmm, p, R, np.zeros(4), np.zeros(9))
+
+
+@pytest.mark.parametrize('size', [1, 3, 24, 64, 65, 200])
+def test_all_finite_finds_any_nan_or_infinity(size):
+    from hct_rov_control.kinematics import all_finite
+    x = RNG.normal(0, 1e300, size)  # large values: their products must not overflow the check
+    assert all_finite(x)
+    for bad in (np.nan, np.inf, -np.inf):
+        for k in {0, size // 2, size - 1}:
+            y = x.copy()
+            y[k] = bad
+            assert not all_finite(y), (bad, k)
+    assert all_finite(np.zeros(0))

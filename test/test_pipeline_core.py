@@ -412,3 +412,26 @@ def test_the_payload_ramp_is_advanced_to_the_instant_the_commands_act(lirmm):
                                                    abs=1e-9)
     assert ref.advanced(0.0, 5.0).payload_fraction == 1.0  # never past the whole object
     np.testing.assert_array_equal(ahead.oMref.translation, ref.oMref.translation)
+
+
+def test_a_non_finite_esc_reading_is_no_force_sample_for_the_payload(lirmm):
+    """The weigh's low-passed lift skips a sample with a NaN or infinite ESC (or load-cell)
+    reading instead of turning NaN for good: the estimate after it is the one before."""
+    from hct_rov_control.payload import PayloadIdentifier
+    ident = PayloadIdentifier(lirmm)
+    oMb = pose_to_se3(lirmm.home)
+    tensions = np.full(lirmm.m, 40.0)
+    thrusts = np.zeros(lirmm.p)
+    for k in range(20):
+        ident.update(k * DT, 0.0, -1.0, oMb, tensions, thrusts, 0.0, False)
+    force = ident._force
+    bad = thrusts.copy()
+    bad[3] = np.nan
+    cells = tensions.copy()
+    cells[1] = np.inf
+    for k, (t, f) in enumerate(((tensions, bad), (cells, thrusts))):
+        ident.update((20 + k) * DT, 0.0, -1.0, oMb, t, f, 0.0, False)
+        assert ident._force == force
+        assert np.isfinite(ident.estimate.mass_in_water)
+    ident.update(22 * DT, 0.0, -1.0, oMb, tensions * 1.1, thrusts, 0.0, False)
+    assert np.isfinite(ident._force) and ident._force != force

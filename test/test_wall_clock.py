@@ -134,9 +134,17 @@ def test_a_driver_killed_mid_move_and_restarted_3_s_later_is_resumed_with_every_
     assert len(holds) < len(last) / 2 and \
         peer.spin_until(lambda: allocations[-1].status != AllocationResult.STATUS_SAFE_HOLD,
                         timeout=10), holds
-    p = truth[-1].pose.pose.position  # "arrived" is the estimate's word; the truth agrees
-    assert np.linalg.norm(np.array([p.x, p.y, p.z]) - goal[:3]) < lirmm.parameters.get(
-        'mission.tolerance', 0.05)
+    # "arrived" is the estimate's word, said as it comes within the tolerance while the
+    # vehicle still closes in at the approach speed, and the truth must get there too. Read
+    # once right after the word, it was 7 to 23 cm off in 6 of 39 runs under the hogs (the
+    # code before session 16 alike): the truth still closing in, the trajectory node or the
+    # estimator starved into a safe hold on the way. So it is given the time to arrive.
+    tolerance = lirmm.parameters.get('mission.tolerance', 0.05)
+
+    def off() -> float:
+        p = truth[-1].pose.pose.position
+        return float(np.linalg.norm(np.array([p.x, p.y, p.z]) - goal[:3]))
+    assert peer.spin_until(lambda: off() < tolerance, timeout=15), off()
     launcher.send_signal(signal.SIGINT)
     assert launcher.wait(timeout=30) == 0
     reader.join(timeout=5)

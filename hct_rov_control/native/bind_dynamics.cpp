@@ -1,6 +1,7 @@
-// Python bindings: the rigid body's wrenches, and the disturbance observer and the state
-// filter's step on them.
+// Python bindings: the rigid body's wrenches, the control law, and the disturbance observer
+// and the state filter's step on them.
 #include "bindings.hpp"
+#include "control_law.hpp"
 #include "disturbance.hpp"
 #include "dynamics.hpp"
 #include "state_filter.hpp"
@@ -54,6 +55,31 @@ void bind_dynamics(py::module_& mod) {
       .def("required_wrench", &Body::required_wrench, py::arg("R"), py::arg("twist"),
            py::arg("accel"), py::arg("disturbance"),
            "tau_a (6,) [N, N m] (hct_rov_control.dynamics.required_wrench).");
+
+  py::class_<LawGains>(mod, "LawGains")
+      .def(py::init([](const Vector6d& kp, const Vector6d& kd, double max_approach_speed,
+                       double max_approach_rate) {
+             return LawGains{kp, kd, max_approach_speed, max_approach_rate};
+           }),
+           py::arg("kp"), py::arg("kd"), py::arg("max_approach_speed"),
+           py::arg("max_approach_rate"), "control.Gains, validated there.");
+
+  mod.def("pose_error", &pose_error, py::arg("R_ref"), py::arg("p_ref"), py::arg("R"),
+          py::arg("p"), "[p_ref - p ; log3(R_ref R')] (6,) (control.pose_error).");
+
+  mod.def("law_wrench",
+          [](const Body& body, const LawGains& gains, const Eigen::Matrix3d& R,
+             const Eigen::Vector3d& p, const Vector6d& twist, const Eigen::Matrix3d& R_ref,
+             const Eigen::Vector3d& p_ref, const Vector6d& ref_twist,
+             const Vector6d& ref_accel, const Vector6d& disturbance) {
+            const LawOutput out = law_wrench(body, gains, R, p, twist, R_ref, p_ref, ref_twist,
+                                             ref_accel, disturbance);
+            return py::make_tuple(out.wrench, out.pose_error, out.twist_error);
+          },
+          py::arg("body"), py::arg("gains"), py::arg("R"), py::arg("p"), py::arg("twist"),
+          py::arg("R_ref"), py::arg("p_ref"), py::arg("ref_twist"), py::arg("ref_accel"),
+          py::arg("disturbance"),
+          "(tau_a, pose error, twist error), each (6,) (control.ControlLaw.wrench).");
 
   py::class_<DisturbanceObserverCore>(mod, "DisturbanceObserverCore")
       .def(py::init<double, const Vector6d&, double, std::size_t>(), py::arg("bandwidth"),
