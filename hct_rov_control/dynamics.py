@@ -94,9 +94,11 @@ class RigidBody:
         self._q0 = pin.neutral(self.pin_model)
         self._zero = np.zeros(6)
         inertia = self.pin_model.inertias[1]
+        #: weight, buoyancy and the payload along world z [N], and their lever sum [N m]
+        self.static_load = static_load(model, payload)
         self.native = _native.Body(self.mass_matrix(), inertia.mass, inertia.lever,
                                    inertia.inertia, self.added_mass, self._damping_linear,
-                                   self._damping_quadratic, *static_load(model, payload))
+                                   self._damping_quadratic, *self.static_load)
 
     def with_payload(self, payload: Payload) -> 'RigidBody':
         """This body holding `payload`: the same pinocchio model (shared, not rebuilt) when
@@ -108,7 +110,8 @@ class RigidBody:
             return RigidBody(self.model, payload)
         body = copy.copy(self)
         body.payload = payload
-        body.native = self.native.with_static(*static_load(self.model, payload))
+        body.static_load = static_load(self.model, payload)
+        body.native = self.native.with_static(*body.static_load)
         return body
 
     def mass_matrix(self, q: FloatArray | None = None) -> FloatArray:

@@ -31,7 +31,7 @@ import numpy as np
 import pinocchio as pin
 
 from hct_rov_control import _native
-from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody, static_load
+from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.kinematics import all_finite, pose_to_se3, se3_to_pose
 from hct_rov_control.model import HctRovModel
@@ -179,7 +179,6 @@ class Estimator:
         self._tension_ceiling = 2.0 * model.cables.tension_max  # a load cell beyond reads wrong
         self.oMb = pose_to_se3(model.home if initial_pose is None else initial_pose)
         self._bodies: dict[float, RigidBody] = {}
-        self._static: tuple[float, tuple[float, FloatArray]] = (math.nan, (0.0, np.zeros(3)))
 
     def reset(self, pose: Sequence[float]) -> None:
         self.oMb = pose_to_se3(pose)
@@ -192,13 +191,6 @@ class Estimator:
             body = RigidBody(self.model, payload) if last is None else last.with_payload(payload)
             self._bodies = {kg: body}
         return body
-
-    def _static_load(self, kg: float) -> tuple[float, FloatArray]:
-        """`static_load` with a payload of kg [kg] in water, kept for the last mass: it
-        changes only at a grasp or during a weigh."""
-        if self._static[0] != kg:
-            self._static = (kg, static_load(self.model, Payload(mass_in_water=kg)))
-        return self._static[1]
 
     def _validate(self, z: Measurement) -> None:
         m, p = self.model.m, self.model.p
@@ -248,13 +240,13 @@ class Estimator:
         twist = np.zeros(6) if z.twist is None else np.asarray(z.twist, dtype=float)
         accel = np.zeros(6) if z.accel is None else np.asarray(z.accel, dtype=float)
         # Static forces act along z at body points: the solver takes their sum and lever sum.
-        force, lever_sum = self._static_load(float(z.payload_kg))
+        body = self._body(float(z.payload_kg))
+        force, lever_sum = body.static_load
         # The inertial part of tau (M a + C v + D v) at the starting guess; it hardly changes
         # over the few millimetres an estimate moves, and is zero at rest.
         inertial = np.zeros(6)
         if twist.any() or accel.any():
-            inertial = self._body(float(z.payload_kg)).native.inertial_wrench(
-                self.oMb.rotation, twist, accel)
+            inertial = body.native.inertial_wrench(self.oMb.rotation, twist, accel)
         tension_w = (tension_ok | released).astype(float)
         f_cmd = np.asarray(z.thrusts, dtype=float)
         hi = self._hi

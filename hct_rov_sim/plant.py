@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody, configuration, static_load
+from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody, configuration
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.kinematics import pose_to_se3, rotate_wrench, se3_to_pose
 from hct_rov_control.model import HctRovModel
@@ -131,7 +131,7 @@ class Plant:
         self._M_inv = np.linalg.inv(self.body.mass_matrix())
         # Weight, buoyancy and the payload all act along world z at body-fixed points, so their
         # wrench is [F z ; (R v) x z] with F and v fixed per payload (dynamics.static_load).
-        self._vertical_force, self._lever_sum = static_load(self.model, payload)
+        self._vertical_force, self._lever_sum = self.body.static_load
 
     @property
     def pose(self) -> FloatArray:
