@@ -211,7 +211,8 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
         hardware.step(settings.dt, steps_per_tick)
         if not all_finite(plant.oMb.translation):
             raise ModelError('sim.dt', settings.dt, f'the simulation diverged at t = {t:.3f} s')
-    # Stacked part by part, not row by row: a concatenation a tick cost a twentieth of one.
+    # Stacked part by part once, not row by row: a concatenation in every tick cost about
+    # 10 us of the tick's 320.
     rows = np.hstack([np.array(part, dtype=float).reshape(n_ticks, -1)
                       for part in zip(*records)])
     # Judged on the recorded rows at once rather than tick by tick (the same numbers).
