@@ -83,7 +83,15 @@ def test_launch_runs_the_graph_respawns_and_stops_cleanly(processes, peer, lirmm
         for line in lines[before_kill:]), timeout=30), \
         ''.join(line for line in lines[before_kill:] if not line.startswith('[estimator_node]'))
     allocations.clear()
-    assert peer.spin_until(lambda: ok(), timeout=30)
+    # Allocating again: within every bound, at one or not (a cable the bounce left slack is
+    # left out, and the three others may then sit at a bound: see the end of this test).
+    # On failure, what the peer got and what the graph said: a CI failure here (30 s without
+    # an OK, on d179235) left nothing to go on and did not recur in 25 runs, 16 of them loaded.
+    allocating = (AllocationResult.STATUS_OK, AllocationResult.STATUS_SATURATED)
+    assert peer.spin_until(lambda: any(a.status in allocating for a in allocations),
+                           timeout=60), (
+        sorted({(a.status, a.status_text) for a in allocations}),
+        ''.join(line for line in lines[before_kill:] if not line.startswith('[estimator_node]')))
     # The respawned allocator picks the move up where the reference is: the mission ends.
     assert peer.spin_until(lambda: client.poll() is not None, timeout=60)
     out, err = client.communicate()
