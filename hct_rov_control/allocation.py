@@ -23,6 +23,7 @@ from enum import Enum
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 from scipy.optimize import lsq_linear
 
 from hct_rov_control import _native
@@ -304,13 +305,20 @@ class Allocator:
 
     # -- solving ------------------------------------------------------------------------------
 
-    def solve(self, pose: Sequence[float] | FloatArray, wrench: Sequence[float] | FloatArray) -> Allocation:
-        """Allocate `wrench` (world axes, moment about the body origin [N, N m]) at `pose` (6,)."""
+    def solve(self, pose: Sequence[float] | FloatArray | pin.SE3,
+              wrench: Sequence[float] | FloatArray) -> Allocation:
+        """Allocate `wrench` (world axes, moment about the body origin [N, N m]) at `pose`: (6,)
+        [X, Y, Z, roll, pitch, yaw], or the placement oMb itself (no round trip through
+        the angles)."""
         wrench = np.asarray(wrench, dtype=float)
         lam = self.settings.smoothing_weight
         if lam > 0.0:
             self._g[: len(self._cols)] = -lam * self._x_prev[self._cols]
-        solved, iterations, solve_time, settled = self._core.step(pose, wrench, self._g)
+        if isinstance(pose, pin.SE3):
+            solved, iterations, solve_time, settled = self._core.step_at(
+                pose.translation, pose.rotation, wrench, self._g)
+        else:
+            solved, iterations, solve_time, settled = self._core.step(pose, wrench, self._g)
         solver = 'proxsuite'
         if not solved:
             solver, settled, more, more_time = self._fallback(wrench)

@@ -44,7 +44,7 @@ from hct_rov_control.dynamics import MAX_PAYLOAD_KG, Payload
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.health import (ActuatorMonitor, HealthSettings, MonitorEvent,
                                     abandon_message, abandon_reason, monitor_message)
-from hct_rov_control.kinematics import all_finite, fill_wrench_matrix_at, se3_to_pose
+from hct_rov_control.kinematics import all_finite, fill_wrench_matrix_at
 from hct_rov_control.model import HctRovModel, positive_parameter
 from hct_rov_control.payload import PayloadEstimate, PayloadIdentifier
 
@@ -430,7 +430,7 @@ class Controller:
                 payload, carried = PayloadEstimate(now, prior, 0.0, 'plan', False), prior
             self.law.set_payload(Payload(mass_in_water=carried))
             wrench, error = self.law.wrench(oMb, twist, oMref, ref_twist, ref_accel, learned)
-            result = self.allocator.solve(se3_to_pose(oMb), wrench)
+            result = self.allocator.solve(oMb, wrench)
             events += self._check_abandon(now, result, oMb)
         except (HctRovError, ValueError) as exc:
             # What the monitor found before the failure is still said.

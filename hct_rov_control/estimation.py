@@ -174,9 +174,13 @@ class Estimator:
                           thrust=s.thrust_sigma, force=s.force_sigma, moment=s.moment_sigma,
                           imu=s.imu_sigma, depth=s.depth_sigma),
             max_iterations=s.max_iterations, tolerance=s.tolerance)
-        self._lo = np.r_[np.zeros(m), model.thrusters.force_min]
-        self._hi = np.r_[model.cables.tension_max, model.thrusters.force_max]
-        self._tension_ceiling = 2.0 * model.cables.tension_max  # a load cell beyond reads wrong
+        self._screening = _native.Screening(
+            load_cell_floor=-5.0 * s.load_cell_sigma,
+            tension_ceiling=2.0 * model.cables.tension_max,  # a load cell beyond reads wrong
+            slack_tension=s.slack_tension,
+            stretch=0.0 if math.isinf(s.axial_stiffness) else 1.0 / s.axial_stiffness,
+            lo=np.r_[np.zeros(m), model.thrusters.force_min],
+            hi=np.r_[model.cables.tension_max, model.thrusters.force_max])
         self.oMb = pose_to_se3(model.home if initial_pose is None else initial_pose)
         self._bodies: dict[float, RigidBody] = {}
 
@@ -193,6 +197,7 @@ class Estimator:
         return body
 
     def _validate(self, z: Measurement) -> None:
+        """What the compiled screening refused, named (sizes, a non-finite thrust)."""
         m, p = self.model.m, self.model.p
         for name, value, size in (('lengths', z.lengths, m), ('tensions', z.tensions, m),
                                   ('thrusts', z.thrusts, p)):
@@ -205,6 +210,13 @@ class Estimator:
                 raise ModelError(name, arr.tolist(), 'must be finite')
         if z.released is not None and np.shape(z.released) != (m,):
             raise ModelError('released', list(np.ravel(z.released)), f'expected {m} flags')
+
+    def prepare(self, z: Measurement) -> '_Problem':
+        """Validate a measurement and precompute what every residual evaluation needs.
+
+        The screening of the readings (which are unreadable, which cables are slack or
+        released, the bounds and the starting guess) is compiled:
+        `native/kinetostatics.hpp`, `screen_measurement`, says the rules."""
         if not (math.isfinite(z.payload_kg) and z.payload_kg >= 0):
             raise ModelError('payload', z.payload_kg, 'expected a mass in water >= 0 [kg]')
         if z.imu_rpy is not None and (np.shape(z.imu_rpy) != (3,) or
@@ -212,58 +224,27 @@ class Estimator:
             raise ModelError('imu_rpy', z.imu_rpy, 'expected 3 finite angles [rad]')
         if z.depth is not None and not math.isfinite(z.depth):
             raise ModelError('depth', z.depth, 'must be finite')
-
-    def prepare(self, z: Measurement) -> '_Problem':
-        """Validate a measurement and precompute what every residual evaluation needs."""
-        self._validate(z)
-        model, s = self.model, self.s
-        L_raw, t_raw = np.asarray(z.lengths, dtype=float), np.asarray(z.tensions, dtype=float)
-        # Comparisons with NaN are False: a NaN reading fails every check.
-        length_ok = L_raw > 0.0
-        length_ok &= L_raw < math.inf
-        tension_ok = t_raw >= -5.0 * s.load_cell_sigma
-        tension_ok &= t_raw <= self._tension_ceiling
-        missing = () if length_ok.all() and tension_ok.all() else tuple(
-            [f'encoder:{n}' for n, ok in zip(model.cables.names, length_ok) if not ok]
-            + [f'load_cell:{n}' for n, ok in zip(model.cables.names, tension_ok) if not ok])
-        released = np.zeros(model.m, dtype=bool) if z.released is None else \
-            np.asarray(z.released, dtype=bool)
-        # A released cable reads load-cell noise around 0 N, often above `slack_tension`:
-        # taken as taut, its paid-out drum would drag the estimate by decimetres.
-        t_meas = np.where(tension_ok & ~released, t_raw, 0.0)
-        # Without its load cell a cable counts as taut when its length is read: the
-        # equilibrium and the bounds then decide its tension.
-        taut = np.where(tension_ok, t_meas >= s.slack_tension, True) & ~released
         R_imu = z.imu_rotation if z.imu_rotation is not None else (
             pin.rpy.rpyToMatrix(np.asarray(z.imu_rpy, dtype=float)) if z.imu_rpy is not None
             else None)
-        twist = np.zeros(6) if z.twist is None else np.asarray(z.twist, dtype=float)
-        accel = np.zeros(6) if z.accel is None else np.asarray(z.accel, dtype=float)
-        # Static forces act along z at body points: the solver takes their sum and lever sum.
+        # Static forces act along z at body points: the screening takes their sum and lever
+        # sum from the body.
         body = self._body(float(z.payload_kg))
-        force, lever_sum = body.static_load
-        # The inertial part of tau (M a + C v + D v) at the starting guess; it hardly changes
-        # over the few millimetres an estimate moves, and is zero at rest.
-        inertial = np.zeros(6)
-        if twist.any() or accel.any():
-            inertial = body.native.inertial_wrench(self.oMb.rotation, twist, accel)
-        tension_w = (tension_ok | released).astype(float)
-        f_cmd = np.asarray(z.thrusts, dtype=float)
-        hi = self._hi
-        if released.any():  # a released cable's tension is held at 0
-            hi = hi.copy()
-            hi[: model.m][released] = 0.0
-        native = _native.KinetostaticProblem(
-            L=np.where(length_ok, L_raw, 1.0), t_meas=t_meas, f_cmd=f_cmd,
-            taut=taut.astype(float), length_ok=(length_ok & ~released).astype(float),
-            tension_w=tension_w, R_imu=R_imu, depth=z.depth,
-            stretch=0.0 if math.isinf(s.axial_stiffness) else 1.0 / s.axial_stiffness,
-            lever_sum=lever_sum, vertical=-force, inertial=inertial, lo=self._lo, hi=hi)
+        try:
+            native, x0, bad_encoders, bad_cells, excluded = _native.screen_measurement(
+                self._screening, z.lengths, z.tensions, z.released, z.thrusts, R_imu, z.depth,
+                body.native, self.oMb.rotation, z.twist, z.accel)
+        except (TypeError, ValueError):
+            self._validate(z)  # names the field and the value
+            raise
+        names = self.model.cables.names
         return _Problem(
-            native=native, x0=np.concatenate((t_meas, f_cmd)),
-            excluded=() if taut.all() else
-            tuple(n for n, k in zip(model.cables.names, taut) if not k),
-            missing=missing)
+            native=native, x0=x0,
+            excluded=() if not excluded else
+            tuple(n for k, n in enumerate(names) if excluded >> k & 1),
+            missing=() if not (bad_encoders or bad_cells) else tuple(
+                [f'encoder:{n}' for k, n in enumerate(names) if bad_encoders >> k & 1]
+                + [f'load_cell:{n}' for k, n in enumerate(names) if bad_cells >> k & 1]))
 
     def residuals(self, q: '_Problem', oMb: pin.SE3, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Weighted residuals r and their Jacobian J with respect to [dp; dtheta; dt; df].

@@ -22,8 +22,9 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
+from hct_rov_control import _native
 from hct_rov_control.exceptions import GoalRejected, ModelError
-from hct_rov_control.kinematics import pose_to_se3, rpy_from_rotation, se3_to_pose
+from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
 from hct_rov_control.model import HctRovModel, positive_parameter
 
 FloatArray = np.ndarray
@@ -151,55 +152,37 @@ class Segment:
         q0 = np.zeros(6)
         q0[:3] = self.oM0.translation
         q1 = np.r_[self.oM1.translation, rot_end]
-        self._c = _quintic_coefficients(q0, np.r_[v0[:3], R0.T @ v0[3:]],
-                                        np.r_[a0[:3], R0.T @ a0[3:]], q1, self.T)
+        #: (6, 6): row k multiplies tau^k, a column per axis of q = [X, Y, Z, r] [m, rad],
+        #: with the orientation R0 exp3(r)
+        self.coefficients = _quintic_coefficients(q0, np.r_[v0[:3], R0.T @ v0[3:]],
+                                                  np.r_[a0[:3], R0.T @ a0[3:]], q1, self.T)
         # Leaving a rotation at rest, r(t) stays on one axis u: Jr(r) u = u, so the world
         # rate is R r' and the angular acceleration R r'' exactly (no Jr derivative needed).
-        self._one_axis = not np.any(v0[3:]) and not np.any(a0[3:])
+        self.one_axis = not np.any(v0[3:]) and not np.any(a0[3:])
+        self._compile()
+
+    def _compile(self) -> None:
+        # The sample, compiled (native/trajectory.hpp): a reference every control tick, in the
+        # loop and in trajectory_node, was about 30 us of numpy calls.
+        self._native = _native.QuinticSegment(self.coefficients, self.T, self.oM0.rotation,
+                                              self.one_axis)
+
+    def __getstate__(self) -> dict[str, Any]:  # pickles: the compiled sample is rebuilt
+        return {k: v for k, v in self.__dict__.items() if k != '_native'}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._compile()
 
     @property
     def t_end(self) -> float:
         return self.t0 + self.T
 
-    def _q(self, tau: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        c = self._c
-        powers = np.array([1.0, tau, tau**2, tau**3, tau**4, tau**5])
-        d1 = np.array([0.0, 1.0, 2 * tau, 3 * tau**2, 4 * tau**3, 5 * tau**4])
-        d2 = np.array([0.0, 0.0, 2.0, 6 * tau, 12 * tau**2, 20 * tau**3])
-        # ndarray.dot: `@`'s BLAS product, bit for bit, at half the dispatch cost (per tick).
-        return powers.dot(c), d1.dot(c) / self.T, d2.dot(c) / self.T**2
-
-    def _omega(self, r: FloatArray, dr: FloatArray) -> FloatArray:
-        # d/dt exp(r) = exp(r) [Jr(r) r']x, so the world rate is R(t) Jr(r) r'.
-        return self.oM0.rotation @ pin.exp3(r) @ pin.Jexp3(r) @ dr
-
     def sample(self, t: float) -> Setpoint:
         """The reference at absolute time `t` [s] (held at the ends outside the segment)."""
         tau = min(max((t - self.t0) / self.T, 0.0), 1.0)
-        q, dq, ddq = self._q(tau)
-        r = q[3:]
-        R = self.oM0.rotation.dot(pin.exp3(r))
-        if 0.0 < tau < 1.0 and self._one_axis:
-            twist = np.concatenate([dq[:3], R.dot(dq[3:])])
-            accel = np.concatenate([ddq[:3], R.dot(ddq[3:])])
-        elif 0.0 < tau < 1.0:
-            omega = self._omega(r, dq[3:])
-            # Angular acceleration: the exact derivative of `_omega` needs d/dt Jr; a central
-            # difference on the closed-form rate is accurate to ~1e-9 here.
-            h = 1e-5 * self.T
-            qa, dqa, _ = self._q(min(tau + h / self.T, 1.0))
-            qb, dqb, _ = self._q(max(tau - h / self.T, 0.0))
-            alpha = (self._omega(qa[3:], dqa[3:]) - self._omega(qb[3:], dqb[3:])) / (2 * h)
-            twist = np.concatenate([dq[:3], omega])
-            accel = np.concatenate([ddq[:3], alpha])
-        else:
-            twist = np.zeros(6)
-            accel = np.zeros(6)
-            if tau == 0.0:
-                twist = np.r_[dq[:3], self._omega(r, dq[3:])]
-                accel = np.r_[ddq[:3], self.oM0.rotation @ ddq[3:]]
-        pose = np.concatenate([q[:3], rpy_from_rotation(R)])  # se3_to_pose, without the SE3
-        return Setpoint(t=t, pose=pose, twist=twist, accel=accel, segment=self.index,
+        s = self._native.sample(tau)
+        return Setpoint(t=t, pose=s[:6], twist=s[6:12], accel=s[12:], segment=self.index,
                         progress=tau, holding=tau >= 1.0)
 
 

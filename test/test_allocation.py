@@ -11,7 +11,7 @@ import quadprog
 from hct_rov_control.allocation import AllocationSettings, Allocator, Mode, Status
 from hct_rov_control.dynamics import Payload, payload_wrench
 from hct_rov_control.exceptions import ModelError
-from hct_rov_control.kinematics import rotation, wrench_matrices
+from hct_rov_control.kinematics import pose_to_se3, rotation, wrench_matrices
 
 from conftest import hct_rov
 
@@ -277,3 +277,20 @@ def test_bench_allocation_json_schema_and_quality():
     # The same QP through quadprog reaches the same wrench; clipping does not.
     assert methods['qpsolvers_quadprog']['max_wrench_error'] <= 1e-3
     assert methods['pinv_clip_thrusters']['max_wrench_error'] > 100.0
+
+
+@pytest.mark.parametrize('mode', ['hct', 'rov'])
+def test_allocating_at_a_placement_is_allocating_at_its_pose(lirmm, mode):
+    """The controller hands over oMb itself: the same allocation as at its roll, pitch and
+    yaw, to the rounding of the angles' round trip."""
+    by_pose, by_placement = Allocator(lirmm, mode=mode), Allocator(lirmm, mode=mode)
+    for trial in range(20):
+        pose = random_pose(lirmm)
+        w = support(lirmm, pose, RNG.uniform(0, 250)) + RNG.normal(0, 20, 6)
+        a = by_pose.solve(pose, w)
+        b = by_placement.solve(pose_to_se3(pose), w)
+        assert (a.status, a.saturated) == (b.status, b.saturated)
+        np.testing.assert_allclose(np.r_[b.tensions, b.thrusts], np.r_[a.tensions, a.thrusts],
+                                   rtol=0, atol=1e-9)
+        np.testing.assert_allclose(b.cable_lengths, a.cable_lengths, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(b.wrench_achieved, a.wrench_achieved, rtol=0, atol=1e-9)

@@ -218,9 +218,13 @@ def test_a_lost_encoder_or_load_cell_is_left_out_and_named(lirmm, channel, bad):
 
 
 @pytest.mark.parametrize('field, value, message', [
-    ('lengths', [3.0] * 3, 'expected 4 numbers'),
-    ('thrusts', [np.nan] + [0.0] * 7, 'must be finite'),
+    ('lengths', [3.0] * 3, 'lengths.*expected 4 numbers'),
+    ('tensions', [100.0] * 5, 'tensions.*expected 4 numbers'),
+    ('thrusts', [0.0] * 7, 'thrusts.*expected 8 numbers'),
+    ('thrusts', [np.nan] + [0.0] * 7, 'thrusts.*must be finite'),
+    ('released', [False] * 3, 'released.*expected 4 flags'),
     ('payload_kg', -1.0, 'expected a mass in water'),
+    ('depth', np.inf, 'depth.*must be finite'),
 ])
 def test_bad_measurements_name_the_field(lirmm, field, value, message):
     z = consistent(lirmm, lirmm.home)
@@ -228,6 +232,53 @@ def test_bad_measurements_name_the_field(lirmm, field, value, message):
     kwargs[field] = value
     with pytest.raises(ModelError, match=message):
         Estimator(lirmm).estimate(Measurement(**kwargs))
+
+
+@pytest.mark.parametrize('trial', range(30))
+def test_the_compiled_screening_is_its_rules(lirmm, trial):
+    """Readings NaN, infinite, negative or beyond twice the rated tension; released cables;
+    at rest and moving: the problem prepare() gives the solver is the module's rules, in
+    numpy, to the bit."""
+    m, settings = lirmm.m, EstimatorSettings()
+    z = consistent(lirmm, random_pose(lirmm), kg=float(RNG.uniform(0, 250)))
+    L, t = np.array(z.lengths, dtype=float), np.array(z.tensions, dtype=float)
+    for k in RNG.choice(m, RNG.integers(0, 3), replace=False):
+        L[k] = RNG.choice([np.nan, np.inf, -np.inf, -0.5, 0.0])
+    for k in RNG.choice(m, RNG.integers(0, 3), replace=False):
+        t[k] = RNG.choice([np.nan, np.inf, -1.0, 0.3, 1.0, 3e4])
+    released = None if trial % 3 == 0 else RNG.random(m) < 0.3
+    moving = trial % 2 == 1
+    z = Measurement(L, t, z.thrusts, z.payload_kg, z.imu_rpy, depth=z.depth, released=released,
+                    twist=RNG.normal(0, 0.1, 6) if moving else None,
+                    accel=RNG.normal(0, 0.1, 6) if moving else np.zeros(6))
+    est = Estimator(lirmm, initial_pose=random_pose(lirmm))
+    q = est.prepare(z)
+
+    freed = np.zeros(m, dtype=bool) if released is None else released
+    length_ok = (L > 0.0) & (L < np.inf)
+    tension_ok = (t >= -5.0 * settings.load_cell_sigma) & (t <= 2.0 * lirmm.cables.tension_max)
+    t_meas = np.where(tension_ok & ~freed, t, 0.0)
+    taut = np.where(tension_ok, t_meas >= settings.slack_tension, True) & ~freed
+    hi = np.r_[lirmm.cables.tension_max, lirmm.thrusters.force_max]
+    hi[:m][freed] = 0.0
+    body = RigidBody(lirmm, Payload(z.payload_kg))
+    force, lever_sum = body.static_load
+    inertial = body.native.inertial_wrench(est.oMb.rotation, z.twist, z.accel) if moving \
+        else np.zeros(6)
+    names = lirmm.cables.names
+    for got, want in ((q.native.L, np.where(length_ok, L, 1.0)), (q.native.t_meas, t_meas),
+                      (q.native.taut, taut), (q.native.length_ok, length_ok & ~freed),
+                      (q.native.tension_w, tension_ok | freed), (q.native.hi, hi),
+                      (q.native.lo, np.r_[np.zeros(m), lirmm.thrusters.force_min]),
+                      (q.native.f_cmd, z.thrusts), (q.x0, np.r_[t_meas, z.thrusts]),
+                      (q.native.lever_sum, lever_sum), (q.native.inertial, inertial),
+                      (q.native.R_imu, pin.rpy.rpyToMatrix(z.imu_rpy))):
+        np.testing.assert_array_equal(got, np.asarray(want, dtype=float))
+    assert q.native.vertical == -force and q.native.depth == z.depth
+    assert q.native.stretch == 1.0 / settings.axial_stiffness
+    assert q.excluded == tuple(n for n, k in zip(names, taut) if not k)
+    assert q.missing == tuple([f'encoder:{n}' for n, ok in zip(names, length_ok) if not ok] +
+                              [f'load_cell:{n}' for n, ok in zip(names, tension_ok) if not ok])
 
 
 def test_estimate_cli_single_and_batch(lirmm):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
 import pinocchio as pin
@@ -84,6 +85,67 @@ def test_twist_and_accel_are_the_derivatives_of_the_pose(trial):
         omega = pin.log3(p1.oMb.rotation @ p0.oMb.rotation.T) / (2 * h)  # world axes
         np.testing.assert_allclose(mid.twist[3:], omega, atol=1e-7)
         np.testing.assert_allclose(mid.accel, (p1.twist - p0.twist) / (2 * h), atol=1e-6)
+
+
+def numpy_sample(seg: Segment, tau: float) -> np.ndarray:
+    """The sample of the module docstring in numpy: [pose; twist; accel] (18,) at tau."""
+    c, T, R0 = seg.coefficients, seg.T, seg.oM0.rotation
+
+    def q(tau):
+        powers = np.array([1.0, tau, tau**2, tau**3, tau**4, tau**5])
+        d1 = np.array([0.0, 1.0, 2 * tau, 3 * tau**2, 4 * tau**3, 5 * tau**4])
+        d2 = np.array([0.0, 0.0, 2.0, 6 * tau, 12 * tau**2, 20 * tau**3])
+        return powers @ c, d1 @ c / T, d2 @ c / T**2
+
+    def omega(r, dr):  # d/dt exp(r) = exp(r) [Jr(r) r']x: the world rate R0 exp(r) Jr(r) r'
+        return R0 @ pin.exp3(r) @ pin.Jexp3(r) @ dr
+
+    qs, dq, ddq = q(tau)
+    R = R0 @ pin.exp3(qs[3:])
+    twist, accel = np.zeros(6), np.zeros(6)
+    if 0.0 < tau < 1.0 and seg.one_axis:
+        twist = np.r_[dq[:3], R @ dq[3:]]
+        accel = np.r_[ddq[:3], R @ ddq[3:]]
+    elif 0.0 < tau < 1.0:
+        h = 1e-5 * T
+        qa, dqa, _ = q(min(tau + h / T, 1.0))
+        qb, dqb, _ = q(max(tau - h / T, 0.0))
+        twist = np.r_[dq[:3], omega(qs[3:], dq[3:])]
+        accel = np.r_[ddq[:3], (omega(qa[3:], dqa[3:]) - omega(qb[3:], dqb[3:])) / (2 * h)]
+    elif tau == 0.0:
+        twist = np.r_[dq[:3], omega(qs[3:], dq[3:])]
+        accel = np.r_[ddq[:3], R0 @ ddq[3:]]
+    return np.r_[qs[:3], pin.rpy.matrixToRpy(R), twist, accel]
+
+
+@pytest.mark.parametrize('trial', range(20))
+def test_the_compiled_sample_is_its_equations(trial):
+    """From rest (one rotation axis) and leaving a moving reference (the general rate), at the
+    ends, just inside them and in between."""
+    moving = trial % 2 == 1
+    seg = Segment(random_pose(), random_pose(), RNG.uniform(1.0, 60.0), t0=RNG.uniform(0, 100),
+                  start_twist=RNG.normal(0, 0.1, 6) if moving else None,
+                  start_accel=RNG.normal(0, 0.05, 6) if moving else None)
+    assert seg.one_axis is not moving
+    for tau in (0.0, 1e-9, *RNG.uniform(0, 1, 20), 1 - 1e-9, 1.0):
+        sp = seg.sample(seg.t0 + tau * seg.T)
+        got = np.r_[sp.pose, sp.twist, sp.accel]
+        want = numpy_sample(seg, sp.progress)
+        np.testing.assert_allclose(got[:15], want[:15], rtol=0, atol=1e-12)
+        # The general angular acceleration is a difference over 2e-5 T: the rates' last bits
+        # (Eigen's products, not numpy's) come out 1e5 / T larger.
+        np.testing.assert_allclose(got[15:], want[15:], rtol=0,
+                                   atol=1e-9 if moving else 1e-12)
+        assert sp.holding is (sp.progress >= 1.0)
+    # A pickled segment (a plan handed to a worker process) samples the same.
+    copy = pickle.loads(pickle.dumps(seg))
+    tau = RNG.uniform(0, 1)
+    np.testing.assert_array_equal(copy.sample(copy.t0 + tau * copy.T).accel,
+                                  seg.sample(seg.t0 + tau * seg.T).accel)
+    # Outside the segment it holds its ends.
+    before, after = seg.sample(seg.t0 - 5.0), seg.sample(seg.t_end + 5.0)
+    assert before.progress == 0.0 and after.progress == 1.0 and after.holding
+    np.testing.assert_allclose(np.r_[after.twist, after.accel], 0.0, atol=0)
 
 
 def test_yaw_takes_the_short_way_across_pi():

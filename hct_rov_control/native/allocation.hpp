@@ -103,8 +103,12 @@ class AllocationCore {
 
   /// [W_c W_t] and the cable lengths at gamma = [X, Y, Z, roll, pitch, yaw].
   void set_pose(const Vector6d& pose) {
-    const Eigen::Matrix3d R = pinocchio::rpy::rpyToMatrix(pose(3), pose(4), pose(5));
-    lengths_ = wrench_matrix(g_, pose.head<3>(), R, W_, lever_);
+    set_pose(pose.head<3>(), pinocchio::rpy::rpyToMatrix(pose(3), pose(4), pose(5)));
+  }
+
+  /// ... at position p [m] and rotation R = oRb.
+  void set_pose(const Eigen::Vector3d& p, const Eigen::Matrix3d& R) {
+    lengths_ = wrench_matrix(g_, p, R, W_, lever_);
     for (Eigen::Index j = 0; j < k(); ++j) A_.col(j) = W_.col(cols_[j]);
   }
 

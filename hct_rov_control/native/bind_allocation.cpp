@@ -21,6 +21,16 @@ py::tuple settled_tuple(const AllocationCore& core, const Settled& s) {
                         at_capacity);
 }
 
+/// The primary QP at the pose just set: (solved, iterations, seconds, settled or None).
+py::tuple primary_step(AllocationCore& self, const Vector6d& wanted, const Eigen::VectorXd& g) {
+  int iterations = 0;
+  double seconds = 0.0;
+  if (self.k() == 0 || !self.solve(false, wanted, g, iterations, seconds))
+    return py::make_tuple(false, iterations, seconds, py::none());
+  return py::make_tuple(true, iterations, seconds,
+                        settled_tuple(self, self.settle(self.z().head(self.k()), wanted)));
+}
+
 }  // namespace
 
 void bind_allocation(py::module_& mod) {
@@ -55,17 +65,21 @@ void bind_allocation(py::module_& mod) {
           [](AllocationCore& self, const Vector6d& pose, const Vector6d& wanted,
              const Eigen::VectorXd& g) {
             self.set_pose(pose);
-            int iterations = 0;
-            double seconds = 0.0;
-            if (self.k() == 0 || !self.solve(false, wanted, g, iterations, seconds))
-              return py::make_tuple(false, iterations, seconds, py::none());
-            return py::make_tuple(
-                true, iterations, seconds,
-                settled_tuple(self, self.settle(self.z().head(self.k()), wanted)));
+            return primary_step(self, wanted, g);
           },
           py::arg("pose"), py::arg("wanted"), py::arg("g"),
           "Kinematics at the pose and the primary QP: (solved, iterations, seconds, settled or "
           "None), settled as from settle().")
+      .def(
+          "step_at",
+          [](AllocationCore& self, const Eigen::Vector3d& p, const Eigen::Matrix3d& R,
+             const Vector6d& wanted, const Eigen::VectorXd& g) {
+            self.set_pose(p, R);
+            return primary_step(self, wanted, g);
+          },
+          py::arg("p"), py::arg("R"), py::arg("wanted"), py::arg("g"),
+          "step() at position p [m] and rotation R (a placement oMb, without the roll, pitch "
+          "and yaw).")
       .def(
           "best_effort",
           [](AllocationCore& self, const Vector6d& wanted, const Eigen::VectorXd& g) {

@@ -1,5 +1,6 @@
 // Python bindings: forward kinetostatics.
 #include "bindings.hpp"
+#include "dynamics.hpp"
 #include "kinetostatics.hpp"
 
 namespace py = pybind11;
@@ -24,7 +25,49 @@ void bind_kinetostatics(py::module_& mod) {
            py::arg("L"), py::arg("t_meas"), py::arg("f_cmd"), py::arg("taut"),
            py::arg("length_ok"), py::arg("tension_w"), py::arg("R_imu"), py::arg("depth"),
            py::arg("stretch"), py::arg("lever_sum"), py::arg("vertical"), py::arg("inertial"),
-           py::arg("lo"), py::arg("hi"));
+           py::arg("lo"), py::arg("hi"))
+      .def_readonly("L", &KinetostaticProblem::L)
+      .def_readonly("t_meas", &KinetostaticProblem::t_meas)
+      .def_readonly("f_cmd", &KinetostaticProblem::f_cmd)
+      .def_readonly("taut", &KinetostaticProblem::taut)
+      .def_readonly("length_ok", &KinetostaticProblem::length_ok)
+      .def_readonly("tension_w", &KinetostaticProblem::tension_w)
+      .def_readonly("R_imu", &KinetostaticProblem::R_imu)
+      .def_readonly("depth", &KinetostaticProblem::depth)
+      .def_readonly("stretch", &KinetostaticProblem::stretch)
+      .def_readonly("lever_sum", &KinetostaticProblem::lever_sum)
+      .def_readonly("vertical", &KinetostaticProblem::vertical)
+      .def_readonly("inertial", &KinetostaticProblem::inertial)
+      .def_readonly("lo", &KinetostaticProblem::lo)
+      .def_readonly("hi", &KinetostaticProblem::hi);
+
+  py::class_<Screening>(mod, "Screening")
+      .def(py::init<double, Eigen::VectorXd, double, double, Eigen::VectorXd,
+                    Eigen::VectorXd>(),
+           py::arg("load_cell_floor"), py::arg("tension_ceiling"), py::arg("slack_tension"),
+           py::arg("stretch"), py::arg("lo"), py::arg("hi"),
+           "How a measurement is screened: a load cell reads wrong below load_cell_floor or "
+           "above tension_ceiling (m,) [N], a cable under slack_tension [N] is slack, stretch "
+           "1 / EA [1/N], bounds lo, hi on [t; f] (m + p).");
+
+  mod.def(
+      "screen_measurement",
+      [](const Screening& s, const Eigen::VectorXd& lengths, const Eigen::VectorXd& tensions,
+         const std::optional<Eigen::VectorXd>& released, const Eigen::VectorXd& thrusts,
+         const std::optional<Eigen::Matrix3d>& R_imu, const std::optional<double>& depth,
+         const Body& body, const Eigen::Matrix3d& R, const std::optional<Vector6d>& twist,
+         const std::optional<Vector6d>& accel) {
+        ScreenedMeasurement out = screen_measurement(s, lengths, tensions, released, thrusts,
+                                                     R_imu, depth, body, R, twist, accel);
+        return py::make_tuple(std::move(out.problem), out.x0, out.bad_encoders,
+                              out.bad_load_cells, out.excluded);
+      },
+      py::arg("screening"), py::arg("lengths"), py::arg("tensions"), py::arg("released"),
+      py::arg("thrusts"), py::arg("R_imu"), py::arg("depth"), py::arg("body"), py::arg("R"),
+      py::arg("twist"), py::arg("accel"),
+      "(problem, x0, bad encoders, bad load cells, excluded cables): one measurement "
+      "screened (bit k of each mask: cable k), its inertial wrench taken at R; a wrongly "
+      "sized input or a non-finite thrust raises ValueError.");
 
   py::class_<KinetostaticSolver>(mod, "KinetostaticSolver")
       .def(py::init<Geometry, Noise, int, double>(), py::arg("geometry"), py::arg("noise"),

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <optional>
 #include <stdexcept>
@@ -12,6 +13,7 @@
 #include <Eigen/Dense>
 #include <pinocchio/spatial.hpp>
 
+#include "dynamics.hpp"
 #include "kinematics.hpp"
 
 namespace hct_rov {
@@ -45,6 +47,89 @@ struct KinetostaticProblem {
   Vector6d inertial = Vector6d::Zero();  ///< inertial part of tau, fixed at the first guess
   Eigen::VectorXd lo, hi;      ///< bounds on [t; f] (m + p)
 };
+
+/// How a measurement's readings are screened (estimation.Estimator's settings).
+struct Screening {
+  double load_cell_floor;          ///< a load cell below it reads wrong [N] (-5 sigma)
+  Eigen::VectorXd tension_ceiling; ///< ... above it [N] (m)
+  double slack_tension;            ///< a cable reading less is slack [N]
+  double stretch;                  ///< 1 / EA [1/N]
+  Eigen::VectorXd lo, hi;          ///< bounds on [t; f] (m + p)
+};
+
+/// One measurement, screened into a problem: x0 = [t_meas; f_cmd] starts the solve, and bit
+/// k of each mask is cable k's encoder unreadable, its load cell unreadable, its cable left
+/// out as slack (or released).
+struct ScreenedMeasurement {
+  KinetostaticProblem problem;
+  Eigen::VectorXd x0;
+  std::uint64_t bad_encoders = 0, bad_load_cells = 0, excluded = 0;
+};
+
+/// estimation.Estimator.prepare's rules. NaN fails every comparison, so a NaN reading is an
+/// unreadable one. A released cable reads load-cell noise around 0 N, often above the slack
+/// tension: taken as taut, its paid-out drum would drag the estimate by decimetres, so its
+/// tension is held at 0. Without its load cell a cable counts as taut when its length is
+/// read: the equilibrium and the bounds then decide its tension. The inertial part of tau is
+/// taken at the starting guess R (it hardly changes over the millimetres an estimate moves;
+/// zero at rest), the static one from `body`.
+inline ScreenedMeasurement screen_measurement(
+    const Screening& s, const Eigen::VectorXd& L_raw, const Eigen::VectorXd& t_raw,
+    const std::optional<Eigen::VectorXd>& released, const Eigen::VectorXd& f_cmd,
+    const std::optional<Eigen::Matrix3d>& R_imu, const std::optional<double>& depth,
+    const Body& body, const Eigen::Matrix3d& R, const std::optional<Vector6d>& twist,
+    const std::optional<Vector6d>& accel) {
+  const Eigen::Index m = s.tension_ceiling.size(), n = s.lo.size();
+  const auto expect = [](const char* name, Eigen::Index size, Eigen::Index want) {
+    if (size != want)
+      throw std::invalid_argument(std::string(name) + ": expected " + std::to_string(want) +
+                                  " entries, got " + std::to_string(size));
+  };
+  expect("lengths", L_raw.size(), m);
+  expect("tensions", t_raw.size(), m);
+  expect("thrusts", f_cmd.size(), n - m);
+  if (released) expect("released", released->size(), m);
+  if (!f_cmd.allFinite()) throw std::invalid_argument("thrusts: must be finite");
+  if (m > 64) throw std::invalid_argument("cables: at most 64");
+  ScreenedMeasurement out;
+  KinetostaticProblem& q = out.problem;
+  q.L.resize(m);
+  q.t_meas.resize(m);
+  q.taut.resize(m);
+  q.length_ok.resize(m);
+  q.tension_w.resize(m);
+  q.hi = s.hi;
+  for (Eigen::Index k = 0; k < m; ++k) {
+    const bool length_ok = L_raw(k) > 0.0 && L_raw(k) < std::numeric_limits<double>::infinity();
+    const bool tension_ok = t_raw(k) >= s.load_cell_floor && t_raw(k) <= s.tension_ceiling(k);
+    const bool freed = released && (*released)(k) != 0.0;
+    q.L(k) = length_ok ? L_raw(k) : 1.0;
+    q.t_meas(k) = tension_ok && !freed ? t_raw(k) : 0.0;
+    const bool taut = (tension_ok ? q.t_meas(k) >= s.slack_tension : true) && !freed;
+    q.taut(k) = taut;
+    q.length_ok(k) = length_ok && !freed;
+    q.tension_w(k) = tension_ok || freed;
+    if (freed) q.hi(k) = 0.0;
+    const std::uint64_t bit = std::uint64_t{1} << k;
+    if (!length_ok) out.bad_encoders |= bit;
+    if (!tension_ok) out.bad_load_cells |= bit;
+    if (!taut) out.excluded |= bit;
+  }
+  q.f_cmd = f_cmd;
+  q.R_imu = R_imu;
+  q.depth = depth;
+  q.stretch = s.stretch;
+  q.lever_sum = body.lever_sum;
+  q.vertical = -body.vertical_force;
+  const Vector6d v = twist ? *twist : Vector6d::Zero();
+  const Vector6d a = accel ? *accel : Vector6d::Zero();
+  const bool moving = (v.array() != 0.0).any() || (a.array() != 0.0).any();
+  q.inertial = moving ? body.inertial_wrench(R, v, a) : Vector6d::Zero();
+  q.lo = s.lo;
+  out.x0.resize(n);
+  out.x0 << q.t_meas, f_cmd;
+  return out;
+}
 
 /// The state of the unknowns: the pose oMb and x = [t; f].
 struct KinetostaticState {

@@ -4,10 +4,11 @@
 PYBIND11_MODULE(_native, mod) {
   mod.doc() = "The compiled hot paths of hct_rov_control: kinematics, the rigid body's wrenches, "
               "the actuator monitor's judging, the allocation QP step, forward kinetostatics, the "
-              "observer and the state filter.";
+              "observer, the state filter and the quintic segment's sample.";
   hct_rov::bind_kinematics(mod);  // first: the others take a Geometry
   hct_rov::bind_dynamics(mod);
   hct_rov::bind_health(mod);
   hct_rov::bind_allocation(mod);
   hct_rov::bind_kinetostatics(mod);
+  hct_rov::bind_trajectory(mod);
 }
