@@ -31,7 +31,7 @@ import numpy as np
 import pinocchio as pin
 
 from hct_rov_control import _native
-from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody
+from hct_rov_control.dynamics import Payload, RigidBody, static_load
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.kinematics import all_finite, pose_to_se3, se3_to_pose
 from hct_rov_control.model import HctRovModel
@@ -182,17 +182,21 @@ class Estimator:
             lo=np.r_[np.zeros(m), model.thrusters.force_min],
             hi=np.r_[model.cables.tension_max, model.thrusters.force_max])
         self.oMb = pose_to_se3(model.home if initial_pose is None else initial_pose)
-        self._bodies: dict[float, RigidBody] = {}
+        # The estimator's payloads only weigh (a mass in water, no inertial mass): one rigid
+        # body, and a compiled one per static load.
+        self._rigid_body = RigidBody(model)
+        self._bodies: dict[float, _native.Body] = {}
 
     def reset(self, pose: Sequence[float]) -> None:
         self.oMb = pose_to_se3(pose)
 
-    def _body(self, kg: float) -> RigidBody:
+    def native_body(self, kg: float) -> _native.Body:
+        """The compiled rigid body holding `kg` in water at the gripper [kg]. The last one is
+        kept: a weighed payload changes by grams every step, a planned one seldom."""
         body = self._bodies.get(kg)
         if body is None:
-            last = next(iter(self._bodies.values()), None)
-            payload = Payload(mass_in_water=kg) if kg else NO_PAYLOAD
-            body = RigidBody(self.model, payload) if last is None else last.with_payload(payload)
+            body = self._rigid_body.native.with_static(
+                *static_load(self.model, Payload(mass_in_water=kg)))
             self._bodies = {kg: body}
         return body
 
@@ -229,11 +233,11 @@ class Estimator:
             else None)
         # Static forces act along z at body points: the screening takes their sum and lever
         # sum from the body.
-        body = self._body(float(z.payload_kg))
+        body = self.native_body(float(z.payload_kg))
         try:
             native, x0, bad_encoders, bad_cells, excluded = _native.screen_measurement(
                 self._screening, z.lengths, z.tensions, z.released, z.thrusts, R_imu, z.depth,
-                body.native, self.oMb.rotation, z.twist, z.accel)
+                body, self.oMb.rotation, z.twist, z.accel)
         except (TypeError, ValueError):
             self._validate(z)  # names the field and the value
             raise

@@ -357,9 +357,9 @@ class StateEstimator:
                      payload_kg: float) -> FloatArray:
         """a_u (6,): the world-axes acceleration the measured tensions and thrusts [N] give
         the model at oMb moving at the filter's twist [m/s^2, rad/s^2]."""
-        body = self.estimator._body(payload_kg)
-        return body.native.acceleration(oMb.rotation, self.twist, actuator_wrench_at(
-            self.model, oMb.translation, oMb.rotation, tensions, thrusts))
+        return self.estimator.native_body(payload_kg).acceleration(
+            oMb.rotation, self.twist,
+            actuator_wrench_at(self.model, oMb.translation, oMb.rotation, tensions, thrusts))
 
     def _no_estimate(self, t: float, message: str, level: str = 'error') -> StateUpdate:
         return StateUpdate(t, None, False, self.oMb, self.quaternion, self.twist, (), message,
