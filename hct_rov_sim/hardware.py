@@ -80,6 +80,11 @@ class SimulatedHardware:
         self.dead_imu = False
         self.payload_dropped = False  #: a `drop` fault: the object fell off the gripper
         self._native = self._compiled(world, settings) if native else None
+        n = self.sensors.s
+        self._sensor_model = _native.SensorModel(
+            n.encoder_resolution, n.encoder_noise, n.load_cell_noise, n.load_cell_bias,
+            n.imu_angle_noise, n.imu_rate_noise, n.depth_noise, self._encoder_offset,
+            self._cell_scale, self._cell_bias) if native else None
 
     def _compiled(self, world: HctRovModel, settings: WinchSettings) -> _native.Hardware:
         env = self.plant.env
@@ -191,16 +196,22 @@ class SimulatedHardware:
         self.winches.step(dt)
 
     def measure(self) -> Measurements:
-        p = self.plant
-        R, rate = self.sensors.imu(p.oMb, p.nu[3:])
-        if self.dead_imu:
-            R, rate = np.full((3, 3), np.nan), np.full(3, np.nan)
-        encoders = self.sensors.encoders(self.winches.paid_out + self._encoder_offset)
-        encoders[self.dead_encoders] = np.nan
-        load_cells = self.sensors.load_cells(self._cell_scale * self.winches.tension
-                                             + self._cell_bias)
-        load_cells[self.dead_load_cells] = np.nan
+        p, w = self.plant, self.winches
+        if self._sensor_model is None:  # the sensors' Python specification
+            R, rate = self.sensors.imu(p.oMb, p.nu[3:])
+            if self.dead_imu:
+                R, rate = np.full((3, 3), np.nan), np.full(3, np.nan)
+            encoders = self.sensors.encoders(w.paid_out + self._encoder_offset)
+            encoders[self.dead_encoders] = np.nan
+            load_cells = self.sensors.load_cells(self._cell_scale * w.tension + self._cell_bias)
+            load_cells[self.dead_load_cells] = np.nan
+            depth = self.sensors.depth(float(p.oMb.translation[2]))
+        else:  # compiled (native/sensors.hpp): the same normals, the same numbers
+            encoders, load_cells, R, rate, depth = _native.measure(
+                self._sensor_model, self.sensors.standard_normals(self._sensor_model.normals),
+                p.oMb.rotation, p.nu[3:], w.paid_out, w.tension, float(p.oMb.translation[2]),
+                self.dead_encoders, self.dead_load_cells, self.dead_imu)
         return Measurements(
-            t=p.t, encoders=encoders, load_cells=load_cells, imu_rotation=R, imu_rate=rate, depth=self.sensors.depth(float(p.oMb.translation[2])),
-            true_pose=p.oMb.copy(), true_twist=p.twist_world,
-            true_tensions=self.winches.tension.copy(), true_thrusts=self.thrusters.force.copy())
+            t=p.t, encoders=encoders, load_cells=load_cells, imu_rotation=R, imu_rate=rate,
+            depth=depth, true_pose=p.oMb.copy(), true_twist=p.twist_world,
+            true_tensions=w.tension.copy(), true_thrusts=self.thrusters.force.copy())

@@ -63,17 +63,23 @@ class Sensors:
         self._normals = np.empty(0)
         self._next = 0
 
-    def _noise(self, scale: float, n: int) -> FloatArray:
-        """`rng.normal(0, scale, n)`, the same numbers: numpy's Generator draws each normal
-        from the bit stream on its own, and normal(0, s) is s times the standard one, so the
-        draws are taken a block at a time (one numpy call per 4096, not one per sensor)."""
+    def standard_normals(self, n: int) -> FloatArray:
+        """The next n standard normals of the seeded stream (a view into the block: read it,
+        do not keep it). numpy's Generator draws each normal from the bit stream on its own,
+        so the draws are taken a block at a time (one numpy call per 4096, not one per
+        sensor) and are the numbers of one call per sensor."""
         if self._next + n > len(self._normals):
             self._normals = np.concatenate([self._normals[self._next:],
                                             self.rng.standard_normal(NORMALS_BLOCK)])
             self._next = 0
         z = self._normals[self._next:self._next + n]
         self._next += n
-        return scale * z
+        return z
+
+    def _noise(self, scale: float, n: int) -> FloatArray:
+        """`rng.normal(0, scale, n)`, the same numbers: normal(0, s) is s times the standard
+        one."""
+        return scale * self.standard_normals(n)
 
     def encoders(self, paid_out: FloatArray) -> FloatArray:
         """Paid-out cable lengths [m], quantised to the encoder resolution, with noise."""

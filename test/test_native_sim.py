@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from hct_rov_control.model import (default_config_path, load_model, model_from_parameters,
@@ -14,6 +15,7 @@ from hct_rov_sim.actuators import MODE_HOLD, MODE_LENGTH, MODE_SLACK, MODE_TENSI
 from hct_rov_sim.closed_loop import run_scenario
 from hct_rov_sim.faults import Fault
 from hct_rov_sim.hardware import SimulatedHardware
+from hct_rov_sim.sensors import NoiseSettings
 
 REFERENCE = Path(__file__).parent / 'data' / 'paper_hct_250kg_python_sim.npz'
 
@@ -139,6 +141,41 @@ def test_the_compiled_commands_are_the_python_specification_to_the_bit(world):
         compiled.command_thrusters(np.zeros(model.p - 1))
     with pytest.raises(ValueError, match='lengths: expected 4 entries, got 3'):
         compiled.command_winches([0] * 4, [3.0] * 3, [10.0] * 4)
+
+
+NOISES = {'default': None, 'noiseless': NoiseSettings.noiseless(),
+          'some off': NoiseSettings(imu_angle_noise=0.0, load_cell_noise=0.0, seed=4),
+          'no quantisation': NoiseSettings(encoder_resolution=0.0, imu_rate_noise=0.0)}
+
+
+@pytest.mark.parametrize('noise', NOISES)
+def test_the_compiled_sensors_are_the_python_specification(world, noise):
+    """The same states through both: every reading to the bit, the IMU's rotation to its
+    last bits (Eigen's 3x3 product, not numpy's), with the world's offsets, scales and
+    biases, and dead sensors; the two draw the same normals, sample after sample."""
+    model, params = world
+    params = {**params, 'sim.truth.encoder_offset': [0.01, -0.02, 0.0, 0.003],
+              'sim.truth.load_cell_scale': [1.0, 1.05, 0.97, 1.0],
+              'sim.truth.load_cell_bias': [0.0, 3.0, -2.0, 0.5], 'sim.noise.load_cell_bias': 1.5}
+    rng = np.random.default_rng(8)
+    python, compiled = pair(model, params, noise=NOISES[noise])
+    for sample in range(300):
+        if sample in (100, 150, 200):  # an encoder, a load cell, then the IMU die
+            kind = {100: 'encoder', 150: 'load_cell', 200: 'imu'}[sample]
+            for hw in (python, compiled):
+                hw.inject(Fault(kind, 2, 0.0))
+        oMb = pin.SE3(pin.exp3(rng.normal(0, 0.3, 3)), rng.uniform(0.5, 2.5, 3))
+        nu, paid_out, tension = rng.normal(0, 0.2, 6), rng.uniform(1, 4, 4), rng.uniform(-5, 900, 4)
+        for hw in (python, compiled):
+            hw.plant.oMb, hw.plant.nu = oMb.copy(), nu.copy()
+            hw.winches.paid_out[:], hw.winches.tension[:] = paid_out, tension
+        a, b = python.measure(), compiled.measure()
+        for name in ('encoders', 'load_cells', 'imu_rate', 'depth'):
+            assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), \
+                (sample, name, getattr(a, name), getattr(b, name))
+        np.testing.assert_allclose(b.imu_rotation, a.imu_rotation, rtol=0, atol=1e-15)
+        assert bool(np.isnan(b.encoders[1])) == (sample >= 100)
+        assert bool(np.isnan(b.imu_rotation).all()) == (sample >= 200)
 
 
 def test_a_step_of_a_malformed_state_is_refused_with_the_field_named(world):

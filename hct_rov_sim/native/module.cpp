@@ -3,6 +3,7 @@
 #include <pybind11/pybind11.h>
 
 #include "hardware.hpp"
+#include "sensors.hpp"
 
 namespace py = pybind11;
 using namespace hct_rov;
@@ -100,7 +101,8 @@ void winch_command(const Eigen::Ref<const Modes>& modes, const Eigen::Ref<const 
 }  // namespace
 
 PYBIND11_MODULE(_native, mod) {
-  mod.doc() = "The simulated hardware's inner step, compiled (hct_rov_sim/native/hardware.hpp).";
+  mod.doc() = "The simulated hardware's inner step and its sensors' sample, compiled "
+              "(hct_rov_sim/native/hardware.hpp, sensors.hpp).";
   py::module_::import("hct_rov_control._native");  // registers Body, which set_body takes
   py::class_<Hardware>(mod, "Hardware")
       .def(py::init(&make_hardware), py::arg("anchors"), py::arg("attachments"),
@@ -130,4 +132,39 @@ PYBIND11_MODULE(_native, mod) {
           py::arg("tension_cmd").noconvert(),
           "The winch commands as the drivers take them, into mode, length_cmd, tension_cmd in "
           "place (Winches.set_command, to the bit).");
+  py::class_<SensorModel>(mod, "SensorModel")
+      .def(py::init([](double encoder_resolution, double encoder_noise, double load_cell_noise,
+                       double load_cell_bias, double imu_angle_noise, double imu_rate_noise,
+                       double depth_noise, VectorXd encoder_offset, VectorXd cell_scale,
+                       VectorXd cell_bias) {
+             if (cell_scale.size() != encoder_offset.size() ||
+                 cell_bias.size() != encoder_offset.size())
+               throw std::invalid_argument("encoder_offset, cell_scale, cell_bias: one per cable");
+             return SensorModel{encoder_resolution, encoder_noise, load_cell_noise,
+                                load_cell_bias,     imu_angle_noise, imu_rate_noise,
+                                depth_noise,        encoder_offset,  cell_scale, cell_bias};
+           }),
+           py::arg("encoder_resolution"), py::arg("encoder_noise"), py::arg("load_cell_noise"),
+           py::arg("load_cell_bias"), py::arg("imu_angle_noise"), py::arg("imu_rate_noise"),
+           py::arg("depth_noise"), py::arg("encoder_offset"), py::arg("cell_scale"),
+           py::arg("cell_bias"),
+           "sensors.NoiseSettings and the world's per-cable encoder offset [m], load-cell scale "
+           "and bias [N].")
+      .def_property_readonly("normals", &SensorModel::normals,
+                             "How many standard normals one sample draws.");
+  mod.def(
+      "measure",
+      [](const SensorModel& s, const VectorXd& normals, const Eigen::Matrix3d& R,
+         const Vector3d& omega_body, const VectorXd& paid_out, const VectorXd& tension,
+         double height, const Mask& dead_encoders, const Mask& dead_load_cells, bool dead_imu) {
+        SensorSample o = measure(s, normals, R, omega_body, paid_out, tension, height,
+                                 dead_encoders, dead_load_cells, dead_imu);
+        return py::make_tuple(o.encoders, o.load_cells, o.R, o.rate, o.depth);
+      },
+      py::arg("model"), py::arg("normals"), py::arg("R"), py::arg("omega_body"),
+      py::arg("paid_out"), py::arg("tension"), py::arg("height"), py::arg("dead_encoders"),
+      py::arg("dead_load_cells"), py::arg("dead_imu"),
+      "(encoders [m], load cells [N], IMU oRb, body rate [rad/s], depth [m]): one sample on "
+      "`normals` standard normals (SensorModel.normals of them), as sensors.Sensors draws "
+      "and computes it.");
 }
