@@ -2,9 +2,20 @@
 // typos fixed). The one implementation: kinematics.py, the estimator and the allocator call it.
 #pragma once
 
+#include <stdexcept>
+#include <string>
+
 #include <Eigen/Dense>
 
 namespace hct_rov {
+
+/// Eigen does not check sizes in a release build: every compiled entry point checks its
+/// inputs with this, naming the vector, rather than read past its end.
+inline void expect_size(const char* name, Eigen::Index size, Eigen::Index want) {
+  if (size != want)
+    throw std::invalid_argument(std::string(name) + ": expected " + std::to_string(want) +
+                                " entries, got " + std::to_string(size));
+}
 
 using Matrix6Xd = Eigen::Matrix<double, 6, Eigen::Dynamic>;
 using Vector6d = Eigen::Matrix<double, 6, 1>;

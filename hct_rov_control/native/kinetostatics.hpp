@@ -80,15 +80,10 @@ inline ScreenedMeasurement screen_measurement(
     const Body& body, const Eigen::Matrix3d& R, const std::optional<Vector6d>& twist,
     const std::optional<Vector6d>& accel) {
   const Eigen::Index m = s.tension_ceiling.size(), n = s.lo.size();
-  const auto expect = [](const char* name, Eigen::Index size, Eigen::Index want) {
-    if (size != want)
-      throw std::invalid_argument(std::string(name) + ": expected " + std::to_string(want) +
-                                  " entries, got " + std::to_string(size));
-  };
-  expect("lengths", L_raw.size(), m);
-  expect("tensions", t_raw.size(), m);
-  expect("thrusts", f_cmd.size(), n - m);
-  if (released) expect("released", released->size(), m);
+  expect_size("lengths", L_raw.size(), m);
+  expect_size("tensions", t_raw.size(), m);
+  expect_size("thrusts", f_cmd.size(), n - m);
+  if (released) expect_size("released", released->size(), m);
   if (!f_cmd.allFinite()) throw std::invalid_argument("thrusts: must be finite");
   if (m > 64) throw std::invalid_argument("cables: at most 64");
   ScreenedMeasurement out;
@@ -169,20 +164,15 @@ class KinetostaticSolver {
   /// check sizes in a release build).
   void check(const KinetostaticProblem& q, const Eigen::VectorXd& x) const {
     const Eigen::Index m = g_.m(), n = m + g_.p();
-    const auto expect = [](const char* name, Eigen::Index size, Eigen::Index want) {
-      if (size != want)
-        throw std::invalid_argument(std::string(name) + ": expected " + std::to_string(want) +
-                                    " entries, got " + std::to_string(size));
-    };
-    expect("L", q.L.size(), m);
-    expect("t_meas", q.t_meas.size(), m);
-    expect("taut", q.taut.size(), m);
-    expect("length_ok", q.length_ok.size(), m);
-    expect("tension_w", q.tension_w.size(), m);
-    expect("f_cmd", q.f_cmd.size(), g_.p());
-    expect("lo", q.lo.size(), n);
-    expect("hi", q.hi.size(), n);
-    expect("x", x.size(), n);
+    expect_size("L", q.L.size(), m);
+    expect_size("t_meas", q.t_meas.size(), m);
+    expect_size("taut", q.taut.size(), m);
+    expect_size("length_ok", q.length_ok.size(), m);
+    expect_size("tension_w", q.tension_w.size(), m);
+    expect_size("f_cmd", q.f_cmd.size(), g_.p());
+    expect_size("lo", q.lo.size(), n);
+    expect_size("hi", q.hi.size(), n);
+    expect_size("x", x.size(), n);
   }
 
   /// Weighted residuals r and Jacobian J w.r.t. [dp; dtheta; dt; df] (world axes; the pose

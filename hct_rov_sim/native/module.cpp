@@ -66,12 +66,6 @@ double step(Hardware& hw, int n, double dt, double t, Eigen::Ref<Vector7d> q,
   return hw.step(s, n, dt, t);
 }
 
-void expect_size(const char* name, Eigen::Index size, Eigen::Index expected) {
-  if (size != expected)
-    throw std::invalid_argument(std::string(name) + ": expected " + std::to_string(expected) +
-                                " entries, got " + std::to_string(size));
-}
-
 void thruster_command(const Eigen::Ref<const VectorXd>& forces, double deadband,
                       const Eigen::Ref<const VectorXd>& lo, const Eigen::Ref<const VectorXd>& hi,
                       Eigen::Ref<VectorXd> command) {

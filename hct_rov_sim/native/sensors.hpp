@@ -4,11 +4,11 @@
 
 #include <cmath>
 #include <limits>
-#include <stdexcept>
-#include <string>
 
 #include <Eigen/Dense>
 #include <pinocchio/spatial.hpp>
+
+#include "kinematics.hpp"  // expect_size
 
 namespace hct_rov {
 namespace sim {
@@ -49,16 +49,11 @@ inline SensorSample measure(const SensorModel& s, const Eigen::VectorXd& z_std,
                             double height, const Mask& dead_encoders,
                             const Mask& dead_load_cells, bool dead_imu) {
   const Eigen::Index m = s.encoder_offset.size();
-  const auto expect = [](const char* name, Eigen::Index size, Eigen::Index want) {
-    if (size != want)
-      throw std::invalid_argument(std::string(name) + ": expected " + std::to_string(want) +
-                                  " entries, got " + std::to_string(size));
-  };
-  expect("normals", z_std.size(), s.normals());
-  expect("paid_out", paid_out.size(), m);
-  expect("tension", tension.size(), m);
-  expect("dead_encoders", dead_encoders.size(), m);
-  expect("dead_load_cells", dead_load_cells.size(), m);
+  expect_size("normals", z_std.size(), s.normals());
+  expect_size("paid_out", paid_out.size(), m);
+  expect_size("tension", tension.size(), m);
+  expect_size("dead_encoders", dead_encoders.size(), m);
+  expect_size("dead_load_cells", dead_load_cells.size(), m);
   const double nan = std::numeric_limits<double>::quiet_NaN();
   Eigen::Index next = 0;
   SensorSample out;
