@@ -531,6 +531,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
                 print(f'{name:<16} {ch["max_abs_difference"]:>17.6g}   '
                       f'{ch["first_difference_t"]:.2f}')
     s = result.summary
+    if s['steps_without_reference']:
+        print(f'the bag has no reference for its first {s["steps_without_reference"]} control '
+              'steps (the recorder did not hear trajectory_node yet): the core holds safe there')
     print(f'replayed commands: peak thrust {s["max_abs_thrust_N"]:.1f} N, peak tension '
           f'{s["max_tension_N"]:.0f} N, {s["limit_violations"]} limit violations, '
           f'{s["safe_hold_steps"]} safe-hold steps')

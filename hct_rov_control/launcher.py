@@ -78,13 +78,15 @@ def node_parameters(spec: NodeSpec, mission: Path | None, use_sim_time: bool,
 
     With `use_sim_time` the mock hardware is the /clock source and every other node of
     `graph` (the nodes launched together) follows it: the mock's first step waits for all of
-    their /clock subscriptions, one per node (the container's nodes have one each).
+    their /clock subscriptions, one per node (the container's nodes have one each), and a
+    recorder's second one, which it makes once it hears the rest of the graph (`ready_nodes`).
     """
     params: dict[str, object] = {}
     if use_sim_time:
         params['publish_clock' if spec.mock_hardware else 'use_sim_time'] = True
         if spec.mock_hardware and graph:
-            params['clock_subscribers'] = sum(len(COMPOSED) if s is CONTAINER else 1
+            params['clock_subscribers'] = sum(len(COMPOSED) if s is CONTAINER else
+                                              2 if s is RECORDER else 1
                                               for s in graph if not s.mock_hardware)
     if mission is not None and spec.executable == 'trajectory_node':
         params['mission_file'] = str(mission)
@@ -159,6 +161,11 @@ class Launcher:
         return encode_metadata({'config': str(self.config), 'config_text': self.config.read_text(),
                                 'namespace': self.namespace, 'nodes': nodes})
 
+    def node_names(self) -> list[str]:
+        """The ROS names of the nodes launched, the recorder's aside (relative)."""
+        return [name for spec in self.specs if spec is not RECORDER
+                for name in (COMPOSED if spec is CONTAINER else (spec.executable,))]
+
     def say(self, name: str, line: str) -> None:
         with self._lock:
             self.out.write(f'[{name}] {line}\n')
@@ -172,6 +179,9 @@ class Launcher:
             params['launch_metadata'] = self.metadata()
             params['known_topics'] = [f'{absolute_topic(t, self.namespace)}={kind}'
                                       for t, kind in GRAPH_TOPICS.items()]
+            if self.use_sim_time:
+                params['ready_nodes'] = [absolute_topic(name, self.namespace)
+                                         for name in self.node_names()]
         params.update(self.overrides.get(spec.executable, {}))
         for name, value in params.items():
             ros_args += ['-p', f'{name}:={str(value).lower() if isinstance(value, bool) else value}']

@@ -123,7 +123,8 @@ class MockHardwareNode(Node):
             self, 'clock_subscribers', 0, 'With publish_clock: the first step waits (at most '
             f'{START_LIMIT:g} s of wall time) until /clock has this many subscriptions, so that '
             'every node, a recorder included, hears the run from its first step (the launcher '
-            'counts its nodes); 0 to wait only for a publisher of every lockstep topic.',
+            'counts its nodes, and a recorder twice: it records /clock once it hears the graph); '
+            '0 to wait only for a publisher of every lockstep topic.',
             read_only=True)
         self.sim_duration = declare(self, 'sim_duration', 0.0, 'Exit (code 0) once the '
                                     'simulated time reaches this [s]; 0 for never.',

@@ -410,6 +410,8 @@ def _report(model: HctRovModel, steps, recorded, event_log, t0, tolerance, bag) 
         'max_tension_N': float(np.max(tension)),
         'limit_violations': int(limit_violations(model, tension, thrust)),
         'safe_hold_steps': int(np.sum(rows[:, c['allocation_status']] == 3)) if len(rows) else 0,
+        # Steps the bag gives no reference for yet: the recorder had not heard trajectory_node.
+        'steps_without_reference': sum(1 for step in steps if step[2] is None),
         'events': event_log,
         'identical_to_recorded': comparison['identical'],
     }

@@ -184,3 +184,41 @@ def test_a_stalled_recorder_loses_nothing_the_nodes_publish(processes, peer, tmp
                     for c, _, raw in reader.messages()]
     assert sent == 1250
     assert recorded == [float(k) for k in range(sent)]
+
+
+def test_a_lockstep_recorder_records_the_clock_once_it_hears_the_graph(processes, peer,
+                                                                       tmp_path):
+    """ready_nodes: the recorder subscribes to /clock, which a lockstep mock's first step
+    waits for (clock_subscribers), only once it hears every node named and has matched every
+    publisher it sees of what it records. A recorder that had not discovered trajectory_node
+    while the others had missed the first 3.3 s of `reference` (CI, session 17), and the bag
+    no longer replayed to its commands. A name that is not fully qualified is refused."""
+    import signal
+
+    import rclpy
+    from std_msgs.msg import Float64
+
+    from hct_rov_control.nodes.common import output_qos
+
+    bad = processes.python('-m', 'hct_rov_control.nodes.recorder_node', '--ros-args',
+                           '-p', f'output:={tmp_path / "bad"}', '-p', 'ready_nodes:=["late_node"]')
+    _, err = bad.communicate(timeout=60)
+    assert bad.returncode == 2 and 'ready_nodes' in err and 'late_node' in err, err[-2000:]
+
+    rec = processes.python('-m', 'hct_rov_control.nodes.recorder_node', '--ros-args',
+                           '-p', f'output:={tmp_path / "bag"}', '-p', 'topics:=["/clock"]',
+                           '-p', 'ready_nodes:=["/hct_rov/late_node"]')
+    n = peer.node
+    assert peer.spin_until(lambda: 'recorder_node' in n.get_node_names(), timeout=60)
+    peer.spin_for(1.5)
+    assert n.count_subscribers('/clock') == 0  # the node it waits for is not there
+    late = rclpy.create_node('late_node', namespace='/hct_rov', context=peer.context)
+    try:
+        late.create_publisher(Float64, '/hct_rov/late', output_qos(simulated_time=True))
+        assert peer.spin_until(lambda: n.count_subscribers('/clock') == 1, timeout=15)
+    finally:
+        late.destroy_node()
+    rec.send_signal(signal.SIGINT)
+    _, err = rec.communicate(timeout=30)
+    assert rec.returncode == 0, err[-2000:]
+    assert 'heard the 1 ready_nodes after' in err and 'without hearing' not in err, err[-2000:]

@@ -44,11 +44,14 @@ def replay(bag: Path, out: Path, *args: str):
 
 
 def copy_bag(src: Path, dst: Path, drop: tuple[str, ...] = (),
-             retype: dict[str, str] | None = None) -> Path:
-    """A copy of a bag without the topics `drop`, and with each topic of `retype` recorded as
-    another type instead (one std_msgs/Float64 message)."""
+             retype: dict[str, str] | None = None, drop_first: dict[str, int] | None = None
+             ) -> Path:
+    """A copy of a bag without the topics `drop`, with each topic of `retype` recorded as
+    another type instead (one std_msgs/Float64 message), and without the first n messages of
+    each topic of `drop_first` (a recorder that heard its publisher late)."""
     store = typestore()
     retype = retype or {}
+    skip = dict(drop_first or {})
     with Reader(src) as reader, Writer(dst, version=9, storage_plugin=StoragePlugin.MCAP) as w:
         conns = {}
         for c in reader.connections:
@@ -58,6 +61,9 @@ def copy_bag(src: Path, dst: Path, drop: tuple[str, ...] = (),
                                            typestore=store)
         for c, stamp, raw in reader.messages():
             if c.id not in conns:
+                continue
+            if skip.get(c.topic, 0) > 0:
+                skip[c.topic] -= 1
                 continue
             if c.topic in retype:
                 if conns[c.id] is not None:
@@ -73,7 +79,7 @@ def test_a_graph_bag_replays_to_its_own_commands(graph_bag, tmp_path):
     proc, c = replay(graph_bag, tmp_path / 'same')
     assert proc.returncode == 0, proc.stderr
     assert 'configuration: the bag (as launched)' in proc.stdout
-    assert 'commands: identical to the recorded ones within 1e-09' in proc.stdout
+    assert 'commands: identical to the recorded ones within 1e-09' in proc.stdout, proc.stdout
     assert c['identical'] and c['max_abs_difference'] <= 1e-9
     assert c['steps_compared'] == c['steps'] > 1000  # the 3 s hold, the 6 s lift, 2 s settling
     assert all(ch['first_difference_t'] is None for ch in c['channels'].values())
@@ -117,6 +123,18 @@ def test_a_bag_without_ground_truth_replays_on_the_estimate(graph_bag, tmp_path)
     header = (tmp_path / 'pool' / 'timeseries.csv').read_text().splitlines()[0].split(',')
     assert 'est_x' in header and 'true_x' not in header
     assert (tmp_path / 'pool' / 'plots' / 'pose.png').is_file()
+
+
+def test_a_bag_that_starts_without_the_reference_says_so(graph_bag, tmp_path):
+    """The recorder heard trajectory_node late (CI, after session 17: 3.3 s): the core holds
+    safe until the bag's first reference, and the replay says so rather than only differ."""
+    bag = copy_bag(graph_bag, tmp_path / 'late', drop_first={'/hct_rov/reference': 50})
+    proc, c = replay(bag, tmp_path / 'out')
+    assert proc.returncode == 0, proc.stderr
+    assert not c['identical'] and c['first_difference_t'] == -3.0
+    assert 'the bag has no reference for its first 50 control steps' in proc.stdout, proc.stdout
+    summary = json.loads((tmp_path / 'out' / 'summary.json').read_text())
+    assert summary['steps_without_reference'] == 50 and summary['safe_hold_steps'] >= 50
 
 
 @pytest.mark.parametrize('change, message', [
