@@ -55,9 +55,9 @@ from hct_rov_control.messages import payload_fraction
 from hct_rov_control.dynamics import MAX_PAYLOAD_KG
 from hct_rov_control.model import (default_config_path, positive_parameter,
                                    read_parameters_file)
-from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, array_to_twist, declare,
-                                          declare_model, diagnostic, output_qos, run,
-                                          se3_to_pose_msg)
+from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StartGate,
+                                          array_to_twist, declare, declare_model, diagnostic,
+                                          output_qos, run, se3_to_pose_msg)
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint, WinchCommand
 from hct_rov_sim.faults import Fault
@@ -221,7 +221,9 @@ class MockHardwareNode(Node):
             self.create_timer(period, self._clock_timer,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
             self._started = False
-            self._ready_since: float | None = None
+            self._start_gate = StartGate(
+                START_MATCH, START_LIMIT if self.clock_subscribers else self.lockstep_timeout,
+                self._step_wall)
             self._start_timer = self.create_timer(
                 START_POLL, self._start_when_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
         else:
@@ -364,17 +366,12 @@ class MockHardwareNode(Node):
         START_LIMIT with `clock_subscribers`, after `lockstep_timeout` without."""
         now = time.monotonic()
         missing = self._graph_missing()
-        if missing:
-            self._ready_since = None
-        elif self._ready_since is None:
-            self._ready_since = now
-        matched = self._ready_since is not None and now - self._ready_since >= START_MATCH
-        limit = START_LIMIT if self.clock_subscribers else self.lockstep_timeout
-        if not matched and now - self._step_wall <= limit:
+        matched = self._start_gate.poll(missing, now)
+        if matched is None:
             return
         if not matched:
-            self.get_logger().warning(f'starting the clock after {limit:g} s without '
-                                      + ', '.join(missing or ['the matching time']))
+            self.get_logger().warning(f'starting the clock after {self._start_gate.limit:g} s '
+                                      'without ' + ', '.join(missing or ['the matching time']))
         self._start_timer.cancel()
         self._started = True
         self._step_wall = now

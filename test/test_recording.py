@@ -222,3 +222,18 @@ def test_a_lockstep_recorder_records_the_clock_once_it_hears_the_graph(processes
     _, err = rec.communicate(timeout=30)
     assert rec.returncode == 0, err[-2000:]
     assert 'heard the 1 ready_nodes after' in err and 'without hearing' not in err, err[-2000:]
+
+
+def test_a_start_gate_waits_for_its_hold_or_gives_up_at_its_limit():
+    """StartGate (the mock's first step, a lockstep recorder's /clock): nothing missing for
+    `hold` on end opens it; anything missing starts the hold again; past `limit` it gives up."""
+    from hct_rov_control.nodes.common import StartGate
+
+    gate = StartGate(hold=0.2, limit=1.0, since=10.0)
+    assert gate.poll(['a node'], 10.1) is None
+    assert gate.poll([], 10.2) is None and gate.poll([], 10.35) is None
+    assert gate.poll(['a publisher of /x'], 10.39) is None  # heard, then lost: again
+    assert gate.poll([], 10.5) is None and gate.poll([], 10.69) is None
+    assert gate.poll([], 10.71) is True
+    late = StartGate(hold=0.2, limit=1.0, since=10.0)
+    assert late.poll(['a node'], 11.0) is None and late.poll(['a node'], 11.01) is False

@@ -313,6 +313,27 @@ def array_to_wrench(w: Sequence[float], msg: Wrench | None = None) -> Wrench:
     return msg
 
 
+class StartGate:
+    """A start that waits, on the steady clock, until nothing is missing for `hold` [s] on end,
+    or at most `limit` [s] from `since`: the mock's first step (the graph can hear it) and a
+    lockstep recorder's /clock (it hears the graph)."""
+
+    def __init__(self, hold: float, limit: float, since: float) -> None:
+        self.hold, self.limit, self.since = hold, limit, since
+        self._complete_since: float | None = None
+
+    def poll(self, missing: Sequence[str], now: float) -> bool | None:
+        """True: nothing was missing for `hold`; False: `limit` passed first (start anyway,
+        naming `missing`); None: wait on."""
+        if missing:
+            self._complete_since = None
+        elif self._complete_since is None:
+            self._complete_since = now
+        if self._complete_since is not None and now - self._complete_since >= self.hold:
+            return True
+        return None if now - self.since <= self.limit else False
+
+
 class StampGuard:
     """Drops messages stamped before the last accepted one of their topic.
 

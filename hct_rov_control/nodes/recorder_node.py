@@ -28,7 +28,7 @@ from rclpy.node import Node
 from rclpy.subscription import Subscription
 
 from hct_rov_control.exceptions import ModelError
-from hct_rov_control.nodes.common import RECORD_QOS, declare, run
+from hct_rov_control.nodes.common import RECORD_QOS, StartGate, declare, run
 from hct_rov_control.recording import LAUNCH_METADATA_KEY, BagWriter, decode_metadata
 
 CLOCK, CLOCK_TYPE = '/clock', 'rosgraph_msgs/msg/Clock'
@@ -94,8 +94,7 @@ class RecorderNode(Node):
         self.create_timer(flush, self.bag.flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._discover()
         if self.ready_nodes:
-            self._waiting_since = time.monotonic()
-            self._heard_since: float | None = None
+            self._ready = StartGate(READY_MATCH, READY_LIMIT, time.monotonic())
             self._ready_timer = self.create_timer(READY_POLL, self._record_clock_once_ready,
                                                   clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'recording {"all topics" if not self.topics else self.topics} '
@@ -112,17 +111,13 @@ class RecorderNode(Node):
     def _record_clock_once_ready(self) -> None:
         now = time.monotonic()
         unheard = self.unheard()
-        if unheard:
-            self._heard_since = None
-        elif self._heard_since is None:
-            self._heard_since = now
-        heard = self._heard_since is not None and now - self._heard_since >= READY_MATCH
-        if not heard and now - self._waiting_since <= READY_LIMIT:
+        heard = self._ready.poll(unheard, now)
+        if heard is None:
             return
         self.destroy_timer(self._ready_timer)
         if heard:
             self.get_logger().info(f'heard the {len(self.ready_nodes)} ready_nodes after '
-                                   f'{now - self._waiting_since:.2f} s: recording {CLOCK}')
+                                   f'{now - self._ready.since:.2f} s: recording {CLOCK}')
         else:
             self.get_logger().warning(
                 f'recording {CLOCK} after {READY_LIMIT:g} s without hearing '
