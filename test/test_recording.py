@@ -76,7 +76,9 @@ def test_launch_in_simulated_time_answers_its_steps_from_the_start(processes, tm
     assert '(10 such steps so far)' not in proc.stdout, proc.stdout[-3000:]
     found = stamps_in_bag(bag, ('/clock', '/hct_rov/thrusters/command'))
     clock = found['/clock']  # an unanswered step's /clock is sent again: repeats
-    assert len(clock) > 100 and clock == sorted(clock), clock[:20]
+    # The graph's start takes 3.5-4 s of the 8 (the recorder hears the nodes at its own 3 s
+    # discovery announcement); 1-4 s of steps follow, fewer on a loaded machine (99 once).
+    assert len(clock) > 50 and clock == sorted(clock), clock[:20]
     commanded = set(found['/hct_rov/thrusters/command'])
     # From the recorder's first command on (it subscribes to each topic once it sees it).
     steps = [t for t in sorted(set(clock))[:-1] if t >= min(commanded)]
