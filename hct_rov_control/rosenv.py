@@ -16,6 +16,10 @@ from collections.abc import Mapping
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
+#: The Fast DDS profile of localhost runs (its comment says why), and the variable Fast DDS
+#: 2.x (ROS Jazzy) reads it from.
+FASTDDS_LOCALHOST_PROFILE = REPO / 'config' / 'fastdds_localhost.xml'
+FASTDDS_PROFILES_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
 #: Domain ids handed to tests; the ./hct-rov wrapper uses 1..100 for interactive runs.
 TEST_DOMAINS = range(101, 201)
 _next = itertools.count()
@@ -73,6 +77,10 @@ def ros_environment(domain_id: int, *, network: bool = False,
     else:
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         env.pop('ROS_STATIC_PEERS', None)
+        # Announcing every 0.5 s, not 3 s: a missed first announcement costs 0.5 s at most
+        # (a checkout has the file; an installed package runs with the defaults).
+        if FASTDDS_LOCALHOST_PROFILE.is_file():
+            env.setdefault(FASTDDS_PROFILES_VARIABLE, str(FASTDDS_LOCALHOST_PROFILE))
     build = REPO / 'build'
     env.setdefault('ROS_LOG_DIR', str(build / 'ros_log'))
     env.setdefault('ROS_HOME', str(build / 'ros_home'))

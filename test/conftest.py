@@ -22,7 +22,7 @@ HELPERS = Path(__file__).resolve().parent / 'helpers'
 _SESSION_DOMAIN = fresh_domain_id()
 atexit.register(release_domain_id, _SESSION_DOMAIN)
 os.environ.update({k: v for k, v in ros_environment(_SESSION_DOMAIN).items()
-                   if k.startswith(('ROS_', 'MPL'))})
+                   if k.startswith(('ROS_', 'MPL', 'FASTRTPS_'))})
 
 
 def hct_rov(*args: str, input: str | None = None, env: dict[str, str] | None = None,

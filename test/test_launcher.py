@@ -19,6 +19,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 from hct_rov_control.launcher import COMPOSED, CONTAINER, NODES, RECORDER, Launcher
+from hct_rov_control.rosenv import FASTDDS_LOCALHOST_PROFILE, FASTDDS_PROFILES_VARIABLE
 from hct_rov_msgs.msg import AllocationResult, ThrusterCommand, TrajectorySetpoint
 
 from conftest import REPO, hct_rov, in_move_after
@@ -147,16 +148,20 @@ def test_launch_refuses_a_bad_config(tmp_path):
 def test_every_process_the_wrapper_starts_discovers_on_localhost_only(tmp_path, ros_env):
     """From ./hct-rov down to each node: LOCALHOST discovery even when the caller's shell does
     not set it (the guarantee that no discovery packet leaves loopback), and one domain id.
-    The test's own domain is passed in: the checkout's default one may be running a demo."""
+    The test's own domain is passed in: the checkout's default one may be running a demo.
+    Each node also has the Fast DDS profile of localhost runs (config/fastdds_localhost.xml),
+    which Fast DDS parses without an error (a bad one prints "XMLPARSER Error")."""
     env = {k: v for k, v in os.environ.items()
-           if k not in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_STATIC_PEERS')}
+           if k not in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_STATIC_PEERS',
+                        FASTDDS_PROFILES_VARIABLE)}
     env['ROS_DOMAIN_ID'] = ros_env['ROS_DOMAIN_ID']
     proc = subprocess.Popen(['bash', str(REPO / 'hct-rov'), 'launch', '--duration', '8'], env=env,
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True)
-    seen = {}
+    seen, output = {}, []
     try:
         for line in proc.stdout:
+            output.append(line)
             m = re.match(r'\[launcher\] started (\w+) \(pid (\d+)\)', line)
             if m:
                 for _ in range(50):  # until the child has exec'd its node
@@ -167,6 +172,7 @@ def test_every_process_the_wrapper_starts_discovers_on_localhost_only(tmp_path, 
                 seen[m.group(1)] = dict(e.decode().split('=', 1) for e in environ if b'=' in e)
             if len(seen) == len(NODES):
                 break
+        output += proc.stdout.readlines()
     finally:
         proc.wait(timeout=60)
     assert set(seen) == {n.executable for n in NODES}
@@ -174,7 +180,9 @@ def test_every_process_the_wrapper_starts_discovers_on_localhost_only(tmp_path, 
         assert child.get('ROS_AUTOMATIC_DISCOVERY_RANGE') == 'LOCALHOST', (name, sorted(child))
         assert child['ROS_DOMAIN_ID'] == ros_env['ROS_DOMAIN_ID'], name
         assert 'ROS_STATIC_PEERS' not in child, name
+        assert child.get(FASTDDS_PROFILES_VARIABLE) == str(FASTDDS_LOCALHOST_PROFILE), name
     assert proc.returncode == 0
+    assert not [line for line in output if 'XMLPARSER' in line], ''.join(output)[-3000:]
 
 
 def test_no_node_outlives_a_killed_launcher(processes):
