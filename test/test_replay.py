@@ -131,7 +131,9 @@ def test_a_bag_that_starts_without_the_reference_says_so(graph_bag, tmp_path):
     bag = copy_bag(graph_bag, tmp_path / 'late', drop_first={'/hct_rov/reference': 50})
     proc, c = replay(bag, tmp_path / 'out')
     assert proc.returncode == 0, proc.stderr
-    assert not c['identical'] and c['first_difference_t'] == -3.0
+    # From the first step: t = -3.0, or -2.99 when the graph stepped once without its first
+    # answers (the bag then starts one step later).
+    assert not c['identical'] and -3.0 <= c['first_difference_t'] <= -2.99
     assert 'the bag has no reference for its first 50 control steps' in proc.stdout, proc.stdout
     summary = json.loads((tmp_path / 'out' / 'summary.json').read_text())
     assert summary['steps_without_reference'] == 50 and summary['safe_hold_steps'] >= 50
