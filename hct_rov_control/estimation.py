@@ -160,6 +160,11 @@ class _Problem:
     missing: tuple[str, ...]
 
 
+def _named(mask: int, names, prefix: str = '') -> tuple[str, ...]:
+    """The names of the cables a compiled bit mask flags (bit k: cable k), prefixed."""
+    return () if not mask else tuple(prefix + n for k, n in enumerate(names) if mask >> k & 1)
+
+
 class Estimator:
     """Levenberg-Marquardt on the kinetostatic residuals, warm-started from the last pose."""
 
@@ -243,12 +248,9 @@ class Estimator:
             raise
         names = self.model.cables.names
         return _Problem(
-            native=native, x0=x0,
-            excluded=() if not excluded else
-            tuple(n for k, n in enumerate(names) if excluded >> k & 1),
-            missing=() if not (bad_encoders or bad_cells) else tuple(
-                [f'encoder:{n}' for k, n in enumerate(names) if bad_encoders >> k & 1]
-                + [f'load_cell:{n}' for k, n in enumerate(names) if bad_cells >> k & 1]))
+            native=native, x0=x0, excluded=_named(excluded, names),
+            missing=_named(bad_encoders, names, 'encoder:') + _named(bad_cells, names,
+                                                                     'load_cell:'))
 
     def residuals(self, q: '_Problem', oMb: pin.SE3, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Weighted residuals r and their Jacobian J with respect to [dp; dtheta; dt; df].
