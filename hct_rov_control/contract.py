@@ -18,8 +18,13 @@ MIN_RATE = {'winches/encoders': 50.0, 'winches/load_cells': 50.0, 'thrusters/sta
             'imu': 50.0, 'pressure': 10.0}
 #: Topics a driver set must publish; the others are checked when present.
 REQUIRED = ('winches/encoders', 'winches/load_cells')
-#: A sample may be at most this old on arrival [s] (clock sync plus transport).
+#: A sample may be at most this old on arrival [s] (clock sync plus transport), judged at the
+#: AGE_PERCENTILE-th percentile of a stream's ages: a clock offset or a driver that sends its
+#: samples in bursts moves most of them, while a stall of the checking process itself (a
+#: loaded machine: 140 ms once in CI, the mock's p99 then 139 ms against its usual 3 ms)
+#: moves only the few that arrive during it.
 MAX_AGE = 0.05
+AGE_PERCENTILE = 90
 #: The watchdog: no command for WATCHDOG_TIMEOUT and the driver holds and stops; the check
 #: allows a sample period, transport and the thrusters' spin-down (a T200 takes about 0.1 s
 #: from 4 N to under 0.5 N) [s].
@@ -72,11 +77,10 @@ class Stream:
         """Stamps that do not go forward (repeats included)."""
         return int(np.sum(np.diff(self.stamps) <= 0.0)) if len(self.stamps) > 1 else 0
 
-    @property
-    def age_p99(self) -> float:
-        """The 99th percentile of arrival - stamp [s]."""
+    def age(self, percentile: float) -> float:
+        """The `percentile`-th percentile of arrival - stamp [s] (NaN with no message)."""
         ages = np.asarray(self.arrivals) - np.asarray(self.stamps)
-        return float(np.percentile(ages, 99)) if len(ages) else float('nan')
+        return float(np.percentile(ages, percentile)) if len(ages) else float('nan')
 
 
 @dataclass(frozen=True)
@@ -110,9 +114,12 @@ def stream_checks(stream: Stream, expected_names: Sequence[str] | None) -> list[
                      f'largest gap {1e3 * stream.largest_gap:.0f} ms',
                      'every message stamped with its sample time, increasing'))
     if stream.unstamped == 0:
-        out.append(Check(f'{topic}: sample age', verdict(stream.age_p99 <= MAX_AGE),
-                         f'p99 {1e3 * stream.age_p99:.1f} ms',
-                         f'<= {1e3 * MAX_AGE:.0f} ms (clocks in sync, stamped at sampling)'))
+        p50, judged, p99 = (stream.age(q) for q in (50, AGE_PERCENTILE, 99))
+        out.append(Check(f'{topic}: sample age', verdict(judged <= MAX_AGE),
+                         f'p50 {1e3 * p50:.1f} ms, p{AGE_PERCENTILE} {1e3 * judged:.1f} ms, '
+                         f'p99 {1e3 * p99:.1f} ms',
+                         f'p{AGE_PERCENTILE} <= {1e3 * MAX_AGE:.0f} ms (clocks in sync, '
+                         'stamped at sampling)'))
     if expected_names is not None:
         wrong = [n for n in stream.names if sorted(n) != sorted(expected_names)]
         sizes = [s for s, n in zip(stream.sizes, stream.names) if any(k != len(n) for k in s)]

@@ -75,3 +75,26 @@ def test_stream_checks_take_names_in_any_order_and_refuse_others(names, ok):
     assert not found['winches/encoders: rate'].failed  # 100 Hz
     assert not found['winches/encoders: sample age'].failed  # 2 ms
     assert 'all' in table([Check('a', 'pass', '', '')])
+
+
+def _ages_stream(age_of) -> Stream:
+    """400 samples at 100 Hz; sample k arrives age_of(k) [s] after its stamp."""
+    stream = Stream('winches/encoders')
+    for k in range(1, 401):
+        stream.add(0.01 * k + age_of(k), 0.01 * k, ['cable1'], [1])
+    return stream
+
+
+@pytest.mark.parametrize('what, age_of, fails', [
+    ('on time', lambda k: 0.003, False),
+    # The checking process stalls 150 ms once: the 15 samples sent meanwhile arrive together.
+    ('a stall of the checker', lambda k: 0.003 + (0.01 * (215 - k) if 200 <= k < 215 else 0.0),
+     False),
+    ('a clock 80 ms behind', lambda k: 0.08, True),
+    # Sent ten at a time every 100 ms: ages 0 to 90 ms.
+    ('bursts of ten', lambda k: 0.01 * (9 - (k - 1) % 10) + 0.001, True)])
+def test_the_sample_age_is_judged_on_most_samples_not_on_a_stall(what, age_of, fails):
+    found = {c.name: c for c in stream_checks(_ages_stream(age_of), ['cable1'])}
+    age = found['winches/encoders: sample age']
+    assert age.failed is fails, (what, age.measured)
+    assert re.fullmatch(r'p50 \d+\.\d ms, p90 \d+\.\d ms, p99 \d+\.\d ms', age.measured)
