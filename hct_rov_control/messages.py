@@ -130,9 +130,10 @@ def state_input(model, topic: str, msg) -> Any:
 
 def fill_filter_state(msg, checkpoint) -> None:
     """Write a `state.FilterCheckpoint` into a hct_rov_msgs/FilterState (estimator_node)."""
-    msg.bias = [float(v) for v in checkpoint.bias]
-    msg.covariance = [float(v) for v in checkpoint.covariance]
-    msg.kinetostatic_pose = [float(v) for v in checkpoint.measured_pose]
+    # float64 arrays of the fields' sizes go in as they are (lists are checked value by value).
+    msg.bias = np.array(checkpoint.bias, dtype=float)
+    msg.covariance = np.array(checkpoint.covariance, dtype=float)
+    msg.kinetostatic_pose = np.array(checkpoint.measured_pose, dtype=float)
 
 
 def filter_checkpoint(msg):

@@ -57,7 +57,8 @@ from hct_rov_control.model import (default_config_path, positive_parameter,
                                    read_parameters_file)
 from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StartGate,
                                           array_to_twist, declare, declare_model, diagnostic,
-                                          output_qos, run, se3_to_pose_msg)
+                                          float64s, listened, output_qos, run, se3_to_pose_msg,
+                                          stamp_ns)
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint, WinchCommand
 from hct_rov_sim.faults import Fault
@@ -192,6 +193,14 @@ class MockHardwareNode(Node):
             self.pub_odom = self.create_publisher(Odometry, 'odom', out)
         self.pub_markers = self.create_publisher(MarkerArray, 'markers', 10)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
+        # One message per sensor topic, refilled at each tick (publishing copies it): building
+        # five a tick cost the mock about 0.1 ms.
+        cables = list(self.model.cables.names)
+        self._encoders_msg, self._load_cells_msg = JointState(name=cables), JointState(name=cables)
+        self._esc_msg = JointState(name=list(self.model.thrusters.names))
+        self._imu_msg, self._pressure_msg = Imu(), FluidPressure()
+        self._imu_msg.header.frame_id = self._pressure_msg.header.frame_id = 'base_link'
+        self._imu_msg.linear_acceleration_covariance[0] = -1.0  # not provided
         self._last_time: float | None = None
         self._pending = 0.0
         self._last_command: dict[str, float | None] = {'winches': None, 'thrusters': None}
@@ -264,7 +273,7 @@ class MockHardwareNode(Node):
         def answered(msg) -> None:
             if not self._started:
                 return  # stamped before any /clock: a node's time is 0 until the first one
-            self._answered_ns[topic] = Time.from_msg(msg.header.stamp).nanoseconds
+            self._answered_ns[topic] = stamp_ns(msg.header.stamp)
             self._maybe_publish_positioning()
             if self.real_time_factor == 0 and self._answered():
                 self._advance()
@@ -285,7 +294,7 @@ class MockHardwareNode(Node):
         elif self._payload_ok(msg.payload_kg, 'reference'):
             self.hw.set_payload(float(msg.payload_kg))  # the plan's, in step with the others
         if msg.time_from_start >= 0.0:
-            self.mission_start = Time.from_msg(msg.header.stamp).nanoseconds * 1e-9 - \
+            self.mission_start = stamp_ns(msg.header.stamp) * 1e-9 - \
                 msg.time_from_start
         if self.publish_clock and 'reference' in self._answered_ns:
             self._stamped('reference')(msg)
@@ -468,54 +477,56 @@ class MockHardwareNode(Node):
             return
         m = self.hw.measure()
         stamp = self._stamp()
-        cables = list(self.model.cables.names)
-        enc = JointState(name=cables, position=[float(v) for v in m.encoders])
-        enc.header.stamp = stamp
+        enc = self._encoders_msg
+        enc.header.stamp, enc.position = stamp, float64s(m.encoders)
         self.pub_encoders.publish(enc)
-        cells = JointState(name=cables, effort=[float(v) for v in m.load_cells])
-        cells.header.stamp = stamp
+        cells = self._load_cells_msg
+        cells.header.stamp, cells.effort = stamp, float64s(m.load_cells)
         self.pub_load_cells.publish(cells)
         # ESC telemetry: the force each thruster reports (the actuator monitor's evidence).
         # With the load cells, before the IMU and pressure that complete the estimator's
         # sample: the monitor's evidence of a step is out before its estimate can be.
-        esc = JointState(name=list(self.model.thrusters.names),
-                         effort=[float(v) for v in m.true_thrusts])
-        esc.header.stamp = stamp
+        esc = self._esc_msg
+        esc.header.stamp, esc.effort = stamp, float64s(m.true_thrusts)
         self.pub_esc.publish(esc)
-        imu = Imu()
+        imu = self._imu_msg
         imu.header.stamp = stamp
-        imu.header.frame_id = 'base_link'
         q = pin.Quaternion(m.imu_rotation)
         imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = \
             float(q.x), float(q.y), float(q.z), float(q.w)
         imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = \
             (float(v) for v in m.imu_rate)
-        imu.linear_acceleration_covariance[0] = -1.0  # not provided
         self.pub_imu.publish(imu)
         water = self.model.water
-        pressure = FluidPressure(fluid_pressure=water.pressure(m.depth), variance=(
-            water.density * water.gravity * self.hw.sensors.s.depth_noise) ** 2)
+        pressure = self._pressure_msg
         pressure.header.stamp = stamp
-        pressure.header.frame_id = 'base_link'
+        pressure.fluid_pressure = float(water.pressure(m.depth))
+        pressure.variance = float((water.density * water.gravity *
+                                   self.hw.sensors.s.depth_noise) ** 2)
         self.pub_pressure.publish(pressure)
-        truth = Odometry()
-        truth.header.stamp = stamp
-        truth.header.frame_id = self.model.frame_id
-        truth.child_frame_id = 'base_link'
-        se3_to_pose_msg(m.true_pose, truth.pose.pose)
-        array_to_twist(m.true_twist, truth.twist.twist)  # world axes, as the suite's twists
-        self.pub_truth.publish(truth)
-        actuators = JointState(name=cables + list(self.model.thrusters.names),
-                               effort=[float(v) for v in np.concatenate([m.true_tensions,
-                                                                         m.true_thrusts])])
-        actuators.header.stamp = stamp
-        self.pub_actuators.publish(actuators)
-        self._truth = truth
-        if self.publish_positioning and not self.publish_clock:
+        positioning = self.publish_positioning and not self.publish_clock
+        if positioning or listened(self.pub_truth):
+            truth = Odometry()
+            truth.header.stamp = stamp
+            truth.header.frame_id = self.model.frame_id
+            truth.child_frame_id = 'base_link'
+            se3_to_pose_msg(m.true_pose, truth.pose.pose)
+            array_to_twist(m.true_twist, truth.twist.twist)  # world axes, as the suite's twists
+            self.pub_truth.publish(truth)
+            self._truth = truth
+        if listened(self.pub_actuators):
+            actuators = JointState(name=list(self.model.cables.names + self.model.thrusters.names),
+                                   effort=float64s(np.concatenate([m.true_tensions,
+                                                                   m.true_thrusts])))
+            actuators.header.stamp = stamp
+            self.pub_actuators.publish(actuators)
+        if positioning:
             self._publish_positioning()
         if self._ticks % 10 == 0:
-            self.pub_markers.publish(actuator_markers(self.model, m.true_pose, m.true_tensions,
-                                                      m.true_thrusts, stamp, 'mock_hardware'))
+            if listened(self.pub_markers):
+                self.pub_markers.publish(actuator_markers(
+                    self.model, m.true_pose, m.true_tensions, m.true_thrusts, stamp,
+                    'mock_hardware'))
             self._report(WARN if self._holding_reason else OK,
                          f'holding: {self._holding_reason}' if self._holding_reason else 'running',
                          {'sim_time_s': f'{m.t:.2f}',
@@ -533,6 +544,8 @@ class MockHardwareNode(Node):
         self.pub_pose.publish(pose)
 
     def _report(self, level: int, message: str, values: dict | None = None) -> None:
+        if not listened(self.pub_diagnostics):
+            return
         diag = diagnostic(self, level, message, values)
         diag.header.stamp = self._stamp()
         self.pub_diagnostics.publish(diag)

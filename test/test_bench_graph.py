@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from conftest import hct_rov
 
 
@@ -18,7 +20,10 @@ def test_bench_graph_json_schema_and_chain(ros_env):
     assert floor['end_to_end_ms']['count'] > 100  # 100 Hz for 2 s, both hops
     assert {'total', 'publisher', 'relay'} <= set(floor['cpu_percent'])
     same = report['floor_same_counts']
-    assert same['messages_per_cycle']['received'] == 16
+    # The suite's per-cycle messages: the ones somebody hears (the ground truth, the allocation
+    # and the commanded wrench have no listener here), and the nodes' subscriptions.
+    assert same['messages_per_cycle']['published'] == pytest.approx(10.1)
+    assert same['messages_per_cycle']['received'] == 17
     assert set(same['cpu_percent']) == {'total', 'mock_hardware', 'estimator', 'allocator',
                                         'trajectory'}
     for key, processes in (('suite', {'mock_hardware_node', 'estimator_node', 'allocator_node',

@@ -4,8 +4,9 @@ in the same run (no rclpy here: the processes are started and read from outside)
 The floor is three minimal rclpy processes with the suite's middleware and environment
 (`hct_rov_control.nodes.bench_floor`): a `sensor_msgs/JointState` published at the rate,
 relayed once, received; its two hops are the floor of a sensor -> estimate -> command chain.
-A second floor has the suite's messages and wake-ups per cycle with no work in them
-(bench_floor's `mimic`): rclpy's own cost of the suite's graph, as four processes or composed.
+A second floor has the suite's messages (their types and sizes) and wake-ups per cycle with
+no work in them, and the probe's subscriptions (bench_floor's `mimic`): rclpy's own cost of
+the suite's graph, as four processes or composed.
 
 The suite is the whole graph on the mock hardware (`hct-rov launch --mission paper.yaml`),
 once as configured and once with the estimator and the allocator on their timers (the chain
@@ -138,31 +139,34 @@ def run_floor(domain_id: int, rate: float, duration: float, work: Path) -> dict[
 
 def run_mimic(domain_id: int, rate: float, duration: float, work: Path, composed: bool = False
               ) -> dict[str, Any]:
-    """The floor with the suite's message counts and wake-ups: its four nodes' topics and
+    """The floor with the suite's messages and wake-ups: its four nodes' topics, types and
     triggers with no work (bench_floor MIMICS), as four processes or, `composed`, as the mock
-    and one process of the other three. CPU per process [% of one core]."""
+    and one process of the other three, with the probe's subscriptions (its CPU not counted,
+    as the suite's probe's is not). CPU per process [% of one core]."""
     from hct_rov_control.nodes.bench_floor import MIMICS
 
     env = ros_environment(domain_id)
     work.mkdir(parents=True, exist_ok=True)
+    nodes = [role for role in MIMICS if role != 'probe']
     groups = [['mock_hardware'], ['estimator', 'allocator', 'trajectory']] if composed else \
-        [[role] for role in MIMICS]
+        [[role] for role in nodes]
     procs = _Processes(env)
     label = 'composed' if composed else 'processes'
     with (work / f'mimic_{label}.log').open('w') as log:
-        for group in groups:
+        for group in [*groups, ['probe']]:
             procs.start('+'.join(group), [sys.executable, '-m', 'hct_rov_control.nodes.bench_floor',
                                           'mimic', '--as', ','.join(group), '--rate', str(rate)],
                         log)
         try:
             time.sleep(WARM_UP / 2)
-            procs.measure({n: p.pid for n, p in procs.procs.items()}, duration)
+            procs.measure({n: p.pid for n, p in procs.procs.items() if n != 'probe'}, duration)
         finally:
             procs.stop()
+    heard = {topic for _t, subs, _p in MIMICS.values() for topic in subs}
     return {'composed': composed, 'messages_per_cycle': {
-                'published': sum(1.0 / every for _t, _s, pubs in MIMICS.values()
-                                 for _topic, every in pubs),
-                'received': sum(len(subs) for _t, subs, _p in MIMICS.values())},
+                'published': sum(1.0 / every for role in nodes for topic, every in MIMICS[role][2]
+                                 if topic in heard),
+                'received': sum(len(MIMICS[role][1]) for role in nodes)},
             'cpu_percent': {'total': sum(procs.cpu_percent.values()), **procs.cpu_percent}}
 
 

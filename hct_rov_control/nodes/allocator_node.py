@@ -45,8 +45,8 @@ from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.messages import by_name, payload_fraction, payload_rates, planned_payload
 from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard, all_parameters,
                                           array_to_wrench, declare, declare_model, diagnostic,
-                                          log_at, output_qos, pose_msg_to_se3, run, twist_to_array,
-                                          validated_update)
+                                          float64s, listened, log_at, output_qos, pose_msg_to_se3,
+                                          run, stamp_ns, twist_to_array, validated_update)
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import (AllocationResult, PayloadEstimate, ThrusterCommand,
                               TrajectorySetpoint, WinchCommand)
@@ -100,6 +100,11 @@ class AllocatorNode(Node):
         out = output_qos(self._simulated_time)
         self.pub_thrusters = self.create_publisher(ThrusterCommand, 'thrusters/command', out)
         self.pub_winches = self.create_publisher(WinchCommand, 'winches/command', out)
+        # The two commands, refilled at each step (publishing copies them).
+        self._thrusters_msg = ThrusterCommand(names=list(self.model.thrusters.names))
+        self._thrusters_msg.header.frame_id = 'base_link'
+        self._winches_msg = WinchCommand(names=list(self.model.cables.names))
+        self._winches_msg.header.frame_id = self.model.frame_id
         self.pub_allocation = self.create_publisher(AllocationResult, 'allocation', out)
         self.pub_wrench = self.create_publisher(WrenchStamped, 'wrench_command', out)
         self.pub_payload = self.create_publisher(PayloadEstimate, 'payload_estimate', out)
@@ -139,45 +144,52 @@ class AllocatorNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _guarded(self, topic: str, handler):
-        """Drop samples stamped in the past, and malformed ones, saying why."""
+        """Drop samples stamped in the past, and malformed ones, saying why; the handler gets
+        the message and the node time it arrived at [ns]."""
         def receive(msg) -> None:
-            dropped = self.stamps.check(topic, msg, self.get_clock().now().nanoseconds)
+            now_ns = self.get_clock().now().nanoseconds
+            dropped = self.stamps.check(topic, msg, now_ns)
             if dropped:
                 self._report(WARN, dropped)
                 return
             try:
-                handler(msg)
+                handler(msg, now_ns)
             except (HctRovError, ValueError) as exc:
                 self._report(WARN, f'{topic}: sample dropped: {exc}')
         return receive
 
-    def _received(self, msg) -> float:
-        """When a message counts as arrived [s]: now, or its stamp when the clock is behind it
-        (in lockstep, a step's messages arrive before its clock tick)."""
-        return max(self._now(), Time.from_msg(msg.header.stamp).nanoseconds * 1e-9)
+    @staticmethod
+    def _received(now_ns: int, stamp: int) -> float:
+        """When a message stamped `stamp` [ns] that arrived at now_ns counts as arrived [s]:
+        now, or its stamp when the clock is behind it (in lockstep, a step's messages arrive
+        before its clock tick)."""
+        return max(now_ns, stamp) * 1e-9
 
-    def _on_encoders(self, msg: JointState) -> None:
+    def _on_encoders(self, msg: JointState, now_ns: int) -> None:
+        stamp = stamp_ns(msg.header.stamp)
         self.controller.receive_encoders(
             by_name(msg, 'position', self.model.cables.names, 'winches/encoders'),
-            self._received(msg))
-        self._sensor_in('winches/encoders', msg)
+            self._received(now_ns, stamp))
+        self._sensor_in('winches/encoders', stamp)
 
-    def _on_load_cells(self, msg: JointState) -> None:
+    def _on_load_cells(self, msg: JointState, now_ns: int) -> None:
         # The monitor matches each sample to the commands in force at its stamp.
+        stamp = stamp_ns(msg.header.stamp)
         self.controller.receive_load_cells(
             by_name(msg, 'effort', self.model.cables.names, 'winches/load_cells'),
-            self._received(msg), Time.from_msg(msg.header.stamp).nanoseconds * 1e-9)
-        self._sensor_in('winches/load_cells', msg)
+            self._received(now_ns, stamp), stamp * 1e-9)
+        self._sensor_in('winches/load_cells', stamp)
 
-    def _on_esc(self, msg: JointState) -> None:
+    def _on_esc(self, msg: JointState, now_ns: int) -> None:
+        stamp = stamp_ns(msg.header.stamp)
         self.controller.receive_esc(
             by_name(msg, 'effort', self.model.thrusters.names, 'thrusters/state'),
-            self._received(msg), Time.from_msg(msg.header.stamp).nanoseconds * 1e-9)
-        self._sensor_in('thrusters/state', msg)
+            self._received(now_ns, stamp), stamp * 1e-9)
+        self._sensor_in('thrusters/state', stamp)
 
-    def _sensor_in(self, topic: str, msg) -> None:
+    def _sensor_in(self, topic: str, stamp: int) -> None:
         if self.step_on == 'estimate':
-            self._sensor_ns[topic] = Time.from_msg(msg.header.stamp).nanoseconds
+            self._sensor_ns[topic] = stamp
             self._step_on_inputs()
 
     def _clear_failures(self, request: Trigger.Request, response: Trigger.Response
@@ -188,28 +200,27 @@ class AllocatorNode(Node):
         self.pub_diagnostics.publish(diagnostic(self, WARN, f'clear_failures: {response.message}'))
         return response
 
-    def _on_reference(self, msg: TrajectorySetpoint) -> None:
-        self._reference_ns = Time.from_msg(msg.header.stamp).nanoseconds
+    def _on_reference(self, msg: TrajectorySetpoint, now_ns: int) -> None:
+        self._reference_ns = stamp_ns(msg.header.stamp)
         self.controller.receive_reference(Reference(
             pose_msg_to_se3(msg.pose), twist_to_array(msg.twist), twist_to_array(msg.accel),
             planned_payload(msg), payload_fraction(msg), *payload_rates(msg)),
-            self._received(msg),
-            self._reference_ns * 1e-9)
+            self._received(now_ns, self._reference_ns), self._reference_ns * 1e-9)
         if self.step_on == 'estimate':
             self._step_on_inputs()
 
-    def _on_payload(self, msg: Float64) -> None:
+    def _on_payload(self, msg: Float64, _now_ns: int) -> None:
         self.controller.receive_payload(msg.data)
         # A ramp sends one a step: say it once a second at most.
         self.get_logger().info(f'payload now {msg.data:g} kg in water', throttle_duration_sec=1.0)
 
-    def _on_estimate(self, msg: Odometry) -> None:
+    def _on_estimate(self, msg: Odometry, now_ns: int) -> None:
         # Pose and twist in one message: a step never pairs one estimate's pose with
         # another's twist.
+        pose_ns = stamp_ns(msg.header.stamp)
         self.controller.receive_state(pose_msg_to_se3(msg.pose.pose),
-                                      twist_to_array(msg.twist.twist), self._received(msg),
-                                      Time.from_msg(msg.header.stamp).nanoseconds * 1e-9)
-        pose_ns = Time.from_msg(msg.header.stamp).nanoseconds
+                                      twist_to_array(msg.twist.twist),
+                                      self._received(now_ns, pose_ns), pose_ns * 1e-9)
         self._pose_ns = pose_ns
         if self.step_on == 'estimate':
             self._step_on_inputs()
@@ -280,17 +291,19 @@ class AllocatorNode(Node):
             estimate.header.frame_id = 'base_link'
             self.pub_payload.publish(estimate)
         self._publish_commands(stamp, sample, out)
-        self._publish_allocation(stamp, out)
+        if listened(self.pub_allocation):
+            self._publish_allocation(stamp, out)
         if out.safe_hold:
             self._report(_LEVEL[out.events[-1].level], f'safe hold: {out.hold_reason}')
             return
         result = out.allocation
-        ws = WrenchStamped()
-        ws.header.stamp = stamp
-        ws.header.frame_id = self.model.frame_id
-        array_to_wrench(out.wrench, ws.wrench)
-        self.pub_wrench.publish(ws)
-        if self._ticks % 10 == 0:
+        if listened(self.pub_wrench):
+            ws = WrenchStamped()
+            ws.header.stamp = stamp
+            ws.header.frame_id = self.model.frame_id
+            array_to_wrench(out.wrench, ws.wrench)
+            self.pub_wrench.publish(ws)
+        if self._ticks % 10 == 0 and listened(self.pub_markers):
             self.pub_markers.publish(actuator_markers(self.model, out.oMb, result.tensions,
                                                       result.thrusts, stamp, 'allocator'))
         level = OK if result.status is Status.OK else WARN
@@ -300,31 +313,34 @@ class AllocatorNode(Node):
             'max_tension_N': f'{np.max(result.tensions, initial=0.0):.1f}',
             'wrench_error': f'{np.max(np.abs(result.wrench_error)):.3g}',
             'solve_time_us': f'{result.solve_time * 1e6:.0f}',
-            'saturated': ','.join(result.saturated), 'disabled': ','.join(result.disabled)})
+            'saturated': ','.join(result.saturated), 'disabled': ','.join(result.disabled)}
+            if self._reporting(level) else None)
+
+    def _reporting(self, level: int) -> bool:
+        """Whether this step's status goes to /diagnostics: a warning or an error at once, OK at
+        a tenth of the rate, and only to a listener."""
+        return (level != OK or self._ticks % 10 == 0) and listened(self.pub_diagnostics)
 
     def _report(self, level: int, message: str, values: dict | None = None) -> None:
         state = f'{level}:{message.split(" (")[0]}'
         if state != self._last_state:
             log_at(self, level, message)
             self._last_state = state
-        if level != OK or self._ticks % 10 == 0:
+        if self._reporting(level):
             self.pub_diagnostics.publish(diagnostic(self, level, message, values))
 
     # -- outputs ------------------------------------------------------------------------------
 
     def _publish_commands(self, stamp, sample, out: ControlOutput) -> None:
         cmd = out.commands
-        thrusters = ThrusterCommand(names=list(self.model.thrusters.names),
-                                    force=[float(f) for f in cmd.thrusts], sample_stamp=sample)
-        thrusters.header.stamp = stamp
-        thrusters.header.frame_id = 'base_link'
+        thrusters = self._thrusters_msg
+        thrusters.header.stamp, thrusters.sample_stamp = stamp, sample
+        thrusters.force = float64s(cmd.thrusts)
         self.pub_thrusters.publish(thrusters)
-        winches = WinchCommand(names=list(self.model.cables.names),
-                               mode=[int(v) for v in cmd.modes],
-                               length=[float(v) for v in cmd.lengths],
-                               tension=[float(t) for t in cmd.tensions], sample_stamp=sample)
-        winches.header.stamp = stamp
-        winches.header.frame_id = self.model.frame_id
+        winches = self._winches_msg
+        winches.header.stamp, winches.sample_stamp = stamp, sample
+        winches.mode = [int(v) for v in cmd.modes]
+        winches.length, winches.tension = float64s(cmd.lengths), float64s(cmd.tensions)
         self.pub_winches.publish(winches)
 
     def _publish_allocation(self, stamp, out: ControlOutput) -> None:
@@ -349,10 +365,9 @@ class AllocatorNode(Node):
         msg.header.frame_id = self.model.frame_id
         msg.cable_names = list(self.model.cables.names)
         msg.thruster_names = list(self.model.thrusters.names)
-        msg.tensions = [float(t) for t in cmd.tensions]
-        msg.cable_lengths = [float(v) for v in (cmd.lengths if result is None
-                                                else result.cable_lengths)]
-        msg.thrusts = [float(f) for f in cmd.thrusts]
+        msg.tensions = float64s(cmd.tensions)
+        msg.cable_lengths = float64s(cmd.lengths if result is None else result.cable_lengths)
+        msg.thrusts = float64s(cmd.thrusts)
         self.pub_allocation.publish(msg)
 
 

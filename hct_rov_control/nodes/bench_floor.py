@@ -11,24 +11,30 @@ its clock on `floor/sample` at `rate`; the relay republishes each on `floor/rela
 stamp it came with; the receiver records (arrival, stamp) [ns] of both and writes them as JSON
 to FILE when it is stopped (SIGINT).
 
-`mimic` is the floor with the suite's message counts and wake-ups per cycle: each ROLE is a
-node that subscribes to and publishes (empty-handed, `sensor_msgs/JointState`) the topics of
-one of the suite's nodes, on the same triggers (`MIMICS`); several ROLEs share one process, as
-control_container's nodes do.
+`mimic` is the floor with the suite's messages and wake-ups per cycle: each ROLE is a node
+that subscribes to and publishes the topics of one of the suite's nodes, with their types and
+sizes (4 cables, 8 thrusters: a message built once and sent again, no work), on the same
+triggers (`MIMICS`); several ROLEs share one process, as control_container's nodes do. The
+role `probe` subscribes to what `bench graph`'s probe does, and publishes nothing. A mimic
+sends only to a listener, as the suite's nodes send their telemetry (`common.listened`).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from hct_rov_control.nodes.common import run
+from hct_rov_control.messages import GRAPH_TOPICS
+from hct_rov_control.nodes.bench_probe import CHAIN as PROBED
+from hct_rov_control.nodes.common import listened, run
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 TOPICS = ('floor/sample', 'floor/relayed')
@@ -58,45 +64,71 @@ class FloorRelay(Node):
         self.create_subscription(JointState, TOPICS[0], self.pub.publish, QOS)
 
 
-#: role -> (trigger: "timer" or the topic whose arrival publishes, subscriptions, publications
-#: (topic, every n-th trigger)): the suite's nodes at 100 Hz, with no work but the messages.
+#: role -> (trigger: "timer", "none" or the topic whose arrival publishes, subscriptions,
+#: publications (topic, every n-th trigger)): the suite's nodes at 100 Hz, with no work but the
+#: messages.
 MIMICS = {
     'mock_hardware': ('timer', ('winches/command', 'thrusters/command', 'reference'),
                       (('winches/encoders', 1), ('winches/load_cells', 1),
                        ('thrusters/state', 1), ('imu', 1), ('pressure', 1), ('ground_truth', 1),
                        ('ground_truth/actuators', 1))),
     'estimator': ('winches/load_cells', ('thrusters/command', 'winches/command', 'reference',
-                                         'winches/encoders', 'winches/load_cells', 'imu',
-                                         'pressure'),
+                                         'payload_estimate', 'winches/encoders',
+                                         'winches/load_cells', 'imu', 'pressure'),
                   (('odom', 1), ('estimated_pose', 10))),
     'allocator': ('odom', ('winches/encoders', 'winches/load_cells', 'thrusters/state',
                            'reference', 'odom'),
                   (('thrusters/command', 1), ('winches/command', 1), ('allocation', 1),
                    ('wrench_command', 1), ('payload_estimate', 1))),
     'trajectory': ('timer', ('estimated_pose',), (('reference', 1),)),
+    'probe': ('none', tuple(PROBED), ()),
 }
+#: The suite's sizes: the bundled model's cables and thrusters.
+CABLES = ['cable1', 'cable2', 'cable3', 'cable4']
+THRUSTERS = [f'thruster{k}' for k in range(1, 9)]
+
+
+def message_type(topic: str) -> type:
+    """The class of a graph topic's messages (`messages.GRAPH_TOPICS`)."""
+    package, _, name = GRAPH_TOPICS[topic].split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+def filled(topic: str) -> Any:
+    """A message of `topic`'s type with the arrays the suite's carries."""
+    kind, c, t = message_type(topic), len(CABLES), len(THRUSTERS)
+    fields = {
+        'winches/encoders': dict(name=CABLES, position=[0.0] * c),
+        'winches/load_cells': dict(name=CABLES, effort=[0.0] * c),
+        'thrusters/state': dict(name=THRUSTERS, effort=[0.0] * t),
+        'ground_truth/actuators': dict(name=CABLES + THRUSTERS, effort=[0.0] * (c + t)),
+        'thrusters/command': dict(names=THRUSTERS, force=[0.0] * t),
+        'winches/command': dict(names=CABLES, mode=[0] * c, length=[0.0] * c, tension=[0.0] * c),
+        'allocation': dict(cable_names=CABLES, thruster_names=THRUSTERS, tensions=[0.0] * c,
+                           cable_lengths=[0.0] * c, thrusts=[0.0] * t)}
+    return kind(**fields.get(topic, {}))
 
 
 class FloorMimic(Node):
     def __init__(self, role: str, rate: float) -> None:
         super().__init__(f'floor_{role}')
         trigger, subscriptions, publications = MIMICS[role]
-        self.msg = _sample()
-        self.pubs = [(self.create_publisher(JointState, f'mimic/{t}', QOS), every)
-                     for t, every in publications]
+        self.pubs = [(self.create_publisher(message_type(t), f'mimic/{t}', QOS), every,
+                      filled(t)) for t, every in publications]
         self.count = 0
         for topic in subscriptions:
-            self.create_subscription(JointState, f'mimic/{topic}',
+            self.create_subscription(message_type(topic), f'mimic/{topic}',
                                      self._tick if topic == trigger else (lambda _m: None), QOS)
         if trigger == 'timer':
             self.create_timer(1.0 / rate, self._tick)
 
-    def _tick(self, _msg: JointState | None = None) -> None:
+    def _tick(self, _msg: Any = None) -> None:
         self.count += 1
-        self.msg.header.stamp = self.get_clock().now().to_msg()
-        for pub, every in self.pubs:
-            if self.count % every == 0:
-                pub.publish(self.msg)
+        stamp = self.get_clock().now().to_msg()
+        for pub, every, msg in self.pubs:
+            if self.count % every == 0 and listened(pub):
+                msg.header.stamp = stamp
+                pub.publish(msg)
 
 
 class FloorReceiver(Node):

@@ -22,7 +22,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from hct_rov_control.health import event_in_message
-from hct_rov_control.nodes.common import run
+from hct_rov_control.nodes.common import run, stamp_ns
 from hct_rov_msgs.msg import ThrusterCommand, WinchCommand
 
 QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
@@ -30,10 +30,6 @@ QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 CHAIN = {'winches/encoders': JointState, 'winches/load_cells': JointState,
          'estimated_pose': PoseWithCovarianceStamped, 'odom': Odometry,
          'thrusters/command': ThrusterCommand, 'winches/command': WinchCommand}
-
-
-def _ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 class BenchProbe(Node):
@@ -52,9 +48,9 @@ class BenchProbe(Node):
         answers = topic.endswith('/command')
 
         def receive(msg) -> None:
-            row = [clock.now().nanoseconds, _ns(msg.header.stamp)]
+            row = [clock.now().nanoseconds, stamp_ns(msg.header.stamp)]
             if answers:
-                row.append(_ns(msg.sample_stamp))
+                row.append(stamp_ns(msg.sample_stamp))
             seen.append(row)
         return receive
 

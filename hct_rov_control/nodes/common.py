@@ -6,6 +6,7 @@ between ROS messages and numpy arrays with the functions below.
 
 from __future__ import annotations
 
+import array
 import os
 import signal
 import sys
@@ -21,6 +22,7 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from hct_rov_control.exceptions import HctRovError, ModelError
@@ -53,6 +55,17 @@ def output_qos(simulated_time: bool) -> QoSProfile:
     WALL_CLOCK_HISTORY on the wall clock (fresh data first)."""
     return QoSProfile(depth=PUBLISH_HISTORY if simulated_time else WALL_CLOCK_HISTORY,
                       reliability=ReliabilityPolicy.RELIABLE)
+
+
+def listened(publisher: Publisher) -> bool:
+    """Whether anyone subscribes to `publisher` now. Telemetry that nothing in the control
+    chain reads (the allocation, the commanded wrench, the ground truth, the markers, the
+    filter's checkpoints, the periodic diagnostics) is neither built nor sent without a
+    subscriber: on these volatile topics a subscriber that joins later gets the next message,
+    as it would anyway, while each message built and sent to nobody cost its node 0.1-0.3 ms
+    (2 us for this question). Never for TRANSIENT_LOCAL topics, whose history is for late
+    joiners."""
+    return publisher.get_subscription_count() > 0
 
 
 #: What a recorder subscribes with: every sample kept until taken, so that the resent backlog
@@ -279,6 +292,12 @@ def run(node_class: Callable[[], Node] | Sequence[Callable[[], Node]],
 # -- conversions -----------------------------------------------------------------------------
 
 
+def float64s(values: Sequence[float]) -> array.array:
+    """`values` as the array.array('d') a float64[] message field holds, the very doubles:
+    assigned as it is, where a list is checked value by value and then converted."""
+    return array.array('d', np.ascontiguousarray(values, dtype=float).tobytes())
+
+
 def pose_msg_to_se3(msg: Pose) -> pin.SE3:
     """oMb from a geometry_msgs/Pose (the quaternion is normalised)."""
     return se3_from_pose_message(msg)
@@ -334,6 +353,12 @@ class StartGate:
         return None if now - self.since <= self.limit else False
 
 
+def stamp_ns(stamp: Any) -> int:
+    """A builtin_interfaces/Time as integer nanoseconds, what rclpy's `Time.from_msg` gives,
+    without building a Time (a few microseconds a message on the hot path)."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
 class StampGuard:
     """Drops messages stamped before the last accepted one of their topic.
 
@@ -353,7 +378,7 @@ class StampGuard:
         header = getattr(msg, 'header', None)
         if header is None:
             return ''
-        stamp = header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+        stamp = stamp_ns(header.stamp)
         last = self._last.get(topic)
         if last is None or stamp >= last or \
                 now_ns - self._refused_since.setdefault(topic, now_ns) > 2.0 * self.timeout * 1e9:

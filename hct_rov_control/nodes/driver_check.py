@@ -18,12 +18,12 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.time import Time
 from sensor_msgs.msg import FluidPressure, Imu, JointState
 
 from hct_rov_control import contract
 from hct_rov_control.contract import Check, Stream, verdict
 from hct_rov_control.model import HctRovModel
+from hct_rov_control.nodes.common import stamp_ns
 from hct_rov_msgs.msg import ThrusterCommand, WinchCommand
 
 TENSION, LENGTH, HOLD, SLACK = 0, 1, 2, 3
@@ -70,7 +70,7 @@ class DriverCheck:
         def receive(msg) -> None:
             stream = self.streams[topic]
             arrival = self._now()
-            stamp = Time.from_msg(msg.header.stamp).nanoseconds * 1e-9
+            stamp = stamp_ns(msg.header.stamp) * 1e-9
             if isinstance(msg, JointState):
                 names = list(msg.name)
                 stream.add(arrival, stamp, names, [len(v) for v in (msg.position, msg.effort)

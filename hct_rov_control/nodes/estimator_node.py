@@ -41,7 +41,7 @@ from hct_rov_control.messages import (PAYLOAD_CHANNELS, STATE_CHANNELS, fill_fil
                                       state_input)
 from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard, all_parameters,
                                           array_to_twist, declare, declare_model, diagnostic,
-                                          log_at, output_qos, run)
+                                          listened, log_at, output_qos, run, stamp_ns)
 from hct_rov_control.sensor_watch import sensor_message
 from hct_rov_control.state import StateEstimator, StateSettings, StateUpdate
 from hct_rov_msgs.msg import (FilterState, PayloadEstimate, ThrusterCommand, TrajectorySetpoint,
@@ -123,6 +123,8 @@ class EstimatorNode(Node):
         out = output_qos(self.get_parameter('use_sim_time').value)
         self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, 'estimated_pose', out)
         self.pub_odom = self.create_publisher(Odometry, 'odom', out)
+        self._odom = Odometry(child_frame_id='base_link')
+        self._odom.header.frame_id = self.model.frame_id
         self.pub_filter = None if self.state.filter is None else \
             self.create_publisher(FilterState, 'filter_state', out)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
@@ -154,7 +156,7 @@ class EstimatorNode(Node):
             except (HctRovError, ValueError) as exc:
                 self._report(WARN, f'{topic}: sample dropped: {exc}')
                 return
-            stamp = Time.from_msg(msg.header.stamp).nanoseconds
+            stamp = stamp_ns(msg.header.stamp)
             if value is not None or channel not in PAYLOAD_CHANNELS:  # else: none said
                 # Arrived now, or at its stamp when the clock is behind it (lockstep).
                 self.state.receive(channel, value, stamp * 1e-9, max(now, stamp) * 1e-9)
@@ -234,25 +236,25 @@ class EstimatorNode(Node):
         self._report(_LEVEL[update.level], update.message, values)
 
     def _publish(self, t_ns: int, update: StateUpdate) -> None:
-        msg = PoseWithCovarianceStamped()
-        msg.header.stamp = Time(nanoseconds=t_ns, clock_type=self.get_clock().clock_type).to_msg()
-        msg.header.frame_id = self.model.frame_id
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        odom = self._odom  # refilled (publishing copies it): one fewer message built a step
+        odom.header.stamp = Time(nanoseconds=t_ns,
+                                 clock_type=self.get_clock().clock_type).to_msg()
+        p, q = odom.pose.pose.position, odom.pose.pose.orientation
         p.x, p.y, p.z = (float(v) for v in update.oMb.translation)
         q.x, q.y, q.z, q.w = update.quaternion  # the state's own: read back, it is oMb exactly
         cov = update.estimate.covariance
-        msg.pose.covariance = [float(v) for v in np.where(np.isfinite(cov), cov, 1e6).ravel()]
-        odom = Odometry()
-        odom.header = msg.header
-        odom.child_frame_id = 'base_link'
-        odom.pose = msg.pose
+        # A float64 array of the field's size goes in as it is (a list is checked value by value).
+        odom.pose.covariance = np.where(np.isfinite(cov), cov, 1e6).ravel()
         array_to_twist(update.twist, odom.twist.twist)
         self.pub_odom.publish(odom)
         # The same pose for RViz and trajectory_node, at a few Hz: off the control path.
         if t_ns - self._pose_published_ns >= self._pose_period_ns - 1000:
+            msg = PoseWithCovarianceStamped(header=odom.header, pose=odom.pose)
             self.pub_pose.publish(msg)
             self._pose_published_ns = t_ns
-            checkpoint = self.state.checkpoint()
+            # (No filter, no checkpoint and no publisher.)
+            checkpoint = self.state.checkpoint() if self.pub_filter is not None and \
+                listened(self.pub_filter) else None
             if checkpoint is not None:
                 state = FilterState()
                 state.header = msg.header
@@ -266,7 +268,7 @@ class EstimatorNode(Node):
             log_at(self, level, message)
             self._last_message = message
             self._last_log = now
-        if level != OK or self._ticks % 50 == 0:
+        if (level != OK or self._ticks % 50 == 0) and listened(self.pub_diagnostics):
             self.pub_diagnostics.publish(diagnostic(self, level, message, values))
 
 

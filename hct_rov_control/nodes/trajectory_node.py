@@ -37,7 +37,7 @@ from hct_rov_control.exceptions import GoalRejected, HctRovError, ModelError
 from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
 from hct_rov_control.model import positive_parameter
 from hct_rov_control.nodes.common import (INPUT_QOS, OK, WARN, all_parameters, array_to_twist,
-                                          declare, declare_model, diagnostic, output_qos,
+                                          declare, declare_model, diagnostic, listened, output_qos,
                                           pose_msg_to_se3, run, se3_to_pose_msg, validated_update)
 from hct_rov_control.trajectory import (UNKNOWN, Limits, Plan, Segment, Setpoint, check_goal,
                                         check_wrench_feasible, goal_from_quaternion_pose,
@@ -383,7 +383,7 @@ class TrajectoryNode(Node):
         array_to_twist(sp.accel, msg.accel)
         self.pub_reference.publish(msg)
         self._ticks += 1
-        if self._ticks % self._diagnostics_every == 0:
+        if self._ticks % self._diagnostics_every == 0 and listened(self.pub_diagnostics):
             self.pub_diagnostics.publish(diagnostic(
                 self, OK, 'holding' if sp.holding else 'moving',
                 {'segment': sp.segment, 'progress': f'{sp.progress:.3f}',
