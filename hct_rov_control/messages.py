@@ -56,7 +56,10 @@ def by_name(msg, field: str, names: Sequence[str], topic: str) -> FloatArray:
             per name (names the topic).
     """
     order = list(msg.name) if hasattr(msg, 'name') else list(msg.names)
-    values = list(getattr(msg, field))
+    values = getattr(msg, field)
+    if len(values) == len(names) and order == list(names):  # the usual case: the model's order
+        return np.array(values, dtype=float)
+    values = list(values)
     if sorted(order) != sorted(names) or len(values) != len(names):
         raise ModelError(topic, order, f'expected {field} for {list(names)}')
     return np.array([values[order.index(n)] for n in names], dtype=float)
