@@ -44,7 +44,6 @@ from nav_msgs.msg import Odometry
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import FluidPressure, Imu, JointState
 from std_msgs.msg import Float64
@@ -58,7 +57,7 @@ from hct_rov_control.model import (default_config_path, positive_parameter,
 from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StartGate,
                                           array_to_twist, declare, declare_model, diagnostic,
                                           float64s, listened, output_qos, run, se3_to_pose_msg,
-                                          stamp_ns)
+                                          stamp_msg, stamp_ns)
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint, WinchCommand
 from hct_rov_sim.faults import Fault
@@ -431,7 +430,7 @@ class MockHardwareNode(Node):
         self._maybe_publish_positioning()
 
     def _publish_clock(self) -> None:
-        self.pub_clock.publish(ClockMsg(clock=Time(nanoseconds=self._sim_ns).to_msg()))
+        self.pub_clock.publish(ClockMsg(clock=stamp_msg(self._sim_ns)))
         self._clock_wall = time.monotonic()
 
     def _maybe_publish_positioning(self) -> None:
@@ -444,7 +443,7 @@ class MockHardwareNode(Node):
 
     def _stamp(self):
         if self.publish_clock:
-            return Time(nanoseconds=self._sim_ns).to_msg()
+            return stamp_msg(self._sim_ns)
         return self.get_clock().now().to_msg()
 
     def _watchdog(self, now: float) -> None:

@@ -211,3 +211,53 @@ def test_mock_hardware_refuses_a_payload_beyond_reason_and_says_so(processes, pe
     peer.spin_for(0.5)
     p = truth[-1].pose.pose.position
     assert np.all(np.isfinite([p.x, p.y, p.z])) and node.poll() is None
+
+
+def test_telemetry_nobody_hears_flows_once_someone_subscribes(processes, peer, lirmm):
+    """The ground truth is sent only to listeners (nodes.common.listened): a subscriber that
+    joins a running mock gets it from then on, every tick, with the tick's stamp."""
+    node = processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov')
+    n = peer.node
+    encoders, truth, actuators = [], [], []
+    n.create_subscription(JointState, '/hct_rov/winches/encoders', encoders.append, 100)
+    assert peer.spin_until(lambda: len(encoders) > 20, timeout=30), node.stderr
+    n.create_subscription(Odometry, '/hct_rov/ground_truth', truth.append, 100)
+    n.create_subscription(JointState, '/hct_rov/ground_truth/actuators', actuators.append, 100)
+    assert peer.spin_until(lambda: len(truth) > 5 and len(actuators) > 5, timeout=10)
+    for got in (encoders, truth, actuators):
+        got.clear()
+    peer.spin_for(1.0)
+    stamps = [{(m.header.stamp.sec, m.header.stamp.nanosec) for m in got}
+              for got in (encoders, truth, actuators)]
+    assert len(stamps[0]) > 50  # 100 Hz
+    # The same ticks on the three topics (a message or two in flight at either end).
+    assert len(stamps[0] ^ stamps[1]) <= 4 and len(stamps[0] ^ stamps[2]) <= 4
+    assert actuators[-1].name == list(lirmm.cables.names + lirmm.thrusters.names)
+    assert len(actuators[-1].effort) == lirmm.m + lirmm.p
+    assert abs(truth[-1].pose.pose.position.z - lirmm.home[2]) < 0.05  # at home, holding
+
+
+def test_the_hot_path_message_helpers_give_rclpy_s_own_values():
+    """`stamp_ns`, `stamp_msg` and `float64s` are shortcuts for rclpy's conversions: the
+    same integers, messages and doubles."""
+    import array
+
+    from rclpy.time import Time
+    from sensor_msgs.msg import JointState as Joints
+
+    from hct_rov_control.nodes.common import float64s, stamp_msg, stamp_ns
+
+    for ns in (0, 1, 999_999_999, 1_000_000_000, 1_766_345_678_123_456_789):
+        assert stamp_msg(ns) == Time(nanoseconds=ns).to_msg()
+        assert stamp_ns(stamp_msg(ns)) == Time.from_msg(stamp_msg(ns)).nanoseconds == ns
+    try:
+        stamp_msg(-1)
+    except ValueError as exc:
+        assert '-1 ns' in str(exc)
+    else:
+        raise AssertionError('a negative stamp was accepted')
+    values = np.array([0.1, -2.5e300, np.pi, 1e-320])
+    msg = Joints(position=float64s(values))
+    assert isinstance(msg.position, array.array) and msg.position.typecode == 'd'
+    assert np.array_equal(np.array(msg.position), values)
+    assert list(Joints(position=float64s([1, 2])).position) == [1.0, 2.0]

@@ -32,7 +32,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -46,7 +45,8 @@ from hct_rov_control.messages import by_name, payload_fraction, payload_rates, p
 from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard, all_parameters,
                                           array_to_wrench, declare, declare_model, diagnostic,
                                           float64s, listened, log_at, output_qos, pose_msg_to_se3,
-                                          run, stamp_ns, twist_to_array, validated_update)
+                                          run, stamp_msg, stamp_ns, twist_to_array,
+                                          validated_update)
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import (AllocationResult, PayloadEstimate, ThrusterCommand,
                               TrajectorySetpoint, WinchCommand)
@@ -271,15 +271,14 @@ class AllocatorNode(Node):
         self._stepped_at = self._now()
         t_ns = self._step_ns()
         out = self.controller.step(t_ns * 1e-9)
-        stamp = Time(nanoseconds=t_ns, clock_type=self.get_clock().clock_type).to_msg()
+        stamp = stamp_msg(t_ns)
         for event in out.events:
             if event.kind != 'safe_hold':
                 log_at(self, _LEVEL[event.level], event.message)
                 self.pub_diagnostics.publish(diagnostic(self, _LEVEL[event.level],
                                                         event.message))
         # The sensor sample behind the estimate these commands answer (none in a safe hold).
-        sample = Time(nanoseconds=0 if out.safe_hold else max(self._pose_ns, 0),
-                      clock_type=self.get_clock().clock_type).to_msg()
+        sample = stamp_msg(0 if out.safe_hold else max(self._pose_ns, 0))
         if out.payload is not None:
             # Before the commands: estimator_node's next estimate uses it (an answer it waits
             # for in lockstep), so it must not trail the sample the commands bring about.

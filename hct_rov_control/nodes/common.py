@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, Twist, Wrench
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -357,6 +358,19 @@ def stamp_ns(stamp: Any) -> int:
     """A builtin_interfaces/Time as integer nanoseconds, what rclpy's `Time.from_msg` gives,
     without building a Time (a few microseconds a message on the hot path)."""
     return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def stamp_msg(ns: int) -> TimeMsg:
+    """The builtin_interfaces/Time of `ns` >= 0 [ns], what rclpy's `Time(nanoseconds=ns).to_msg()`
+    gives, without building a Time.
+
+    Raises:
+        ValueError: ns < 0 (no stamp).
+    """
+    if ns < 0:
+        raise ValueError(f'stamp: {ns} ns is before the epoch')
+    sec, nanosec = divmod(ns, 1_000_000_000)
+    return TimeMsg(sec=sec, nanosec=nanosec)
 
 
 class StampGuard:

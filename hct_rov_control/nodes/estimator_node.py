@@ -31,7 +31,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.time import Time
 from sensor_msgs.msg import FluidPressure, Imu, JointState
 from std_msgs.msg import Float64
 
@@ -41,7 +40,8 @@ from hct_rov_control.messages import (PAYLOAD_CHANNELS, STATE_CHANNELS, fill_fil
                                       state_input)
 from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard, all_parameters,
                                           array_to_twist, declare, declare_model, diagnostic,
-                                          listened, log_at, output_qos, run, stamp_ns)
+                                          listened, log_at, output_qos, run, stamp_msg,
+                                          stamp_ns)
 from hct_rov_control.sensor_watch import sensor_message
 from hct_rov_control.state import StateEstimator, StateSettings, StateUpdate
 from hct_rov_msgs.msg import (FilterState, PayloadEstimate, ThrusterCommand, TrajectorySetpoint,
@@ -237,8 +237,7 @@ class EstimatorNode(Node):
 
     def _publish(self, t_ns: int, update: StateUpdate) -> None:
         odom = self._odom  # refilled (publishing copies it): one fewer message built a step
-        odom.header.stamp = Time(nanoseconds=t_ns,
-                                 clock_type=self.get_clock().clock_type).to_msg()
+        odom.header.stamp = stamp_msg(t_ns)
         p, q = odom.pose.pose.position, odom.pose.pose.orientation
         p.x, p.y, p.z = (float(v) for v in update.oMb.translation)
         q.x, q.y, q.z, q.w = update.quaternion  # the state's own: read back, it is oMb exactly
