@@ -45,7 +45,7 @@ from hct_rov_control.messages import by_name, payload_fraction, payload_rates, p
 from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard, all_parameters,
                                           array_to_wrench, declare, declare_model, diagnostic,
                                           float64s, listened, log_at, output_qos, pose_msg_to_se3,
-                                          run, stamp_msg, stamp_ns, twist_to_array,
+                                          reporting, run, stamp_msg, stamp_ns, twist_to_array,
                                           validated_update)
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import (AllocationResult, PayloadEstimate, ThrusterCommand,
@@ -263,8 +263,11 @@ class AllocatorNode(Node):
         such step cost the mock its `lockstep_timeout`). On the wall clock `arrival` stamps
         with now: a driver's clock ahead of ours does not put our commands in the future."""
         now = self.get_clock().now().nanoseconds
-        lockstep = self.step_on == 'estimate' or self._simulated_time
-        return max(now, self._pose_ns) if lockstep else now
+        return max(now, self._pose_ns) if self._lockstep() else now
+
+    def _lockstep(self) -> bool:
+        """Stepping on estimates (the lockstep chain) or on a simulated clock."""
+        return self.step_on == 'estimate' or self._simulated_time
 
     def _step(self) -> None:
         self._ticks += 1
@@ -279,17 +282,16 @@ class AllocatorNode(Node):
                                                         event.message))
         # The sensor sample behind the estimate these commands answer (none in a safe hold).
         sample = stamp_msg(0 if out.safe_hold else max(self._pose_ns, 0))
-        if out.payload is not None:
-            # Before the commands: estimator_node's next estimate uses it (an answer it waits
-            # for in lockstep), so it must not trail the sample the commands bring about.
-            p = out.payload
-            estimate = PayloadEstimate(mass_in_water=float(p.mass_in_water),
-                                       sigma=float(p.sigma), source=p.source,
-                                       weighing=bool(p.weighing))
-            estimate.header.stamp = stamp
-            estimate.header.frame_id = 'base_link'
-            self.pub_payload.publish(estimate)
+        # In lockstep the payload estimate goes before the commands: estimator_node's next
+        # estimate uses it (an answer it waits for), so it must not trail the sample the
+        # commands bring about. On the wall clock nothing waits for it, and the commands go
+        # first: each message sent before them delays them by 0.1-0.3 ms.
+        lockstep = self._lockstep()
+        if lockstep:
+            self._publish_payload(stamp, out)
         self._publish_commands(stamp, sample, out)
+        if not lockstep:
+            self._publish_payload(stamp, out)
         if listened(self.pub_allocation):
             self._publish_allocation(stamp, out)
         if out.safe_hold:
@@ -316,9 +318,7 @@ class AllocatorNode(Node):
             if self._reporting(level) else None)
 
     def _reporting(self, level: int) -> bool:
-        """Whether this step's status goes to /diagnostics: a warning or an error at once, OK at
-        a tenth of the rate, and only to a listener."""
-        return (level != OK or self._ticks % 10 == 0) and listened(self.pub_diagnostics)
+        return reporting(self.pub_diagnostics, level, self._ticks, 10)
 
     def _report(self, level: int, message: str, values: dict | None = None) -> None:
         state = f'{level}:{message.split(" (")[0]}'
@@ -329,6 +329,16 @@ class AllocatorNode(Node):
             self.pub_diagnostics.publish(diagnostic(self, level, message, values))
 
     # -- outputs ------------------------------------------------------------------------------
+
+    def _publish_payload(self, stamp, out: ControlOutput) -> None:
+        if out.payload is None:
+            return
+        p = out.payload
+        estimate = PayloadEstimate(mass_in_water=float(p.mass_in_water), sigma=float(p.sigma),
+                                   source=p.source, weighing=bool(p.weighing))
+        estimate.header.stamp = stamp
+        estimate.header.frame_id = 'base_link'
+        self.pub_payload.publish(estimate)
 
     def _publish_commands(self, stamp, sample, out: ControlOutput) -> None:
         cmd = out.commands

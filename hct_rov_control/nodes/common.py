@@ -69,6 +69,12 @@ def listened(publisher: Publisher) -> bool:
     return publisher.get_subscription_count() > 0
 
 
+def reporting(publisher: Publisher, level: bytes, tick: int, every: int) -> bool:
+    """Whether a node's status at its `tick`-th step goes to /diagnostics on `publisher`: a
+    warning or an error at once, OK at every `every`-th step, and only to a listener."""
+    return (level != OK or tick % every == 0) and listened(publisher)
+
+
 #: What a recorder subscribes with: every sample kept until taken, so that the resent backlog
 #: of a stall is not overwritten before the recorder has written it.
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)

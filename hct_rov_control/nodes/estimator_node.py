@@ -40,8 +40,8 @@ from hct_rov_control.messages import (PAYLOAD_CHANNELS, STATE_CHANNELS, fill_fil
                                       state_input)
 from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard, all_parameters,
                                           array_to_twist, declare, declare_model, diagnostic,
-                                          listened, log_at, output_qos, run, stamp_msg,
-                                          stamp_ns)
+                                          listened, log_at, output_qos, reporting, run,
+                                          stamp_msg, stamp_ns)
 from hct_rov_control.sensor_watch import sensor_message
 from hct_rov_control.state import StateEstimator, StateSettings, StateUpdate
 from hct_rov_msgs.msg import (FilterState, PayloadEstimate, ThrusterCommand, TrajectorySetpoint,
@@ -227,13 +227,13 @@ class EstimatorNode(Node):
         if update.usable:
             self._publish(t_ns, update)
             self._published_ns = t_ns
-        est = update.estimate
-        values = None if est is None else {
+        est, level = update.estimate, _LEVEL[update.level]
+        values = None if est is None or not self._reporting(level) else {
             'iterations': est.iterations, 'residual': f'{est.residual:.3g}',
             'condition_number': f'{est.condition_number:.3g}',
             'excluded_cables': ','.join(est.excluded_cables),
             'missing_channels': ','.join(est.missing_channels)}
-        self._report(_LEVEL[update.level], update.message, values)
+        self._report(level, update.message, values)
 
     def _publish(self, t_ns: int, update: StateUpdate) -> None:
         odom = self._odom  # refilled (publishing copies it): one fewer message built a step
@@ -267,8 +267,11 @@ class EstimatorNode(Node):
             log_at(self, level, message)
             self._last_message = message
             self._last_log = now
-        if (level != OK or self._ticks % 50 == 0) and listened(self.pub_diagnostics):
+        if self._reporting(level):
             self.pub_diagnostics.publish(diagnostic(self, level, message, values))
+
+    def _reporting(self, level: int) -> bool:
+        return reporting(self.pub_diagnostics, level, self._ticks, 50)
 
 
 def main(args=None) -> None:
