@@ -573,7 +573,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         config = (args.config or default_config_path()).resolve()
         report = graph.run(config, default_config_path().parent / 'missions' / 'paper.yaml',
                            int(os.environ.get('ROS_DOMAIN_ID', '0')),
-                           REPO / 'build' / 'bench_graph', args.duration, args.rate)
+                           REPO / 'build' / 'bench_graph', args.duration, args.rate,
+                           callbacks=args.callbacks)
         print(json.dumps(report) if args.json else graph.format_table(report))
         return 0
     # scenario: the in-process loop against real time, the compiled simulator against Python.
@@ -809,6 +810,9 @@ def _configure_bench(p: argparse.ArgumentParser) -> None:
                    help='graph: seconds measured per run (floor, burst floor, suite twice)')
     p.add_argument('--rate', type=float, default=100.0,
                    help='graph: the sensors\' and the control side\'s rate [Hz]')
+    p.add_argument('--callbacks', action='store_true',
+                   help='graph: also the CPU of each callback of the event-driven suite\'s '
+                        'processes (HCT_ROV_CALLBACK_CPU), and where the rest goes')
 
 
 def _configure_replay(p: argparse.ArgumentParser) -> None:

@@ -7,11 +7,14 @@ import json
 
 import pytest
 
+from hct_rov_control.benchmarks.graph import format_table as graph_table
+
 from conftest import hct_rov
 
 
 def test_bench_graph_json_schema_and_chain(ros_env):
-    proc = hct_rov('bench', 'graph', '--duration', '2', '--json', env=ros_env, timeout=240)
+    proc = hct_rov('bench', 'graph', '--duration', '2', '--json', '--callbacks', env=ros_env,
+                   timeout=240)
     assert proc.returncode == 0, proc.stderr[-3000:]
     report = json.loads(proc.stdout)
     assert len(report['load']) == 3
@@ -40,6 +43,20 @@ def test_bench_graph_json_schema_and_chain(ros_env):
         assert suite['end_to_end_ms']['p50'] > 0.0, key
         assert {'winches/encoders', 'odom', 'thrusters/command'} <= set(suite['rate_hz']), key
         assert suite['failed_actuators'] == [], key
+    # --callbacks: each event-driven process's callbacks, counted and timed.
+    for key, names in (('suite', ('mock_hardware_node', 'estimator_node', 'allocator_node',
+                                  'trajectory_node')),
+                       ('suite_composed', ('mock_hardware_node', 'control_container'))):
+        timed = report[key]['callbacks']
+        assert set(timed) == set(names), key
+        for data in timed.values():
+            assert data['process_cpu_s'] > sum(cpu for _n, cpu in data['callbacks'].values())
+        calls, cpu = timed['allocator_node' if key == 'suite' else 'control_container'][
+            'callbacks']['allocator_node: sub odom']
+        assert calls > 200 and cpu > 0.0, key  # a step on each estimate, 100 Hz
+        assert timed['mock_hardware_node']['callbacks'][
+            'mock_hardware_node: timer _tick (0.01 s)'][0] > 200, key
+    assert '| allocator_node | allocator_node: sub odom |' in graph_table(report)
     for name in ('end_to_end_p50', 'end_to_end_p99', 'cpu_total',
                  'cpu_total_vs_same_counts_floor', 'rate_achieved'):
         assert name in report['ratios'] and name in report['ratios']['composed']

@@ -171,12 +171,15 @@ def run_mimic(domain_id: int, rate: float, duration: float, work: Path, composed
 
 
 def run_suite(config: Path, mission: Path, domain_id: int, rate: float, duration: float,
-              work: Path, chain: str = 'arrival', compose: bool = False) -> dict[str, Any]:
+              work: Path, chain: str = 'arrival', compose: bool = False,
+              callbacks: bool = False) -> dict[str, Any]:
     """The graph on the mock in wall-clock time, watched by the probe. `chain`: "arrival"
     (the estimator and the allocator as configured by default: on each sample and estimate)
     or "timer" (each on its own timer at the rate); `compose`: the control nodes in one
-    process (control_container)."""
+    process (control_container); `callbacks`: each process's callbacks timed
+    (`nodes.callback_cpu`), in the report's `callbacks`."""
     from hct_rov_control.launcher import CONTAINER, Launcher
+    from hct_rov_control.nodes import callback_cpu
 
     estimator_on, allocator_on = ('arrival', 'arrival') if chain == 'arrival' else ('timer', 'timer')
     overrides = {'mock_hardware_node': {'publish_rate': float(rate)},
@@ -190,7 +193,13 @@ def run_suite(config: Path, mission: Path, domain_id: int, rate: float, duration
         launcher = Launcher(config, NAMESPACE, mission, domain_id=domain_id, out=log,
                             overrides=overrides, respawn_limit=0, compose=compose)
         processes = ('mock_hardware_node', CONTAINER.executable) if compose else SUITE_NODES
-        procs = _Processes(launcher.env)
+        timed = work / f'callbacks_{label}'
+        if callbacks:
+            for old in timed.glob('*.json'):
+                old.unlink()
+            launcher.env[callback_cpu.ENV] = str(timed)
+        # (The probe's own callbacks are not the suite's.)
+        procs = _Processes({k: v for k, v in launcher.env.items() if k != callback_cpu.ENV})
         try:
             launcher.start()
             procs.start('probe', [sys.executable, '-m', 'hct_rov_control.nodes.bench_probe',
@@ -224,18 +233,21 @@ def run_suite(config: Path, mission: Path, domain_id: int, rate: float, duration
             'rate_hz': {t: s['rate_hz'] for t, s in streams.items()},
             'stamp_gaps': {t: s['gaps'] for t, s in streams.items()},
             'max_stamp_gap_ms': {t: s['max_gap_ms'] for t, s in streams.items()},
-            'failed_actuators': seen['failed_actuators']}
+            'failed_actuators': seen['failed_actuators'],
+            **({'callbacks': callback_cpu.read(timed)} if callbacks else {})}
 
 
 def run(config: Path, mission: Path, domain_id: int, work: Path, duration: float = 20.0,
-        rate: float = 100.0) -> dict[str, Any]:
-    """The floors, then the suite event-driven and on timers; the ratios between them."""
+        rate: float = 100.0, callbacks: bool = False) -> dict[str, Any]:
+    """The floors, then the suite event-driven and on timers; the ratios between them.
+    `callbacks`: the event-driven suite's callbacks timed, as four processes and composed."""
     load = list(os.getloadavg())
     floor = run_floor(domain_id, rate, duration, work)
     mimic = run_mimic(domain_id, rate, duration, work)
     mimic_composed = run_mimic(domain_id, rate, duration, work, composed=True)
-    suite = run_suite(config, mission, domain_id, rate, duration, work)
-    composed = run_suite(config, mission, domain_id, rate, duration, work, compose=True)
+    suite = run_suite(config, mission, domain_id, rate, duration, work, callbacks=callbacks)
+    composed = run_suite(config, mission, domain_id, rate, duration, work, compose=True,
+                         callbacks=callbacks)
     timer = run_suite(config, mission, domain_id, rate, duration, work, chain='timer')
 
     def ratio(a: float, b: float) -> float:
@@ -311,4 +323,25 @@ def format_table(report: dict[str, Any]) -> str:
                  lambda x: ', '.join(f'{k} {v}' for k, v in x['stamp_gaps'].items()), ''),
              row('actuators declared failed', '',
                  lambda x: ', '.join(x['failed_actuators']) or 'none', '')]
+    if any('callbacks' in report[key] for key in ('suite', 'suite_composed')):
+        lines += ['', format_callbacks(report)]
+    return '\n'.join(lines)
+
+
+def format_callbacks(report: dict[str, Any], top: int = 6) -> str:
+    """Per process of the event-driven suite (four processes, then composed): its costliest
+    callbacks, and the rest of its CPU (the executor taking and converting the messages, the
+    middleware's threads, the nodes' start-up and stop), over the run."""
+    lines = ['| process | callback | calls per s | CPU per call [us] | % of one core |',
+             '| --- | --- | ---: | ---: | ---: |']
+    for run in (report['suite'], report['suite_composed']):
+        for node, data in run.get('callbacks', {}).items():
+            wall = max(data['wall_s'], 1e-9)
+            ranked = sorted(data['callbacks'].items(), key=lambda kv: -kv[1][1])
+            for label, (calls, cpu) in ranked[:top]:
+                lines.append(f'| {node} | {label} | {calls / wall:.1f} | '
+                             f'{1e6 * cpu / max(calls, 1):.0f} | {100 * cpu / wall:.1f} |')
+            inside = sum(cpu for _calls, cpu in data['callbacks'].values())
+            lines.append(f'| {node} | outside the callbacks | | | '
+                         f'{100 * (data["process_cpu_s"] - inside) / wall:.1f} |')
     return '\n'.join(lines)

@@ -27,7 +27,7 @@ from rclpy.publisher import Publisher
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.nodes import stop
+from hct_rov_control.nodes import callback_cpu, stop
 from hct_rov_control.rosenv import die_with_parent
 from hct_rov_control.kinematics import quaternion_from_rotation, se3_from_pose_message
 from hct_rov_control.model import (MODEL_PARAMETERS, HctRovModel, default_config_path,
@@ -240,6 +240,9 @@ def run(node_class: Callable[[], Node] | Sequence[Callable[[], Node]],
     def name_of(cls) -> str:
         return getattr(cls, 'NODE_NAME', getattr(cls, '__name__', 'node'))
 
+    def process_name() -> str:
+        return nodes[0].get_name() if len(nodes) == 1 else 'control_container'
+
     die_with_launcher()
     stop.catch_stop_signals()  # again: main() may be called without the module's early catch
     if stop.requested():
@@ -252,6 +255,9 @@ def run(node_class: Callable[[], Node] | Sequence[Callable[[], Node]],
         raise SystemExit(2) from None
     nodes: list[Node] = []
     starting = classes[0]
+    accounting = None
+    if os.environ.get(callback_cpu.ENV):  # a directory: each callback's CPU, written at exit
+        accounting = callback_cpu.CallbackCpu(Path(os.environ[callback_cpu.ENV]))
     try:
         for starting in classes:
             nodes.append(starting())
@@ -271,8 +277,7 @@ def run(node_class: Callable[[], Node] | Sequence[Callable[[], Node]],
             if profile:
                 profiler.disable()
                 Path(profile).mkdir(parents=True, exist_ok=True)
-                name = nodes[0].get_name() if len(nodes) == 1 else 'control_container'
-                profiler.dump_stats(str(Path(profile) / f'{name}.prof'))
+                profiler.dump_stats(str(Path(profile) / f'{process_name()}.prof'))
     except (KeyboardInterrupt, ExternalShutdownException):
         # Stopping. A second Ctrl-C must not break the cleanup half-way: a terminal's reaches
         # every process of the group, and ros2 launch then forwards its own (measured: a
@@ -291,6 +296,8 @@ def run(node_class: Callable[[], Node] | Sequence[Callable[[], Node]],
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if accounting is not None and nodes:
+            accounting.write(process_name())
         for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
