@@ -24,8 +24,11 @@ def test_bench_graph_json_schema_and_chain(ros_env):
     assert {'total', 'publisher', 'relay'} <= set(floor['cpu_percent'])
     same = report['floor_same_counts']
     # The suite's per-cycle messages: the ones somebody hears (the ground truth, the allocation
-    # and the commanded wrench have no listener here), and the nodes' subscriptions.
-    assert same['messages_per_cycle']['published'] == pytest.approx(10.1)
+    # and the commanded wrench have no listener here; the reference at 50 Hz, and at the rate
+    # in the container), and the nodes' subscriptions.
+    assert same['messages_per_cycle']['published'] == pytest.approx(9.6)
+    assert report['floor_same_counts_composed']['messages_per_cycle']['published'] == \
+        pytest.approx(10.1)
     assert same['messages_per_cycle']['received'] == 17
     assert set(same['cpu_percent']) == {'total', 'mock_hardware', 'estimator', 'allocator',
                                         'trajectory'}

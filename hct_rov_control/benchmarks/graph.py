@@ -144,7 +144,11 @@ def run_mimic(domain_id: int, rate: float, duration: float, work: Path, composed
     and one process of the other three, with the probe's subscriptions (its CPU not counted,
     as the suite's probe's is not). CPU per process [% of one core]."""
     from hct_rov_control.nodes.bench_floor import MIMICS
+    from hct_rov_control.nodes.trajectory_node import RATE as REFERENCE_RATE
 
+    # The suite's trajectory_node runs at its own rate as a process of its own, and at `rate`
+    # in the container (one process gives its nodes one `rate`).
+    reference_rate = rate if composed else REFERENCE_RATE
     env = ros_environment(domain_id)
     work.mkdir(parents=True, exist_ok=True)
     nodes = [role for role in MIMICS if role != 'probe']
@@ -155,17 +159,18 @@ def run_mimic(domain_id: int, rate: float, duration: float, work: Path, composed
     with (work / f'mimic_{label}.log').open('w') as log:
         for group in [*groups, ['probe']]:
             procs.start('+'.join(group), [sys.executable, '-m', 'hct_rov_control.nodes.bench_floor',
-                                          'mimic', '--as', ','.join(group), '--rate', str(rate)],
-                        log)
+                                          'mimic', '--as', ','.join(group), '--rate', str(rate),
+                                          '--reference-rate', str(reference_rate)], log)
         try:
             time.sleep(WARM_UP / 2)
             procs.measure({n: p.pid for n, p in procs.procs.items() if n != 'probe'}, duration)
         finally:
             procs.stop()
     heard = {topic for _t, subs, _p in MIMICS.values() for topic in subs}
+    share = {role: reference_rate / rate if role == 'trajectory' else 1.0 for role in nodes}
     return {'composed': composed, 'messages_per_cycle': {
-                'published': sum(1.0 / every for role in nodes for topic, every in MIMICS[role][2]
-                                 if topic in heard),
+                'published': sum(share[role] / every for role in nodes
+                                 for topic, every in MIMICS[role][2] if topic in heard),
                 'received': sum(len(MIMICS[role][1]) for role in nodes)},
             'cpu_percent': {'total': sum(procs.cpu_percent.values()), **procs.cpu_percent}}
 

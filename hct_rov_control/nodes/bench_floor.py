@@ -5,6 +5,7 @@ on this machine, with the suite's middleware and environment.
     python -m hct_rov_control.nodes.bench_floor relay
     python -m hct_rov_control.nodes.bench_floor receiver --out FILE
     python -m hct_rov_control.nodes.bench_floor mimic --as ROLE[,ROLE...] --rate HZ
+        [--reference-rate HZ]
 
 The publisher sends a `sensor_msgs/JointState` (4 joints, as winches/encoders) stamped with
 its clock on `floor/sample` at `rate`; the relay republishes each on `floor/relayed` with the
@@ -161,6 +162,8 @@ def main(argv: list[str] | None = None) -> None:
                         help='mimic: the suite node(s) to mimic, comma-separated: ' +
                              ', '.join(MIMICS))
     parser.add_argument('--rate', type=float, default=100.0, help='publisher rate [Hz]')
+    parser.add_argument('--reference-rate', type=float, default=50.0,
+                        help='mimic: the trajectory role\'s rate [Hz] (trajectory_node\'s)')
     parser.add_argument('--out', type=Path, help='receiver: the JSON file to write')
     args, _ros_args = parser.parse_known_args(argv)  # rclpy reads its own from sys.argv
     if args.role == 'publisher':
@@ -173,7 +176,8 @@ def main(argv: list[str] | None = None) -> None:
         if not roles or unknown:
             parser.error(f'mimic --as {args.mimic!r}: expected one or more of '
                          f'{", ".join(MIMICS)}')
-        run([lambda r=r: FloorMimic(r, args.rate) for r in roles])
+        run([lambda r=r: FloorMimic(r, args.reference_rate if r == 'trajectory' else args.rate)
+             for r in roles])
     else:
         if args.out is None:
             parser.error('receiver: --out FILE is required')

@@ -60,6 +60,10 @@ LIMIT_PARAMETERS = (
 )
 
 
+#: The default reference rate [Hz] (`rate`).
+RATE = 50.0
+
+
 class TrajectoryNode(Node):
 
     NODE_NAME = 'trajectory_node'
@@ -80,7 +84,7 @@ class TrajectoryNode(Node):
         }
         for name, text in LIMIT_PARAMETERS:
             declare(self, name, default_values[name], text, dynamic_typing=True)
-        rate = declare(self, 'rate', 50.0, 'Reference publication rate [Hz].', read_only=True)
+        rate = declare(self, 'rate', RATE, 'Reference publication rate [Hz].', read_only=True)
         if not (isinstance(rate, float) and math.isfinite(rate) and 0.0 < rate <= 1000.0):
             raise ModelError('rate', rate, 'expected a rate in (0, 1000] Hz')
         declare(self, 'mission_file', '', 'Mission YAML to fly at start ("" for none).',
