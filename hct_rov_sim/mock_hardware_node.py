@@ -503,8 +503,9 @@ class MockHardwareNode(Node):
         pressure.variance = float((water.density * water.gravity *
                                    self.hw.sensors.s.depth_noise) ** 2)
         self.pub_pressure.publish(pressure)
-        positioning = self.publish_positioning and not self.publish_clock
-        if positioning or listened(self.pub_truth):
+        # The perfect fix is the truth: built whenever positioning is on (in lockstep it goes
+        # out later, once the step's reference is in: _maybe_publish_positioning).
+        if self.publish_positioning or listened(self.pub_truth):
             truth = Odometry()
             truth.header.stamp = stamp
             truth.header.frame_id = self.model.frame_id
@@ -519,7 +520,7 @@ class MockHardwareNode(Node):
                                                                    m.true_thrusts])))
             actuators.header.stamp = stamp
             self.pub_actuators.publish(actuators)
-        if positioning:
+        if self.publish_positioning and not self.publish_clock:
             self._publish_positioning()
         if self._ticks % 10 == 0:
             if listened(self.pub_markers):

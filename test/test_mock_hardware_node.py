@@ -261,3 +261,20 @@ def test_the_hot_path_message_helpers_give_rclpy_s_own_values():
     assert isinstance(msg.position, array.array) and msg.position.typecode == 'd'
     assert np.array_equal(np.array(msg.position), values)
     assert list(Joints(position=float64s([1, 2])).position) == [1.0, 2.0]
+
+
+def test_the_lockstep_positioning_is_the_truth_with_nobody_on_ground_truth(processes, peer,
+                                                                            lirmm):
+    """publish_clock with publish_positioning: the perfect fix (odom) goes out at each step
+    although nobody subscribes to ground_truth, the telemetry the mock builds only for a
+    listener (the fix is made from it)."""
+    node = processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov',
+                          '-p', 'publish_clock:=true', '-p', 'publish_positioning:=true',
+                          '-p', 'lockstep_timeout:=0.2')
+    odom: list[Odometry] = []
+    peer.node.create_subscription(Odometry, '/hct_rov/odom', odom.append, 100)
+    assert peer.spin_until(lambda: len(odom) >= 5, timeout=30), node.stderr
+    assert node.poll() is None, node.stderr
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in odom]
+    assert all(s % 10_000_000 == 0 for s in stamps) and stamps == sorted(set(stamps))
+    assert abs(odom[-1].pose.pose.position.z - lirmm.home[2]) < 0.05
