@@ -97,6 +97,8 @@ class AllocatorNode(Node):
                 (Odometry, 'odom', self._on_estimate)):
             self.create_subscription(kind, topic, self._guarded(topic, handler), INPUT_QOS)
         self._simulated_time = bool(self.get_parameter('use_sim_time').value)
+        #: stepping on estimates (the lockstep chain) or on a simulated clock
+        self._lockstep = self.step_on == 'estimate' or self._simulated_time
         out = output_qos(self._simulated_time)
         self.pub_thrusters = self.create_publisher(ThrusterCommand, 'thrusters/command', out)
         self.pub_winches = self.create_publisher(WinchCommand, 'winches/command', out)
@@ -248,13 +250,13 @@ class AllocatorNode(Node):
             self._step()
 
     def _hold_if_starved(self) -> None:
-        if self.controller.stale_input(self._step_ns() * 1e-9):
+        if self.controller.stale_input(self._step_ns(self.get_clock().now().nanoseconds) * 1e-9):
             self._step()
 
     # -- the step -----------------------------------------------------------------------------
 
-    def _step_ns(self) -> int:
-        """Now; stepping on estimates or on a simulated clock, the last estimate's stamp when
+    def _step_ns(self, now: int) -> int:
+        """`now` [ns]; stepping on estimates or on a simulated clock, the last estimate's stamp when
         the clock has not caught up with it [ns].
 
         The commands answer the state of that instant, and a lockstep clock waits for exactly
@@ -262,17 +264,13 @@ class AllocatorNode(Node):
         is one more message, in no order with `odom` (stamped with the lagging clock, each
         such step cost the mock its `lockstep_timeout`). On the wall clock `arrival` stamps
         with now: a driver's clock ahead of ours does not put our commands in the future."""
-        now = self.get_clock().now().nanoseconds
-        return max(now, self._pose_ns) if self._lockstep() else now
-
-    def _lockstep(self) -> bool:
-        """Stepping on estimates (the lockstep chain) or on a simulated clock."""
-        return self.step_on == 'estimate' or self._simulated_time
+        return max(now, self._pose_ns) if self._lockstep else now
 
     def _step(self) -> None:
         self._ticks += 1
-        self._stepped_at = self._now()
-        t_ns = self._step_ns()
+        now_ns = self.get_clock().now().nanoseconds  # one clock read a step
+        self._stepped_at = now_ns * 1e-9
+        t_ns = self._step_ns(now_ns)
         out = self.controller.step(t_ns * 1e-9)
         stamp = stamp_msg(t_ns)
         for event in out.events:
@@ -286,11 +284,10 @@ class AllocatorNode(Node):
         # estimate uses it (an answer it waits for), so it must not trail the sample the
         # commands bring about. On the wall clock nothing waits for it, and the commands go
         # first: each message sent before them delays them by 0.1-0.3 ms.
-        lockstep = self._lockstep()
-        if lockstep:
+        if self._lockstep:
             self._publish_payload(stamp, out)
         self._publish_commands(stamp, sample, out)
-        if not lockstep:
+        if not self._lockstep:
             self._publish_payload(stamp, out)
         if listened(self.pub_allocation):
             self._publish_allocation(stamp, out)
