@@ -88,7 +88,10 @@ def test_a_failing_run_raises_its_own_error_after_the_others_end(tmp_path):
 
 
 CALLER = '''
-import sys, time
+import signal, sys, time
+# Ctrl-C's handler as a terminal's foreground job has it: a caller started from a shell's
+# background job (a CI runner's, `cmd &`) inherits SIGINT ignored, and Python then keeps it so.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 from functools import partial
 from hct_rov_sim.concurrent_runs import run_concurrently, take_domain
 sys.path.insert(0, sys.argv[1])
