@@ -29,6 +29,7 @@ No rclpy here: allocator_node and the in-process loop share it.
 from __future__ import annotations
 
 import dataclasses
+import operator
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -41,6 +42,11 @@ from hct_rov_control.model import HctRovModel, positive_parameter
 FloatArray = np.ndarray
 
 #: The physical range of each setting: (default, largest accepted).
+#: A sample's (stamp, stream): the order it is judged in.
+_STAMP_AND_STREAM = operator.itemgetter(0, 1)
+#: MonitorCore.judge's verdicts, as the ints it returns.
+_NOTHING, _LOAD_LOST = int(_native.Verdict.NOTHING), int(_native.Verdict.LOAD_LOST)
+
 _SETTINGS = {
     'detection_time': (0.1, 10.0),          # disagreement that long declares a failure [s]
     'cable_min_command': (20.0, 1e4),       # below this commanded tension a cable is not judged [N]
@@ -207,7 +213,7 @@ class ActuatorMonitor:
         """Judge the samples received since the last call, in stamp order, and start the trials
         that are due at `now` [s]. Returns what happened."""
         events: list[MonitorEvent] = []
-        for name, due in list(self._retest_at.items()):
+        for name, due in list(self._retest_at.items()) if self._retest_at else ():
             if now >= due - 1e-9:
                 del self._retest_at[name]
                 self.probing[name] = now
@@ -215,7 +221,7 @@ class ActuatorMonitor:
                 self._core.agree[k] = self._core.since[k] = np.nan
                 events.append(MonitorEvent('probe', name, now, 'back in the allocation on '
                                            'trial, held near the probe force'))
-        samples, self._samples = sorted(self._samples, key=lambda x: (x[0], x[1])), []
+        samples, self._samples = sorted(self._samples, key=_STAMP_AND_STREAM), []
         for stamp, stream, values in samples:
             events += self._judge(now, stamp, stream, values)
         self._core.forget_commands_before(
@@ -228,9 +234,9 @@ class ActuatorMonitor:
         and runs the clocks; what it finds due is declared here."""
         core = self._core
         verdict = core.judge(now, stamp, stream, values, bool(self.probing))
-        if verdict == _native.Verdict.NOTHING:
+        if verdict == _NOTHING:
             return []
-        if verdict == _native.Verdict.LOAD_LOST:
+        if verdict == _LOAD_LOST:
             return [self._load_lost(stamp, values, core.t_low, core.lost)]
         s = self.settings
         first = 0 if stream == 0 else self.model.m

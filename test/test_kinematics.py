@@ -173,6 +173,22 @@ def test_the_actuator_wrench_is_the_wrench_matrix_times_the_forces(lirmm, trial)
                                W_c @ t + W_t @ f, rtol=1e-12, atol=1e-9)
 
 
+def test_the_compiled_calls_read_any_layout_and_lists_alike(lirmm):
+    """The bindings map float64 arrays where they lie (Eigen::Ref) and copy what does not fit:
+    a C-order and an F-order rotation, lists and a strided view give the same bits."""
+    from hct_rov_control.kinematics import actuator_wrench_at
+    pose = random_pose()
+    R = rotation(pose[3:])
+    t, f = RNG.uniform(0, 900, lirmm.m), RNG.uniform(-40, 50, lirmm.p)
+    expected = actuator_wrench_at(lirmm, pose[:3], np.asfortranarray(R), t, f)
+    strided = np.zeros(2 * lirmm.m)
+    strided[::2] = t
+    for p, R_in, t_in in ((pose[:3], np.ascontiguousarray(R), t),
+                          (pose[:3].tolist(), R.tolist(), t.tolist()),
+                          (pose[:3], R, strided[::2])):
+        np.testing.assert_array_equal(actuator_wrench_at(lirmm, p, R_in, t_in, f), expected)
+
+
 def test_the_actuator_wrench_names_a_wrongly_sized_input(lirmm):
     from hct_rov_control.kinematics import actuator_wrench_at
     R, p = rotation(lirmm.home[3:]), lirmm.home[:3]
@@ -182,7 +198,7 @@ def test_the_actuator_wrench_names_a_wrongly_sized_input(lirmm):
         actuator_wrench_at(lirmm, p, R, np.zeros(4), np.zeros(9))
 
 
-@pytest.mark.parametrize('size', [1, 3, 24, 64, 65, 200])
+@pytest.mark.parametrize('size', [1, 3, 16, 17, 24, 64, 65, 200])  # (16|17: list|dot)
 def test_all_finite_finds_any_nan_or_infinity(size):
     from hct_rov_control.kinematics import all_finite
     x = RNG.normal(0, 1e300, size)  # large values: their products must not overflow the check

@@ -16,8 +16,8 @@ from hct_rov_control import _native
 from hct_rov_control.health import HealthSettings
 from helpers.monitor_reference import DUE, LOAD_LOST, NOTHING, ReferenceCore
 
-VERDICT = {_native.Verdict.NOTHING: NOTHING, _native.Verdict.LOAD_LOST: LOAD_LOST,
-           _native.Verdict.DUE: DUE}
+VERDICT = {int(_native.Verdict.NOTHING): NOTHING, int(_native.Verdict.LOAD_LOST): LOAD_LOST,
+           int(_native.Verdict.DUE): DUE}
 STEPS = 3000
 
 

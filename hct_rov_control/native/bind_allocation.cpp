@@ -62,8 +62,7 @@ void bind_allocation(py::module_& mod) {
       .def_property_readonly("W", &AllocationCore::W, "[W_c W_t] (6, m + p) at the last pose.")
       .def(
           "step",
-          [](AllocationCore& self, const Vector6d& pose, const Vector6d& wanted,
-             const Eigen::VectorXd& g) {
+          [](AllocationCore& self, InVector6 pose, InVector6 wanted, InVector g) {
             self.set_pose(pose);
             return primary_step(self, wanted, g);
           },
@@ -72,8 +71,7 @@ void bind_allocation(py::module_& mod) {
           "None), settled as from settle().")
       .def(
           "step_at",
-          [](AllocationCore& self, const Eigen::Vector3d& p, const Eigen::Matrix3d& R,
-             const Vector6d& wanted, const Eigen::VectorXd& g) {
+          [](AllocationCore& self, InVector3 p, InMatrix3 R, InVector6 wanted, InVector g) {
             self.set_pose(p, R);
             return primary_step(self, wanted, g);
           },
@@ -82,7 +80,7 @@ void bind_allocation(py::module_& mod) {
           "and yaw).")
       .def(
           "best_effort",
-          [](AllocationCore& self, const Vector6d& wanted, const Eigen::VectorXd& g) {
+          [](AllocationCore& self, InVector6 wanted, InVector g) {
             int iterations = 0;
             double seconds = 0.0;
             const bool solved = self.solve(true, wanted, g, iterations, seconds);
@@ -92,7 +90,7 @@ void bind_allocation(py::module_& mod) {
           "The best-effort QP at the last pose: (solved, z, iterations, seconds).")
       .def(
           "settle",
-          [](const AllocationCore& self, const Eigen::VectorXd& x_active, const Vector6d& wanted) {
+          [](const AllocationCore& self, InVector x_active, InVector6 wanted) {
             if (x_active.size() != self.k())
               throw std::invalid_argument("x_active: expected one force per active actuator");
             return settled_tuple(self, self.settle(x_active, wanted));

@@ -39,20 +39,30 @@ void bind_dynamics(py::module_& mod) {
            "body's mass [kg], com [m] and inertia about it [kg m^2]; added mass (6, 6); linear "
            "and quadratic damping (6,); the static load along world z [N] and its lever sum "
            "[N m] (hct_rov_control.dynamics.static_load).")
-      .def("with_static", [](const Body& b, double vertical_force, const Eigen::Vector3d& lever_sum) {
+      .def("with_static", [](const Body& b, double vertical_force, InVector3 lever_sum) {
              Body out = b;
              out.vertical_force = vertical_force;
              out.lever_sum = lever_sum;
              return out;
            }, py::arg("vertical_force"), py::arg("lever_sum"),
            "A copy under another static load (a payload's mass in water).")
-      .def("inertial_wrench", &Body::inertial_wrench, py::arg("R"), py::arg("twist"),
+      .def("inertial_wrench",
+           [](const Body& b, InMatrix3 R, InVector6 twist, InVector6 accel) -> Vector6d {
+             return b.inertial_wrench(R, twist, accel);
+           }, py::arg("R"), py::arg("twist"),
            py::arg("accel"),
            "M a + C v + D v (6,) in world axes about the body origin [N, N m].")
-      .def("acceleration", &Body::acceleration, py::arg("R"), py::arg("twist"),
+      .def("acceleration",
+           [](const Body& b, InMatrix3 R, InVector6 twist, InVector6 wrench) -> Vector6d {
+             return b.acceleration(R, twist, wrench);
+           }, py::arg("R"), py::arg("twist"),
            py::arg("wrench"),
            "The world-axes acceleration (6,) [m/s^2, rad/s^2] the actuators' wrench gives.")
-      .def("required_wrench", &Body::required_wrench, py::arg("R"), py::arg("twist"),
+      .def("required_wrench",
+           [](const Body& b, InMatrix3 R, InVector6 twist, InVector6 accel,
+              InVector6 disturbance) -> Vector6d {
+             return b.required_wrench(R, twist, accel, disturbance);
+           }, py::arg("R"), py::arg("twist"),
            py::arg("accel"), py::arg("disturbance"),
            "tau_a (6,) [N, N m] (hct_rov_control.dynamics.required_wrench).");
 
@@ -64,14 +74,16 @@ void bind_dynamics(py::module_& mod) {
            py::arg("kp"), py::arg("kd"), py::arg("max_approach_speed"),
            py::arg("max_approach_rate"), "control.Gains, validated there.");
 
-  mod.def("pose_error", &pose_error, py::arg("R_ref"), py::arg("p_ref"), py::arg("R"),
+  mod.def("pose_error",
+          [](InMatrix3 R_ref, InVector3 p_ref, InMatrix3 R, InVector3 p) -> Vector6d {
+            return pose_error(R_ref, p_ref, R, p);
+          }, py::arg("R_ref"), py::arg("p_ref"), py::arg("R"),
           py::arg("p"), "[p_ref - p ; log3(R_ref R')] (6,) (control.pose_error).");
 
   mod.def("law_wrench",
-          [](const Body& body, const LawGains& gains, const Eigen::Matrix3d& R,
-             const Eigen::Vector3d& p, const Vector6d& twist, const Eigen::Matrix3d& R_ref,
-             const Eigen::Vector3d& p_ref, const Vector6d& ref_twist,
-             const Vector6d& ref_accel, const Vector6d& disturbance) {
+          [](const Body& body, const LawGains& gains, InMatrix3 R, InVector3 p,
+             InVector6 twist, InMatrix3 R_ref, InVector3 p_ref, InVector6 ref_twist,
+             InVector6 ref_accel, InVector6 disturbance) {
             const LawOutput out = law_wrench(body, gains, R, p, twist, R_ref, p_ref, ref_twist,
                                              ref_accel, disturbance);
             return py::make_tuple(out.wrench, out.pose_error, out.twist_error);
@@ -90,25 +102,30 @@ void bind_dynamics(py::module_& mod) {
         return o.estimate();  // a copy: the caller keeps it past the next update
       })
       .def("reset", &DisturbanceObserverCore::reset)
-      .def("update", [](DisturbanceObserverCore& o, double t, const Vector6d& twist, bool learn)
+      .def("update", [](DisturbanceObserverCore& o, double t, InVector6 twist, bool learn)
                -> Vector6d { return o.update(t, twist, learn); },
            py::arg("t"), py::arg("twist"), py::arg("learn"))
-      .def("start", &DisturbanceObserverCore::start, py::arg("t"), py::arg("body"), py::arg("R"),
-           py::arg("twist"))
-      .def("record", &DisturbanceObserverCore::record, py::arg("t"), py::arg("body"),
-           py::arg("R"), py::arg("twist"), py::arg("commanded"));
+      .def("start",
+           [](DisturbanceObserverCore& o, double t, const Body& body, InMatrix3 R,
+              InVector6 twist) { o.start(t, body, R, twist); },
+           py::arg("t"), py::arg("body"), py::arg("R"), py::arg("twist"))
+      .def("record",
+           [](DisturbanceObserverCore& o, double t, const Body& body, InMatrix3 R,
+              InVector6 twist, InVector6 commanded) { o.record(t, body, R, twist, commanded); },
+           py::arg("t"), py::arg("body"), py::arg("R"), py::arg("twist"), py::arg("commanded"));
 
   py::class_<FilterNoise>(mod, "FilterNoise")
       .def(py::init<double, double, double, double>(), py::arg("accel_noise"),
            py::arg("bias_noise"), py::arg("min_sigma"), py::arg("rate_sigma"));
 
   mod.def("filter_step",
-          [](const FilterNoise& noise, double dt, Eigen::Matrix3d R, Eigen::Vector3d p,
+          [](const FilterNoise& noise, double dt, InMatrix3 R_in, InVector3 p_in,
              Eigen::Ref<Vector6d> twist, Eigen::Ref<Vector6d> bias, Eigen::Ref<Covariance> P,
-             const Eigen::Matrix3d& R_meas, const Eigen::Vector3d& p_meas,
-             const Vector6d& sigma, const Vector6d& accel,
+             InMatrix3 R_meas, InVector3 p_meas, InVector6 sigma, InVector6 accel,
              const std::optional<Eigen::Vector3d>& rate) {
             if (!(dt > 0.0)) throw std::invalid_argument("filter_step: expected dt > 0");
+            Eigen::Matrix3d R = R_in;  // stepped here, returned
+            Eigen::Vector3d p = p_in;
             filter_step(noise, dt, R, p, twist, bias, P, R_meas, p_meas, sigma, accel,
                         rate.has_value(), rate.value_or(Eigen::Vector3d::Zero()));
             return std::make_pair(R, p);

@@ -47,12 +47,20 @@ void bind_health(py::module_& mod) {
       .def("armed", &MonitorCore::armed, py::arg("t"))
       .def("forget_evidence", &MonitorCore::forget_evidence)
       .def("forget_commands_before", &MonitorCore::forget_commands_before, py::arg("t"))
-      .def("command", &MonitorCore::command, py::arg("stamp"), py::arg("tensions"),
+      .def("command",
+           [](MonitorCore& self, double stamp, InVector tensions, InVector thrusts,
+              InModes modes) { return self.command(stamp, tensions, thrusts, modes); },
+           py::arg("stamp"), py::arg("tensions"),
            py::arg("thrusts"), py::arg("modes"),
            "The commands sent at stamp [s]; False when already known.")
-      .def("judge", &MonitorCore::judge, py::arg("now"), py::arg("stamp"), py::arg("stream"),
+      .def("judge",
+           [](MonitorCore& self, double now, double stamp, int stream, InVector values,
+              bool probing) { return static_cast<int>(self.judge(now, stamp, stream, values, probing)); },
+           py::arg("now"), py::arg("stamp"), py::arg("stream"),
            py::arg("values"), py::arg("probing"),
-           "One sample (stream 0: load cells [N], 1: ESC telemetry [N]) judged at now [s].");
+           "One sample (stream 0: load cells [N], 1: ESC telemetry [N]) judged at now [s]: "
+           "the Verdict's value, an int (comparing enum members costs a microsecond each, "
+           "twice a control step).");
 }
 
 }  // namespace hct_rov

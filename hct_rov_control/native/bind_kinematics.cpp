@@ -15,8 +15,8 @@ Geometry make_geometry(const RowMatrixX3d& anchors, const RowMatrixX3d& attachme
 }
 
 /// [W_c W_t] written into W (6, m + p), C-contiguous float64; returns the lengths.
-Eigen::VectorXd fill_wrench_matrix(const Geometry& g, const Eigen::Vector3d& p,
-                                   const Eigen::Matrix3d& R, Eigen::Ref<RowMatrix6Xd> W) {
+Eigen::VectorXd fill_wrench_matrix(const Geometry& g, InVector3 p, InMatrix3 R,
+                                   Eigen::Ref<RowMatrix6Xd> W) {
   if (W.cols() != g.m() + g.p())
     throw std::invalid_argument("W: expected 6 x (m + p) = 6 x " + std::to_string(g.m() + g.p()));
   thread_local Matrix6Xd W_col;
@@ -27,8 +27,8 @@ Eigen::VectorXd fill_wrench_matrix(const Geometry& g, const Eigen::Vector3d& p,
 }
 
 /// [W_c W_t] [t; f] (6,): the wrench the actuators give at position p, rotation R.
-Vector6d actuator_wrench(const Geometry& g, const Eigen::Vector3d& p, const Eigen::Matrix3d& R,
-                         const Eigen::VectorXd& tensions, const Eigen::VectorXd& thrusts) {
+Vector6d actuator_wrench(const Geometry& g, InVector3 p, InMatrix3 R, InVector tensions,
+                         InVector thrusts) {
   if (tensions.size() != g.m())
     throw std::invalid_argument("tensions: expected " + std::to_string(g.m()) + " values");
   if (thrusts.size() != g.p())

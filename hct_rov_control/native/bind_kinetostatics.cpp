@@ -52,10 +52,10 @@ void bind_kinetostatics(py::module_& mod) {
 
   mod.def(
       "screen_measurement",
-      [](const Screening& s, const Eigen::VectorXd& lengths, const Eigen::VectorXd& tensions,
-         const std::optional<Eigen::VectorXd>& released, const Eigen::VectorXd& thrusts,
+      [](const Screening& s, InVector lengths, InVector tensions,
+         const std::optional<Eigen::VectorXd>& released, InVector thrusts,
          const std::optional<Eigen::Matrix3d>& R_imu, const std::optional<double>& depth,
-         const Body& body, const Eigen::Matrix3d& R, const std::optional<Vector6d>& twist,
+         const Body& body, InMatrix3 R, const std::optional<Vector6d>& twist,
          const std::optional<Vector6d>& accel) {
         ScreenedMeasurement out = screen_measurement(s, lengths, tensions, released, thrusts,
                                                      R_imu, depth, body, R, twist, accel);
@@ -74,8 +74,8 @@ void bind_kinetostatics(py::module_& mod) {
            py::arg("max_iterations"), py::arg("tolerance"))
       .def(
           "residuals",
-          [](KinetostaticSolver& self, const KinetostaticProblem& q, const Eigen::Matrix3d& R,
-             const Eigen::Vector3d& p, const Eigen::VectorXd& x) {
+          [](KinetostaticSolver& self, const KinetostaticProblem& q, InMatrix3 R, InVector3 p,
+             InVector x) {
             self.check(q, x);
             Eigen::VectorXd r;
             Eigen::MatrixXd J;
@@ -86,8 +86,8 @@ void bind_kinetostatics(py::module_& mod) {
           "(r, J): weighted residuals and their Jacobian w.r.t. [dp; dtheta; dt; df].")
       .def(
           "solve",
-          [](KinetostaticSolver& self, const KinetostaticProblem& q, const Eigen::Matrix3d& R,
-             const Eigen::Vector3d& p, const Eigen::VectorXd& x) {
+          [](KinetostaticSolver& self, const KinetostaticProblem& q, InMatrix3 R, InVector3 p,
+             InVector x) {
             KinetostaticSolution s = self.solve(q, KinetostaticState{R, p, x});
             return py::make_tuple(s.state.R, s.state.p, s.state.x, s.cost, s.r.size(),
                                   s.iterations, s.converged, s.covariance, s.condition_number);

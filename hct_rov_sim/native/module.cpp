@@ -148,9 +148,11 @@ PYBIND11_MODULE(_native, mod) {
                              "How many standard normals one sample draws.");
   mod.def(
       "measure",
-      [](const SensorModel& s, const VectorXd& normals, const Eigen::Matrix3d& R,
-         const Vector3d& omega_body, const VectorXd& paid_out, const VectorXd& tension,
-         double height, const Mask& dead_encoders, const Mask& dead_load_cells, bool dead_imu) {
+      [](const SensorModel& s, Eigen::Ref<const VectorXd> normals,
+         Eigen::Ref<const Eigen::Matrix3d> R, Eigen::Ref<const Vector3d> omega_body,
+         Eigen::Ref<const VectorXd> paid_out, Eigen::Ref<const VectorXd> tension, double height,
+         Eigen::Ref<const Mask> dead_encoders, Eigen::Ref<const Mask> dead_load_cells,
+         bool dead_imu) {  // mapped, not copied (hct_rov_control/native/bindings.hpp)
         SensorSample o = measure(s, normals, R, omega_body, paid_out, tension, height,
                                  dead_encoders, dead_load_cells, dead_imu);
         return py::make_tuple(o.encoders, o.load_cells, o.R, o.rate, o.depth);
