@@ -328,7 +328,7 @@ class Allocator:
         n = self._n
         x = packed[:n]
         self._x_prev = x
-        saturated = tuple(self._names[i] for i in at_capacity)
+        saturated = tuple([self._names[i] for i in at_capacity]) if at_capacity else ()
         if max_error > self.settings.wrench_tolerance:
             status = Status.INFEASIBLE_BEST_EFFORT
         elif saturated:

@@ -32,7 +32,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from enum import IntEnum
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -204,8 +204,7 @@ def controller_parameters(model: HctRovModel) -> list[ParameterSpec]:
     return specs
 
 
-@dataclass(frozen=True)
-class _Received:
+class _Received(NamedTuple):  # (a frozen dataclass costs twice as much: five a step)
     value: Any
     received: float
     stamp: float = math.nan  #: the instant it describes [s] (the state's)
@@ -410,7 +409,8 @@ class Controller:
             # The observer learns once per new estimate, and only from commands executed as
             # allocated.
             # (Off, it costs nothing: no model evaluation on the control path.)
-            new_state = self.observer.bandwidth > 0.0 and self._state is not self._observed
+            observing = self.observer.bandwidth > 0.0  # (a compiled property: read once)
+            new_state = observing and self._state is not self._observed
             if new_state:
                 # The state's own instant: the velocity change between two estimates answers
                 # the commands sent between their instants, not between their arrivals.
@@ -453,7 +453,7 @@ class Controller:
         self._hold_lengths = result.cable_lengths
         if new_state:
             self.observer.start(self._state.stamp, self.law.body, oMb, twist)
-        if self.observer.bandwidth > 0.0:
+        if observing:
             self.observer.record(now, self.law.body, oMb, twist, result.wrench_achieved)
         self._executed_as_allocated &= result.status is Status.OK and not weighing
         self._payload_out = payload
@@ -469,9 +469,9 @@ class Controller:
         cells, esc = self._fresh(self._cells, now), self._fresh(self._esc, now)
         prior = self._payload_kg if ref.payload_kg is None and ref.payload_fraction < 0 \
             else ref.payload_kg
-        # (An int, not the IntEnum: numpy compares with an enum member at three times the cost.)
+        # (On a list of ints: an array's == and .any() cost 25 times more for 4 modes.)
         locked = self.allocator.mode is Mode.HCT and cells is not None and \
-            not (np.asarray(executed.modes) == int(WinchMode.TENSION)).any()
+            int(WinchMode.TENSION) not in np.asarray(executed.modes).tolist()
         return self.payload.update(now, prior, ref.payload_fraction, oMb, cells,
                                    executed.thrusts if esc is None else esc, observer_z,
                                    locked)
@@ -482,7 +482,7 @@ class Controller:
         found: list[MonitorEvent] = self.monitor.update(now)
         if found:
             self._apply_disabled()
-        if any(e.kind == 'load_lost' for e in found):
+        if found and any(e.kind == 'load_lost' for e in found):
             # What pulled the vehicle down is gone: fly on no payload at once (the observer
             # would take seconds to unlearn it, and the thrusters would lift the vehicle out).
             self.payload.lost(now, float(self.observer.estimate[2]))

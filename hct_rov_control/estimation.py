@@ -33,7 +33,7 @@ import pinocchio as pin
 from hct_rov_control import _native
 from hct_rov_control.dynamics import Payload, RigidBody, static_load
 from hct_rov_control.exceptions import ModelError
-from hct_rov_control.kinematics import all_finite, pose_to_se3, se3_to_pose
+from hct_rov_control.kinematics import all_finite, pose_to_se3, rpy_from_rotation
 from hct_rov_control.model import HctRovModel
 
 FloatArray = np.ndarray
@@ -269,13 +269,16 @@ class Estimator:
         R, p, x, cost, rows, iterations, converged, covariance, cond = self._native.solve(
             q.native, self.oMb.rotation, self.oMb.translation, q.x0)
         oMb = pin.SE3(R, p)
-        pose = se3_to_pose(oMb)
+        pose = np.concatenate([p, rpy_from_rotation(R)])  # se3_to_pose(oMb), without its reads
         # Unconverged with a residual far beyond its noise (chi-square ~ one per residual) is a
         # failure; unconverged near the noise floor is a flat valley (slack cables), not one.
         if not all_finite(pose) or (not converged and cost > 25.0 * rows):
             status = EstimateStatus.DIVERGED
-        elif cond > s.ill_conditioned or \
-                not (covariance.diagonal()[:3] <= s.max_position_sigma ** 2).all():
+        elif cond > s.ill_conditioned or not (
+                # (three scalar tests, NaN failing each, at a fifth of an array's .all())
+                covariance[0, 0] <= s.max_position_sigma ** 2 and
+                covariance[1, 1] <= s.max_position_sigma ** 2 and
+                covariance[2, 2] <= s.max_position_sigma ** 2):
             status = EstimateStatus.ILL_CONDITIONED
         elif q.missing:
             status = EstimateStatus.SENSOR_EXCLUDED

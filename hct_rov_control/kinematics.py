@@ -31,7 +31,7 @@ def rpy_from_rotation(R: FloatArray) -> FloatArray:
 def pose_to_se3(pose: FloatArray) -> pin.SE3:
     """oMb, the body placement in the world, from gamma (6,)."""
     pose = np.asarray(pose, dtype=float)
-    return pin.SE3(rotation(pose[3:6]), pose[0:3].copy())
+    return pin.SE3(pin.rpy.rpyToMatrix(pose[3:6]), pose[0:3])  # (SE3 keeps copies of both)
 
 
 def se3_to_pose(oMb: pin.SE3) -> FloatArray:
@@ -89,9 +89,12 @@ class CableGeometry:
 
 
 def all_finite(x: FloatArray) -> bool:
-    """Every value of the 1-D float array x is finite: a dot with zeros is NaN exactly when
-    one is not, at a third of `np.isfinite(x).all()`'s cost (a hot-path check)."""
+    """Every value of the 1-D float array x is finite (a hot-path check, several a control
+    step). Up to 16 values, on a list (0.3-0.6 us); beyond, a dot with zeros, NaN exactly
+    when one is not (0.8 us, a third of `np.isfinite(x).all()`)."""
     n = x.size
+    if n <= 16:
+        return all(map(math.isfinite, x.tolist()))
     return math.isfinite(x.dot(_ZEROS[:n] if n <= _ZEROS.size else np.zeros(n)))
 
 

@@ -35,6 +35,8 @@ class SensorWatch:
         channels this estimate could judge (default: all; a step without encoders cannot say
         anything of the IMU, and leaves it as it was)."""
         events = []
+        if not self.out and not judged:  # nothing was out, nothing is: the usual estimate
+            return events
         for channel in sorted(set(self.out) | set(judged)):
             if evaluated is not None and channel not in evaluated and channel not in judged:
                 continue

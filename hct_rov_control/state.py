@@ -28,7 +28,7 @@ import math
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -36,7 +36,7 @@ import pinocchio as pin
 from hct_rov_control.estimation import (Estimate, EstimateStatus, Estimator, EstimatorSettings,
                                         Measurement)
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.kinematics import (actuator_wrench_at, pose_to_se3,
+from hct_rov_control.kinematics import (actuator_wrench_at, all_finite, pose_to_se3,
                                         quaternion_from_rotation, rotation,
                                         rotation_from_quaternion)
 from hct_rov_control.state_filter import FilterSettings, StateFilter
@@ -131,8 +131,7 @@ class FilterCheckpoint:
     measured_pose: FloatArray
 
 
-@dataclass(frozen=True)
-class _Input:
+class _Input(NamedTuple):  # (a frozen dataclass costs twice as much: several a step)
     stamp: float
     received: float
     value: Any
@@ -249,9 +248,11 @@ class StateEstimator:
             else:
                 judged[channel] = (f'reads {topics["winches/encoders"].value[k]:.4g} m (NaN or '
                                    'out of range)')
-        stale = f'no valid sample within {self.settings.input_timeout:g} s'
+        # (Worded only when degraded: a healthy estimate is most of them.)
+        stale = f'no valid sample within {self.settings.input_timeout:g} s' \
+            if update.degraded else ''
         for text, channel in (('no IMU', 'imu'), ('IMU orientation invalid', 'imu'),
-                              ('no depth', 'pressure')):
+                              ('no depth', 'pressure')) if update.degraded else ():
             if 'invalid' in text and text in update.degraded:
                 judged[channel] = 'orientation invalid'
             elif text in update.degraded:
@@ -327,11 +328,11 @@ class StateEstimator:
         else:
             measured = pose_to_se3(est.pose)
             accel = self._model_accel(
-                measured, np.where(np.isfinite(cells.value), cells.value, est.tensions),
+                measured, _where_finite(cells.value, est.tensions),
                 np.zeros(self.model.p) if thrusts is None else thrusts.value,
                 0.0 if payload is None else float(payload.value))
             sigma = np.sqrt(np.maximum(est.covariance.diagonal()[:6], 0.0))
-            rate_world = None if rate is None or R_imu is None else R_imu @ rate
+            rate_world = None if rate is None or R_imu is None else R_imu.dot(rate)
             oMf, twist = self.filter.step(t, measured, sigma, accel, rate_world)
             # The filter goes on from the pose as published, so that a replay seeded from a
             # recorded estimate and its checkpoint goes on from the very same bits.
@@ -376,6 +377,13 @@ class StateEstimator:
             alpha = 1.0 - math.exp(-2.0 * math.pi * self.settings.twist_cutoff * dt)
             self.twist = self.twist + alpha * (raw - self.twist)
         self._t = t
+
+
+def _where_finite(values: Any, fallback: FloatArray) -> FloatArray:
+    """values where finite, else fallback's entries: values themselves when all are (the
+    common case, without np.where's allocation)."""
+    values = np.asarray(values, dtype=float)
+    return values if all_finite(values) else np.where(np.isfinite(values), values, fallback)
 
 
 def _imu_parts(value: Any) -> tuple[FloatArray | None, FloatArray | None]:

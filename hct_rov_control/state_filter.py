@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from hct_rov_control import _native
+from hct_rov_control.kinematics import all_finite
 
 FloatArray = np.ndarray
 
@@ -77,7 +78,7 @@ class StateFilter:
         if self.oMb is None or self.t is None or not t > self.t or t - self.t > 0.5:
             self.reset(oMb_meas, self.twist if self.oMb is not None else np.zeros(6), t, sigma)
             return self.oMb, self.twist
-        rate = None if rate is None or not np.isfinite(rate).all() else rate
+        rate = None if rate is None or not all_finite(np.asarray(rate, dtype=float)) else rate
         R, p = _native.filter_step(self._noise, t - self.t, self.oMb.rotation,
                                    self.oMb.translation, self.twist, self.bias,
                                    self.P.reshape(18, 3), oMb_meas.rotation,

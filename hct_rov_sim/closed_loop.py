@@ -173,8 +173,8 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
             if update.usable:
                 controller.receive_state(update.oMb, update.twist, t)
             if update.oMb is not None:
-                est_errors.append(float(np.linalg.norm(update.oMb.translation
-                                                       - plant.oMb.translation)))
+                d = update.oMb.translation - plant.oMb.translation
+                est_errors.append(math.sqrt(d.dot(d)))  # np.linalg.norm's bits, at a third
         controller.receive_reference(Reference(ref.oMb, ref.twist, ref.accel,
                                                mass if payload_known else None,
                                                fraction if plan.events else -1.0), t)
@@ -278,7 +278,7 @@ def feed_sensors(state: StateEstimator, z: Measurements, t: float, use_imu: bool
     state.receive('load_cells', z.load_cells, t)
     if use_imu:
         R = z.imu_rotation
-        state.receive('imu', (R, z.imu_rate) if np.isfinite(R).all() else None, t)
+        state.receive('imu', (R, z.imu_rate) if all_finite(R.reshape(-1)) else None, t)
         state.receive('depth', z.depth, t)
     return state.step(t)
 
