@@ -270,15 +270,15 @@ class Estimator:
             q.native, self.oMb.rotation, self.oMb.translation, q.x0)
         oMb = pin.SE3(R, p)
         pose = np.concatenate([p, rpy_from_rotation(R)])  # se3_to_pose(oMb), without its reads
+        sigma2 = s.max_position_sigma ** 2
         # Unconverged with a residual far beyond its noise (chi-square ~ one per residual) is a
         # failure; unconverged near the noise floor is a flat valley (slack cables), not one.
         if not all_finite(pose) or (not converged and cost > 25.0 * rows):
             status = EstimateStatus.DIVERGED
         elif cond > s.ill_conditioned or not (
-                # (three scalar tests, NaN failing each, at a fifth of an array's .all())
-                covariance[0, 0] <= s.max_position_sigma ** 2 and
-                covariance[1, 1] <= s.max_position_sigma ** 2 and
-                covariance[2, 2] <= s.max_position_sigma ** 2):
+                # (three scalar tests, NaN failing each: a tenth of an array's .all())
+                covariance[0, 0] <= sigma2 and covariance[1, 1] <= sigma2 and
+                covariance[2, 2] <= sigma2):
             status = EstimateStatus.ILL_CONDITIONED
         elif q.missing:
             status = EstimateStatus.SENSOR_EXCLUDED

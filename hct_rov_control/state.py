@@ -248,15 +248,14 @@ class StateEstimator:
             else:
                 judged[channel] = (f'reads {topics["winches/encoders"].value[k]:.4g} m (NaN or '
                                    'out of range)')
-        # (Worded only when degraded: a healthy estimate is most of them.)
-        stale = f'no valid sample within {self.settings.input_timeout:g} s' \
-            if update.degraded else ''
-        for text, channel in (('no IMU', 'imu'), ('IMU orientation invalid', 'imu'),
-                              ('no depth', 'pressure')) if update.degraded else ():
-            if 'invalid' in text and text in update.degraded:
-                judged[channel] = 'orientation invalid'
-            elif text in update.degraded:
-                judged[channel] = 'no sample yet' if channel in self._unheard() else stale
+        if update.degraded:  # (worded only then: a healthy estimate is most of them)
+            stale = f'no valid sample within {self.settings.input_timeout:g} s'
+            for text, channel in (('no IMU', 'imu'), ('IMU orientation invalid', 'imu'),
+                                  ('no depth', 'pressure')):
+                if 'invalid' in text and text in update.degraded:
+                    judged[channel] = 'orientation invalid'
+                elif text in update.degraded:
+                    judged[channel] = 'no sample yet' if channel in self._unheard() else stale
         return judged, None
 
     def _unheard(self) -> list[str]:
