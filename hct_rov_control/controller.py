@@ -44,7 +44,7 @@ from hct_rov_control.dynamics import MAX_PAYLOAD_KG, Payload
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.health import (ActuatorMonitor, HealthSettings, MonitorEvent,
                                     abandon_message, abandon_reason, monitor_message)
-from hct_rov_control.kinematics import all_finite, fill_wrench_matrix_at
+from hct_rov_control.kinematics import all_finite, fill_wrench_matrix_at, finite_or
 from hct_rov_control.model import HctRovModel, positive_parameter
 from hct_rov_control.payload import PayloadEstimate, PayloadIdentifier
 
@@ -515,8 +515,8 @@ class Controller:
         that servoes a held drum to `length` then keeps it where it is."""
         m = self.model.m
         measured = self._fresh(self._encoders, now)
-        lengths = self._hold_lengths if measured is None else np.where(
-            np.isfinite(measured), measured, self._hold_lengths)
+        lengths = self._hold_lengths if measured is None else \
+            finite_or(measured, self._hold_lengths)
         commands = Commands(np.zeros(self.model.p), np.full(m, WinchMode.HOLD, dtype=int),
                             np.array(lengths, dtype=float), np.zeros(m))
         # The payload believed last still hangs at the gripper: said on, for the estimator.

@@ -98,6 +98,16 @@ def all_finite(x: FloatArray) -> bool:
     return math.isfinite(x.dot(_ZEROS[:n] if n <= _ZEROS.size else np.zeros(n)))
 
 
+def finite_or(values: FloatArray, fallback: FloatArray | float) -> FloatArray:
+    """values (any shape) where finite, fallback's entries (or the number) elsewhere. When
+    every value is finite, values itself, without np.where's allocation (the usual case, on
+    hot paths): read it, do not write into it."""
+    values = np.asarray(values, dtype=float)
+    if all_finite(values.reshape(-1)):
+        return values
+    return np.where(np.isfinite(values), values, fallback)
+
+
 _ZEROS = np.zeros(64)
 _ZEROS.setflags(write=False)
 

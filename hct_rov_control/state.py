@@ -36,7 +36,7 @@ import pinocchio as pin
 from hct_rov_control.estimation import (Estimate, EstimateStatus, Estimator, EstimatorSettings,
                                         Measurement)
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.kinematics import (actuator_wrench_at, all_finite, pose_to_se3,
+from hct_rov_control.kinematics import (actuator_wrench_at, finite_or, pose_to_se3,
                                         quaternion_from_rotation, rotation,
                                         rotation_from_quaternion)
 from hct_rov_control.state_filter import FilterSettings, StateFilter
@@ -327,7 +327,7 @@ class StateEstimator:
         else:
             measured = pose_to_se3(est.pose)
             accel = self._model_accel(
-                measured, _where_finite(cells.value, est.tensions),
+                measured, finite_or(cells.value, est.tensions),
                 np.zeros(self.model.p) if thrusts is None else thrusts.value,
                 0.0 if payload is None else float(payload.value))
             sigma = np.sqrt(np.maximum(est.covariance.diagonal()[:6], 0.0))
@@ -376,13 +376,6 @@ class StateEstimator:
             alpha = 1.0 - math.exp(-2.0 * math.pi * self.settings.twist_cutoff * dt)
             self.twist = self.twist + alpha * (raw - self.twist)
         self._t = t
-
-
-def _where_finite(values: Any, fallback: FloatArray) -> FloatArray:
-    """values where finite, else fallback's entries: values themselves when all are (the
-    common case, without np.where's allocation)."""
-    values = np.asarray(values, dtype=float)
-    return values if all_finite(values) else np.where(np.isfinite(values), values, fallback)
 
 
 def _imu_parts(value: Any) -> tuple[FloatArray | None, FloatArray | None]:

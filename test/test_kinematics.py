@@ -209,3 +209,17 @@ def test_all_finite_finds_any_nan_or_infinity(size):
             y[k] = bad
             assert not all_finite(y), (bad, k)
     assert all_finite(np.zeros(0))
+
+
+def test_finite_or_takes_the_fallback_only_where_a_value_is_not_finite():
+    from hct_rov_control.kinematics import finite_or
+    values = np.arange(36.0).reshape(6, 6)
+    assert finite_or(values, 1e6) is values  # every value finite: the array itself
+    bad = values.copy()
+    bad[1, 2], bad[4, 4] = np.nan, -np.inf
+    out = finite_or(bad, 1e6)
+    expected = values.copy()
+    expected[1, 2] = expected[4, 4] = 1e6
+    np.testing.assert_array_equal(out, expected)
+    np.testing.assert_array_equal(finite_or([1.0, np.nan, 3.0], np.array([7.0, 8.0, 9.0])),
+                                  [1.0, 8.0, 3.0])

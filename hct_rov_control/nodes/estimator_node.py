@@ -26,7 +26,6 @@ catch_stop_signals_early(__name__, 'estimator_node')
 
 import math
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
@@ -36,6 +35,7 @@ from std_msgs.msg import Float64
 
 from hct_rov_control.estimation import EstimatorSettings
 from hct_rov_control.exceptions import HctRovError, ModelError
+from hct_rov_control.kinematics import finite_or
 from hct_rov_control.messages import (PAYLOAD_CHANNELS, STATE_CHANNELS, fill_filter_state,
                                       state_input)
 from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard, all_parameters,
@@ -243,7 +243,7 @@ class EstimatorNode(Node):
         q.x, q.y, q.z, q.w = update.quaternion  # the state's own: read back, it is oMb exactly
         cov = update.estimate.covariance
         # A float64 array of the field's size goes in as it is (a list is checked value by value).
-        odom.pose.covariance = np.where(np.isfinite(cov), cov, 1e6).ravel()
+        odom.pose.covariance = finite_or(cov, 1e6).ravel()
         array_to_twist(update.twist, odom.twist.twist)
         self.pub_odom.publish(odom)
         # The same pose for RViz and trajectory_node, at a few Hz: off the control path.
