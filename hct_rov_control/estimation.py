@@ -31,9 +31,9 @@ import numpy as np
 import pinocchio as pin
 
 from hct_rov_control import _native
-from hct_rov_control.dynamics import Payload, RigidBody, static_load
+from hct_rov_control.dynamics import RigidBody
 from hct_rov_control.exceptions import ModelError
-from hct_rov_control.kinematics import all_finite, pose_to_se3, rpy_from_rotation
+from hct_rov_control.kinematics import all_finite, pose_to_se3
 from hct_rov_control.model import HctRovModel
 
 FloatArray = np.ndarray
@@ -190,6 +190,11 @@ class Estimator:
         # The estimator's payloads only weigh (a mass in water, no inertial mass): one rigid
         # body, and a compiled one per static load.
         self._rigid_body = RigidBody(model)
+        v, g = model.vehicle, model.gravity
+        # dynamics.static_load compiled (its empty-vehicle lever sum as it computes it).
+        self._static = _native.StaticLoad(v.displaced_mass - v.mass, g,
+                                          -v.mass * g * v.com + v.displaced_mass * g * v.cob,
+                                          v.gripper)
         self._bodies: dict[float, _native.Body] = {}
 
     def reset(self, pose: Sequence[float]) -> None:
@@ -200,8 +205,7 @@ class Estimator:
         kept: a weighed payload changes by grams every step, a planned one seldom."""
         body = self._bodies.get(kg)
         if body is None:
-            body = self._rigid_body.native.with_static(
-                *static_load(self.model, Payload(mass_in_water=kg)))
+            body = self._static.holding(self._rigid_body.native, kg)
             self._bodies = {kg: body}
         return body
 
@@ -220,12 +224,13 @@ class Estimator:
         if z.released is not None and np.shape(z.released) != (m,):
             raise ModelError('released', list(np.ravel(z.released)), f'expected {m} flags')
 
-    def prepare(self, z: Measurement) -> '_Problem':
-        """Validate a measurement and precompute what every residual evaluation needs.
+    def _screening_inputs(self, z: Measurement) -> tuple[FloatArray | None, _native.Body]:
+        """The checks the compiled screening does not make, the IMU's rotation (or None) and
+        the body under the measurement's payload.
 
-        The screening of the readings (which are unreadable, which cables are slack or
-        released, the bounds and the starting guess) is compiled:
-        `native/kinetostatics.hpp`, `screen_measurement`, says the rules."""
+        Raises:
+            ModelError: a payload, IMU angles or a depth that is no number (names the field).
+        """
         if not (math.isfinite(z.payload_kg) and z.payload_kg >= 0):
             raise ModelError('payload', z.payload_kg, 'expected a mass in water >= 0 [kg]')
         if z.imu_rpy is not None and (np.shape(z.imu_rpy) != (3,) or
@@ -238,7 +243,15 @@ class Estimator:
             else None)
         # Static forces act along z at body points: the screening takes their sum and lever
         # sum from the body.
-        body = self.native_body(float(z.payload_kg))
+        return R_imu, self.native_body(float(z.payload_kg))
+
+    def prepare(self, z: Measurement) -> '_Problem':
+        """Validate a measurement and precompute what every residual evaluation needs.
+
+        The screening of the readings (which are unreadable, which cables are slack or
+        released, the bounds and the starting guess) is compiled:
+        `native/kinetostatics.hpp`, `screen_measurement`, says the rules."""
+        R_imu, body = self._screening_inputs(z)
         try:
             native, x0, bad_encoders, bad_cells, excluded = _native.screen_measurement(
                 self._screening, z.lengths, z.tensions, z.released, z.thrusts, R_imu, z.depth,
@@ -246,11 +259,15 @@ class Estimator:
         except (TypeError, ValueError):
             self._validate(z)  # names the field and the value
             raise
+        return _Problem(native=native, x0=x0, excluded=self._excluded(excluded),
+                        missing=self._missing(bad_encoders, bad_cells))
+
+    def _excluded(self, mask: int) -> tuple[str, ...]:
+        return _named(mask, self.model.cables.names)
+
+    def _missing(self, bad_encoders: int, bad_cells: int) -> tuple[str, ...]:
         names = self.model.cables.names
-        return _Problem(
-            native=native, x0=x0, excluded=_named(excluded, names),
-            missing=_named(bad_encoders, names, 'encoder:') + _named(bad_cells, names,
-                                                                     'load_cell:'))
+        return _named(bad_encoders, names, 'encoder:') + _named(bad_cells, names, 'load_cell:')
 
     def residuals(self, q: '_Problem', oMb: pin.SE3, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Weighted residuals r and their Jacobian J with respect to [dp; dtheta; dt; df].
@@ -263,13 +280,18 @@ class Estimator:
 
     def estimate(self, z: Measurement) -> Estimate:
         """Solve for the pose from one measurement, starting from the previous estimate."""
-        q = self.prepare(z)
-        s, model = self.s, self.model
-        m = model.m
-        R, p, x, cost, rows, iterations, converged, covariance, cond = self._native.solve(
-            q.native, self.oMb.rotation, self.oMb.translation, q.x0)
+        # The screening and the solve in one compiled call (prepare() and solve() spelled out).
+        R_imu, body = self._screening_inputs(z)
+        try:
+            (R, p, pose, x, cost, rows, iterations, converged, covariance, cond, bad_encoders,
+             bad_cells, excluded) = self._native.estimate(
+                self._screening, z.lengths, z.tensions, z.released, z.thrusts, R_imu, z.depth,
+                body, self.oMb.rotation, self.oMb.translation, z.twist, z.accel)
+        except (TypeError, ValueError):
+            self._validate(z)  # names the field and the value
+            raise
+        s, m = self.s, self.model.m
         oMb = pin.SE3(R, p)
-        pose = np.concatenate([p, rpy_from_rotation(R)])  # se3_to_pose(oMb), without its reads
         sigma2 = s.max_position_sigma ** 2
         # Unconverged with a residual far beyond its noise (chi-square ~ one per residual) is a
         # failure; unconverged near the noise floor is a flat valley (slack cables), not one.
@@ -280,16 +302,17 @@ class Estimator:
                 covariance[0, 0] <= sigma2 and covariance[1, 1] <= sigma2 and
                 covariance[2, 2] <= sigma2):
             status = EstimateStatus.ILL_CONDITIONED
-        elif q.missing:
+        elif bad_encoders or bad_cells:
             status = EstimateStatus.SENSOR_EXCLUDED
-        elif q.excluded:
+        elif excluded:
             status = EstimateStatus.SLACK_CABLE_EXCLUDED
         else:
             status = EstimateStatus.OK
         estimate = Estimate(pose=pose, covariance=covariance, tensions=x[:m], thrusts=x[m:],
                             residual=math.sqrt(cost), iterations=iterations,
-                            condition_number=cond, status=status, excluded_cables=q.excluded,
-                            missing_channels=q.missing)
+                            condition_number=cond, status=status,
+                            excluded_cables=self._excluded(excluded),
+                            missing_channels=self._missing(bad_encoders, bad_cells))
         if estimate.usable:  # else the last good pose stays the warm start
             self.oMb = oMb
         return estimate

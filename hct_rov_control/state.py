@@ -324,20 +324,27 @@ class StateEstimator:
             # estimate then starts from the very bits the node went on from.
             oMb = self._set_pose(est.pose[:3], quaternion_from_rotation(rotation(est.pose[3:])))
             self._filter_twist(t, oMb, last, last_t)
-        else:
-            measured = pose_to_se3(est.pose)
-            accel = self._model_accel(
-                measured, finite_or(cells.value, est.tensions),
-                np.zeros(self.model.p) if thrusts is None else thrusts.value,
-                0.0 if payload is None else float(payload.value))
-            sigma = np.sqrt(np.maximum(est.covariance.diagonal()[:6], 0.0))
-            rate_world = None if rate is None or R_imu is None else R_imu.dot(rate)
-            oMf, twist = self.filter.step(t, measured, sigma, accel, rate_world)
+        elif self.filter.continues(t):
             # The filter goes on from the pose as published, so that a replay seeded from a
-            # recorded estimate and its checkpoint goes on from the very same bits.
+            # recorded estimate and its checkpoint goes on from the very same bits; the
+            # conversions are compiled with the step (a fifth of the estimator's step in Python).
+            rate_world = None if rate is None or R_imu is None else R_imu.dot(rate)
+            payload_kg = 0.0 if payload is None else float(payload.value)
+            measured, self.oMb, self.quaternion = self.filter.step_on_estimate(
+                t, est.pose, est.covariance, self.estimator.native_body(payload_kg),
+                self.model.geometry, finite_or(cells.value, est.tensions),
+                np.zeros(self.model.p) if thrusts is None else thrusts.value, self.twist,
+                rate_world)
+            self.estimator.oMb = measured  # the kinetostatics warm-start from their own
+            self._measured_pose = np.array(est.pose, dtype=float)
+            self.twist, self._t = self.filter.twist.copy(), t
+        else:  # the filter starts afresh at the estimate
+            measured = pose_to_se3(est.pose)
+            sigma = np.sqrt(np.maximum(est.covariance.diagonal()[:6], 0.0))
+            oMf, twist = self.filter.step(t, measured, sigma, np.zeros(6))
             self.filter.oMb = self._set_pose(oMf.translation,
                                              quaternion_from_rotation(oMf.rotation)).copy()
-            self.estimator.oMb = measured  # the kinetostatics warm-start from their own
+            self.estimator.oMb = measured
             self._measured_pose = np.array(est.pose, dtype=float)
             self.twist, self._t = twist.copy(), t
         message = est.status.value + (f', degraded: {", ".join(degraded)}' if degraded else '')
@@ -352,14 +359,6 @@ class StateEstimator:
         weighed = self._pick('weighed_payload', now, t)
         return weighed if weighed is not None and (plan is None or weighed.stamp >= plan.stamp) \
             else plan
-
-    def _model_accel(self, oMb: pin.SE3, tensions: FloatArray, thrusts: FloatArray,
-                     payload_kg: float) -> FloatArray:
-        """a_u (6,): the world-axes acceleration the measured tensions and thrusts [N] give
-        the model at oMb moving at the filter's twist [m/s^2, rad/s^2]."""
-        return self.estimator.native_body(payload_kg).acceleration(
-            oMb.rotation, self.twist,
-            actuator_wrench_at(self.model, oMb.translation, oMb.rotation, tensions, thrusts))
 
     def _no_estimate(self, t: float, message: str, level: str = 'error') -> StateUpdate:
         return StateUpdate(t, None, False, self.oMb, self.quaternion, self.twist, (), message,

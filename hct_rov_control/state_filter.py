@@ -70,12 +70,17 @@ class StateFilter:
         self.bias = np.array(bias, dtype=float).reshape(6)
         self.P = np.array(covariance, dtype=float).reshape(6, 3, 3)
 
+    def continues(self, t: float) -> bool:
+        """Whether a step to t [s] predicts from the state; else `step` starts afresh there (no
+        state yet, time not moving on, or more than 0.5 s since the last step)."""
+        return self.oMb is not None and self.t is not None and t > self.t and t - self.t <= 0.5
+
     def step(self, t: float, oMb_meas: pin.SE3, sigma: FloatArray, accel: FloatArray,
              rate: FloatArray | None = None) -> tuple[pin.SE3, FloatArray]:
         """Predict to t [s] under `accel` (a_u, world axes, (6,)), then correct with the
         measured pose (noise sigma (6,) [m, rad]) and the world-axes angular rate (3,) if any.
         Returns the filtered pose and twist."""
-        if self.oMb is None or self.t is None or not t > self.t or t - self.t > 0.5:
+        if not self.continues(t):
             self.reset(oMb_meas, self.twist if self.oMb is not None else np.zeros(6), t, sigma)
             return self.oMb, self.twist
         rate = None if rate is None or not all_finite(np.asarray(rate, dtype=float)) else rate
@@ -87,3 +92,25 @@ class StateFilter:
         self.t = t
         return self.oMb, self.twist
 
+    def step_on_estimate(self, t: float, pose: FloatArray, covariance: FloatArray,
+                         body: _native.Body, geometry: _native.Geometry, tensions: FloatArray,
+                         thrusts: FloatArray, model_twist: FloatArray,
+                         rate: FloatArray | None = None
+                         ) -> tuple[pin.SE3, pin.SE3, tuple[float, float, float, float]]:
+        """`step` on a kinetostatic estimate, with what the estimator does around it in the
+        same compiled call (native/state_filter.hpp, `filter_step_on_estimate`): the measured
+        pose from the estimate's pose (6,) [m, rad], its noise from the estimate's covariance
+        (6, 6), a_u from the measured tensions (m,) and thrusts (p,) [N] on `body` moving at
+        model_twist, and the filtered pose as published, a quaternion (x, y, z, w) and the
+        rotation a reader of it gets, which the filter goes on from (a replay seeded from a
+        published estimate goes on from the same bits). Only when `continues(t)`.
+
+        Returns (the measured oMb, the filtered oMb as published, its quaternion)."""
+        rate = None if rate is None or not all_finite(np.asarray(rate, dtype=float)) else rate
+        R_meas, p, quaternion, R = _native.filter_step_on_estimate(
+            self._noise, body, geometry, t - self.t, self.oMb.rotation, self.oMb.translation,
+            self.twist, self.bias, self.P.reshape(18, 3), pose, covariance, tensions, thrusts,
+            model_twist, rate)
+        self.oMb = pin.SE3(R, p)
+        self.t = t
+        return pin.SE3(R_meas, pose[:3]), self.oMb.copy(), quaternion

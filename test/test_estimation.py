@@ -13,7 +13,7 @@ from hct_rov_control.dynamics import Payload, RigidBody, required_wrench
 from hct_rov_control.estimation import (Estimator, EstimatorSettings, EstimateStatus,
                                         Measurement)
 from hct_rov_control.exceptions import ModelError
-from hct_rov_control.kinematics import cable_geometry, pose_to_se3
+from hct_rov_control.kinematics import cable_geometry, pose_to_se3, se3_to_pose
 
 from conftest import hct_rov
 
@@ -279,6 +279,37 @@ def test_the_compiled_screening_is_its_rules(lirmm, trial):
     assert q.excluded == tuple(n for n, k in zip(names, taut) if not k)
     assert q.missing == tuple([f'encoder:{n}' for n, ok in zip(names, length_ok) if not ok] +
                               [f'load_cell:{n}' for n, ok in zip(names, tension_ok) if not ok])
+
+
+@pytest.mark.parametrize('trial', range(8))
+def test_the_one_call_estimate_is_the_screening_then_the_solve(lirmm, trial):
+    """estimate() screens and solves in one compiled call: what prepare() and the solver's
+    solve() give, and the pose's angles as se3_to_pose takes them, to the bit, with readings
+    lost, cables released and the vehicle moving."""
+    m = lirmm.m
+    z = consistent(lirmm, random_pose(lirmm), kg=float(RNG.uniform(0, 250)))
+    L, t = np.array(z.lengths, dtype=float), np.array(z.tensions, dtype=float)
+    if trial % 2:
+        L[RNG.integers(m)] = np.nan
+        t[RNG.integers(m)] = 3e4
+    noisy = Measurement(L + RNG.normal(0, 1e-3, m), t + RNG.normal(0, 2.0, m), z.thrusts,
+                        z.payload_kg, z.imu_rpy, depth=z.depth,
+                        released=None if trial % 3 else RNG.random(m) < 0.3,
+                        twist=RNG.normal(0, 0.1, 6) if trial % 4 == 1 else None)
+    start = random_pose(lirmm)
+    est, ref = Estimator(lirmm, initial_pose=start), Estimator(lirmm, initial_pose=start)
+    got = est.estimate(noisy)
+    q = ref.prepare(noisy)
+    R, p, x, cost, rows, iterations, converged, covariance, cond = ref._native.solve(
+        q.native, ref.oMb.rotation, ref.oMb.translation, q.x0)
+    np.testing.assert_array_equal(got.pose, se3_to_pose(pin.SE3(R, p)))
+    for a, b in ((got.covariance, covariance), (got.tensions, x[:m]), (got.thrusts, x[m:])):
+        np.testing.assert_array_equal(a, b)
+    assert (got.residual, got.iterations) == (np.sqrt(cost), iterations)
+    np.testing.assert_array_equal(got.condition_number, cond)
+    assert (got.excluded_cables, got.missing_channels) == (q.excluded, q.missing)
+    if got.usable:  # the next one starts from it
+        np.testing.assert_array_equal(est.oMb.homogeneous, pin.SE3(R, p).homogeneous)
 
 
 def test_estimate_cli_single_and_batch(lirmm):

@@ -7,6 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from hct_rov_control.dynamics import Payload, RigidBody
+from hct_rov_control.kinematics import (actuator_wrench_at, pose_to_se3,
+                                        quaternion_from_rotation, rotation_from_quaternion)
 from hct_rov_control.state_filter import FilterSettings, StateFilter
 
 
@@ -75,6 +78,50 @@ def test_the_compiled_step_follows_the_filter_equations():
     filt.step(t + 0.01, meas, sigma, accel, np.full(3, np.nan))
     reference_step(s, before, t + 0.01, meas, sigma, accel, None)
     np.testing.assert_allclose(filt.twist, before['twist'], rtol=0, atol=1e-10)
+
+
+def test_the_step_on_an_estimate_is_its_conversions_and_the_step_to_the_bit(lirmm):
+    """step_on_estimate compiles what the estimator did around step(): the measured pose
+    from the estimate's angles, a_u from the load cells and thrusts, sigma from the
+    covariance, the step, the quaternion published and the rotation read back from it, which
+    the filter goes on from. The same bits, step after step (a replay depends on them)."""
+    model = lirmm
+    rng = np.random.default_rng(11)
+    body = RigidBody(model, Payload(mass_in_water=15.0)).native
+    compiled, spelled = StateFilter(), StateFilter()
+    start = pose_to_se3(model.home)
+    for filt in (compiled, spelled):
+        filt.reset(start, np.zeros(6), 0.0, np.full(6, 1e-3))
+    twist = np.zeros(6)
+    t = 0.0
+    for k in range(200):
+        t += 0.01
+        pose = model.home + np.r_[rng.normal(0, 0.01, 3), rng.normal(0, 0.01, 3)]
+        covariance = np.diag(rng.uniform(1e-8, 1e-5, 6))
+        covariance[k % 6, k % 6] *= -1.0 if k % 7 == 0 else 1.0  # a negative variance: 0
+        tensions, thrusts = rng.uniform(50, 400, model.m), rng.normal(0, 20, model.p)
+        rate = None if k % 3 == 0 else (np.full(3, np.nan) if k % 5 == 0 else
+                                        rng.normal(0, 0.02, 3))
+        assert compiled.continues(t)
+        measured, published, quaternion = compiled.step_on_estimate(
+            t, pose, covariance, body, model.geometry, tensions, thrusts, twist, rate)
+        # The estimator's path before the step was compiled, written out:
+        oMb_meas = pose_to_se3(pose)
+        accel = body.acceleration(oMb_meas.rotation, twist, actuator_wrench_at(
+            model, oMb_meas.translation, oMb_meas.rotation, tensions, thrusts))
+        sigma = np.sqrt(np.maximum(covariance.diagonal()[:6], 0.0))
+        oMf, _ = spelled.step(t, oMb_meas, sigma, accel, rate)
+        want_q = quaternion_from_rotation(oMf.rotation)
+        spelled.oMb = pin.SE3(rotation_from_quaternion(*want_q), oMf.translation.copy())
+        assert quaternion == want_q
+        for got, want in ((measured.homogeneous, oMb_meas.homogeneous),
+                          (published.homogeneous, spelled.oMb.homogeneous),
+                          (compiled.oMb.homogeneous, spelled.oMb.homogeneous),
+                          (compiled.twist, spelled.twist), (compiled.bias, spelled.bias),
+                          (compiled.P, spelled.P)):
+            np.testing.assert_array_equal(got, want)
+        twist = compiled.twist.copy()
+    assert not compiled.continues(t) and not compiled.continues(t + 0.6)
 
 
 def test_an_unmodelled_acceleration_is_learned_as_the_bias_and_the_twist_follows():

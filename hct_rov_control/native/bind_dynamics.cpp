@@ -114,6 +114,19 @@ void bind_dynamics(py::module_& mod) {
               InVector6 twist, InVector6 commanded) { o.record(t, body, R, twist, commanded); },
            py::arg("t"), py::arg("body"), py::arg("R"), py::arg("twist"), py::arg("commanded"));
 
+  py::class_<StaticLoad>(mod, "StaticLoad")
+      .def(py::init([](double displaced_minus_mass, double gravity, InVector3 lever_empty,
+                       InVector3 gripper) {
+             return StaticLoad{displaced_minus_mass, gravity, lever_empty, gripper};
+           }),
+           py::arg("displaced_minus_mass"), py::arg("gravity"), py::arg("lever_empty"),
+           py::arg("gripper"),
+           "The static load of a body that only weighs its payload: V - m [kg], g [m/s^2], "
+           "-m g com + V g cob [N m] and the gripper (body) [m] (dynamics.static_load).")
+      .def("holding", &StaticLoad::holding, py::arg("body"), py::arg("kg"),
+           "A copy of body under kg [kg] in water at the gripper (Body.with_static of "
+           "dynamics.static_load, the same bits).");
+
   py::class_<FilterNoise>(mod, "FilterNoise")
       .def(py::init<double, double, double, double>(), py::arg("accel_noise"),
            py::arg("bias_noise"), py::arg("min_sigma"), py::arg("rate_sigma"));
@@ -136,6 +149,30 @@ void bind_dynamics(py::module_& mod) {
           py::arg("rate"),
           "One predict-and-correct step over dt [s] (state_filter.StateFilter.step): twist, "
           "bias (6,) and P (18, 3) in place; returns the pose (R, p).");
+
+  mod.def("filter_step_on_estimate",
+          [](const FilterNoise& noise, const Body& body, const Geometry& geometry, double dt,
+             InMatrix3 R, InVector3 p, Eigen::Ref<Vector6d> twist, Eigen::Ref<Vector6d> bias,
+             Eigen::Ref<Covariance> P, InVector6 pose, Eigen::Ref<const Matrix6d> covariance,
+             InVector tensions, InVector thrusts, InVector6 model_twist,
+             const std::optional<Eigen::Vector3d>& rate) {
+            if (!(dt > 0.0))
+              throw std::invalid_argument("filter_step_on_estimate: expected dt > 0");
+            const EstimateFilterStep out = filter_step_on_estimate(
+                noise, body, geometry, dt, R, p, twist, bias, P, pose, covariance, tensions,
+                thrusts, model_twist, rate.has_value(), rate.value_or(Eigen::Vector3d::Zero()));
+            const Eigen::Vector4d& q = out.quaternion;
+            return py::make_tuple(out.R_meas, out.p, py::make_tuple(q(0), q(1), q(2), q(3)),
+                                  out.R);
+          },
+          py::arg("noise"), py::arg("body"), py::arg("geometry"), py::arg("dt"), py::arg("R"),
+          py::arg("p"), py::arg("twist").noconvert(), py::arg("bias").noconvert(),
+          py::arg("P").noconvert(), py::arg("pose"), py::arg("covariance"),
+          py::arg("tensions"), py::arg("thrusts"), py::arg("model_twist"), py::arg("rate"),
+          "The estimator's filter step on a kinetostatic estimate "
+          "(state_filter.StateFilter.step_on_estimate): twist, bias (6,) and P (18, 3) in "
+          "place; returns (the estimate's rotation, the filtered position, its quaternion "
+          "(x, y, z, w), the rotation that quaternion gives).");
 }
 
 }  // namespace hct_rov

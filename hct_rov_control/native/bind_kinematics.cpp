@@ -26,19 +26,6 @@ Eigen::VectorXd fill_wrench_matrix(const Geometry& g, InVector3 p, InMatrix3 R,
   return lengths;
 }
 
-/// [W_c W_t] [t; f] (6,): the wrench the actuators give at position p, rotation R.
-Vector6d actuator_wrench(const Geometry& g, InVector3 p, InMatrix3 R, InVector tensions,
-                         InVector thrusts) {
-  if (tensions.size() != g.m())
-    throw std::invalid_argument("tensions: expected " + std::to_string(g.m()) + " values");
-  if (thrusts.size() != g.p())
-    throw std::invalid_argument("thrusts: expected " + std::to_string(g.p()) + " values");
-  thread_local Matrix6Xd W;
-  thread_local Eigen::Matrix3Xd lever;
-  wrench_matrix(g, p, R, W, lever);
-  return W.leftCols(g.m()) * tensions + W.rightCols(g.p()) * thrusts;
-}
-
 }  // namespace
 
 void bind_kinematics(py::module_& mod) {
@@ -54,7 +41,11 @@ void bind_kinematics(py::module_& mod) {
           "Write [W_c W_t] at position p [m], rotation R into W (6, m + p); return the cable "
           "lengths [m] (m,).");
 
-  mod.def("actuator_wrench", &actuator_wrench, py::arg("geometry"), py::arg("p"), py::arg("R"),
+  mod.def("actuator_wrench",
+          [](const Geometry& g, InVector3 p, InMatrix3 R, InVector tensions, InVector thrusts) {
+            return actuator_wrench(g, p, R, tensions, thrusts);
+          },
+          py::arg("geometry"), py::arg("p"), py::arg("R"),
           py::arg("tensions"), py::arg("thrusts"),
           "W_c t + W_t f (6,) [N, N m], world axes about the body origin, at position p [m] "
           "and rotation R.");

@@ -94,7 +94,29 @@ void bind_kinetostatics(py::module_& mod) {
           },
           py::arg("problem"), py::arg("R"), py::arg("p"), py::arg("x"),
           "Levenberg-Marquardt from (R, p, x): (R, p, x, cost, residual count, iterations, "
-          "converged, covariance, condition number).");
+          "converged, covariance, condition number).")
+      .def(
+          "estimate",
+          [](KinetostaticSolver& self, const Screening& s, InVector lengths, InVector tensions,
+             const std::optional<Eigen::VectorXd>& released, InVector thrusts,
+             const std::optional<Eigen::Matrix3d>& R_imu, const std::optional<double>& depth,
+             const Body& body, InMatrix3 R, InVector3 p, const std::optional<Vector6d>& twist,
+             const std::optional<Vector6d>& accel) {
+            KinetostaticEstimate e = estimate_pose(self, s, lengths, tensions, released,
+                                                   thrusts, R_imu, depth, body, R, p, twist,
+                                                   accel);
+            const KinetostaticSolution& sol = e.solution;
+            return py::make_tuple(sol.state.R, sol.state.p, e.pose, sol.state.x, sol.cost,
+                                  sol.r.size(), sol.iterations, sol.converged, sol.covariance,
+                                  sol.condition_number, e.screened.bad_encoders,
+                                  e.screened.bad_load_cells, e.screened.excluded);
+          },
+          py::arg("screening"), py::arg("lengths"), py::arg("tensions"), py::arg("released"),
+          py::arg("thrusts"), py::arg("R_imu"), py::arg("depth"), py::arg("body"),
+          py::arg("R"), py::arg("p"), py::arg("twist"), py::arg("accel"),
+          "screen_measurement, then solve from (R, p) and the screened x0, in one call: (R, "
+          "p, pose [p; rpy], x, cost, residual count, iterations, converged, covariance, "
+          "condition number, bad encoders, bad load cells, excluded cables).");
 
 }
 

@@ -102,4 +102,23 @@ struct Body {
   }
 };
 
+/// dynamics.static_load, compiled, for a body that only weighs a payload (the estimator's):
+/// weight, buoyancy and the payload's weight in water act along world z at the COM, the COB
+/// and the gripper, F = (V - m - kg) g and v = (-m g com + V g cob) - kg g gripper, in the
+/// Python's order of operations (the same bits).
+struct StaticLoad {
+  double displaced_minus_mass;  ///< V - m [kg]
+  double gravity;               ///< g [m/s^2]
+  Eigen::Vector3d lever_empty;  ///< -m g com + V g cob [N m]
+  Eigen::Vector3d gripper;      ///< body [m]
+
+  /// `body` holding kg [kg] in water at the gripper.
+  Body holding(const Body& body, double kg) const {
+    Body out = body;
+    out.vertical_force = (displaced_minus_mass - kg) * gravity;
+    out.lever_sum = lever_empty - (kg * gravity) * gripper;
+    return out;
+  }
+};
+
 }  // namespace hct_rov

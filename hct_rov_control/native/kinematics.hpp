@@ -54,4 +54,20 @@ inline Eigen::VectorXd wrench_matrix(const Geometry& g, const Eigen::Vector3d& p
   return lengths;
 }
 
+/// [W_c W_t] [t; f] (6,): the wrench cable tensions t (m) and thrusts f (p) [N] give at
+/// position p [m] and rotation R, world axes about the body origin.
+inline Vector6d actuator_wrench(const Geometry& g, const Eigen::Vector3d& p,
+                                const Eigen::Matrix3d& R,
+                                const Eigen::Ref<const Eigen::VectorXd>& tensions,
+                                const Eigen::Ref<const Eigen::VectorXd>& thrusts) {
+  if (tensions.size() != g.m())
+    throw std::invalid_argument("tensions: expected " + std::to_string(g.m()) + " values");
+  if (thrusts.size() != g.p())
+    throw std::invalid_argument("thrusts: expected " + std::to_string(g.p()) + " values");
+  thread_local Matrix6Xd W;
+  thread_local Eigen::Matrix3Xd lever;
+  wrench_matrix(g, p, R, W, lever);
+  return W.leftCols(g.m()) * tensions + W.rightCols(g.p()) * thrusts;
+}
+
 }  // namespace hct_rov

@@ -11,6 +11,7 @@
 #include <string>
 
 #include <Eigen/Dense>
+#include <pinocchio/math.hpp>
 #include <pinocchio/spatial.hpp>
 
 #include "dynamics.hpp"
@@ -349,5 +350,29 @@ class KinetostaticSolver {
   Matrix6Xd W_;
   Eigen::Matrix3Xd lever_;
 };
+
+/// One estimate (estimation.Estimator.estimate): the measurement screened, then solved from
+/// the pose (R, p) and the screened x0; `pose` is [p; roll, pitch, yaw] of the solution
+/// (pinocchio's matrixToRpy, as se3_to_pose).
+struct KinetostaticEstimate {
+  ScreenedMeasurement screened;
+  KinetostaticSolution solution;
+  Vector6d pose;
+};
+
+inline KinetostaticEstimate estimate_pose(
+    KinetostaticSolver& solver, const Screening& s, const Eigen::VectorXd& lengths,
+    const Eigen::VectorXd& tensions, const std::optional<Eigen::VectorXd>& released,
+    const Eigen::VectorXd& thrusts, const std::optional<Eigen::Matrix3d>& R_imu,
+    const std::optional<double>& depth, const Body& body, const Eigen::Matrix3d& R,
+    const Eigen::Vector3d& p, const std::optional<Vector6d>& twist,
+    const std::optional<Vector6d>& accel) {
+  KinetostaticEstimate out;
+  out.screened = screen_measurement(s, lengths, tensions, released, thrusts, R_imu, depth, body,
+                                    R, twist, accel);
+  out.solution = solver.solve(out.screened.problem, KinetostaticState{R, p, out.screened.x0});
+  out.pose << out.solution.state.p, pinocchio::rpy::matrixToRpy(out.solution.state.R);
+  return out;
+}
 
 }  // namespace hct_rov

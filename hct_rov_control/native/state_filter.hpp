@@ -6,9 +6,14 @@
 
 #include <cmath>
 
+#include <limits>
+#include <stdexcept>
+
 #include <Eigen/Dense>
+#include <pinocchio/math.hpp>
 #include <pinocchio/spatial.hpp>
 
+#include "dynamics.hpp"
 #include "kinematics.hpp"
 
 namespace hct_rov {
@@ -78,6 +83,52 @@ inline void filter_step(const FilterNoise& s, double dt, Eigen::Matrix3d& R,
   p = p_pred + dx.block<3, 1>(0, 0);
   twist += dx.col(1);
   bias += dx.col(2);
+}
+
+/// What `filter_step_on_estimate` gives back.
+struct EstimateFilterStep {
+  Eigen::Matrix3d R_meas;      ///< the estimate's rotation, from its roll, pitch and yaw
+  Eigen::Vector3d p;           ///< the filtered position [m]
+  Eigen::Vector4d quaternion;  ///< the filtered rotation (x, y, z, w), as messages carry it
+  Eigen::Matrix3d R;           ///< the rotation that quaternion gives a reader, normalised
+};
+
+/// The estimator's filter step on a kinetostatic estimate (state.StateEstimator), with the
+/// conversions around it: the measured pose from the estimate's pose (6: position [m], roll,
+/// pitch, yaw [rad]); the acceleration the model gives there (body at model_twist, world axes)
+/// under the measured tensions and thrusts [N]; the pose noise, the square root of the
+/// estimate's covariance diagonal; `filter_step` (R, p, twist, bias, P updated in place, R and
+/// p returned through the result); the filtered rotation as a quaternion, and the rotation a
+/// reader of that quaternion gets, which the filter goes on from. Each step is the one the
+/// Python spelled out (pin.rpy.rpyToMatrix, pin.Quaternion), to the bit.
+inline EstimateFilterStep filter_step_on_estimate(
+    const FilterNoise& s, const Body& body, const Geometry& g, double dt,
+    const Eigen::Matrix3d& R, const Eigen::Vector3d& p, Eigen::Ref<Vector6d> twist,
+    Eigen::Ref<Vector6d> bias, Eigen::Ref<Covariance> P, const Vector6d& pose,
+    const Matrix6d& covariance, const Eigen::Ref<const Eigen::VectorXd>& tensions,
+    const Eigen::Ref<const Eigen::VectorXd>& thrusts, const Vector6d& model_twist,
+    bool has_rate, const Eigen::Vector3d& rate) {
+  EstimateFilterStep out;
+  out.R_meas = pinocchio::rpy::rpyToMatrix(Eigen::Vector3d(pose.tail<3>()));
+  const Eigen::Vector3d p_meas = pose.head<3>();
+  const Vector6d accel = body.acceleration(
+      out.R_meas, model_twist, actuator_wrench(g, p_meas, out.R_meas, tensions, thrusts));
+  Vector6d sigma;
+  for (int i = 0; i < 6; ++i)  // numpy's sqrt(maximum(d, 0)): NaN stays NaN
+    sigma(i) = std::sqrt(std::max(covariance(i, i), 0.0));
+  Eigen::Matrix3d R_f = R;
+  out.p = p;
+  filter_step(s, dt, R_f, out.p, twist, bias, P, out.R_meas, p_meas, sigma, accel, has_rate,
+              rate);
+  const Eigen::Quaterniond q(R_f);
+  out.quaternion << q.x(), q.y(), q.z(), q.w();
+  Eigen::Quaterniond read(q.w(), q.x(), q.y(), q.z());
+  const double norm = read.norm();
+  if (!std::isfinite(norm) || norm < 1e-6)
+    throw std::invalid_argument("filter_step_on_estimate: the filtered rotation is no rotation");
+  read.normalize();
+  out.R = read.toRotationMatrix();
+  return out;
 }
 
 }  // namespace hct_rov
