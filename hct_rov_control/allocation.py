@@ -29,6 +29,7 @@ from scipy.optimize import lsq_linear
 from hct_rov_control import _native
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.model import HctRovModel
+from hct_rov_control.records import fast_init
 
 FloatArray = np.ndarray
 
@@ -132,6 +133,7 @@ class AllocationSettings:
         )
 
 
+@fast_init
 @dataclass(frozen=True)
 class Allocation:
     """One allocation step.

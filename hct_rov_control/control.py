@@ -32,6 +32,7 @@ from hct_rov_control import _native
 from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.model import HctRovModel, positive_parameter
+from hct_rov_control.records import fast_init
 
 FloatArray = np.ndarray
 
@@ -83,6 +84,7 @@ class Gains:
                          maximum=3.0))
 
 
+@fast_init
 @dataclass(frozen=True)
 class TrackingError:
     """Reference minus estimate: position [m] and rotation vector [rad] (world axes), and the

@@ -44,9 +44,10 @@ from hct_rov_control.dynamics import MAX_PAYLOAD_KG, Payload
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.health import (ActuatorMonitor, HealthSettings, MonitorEvent,
                                     abandon_message, abandon_reason, monitor_message)
-from hct_rov_control.kinematics import all_finite, fill_wrench_matrix_at, finite_or
+from hct_rov_control.kinematics import all_finite, fill_wrench_matrix_at, finite_or, placement
 from hct_rov_control.model import HctRovModel, positive_parameter
 from hct_rov_control.payload import PayloadEstimate, PayloadIdentifier
+from hct_rov_control.records import fast_init
 
 FloatArray = np.ndarray
 
@@ -64,6 +65,7 @@ class WinchMode(IntEnum):
     SLACK = 3
 
 
+@fast_init
 @dataclass(frozen=True)
 class Commands:
     """What goes to the hardware: thrusts [N] (p,), and per winch a mode (m,), a length [m] (m,)
@@ -80,6 +82,7 @@ class Commands:
         return np.asarray(self.modes) == int(WinchMode.SLACK)  # an int: see _identify_payload
 
 
+@fast_init
 @dataclass(frozen=True)
 class Reference:
     """Where the vehicle should be: oMref, twist and accel (world axes) [m/s, rad/s, m/s^2,
@@ -103,8 +106,8 @@ class Reference:
         of another instant, between two of its samples."""
         v, w = self.twist[:3], self.twist[3:]
         a, alpha = self.accel[:3], self.accel[3:]
-        oMref = pin.SE3(pin.exp3(w * dt + 0.5 * alpha * dt * dt) @ self.oMref.rotation,
-                        self.oMref.translation + v * dt + 0.5 * a * dt * dt)
+        oMref = placement(pin.exp3(w * dt + 0.5 * alpha * dt * dt) @ self.oMref.rotation,
+                          self.oMref.translation + v * dt + 0.5 * a * dt * dt)
         kg, fraction = self.payload_kg, self.payload_fraction
         if kg is not None:
             kg = max(kg + self.payload_kg_rate * payload_dt, 0.0)
@@ -127,6 +130,7 @@ class Event:
     level: str = 'error'
 
 
+@fast_init
 @dataclass(frozen=True)
 class ControlOutput:
     """One step: the commands; the pose controlled on, the allocation, wrench [N, N m] and
@@ -403,9 +407,9 @@ class Controller:
             inputs = (('estimate', oMb.translation), ('reference', oMref.translation),
                       ('estimate twist', twist), ('reference twist', ref_twist),
                       ('reference accel', ref_accel))
-            if not all_finite(np.concatenate([v for _, v in inputs])):
-                label, v = next((label, v) for label, v in inputs if not np.isfinite(v).all())
-                raise ValueError(f'{label} is not finite: {np.asarray(v).tolist()}')
+            for label, v in inputs:  # (each on its own: a concatenation cost more than these)
+                if not all_finite(v):
+                    raise ValueError(f'{label} is not finite: {np.asarray(v).tolist()}')
             # The observer learns once per new estimate, and only from commands executed as
             # allocated.
             # (Off, it costs nothing: no model evaluation on the control path.)
@@ -428,7 +432,9 @@ class Controller:
                 carried = self.payload.feedforward(prior, ref.payload_fraction)
             else:
                 payload, carried = PayloadEstimate(now, prior, 0.0, 'plan', False), prior
-            self.law.set_payload(Payload(mass_in_water=carried))
+            held = self.law.payload
+            if held.mass_in_water != carried or held.inertial_mass != 0.0:  # (NaN: never held)
+                self.law.set_payload(Payload(mass_in_water=carried))
             wrench, error = self.law.wrench(oMb, twist, oMref, ref_twist, ref_accel, learned)
             result = self.allocator.solve(oMb, wrench)
             events += self._check_abandon(now, result, oMb)

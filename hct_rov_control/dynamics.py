@@ -24,6 +24,7 @@ import pinocchio as pin
 from hct_rov_control import _native
 from hct_rov_control.kinematics import cross3
 from hct_rov_control.model import HctRovModel
+from hct_rov_control.records import fast_init
 
 FloatArray = np.ndarray
 _Z = np.array([0.0, 0.0, 1.0])
@@ -36,6 +37,7 @@ _ZERO6 = np.zeros(6)
 #: to NaN) is not.
 MAX_PAYLOAD_KG = 1.0e4
 
+@fast_init
 @dataclass(frozen=True)
 class Payload:
     """An object held at the gripper.

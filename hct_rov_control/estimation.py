@@ -33,8 +33,9 @@ import pinocchio as pin
 from hct_rov_control import _native
 from hct_rov_control.dynamics import RigidBody
 from hct_rov_control.exceptions import ModelError
-from hct_rov_control.kinematics import all_finite, pose_to_se3
+from hct_rov_control.kinematics import all_finite, placement, pose_to_se3
 from hct_rov_control.model import HctRovModel
+from hct_rov_control.records import fast_init
 
 FloatArray = np.ndarray
 
@@ -86,6 +87,7 @@ class EstimatorSettings:
         return EstimatorSettings(**values, max_iterations=iterations)
 
 
+@fast_init
 @dataclass(frozen=True)
 class Measurement:
     """What the estimator gets at one instant.
@@ -117,6 +119,7 @@ class Measurement:
     released: Sequence[bool] | None = None
 
 
+@fast_init
 @dataclass(frozen=True)
 class Estimate:
     """The solution: pose (6,) [m, rad], its 6x6 covariance (world-axes position and rotation
@@ -291,7 +294,7 @@ class Estimator:
             self._validate(z)  # names the field and the value
             raise
         s, m = self.s, self.model.m
-        oMb = pin.SE3(R, p)
+        oMb = placement(R, p)
         sigma2 = s.max_position_sigma ** 2
         # Unconverged with a residual far beyond its noise (chi-square ~ one per residual) is a
         # failure; unconverged near the noise floor is a flat valley (slack cables), not one.

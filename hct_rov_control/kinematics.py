@@ -28,10 +28,23 @@ def rpy_from_rotation(R: FloatArray) -> FloatArray:
     return pin.rpy.matrixToRpy(np.asarray(R, dtype=float))
 
 
+_IDENTITY = pin.SE3.Identity()
+
+
+def placement(R: FloatArray, p: FloatArray) -> pin.SE3:
+    """The SE3 of rotation R (3, 3) and translation p (3,), copies of both: pin.SE3(R, p) at a
+    third of its cost (0.5 us against 1.3-2), which boost.python spends trying SE3's other
+    constructors first. Several are built each control step."""
+    oMb = _IDENTITY.copy()
+    oMb.rotation = R
+    oMb.translation = p
+    return oMb
+
+
 def pose_to_se3(pose: FloatArray) -> pin.SE3:
     """oMb, the body placement in the world, from gamma (6,)."""
     pose = np.asarray(pose, dtype=float)
-    return pin.SE3(pin.rpy.rpyToMatrix(pose[3:6]), pose[0:3])  # (SE3 keeps copies of both)
+    return placement(pin.rpy.rpyToMatrix(pose[3:6]), pose[0:3])
 
 
 def se3_to_pose(oMb: pin.SE3) -> FloatArray:
@@ -61,7 +74,7 @@ def se3_from_pose_message(pose) -> pin.SE3:
     R = rotation_from_quaternion(q.x, q.y, q.z, q.w)
     if R is None:
         raise ValueError(f'orientation: not a rotation quaternion {(q.x, q.y, q.z, q.w)}')
-    return pin.SE3(R, np.array([p.x, p.y, p.z], dtype=float))
+    return placement(R, np.array([p.x, p.y, p.z], dtype=float))
 
 
 def quaternion_from_rotation(R: FloatArray) -> tuple[float, float, float, float]:

@@ -29,12 +29,14 @@ import pinocchio as pin
 
 from hct_rov_control.kinematics import actuator_wrench_at
 from hct_rov_control.model import HctRovModel
+from hct_rov_control.records import fast_init
 
 FloatArray = np.ndarray
 #: The share of the object's weight a weigh must see move before it scales it to the whole.
 MIN_SHARE = 0.2
 
 
+@fast_init
 @dataclass(frozen=True)
 class PayloadEstimate:
     """mass_in_water [kg] and its 1-sigma [kg] at t [s]; source "plan" (the prior, before any

@@ -36,11 +36,12 @@ import pinocchio as pin
 from hct_rov_control.estimation import (Estimate, EstimateStatus, Estimator, EstimatorSettings,
                                         Measurement)
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.kinematics import (actuator_wrench_at, finite_or, pose_to_se3,
+from hct_rov_control.kinematics import (finite_or, placement, pose_to_se3,
                                         quaternion_from_rotation, rotation,
                                         rotation_from_quaternion)
 from hct_rov_control.state_filter import FilterSettings, StateFilter
 from hct_rov_control.model import HctRovModel, positive_parameter
+from hct_rov_control.records import fast_init
 from hct_rov_control.sensor_watch import SensorEvent, SensorWatch, load_cell_reason
 
 FloatArray = np.ndarray
@@ -88,6 +89,7 @@ class StateSettings:
                                                  'rate_sigma'))))
 
 
+@fast_init
 @dataclass(frozen=True)
 class StateUpdate:
     """The result of one `StateEstimator.step`.
@@ -183,7 +185,7 @@ class StateEstimator:
                                 self._measured_pose.copy())
 
     def _set_pose(self, position: FloatArray, quaternion: tuple[float, ...]) -> pin.SE3:
-        oMb = pin.SE3(rotation_from_quaternion(*quaternion), position.copy())
+        oMb = placement(rotation_from_quaternion(*quaternion), position)
         self.estimator.oMb = oMb.copy()
         self.oMb, self.quaternion = oMb, quaternion
         return oMb

@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from hct_rov_control import _native
-from hct_rov_control.kinematics import all_finite
+from hct_rov_control.kinematics import all_finite, placement
 
 FloatArray = np.ndarray
 
@@ -88,7 +88,7 @@ class StateFilter:
                                    self.oMb.translation, self.twist, self.bias,
                                    self.P.reshape(18, 3), oMb_meas.rotation,
                                    oMb_meas.translation, sigma, accel, rate)
-        self.oMb = pin.SE3(R, p)
+        self.oMb = placement(R, p)
         self.t = t
         return self.oMb, self.twist
 
@@ -111,6 +111,6 @@ class StateFilter:
             self._noise, body, geometry, t - self.t, self.oMb.rotation, self.oMb.translation,
             self.twist, self.bias, self.P.reshape(18, 3), pose, covariance, tensions, thrusts,
             model_twist, rate)
-        self.oMb = pin.SE3(R, p)
+        self.oMb = placement(R, p)
         self.t = t
-        return pin.SE3(R_meas, pose[:3]), self.oMb.copy(), quaternion
+        return placement(R_meas, pose[:3]), self.oMb.copy(), quaternion

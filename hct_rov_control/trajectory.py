@@ -26,6 +26,7 @@ from hct_rov_control import _native
 from hct_rov_control.exceptions import GoalRejected, ModelError
 from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
 from hct_rov_control.model import HctRovModel, positive_parameter
+from hct_rov_control.records import fast_init
 
 FloatArray = np.ndarray
 
@@ -99,6 +100,7 @@ def shortest_duration(start: FloatArray, end: FloatArray, limits: Limits) -> flo
                math.sqrt(PEAK_ACCELERATION * angle / limits.max_angular_acceleration))
 
 
+@fast_init
 @dataclass(frozen=True)
 class Setpoint:
     """A reference sample. pose (6,), twist (6,), accel (6,) as in the module docstring."""

@@ -17,6 +17,7 @@ import pinocchio as pin
 from hct_rov_control.dynamics import Payload, configuration
 from hct_rov_control.kinematics import fill_wrench_matrix_at
 from hct_rov_control.model import HctRovModel
+from hct_rov_control.records import fast_init
 from hct_rov_sim import _native
 from hct_rov_sim.actuators import ThrusterSettings, Thrusters, Winches, WinchSettings
 from hct_rov_sim.plant import Environment, Plant
@@ -26,6 +27,7 @@ from hct_rov_sim.truth import Truth
 FloatArray = np.ndarray
 
 
+@fast_init
 @dataclass(frozen=True)
 class Measurements:
     """One sample of every sensor, plus the ground truth (for evaluation only)."""

@@ -247,14 +247,25 @@ class KinetostaticSolver {
     KinetostaticState cand;
     Eigen::VectorXd r_new;
     Eigen::MatrixXd J_new;
+    // The normal equations go in buffers kept from call to call (the same products, the same
+    // bits, without their allocations); H_ of out.J as it stands is the covariance's J'J too.
+    Eigen::MatrixXd& H = H_;
+    Eigen::MatrixXd& A = A_;
+    Eigen::VectorXd& rhs = rhs_;
+    Eigen::VectorXd& step = step_;
+    bool H_of_J = false;
     for (out.iterations = 1; out.iterations <= max_iterations_; ++out.iterations) {
-      const Eigen::MatrixXd H = out.J.transpose() * out.J;
-      Eigen::MatrixXd A = H;
+      H.noalias() = out.J.transpose() * out.J;
+      H_of_J = true;
+      A = H;
       A.diagonal() += mu * (H.diagonal().array() + 1e-12).matrix();
-      const Eigen::VectorXd rhs = -(out.J.transpose() * out.r);
-      Eigen::LLT<Eigen::MatrixXd> llt(A);
-      const Eigen::VectorXd step = llt.info() == Eigen::Success ? Eigen::VectorXd(llt.solve(rhs))
-                                                                : Eigen::VectorXd(A.lu().solve(rhs));
+      rhs.noalias() = out.J.transpose() * out.r;
+      rhs = -rhs;
+      llt_.compute(A);
+      if (llt_.info() == Eigen::Success)
+        step = llt_.solve(rhs);
+      else
+        step = A.lu().solve(rhs);
       const bool small = step.norm() < tolerance_ * (1.0 + s.x.norm());
       if (small && mu <= 1e-3) {
         // A nearly Gauss-Newton step this short: the solution to tolerance; evaluating the
@@ -272,6 +283,7 @@ class KinetostaticSolver {
         std::swap(s, cand);
         std::swap(out.r, r_new);
         std::swap(out.J, J_new);
+        H_of_J = false;
         out.cost = new_cost;
         mu = std::max(mu / 3.0, 1e-9);
         if (small || small_gain || out.cost < 1e-24) {
@@ -297,7 +309,8 @@ class KinetostaticSolver {
       Jc = &J_bounds;
     }
     // The first 6 columns of (J'J)^-1 are all the covariance needs.
-    const Eigen::LLT<Eigen::MatrixXd> llt(Jc->transpose() * *Jc);
+    if (Jc != &out.J || !H_of_J) H.noalias() = Jc->transpose() * *Jc;
+    const Eigen::LLT<Eigen::MatrixXd>& llt = llt_.compute(H);
     if (llt.info() == Eigen::Success)
       out.covariance = llt.solve(Eigen::MatrixXd::Identity(out.J.cols(), 6)).topRows<6>();
     else
@@ -349,6 +362,10 @@ class KinetostaticSolver {
   Vector6d w_eq_;
   Matrix6Xd W_;
   Eigen::Matrix3Xd lever_;
+  // solve()'s workspace: the normal equations J'J, J'J + mu diag, -J'r, the step, the LLT.
+  Eigen::MatrixXd H_, A_;
+  Eigen::VectorXd rhs_, step_;
+  Eigen::LLT<Eigen::MatrixXd> llt_;
 };
 
 /// One estimate (estimation.Estimator.estimate): the measurement screened, then solved from
