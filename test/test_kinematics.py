@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from hct_rov_control.kinematics import (cable_geometry, length_jacobian, pose_to_se3, rotation,
@@ -223,3 +224,15 @@ def test_finite_or_takes_the_fallback_only_where_a_value_is_not_finite():
     np.testing.assert_array_equal(out, expected)
     np.testing.assert_array_equal(finite_or([1.0, np.nan, 3.0], np.array([7.0, 8.0, 9.0])),
                                   [1.0, 8.0, 3.0])
+
+
+def test_a_placement_is_pinocchios_se3_of_copies():
+    from hct_rov_control.kinematics import placement
+    R, p = np.asfortranarray(rotation(np.r_[0.3, -0.2, 1.1])), np.r_[1.0, 2.5, 0.4]
+    oMb = placement(R, p)
+    np.testing.assert_array_equal(oMb.homogeneous, pin.SE3(R, p).homogeneous)
+    R[0, 0], p[0] = 7.0, 7.0  # kept copies: the placement does not move with its inputs
+    assert oMb.rotation[0, 0] != 7.0 and oMb.translation[0] == 1.0
+    assert placement(np.eye(3), np.zeros(3)) == pin.SE3.Identity()
+    with pytest.raises(TypeError):  # as pin.SE3 refuses it
+        placement(np.eye(2), np.zeros(3))
