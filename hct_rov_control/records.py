@@ -51,6 +51,5 @@ def fast_init(cls: type[T]) -> type[T]:
          namespace)
     init = namespace['__init__']
     init.__qualname__ = f'{cls.__qualname__}.__init__'
-    init.__doc__ = cls.__init__.__doc__
     cls.__init__ = init
     return cls
