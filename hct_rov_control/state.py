@@ -326,29 +326,28 @@ class StateEstimator:
             # estimate then starts from the very bits the node went on from.
             oMb = self._set_pose(est.pose[:3], quaternion_from_rotation(rotation(est.pose[3:])))
             self._filter_twist(t, oMb, last, last_t)
-        elif self.filter.continues(t):
+        else:
             # The filter goes on from the pose as published, so that a replay seeded from a
-            # recorded estimate and its checkpoint goes on from the very same bits; the
-            # conversions are compiled with the step (a fifth of the estimator's step in Python).
-            rate_world = None if rate is None or R_imu is None else R_imu.dot(rate)
-            payload_kg = 0.0 if payload is None else float(payload.value)
-            measured, self.oMb, self.quaternion = self.filter.step_on_estimate(
-                t, est.pose, est.covariance, self.estimator.native_body(payload_kg),
-                self.model.geometry, finite_or(cells.value, est.tensions),
-                np.zeros(self.model.p) if thrusts is None else thrusts.value, self.twist,
-                rate_world)
+            # recorded estimate and its checkpoint goes on from the very same bits.
+            if self.filter.continues(t):
+                # The conversions are compiled with the step (a fifth of the estimator's step
+                # in Python).
+                rate_world = None if rate is None or R_imu is None else R_imu.dot(rate)
+                payload_kg = 0.0 if payload is None else float(payload.value)
+                measured, self.oMb, self.quaternion = self.filter.step_on_estimate(
+                    t, est.pose, est.covariance, self.estimator.native_body(payload_kg),
+                    self.model.geometry, finite_or(cells.value, est.tensions),
+                    np.zeros(self.model.p) if thrusts is None else thrusts.value, self.twist,
+                    rate_world)
+            else:  # the filter starts afresh at the estimate (no acceleration needed)
+                measured = pose_to_se3(est.pose)
+                sigma = np.sqrt(np.maximum(est.covariance.diagonal()[:6], 0.0))
+                oMf, _ = self.filter.step(t, measured, sigma, np.zeros(6))
+                self.filter.oMb = self._set_pose(oMf.translation,
+                                                 quaternion_from_rotation(oMf.rotation)).copy()
             self.estimator.oMb = measured  # the kinetostatics warm-start from their own
             self._measured_pose = np.array(est.pose, dtype=float)
             self.twist, self._t = self.filter.twist.copy(), t
-        else:  # the filter starts afresh at the estimate
-            measured = pose_to_se3(est.pose)
-            sigma = np.sqrt(np.maximum(est.covariance.diagonal()[:6], 0.0))
-            oMf, twist = self.filter.step(t, measured, sigma, np.zeros(6))
-            self.filter.oMb = self._set_pose(oMf.translation,
-                                             quaternion_from_rotation(oMf.rotation)).copy()
-            self.estimator.oMb = measured
-            self._measured_pose = np.array(est.pose, dtype=float)
-            self.twist, self._t = twist.copy(), t
         message = est.status.value + (f', degraded: {", ".join(degraded)}' if degraded else '')
         level = 'ok' if est.status is EstimateStatus.OK and not degraded else 'warn'
         return StateUpdate(t, est, True, self.oMb, self.quaternion, self.twist, tuple(degraded),

@@ -83,7 +83,7 @@ class StateFilter:
         if not self.continues(t):
             self.reset(oMb_meas, self.twist if self.oMb is not None else np.zeros(6), t, sigma)
             return self.oMb, self.twist
-        rate = None if rate is None or not all_finite(np.asarray(rate, dtype=float)) else rate
+        rate = _usable(rate)
         R, p = _native.filter_step(self._noise, t - self.t, self.oMb.rotation,
                                    self.oMb.translation, self.twist, self.bias,
                                    self.P.reshape(18, 3), oMb_meas.rotation,
@@ -106,7 +106,7 @@ class StateFilter:
         published estimate goes on from the same bits). Only when `continues(t)`.
 
         Returns (the measured oMb, the filtered oMb as published, its quaternion)."""
-        rate = None if rate is None or not all_finite(np.asarray(rate, dtype=float)) else rate
+        rate = _usable(rate)
         R_meas, p, quaternion, R = _native.filter_step_on_estimate(
             self._noise, body, geometry, t - self.t, self.oMb.rotation, self.oMb.translation,
             self.twist, self.bias, self.P.reshape(18, 3), pose, covariance, tensions, thrusts,
@@ -114,3 +114,8 @@ class StateFilter:
         self.oMb = placement(R, p)
         self.t = t
         return placement(R_meas, pose[:3]), self.oMb.copy(), quaternion
+
+
+def _usable(rate: FloatArray | None) -> FloatArray | None:
+    """The IMU's rate if it has one, every value finite; else None (a NaN rate is no rate)."""
+    return None if rate is None or not all_finite(np.asarray(rate, dtype=float)) else rate
