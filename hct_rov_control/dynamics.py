@@ -178,6 +178,16 @@ def static_load(model: HctRovModel, payload: Payload) -> tuple[float, FloatArray
     return force, lever_sum
 
 
+def static_load_holding(model: HctRovModel) -> _native.StaticLoad:
+    """`static_load` compiled for a body that only weighs its payload (the estimator's):
+    `.holding(body, kg)` is `body` under kg [kg] in water at the gripper. The empty vehicle's
+    lever sum is computed here as above, and the payload's part in the same order (the same
+    bits: test_estimation.py's screening test holds them to `RigidBody.static_load`)."""
+    v, g = model.vehicle, model.gravity
+    return _native.StaticLoad(v.displaced_mass - v.mass, g,
+                              -v.mass * g * v.com + v.displaced_mass * g * v.cob, v.gripper)
+
+
 def required_wrench(body: RigidBody, oMb: pin.SE3, twist: FloatArray, accel: FloatArray,
                     disturbance: FloatArray | None = None) -> FloatArray:
     """tau_a (6,): the actuator wrench that gives the vehicle `accel` at `oMb` moving at `twist`.

@@ -31,7 +31,7 @@ import numpy as np
 import pinocchio as pin
 
 from hct_rov_control import _native
-from hct_rov_control.dynamics import RigidBody
+from hct_rov_control.dynamics import RigidBody, static_load_holding
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.kinematics import all_finite, placement, pose_to_se3
 from hct_rov_control.model import HctRovModel
@@ -193,11 +193,7 @@ class Estimator:
         # The estimator's payloads only weigh (a mass in water, no inertial mass): one rigid
         # body, and a compiled one per static load.
         self._rigid_body = RigidBody(model)
-        v, g = model.vehicle, model.gravity
-        # dynamics.static_load compiled (its empty-vehicle lever sum as it computes it).
-        self._static = _native.StaticLoad(v.displaced_mass - v.mass, g,
-                                          -v.mass * g * v.com + v.displaced_mass * g * v.cob,
-                                          v.gripper)
+        self._static = static_load_holding(model)
         self._bodies: dict[float, _native.Body] = {}
 
     def reset(self, pose: Sequence[float]) -> None:
