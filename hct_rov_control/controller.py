@@ -365,6 +365,10 @@ class Controller:
 
     def stale_input(self, now: float) -> str:
         """Why the controller cannot control at `now` [s]: '' when it can."""
+        ref, state, timeout = self._reference, self._state, self.input_timeout
+        if ref is not None and state is not None and now - ref.received <= timeout and \
+                now - state.received <= timeout:
+            return ''  # (the usual step, without the loop that words the other cases)
         for item, label in ((self._reference, 'reference'), (self._state, 'estimate')):
             if item is None:
                 return f'no {label} received yet'
@@ -404,12 +408,15 @@ class Controller:
                 ref = ref.advanced(lead, payload_lead)
             oMref, ref_twist, ref_accel = (ref.oMref, ref.twist, ref.accel) \
                 if self.stop_pose is None else (self.stop_pose, np.zeros(6), np.zeros(6))
-            inputs = (('estimate', oMb.translation), ('reference', oMref.translation),
-                      ('estimate twist', twist), ('reference twist', ref_twist),
-                      ('reference accel', ref_accel))
-            for label, v in inputs:  # (each on its own: a concatenation cost more than these)
-                if not all_finite(v):
-                    raise ValueError(f'{label} is not finite: {np.asarray(v).tolist()}')
+            p, p_ref = oMb.translation, oMref.translation
+            # (each on its own: a concatenation cost more than these)
+            if not (all_finite(p) and all_finite(p_ref) and all_finite(twist) and
+                    all_finite(ref_twist) and all_finite(ref_accel)):
+                for label, v in (('estimate', p), ('reference', p_ref),
+                                 ('estimate twist', twist), ('reference twist', ref_twist),
+                                 ('reference accel', ref_accel)):
+                    if not all_finite(v):
+                        raise ValueError(f'{label} is not finite: {np.asarray(v).tolist()}')
             # The observer learns once per new estimate, and only from commands executed as
             # allocated.
             # (Off, it costs nothing: no model evaluation on the control path.)

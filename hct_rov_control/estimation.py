@@ -310,8 +310,10 @@ class Estimator:
         estimate = Estimate(pose=pose, covariance=covariance, tensions=x[:m], thrusts=x[m:],
                             residual=math.sqrt(cost), iterations=iterations,
                             condition_number=cond, status=status,
-                            excluded_cables=self._excluded(excluded),
-                            missing_channels=self._missing(bad_encoders, bad_cells))
+                            # (named only when some are: most estimates have none)
+                            excluded_cables=self._excluded(excluded) if excluded else (),
+                            missing_channels=self._missing(bad_encoders, bad_cells)
+                            if bad_encoders or bad_cells else ())
         if estimate.usable:  # else the last good pose stays the warm start
             self.oMb = oMb
         return estimate

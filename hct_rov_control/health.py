@@ -213,7 +213,7 @@ class ActuatorMonitor:
         """Judge the samples received since the last call, in stamp order, and start the trials
         that are due at `now` [s]. Returns what happened."""
         events: list[MonitorEvent] = []
-        for name, due in list(self._retest_at.items()):
+        for name, due in list(self._retest_at.items()) if self._retest_at else ():
             if now >= due - 1e-9:
                 del self._retest_at[name]
                 self.probing[name] = now

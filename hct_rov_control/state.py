@@ -214,29 +214,33 @@ class StateEstimator:
         """The input of `channel` to estimate the instant t with at time now: the latest
         (stamped before t for commands and the payload), if not older than the timeout (the
         payload, a state that changes on events, never goes stale)."""
-        for item in reversed(self._inputs[channel]):
-            if channel in _BEFORE and item.stamp >= t:
-                continue
-            if channel not in _EVENTS and \
-                    now - item.received > self.settings.input_timeout:
-                return None
-            return item
-        return None
+        inputs = self._inputs[channel]
+        if channel in _BEFORE:
+            item = next((item for item in reversed(inputs) if item.stamp < t), None)
+        else:  # (most channels, several a step: the latest, without an iterator)
+            item = inputs[-1] if inputs else None
+        if item is not None and channel not in _EVENTS and \
+                now - item.received > self.settings.input_timeout:
+            return None
+        return item
 
     def step(self, now: float, t: float | None = None) -> StateUpdate:
         """Estimate the instant t [s] (default now) from the inputs in at time now [s]; the
         update says which sensor channels went out of the estimate or came back."""
         t = now if t is None else t
-        update = self._step(now, t)
-        judged, evaluated = self._channels_out(now, t, update)
+        # The winch sample, picked once for the estimate and for what it left out.
+        winch = (self._pick('encoders', now, t), self._pick('load_cells', now, t))
+        update = self._step(now, t, *winch)
+        judged, evaluated = self._channels_out(update, *winch)
         events = self.watch.update(t, judged, evaluated)
         return replace(update, events=tuple(events)) if events else update
 
-    def _channels_out(self, now: float, t: float, update: StateUpdate
+    def _channels_out(self, update: StateUpdate, enc: _Input | None, cells: _Input | None
                       ) -> tuple[dict[str, str], set[str] | None]:
-        """The channels this estimate left out, with why; and which it could judge."""
-        topics = {topic: self._pick(channel, now, t) for topic, channel in _WINCH_TOPICS}
-        if any(item is None for item in topics.values()):
+        """The channels the estimate `update` of the winch sample (enc, cells) left out, with
+        why; and which it could judge."""
+        if enc is None or cells is None:
+            topics = {'winches/encoders': enc, 'winches/load_cells': cells}
             # One not heard yet is not out of the estimate: the estimate waits for it.
             stale = f'missing or older than {self.settings.input_timeout:g} s'
             return {topic: stale for topic, channel in _WINCH_TOPICS
@@ -246,10 +250,9 @@ class StateEstimator:
             kind, _, cable = channel.partition(':')
             k = self.model.cables.names.index(cable)
             if kind == 'load_cell':
-                judged[channel] = load_cell_reason(cable, topics['winches/load_cells'].value[k])
+                judged[channel] = load_cell_reason(cable, cells.value[k])
             else:
-                judged[channel] = (f'reads {topics["winches/encoders"].value[k]:.4g} m (NaN or '
-                                   'out of range)')
+                judged[channel] = f'reads {enc.value[k]:.4g} m (NaN or out of range)'
         if update.degraded:  # (worded only then: a healthy estimate is most of them)
             stale = f'no valid sample within {self.settings.input_timeout:g} s'
             for text, channel in (('no IMU', 'imu'), ('IMU orientation invalid', 'imu'),
@@ -265,8 +268,8 @@ class StateEstimator:
         return [topic for channel, topic in (('imu', 'imu'), ('depth', 'pressure'))
                 if not self._inputs[channel]]
 
-    def _step(self, now: float, t: float) -> StateUpdate:
-        enc, cells = self._pick('encoders', now, t), self._pick('load_cells', now, t)
+    def _step(self, now: float, t: float, enc: _Input | None, cells: _Input | None
+              ) -> StateUpdate:
         if enc is None or cells is None:
             picked = {'encoders': enc, 'load_cells': cells}
             missing = [topic for topic, channel in _WINCH_TOPICS if picked[channel] is None]

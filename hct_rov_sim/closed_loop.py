@@ -150,6 +150,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
     payload_known = plan.payload_known
     worst_missing = 0.0
     first_infeasible = None
+    modes = released = None  #: the commands' winch modes, and the cables they release
     for tick in range(n_ticks):
         t = tick * steps_per_tick * settings.dt
         mass = plan.payload_at(t)  # what the plan believes
@@ -189,7 +190,11 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
         hardware.command_winches(cmd.modes, cmd.lengths, cmd.tensions)
         if state is not None:  # what acts on the vehicle until the next sample
             state.receive('thrusts', cmd.thrusts, t)
-            state.receive('released', cmd.released, t)
+            if cmd.modes is not modes or modes.flags.writeable:
+                # The controller shares one read-only modes array per case: its released
+                # cables are those of the last tick until the case changes.
+                modes, released = cmd.modes, cmd.released
+            state.receive('released', released, t)
             # The plan's payload, and the one the controller found (the plan's is only its
             # prior), as estimator_node gets them from `reference` and `payload_estimate`.
             state.receive('payload', mass, t)
