@@ -76,7 +76,8 @@ NATIVE = Pybind11Extension(
 NATIVE_SIM = Pybind11Extension(
     'hct_rov_sim._native',
     sources=sorted(glob('hct_rov_sim/native/*.cpp')),
-    depends=glob('hct_rov_sim/native/*.hpp') + glob('hct_rov_control/native/kinematics.hpp'),
+    depends=glob('hct_rov_sim/native/*.hpp') + glob('hct_rov_control/native/kinematics.hpp') +
+    glob('hct_rov_control/native/arrays.hpp'),
     include_dirs=['hct_rov_control/native', *native_include_dirs()],
     cxx_std=17,
     extra_compile_args=['-O3'],

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -13,7 +14,7 @@ from hct_rov_control.dynamics import Payload, RigidBody, required_wrench
 from hct_rov_control.estimation import (Estimator, EstimatorSettings, EstimateStatus,
                                         Measurement)
 from hct_rov_control.exceptions import ModelError
-from hct_rov_control.kinematics import cable_geometry, pose_to_se3, se3_to_pose
+from hct_rov_control.kinematics import cable_geometry, pose_to_se3, rotation, se3_to_pose
 
 from conftest import hct_rov
 
@@ -310,6 +311,27 @@ def test_the_one_call_estimate_is_the_screening_then_the_solve(lirmm, trial):
     assert (got.excluded_cables, got.missing_channels) == (q.excluded, q.missing)
     if got.usable:  # the next one starts from it
         np.testing.assert_array_equal(est.oMb.homogeneous, pin.SE3(R, p).homogeneous)
+
+
+def test_the_estimate_reads_the_imu_and_the_released_cables_in_any_form(lirmm):
+    """The compiled estimate copies an IMU rotation of numpy's own layout straight from the
+    array (native/arrays.hpp) and gives any other form to pybind11's caster: F order, C order,
+    a nested list, big-endian, and released flags as bools, floats or a list, give the same
+    estimate to the bit; None is no IMU."""
+    m = lirmm.m
+    z = consistent(lirmm, random_pose(lirmm), kg=40.0)
+    R = np.asfortranarray(rotation(z.imu_rpy))
+    released = np.zeros(m, dtype=bool)
+    released[1] = True
+
+    def pose(R_imu, flags):
+        return Estimator(lirmm).estimate(replace(z, imu_rpy=None, imu_rotation=R_imu,
+                                                 released=flags)).pose
+    expected = pose(R, released)
+    for R_imu, flags in ((np.ascontiguousarray(R), released), (R.tolist(), released),
+                         (R.astype('>f8'), released.astype(float)), (R, released.tolist())):
+        np.testing.assert_array_equal(pose(R_imu, flags), expected)
+    assert not np.array_equal(pose(None, released), expected)
 
 
 def test_estimate_cli_single_and_batch(lirmm):

@@ -236,3 +236,39 @@ def test_a_placement_is_pinocchios_se3_of_copies():
     assert placement(np.eye(3), np.zeros(3)) == pin.SE3.Identity()
     with pytest.raises(TypeError):  # as pin.SE3 refuses it
         placement(np.eye(2), np.zeros(3))
+
+
+def test_the_compiled_core_reads_every_array_it_is_given_alike(lirmm):
+    """The bindings map an array already in the layout of their Ref where it lies
+    (native/arrays.hpp) and give anything else to pybind11's caster: a list, another dtype,
+    another byte order, a C-order rotation, a strided view or a read-only array give the very
+    numbers of the mapped arrays; an output array that cannot be written in place (read-only,
+    strided, the wrong order) is refused, as pybind11 refuses it."""
+    from hct_rov_control.kinematics import actuator_wrench_at, fill_wrench_matrix_at
+    rng = np.random.default_rng(7)
+    p, R = rng.normal(size=3), np.asfortranarray(rotation(rng.normal(size=3)))
+    t, f = rng.uniform(0.0, 300.0, lirmm.m), rng.uniform(-40.0, 40.0, lirmm.p)
+    expected = actuator_wrench_at(lirmm, p, R, t, f)
+    read_only = t.copy()
+    read_only.setflags(write=False)
+    for args in ((p.tolist(), R, t, f), (p, np.ascontiguousarray(R), t, f),
+                 (p, R.tolist(), t.tolist(), f.tolist()), (p, R, read_only, f),
+                 (np.repeat(p, 2)[::2], R, np.repeat(t, 2)[::2], f),
+                 (p.astype('>f8'), R.astype('>f8'), t.astype('>f8'), f),
+                 (p, R, t.reshape(-1, 1), f)):
+        np.testing.assert_array_equal(actuator_wrench_at(lirmm, *args), expected)
+    whole = np.repeat(np.round(t), 2)[::2]  # integers, read from an int64 array
+    np.testing.assert_array_equal(actuator_wrench_at(lirmm, p, R, whole.astype(np.int64), f),
+                                  actuator_wrench_at(lirmm, p, R, whole, f))
+    with pytest.raises(TypeError):
+        actuator_wrench_at(lirmm, p, R, np.zeros(lirmm.m + 1)[:, None][:, :0], f)
+    W = np.empty((6, 12))
+    fill_wrench_matrix_at(lirmm, p, R, W)
+    for bad in (np.empty((6, 12), order='F'), np.empty((6, 24))[:, ::2], W.copy()):
+        if bad.flags.c_contiguous:
+            bad.setflags(write=False)
+        with pytest.raises(TypeError):
+            fill_wrench_matrix_at(lirmm, p, R, bad)
+    again = np.empty((6, 12))
+    fill_wrench_matrix_at(lirmm, p, np.ascontiguousarray(R), again)
+    np.testing.assert_array_equal(again, W)

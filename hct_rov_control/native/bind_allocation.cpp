@@ -17,7 +17,7 @@ py::tuple settled_tuple(const AllocationCore& core, const Settled& s) {
   py::list at_capacity;
   for (Eigen::Index i = 0; i < s.at_capacity.size(); ++i)
     if (s.at_capacity(i)) at_capacity.append(i);
-  return py::make_tuple(std::move(packed), s.error.cwiseAbs().maxCoeff(), s.violation,
+  return py::make_tuple(as_array(packed), s.error.cwiseAbs().maxCoeff(), s.violation,
                         at_capacity);
 }
 
@@ -84,7 +84,8 @@ void bind_allocation(py::module_& mod) {
             int iterations = 0;
             double seconds = 0.0;
             const bool solved = self.solve(true, wanted, g, iterations, seconds);
-            return py::make_tuple(solved, Eigen::VectorXd(self.z()), iterations, seconds);
+            return py::make_tuple(solved, as_array(Eigen::VectorXd(self.z())), iterations,
+                                  seconds);
           },
           py::arg("wanted"), py::arg("g"),
           "The best-effort QP at the last pose: (solved, z, iterations, seconds).")

@@ -86,7 +86,8 @@ void bind_dynamics(py::module_& mod) {
              InVector6 ref_accel, InVector6 disturbance) {
             const LawOutput out = law_wrench(body, gains, R, p, twist, R_ref, p_ref, ref_twist,
                                              ref_accel, disturbance);
-            return py::make_tuple(out.wrench, out.pose_error, out.twist_error);
+            return py::make_tuple(as_array(out.wrench), as_array(out.pose_error),
+                                  as_array(out.twist_error));
           },
           py::arg("body"), py::arg("gains"), py::arg("R"), py::arg("p"), py::arg("twist"),
           py::arg("R_ref"), py::arg("p_ref"), py::arg("ref_twist"), py::arg("ref_accel"),
@@ -98,12 +99,12 @@ void bind_dynamics(py::module_& mod) {
            py::arg("limit"), py::arg("max_step"), py::arg("max_drives"))
       .def_property("bandwidth", &DisturbanceObserverCore::bandwidth,
                     &DisturbanceObserverCore::set_bandwidth)
-      .def_property_readonly("estimate", [](const DisturbanceObserverCore& o) -> Vector6d {
-        return o.estimate();  // a copy: the caller keeps it past the next update
+      .def_property_readonly("estimate", [](const DisturbanceObserverCore& o) {
+        return as_array(o.estimate());  // a copy: the caller keeps it past the next update
       })
       .def("reset", &DisturbanceObserverCore::reset)
       .def("update", [](DisturbanceObserverCore& o, double t, InVector6 twist, bool learn)
-               -> Vector6d { return o.update(t, twist, learn); },
+               { return as_array(o.update(t, twist, learn)); },
            py::arg("t"), py::arg("twist"), py::arg("learn"))
       .def("start",
            [](DisturbanceObserverCore& o, double t, const Body& body, InMatrix3 R,
@@ -141,7 +142,7 @@ void bind_dynamics(py::module_& mod) {
             Eigen::Vector3d p = p_in;
             filter_step(noise, dt, R, p, twist, bias, P, R_meas, p_meas, sigma, accel,
                         rate.has_value(), rate.value_or(Eigen::Vector3d::Zero()));
-            return std::make_pair(R, p);
+            return py::make_tuple(as_array(R), as_array(p));
           },
           py::arg("noise"), py::arg("dt"), py::arg("R"), py::arg("p"),
           py::arg("twist").noconvert(), py::arg("bias").noconvert(), py::arg("P").noconvert(),
@@ -162,8 +163,8 @@ void bind_dynamics(py::module_& mod) {
                 noise, body, geometry, dt, R, p, twist, bias, P, pose, covariance, tensions,
                 thrusts, model_twist, rate.has_value(), rate.value_or(Eigen::Vector3d::Zero()));
             const Eigen::Vector4d& q = out.quaternion;
-            return py::make_tuple(out.R_meas, out.p, py::make_tuple(q(0), q(1), q(2), q(3)),
-                                  out.R);
+            return py::make_tuple(as_array(out.R_meas), as_array(out.p),
+                                  py::make_tuple(q(0), q(1), q(2), q(3)), as_array(out.R));
           },
           py::arg("noise"), py::arg("body"), py::arg("geometry"), py::arg("dt"), py::arg("R"),
           py::arg("p"), py::arg("twist").noconvert(), py::arg("bias").noconvert(),

@@ -15,15 +15,15 @@ Geometry make_geometry(const RowMatrixX3d& anchors, const RowMatrixX3d& attachme
 }
 
 /// [W_c W_t] written into W (6, m + p), C-contiguous float64; returns the lengths.
-Eigen::VectorXd fill_wrench_matrix(const Geometry& g, InVector3 p, InMatrix3 R,
-                                   Eigen::Ref<RowMatrix6Xd> W) {
+py::object fill_wrench_matrix(const Geometry& g, InVector3 p, InMatrix3 R,
+                              Eigen::Ref<RowMatrix6Xd> W) {
   if (W.cols() != g.m() + g.p())
     throw std::invalid_argument("W: expected 6 x (m + p) = 6 x " + std::to_string(g.m() + g.p()));
   thread_local Matrix6Xd W_col;
   thread_local Eigen::Matrix3Xd lever;
   Eigen::VectorXd lengths = wrench_matrix(g, p, R, W_col, lever);
   W = W_col;
-  return lengths;
+  return as_array(lengths);
 }
 
 }  // namespace
@@ -43,7 +43,7 @@ void bind_kinematics(py::module_& mod) {
 
   mod.def("actuator_wrench",
           [](const Geometry& g, InVector3 p, InMatrix3 R, InVector tensions, InVector thrusts) {
-            return actuator_wrench(g, p, R, tensions, thrusts);
+            return as_array(actuator_wrench(g, p, R, tensions, thrusts));
           },
           py::arg("geometry"), py::arg("p"), py::arg("R"),
           py::arg("tensions"), py::arg("thrusts"),

@@ -59,7 +59,7 @@ void bind_kinetostatics(py::module_& mod) {
          const std::optional<Vector6d>& accel) {
         ScreenedMeasurement out = screen_measurement(s, lengths, tensions, released, thrusts,
                                                      R_imu, depth, body, R, twist, accel);
-        return py::make_tuple(std::move(out.problem), out.x0, out.bad_encoders,
+        return py::make_tuple(std::move(out.problem), as_array(out.x0), out.bad_encoders,
                               out.bad_load_cells, out.excluded);
       },
       py::arg("screening"), py::arg("lengths"), py::arg("tensions"), py::arg("released"),
@@ -80,7 +80,7 @@ void bind_kinetostatics(py::module_& mod) {
             Eigen::VectorXd r;
             Eigen::MatrixXd J;
             self.residuals(q, KinetostaticState{R, p, x}, r, J);
-            return py::make_tuple(r, J);
+            return py::make_tuple(as_array(r), as_array(J));
           },
           py::arg("problem"), py::arg("R"), py::arg("p"), py::arg("x"),
           "(r, J): weighted residuals and their Jacobian w.r.t. [dp; dtheta; dt; df].")
@@ -89,8 +89,9 @@ void bind_kinetostatics(py::module_& mod) {
           [](KinetostaticSolver& self, const KinetostaticProblem& q, InMatrix3 R, InVector3 p,
              InVector x) {
             KinetostaticSolution s = self.solve(q, KinetostaticState{R, p, x});
-            return py::make_tuple(s.state.R, s.state.p, s.state.x, s.cost, s.r.size(),
-                                  s.iterations, s.converged, s.covariance, s.condition_number);
+            return py::make_tuple(as_array(s.state.R), as_array(s.state.p),
+                                  as_array(s.state.x), s.cost, s.r.size(), s.iterations,
+                                  s.converged, as_array(s.covariance), s.condition_number);
           },
           py::arg("problem"), py::arg("R"), py::arg("p"), py::arg("x"),
           "Levenberg-Marquardt from (R, p, x): (R, p, x, cost, residual count, iterations, "
@@ -106,9 +107,11 @@ void bind_kinetostatics(py::module_& mod) {
                                                    thrusts, R_imu, depth, body, R, p, twist,
                                                    accel);
             const KinetostaticSolution& sol = e.solution;
-            return py::make_tuple(sol.state.R, sol.state.p, e.pose, sol.state.x, sol.cost,
-                                  sol.r.size(), sol.iterations, sol.converged, sol.covariance,
-                                  sol.condition_number, e.screened.bad_encoders,
+            return py::make_tuple(as_array(sol.state.R), as_array(sol.state.p),
+                                  as_array(e.pose), as_array(sol.state.x), sol.cost,
+                                  sol.r.size(), sol.iterations, sol.converged,
+                                  as_array(sol.covariance), sol.condition_number,
+                                  e.screened.bad_encoders,
                                   e.screened.bad_load_cells, e.screened.excluded);
           },
           py::arg("screening"), py::arg("lengths"), py::arg("tensions"), py::arg("released"),

@@ -12,7 +12,8 @@ void bind_trajectory(py::module_& mod) {
            py::arg("c"), py::arg("T"), py::arg("R0"), py::arg("one_axis"),
            "c (6, 6): row k multiplies tau^k, a column per axis [X, Y, Z, r] [m, rad]; T the "
            "duration [s]; R0 the start rotation; one_axis: r stays on one axis.")
-      .def("sample", &QuinticSegment::sample, py::arg("tau"),
+      .def("sample", [](const QuinticSegment& q, double tau) { return as_array(q.sample(tau)); },
+           py::arg("tau"),
            "[pose (X, Y, Z, roll, pitch, yaw); twist; accel] (18,) at tau in [0, 1], world "
            "axes [m, rad, m/s, rad/s, m/s^2, rad/s^2].");
 }

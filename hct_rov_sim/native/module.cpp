@@ -2,8 +2,20 @@
 #include <pybind11/eigen.h>
 #include <pybind11/pybind11.h>
 
+#include "arrays.hpp"
 #include "hardware.hpp"
 #include "sensors.hpp"
+
+// The Ref types the bindings take, mapped as hct_rov_control's are (arrays.hpp).
+HCT_ROV_FAST_REF(Eigen::Ref<hct_rov::sim::Vector7d>);
+HCT_ROV_FAST_REF(Eigen::Ref<hct_rov::Vector6d>);
+HCT_ROV_FAST_REF(Eigen::Ref<Eigen::VectorXd>);
+HCT_ROV_FAST_REF(Eigen::Ref<hct_rov::sim::Modes>);
+HCT_ROV_FAST_REF(Eigen::Ref<const hct_rov::sim::Modes>);
+HCT_ROV_FAST_REF(Eigen::Ref<const Eigen::VectorXd>);
+HCT_ROV_FAST_REF(Eigen::Ref<const hct_rov::sim::Mask>);
+HCT_ROV_FAST_REF(Eigen::Ref<const Eigen::Matrix3d>);
+HCT_ROV_FAST_REF(Eigen::Ref<const Eigen::Vector3d>);
 
 namespace py = pybind11;
 using namespace hct_rov;
@@ -155,7 +167,8 @@ PYBIND11_MODULE(_native, mod) {
          bool dead_imu) {  // mapped, not copied (hct_rov_control/native/bindings.hpp)
         SensorSample o = measure(s, normals, R, omega_body, paid_out, tension, height,
                                  dead_encoders, dead_load_cells, dead_imu);
-        return py::make_tuple(o.encoders, o.load_cells, o.R, o.rate, o.depth);
+        return py::make_tuple(as_array(o.encoders), as_array(o.load_cells), as_array(o.R),
+                              as_array(o.rate), o.depth);
       },
       py::arg("model"), py::arg("normals"), py::arg("R"), py::arg("omega_body"),
       py::arg("paid_out"), py::arg("tension"), py::arg("height"), py::arg("dead_encoders"),
