@@ -150,13 +150,16 @@ def test_lirmm_thrusters_alone_span_every_wrench_axis(lirmm):
 
 def test_the_compiled_wrench_matrix_refuses_a_wrongly_shaped_output(lirmm):
     """The compiled core writes W in place: a W of the wrong width is refused with the width
-    it needs, and one it cannot write in place (Fortran order) is refused, not silently
-    copied and left stale."""
+    it needs, and one it cannot write in place (Fortran order, strided, read-only) is refused,
+    not silently copied and left stale."""
     from hct_rov_control.kinematics import fill_wrench_matrix_at
     with pytest.raises(ValueError, match=r'W: expected 6 x \(m \+ p\) = 6 x 12'):
         fill_wrench_matrix_at(lirmm, np.zeros(3), np.eye(3), np.empty((6, 11)))
-    with pytest.raises(TypeError):
-        fill_wrench_matrix_at(lirmm, np.zeros(3), np.eye(3), np.empty((6, 12), order='F'))
+    read_only = np.empty((6, 12))
+    read_only.setflags(write=False)
+    for unwritable in (np.empty((6, 12), order='F'), np.empty((6, 24))[:, ::2], read_only):
+        with pytest.raises(TypeError):
+            fill_wrench_matrix_at(lirmm, np.zeros(3), np.eye(3), unwritable)
     W = np.empty((6, 12))
     lengths = fill_wrench_matrix_at(lirmm, lirmm.home[:3], rotation(lirmm.home[3:]), W)
     _, W_c, W_t = wrench_matrices(lirmm, lirmm.home)
@@ -175,18 +178,24 @@ def test_the_actuator_wrench_is_the_wrench_matrix_times_the_forces(lirmm, trial)
 
 
 def test_the_compiled_calls_read_any_layout_and_lists_alike(lirmm):
-    """The bindings map float64 arrays where they lie (Eigen::Ref) and copy what does not fit:
-    a C-order and an F-order rotation, lists and a strided view give the same bits."""
+    """The bindings map a float64 array of their Ref's layout from the array's fields
+    (native/arrays.hpp) and give anything else to pybind11's caster: a C-order rotation, lists,
+    a strided view, a read-only array, another byte order, integers and a column give the
+    bits of the mapped arrays."""
     from hct_rov_control.kinematics import actuator_wrench_at
     pose = random_pose()
     R = rotation(pose[3:])
-    t, f = RNG.uniform(0, 900, lirmm.m), RNG.uniform(-40, 50, lirmm.p)
+    t, f = np.round(RNG.uniform(0, 900, lirmm.m)), RNG.uniform(-40, 50, lirmm.p)
     expected = actuator_wrench_at(lirmm, pose[:3], np.asfortranarray(R), t, f)
     strided = np.zeros(2 * lirmm.m)
     strided[::2] = t
+    read_only = t.copy()
+    read_only.setflags(write=False)
     for p, R_in, t_in in ((pose[:3], np.ascontiguousarray(R), t),
                           (pose[:3].tolist(), R.tolist(), t.tolist()),
-                          (pose[:3], R, strided[::2])):
+                          (pose[:3], R, strided[::2]), (pose[:3], R, read_only),
+                          (pose[:3].astype('>f8'), R.astype('>f8'), t.astype('>f8')),
+                          (pose[:3], R, t.astype(np.int64)), (pose[:3], R, t.reshape(-1, 1))):
         np.testing.assert_array_equal(actuator_wrench_at(lirmm, p, R_in, t_in, f), expected)
 
 
@@ -237,38 +246,3 @@ def test_a_placement_is_pinocchios_se3_of_copies():
     with pytest.raises(TypeError):  # as pin.SE3 refuses it
         placement(np.eye(2), np.zeros(3))
 
-
-def test_the_compiled_core_reads_every_array_it_is_given_alike(lirmm):
-    """The bindings map an array already in the layout of their Ref where it lies
-    (native/arrays.hpp) and give anything else to pybind11's caster: a list, another dtype,
-    another byte order, a C-order rotation, a strided view or a read-only array give the very
-    numbers of the mapped arrays; an output array that cannot be written in place (read-only,
-    strided, the wrong order) is refused, as pybind11 refuses it."""
-    from hct_rov_control.kinematics import actuator_wrench_at, fill_wrench_matrix_at
-    rng = np.random.default_rng(7)
-    p, R = rng.normal(size=3), np.asfortranarray(rotation(rng.normal(size=3)))
-    t, f = rng.uniform(0.0, 300.0, lirmm.m), rng.uniform(-40.0, 40.0, lirmm.p)
-    expected = actuator_wrench_at(lirmm, p, R, t, f)
-    read_only = t.copy()
-    read_only.setflags(write=False)
-    for args in ((p.tolist(), R, t, f), (p, np.ascontiguousarray(R), t, f),
-                 (p, R.tolist(), t.tolist(), f.tolist()), (p, R, read_only, f),
-                 (np.repeat(p, 2)[::2], R, np.repeat(t, 2)[::2], f),
-                 (p.astype('>f8'), R.astype('>f8'), t.astype('>f8'), f),
-                 (p, R, t.reshape(-1, 1), f)):
-        np.testing.assert_array_equal(actuator_wrench_at(lirmm, *args), expected)
-    whole = np.repeat(np.round(t), 2)[::2]  # integers, read from an int64 array
-    np.testing.assert_array_equal(actuator_wrench_at(lirmm, p, R, whole.astype(np.int64), f),
-                                  actuator_wrench_at(lirmm, p, R, whole, f))
-    with pytest.raises(TypeError):
-        actuator_wrench_at(lirmm, p, R, np.zeros(lirmm.m + 1)[:, None][:, :0], f)
-    W = np.empty((6, 12))
-    fill_wrench_matrix_at(lirmm, p, R, W)
-    for bad in (np.empty((6, 12), order='F'), np.empty((6, 24))[:, ::2], W.copy()):
-        if bad.flags.c_contiguous:
-            bad.setflags(write=False)
-        with pytest.raises(TypeError):
-            fill_wrench_matrix_at(lirmm, p, R, bad)
-    again = np.empty((6, 12))
-    fill_wrench_matrix_at(lirmm, p, np.ascontiguousarray(R), again)
-    np.testing.assert_array_equal(again, W)
