@@ -244,10 +244,33 @@ def test_every_node_exits_0_on_sigint_whatever_it_is_doing(processes, peer):
             if node.poll() is None:
                 node.send_signal(signal.SIGINT)
         for module, node in zip(modules, nodes):
-            _, err = node.communicate(timeout=20)
+            try:
+                _, err = node.communicate(timeout=20)
+            except subprocess.TimeoutExpired:  # where it is stuck (nodes/stop.py), then fail
+                node.send_signal(signal.SIGUSR1)
+                time.sleep(1.0)
+                node.kill()
+                _, err = node.communicate()
+                pytest.fail(f'trial {trial}: {module} did not stop within 20 s of two SIGINTs; '
+                            f'its stacks and stderr:\n{err[-6000:]}')
             assert node.returncode == 0, (trial, module, err[-2000:])
             stray = [line for line in err.splitlines() if line and not ROS_LOG_LINE.match(line)]
             assert stray == [], (trial, module, stray[:20])
+
+
+def test_a_node_says_where_it_is_on_sigusr1_and_runs_on(processes, peer):
+    """SIGUSR1 writes every thread's Python stack to a node's stderr (what the Ctrl-C test
+    reads from a node that does not stop) and the node runs on; SIGINT then stops it, exit 0."""
+    node = processes.node('hct_rov_control.nodes.allocator_node', '-r', '__ns:=/hct_rov')
+    assert peer.spin_until(lambda: ('allocator_node', '/hct_rov') in
+                           peer.node.get_node_names_and_namespaces(), timeout=60)
+    node.send_signal(signal.SIGUSR1)
+    time.sleep(0.5)
+    assert node.poll() is None
+    node.send_signal(signal.SIGINT)
+    _, err = node.communicate(timeout=20)
+    assert node.returncode == 0, err[-2000:]
+    assert 'most recent call first' in err and 'in run' in err, err[-2000:]
 
 
 def _catches_sigterm(pid: int) -> bool:

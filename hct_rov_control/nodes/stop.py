@@ -18,6 +18,7 @@ main thread between bytecodes, so a plain assignment is all it needs.
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -37,9 +38,13 @@ def ask_to_stop(signum: int = signal.SIGINT, frame: object = None) -> None:
 
 
 def catch_stop_signals() -> None:
-    """SIGINT and SIGTERM call `ask_to_stop`, and nothing else (no KeyboardInterrupt)."""
+    """SIGINT and SIGTERM call `ask_to_stop`, and nothing else (no KeyboardInterrupt). SIGUSR1
+    writes every thread's Python stack to stderr, from a C-level handler that needs no
+    bytecode to run: where a node that does not stop is stuck (a test sends it before giving
+    up on the node; so can an operator, `kill -USR1 <pid>`)."""
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, ask_to_stop)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
 
 
 def catch_stop_signals_early(module: str, executable: str) -> None:
