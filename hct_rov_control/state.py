@@ -240,7 +240,7 @@ class StateEstimator:
         """The channels the estimate `update` of the winch sample (enc, cells) left out, with
         why; and which it could judge."""
         if enc is None or cells is None:
-            topics = {'winches/encoders': enc, 'winches/load_cells': cells}
+            topics = {topic: item for (topic, _), item in zip(_WINCH_TOPICS, (enc, cells))}
             # One not heard yet is not out of the estimate: the estimate waits for it.
             stale = f'missing or older than {self.settings.input_timeout:g} s'
             return {topic: stale for topic, channel in _WINCH_TOPICS
