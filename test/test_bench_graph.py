@@ -8,6 +8,8 @@ import json
 import pytest
 
 from hct_rov_control.benchmarks.graph import format_table as graph_table
+from hct_rov_control.nodes.bench_floor import filled
+from hct_rov_control.nodes.bench_probe import CHAIN, stamps_of
 
 from conftest import hct_rov
 
@@ -46,6 +48,8 @@ def test_bench_graph_json_schema_and_chain(ros_env):
         assert suite['end_to_end_ms']['p50'] > 0.0, key
         assert {'winches/encoders', 'odom', 'thrusters/command'} <= set(suite['rate_hz']), key
         assert suite['failed_actuators'] == [], key
+        assert suite['probe_cpu_percent'] > 0.0, key
+    assert same['probe_cpu_percent'] > 0.0
     # --callbacks: each event-driven process's callbacks, counted and timed.
     for key, names in (('suite', ('mock_hardware_node', 'estimator_node', 'allocator_node',
                                   'trajectory_node')),
@@ -63,3 +67,25 @@ def test_bench_graph_json_schema_and_chain(ros_env):
     for name in ('end_to_end_p50', 'end_to_end_p99', 'cpu_total',
                  'cpu_total_vs_same_counts_floor', 'rate_achieved'):
         assert name in report['ratios'] and name in report['ratios']['composed']
+
+
+@pytest.mark.parametrize('frame_id', ['', 'w', 'wo', 'wor', 'world', 'hct_rov/base_link'])
+@pytest.mark.parametrize('topic', list(CHAIN))
+def test_probe_reads_the_stamps_deserialization_gives(topic, frame_id):
+    """The probe's stamps from the CDR bytes are the deserialized message's, whatever the
+    frame_id's length (which moves `sample_stamp` and its alignment)."""
+    from rclpy.serialization import serialize_message
+
+    msg = filled(topic)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 1_766_000_000, 123_456_789
+    msg.header.frame_id = frame_id
+    expected = [1_766_000_000_123_456_789]
+    if topic.endswith('/command'):
+        msg.sample_stamp.sec, msg.sample_stamp.nanosec = 1_765_999_999, 987_654_321
+        expected.append(1_765_999_999_987_654_321)
+    assert stamps_of(serialize_message(msg), topic.endswith('/command')) == expected
+
+
+def test_probe_refuses_what_is_not_little_endian_cdr():
+    with pytest.raises(ValueError, match='not little-endian CDR'):
+        stamps_of(b'\x00\x00\x00\x00' + bytes(12), False)

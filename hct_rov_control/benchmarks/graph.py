@@ -18,7 +18,8 @@ before it was event-driven), each watched by `hct_rov_control.nodes.bench_probe`
   `winches/encoders` stamped at or before it (the same stamp with step_on "arrival");
 - rates and stamp gaps (consecutive header stamps more than 1.5 of the topic's median period
   apart) per topic;
-- CPU per process from /proc over the measured window [% of one core].
+- CPU per process from /proc over the measured window [% of one core]; the probe's
+  (`probe_cpu_percent`, as the same-counts floor's) is reported but not in the total.
 """
 
 from __future__ import annotations
@@ -163,16 +164,18 @@ def run_mimic(domain_id: int, rate: float, duration: float, work: Path, composed
                                           '--reference-rate', str(reference_rate)], log)
         try:
             time.sleep(WARM_UP / 2)
-            procs.measure({n: p.pid for n, p in procs.procs.items() if n != 'probe'}, duration)
+            procs.measure({n: p.pid for n, p in procs.procs.items()}, duration)
         finally:
             procs.stop()
+    cpu = dict(procs.cpu_percent)
+    probe_cpu = cpu.pop('probe')
     heard = {topic for _t, subs, _p in MIMICS.values() for topic in subs}
     share = {role: reference_rate / rate if role == 'trajectory' else 1.0 for role in nodes}
     return {'composed': composed, 'messages_per_cycle': {
                 'published': sum(share[role] / every for role in nodes
                                  for topic, every in MIMICS[role][2] if topic in heard),
                 'received': sum(len(MIMICS[role][1]) for role in nodes)},
-            'cpu_percent': {'total': sum(procs.cpu_percent.values()), **procs.cpu_percent}}
+            'cpu_percent': {'total': sum(cpu.values()), **cpu}, 'probe_cpu_percent': probe_cpu}
 
 
 def run_suite(config: Path, mission: Path, domain_id: int, rate: float, duration: float,
@@ -215,7 +218,8 @@ def run_suite(config: Path, mission: Path, domain_id: int, rate: float, duration
             if dead:
                 raise HctRovError(f'bench graph: node(s) exited during the warm-up: {dead}; '
                                    f'see {work / f"suite_{label}.log"}')
-            start_ns, end_ns = procs.measure({n: launcher.procs[n].pid for n in processes},
+            start_ns, end_ns = procs.measure({'probe': procs.procs['probe'].pid,
+                                              **{n: launcher.procs[n].pid for n in processes}},
                                              duration)
         finally:
             procs.stop()
@@ -230,11 +234,12 @@ def run_suite(config: Path, mission: Path, domain_id: int, rate: float, duration
             e2e.append((arrival - encoder_stamps[k]) * 1e-6)
     streams = {t: _stream(rows, duration) for t, rows in topics.items()}
     cpu = dict(procs.cpu_percent)
+    probe_cpu = cpu.pop('probe')
     return {'chain': chain, 'composed': compose,
             'end_to_end_ms': percentiles(e2e),
             'hops_ms': {t: percentiles([(r[0] - r[1]) * 1e-6 for r in rows])
                         for t, rows in topics.items()},
-            'cpu_percent': {'total': sum(cpu.values()), **cpu},
+            'cpu_percent': {'total': sum(cpu.values()), **cpu}, 'probe_cpu_percent': probe_cpu,
             'rate_hz': {t: s['rate_hz'] for t, s in streams.items()},
             'stamp_gaps': {t: s['gaps'] for t, s in streams.items()},
             'max_stamp_gap_ms': {t: s['max_gap_ms'] for t, s in streams.items()},
@@ -321,6 +326,9 @@ def format_table(report: dict[str, Any]) -> str:
                  f"{(mimic_c if x['composed'] else mimic)['cpu_percent']['total']:.1f}",
                  f"suite / it: {r['cpu_total_vs_same_counts_floor']:.2f}; "
                  f"{c['cpu_total_vs_same_counts_floor']:.2f}"),
+             row("the probe's CPU, not in the totals [% of one core]",
+                 f"same-counts floor's: {mimic['probe_cpu_percent']:.1f}",
+                 lambda x: f"{x['probe_cpu_percent']:.1f}", ''),
              row('rate [Hz] (thrusters/command)', f"{f['rate_hz']['floor/relayed']:.1f}",
                  lambda x: f"{x['rate_hz']['thrusters/command']:.1f}",
                  f"{r['rate_achieved']:.3f}; {c['rate_achieved']:.3f} of the rate"),

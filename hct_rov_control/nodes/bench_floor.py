@@ -16,7 +16,8 @@ to FILE when it is stopped (SIGINT).
 that subscribes to and publishes the topics of one of the suite's nodes, with their types and
 sizes (4 cables, 8 thrusters: a message built once and sent again, no work), on the same
 triggers (`MIMICS`); several ROLEs share one process, as control_container's nodes do. The
-role `probe` subscribes to what `bench graph`'s probe does, and publishes nothing. A mimic
+role `probe` subscribes to what `bench graph`'s probe does, as it does (serialized), and
+publishes nothing. A mimic
 sends only to a listener, as the suite's nodes send their telemetry (`common.listened`).
 """
 
@@ -118,8 +119,10 @@ class FloorMimic(Node):
                       filled(t)) for t, every in publications]
         self.count = 0
         for topic in subscriptions:
+            # The probe takes its messages serialized, as bench_probe does.
             self.create_subscription(message_type(topic), f'mimic/{topic}',
-                                     self._tick if topic == trigger else (lambda _m: None), QOS)
+                                     self._tick if topic == trigger else (lambda _m: None), QOS,
+                                     raw=role == 'probe')
         if trigger == 'timer':
             self.create_timer(1.0 / rate, self._tick)
 

@@ -5,13 +5,19 @@ each message arrived and the stamps it carries, and writes them as JSON when sto
 
 Per topic, rows of [arrival, header stamp] [ns]; the commands add their `sample_stamp` (the
 sensor sample they answer); /diagnostics keeps the allocator's actuator failures by name.
+
+The chain's messages are taken serialized and only their stamps read from the CDR bytes
+(`stamps_of`): at 500 Hz the probe takes some 3000 messages a second on the machine whose
+cores the suite needs, and deserializing each into Python costs it several times more.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import struct
 import sys
+import time
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -22,7 +28,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from hct_rov_control.health import event_in_message
-from hct_rov_control.nodes.common import run, stamp_ns
+from hct_rov_control.nodes.common import run
 from hct_rov_msgs.msg import ThrusterCommand, WinchCommand
 
 QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
@@ -32,6 +38,26 @@ CHAIN = {'winches/encoders': JointState, 'winches/load_cells': JointState,
          'thrusters/command': ThrusterCommand, 'winches/command': WinchCommand}
 
 
+_TIME = struct.Struct('<iI')  # builtin_interfaces/Time: int32 sec, uint32 nanosec
+_LENGTH = struct.Struct('<I')  # a CDR string's length, its NUL included
+
+
+def stamps_of(data: bytes, answers: bool) -> list[int]:
+    """From a serialized message that starts with a std_msgs/Header (little-endian CDR: a 4-byte
+    encapsulation, then the fields 4-aligned from its end): [header stamp] [ns], and, with
+    `answers`, the `sample_stamp` that follows the header (ThrusterCommand, WinchCommand).
+    Raises ValueError if the encapsulation is not little-endian CDR."""
+    if data[:2] != b'\x00\x01':  # CDR_LE, what rmw_fastrtps writes
+        raise ValueError(f'bench_probe: not little-endian CDR (encapsulation {data[:4]!r})')
+    sec, nanosec = _TIME.unpack_from(data, 4)
+    stamps = [sec * 1_000_000_000 + nanosec]
+    if answers:
+        end = 16 + _LENGTH.unpack_from(data, 12)[0]  # the end of header.frame_id
+        sec, nanosec = _TIME.unpack_from(data, end + (-(end - 4) % 4))
+        stamps.append(sec * 1_000_000_000 + nanosec)
+    return stamps
+
+
 class BenchProbe(Node):
     def __init__(self, out: Path) -> None:
         super().__init__('bench_probe')
@@ -39,19 +65,17 @@ class BenchProbe(Node):
         self.seen: dict[str, list[list[int]]] = {topic: [] for topic in CHAIN}
         self.failures: list[str] = []
         for topic, kind in CHAIN.items():
-            self.create_subscription(kind, topic, self._receiver(topic), QOS)
+            self.create_subscription(kind, topic, self._receiver(topic), QOS, raw=True)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
 
     def _receiver(self, topic: str):
         seen = self.seen[topic]
-        clock = self.get_clock()
         answers = topic.endswith('/command')
 
-        def receive(msg) -> None:
-            row = [clock.now().nanoseconds, stamp_ns(msg.header.stamp)]
-            if answers:
-                row.append(stamp_ns(msg.sample_stamp))
-            seen.append(row)
+        def receive(data: bytes) -> None:
+            # The system clock is the nodes' (wall-clock time, no /clock): what clock.now()
+            # reads, without building a Time.
+            seen.append([time.time_ns(), *stamps_of(data, answers)])
         return receive
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
