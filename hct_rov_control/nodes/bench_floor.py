@@ -9,7 +9,8 @@ on this machine, with the suite's middleware and environment.
 
 The publisher sends a `sensor_msgs/JointState` (4 joints, as winches/encoders) stamped with
 its clock on `floor/sample` at `rate`; the relay republishes each on `floor/relayed` with the
-stamp it came with; the receiver records (arrival, stamp) [ns] of both and writes them as JSON
+stamp it came with; the receiver records (arrival, stamp) [ns] of both, as the suite's probe
+does (the messages taken serialized, the stamps read from the bytes), and writes them as JSON
 to FILE when it is stopped (SIGINT).
 
 `mimic` is the floor with the suite's messages and wake-ups per cycle: each ROLE is a node
@@ -27,6 +28,7 @@ import argparse
 import importlib
 import json
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +37,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from hct_rov_control.messages import GRAPH_TOPICS
-from hct_rov_control.nodes.bench_probe import CHAIN as PROBED
+from hct_rov_control.nodes.bench_probe import CHAIN as PROBED, stamps_of
 from hct_rov_control.nodes.common import listened, run
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -141,15 +143,15 @@ class FloorReceiver(Node):
         self.out = out
         self.seen: dict[str, list[tuple[int, int]]] = {t: [] for t in TOPICS}
         for topic in TOPICS:
-            self.create_subscription(JointState, topic, self._receiver(topic), QOS)
+            self.create_subscription(JointState, topic, self._receiver(topic), QOS, raw=True)
 
     def _receiver(self, topic: str):
         seen = self.seen[topic]
-        clock = self.get_clock()
 
-        def receive(msg: JointState) -> None:
-            stamp = msg.header.stamp
-            seen.append((clock.now().nanoseconds, stamp.sec * 1_000_000_000 + stamp.nanosec))
+        def receive(data: bytes) -> None:
+            # As the suite's probe records its arrivals: serialized, the stamp read from the
+            # bytes, on the system clock.
+            seen.append((time.time_ns(), *stamps_of(data, answers=False)))
         return receive
 
     def destroy_node(self) -> None:
