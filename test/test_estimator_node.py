@@ -181,3 +181,43 @@ def test_a_driver_clock_that_restarts_is_followed_after_the_stamp_guard(processe
     stamps = [o.header.stamp.sec * 1_000_000_000 + o.header.stamp.nanosec for o in back()]
     assert stamps == sorted(set(stamps))  # one per sample, in order, on the new timeline
     assert est.poll() is None
+
+
+def test_a_cable_flickering_slack_is_one_warning_in_the_log(processes, peer, lirmm):
+    """A cable held at 3 N reads below the 0.5 N slack threshold in about one load-cell sample
+    in ten (2 N of noise): /diagnostics says slack_cable_excluded at every such step; the log
+    says it once, naming the cable (after the start's transient, in which others were slack
+    too), and does not flip back to "ok" while it flickers on."""
+    import signal
+    processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov')
+    est = processes.node('hct_rov_control.nodes.estimator_node', '-r', '__ns:=/hct_rov')
+    n = peer.node
+    steps, slack = [], []  # odom: one a step
+    n.create_subscription(Odometry, '/hct_rov/odom', steps.append, 200)
+    n.create_subscription(DiagnosticArray, '/diagnostics', lambda d: slack.extend(
+        s for s in d.status if s.name.endswith('estimator_node')
+        and s.message == 'slack_cable_excluded'), 100)
+    pub_t = n.create_publisher(ThrusterCommand, '/hct_rov/thrusters/command', 10)
+    pub_w = n.create_publisher(WinchCommand, '/hct_rov/winches/command', 10)
+    tensions = [30.0, 30.0, 30.0, 3.0]
+    up = sum(tensions) * 0.667
+    thrust = ThrusterCommand(names=list(lirmm.thrusters.names),
+                             force=[0.0] * 4 + [-up / 4] * 4)
+    winch = WinchCommand(names=list(lirmm.cables.names), mode=[WinchCommand.MODE_TENSION] * 4,
+                         length=[3.06] * 4, tension=tensions)
+    n.create_timer(0.02, lambda: (pub_t.publish(thrust), pub_w.publish(winch)))
+    assert peer.spin_until(lambda: len(steps) > 100, timeout=40), est.stderr
+    peer.spin_for(8.0)
+    # The status flickered: slack at many steps, and not at most of them.
+    assert 20 <= len(slack) <= 0.5 * len(steps), (len(slack), len(steps))
+    # After the start's transient (other cables slack while the tensions settle), cable4 alone.
+    assert all([v.value for v in s.values if v.key == 'excluded_cables'] == ['cable4']
+               for s in slack[-5:]), slack[-1].values
+    est.send_signal(signal.SIGINT)
+    _, err = est.communicate(timeout=30)
+    assert est.returncode == 0, err
+    said = [line for line in err.splitlines() if 'slack_cable_excluded' in line]
+    # The old log: a warning and an "ok" about every second, 16 lines in 20 s at rest.
+    assert 1 <= len(said) <= 3 and said[-1].endswith('slack_cable_excluded (cable4)'), err
+    after = err[err.index(said[-1]):]
+    assert not any(line.endswith(']: ok') for line in after.splitlines()), err

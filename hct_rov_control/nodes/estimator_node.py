@@ -42,6 +42,7 @@ from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard
                                           array_to_twist, declare, declare_model, diagnostic,
                                           listened, log_at, output_qos, reporting, run,
                                           stamp_msg, stamp_ns)
+from hct_rov_control.nodes.status_log import SettledStatus
 from hct_rov_control.sensor_watch import sensor_message
 from hct_rov_control.state import StateEstimator, StateSettings, StateUpdate
 from hct_rov_msgs.msg import (FilterState, PayloadEstimate, ThrusterCommand, TrajectorySetpoint,
@@ -49,6 +50,8 @@ from hct_rov_msgs.msg import (FilterState, PayloadEstimate, ThrusterCommand, Tra
 
 SETTINGS = StateSettings(EstimatorSettings())
 _LEVEL = {'ok': OK, 'warn': WARN, 'error': ERROR}
+#: how long a status no worse than the last one logged must hold before the log says it [s]
+_STATUS_SETTLE = 2.0
 
 STEP_ON = ('arrival', 'sensors', 'timer')
 #: One sensor sample: what step_on "sensors" waits for, all with the same stamp.
@@ -129,8 +132,8 @@ class EstimatorNode(Node):
             self.create_publisher(FilterState, 'filter_state', out)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
         self._ticks = 0
-        self._last_message = ''
-        self._last_log = -1e9
+        self._status_log = SettledStatus(settle=_STATUS_SETTLE)
+        self._events_log = SettledStatus(settle=0.0)
         if self.step_on == 'timer':
             self.create_timer(1.0 / rate, self._step)
         else:
@@ -233,7 +236,8 @@ class EstimatorNode(Node):
             'condition_number': f'{est.condition_number:.3g}',
             'excluded_cables': ','.join(est.excluded_cables),
             'missing_channels': ','.join(est.missing_channels)}
-        self._report(level, update.message, values)
+        self._report_status(level, update.message,
+                            () if est is None else tuple(est.excluded_cables), values)
 
     def _publish(self, t_ns: int, update: StateUpdate) -> None:
         odom = self._odom  # refilled (publishing copies it): one fewer message built a step
@@ -260,13 +264,24 @@ class EstimatorNode(Node):
                 fill_filter_state(state, checkpoint)
                 self.pub_filter.publish(state)
 
-    def _report(self, level: int, message: str, values: dict | None = None) -> None:
-        # Log changes of state, at most once a second (slack flicker at low tension is normal).
-        now = self._now_ns() * 1e-9
-        if message != self._last_message and now - self._last_log >= 1.0:
+    def _report(self, level: bytes, message: str, values: dict | None = None) -> None:
+        """An event (a sample dropped, a payload refused): logged when it differs from the last
+        event logged, at most once a second, and sent to /diagnostics."""
+        if self._events_log.says(message, level[0], self._now_ns() * 1e-9):
             log_at(self, level, message)
-            self._last_message = message
-            self._last_log = now
+        self._diagnose(level, message, values)
+
+    def _report_status(self, level: bytes, message: str, excluded_cables: tuple[str, ...],
+                       values: dict | None) -> None:
+        """The step's status: logged at once when worse, once it has held when not
+        (`status_log`), naming the cables left out; sent to /diagnostics every step that it
+        is listened to."""
+        said = f'{message} ({", ".join(excluded_cables)})' if excluded_cables else message
+        if self._status_log.says(said, level[0], self._now_ns() * 1e-9):
+            log_at(self, level, said)
+        self._diagnose(level, message, values)
+
+    def _diagnose(self, level: bytes, message: str, values: dict | None) -> None:
         if self._reporting(level):
             self.pub_diagnostics.publish(diagnostic(self, level, message, values))
 
