@@ -50,7 +50,7 @@ from hct_rov_msgs.msg import (FilterState, PayloadEstimate, ThrusterCommand, Tra
 
 SETTINGS = StateSettings(EstimatorSettings())
 _LEVEL = {'ok': OK, 'warn': WARN, 'error': ERROR}
-#: how long a status no worse than the last one logged must hold before the log says it [s]
+#: how long the status last logged must be gone before the log says a status no worse [s]
 _STATUS_SETTLE = 2.0
 
 STEP_ON = ('arrival', 'sensors', 'timer')
@@ -237,7 +237,7 @@ class EstimatorNode(Node):
             'excluded_cables': ','.join(est.excluded_cables),
             'missing_channels': ','.join(est.missing_channels)}
         self._report_status(level, update.message,
-                            () if est is None else tuple(est.excluded_cables), values)
+                            () if est is None else est.excluded_cables, values)
 
     def _publish(self, t_ns: int, update: StateUpdate) -> None:
         odom = self._odom  # refilled (publishing copies it): one fewer message built a step
@@ -273,8 +273,8 @@ class EstimatorNode(Node):
 
     def _report_status(self, level: bytes, message: str, excluded_cables: tuple[str, ...],
                        values: dict | None) -> None:
-        """The step's status: logged at once when worse, once it has held when not
-        (`status_log`), naming the cables left out; sent to /diagnostics every step that it
+        """The step's status: logged at once when worse, when not once the last one logged is
+        gone (`status_log`), naming the cables left out; sent to /diagnostics every step that it
         is listened to."""
         said = f'{message} ({", ".join(excluded_cables)})' if excluded_cables else message
         if self._status_log.says(said, level[0], self._now_ns() * 1e-9):
