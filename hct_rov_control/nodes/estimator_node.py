@@ -51,7 +51,7 @@ from hct_rov_msgs.msg import (FilterState, PayloadEstimate, ThrusterCommand, Tra
 SETTINGS = StateSettings(EstimatorSettings())
 _LEVEL = {'ok': OK, 'warn': WARN, 'error': ERROR}
 #: how long the status last logged must be gone before the log says a status no worse [s]
-_STATUS_SETTLE = 2.0
+_STATUS_SETTLE = 5.0
 
 STEP_ON = ('arrival', 'sensors', 'timer')
 #: One sensor sample: what step_on "sensors" waits for, all with the same stamp.

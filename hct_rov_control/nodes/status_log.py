@@ -8,7 +8,8 @@ second or two for as long as the vehicle hung there: 16 lines in 20 s at rest.
 
 The rule now is that a worse status is logged at once, and a better one (or another of the same
 level) only once the status last logged has not been seen for a while. A flickering cable gives
-one warning. A cable that is taut again for good is reported "ok" after that while, and a
+one warning. A cable that is taut again for good is reported "ok" after that while (5 s in
+estimator_node: 2 lines in 60 s at rest, where a 2 s while gave 10 in 30 s), and a
 status that went away for good ("starting") is followed by what replaced it, flicker or not.
 """
 
