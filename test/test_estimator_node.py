@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import signal
+
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseWithCovarianceStamped
@@ -188,7 +190,6 @@ def test_a_cable_flickering_slack_is_one_warning_in_the_log(processes, peer, lir
     in ten (2 N of noise): /diagnostics says slack_cable_excluded at every such step; the log
     says it once, naming the cable (after the start's transient, in which others were slack
     too), and does not flip back to "ok" while it flickers on."""
-    import signal
     processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov')
     est = processes.node('hct_rov_control.nodes.estimator_node', '-r', '__ns:=/hct_rov')
     n = peer.node
