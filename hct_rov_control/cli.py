@@ -562,6 +562,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
             report = bench.run(model, count=args.problems or 200)
         print(json.dumps(report) if args.json else bench.format_table(report))
         return 0
+    if args.target == 'capacity':
+        from hct_rov_control.benchmarks import capacity as bench_capacity
+        from hct_rov_control.model import default_config_path, read_parameters_file
+        from hct_rov_control.trajectory import Limits
+
+        limits = Limits.from_parameters(read_parameters_file(args.config or default_config_path()))
+        report = bench_capacity.run(model, limits, poses=args.problems or 200,
+                                    threads=os.cpu_count() or 1)
+        print(json.dumps(report) if args.json else bench_capacity.format_table(report))
+        return 0
     if args.target == 'graph':
         from hct_rov_control.benchmarks import graph
         from hct_rov_control.model import default_config_path
@@ -586,6 +596,135 @@ def cmd_bench(args: argparse.Namespace) -> int:
                                 default_config_path().parent / 'missions' / 'paper.yaml')
     print(json.dumps(report) if args.json else loop_benchmark.format_table(report))
     return 0
+
+
+# --------------------------------------------------------------------------------------------
+# capacity and check-mission
+
+
+def _capacity_inputs(args: argparse.Namespace):
+    from hct_rov_control.model import default_config_path, model_from_parameters, read_parameters_file
+    from hct_rov_control.trajectory import Limits
+
+    params = read_parameters_file(args.config or default_config_path(), 'trajectory_node')
+    return params, model_from_parameters(params), Limits.from_parameters(params)
+
+
+def _margin(args: argparse.Namespace, params: dict[str, Any]) -> list[float]:
+    """--margin, else the config's capacity.margin, else none."""
+    from hct_rov_control.capacity import margin_box
+
+    value = args.margin if args.margin is not None else params.get('capacity.margin', [0.0] * 6)
+    try:
+        return margin_box(value).tolist()
+    except HctRovError as exc:
+        raise CliError(f'--margin: {exc}') from None
+
+
+def _jobs(value: int) -> int:
+    if value < 1:
+        raise CliError(f'--jobs: expected a count >= 1, got {value}')
+    return value
+
+
+def cmd_capacity(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from hct_rov_control.capacity import Capacity, check_actuators, fault_cases
+
+    params, model, limits = _capacity_inputs(args)
+    disabled = check_actuators(model, args.fault, '--fault')
+    margin = _margin(args, params)
+    if (args.pose is None) == (args.grid is None):
+        raise CliError('expected --pose X Y Z ROLL PITCH YAW or --grid STEP (one of them)')
+    if args.pose is not None:
+        if args.faults is not None:
+            raise CliError('--faults: only with --grid (--pose gives the cases of --fault)')
+        kg = 0.0 if args.payload is None else args.payload
+        cases = fault_cases(model, 'none', disabled)
+        result = Capacity(model, cases, margin).at_pose(args.pose, kg)[0]
+        report = {'pose': list(args.pose), 'payload_kg': kg, 'margin_box': margin,
+                  **result.to_json()}
+        if args.json:
+            print(json.dumps(report))
+        else:
+            held = ('nothing' if result.max_payload_kg is None else
+                    f'{result.min_payload_kg:.1f} .. {result.max_payload_kg:.1f} kg')
+            print(f'case {result.case.name}: holds {held} in water at the gripper '
+                  f'({result.method})')
+            print(f'capacity margin at {kg:g} kg: {result.margin:.1f} N (N m)')
+            print('limiting: ' + (', '.join(f'{x.name} at {x.bound} ({x.value:g} N)'
+                                            for x in result.limiting) or 'none'))
+        return 0
+    from hct_rov_control import capacity_map
+    from hct_rov_control.trajectory import load_mission
+
+    if not (math.isfinite(args.grid) and 0.005 <= args.grid <= 1.0):
+        raise CliError(f'--grid: expected a step in [0.005, 1] m, got {args.grid}')
+    if args.out is None:
+        raise CliError('--out: required with --grid')
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise CliError(f'--out: {out} exists and is not a directory')
+    yaw = float(model.home[5]) if args.yaw is None else args.yaw
+    cases = fault_cases(model, args.faults or 'single', disabled)
+    cmap = capacity_map.compute(Capacity(model, cases, margin), limits.workspace_min,
+                                limits.workspace_max, args.grid, [0.0, 0.0, yaw],
+                                _jobs(args.jobs))
+    mission_path = Path(args.mission or _default_mission())
+    plan = load_mission(mission_path, model, limits)
+    path = np.array([plan.sample(float(t)).pose[:3]
+                     for t in np.linspace(0.0, plan.duration, 200)])
+    written = capacity_map.write(cmap, out, path, 250.0 if args.payload is None else args.payload,
+                                 {'margin_box': margin, 'mission': str(mission_path),
+                                  'disabled': list(disabled), 'jobs': args.jobs})
+    print((out / 'capacity.md').read_text())
+    print(f'{cmap.max_payload_kg.size} evaluations ({len(cases)} cases x '
+          f'{cmap.max_payload_kg[0].size} poses) in {cmap.seconds:.1f} s with {args.jobs} '
+          f'thread(s); wrote ' + ', '.join(str(p) for p in written), file=sys.stderr)
+    return 0
+
+
+def _default_mission() -> Path:
+    from hct_rov_control.model import default_config_path
+
+    return default_config_path().parent / 'missions' / 'paper.yaml'
+
+
+def cmd_check_mission(args: argparse.Namespace) -> int:
+    from hct_rov_control.capacity import check_actuators
+    from hct_rov_control.preflight import check_plan
+    from hct_rov_control.trajectory import load_mission
+
+    params, model, limits = _capacity_inputs(args)
+    disabled = check_actuators(model, args.fault, '--fault')
+    if args.payload is not None and not (math.isfinite(args.payload) and args.payload >= 0):
+        raise CliError(f'--payload: expected a mass in water >= 0 [kg], got {args.payload}')
+    if not Path(args.mission).is_file():
+        raise CliError(f'MISSION: no such file: {args.mission}')
+    plan = load_mission(args.mission, model, limits)
+    tolerant = args.fault_tolerance or bool(params.get('mission.require_fault_tolerance', False))
+    report = check_plan(model, plan, disabled, _margin(args, params), tolerant, args.payload)
+    reason = report.reason(tolerant)
+    if args.json:
+        print(json.dumps({'mission': str(args.mission), 'reason': reason or None,
+                          **report.to_json()}))
+    else:
+        kg = f'{report.assumed_kg:g} kg' if report.payload_known and args.payload is not None \
+            else ('the plan\'s payload' if report.payload_known else
+                  f'an unknown payload (checked at {report.assumed_kg:g} kg)')
+        print(f'{args.mission} with {kg}, {report.samples} samples, actuators lost: '
+              f'{", ".join(report.disabled) or "none"}')
+        if reason:
+            print(f'REFUSED: {reason}')
+        else:
+            print(f'feasible: the least spare payload is {report.min_spare_kg:.1f} kg at '
+                  f't = {report.min_spare_t:.1f} s')
+        if report.fault_tolerant is not None:
+            print('fault-tolerant: ' + ('yes' if report.fault_tolerant else 'no, ' + '; '.join(
+                f'{s.case.name} at t = {s.t:.1f} s' for s in report.fault_shortfalls)))
+    ok = report.feasible and (report.fault_tolerant is not False or not tolerant)
+    return 0 if ok else 1
 
 
 # --------------------------------------------------------------------------------------------
@@ -797,14 +936,16 @@ def _configure_paper(p: argparse.ArgumentParser) -> None:
 
 
 def _configure_bench(p: argparse.ArgumentParser) -> None:
-    p.add_argument('target', choices=('allocation', 'estimation', 'scenario', 'graph'),
+    p.add_argument('target', choices=('allocation', 'estimation', 'scenario', 'graph', 'capacity'),
                    help='allocation: the QP against the alternatives; estimation: ours against '
                         'scipy least_squares; scenario: the in-process loop against real time, '
                         'with the compiled simulator and its Python specification; graph: the '
-                        'node graph in wall-clock time against an rclpy floor')
+                        'node graph in wall-clock time against an rclpy floor; capacity: '
+                        'hyperplane shifting against the LP, and the 5 cm map x 13 cases')
     _add_config(p)
     p.add_argument('--problems', type=int, default=None,
-                   help='problem count (allocation 10000, estimation 200)')
+                   help='problem count (allocation 10000, estimation 200, capacity 200 poses '
+                        'for the LP)')
     p.add_argument('--json', action='store_true', help='print one JSON object')
     p.add_argument('--duration', type=float, default=20.0,
                    help='graph: seconds measured per run (floor, burst floor, suite twice)')
@@ -893,6 +1034,52 @@ def _configure_check_driver(p: argparse.ArgumentParser) -> None:
                         'commanding it [s] (2); the whole check takes about 10 s more')
 
 
+def _configure_capacity(p: argparse.ArgumentParser) -> None:
+    _add_config(p)
+    p.add_argument('--pose', type=finite_float, nargs=6, metavar=('X', 'Y', 'Z', 'ROLL', 'PITCH', 'YAW'),
+                   help='one pose [m, rad]: its capacity, margin and limiting actuators')
+    p.add_argument('--payload', type=finite_float, default=None, metavar='KG',
+                   help='--pose: the payload whose capacity margin is given [kg] (0); --grid: '
+                        'the payload of the fault-tolerant heat map (250)')
+    p.add_argument('--fault', action='append', default=[], metavar='NAME',
+                   help='an actuator lost (repeatable): a cable or thruster name of the model, '
+                        'e.g. cable2 or t5')
+    p.add_argument('--margin', type=finite_float, nargs=6, default=None,
+                   metavar=('FX', 'FY', 'FZ', 'MX', 'MY', 'MZ'),
+                   help='disturbance box half widths [N, N m], every corner of which must be '
+                        'held too (default: the config\'s capacity.margin)')
+    p.add_argument('--json', action='store_true', help='--pose: print one JSON object')
+    p.add_argument('--grid', type=finite_float, default=None, metavar='STEP',
+                   help='map the workspace box (workspace.min/max) at this step [m]')
+    p.add_argument('--out', default=None, help='--grid: output directory')
+    p.add_argument('--yaw', type=finite_float, default=None,
+                   help='--grid: the fixed yaw [rad] (default: mission.home\'s); roll = pitch = 0')
+    p.add_argument('--faults', choices=('none', 'single', 'pairs'), default=None,
+                   help='--grid: the fault cases beside nominal (default single: each actuator '
+                        'lost alone; pairs: also each pair)')
+    p.add_argument('--mission', type=Path, default=None,
+                   help='--grid: the mission whose path the heat maps draw (default: the paper\'s)')
+    p.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
+                   help='--grid: threads (default: the CPU count)')
+
+
+def _configure_check_mission(p: argparse.ArgumentParser) -> None:
+    p.add_argument('mission', metavar='MISSION', help='mission file (config/missions/*.yaml)')
+    _add_config(p)
+    p.add_argument('--payload', type=finite_float, default=None, metavar='KG',
+                   help='the mass in water to check at the plan\'s attach events [kg] '
+                        '(default: the mission\'s payload_kg; an unknown one is checked at 0)')
+    p.add_argument('--fault', action='append', default=[], metavar='NAME',
+                   help='an actuator declared failed (repeatable): cable2, t5, ...')
+    p.add_argument('--margin', type=finite_float, nargs=6, default=None,
+                   metavar=('FX', 'FY', 'FZ', 'MX', 'MY', 'MZ'),
+                   help='disturbance box half widths [N, N m] (default: capacity.margin)')
+    p.add_argument('--fault-tolerance', action='store_true',
+                   help='also require every single actuator loss to leave the plan flyable '
+                        '(default: the config\'s mission.require_fault_tolerance)')
+    p.add_argument('--json', action='store_true', help='print one JSON object')
+
+
 def _configure_demo(p: argparse.ArgumentParser) -> None:
     _add_config(p)
     p.add_argument('--mission', type=Path,
@@ -925,6 +1112,12 @@ COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
     'check-driver': ('check a live winch/ESC driver (the mock, or yours) against the '
                      'real-hardware contract: a pass/fail table', _configure_check_driver,
                      cmd_check_driver),
+    'capacity': ('the payload the actuators hold at a pose, or a map of the workspace per '
+                 'fault case (hyperplane shifting, checked by an LP)', _configure_capacity,
+                 cmd_capacity),
+    'check-mission': ('pre-flight check of a mission against the capacity model (the plan\'s '
+                      'accelerations, its payload, lost actuators, a disturbance margin)',
+                      _configure_check_mission, cmd_check_mission),
     'bench': ('benchmarks against the alternatives, measured in the same run',
               _configure_bench, cmd_bench),
     'demo': ('the main job: the paper\'s HCT 250 kg mission through the ROS graph, with a bag, '

@@ -269,33 +269,6 @@ def goal_from_quaternion_pose(position: Sequence[float], quaternion_xyzw: Sequen
     return se3_to_pose(pin.SE3(quat.matrix(), np.asarray(position, dtype=float)))
 
 
-def check_wrench_feasible(segment: Segment, allocator: Any, body: Any, samples: int = 21) -> None:
-    """Reject a segment whose feedforward wrench the actuators cannot make somewhere.
-
-    Args:
-        segment: the planned move.
-        allocator: an `Allocator` of its own (its warm start is disturbed).
-        body: a `RigidBody` with the current payload.
-
-    Raises:
-        GoalRejected: naming the first infeasible point (time and pose) and the wrench error.
-    """
-    from hct_rov_control.allocation import Status
-    from hct_rov_control.dynamics import required_wrench
-
-    for t in np.linspace(segment.t0, segment.t_end, samples):
-        sp = segment.sample(float(t))
-        wrench = required_wrench(body, sp.oMb, sp.twist, sp.accel)
-        result = allocator.solve(sp.pose, wrench)
-        if result.status is Status.INFEASIBLE_BEST_EFFORT:
-            where = 'at the goal' if t >= segment.t_end else f'{t - segment.t0:.1f} s into the move'
-            raise GoalRejected('pose', [round(float(v), 4) for v in sp.pose],
-                               f'not wrench-feasible {where} with a {body.payload.mass_in_water:g} '
-                               f'kg payload in {result.mode.value} mode: missing '
-                               f'{np.max(np.abs(result.wrench_error)):.1f} N (N m); saturated: '
-                               f'{", ".join(result.saturated) or "none"}')
-
-
 # --------------------------------------------------------------------------------------------
 # Missions
 

@@ -9,13 +9,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hct_rov_control.allocation import Allocator
-from hct_rov_control.dynamics import Payload, RigidBody
 from hct_rov_control.exceptions import GoalRejected, ModelError
 from hct_rov_control.kinematics import pose_to_se3
 from hct_rov_control.trajectory import (PEAK_ACCELERATION, PEAK_VELOCITY, Limits, Segment,
-                                        check_goal, check_wrench_feasible, load_mission,
-                                        quintic, shortest_duration)
+                                        check_goal, load_mission, quintic, shortest_duration)
 
 from conftest import REPO
 
@@ -203,16 +200,6 @@ def test_bad_goals_are_rejected_naming_the_problem(lirmm, pose, frame, field, me
         check_goal(pose, frame, lirmm, LIMITS)
     assert err.value.field == field
     assert message in str(err.value)
-
-
-def test_wrench_infeasible_goal_names_the_first_infeasible_point(lirmm):
-    goal = lirmm.home.copy()
-    goal[2] = 0.0
-    seg = Segment(lirmm.home, goal, 40.0)
-    check_wrench_feasible(seg, Allocator(lirmm), RigidBody(lirmm, Payload(250.0)))  # hct: fine
-    with pytest.raises(GoalRejected, match=r'not wrench-feasible 0\.0 s into the move with a 250 '
-                                           r'kg payload in rov mode: missing 2212\.5'):
-        check_wrench_feasible(seg, Allocator(lirmm, mode='rov'), RigidBody(lirmm, Payload(250.0)))
 
 
 def test_paper_mission_file(lirmm):

@@ -35,6 +35,7 @@ void bind_kinetostatics(pybind11::module_& mod);
 void bind_dynamics(pybind11::module_& mod);
 void bind_health(pybind11::module_& mod);
 void bind_trajectory(pybind11::module_& mod);
+void bind_capacity(pybind11::module_& mod);
 
 }  // namespace hct_rov
 

@@ -31,17 +31,17 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from std_msgs.msg import Float64
 
-from hct_rov_control.allocation import Allocator, Mode
-from hct_rov_control.dynamics import Payload, RigidBody
+from hct_rov_control.capacity import check_actuators, margin_box
+from hct_rov_control.dynamics import Payload
 from hct_rov_control.exceptions import GoalRejected, HctRovError, ModelError
 from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
 from hct_rov_control.model import positive_parameter
-from hct_rov_control.nodes.common import (INPUT_QOS, OK, WARN, all_parameters, array_to_twist,
+from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, all_parameters, array_to_twist,
                                           declare, declare_model, diagnostic, listened, output_qos,
                                           pose_msg_to_se3, run, se3_to_pose_msg, validated_update)
+from hct_rov_control.preflight import check_plan
 from hct_rov_control.trajectory import (UNKNOWN, Limits, Plan, Segment, Setpoint, check_goal,
-                                        check_wrench_feasible, goal_from_quaternion_pose,
-                                        load_mission, segment_from)
+                                        goal_from_quaternion_pose, load_mission, segment_from)
 from hct_rov_msgs.action import MoveTo
 from hct_rov_msgs.msg import TrajectorySetpoint
 
@@ -106,8 +106,16 @@ class TrajectoryNode(Node):
                 math.isfinite(self.exit_after_mission)):
             raise ModelError('exit_after_mission', self.exit_after_mission, 'expected a time [s]')
         self.mission_end: float | None = None
-        declare(self, 'feasibility_mode', 'hct', 'Actuation assumed by the goal wrench check: '
-                '"hct", "rov" or "off".')
+        declare(self, 'feasibility_mode', 'hct', 'Actuation the pre-flight check of every goal '
+                'and mission assumes (the capacity model): "hct", "rov" (cables slack) or "off" '
+                '(no check).')
+        declare(self, 'disabled_actuators', [''], 'Cables or thrusters declared failed: the '
+                'pre-flight check flies without them (set it beside allocator_node\'s).')
+        declare(self, 'capacity.margin', [0.0] * 6, 'Disturbance box half widths [FX, FY, FZ, '
+                'MX, MY, MZ] [N, N m] every corner of which the pre-flight check must hold.')
+        declare(self, 'mission.require_fault_tolerance', False, 'Also refuse a goal or mission '
+                'on which the loss of any single actuator would leave the payload beyond '
+                'capacity.')
         declare(self, 'path_points', 50, 'Poses in the published path.')
         declare(self, 'mission.tolerance', 0.05, 'A goal is reached when the estimated pose is '
                 'this close to it [m] (the MoveTo result\'s success).')
@@ -150,6 +158,7 @@ class TrajectoryNode(Node):
         self.create_timer(1.0 / rate, self._tick)
         self.plan_start = self._now()
         self.mission: Plan | None = None
+        self.refusal = ''
         mission = self.get_parameter('mission_file').value
         if mission:
             override = self.get_parameter('mission_payload_kg').value
@@ -159,9 +168,41 @@ class TrajectoryNode(Node):
             self.mission = load_mission(mission, self.model, self.limits,
                                         override if override == UNKNOWN or override >= 0
                                         else None)
-            self.get_logger().info(f'mission {mission}: {self.mission.duration:.1f} s, '
-                                   f'{len(self.mission.events)} events, starting '
-                                   f'{self.mission_delay:g} s after the clock runs')
+            try:
+                self.preflight(self.mission, 0.0)
+            except GoalRejected as exc:
+                self._refuse_mission(mission, exc)
+            else:
+                self.get_logger().info(f'mission {mission}: {self.mission.duration:.1f} s, '
+                                       f'{len(self.mission.events)} events, starting '
+                                       f'{self.mission_delay:g} s after the clock runs')
+
+    def _refuse_mission(self, mission: str, exc: GoalRejected) -> None:
+        """Fly nothing: hold where the vehicle is, say why (log and /diagnostics), and end a
+        launch that was to fly this one mission."""
+        self.mission = None
+        self.refusal = f'mission {mission} refused: {exc.reason}'
+        self.get_logger().error(self.refusal)
+        self.pub_diagnostics.publish(diagnostic(self, ERROR, self.refusal))
+        if self.exit_after_mission >= 0:
+            self.mission_end = -math.inf
+
+    def preflight(self, plan: Plan, carried_kg: float) -> None:
+        """The capacity model's check of `plan` with the actuators not declared failed.
+
+        Raises:
+            GoalRejected: field "capacity", the reason naming the time, pose, fault case and
+                missing wrench.
+        """
+        if self.feasibility_mode == 'off':
+            return
+        lost = self.disabled + (self.model.cables.names if self.feasibility_mode == 'rov' else ())
+        report = check_plan(self.model, plan, tuple(dict.fromkeys(lost)), self.margin,
+                            self.require_fault_tolerance, carried_kg=carried_kg)
+        reason = report.reason(self.require_fault_tolerance)
+        if reason:
+            raise GoalRejected('capacity', report.shortfall.case.name if report.shortfall
+                               else 'single loss', reason)
 
     def _start_mission(self, now: float) -> None:
         start = now + self.mission_delay
@@ -182,10 +223,17 @@ class TrajectoryNode(Node):
             raise ModelError('path_points', points, 'expected an integer in [2, 10000]')
         tolerance = positive_parameter(values, 'mission.tolerance', 0.05, maximum=1.0)
         arrival = positive_parameter(values, 'arrival_timeout', 10.0, maximum=600.0)
+        disabled = check_actuators(self.model, [n for n in values['disabled_actuators'] if n],
+                                   'disabled_actuators')
+        margin = margin_box(values['capacity.margin']).tolist()
+        tolerant = values['mission.require_fault_tolerance']
+        if not isinstance(tolerant, bool):
+            raise ModelError('mission.require_fault_tolerance', tolerant, 'expected true or false')
 
         def commit() -> None:
             self.limits = limits
             self.feasibility_mode = mode
+            self.disabled, self.margin, self.require_fault_tolerance = disabled, margin, tolerant
             self.tolerance, self.arrival_timeout = tolerance, arrival
         return commit
 
@@ -223,11 +271,10 @@ class TrajectoryNode(Node):
         current = self._current()
         seg = segment_from(current, goal, self.limits, duration or None,
                            index=current.segment + 1)
-        if self.feasibility_mode != 'off':
-            check_wrench_feasible(seg, Allocator(self.model, mode=Mode(self.feasibility_mode)),
-                                  RigidBody(self.model, self.payload))
+        self.preflight(Plan([seg], []), self.payload.mass_in_water)
         self._install(Plan([seg], []), seg.t0)
         self.mission = None  # a goal pre-empts a mission that has not started yet
+        self.refusal = ''
         self.mission_end = None
         self._goal_serial += 1
         self.get_logger().info(
