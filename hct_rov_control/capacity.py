@@ -246,6 +246,26 @@ class Capacity:
         return out.reshape(shape), int(np.count_nonzero(~np.asarray(full)))
 
 
+class LiveCapacity:
+    """The capacity at the vehicle's pose for the actuators believed healthy, as a node asks it
+    each time: the core is rebuilt only when the lost set changes."""
+
+    def __init__(self, model: HctRovModel, margin: Sequence[float] | None = None) -> None:
+        self.model = model
+        self.margin = margin_box(margin)
+        self._lost: tuple[str, ...] | None = None
+        self._capacity: Capacity | None = None
+
+    def at(self, pose: Sequence[float], lost: Sequence[str], payload_kg: float) -> CaseCapacity:
+        """The capacity at `pose` [m, rad] without the `lost` actuators, its margin at
+        `payload_kg` [kg]."""
+        lost = tuple(lost)
+        if lost != self._lost or self._capacity is None:
+            self._capacity = Capacity(self.model, [FaultCase(lost)], self.margin)
+            self._lost = lost
+        return self._capacity.at_pose(pose, payload_kg)[0]
+
+
 def _at_bounds(x: FloatArray | None, x_min: FloatArray, x_max: FloatArray,
                removed: Sequence[int]) -> list[int]:
     if x is None:

@@ -86,7 +86,10 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
                             'mission_payload_unknown': is_unknown(payload_kg),
                             'mission_start_delay': MISSION_START_DELAY,
                             'exit_after_mission': float(settings.settle_time) + 0.2,
-                            'feasibility_mode': mode, 'rate': 100.0,
+                            # A scenario flies what it is asked, as the paper flew its ROV
+                            # with 250 kg, and as the in-process loop does: `hct-rov
+                            # check-mission` (the same check) says beforehand what will fail.
+                            'feasibility_mode': 'off', 'rate': 100.0,
                             # In lockstep the estimator waits for the reference, and the mock's
                             # vehicle starts at home; in wall-clock time, where the estimate says.
                             'start_at': 'estimate' if real_time else 'home'},

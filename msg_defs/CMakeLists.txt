@@ -9,6 +9,7 @@ find_package(geometry_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/AllocationResult.msg"
+  "msg/Capacity.msg"
   "msg/FilterState.msg"
   "msg/PayloadEstimate.msg"
   "msg/ThrusterCommand.msg"

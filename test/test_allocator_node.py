@@ -295,3 +295,44 @@ def test_with_the_estimates_gone_the_monitor_still_finds_a_broken_cable(processe
     assert peer.spin_until(failed, timeout=5)
     found = n.get_clock().now().nanoseconds * 1e-9 - t0
     assert found < 0.6, found  # detection 0.1 s and a period, not the 1 s hold
+
+
+def test_the_live_capacity_follows_the_actuators_believed_healthy(processes, peer, lirmm):
+    """At home with 15 kg: the capacity the design notes give (296.4 kg), then, with cable2
+    disabled at run time, the three-cable figure, with cable2 among the lost."""
+    from hct_rov_control.capacity import Capacity, FaultCase
+    from hct_rov_msgs.msg import Capacity as CapacityMsg
+
+    node = processes.node('hct_rov_control.nodes.allocator_node', '-r', '__ns:=/hct_rov',
+                          '-p', 'step_on:=timer', '-p', 'capacity_rate:=20.0')
+    n = peer.node
+    capacities, diagnostics = [], []
+    n.create_subscription(CapacityMsg, '/hct_rov/capacity', capacities.append, 50)
+    n.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 50)
+    pub_ref, pub_pose = input_publishers(n)
+    pub_payload = n.create_publisher(Float64, '/hct_rov/payload', 10)
+    ref, est = home_inputs(lirmm)
+
+    def feed():
+        pub_ref.publish(ref)
+        pub_pose.publish(est)
+        pub_payload.publish(Float64(data=15.0))
+    n.create_timer(0.02, feed)
+    assert peer.spin_until(lambda: any(c.payload_kg == 15.0 for c in capacities), timeout=30), \
+        node.stderr
+    last = capacities[-1]
+    assert last.max_payload_kg == pytest.approx(296.4, abs=0.1)
+    assert last.spare_kg == pytest.approx(last.max_payload_kg - 15.0)
+    assert last.margin > 0 and list(last.lost) == [] and 'cable1:max' in last.limiting
+    assert peer.spin_until(lambda: any(kv.key == 'max_payload_kg' for d in diagnostics
+                                       for s in d.status for kv in s.values), timeout=10)
+    client = n.create_client(SetParameters, '/hct_rov/allocator_node/set_parameters')
+    assert peer.spin_until(client.service_is_ready, timeout=20)
+    value = ParameterValue(type=ParameterType.PARAMETER_STRING_ARRAY,
+                           string_array_value=['cable2'])
+    future = client.call_async(SetParameters.Request(
+        parameters=[ParameterMsg(name='disabled_actuators', value=value)]))
+    assert peer.spin_until(future.done, timeout=10) and future.result().results[0].successful
+    assert peer.spin_until(lambda: 'cable2' in capacities[-1].lost, timeout=10)
+    expected = Capacity(lirmm, [FaultCase(('cable2',))]).at_pose(lirmm.home)[0].max_payload_kg
+    assert capacities[-1].max_payload_kg == pytest.approx(expected, abs=0.5)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -156,6 +157,52 @@ def test_mission_file_emits_the_payload_event(processes, peer, tmp_path):
     _, refs = start_node(processes, peer, '-p', f'mission_file:={mission}')
     assert peer.spin_until(lambda: any(p.data == 15.0 for p in payloads), timeout=10)
     assert peer.spin_until(lambda: refs[-1].holding and refs[-1].segment == 1, timeout=10)
+
+
+import pytest  # noqa: E402
+
+PAPER = Path(__file__).resolve().parent.parent / 'config' / 'missions' / 'paper.yaml'
+
+
+@pytest.mark.parametrize('kg, disabled, case', [(320.0, '', 'case nominal'),
+                                                (250.0, 'cable2', 'case cable2')])
+def test_a_mission_beyond_capacity_is_refused_and_nothing_moves(processes, peer, lirmm, kg,
+                                                                disabled, case):
+    diagnostics: list[DiagnosticArray] = []
+    peer.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 50)
+    node, refs = start_node(processes, peer, '-p', f'mission_file:={PAPER}', '-p',
+                            f'mission_payload_kg:={kg}', '-p',
+                            f'disabled_actuators:=[{disabled!r}]')
+    said = lambda: [s.message for d in diagnostics for s in d.status  # noqa: E731
+                    if 'refused' in s.message]
+    assert peer.spin_until(lambda: bool(said()), timeout=10), node.stderr
+    assert said()[0].startswith(f'mission {PAPER} refused: beyond capacity at t = ')
+    assert case in said()[0] and 'missing wrench [' in said()[0]
+    peer.spin_for(1.0)
+    assert refs[-1].holding and refs[-1].segment == 0
+    np.testing.assert_allclose([position(r) for r in refs], [lirmm.home[:3]] * len(refs), atol=1e-9)
+
+
+def test_the_nominal_250_kg_mission_is_accepted(processes, peer):
+    _, refs = start_node(processes, peer, '-p', f'mission_file:={PAPER}', '-p',
+                         'mission_payload_kg:=250.0')
+    assert peer.spin_until(lambda: not refs[-1].holding, timeout=10)
+
+
+def test_a_goal_rov_only_with_250_kg_is_refused_on_the_action_result(processes, peer):
+    from std_msgs.msg import Float64
+
+    start_node(processes, peer, '-p', 'feasibility_mode:=rov')
+    pub = peer.node.create_publisher(Float64, '/hct_rov/payload', 10)
+    assert peer.spin_until(lambda: pub.get_subscription_count() > 0, timeout=20)
+    pub.publish(Float64(data=250.0))
+    peer.spin_for(0.3)
+    client = processes.python('-m', 'hct_rov_control.cli', 'goal', '1.6', '2.211', '0.5', '0',
+                              '0', '-0.322645', '--wait', '--timeout', '30')
+    assert peer.spin_until(lambda: client.poll() is not None, timeout=40)
+    _, err = client.communicate()
+    assert client.returncode == 1
+    assert 'capacity: beyond capacity at t = ' in err and 'cable1+cable2+cable3+cable4' in err
 
 
 def test_plan_cli_json_schema_and_rejection():

@@ -38,9 +38,11 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from hct_rov_control.allocation import Status
+from hct_rov_control.capacity import LiveCapacity
 from hct_rov_control.controller import (Controller, ControlOutput, Reference,
                                         controller_parameters)
 from hct_rov_control.exceptions import HctRovError, ModelError
+from hct_rov_control.kinematics import se3_to_pose
 from hct_rov_control.messages import by_name, payload_fraction, payload_rates, planned_payload
 from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard, all_parameters,
                                           array_to_wrench, declare, declare_model, diagnostic,
@@ -48,7 +50,7 @@ from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard
                                           reporting, run, stamp_msg, stamp_ns, twist_to_array,
                                           validated_update)
 from hct_rov_control.nodes.markers import actuator_markers
-from hct_rov_msgs.msg import (AllocationResult, PayloadEstimate, ThrusterCommand,
+from hct_rov_msgs.msg import (AllocationResult, Capacity, PayloadEstimate, ThrusterCommand,
                               TrajectorySetpoint, WinchCommand)
 
 _STATUS = {Status.OK: AllocationResult.STATUS_OK, Status.SATURATED: AllocationResult.STATUS_SATURATED,
@@ -81,6 +83,18 @@ class AllocatorNode(Node):
         for spec in controller_parameters(self.model):
             declare(self, spec.name, spec.default, spec.description, read_only=spec.read_only,
                     dynamic_typing=spec.dynamic_typing)
+        capacity_rate = declare(self, 'capacity_rate', 2.0, 'Rate of the live capacity on '
+                                '`capacity` and /diagnostics [Hz]: the payload the actuators '
+                                'believed healthy hold at the estimated pose; 0: off.',
+                                read_only=True)
+        if not (isinstance(capacity_rate, float) and 0.0 <= capacity_rate <= 100.0):
+            raise ModelError('capacity_rate', capacity_rate, 'expected a rate in [0, 100] Hz')
+        self._capacity_period = 1.0 / capacity_rate if capacity_rate > 0 else math.inf
+        self._capacity_at = -math.inf
+        self.live_capacity = LiveCapacity(self.model, declare(
+            self, 'capacity.margin', [0.0] * 6, 'Disturbance box half widths [FX, FY, FZ, MX, '
+            'MY, MZ] [N, N m] every corner of which the live capacity must hold.',
+            read_only=True))
         self.controller = Controller(self.model, all_parameters(self))
         self.stamps = StampGuard(self.controller.input_timeout)
         validated_update(self, self._configure)
@@ -111,9 +125,11 @@ class AllocatorNode(Node):
         self.pub_wrench = self.create_publisher(WrenchStamped, 'wrench_command', out)
         self.pub_payload = self.create_publisher(PayloadEstimate, 'payload_estimate', out)
         self.pub_markers = self.create_publisher(MarkerArray, 'markers', 10)
+        self.pub_capacity = self.create_publisher(Capacity, 'capacity', 10)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
         self.create_service(Trigger, 'clear_failures', self._clear_failures)
         self._last_state = ''
+        self._capacity_values: dict[str, str] = {}
         self._ticks = 0
         self._period = 1.0 / rate
         self._stepped_at = -math.inf  # node time of the last step [s]
@@ -304,8 +320,12 @@ class AllocatorNode(Node):
         if self._ticks % 10 == 0 and listened(self.pub_markers):
             self.pub_markers.publish(actuator_markers(self.model, out.oMb, result.tensions,
                                                       result.thrusts, stamp, 'allocator'))
+        if t_ns * 1e-9 >= self._capacity_at + self._capacity_period:
+            self._capacity_at = t_ns * 1e-9
+            self._publish_capacity(stamp, out)
         level = OK if result.status is Status.OK else WARN
         self._report(level, f'{result.status.value} ({result.mode.value})', {
+            **self._capacity_values,
             'position_error_m': f'{out.error.position_norm:.4f}',
             'max_thrust_N': f'{np.max(np.abs(result.thrusts)):.2f}',
             'max_tension_N': f'{np.max(result.tensions, initial=0.0):.1f}',
@@ -313,6 +333,26 @@ class AllocatorNode(Node):
             'solve_time_us': f'{result.solve_time * 1e6:.0f}',
             'saturated': ','.join(result.saturated), 'disabled': ','.join(result.disabled)}
             if self._reporting(level) else None)
+
+    def _publish_capacity(self, stamp, out: ControlOutput) -> None:
+        """The live capacity at the pose controlled on, for the actuators the allocation has
+        (those not failed, disabled, or slack in rov mode), and its /diagnostics values."""
+        kg = float(out.payload.mass_in_water) if out.payload is not None else 0.0
+        lost = out.allocation.disabled
+        c = self.live_capacity.at(se3_to_pose(out.oMb), lost, kg)
+        nan = math.nan
+        msg = Capacity(max_payload_kg=nan if c.max_payload_kg is None else c.max_payload_kg,
+                       min_payload_kg=nan if c.min_payload_kg is None else c.min_payload_kg,
+                       payload_kg=kg, margin=float(c.margin),
+                       limiting=[f'{x.name}:{x.bound}' for x in c.limiting], lost=list(lost))
+        msg.spare_kg = msg.max_payload_kg - kg
+        msg.header.stamp = stamp
+        msg.header.frame_id = self.model.frame_id
+        self.pub_capacity.publish(msg)
+        self._capacity_values = {'max_payload_kg': f'{msg.max_payload_kg:.1f}',
+                                 'spare_payload_kg': f'{msg.spare_kg:.1f}',
+                                 'capacity_margin': f'{msg.margin:.1f}',
+                                 'capacity_limiting': ','.join(msg.limiting)}
 
     def _reporting(self, level: int) -> bool:
         return reporting(self.pub_diagnostics, level, self._ticks, 10)

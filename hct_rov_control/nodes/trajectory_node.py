@@ -436,7 +436,8 @@ class TrajectoryNode(Node):
         self._ticks += 1
         if self._ticks % self._diagnostics_every == 0 and listened(self.pub_diagnostics):
             self.pub_diagnostics.publish(diagnostic(
-                self, OK, 'holding' if sp.holding else 'moving',
+                self, ERROR if self.refusal else OK,
+                self.refusal or ('holding' if sp.holding else 'moving'),
                 {'segment': sp.segment, 'progress': f'{sp.progress:.3f}',
                  'payload_kg': self.payload.mass_in_water}))
 
