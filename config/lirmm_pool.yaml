@@ -99,6 +99,15 @@
       home: [1.6, 2.211, 1.0, 0.0, 0.0, -0.322645]
       # A scenario succeeds when the vehicle gets this close to the goal and home [m].
       tolerance: 0.05
+      # trajectory_node also refuses a goal or mission on which the loss of any single
+      # actuator would leave the payload beyond capacity (docs/capacity.md).
+      require_fault_tolerance: false
+
+    capacity:
+      # Disturbance box half widths [FX, FY, FZ, MX, MY, MZ] [N, N m]: the pre-flight check
+      # (trajectory_node, `hct-rov check-mission`) and the live capacity (allocator_node) hold
+      # every corner of it besides the payload (docs/capacity.md).  # assumed
+      margin: [10.0, 10.0, 10.0, 2.0, 2.0, 2.0]
 
     control:
       # PD on the SE(3) pose error, acceleration gains per world axis [x y z rx ry rz]:

@@ -33,6 +33,7 @@ class CapacityMap:
     step: float                     #: [m]
     seconds: float                  #: time taken [s]
     lp_cells: int                   #: cells the LP answered
+    margin: FloatArray              #: the disturbance box's half widths [N, N m]
 
     @property
     def singles(self) -> FloatArray:
@@ -63,7 +64,7 @@ def compute(capacity: Capacity, lower: Sequence[float], upper: Sequence[float], 
     start = time.perf_counter()
     values, lp_cells = capacity.grid(axes, rpy, threads)
     return CapacityMap(capacity.cases, axes, np.asarray(rpy, dtype=float), values, float(step),
-                       time.perf_counter() - start, lp_cells)
+                       time.perf_counter() - start, lp_cells, capacity.margin)
 
 
 def volumes(cmap: CapacityMap) -> dict[str, dict[str, float]]:
@@ -79,7 +80,9 @@ def markdown(cmap: CapacityMap, table: dict[str, dict[str, float]], box_volume: 
     head = ' | '.join(f'>= {kg:g} kg' for kg in THRESHOLDS_KG)
     lines = [f'Volume of the workspace box ({box_volume:.2f} m^3, {cmap.step:g} m grid, roll '
              f'{cmap.rpy[0]:g}, pitch {cmap.rpy[1]:g}, yaw {cmap.rpy[2]:g} rad) in which the '
-             'actuators hold each payload statically [m^3, and % of the box].', '',
+             'actuators hold each payload statically [m^3, and % of the box], every corner of '
+             'the disturbance box [' + ', '.join(f'{v:g}' for v in cmap.margin) +
+             '] N, N m held too.', '',
              f'| case | {head} |', '| --- |' + ' ---: |' * len(THRESHOLDS_KG)]
     rows = [(c.name, table[c.name]) for c in cmap.cases]
     rows.append(('fault-tolerant (any single loss)', table['fault_tolerant']))

@@ -568,9 +568,22 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from hct_rov_control.trajectory import Limits
 
         limits = Limits.from_parameters(read_parameters_file(args.config or default_config_path()))
+        load = list(os.getloadavg())
         report = bench_capacity.run(model, limits, poses=args.problems or 200,
                                     threads=os.cpu_count() or 1)
-        print(json.dumps(report) if args.json else bench_capacity.format_table(report))
+        if args.write is not None:
+            import numpy as np
+
+            from hct_rov_control.trajectory import load_mission
+
+            plan = load_mission(_default_mission(), model, limits)
+            path = np.array([plan.sample(float(t)).pose[:3]
+                             for t in np.linspace(0.0, plan.duration, 200)])
+            written = bench_capacity.write_results(
+                report, Path(args.write), 'hct-rov ' + ' '.join(sys.argv[1:]), load, path)
+            print('wrote ' + ', '.join(map(str, written)), file=sys.stderr)
+        printable = {k: v for k, v in report.items() if k != 'map'}
+        print(json.dumps(printable) if args.json else bench_capacity.format_table(report))
         return 0
     if args.target == 'graph':
         from hct_rov_control.benchmarks import graph
@@ -951,6 +964,9 @@ def _configure_bench(p: argparse.ArgumentParser) -> None:
                    help='graph: seconds measured per run (floor, burst floor, suite twice)')
     p.add_argument('--rate', type=float, default=100.0,
                    help='graph: the sensors\' and the control side\'s rate [Hz]')
+    p.add_argument('--write', default=None, metavar='DIR',
+                   help='capacity: also write DIR/capacity.md (with its provenance) and '
+                        'DIR/capacity.png, e.g. docs/results')
     p.add_argument('--callbacks', action='store_true',
                    help='graph: also the CPU of each callback of the event-driven suite\'s '
                         'processes (HCT_ROV_CALLBACK_CPU), and where the rest goes')

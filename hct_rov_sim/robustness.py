@@ -24,14 +24,14 @@ from hct_rov_control.exceptions import ModelError
 @dataclass(frozen=True)
 class Case:
     """A named world: `truth` holds `sim.truth.*` keys (without the prefix); `payload_kg` is
-    what the plan carries (a mass or "unknown"); `expect` "success" or "abandoned" (a case
-    beyond the actuators' capacity must end in the specified safe state)."""
+    what the plan carries (a mass or "unknown"). Its expected outcome is the capacity model's
+    (`expected_outcome`): "success", or "abandoned" (beyond the actuators' capacity, the
+    mission must end in the specified safe state)."""
 
     name: str
     what: str
     truth: Mapping[str, Any] = field(default_factory=dict)
     payload_kg: float | str = 250.0
-    expect: str = 'success'
 
 
 #: The world-aware controller the matrix flies (the shipped default; set here so that a
@@ -70,8 +70,7 @@ CASES: tuple[Case, ...] = (
          'unknown'),
     Case('trim_+2kg_15kg', 'the 15 kg mission, buoyant by 2 kg', {'displaced_mass': 78.35},
          15.0),
-    Case('beyond_capacity_300kg', 'payload 300 kg, plan 250 kg', {'payload_kg': 300.0},
-         expect='abandoned'),
+    Case('beyond_capacity_300kg', 'payload 300 kg, plan 250 kg', {'payload_kg': 300.0}),
 )
 
 
@@ -82,6 +81,20 @@ def case_named(name: str) -> Case:
     raise ModelError('case', name, 'unknown; known: ' + ', '.join(c.name for c in CASES))
 
 
+def world_of(case: Case, params: Mapping[str, Any]) -> dict[str, Any]:
+    """The case's world: the model's parameters with its `sim.truth.*` keys."""
+    return {**params, **{f'sim.truth.{k}': v for k, v in case.truth.items()}}
+
+
+def expected_outcome(case: Case, config: str | Path, mission: str | Path) -> str:
+    """What the capacity model predicts the case ends as (hct_rov_sim.outcome_model)."""
+    from hct_rov_control.model import read_parameters_file
+    from hct_rov_sim.outcome_model import predict
+
+    return predict(world_of(case, read_parameters_file(config)), Path(mission), 'hct',
+                   case.payload_kg).outcome
+
+
 def run_case(case: Case, config: str, mission: str, out: str) -> dict[str, Any]:
     """One case offline, estimator in the loop; its row (and its scenario files under out)."""
     from hct_rov_control.model import model_from_parameters, read_parameters_file
@@ -89,7 +102,7 @@ def run_case(case: Case, config: str, mission: str, out: str) -> dict[str, Any]:
 
     params = read_parameters_file(config)
     model = model_from_parameters(params)
-    world = {**params, **{f'sim.truth.{k}': v for k, v in case.truth.items()}}
+    world = world_of(case, params)
     node_params = {node: read_parameters_file(config, node)
                    for node in ('estimator_node', 'allocator_node')}
     node_params['allocator_node'].update(WORLD_AWARE)
@@ -97,7 +110,7 @@ def run_case(case: Case, config: str, mission: str, out: str) -> dict[str, Any]:
     result = run_scenario(model, world, 'hct', case.payload_kg, mission, 'kinetostatic',
                           node_params=node_params)
     result.write(Path(out) / case.name)
-    return row_of(case, result.summary)
+    return row_of(case, result.summary, expected_outcome(case, config, mission))
 
 
 #: The cases `--through-ros` flies through the node graph by default.
@@ -128,24 +141,25 @@ def fly_case_through_ros(config: Path, mission: Path, out: Path, case: Case,
     from hct_rov_sim.graph_scenario import run_through_ros
 
     params = read_parameters_file(config)
-    world = {**params, **{f'sim.truth.{k}': v for k, v in case.truth.items()}}
+    world = world_of(case, params)
     result = run_through_ros(model_from_parameters(params), config, world, 'hct',
                              case.payload_kg, mission, out / case.name, domain_id,
                              'kinetostatic', node_params={'allocator_node': WORLD_AWARE,
                                                           'estimator_node': WORLD_AWARE_ESTIMATOR})
     result.write(out / case.name)
-    return row_of(case, result.summary)
+    return row_of(case, result.summary, expected_outcome(case, config, mission))
 
 
-def row_of(case: Case, s: Mapping[str, Any]) -> dict[str, Any]:
-    """A case's verdict and figures from its scenario summary."""
+def row_of(case: Case, s: Mapping[str, Any], expected: str) -> dict[str, Any]:
+    """A case's verdict and figures from its scenario summary, against its `expected`
+    outcome ("success" or "abandoned", the capacity model's)."""
     final = s['final_state']
     # No fault is injected: every actuator declared failed, recovered or not, is a false alarm.
     alarms = sorted({r['actuator'] for r in s['response'] if r['kind'] == 'failure'})
-    passed = (s['success'] and not alarms) if case.expect == 'success' else (
+    passed = (s['success'] and not alarms) if expected == 'success' else (
         final == 'abandoned' and not alarms and s['limit_violations'] == 0)
     return {
-        'case': case.name, 'differs': case.what, 'expected': case.expect, 'passed': bool(passed),
+        'case': case.name, 'differs': case.what, 'expected': expected, 'passed': bool(passed),
         'success': s['success'],
         'rms_error_mm': 1e3 * s['rms_position_error_m'],
         'max_error_mm': 1e3 * s['max_position_error_m'],

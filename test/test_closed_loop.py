@@ -154,4 +154,15 @@ def test_paper_command_writes_the_comparison(tmp_path):
     expected = 1 - runs['hct_15kg']['max_abs_thrust_N'] / runs['rov_15kg']['max_abs_thrust_N']
     assert comparison['thrust_reduction_15kg'] == expected
     assert '| hct_250kg | yes |' in (out / 'comparison.md').read_text()
+    # Each of the four ends as the capacity model predicts from the plan alone.
+    from hct_rov_control.model import default_config_path, read_parameters_file
+    from hct_rov_sim.outcome_model import predict
+
+    params = read_parameters_file(default_config_path())
+    for name, run in runs.items():
+        mode, kg = name.split('_')
+        predicted = predict(params, mission, mode, float(kg[:-2]))
+        assert predicted.outcome == ('success' if run['success'] else 'abandoned'), name
+        if not run['success']:
+            assert run['final_state'] == 'abandoned', run
     assert (out / 'hct_250kg' / 'plots' / 'pose.png').is_file()

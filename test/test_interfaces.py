@@ -15,6 +15,11 @@ MESSAGES = {
         'disabled': ['t1'], 'tensions': [36.8, 36.9], 'cable_lengths': [3.06, 3.05],
         'thrusts': [0.0],
     },
+    'hct_rov_msgs/msg/Capacity': {
+        'header': {'frame_id': 'pool'}, 'max_payload_kg': 296.4, 'min_payload_kg': -27.2,
+        'payload_kg': 250.0, 'spare_kg': 46.4, 'margin': 67.8,
+        'limiting': ['cable1:max', 't6:max'], 'lost': ['cable2'],
+    },
     'hct_rov_msgs/msg/ThrusterCommand': {
         'header': {'frame_id': 'base_link'}, 'names': ['t1', 't2'], 'force': [12.5, -70.0],
     },

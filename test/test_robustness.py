@@ -40,10 +40,24 @@ def matrix(tmp_path_factory, mission) -> dict[str, dict]:
     return {r['case']: r for r in rows}
 
 
-@pytest.mark.parametrize('case', [c for c in CASES if c.expect == 'success'], ids=lambda c: c.name)
-def test_every_case_within_capacity_succeeds_with_no_false_alarm(matrix, case: Case):
+def test_the_capacity_model_predicts_both_outcomes_of_the_matrix(matrix, mission):
+    """The expected outcomes are the capacity model's, not a label: it tells the heavy world
+    (300 kg against 296 kg at home) from every other, which hold their payload with room."""
+    from hct_rov_sim.robustness import expected_outcome
+
+    predicted = {c.name: expected_outcome(c, CONFIG, mission) for c in CASES}
+    assert {name: row['expected'] for name, row in matrix.items()} == predicted
+    assert [n for n, o in predicted.items() if o == 'abandoned'] == ['beyond_capacity_300kg']
+
+
+@pytest.mark.parametrize('case', CASES, ids=lambda c: c.name)
+def test_every_case_ends_as_the_capacity_model_predicts(matrix, case: Case):
     row = matrix[case.name]
-    assert row['passed'] and row['success'], row
+    assert row['passed'], row
+    if row['expected'] != 'success':
+        assert row['final_state'] == 'abandoned' and 'beyond capacity' in row['reason'], row
+        return
+    assert row['success'], row
     assert row['false_alarms'] == [] and row['final_state'] == 'nominal'
     assert row['thrust_step_rms_N'] <= 1.0, row
     sensed = not ({'load_cell_bias', 'cable_axial_stiffness', 'anchor_offsets'} & set(case.truth))

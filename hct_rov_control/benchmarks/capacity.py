@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import os
 import time
+from pathlib import Path
 
 import numpy as np
 
+from hct_rov_control import capacity_map
 from hct_rov_control.capacity import Capacity, fault_cases, lp_payload
 from hct_rov_control.model import HctRovModel
 from hct_rov_control.trajectory import Limits
@@ -51,8 +53,9 @@ def run(model: HctRovModel, limits: Limits, poses: int = 200, threads: int = 2,
     axes = [np.arange(lo, hi + 1e-9, MAP_STEP) for lo, hi in
             zip(limits.workspace_min, limits.workspace_max)]
     start = time.perf_counter()
-    _, lp_cells = capacity.grid(axes, [0.0, 0.0, float(model.home[5])], threads)
-    map_s = time.perf_counter() - start
+    cmap = capacity_map.compute(capacity, limits.workspace_min, limits.workspace_max, MAP_STEP,
+                                [0.0, 0.0, float(model.home[5])], threads)
+    map_s, lp_cells = time.perf_counter() - start, cmap.lp_cells
     cells = int(np.prod([len(a) for a in axes]))
     per_pose = len(cases) * poses / ours_s
     per_lp = len(cases) * lp_poses / lp_s
@@ -64,6 +67,7 @@ def run(model: HctRovModel, limits: Limits, poses: int = 200, threads: int = 2,
         'map_seconds': map_s, 'map_evaluations_per_s': cells * len(cases) / map_s,
         'map_lp_cells': lp_cells, 'map_target_s': MAP_TARGET_S, 'threads': threads,
         'cpu_count': os.cpu_count(), 'subsets_per_pose': capacity.core.subsets,
+        'map': cmap,
     }
 
 
@@ -85,3 +89,21 @@ def format_table(r: dict) -> str:
         f"{'met' if r['map_seconds'] <= r['map_target_s'] else 'NOT met'}); "
         f"{r['map_lp_cells']} cells fell back to the LP",
     ])
+
+
+def write_results(report: dict, out: Path, command: str, load_before: list[float],
+                  path_xyz: np.ndarray) -> list[Path]:
+    """docs/results/capacity.md (provenance, the speed table, the map's volumes) and
+    capacity.png (the map's heat maps, the paper's path on them)."""
+    from hct_rov_control.provenance import header
+
+    cmap = report['map']
+    box = float(np.prod([a[-1] - a[0] + cmap.step for a in cmap.axes]))
+    text = ('# Capacity: speed and the workspace map\n\n' + header(command, load_before) +
+            '\n## Speed\n\n```text\n' + format_table(report) + '\n```\n\n'
+            '## The map\n\n' + capacity_map.markdown(cmap, capacity_map.volumes(cmap), box) +
+            '\n![capacity heat maps](capacity.png)\n')
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'capacity.md').write_text(text)
+    png = capacity_map.heat_maps(cmap, out / 'capacity.png', path_xyz, 250.0)
+    return [out / 'capacity.md', png]

@@ -1,0 +1,93 @@
+"""What the capacity model predicts a flight ends as (no rclpy).
+
+A world (`sim.truth.*`) can carry a payload the plan does not know, be out of trim, have weak
+thrusters or a steady push on it. The prediction checks the mission's plan against the
+capacity of the world's own actuators, holding the world's payload:
+
+- the world's vehicle: its mass, displaced mass, COM and COB (`Truth.world_model`);
+- the thrusters' bounds scaled by their efficiency (a T200 at 80 % gives 80 % of -70..60 N);
+- the world's constant disturbance, and the steady drag of the current on a vehicle at rest
+  (the plant's damping), as a wrench the actuators must also give;
+- the truth's payload where it has one, else the plan's (an unknown one: the truth's).
+
+"success" where the plan is within that capacity everywhere, else "abandoned" (the suite's
+safe end beyond capacity). The robustness matrix and the paper's scenarios take their
+expected outcomes from here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hct_rov_control.kinematics import rotation
+from hct_rov_control.model import HctRovModel, model_from_parameters
+from hct_rov_control.preflight import PreflightReport, check_plan
+from hct_rov_control.trajectory import Limits, is_unknown, load_mission
+from hct_rov_sim.truth import Truth
+
+SUCCESS, ABANDONED = 'success', 'abandoned'
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """The predicted end of a flight and the check behind it."""
+
+    outcome: str              #: "success" or "abandoned"
+    payload_kg: float         #: the world's payload [kg]
+    report: PreflightReport
+
+    @property
+    def reason(self) -> str:
+        return self.report.reason()
+
+
+def world_capacity_model(model: HctRovModel, truth: Truth) -> HctRovModel:
+    """The world's vehicle with its thrusters' real bounds."""
+    world = truth.world_model(model)
+    if truth.thruster_efficiency is None:
+        return world
+    efficiency = truth.per_item('thruster_efficiency', model.p, 1.0)
+    params = dict(world.parameters)
+    params['thrusters.force_min'] = (world.thrusters.force_min * efficiency).tolist()
+    params['thrusters.force_max'] = (world.thrusters.force_max * efficiency).tolist()
+    return model_from_parameters(params)
+
+
+def steady_wrench(model: HctRovModel, params: Mapping[str, Any], truth: Truth) -> np.ndarray:
+    """The constant wrench the actuators must give against the world [N, N m] (6,): minus the
+    disturbance, and minus the current's drag on the vehicle at rest at the home yaw."""
+    extra = np.zeros(6)
+    if truth.disturbance is not None:
+        extra -= truth.disturbance
+    if truth.current is not None and np.any(truth.current):
+        R = rotation(model.home[3:6])
+        v = R.T @ np.asarray(truth.current, dtype=float)   # water past the hull, body axes
+        linear = np.asarray(params.get('sim.damping_linear', [0.0] * 6), dtype=float)[:3]
+        quadratic = np.asarray(params.get('sim.damping_quadratic', [0.0] * 6), dtype=float)[:3]
+        extra[:3] -= R @ ((linear + quadratic * np.abs(v)) * v)
+    return extra
+
+
+def predict(params: Mapping[str, Any], mission: Path, mode: str,
+            plan_payload: float | str) -> Prediction:
+    """The predicted outcome of flying `mission` in `mode` ("hct" or "rov") with the plan's
+    payload `plan_payload` [kg] (or "unknown") in the world `params` describe (the model's
+    parameters with `sim.truth.*`)."""
+    model = model_from_parameters(params)
+    truth = Truth.from_parameters(params, model)
+    world = world_capacity_model(model, truth)
+    plan = load_mission(mission, model, Limits.from_parameters(params),
+                        'unknown' if is_unknown(plan_payload) else plan_payload)
+    if truth.payload_kg is not None:
+        kg = float(truth.payload_kg)
+    else:
+        kg = 0.0 if is_unknown(plan_payload) else float(plan_payload)
+    lost = model.cables.names if mode == 'rov' else ()
+    report = check_plan(world, plan, lost, payload_kg=kg,
+                        extra_wrench=steady_wrench(model, params, truth))
+    return Prediction(SUCCESS if report.feasible else ABANDONED, kg, report)
