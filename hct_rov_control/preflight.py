@@ -108,8 +108,8 @@ class PreflightReport:
 def check_plan(model: HctRovModel, plan: Plan, disabled: Sequence[str] = (),
                margin: Sequence[float] | None = None, fault_tolerance: bool = False,
                payload_kg: float | None = None, carried_kg: float = 0.0,
-               extra_wrench: FloatArray | None = None, rate: float = DEFAULT_RATE
-               ) -> PreflightReport:
+               extra_wrench: FloatArray | None = None, rate: float = DEFAULT_RATE,
+               window: tuple[float, float] | None = None) -> PreflightReport:
     """Sample `plan` at `rate` [Hz] and check it against the capacity of the actuators that are
     not `disabled` (and, with `fault_tolerance`, of each single loss among them).
 
@@ -120,6 +120,7 @@ def check_plan(model: HctRovModel, plan: Plan, disabled: Sequence[str] = (),
         carried_kg: what the gripper already holds when the plan starts [kg] (a goal's).
         extra_wrench: a constant wrench the actuators must also give (world axes about the
             body origin [N, N m]; a known disturbance's opposite).
+        window: only the plan's times in [start, end] [s] (default: all of it).
     """
     cases = fault_cases(model, 'single' if fault_tolerance else 'none', disabled)
     capacity = Capacity(model, cases, margin)
@@ -128,9 +129,10 @@ def check_plan(model: HctRovModel, plan: Plan, disabled: Sequence[str] = (),
     body = RigidBody(model)
     known = plan.payload_known
     assumed = 0.0 if payload_kg is None else float(payload_kg)
-    start = plan.segments[0].t0
-    times = np.unique(np.r_[np.arange(start, plan.duration, 1.0 / rate), plan.duration,
+    start, end = window or (plan.segments[0].t0, plan.duration)
+    times = np.unique(np.r_[np.arange(start, end, 1.0 / rate), end,
                             [e.t + plan.payload_ramp for e in plan.events]])
+    times = times[(times >= start) & (times <= end)]
     extra = np.zeros(6) if extra_wrench is None else np.asarray(extra_wrench, dtype=float)
     shortfall: Shortfall | None = None
     firsts: dict[int, Shortfall] = {}

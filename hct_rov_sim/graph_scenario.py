@@ -89,7 +89,7 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
                             # A scenario flies what it is asked, as the paper flew its ROV
                             # with 250 kg, and as the in-process loop does: `hct-rov
                             # check-mission` (the same check) says beforehand what will fail.
-                            'feasibility_mode': 'off', 'rate': 100.0,
+                            'feasibility_mode': 'none', 'rate': 100.0,
                             # In lockstep the estimator waits for the reference, and the mock's
                             # vehicle starts at home; in wall-clock time, where the estimate says.
                             'start_at': 'estimate' if real_time else 'home'},

@@ -17,7 +17,8 @@ expected outcomes from here.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -73,11 +74,19 @@ def steady_wrench(model: HctRovModel, params: Mapping[str, Any], truth: Truth) -
     return extra
 
 
-def predict(params: Mapping[str, Any], mission: Path, mode: str,
-            plan_payload: float | str) -> Prediction:
+#: The fault kinds (hct_rov_sim.faults) that take an actuator out of the set: a stopped
+#: thruster, a broken cable, a winch that slips (its cable released). The sensor faults leave
+#: the capacity as it is; a drop leaves the vehicle lighter.
+ACTUATOR_FAULTS = {'thruster': 'thrusters', 'cable': 'cables', 'slack': 'cables'}
+
+
+def predict(params: Mapping[str, Any], mission: Path, mode: str, plan_payload: float | str,
+            faults: Sequence[Any] = ()) -> Prediction:
     """The predicted outcome of flying `mission` in `mode` ("hct" or "rov") with the plan's
     payload `plan_payload` [kg] (or "unknown") in the world `params` describe (the model's
-    parameters with `sim.truth.*`)."""
+    parameters with `sim.truth.*`), with `faults` (hct_rov_sim.faults.Fault: kind, 1-based
+    index, time [s]) injected: the plan is checked before each actuator fault with what is
+    left then, and after it without that actuator."""
     model = model_from_parameters(params)
     truth = Truth.from_parameters(params, model)
     world = world_capacity_model(model, truth)
@@ -87,7 +96,19 @@ def predict(params: Mapping[str, Any], mission: Path, mode: str,
         kg = float(truth.payload_kg)
     else:
         kg = 0.0 if is_unknown(plan_payload) else float(plan_payload)
-    lost = model.cables.names if mode == 'rov' else ()
-    report = check_plan(world, plan, lost, payload_kg=kg,
-                        extra_wrench=steady_wrench(model, params, truth))
+    base: tuple[str, ...] = model.cables.names if mode == 'rov' else ()
+    extra = steady_wrench(model, params, truth)
+    dropped = min((f.t for f in faults if f.kind == 'drop'), default=math.inf)
+    losses = [(f.t, getattr(model, ACTUATOR_FAULTS[f.kind]).names[f.index - 1])
+              for f in faults if f.kind in ACTUATOR_FAULTS]
+    edges = sorted({0.0, plan.duration, *(t for t, _ in losses),
+                    *([dropped] if dropped < plan.duration else [])})
+    edges = [t for t in edges if 0.0 <= t <= plan.duration]
+    report = None
+    for start, end in zip(edges[:-1], edges[1:]):
+        lost = tuple(dict.fromkeys(base + tuple(n for t, n in losses if t <= start)))
+        report = check_plan(world, plan, lost, payload_kg=0.0 if start >= dropped else kg,
+                            extra_wrench=extra, window=(start, end))
+        if not report.feasible:
+            break
     return Prediction(SUCCESS if report.feasible else ABANDONED, kg, report)

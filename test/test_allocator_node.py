@@ -298,8 +298,9 @@ def test_with_the_estimates_gone_the_monitor_still_finds_a_broken_cable(processe
 
 
 def test_the_live_capacity_follows_the_actuators_believed_healthy(processes, peer, lirmm):
-    """At home with 15 kg: the capacity the design notes give (296.4 kg), then, with cable2
-    disabled at run time, the three-cable figure, with cable2 among the lost."""
+    """At home with 15 kg: the capacity of the healthy actuators with the config's disturbance
+    box, then, with cable2 disabled at run time, the three-cable figure, with cable2 among the
+    lost."""
     from hct_rov_control.capacity import Capacity, FaultCase
     from hct_rov_msgs.msg import Capacity as CapacityMsg
 
@@ -320,8 +321,11 @@ def test_the_live_capacity_follows_the_actuators_believed_healthy(processes, pee
     n.create_timer(0.02, feed)
     assert peer.spin_until(lambda: any(c.payload_kg == 15.0 for c in capacities), timeout=30), \
         node.stderr
+    margin = lirmm.parameters['capacity.margin']
     last = capacities[-1]
-    assert last.max_payload_kg == pytest.approx(296.4, abs=0.1)
+    assert last.max_payload_kg == pytest.approx(
+        Capacity(lirmm, margin=margin).at_pose(lirmm.home)[0].max_payload_kg, abs=0.1)
+    assert 290.0 < last.max_payload_kg < 296.4  # the box costs a little of the 296.4 kg
     assert last.spare_kg == pytest.approx(last.max_payload_kg - 15.0)
     assert last.margin > 0 and list(last.lost) == [] and 'cable1:max' in last.limiting
     assert peer.spin_until(lambda: any(kv.key == 'max_payload_kg' for d in diagnostics
@@ -334,5 +338,6 @@ def test_the_live_capacity_follows_the_actuators_believed_healthy(processes, pee
         parameters=[ParameterMsg(name='disabled_actuators', value=value)]))
     assert peer.spin_until(future.done, timeout=10) and future.result().results[0].successful
     assert peer.spin_until(lambda: 'cable2' in capacities[-1].lost, timeout=10)
-    expected = Capacity(lirmm, [FaultCase(('cable2',))]).at_pose(lirmm.home)[0].max_payload_kg
+    expected = Capacity(lirmm, [FaultCase(('cable2',))], margin).at_pose(lirmm.home)[0] \
+        .max_payload_kg
     assert capacities[-1].max_payload_kg == pytest.approx(expected, abs=0.5)

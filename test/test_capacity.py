@@ -237,7 +237,8 @@ def test_the_plan_accelerations_count(lirmm):
 
 
 def test_capacity_pose_json(lirmm):
-    out = hct_rov('capacity', '--pose', *map(str, GOAL), '--fault', 't5', '--json')
+    zero = ['--margin', *['0'] * 6]
+    out = hct_rov('capacity', '--pose', *map(str, GOAL), '--fault', 't5', '--json', *zero)
     assert out.returncode == 0, out.stderr
     doc = json.loads(out.stdout)
     assert doc['fault'] == 't5' and doc['max_payload_kg'] == pytest.approx(338.5, abs=0.05)
@@ -245,6 +246,9 @@ def test_capacity_pose_json(lirmm):
     assert all({'name', 'bound', 'value'} == set(x) for x in doc['limiting'])
     nominal = json.loads(hct_rov('capacity', '--pose', *map(str, GOAL), '--json').stdout)
     assert nominal['fault'] is None
+    # The config's disturbance box by default: it costs payload.
+    assert nominal['margin_box'] == [10.0, 10.0, 10.0, 2.0, 2.0, 2.0]
+    assert nominal['max_payload_kg'] < 350.7
 
 
 @pytest.mark.parametrize('args, message', [

@@ -10,6 +10,7 @@ from hct_rov_control.exceptions import ModelError
 from hct_rov_control.model import model_from_parameters, read_parameters_file
 from hct_rov_sim.closed_loop import run_scenario
 from hct_rov_sim.faults import Fault
+from hct_rov_sim.outcome_model import predict
 
 from conftest import REPO, hct_rov
 
@@ -167,6 +168,25 @@ def test_the_readme_fault_table_matches_what_the_suite_does(setup):
         estimator = args[args.index('--estimator') + 1] if '--estimator' in args else 'ground_truth'
         s = fly(setup, fault, payload=payload, estimator=estimator)
         assert s['final_state'] == cells[4], (row, s['final_state'], s['response'])
+        # The capacity model, from the plan and the lost actuator alone, says how it ends.
+        model, params, mission = setup
+        predicted = predict(params, mission, 'hct', payload, [Fault.parse(fault, model)])
+        flown = 'success' if s['success'] else 'abandoned'
+        if fault in MODEL_AHEAD_OF_THE_FLIGHT:
+            assert (predicted.outcome, flown) == ('success', 'abandoned'), (row, s)
+            continue
+        assert predicted.outcome == flown, (row, predicted.reason, s['failure_reason'])
+
+
+#: Fault-table rows where the flight does not yet end as the capacity model says, and why.
+#: The test holds the disagreement, so that the row joins the others once the suite is fixed.
+MODEL_AHEAD_OF_THE_FLIGHT = {
+    # The object falls off: the empty vehicle is well within capacity (the model says
+    # "success"), but the freed cables make the vehicle jump and the suite reports the QP's
+    # transient shortfall as "thrusters saturated, cannot lift": the supervisor that tells an
+    # uncommanded drop from a lack of capacity is still to come.
+    'drop:1@4.5',
+}
 
 
 GRAPH_FAULTS = [

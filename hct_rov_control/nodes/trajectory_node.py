@@ -45,6 +45,11 @@ from hct_rov_control.trajectory import (UNKNOWN, Limits, Plan, Segment, Setpoint
 from hct_rov_msgs.action import MoveTo
 from hct_rov_msgs.msg import TrajectorySetpoint
 
+#: `feasibility_mode` values that turn the pre-flight check off. "none" is the one to write:
+#: an unquoted `off` in YAML (a params file, `-p`) is the boolean false, which this string
+#: parameter refuses; "off" stays accepted as a string.
+NO_CHECK = ('none', 'off')
+
 #: The longest move a goal may ask for [s].
 MAX_DURATION = 3600.0
 
@@ -107,7 +112,7 @@ class TrajectoryNode(Node):
             raise ModelError('exit_after_mission', self.exit_after_mission, 'expected a time [s]')
         self.mission_end: float | None = None
         declare(self, 'feasibility_mode', 'hct', 'Actuation the pre-flight check of every goal '
-                'and mission assumes (the capacity model): "hct", "rov" (cables slack) or "off" '
+                'and mission assumes (the capacity model): "hct", "rov" (cables slack) or "none" '
                 '(no check).')
         declare(self, 'disabled_actuators', [''], 'Cables or thrusters declared failed: the '
                 'pre-flight check flies without them (set it beside allocator_node\'s).')
@@ -194,7 +199,7 @@ class TrajectoryNode(Node):
             GoalRejected: field "capacity", the reason naming the time, pose, fault case and
                 missing wrench.
         """
-        if self.feasibility_mode == 'off':
+        if self.feasibility_mode in NO_CHECK:
             return
         lost = self.disabled + (self.model.cables.names if self.feasibility_mode == 'rov' else ())
         report = check_plan(self.model, plan, tuple(dict.fromkeys(lost)), self.margin,
@@ -216,8 +221,8 @@ class TrajectoryNode(Node):
     def _configure(self, values):
         limits = Limits.from_parameters(values)
         mode = values['feasibility_mode']
-        if mode not in ('hct', 'rov', 'off'):
-            raise ModelError('feasibility_mode', mode, 'expected "hct", "rov" or "off"')
+        if mode not in ('hct', 'rov', *NO_CHECK):
+            raise ModelError('feasibility_mode', mode, 'expected "hct", "rov" or "none"')
         points = values['path_points']
         if not isinstance(points, int) or not 2 <= points <= 10000:
             raise ModelError('path_points', points, 'expected an integer in [2, 10000]')
