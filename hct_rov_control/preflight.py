@@ -49,8 +49,13 @@ class Shortfall:
         held = 'nothing' if self.max_payload_kg is None else f'{self.max_payload_kg:.1f} kg'
         pose = ', '.join(f'{v:.3f}' for v in self.pose)
         missing = ', '.join(f'{v:.1f}' for v in self.missing_wrench)
+        # The QP's wrench error leaves the disturbance box out: a plan short only of its
+        # margin misses nothing without it, and says so.
+        within = ' (the shortfall is the disturbance margin\'s)' \
+            if np.max(np.abs(self.missing_wrench)) < 0.05 else ''
         return (f'beyond capacity at t = {self.t:.1f} s, pose [{pose}], case {self.case.name}: '
-                f'{self.payload_kg:g} kg planned, {held} held; missing wrench [{missing}] N, N m')
+                f'{self.payload_kg:g} kg planned, {held} held; missing wrench [{missing}] N, '
+                f'N m{within}')
 
     def to_json(self) -> dict:
         return {'t': self.t, 'pose': self.pose.tolist(), 'fault': self.case.fault,
