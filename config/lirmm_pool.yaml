@@ -118,7 +118,7 @@
       # mid-move) the vehicle comes back at the planner's limits.  # assumed
       max_approach_speed: 0.1                # [m/s]
       max_approach_rate: 0.2                 # [rad/s]
-      # The world-aware controller (README, "When the world is not the model").
+      # The world-aware controller (docs/simulation.md).
       # Disturbance observer (the wrench the model does not explain, fed forward).
       disturbance_bandwidth: 2.0             # [rad/s]; 0: off (the paper's PD alone)
       # Weigh hold: drums locked while a payload's weight transfers and this long after;
@@ -135,7 +135,7 @@
       wrench_tolerance: 1.0e-3 # [N, N m]
 
     health:
-      # The actuator monitor (README, "Faults"); read at start-up only.
+      # The actuator monitor (docs/faults.md); read at start-up only.
       detection_time: 0.1            # disagreement this long declares a failure [s]
       cable_min_command: 20.0        # a cable commanded less is not judged [N]
       cable_loss_fraction: 0.2       # a cable reading under this share of its command: lost
@@ -162,7 +162,7 @@
 
     state_filter:
       # estimator_node flies on a Kalman filter fusing the kinetostatic pose, the IMU's rate
-      # and the dynamics (README, "When the world is not the model"); false: the kinetostatic
+      # and the dynamics (docs/simulation.md); false: the kinetostatic
       # pose and its differenced, low-passed twist (`twist_cutoff`).
       enabled: true
 

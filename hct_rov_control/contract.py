@@ -1,5 +1,5 @@
 """The real-hardware contract as numbers: what `hct-rov check-driver` measures a driver against
-(README, "Real-hardware contract"), and how it says so. No rclpy here.
+(docs/hardware.md), and how it says so. No rclpy here.
 
 A stream is what arrived on one topic: per message its arrival time, its header stamp, its
 names and the length of each value array. From it come the rate, the largest gap between

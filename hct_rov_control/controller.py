@@ -224,7 +224,7 @@ class Controller:
     """
 
     INPUT_TIMEOUT = 0.5  #: default [s]
-    DISTURBANCE_BANDWIDTH = 2.0  #: default [rad/s] (README, "When the world is not the model")
+    DISTURBANCE_BANDWIDTH = 2.0  #: default [rad/s] (docs/simulation.md)
     WEIGH_PAYLOAD = True  #: default: weigh holds at each attach/detach
     WEIGH_SETTLE = 0.5  #: default [s]
 

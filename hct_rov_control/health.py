@@ -98,7 +98,7 @@ class HealthSettings:
     def description(name: str) -> str:
         """What the setting means, with its unit and range (the node's parameter text)."""
         default, top = _SETTINGS[name]
-        return f'Actuator monitor: {name} (default {default:g}, at most {top:g}; README "Faults").'
+        return f'Actuator monitor: {name} (default {default:g}, at most {top:g}; docs/faults.md).'
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """The HCT-ROV model: cables, thrusters and vehicle, loaded from a ROS parameters file.
 
-The parameter names below are a user contract (README, "Config reference"). The number of
+The parameter names below are a user contract (docs/configuration.md). The number of
 cables m and thrusters p is whatever the file says.
 """
 
@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
-from hct_rov_control import _native
+from hct_rov_control import _native, yaml_numbers
 from hct_rov_control.exceptions import ConfigFileError, ModelError
 
 FloatArray = np.ndarray
@@ -33,7 +33,7 @@ class ParameterSpec:
     optional: bool = False
 
 
-#: The shared-model schema, in the order of the README's config reference.
+#: The shared-model schema, in the order of docs/configuration.md.
 MODEL_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec('frame_id', 'World frame of anchors, poses and goals (REP-103, z up).'),
     ParameterSpec('cables.names', 'Cable names, one per winch; m = their count.'),
@@ -224,7 +224,7 @@ def parse_parameters(text: str, node_name: str | None = None, path: str | Path =
                      ) -> dict[str, Any]:
     """`read_parameters_file` on the file's text (`path` names it in errors)."""
     try:
-        doc = yaml.safe_load(text)
+        doc = yaml_numbers.load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''

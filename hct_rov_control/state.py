@@ -67,7 +67,7 @@ class StateSettings:
     estimator: EstimatorSettings
     input_timeout: float = 0.3
     twist_cutoff: float = 3.0
-    use_filter: bool = True  #: the Kalman filter (README, "When the world is not the model")
+    use_filter: bool = True  #: the Kalman filter (docs/simulation.md)
     filter: FilterSettings = FilterSettings()
 
     @staticmethod

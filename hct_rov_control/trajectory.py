@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
-from hct_rov_control import _native
+from hct_rov_control import _native, yaml_numbers
 from hct_rov_control.exceptions import GoalRejected, ModelError
 from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
 from hct_rov_control.model import HctRovModel, positive_parameter
@@ -374,7 +374,7 @@ def load_mission(path: str | Path, model: HctRovModel, limits: Limits,
     """
     path = Path(path)
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = yaml_numbers.load(path.read_text())
     except (OSError, yaml.YAMLError) as exc:
         raise ModelError('mission', str(path), f'cannot read mission file: {exc}') from exc
     if not isinstance(doc, Mapping) or not isinstance(doc.get('steps'), list):

@@ -2,7 +2,7 @@
 
 This is what the mock hardware node wraps and what the in-process closed loop drives, so both
 run the same physics. A real winch or ESC driver replaces it by speaking the same topics (see
-the README's real-hardware contract).
+the real-hardware contract, docs/hardware.md).
 """
 
 from __future__ import annotations

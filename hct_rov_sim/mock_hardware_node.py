@@ -96,13 +96,13 @@ class MockHardwareNode(Node):
         super().__init__(self.NODE_NAME)
         self.model = declare_model(self)
         defaults = read_parameters_file(default_config_path())
-        sim = {name: declare(self, name, value, f'Simulation parameter (README, "Simulation"); '
+        sim = {name: declare(self, name, value, f'Simulation parameter (docs/simulation.md); '
                              f'default {value!r}.', read_only=True, dynamic_typing=True)
                for name, value in defaults.items() if name.startswith('sim.')}
         # The world where it differs from the model ('' : as the model): hct_rov_sim.truth.
         sim.update({TRUTH_PREFIX + key: declare(
             self, TRUTH_PREFIX + key, '', f'The simulated world\'s {key} where it differs from '
-            'the model (README, "When the world is not the model"); "" for the model\'s.',
+            'the model (docs/simulation.md); "" for the model\'s.',
             read_only=True, dynamic_typing=True) for key in Truth.keys()})
         self.publish_rate = declare(self, 'publish_rate', 100.0, 'Sensor publication rate [Hz]; '
                                     'with publish_clock, the simulated-time step.', read_only=True)
@@ -138,7 +138,7 @@ class MockHardwareNode(Node):
             raise ModelError('lockstep_topics', self.lockstep_topics,
                              'expected a non-empty list of ' + ', '.join(LOCKSTEP_TYPES))
         fault_specs = [f for f in declare(
-            self, 'faults', [''], 'Faults to inject, KIND:INDEX@T (README, "Faults"), T from '
+            self, 'faults', [''], 'Faults to inject, KIND:INDEX@T (docs/faults.md), T from '
             'the mission start that reference.time_from_start gives; [""] for none.',
             read_only=True) if f]
         self.pending_faults = sorted((Fault.parse(f, self.model) for f in fault_specs),

@@ -33,6 +33,7 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 
 from hct_rov_control.controller import Commands, Controller, Reference
+from hct_rov_control import yaml_numbers
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.kinematics import se3_from_pose_message, se3_to_pose
 from hct_rov_control.messages import (GRAPH_TOPICS, PAYLOAD_CHANNELS, STATE_CHANNELS,
@@ -114,7 +115,7 @@ def parse_sets(items: list[str]) -> dict[str, dict[str, Any]]:
             raise ModelError('--set', item, f'unknown node {node!r}; expected one of '
                              + ', '.join(NODES))
         try:
-            value = yaml.safe_load(text)
+            value = yaml_numbers.load(text)
         except yaml.YAMLError:
             raise ModelError('--set', item, 'VALUE is not a YAML scalar or flow list') from None
         out.setdefault(node, {})[name] = value

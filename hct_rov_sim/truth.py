@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from hct_rov_control import yaml_numbers
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.model import HctRovModel, model_from_parameters
 
@@ -150,7 +151,7 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     if key not in Truth.keys():
         raise ModelError('--truth', text, 'unknown key; known: ' + ', '.join(Truth.keys()))
     try:
-        value = yaml.safe_load(raw)
+        value = yaml_numbers.load(raw)
     except yaml.YAMLError as exc:
         raise ModelError('--truth', text, f'VALUE is not YAML: {exc}') from None
     return PREFIX + key, value

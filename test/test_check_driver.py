@@ -1,5 +1,5 @@
 """`hct-rov check-driver` against live drivers: the bundled mock and a small driver written from
-the README's contract pass; a driver that breaks rules fails, one clear line per rule."""
+the contract (docs/hardware.md) pass; a driver that breaks rules fails, one clear line per rule."""
 
 from __future__ import annotations
 

@@ -147,11 +147,11 @@ def test_scenario_cli_replays_a_fault(tmp_path):
 
 
 def test_the_readme_fault_table_matches_what_the_suite_does(setup):
-    """Each row of the README's fault table is replayed; its final_state column must hold."""
+    """Each row of the fault table (docs/faults.md) is replayed; its final_state column must hold."""
     import re
     import shlex
 
-    text = (REPO / 'README.md').read_text()
+    text = (REPO / 'docs' / 'faults.md').read_text()
     table = text[text.index('| fault | replay |'):].split('\n\n')[0].splitlines()[2:]
     assert len(table) >= 20
     for row in table:

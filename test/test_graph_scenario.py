@@ -46,7 +46,7 @@ def test_paper_through_ros_gives_the_four_outcomes(processes, tmp_path):
         assert (out / name / 'bag' / 'metadata.yaml').is_file()
         assert runs[name]['limit_violations'] == 0
     # This short mission moves 0.2 m in 3 s, so the carrying peak is dynamic; the paper's
-    # mission gives 97.9 % (README).
+    # mission gives 97.9 % (docs/simulation.md).
     assert comparison['thrust_reduction_15kg_carrying'] >= 0.85
     assert 'Through: ros.' in (out / 'comparison.md').read_text()
 

@@ -105,7 +105,7 @@ def test_launch_runs_the_graph_respawns_and_stops_cleanly(processes, peer, lirmm
     # Out of the hold the thrusters spin up from rest and the winches take up the slack the
     # vehicle's bounce left: no thruster may be taken for failed (health.arming_time and
     # telemetry_latency). A cable can truly go slack under its command in that transient, and
-    # is then left out: three cables finish (README, "Faults").
+    # is then left out: three cables finish (docs/faults.md).
     assert not [line for line in lines if re.search(r'\bt\d+ failed: ', line)], \
         ''.join(line for line in lines[before_kill:] if not line.startswith('[estimator_node]'))
 

@@ -192,3 +192,26 @@ def test_every_error_of_the_tree_pickles_with_its_data():
         assert type(again) is type(error) and str(again) == str(error)
         assert {k: str(v) for k, v in vars(again).items()} == \
             {k: str(v) for k, v in vars(error).items()}
+
+
+@pytest.mark.parametrize('written, value', [('1e3', 1000.0), ('-8e-05', -8e-05), ('5E-2', 0.05),
+                                            ('1.0e+3', 1000.0), ('.5e1', 5.0), ('5', 5),
+                                            ('1_000', 1000), ('0.35', 0.35)])
+def test_numbers_are_read_as_users_write_them(written, value):
+    """As rcl's parameter parser reads them: YAML 1.2's exponent floats, which PyYAML's 1.1
+    leaves as strings; the other forms as before."""
+    from hct_rov_control import yaml_numbers
+
+    got = yaml_numbers.load(f'x: {written}')['x']
+    assert got == value and type(got) is type(value)
+    assert yaml_numbers.load('x: 1e3x')['x'] == '1e3x' and yaml_numbers.load('x: e3')['x'] == 'e3'
+
+
+def test_a_tension_max_written_1e3_is_1000_newtons(lirmm):
+    from hct_rov_control.model import model_from_parameters, parse_parameters
+
+    text = (REPO / 'config' / 'lirmm_pool.yaml').read_text().replace('tension_max: 1000.0',
+                                                                      'tension_max: 1e3')
+    assert 'tension_max: 1e3' in text
+    model = model_from_parameters(parse_parameters(text))
+    assert list(model.cables.tension_max) == [1000.0] * 4

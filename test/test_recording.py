@@ -193,7 +193,7 @@ def test_a_lockstep_recorder_records_the_clock_once_it_hears_the_graph(processes
     """ready_nodes: the recorder subscribes to /clock, which a lockstep mock's first step
     waits for (clock_subscribers), only once it hears every node named and has matched every
     publisher it sees of what it records. A recorder that had not discovered trajectory_node
-    while the others had missed the first 3.3 s of `reference` (CI, session 17), and the bag
+    while the others had missed the first 3.3 s of `reference` (seen in CI), and the bag
     no longer replayed to its commands. A name that is not fully qualified is refused."""
     import signal
 

@@ -126,7 +126,7 @@ def test_a_bag_without_ground_truth_replays_on_the_estimate(graph_bag, tmp_path)
 
 
 def test_a_bag_that_starts_without_the_reference_says_so(graph_bag, tmp_path):
-    """The recorder heard trajectory_node late (CI, after session 17: 3.3 s): the core holds
+    """The recorder heard trajectory_node late (seen in CI: 3.3 s): the core holds
     safe until the bag's first reference, and the replay says so rather than only differ."""
     bag = copy_bag(graph_bag, tmp_path / 'late', drop_first={'/hct_rov/reference': 50})
     proc, c = replay(bag, tmp_path / 'out')

@@ -39,10 +39,10 @@ def test_a_mission_in_wall_clock_time_under_cpu_load_has_no_false_alarm(processe
     the estimate, while two hogs take the cores: no actuator is declared failed, no limit is
     violated, and the goal and home are reached.
 
-    Session 7 measured this lift on timers at 52-66 mm max on a quiet machine and 130-415 mm
-    with the hogs, against 24 mm in lockstep (late commands through the 2.5 kN/s grasp, a
-    starved mock). With issue 16's chain the paper's mission under the hogs stays within
-    its 50 mm (README, "Wall-clock time"); this short lift is faster, so the bound here stays
+    On timers this lift measured 52-66 mm max on a quiet machine and 130-415 mm with the
+    hogs, against 24 mm in lockstep (late commands through the 2.5 kN/s grasp, a starved
+    mock). With the event-driven chain the paper's mission under the hogs stays within
+    its 50 mm (docs/timing.md); this short lift is faster, so the bound here stays
     that the vehicle never runs away (1 m) and ends where it should."""
     mission = tmp_path / 'short.yaml'
     mission.write_text(SHORT)
@@ -136,8 +136,8 @@ def test_a_driver_killed_mid_move_and_restarted_3_s_later_is_resumed_with_every_
                         timeout=10), holds
     # "arrived" is the estimate's word, said as it comes within the tolerance while the
     # vehicle still closes in at the approach speed, and the truth must get there too. Read
-    # once right after the word, it was 7 to 23 cm off in 6 of 39 runs under the hogs (the
-    # code before session 16 alike): the truth still closing in, the trajectory node or the
+    # once right after the word, it was 7 to 23 cm off in 6 of 39 runs under the hogs (on
+    # timers too): the truth still closing in, the trajectory node or the
     # estimator starved into a safe hold on the way. So it is given the time to arrive.
     tolerance = lirmm.parameters.get('mission.tolerance', 0.05)
 

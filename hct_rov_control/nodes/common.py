@@ -42,7 +42,7 @@ INPUT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: that stalls (a recorder on a loaded machine) overflows its shared-memory queue within a
 #: fraction of a second; DDS then resends what it missed from the writer's history, so that
 #: history is what a stall may last: 10 s at 100 Hz. With 10 kept, the bag of two lockstep
-#: graphs at once on two cores missed 0.35 s of every topic (session 14).
+#: graphs at once on two cores missed 0.35 s of every topic.
 PUBLISH_HISTORY = 1000
 #: ... and on the wall clock, where a resent sample is a stale one: with PUBLISH_HISTORY there,
 #: `hct-rov check-driver` under two CPU hogs measured sample ages of 87-166 ms at p99 (5-32 ms

@@ -7,7 +7,7 @@ one executor (ROS 2 composition, as an rclcpp_components container does for C++ 
 Each node keeps its name, parameters, topics, services and action: to the rest of the graph
 (the driver, RViz, `ros2 param`, a bag) nothing changes. What changes is the cost: a winch
 sample is estimated, allocated and commanded in one wake-up of one process rather than three,
-which on a small computer is most of the control side's CPU and latency (README, "Benchmarks").
+which on a small computer is most of the control side's CPU and latency (docs/benchmarks.md).
 
 Parameters come from the params file (its `/**` block, or blocks per node name); a `-p`
 override on the command line reaches every node of the process, as rcl applies it.

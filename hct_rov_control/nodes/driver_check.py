@@ -3,7 +3,7 @@ driver (the bundled mock, or yours) and say, line by line, what it does and does
 
 It listens first (the driver's start-up state, without any command), then commands each winch
 mode and the thrusters in turn at 100 Hz, then stops commanding and watches the watchdogs.
-The figures it holds them to are in hct_rov_control.contract; README, "Real-hardware contract".
+The figures it holds them to are in hct_rov_control.contract; docs/hardware.md.
 Run it before the vehicle goes in the water: it moves the cables and spins the thrusters
 (at most `tension_min` + 5 N and 4 N).
 """

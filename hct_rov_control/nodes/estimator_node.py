@@ -87,10 +87,10 @@ class EstimatorNode(Node):
                      'moment_sigma', 'imu_sigma', 'depth_sigma', 'axial_stiffness',
                      'slack_tension', 'max_position_sigma'):
             declare(self, f'estimator.{name}', getattr(SETTINGS.estimator, name),
-                    f'Estimator noise/model figure {name} (README, "Pose estimation").',
+                    f'Estimator noise/model figure {name} (docs/estimation.md).',
                     read_only=True)
         declare(self, 'state_filter.enabled', SETTINGS.use_filter, 'Fly on the Kalman-filtered '
-                'pose and twist (README, "When the world is not the model"); false: the '
+                'pose and twist (docs/simulation.md); false: the '
                 'kinetostatic pose and its low-passed difference.', read_only=True)
         for name in ('accel_noise', 'bias_noise', 'min_sigma', 'rate_sigma'):
             declare(self, f'state_filter.{name}', getattr(SETTINGS.filter, name),

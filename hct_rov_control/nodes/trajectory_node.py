@@ -309,7 +309,7 @@ class TrajectoryNode(Node):
         managers have lost running timers when others came and went (rclcpp's did:
         ros2/rclcpp#2375, #2586). Seen once with a timer per sleep, a driver killed on a
         loaded machine: the action's feedback went on while no reference reached the
-        allocator for the remaining 15 s (the cause not confirmed; README "Wall-clock
+        allocator for the remaining 15 s (the cause not confirmed; docs/timing.md, "Wall-clock
         time")."""
         done = Future()
         self._sleepers.append((self._now() + seconds, done))

@@ -1,6 +1,6 @@
 # The estimator's state filter at one estimate: what it carries beyond the pose and twist of
 # the `odom` message of the same stamp, so that `hct-rov replay` can go on from that estimate
-# exactly (README, "Replaying a bag"). Published by estimator_node on `filter_state` with
+# exactly (docs/replay.md). Published by estimator_node on `filter_state` with
 # `estimated_pose` (at `pose_rate`) while `state_filter.enabled` is true.
 std_msgs/Header header
 # The unmodelled acceleration the filter has learned, world axes [m/s^2, m/s^2, m/s^2,

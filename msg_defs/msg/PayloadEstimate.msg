@@ -1,5 +1,5 @@
-# The mass in water held at the gripper, as the allocator finds it (README, "When the world is
-# not the model"). Published by allocator_node at its rate on `payload_estimate`.
+# The mass in water held at the gripper, as the allocator finds it (docs/simulation.md, "When the
+# world is not the model"). Published by allocator_node at its rate on `payload_estimate`.
 std_msgs/Header header
 # [kg], and its 1-sigma [kg] (0 when it is the plan's prior).
 float64 mass_in_water

@@ -1,4 +1,4 @@
-"""A small winch and ESC driver written from the README's contract alone (not the mock's
+"""A small winch and ESC driver written from the contract alone (docs/hardware.md) (not the mock's
 code), with switches that break one rule each, for `hct-rov check-driver`'s tests.
 
     python toy_driver.py [--rate HZ] [--unstamped] [--no-watchdog] [--no-slack]
