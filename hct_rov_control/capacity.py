@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hct_rov_control import _native
+from hct_rov_control.dynamics import NO_PAYLOAD, Payload, static_load
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.kinematics import rotation
 from hct_rov_control.model import HctRovModel
@@ -148,12 +149,12 @@ class CaseCapacity:
 def static_wrenches(model: HctRovModel, R: FloatArray) -> tuple[FloatArray, FloatArray]:
     """(w0, d) at rotation R: the empty vehicle's static required wrench (weight at the COM,
     buoyancy at the COB) and that of each kilogram in water at the gripper, world axes about
-    the body origin [N, N m] and [N/kg, N m/kg]. dynamics.static_load is the same load."""
-    v, g = model.vehicle, model.gravity
-    force = (v.displaced_mass - v.mass) * g
-    lever = -v.mass * g * v.com + v.displaced_mass * g * v.cob
+    the body origin [N, N m] and [N/kg, N m/kg]: minus dynamics.static_load's wrench
+    [F z; (R v) x z], empty and per kilogram."""
+    force, lever = static_load(model, NO_PAYLOAD)
+    heavier, lever_heavier = static_load(model, Payload(mass_in_water=1.0))
     w0 = -np.concatenate([force * _Z, np.cross(R @ lever, _Z)])
-    d = g * np.concatenate([_Z, np.cross(R @ v.gripper, _Z)])
+    d = -np.concatenate([(heavier - force) * _Z, np.cross(R @ (lever_heavier - lever), _Z)])
     return w0, d
 
 
