@@ -43,11 +43,16 @@ from hct_rov_control.disturbance import DisturbanceObserver
 from hct_rov_control.dynamics import MAX_PAYLOAD_KG, Payload
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.health import (ActuatorMonitor, HealthSettings, MonitorEvent,
-                                    abandon_message, abandon_reason, monitor_message)
-from hct_rov_control.kinematics import all_finite, fill_wrench_matrix_at, finite_or, placement
+                                    abandon_message, abandon_reason, event_message,
+                                    monitor_message)
+from hct_rov_control.kinematics import (all_finite, fill_wrench_matrix_at, finite_or, placement,
+                                        se3_to_pose)
 from hct_rov_control.model import HctRovModel, positive_parameter
 from hct_rov_control.payload import PayloadEstimate, PayloadIdentifier
 from hct_rov_control.records import fast_init
+from hct_rov_control.sensor_watch import SensorWatch, load_cell_reason
+from hct_rov_control.supervisor import (Gripper, Supervisor, SupervisorSettings,
+                                        supervisor_parameters)
 
 FloatArray = np.ndarray
 
@@ -149,6 +154,14 @@ class ControlOutput:
     events: tuple[Event, ...] = field(default=())
     payload: PayloadEstimate | None = None
     disturbance: FloatArray | None = None  #: the observer's d_hat [N, N m] (world axes)
+    #: the gripper as the supervisor has it (hct_rov_control.supervisor.Gripper's values):
+    #: "grasp_refused" and "released" command it open
+    gripper: str = 'empty'
+
+    @property
+    def release(self) -> bool:
+        """The suite commands the gripper open (it refused or let go of the object)."""
+        return self.gripper in (Gripper.REFUSED.value, Gripper.RELEASED.value)
 
     @property
     def safe_hold(self) -> bool:
@@ -205,6 +218,8 @@ def controller_parameters(model: HctRovModel) -> list[ParameterSpec]:
     specs += [ParameterSpec(f'health.{name}', default, HealthSettings.description(name),
                             read_only=True)
               for name, default in vars(HealthSettings()).items()]
+    specs += [ParameterSpec(name, default, text) for name, default, text in
+              supervisor_parameters()]
     return specs
 
 
@@ -237,6 +252,11 @@ class Controller:
         self.observer = DisturbanceObserver(model, self.DISTURBANCE_BANDWIDTH)
         self.weigh_payload = self.WEIGH_PAYLOAD
         self.payload = PayloadIdentifier(model, self.WEIGH_SETTLE)
+        self.supervisor = Supervisor(model)
+        self._imu_out = False  #: the estimator has the IMU out (the cables' floor rises)
+        self._cable_floor = 0.0  #: the least cable tension commanded now [N]
+        self._weighed_in_grasp = False  #: the object of this grasp has been weighed
+        self.inputs = SensorWatch()  #: the load cells the monitor reads, as they go and return
         self.input_timeout = self.INPUT_TIMEOUT
         self.user_disabled: list[str] = []
         self._payload_kg = 0.0  #: the `payload` input, when the reference carries none
@@ -285,6 +305,8 @@ class Controller:
         weigh = values.get('control.weigh_payload', self.WEIGH_PAYLOAD)
         if not isinstance(weigh, bool):
             raise ModelError('control.weigh_payload', weigh, 'expected true or false')
+        supervision = SupervisorSettings.from_parameters(
+            {'capacity.margin': self.supervisor.settings.margin, **values})
 
         def commit() -> None:
             self.input_timeout = timeout
@@ -295,15 +317,26 @@ class Controller:
             self.allocator.set_settings(settings)
             self.allocator.set_mode(Mode(mode))
             self.user_disabled = disabled
+            self.supervisor.configure(supervision)
             self._apply_disabled()
         return commit
 
     def _apply_disabled(self) -> None:
         """The operator's masks plus what the monitor has out of service; the actuators on
-        trial held near their probe force."""
+        trial held near their probe force, the other cables at least at the supervisor's
+        floor."""
+        limits = dict(self.monitor.probe_limits())
+        cables = self.model.cables
+        if self._cable_floor > float(np.min(cables.tension_min)):
+            for name, low, high in zip(cables.names, cables.tension_min, cables.tension_max):
+                limits.setdefault(name, (max(float(low), self._cable_floor), float(high)))
         self.allocator.set_disabled(sorted(set(self.user_disabled) |
-                                           set(self.monitor.out_of_service)),
-                                    self.monitor.probe_limits())
+                                           set(self.monitor.out_of_service)), limits)
+
+    def receive_sensors_out(self, channels: Sequence[str]) -> None:
+        """The sensor channels the estimator has out of the estimate now (`imu`, `pressure`,
+        `load_cell:<cable>`, ...): with the IMU out the cables are kept taut."""
+        self._imu_out = 'imu' in channels
 
     def clear_failures(self) -> str:
         """The operator's reset: every actuator the monitor declared failed is taken back, and
@@ -433,6 +466,7 @@ class Controller:
                 self._observed = self._state
                 self._executed_as_allocated = True
             learned = self.observer.estimate
+            events += self._supervise(now, ref, oMb, events)
             prior = self._payload_kg if ref.payload_kg is None else ref.payload_kg
             if self.weigh_payload:
                 payload = self._identify_payload(now, ref, oMb, executed, float(learned[2]))
@@ -454,13 +488,18 @@ class Controller:
             self._fresh(self._cells, now) is not None and \
             float(np.linalg.norm(ref.twist[:3])) <= WEIGH_MAX_SPEED and \
             float(np.linalg.norm(ref.twist[3:])) <= WEIGH_MAX_SPEED
-        modes = self._modes.get((result.mode, result.disabled, weighing))
+        # A cable whose load cell is out stays in tension mode through a weigh: its command
+        # is then what it pulls, and stands in for the missing reading.
+        unread = self._unread_cells(now) if weighing else ()
+        key = (result.mode, result.disabled, weighing, unread)
+        modes = self._modes.get(key)
         if modes is None:  # one read-only array per case: the commands share it
             modes = np.array([WinchMode.SLACK if result.mode is Mode.ROV or n in result.disabled
-                              else WinchMode.HOLD if weighing else WinchMode.TENSION
+                              else WinchMode.HOLD if weighing and n not in unread
+                              else WinchMode.TENSION
                               for n in self.model.cables.names], dtype=int)
             modes.setflags(write=False)
-            self._modes[(result.mode, result.disabled, weighing)] = modes
+            self._modes[key] = modes
         lengths = fill_wrench_matrix_at(self.model, oMref.translation, oMref.rotation, self._W)
         self._last = Commands(result.thrusts, modes, lengths, result.tensions)
         self._hold_lengths = result.cable_lengths
@@ -470,9 +509,43 @@ class Controller:
             self.observer.record(now, self.law.body, oMb, twist, result.wrench_achieved)
         self._executed_as_allocated &= result.status is Status.OK and not weighing
         self._payload_out = payload
+        self._weighed_in_grasp |= payload.source == 'load_cells'
         return ControlOutput(now, self._last, oMb, result, wrench, error, '',
                              self.stop_pose is not None, tuple(events), payload,
-                             learned.copy())
+                             learned.copy(), self.supervisor.gripper.value)
+
+    def _supervise(self, now: float, ref: Reference, oMb: pin.SE3,
+                   found: Sequence[Event]) -> list[Event]:
+        """The supervisor's step (hct_rov_control.supervisor): refuse or let go of an object
+        beyond capacity, note one that fell off, and keep the cables' floor."""
+        sup = self.supervisor
+        lost = next((e for e in found if e.kind == 'load_lost'), None)
+        if lost is not None:
+            sup.dropped(lost.t, lost.reason)  # (the monitor's event says it already)
+        if sup.gripper is Gripper.EMPTY:
+            self._weighed_in_grasp = False
+        fraction = ref.payload_fraction
+        if self._weighed_in_grasp and self.payload.object_kg is not None:
+            object_kg: float | None = self.payload.object_kg
+        elif ref.payload_kg is not None and fraction > 0.0:
+            object_kg = ref.payload_kg / fraction
+        else:
+            object_kg = None
+        decision = sup.step(now, se3_to_pose(oMb), self.allocator.disabled, fraction,
+                            object_kg)
+        out = []
+        if decision is not None:
+            # The object leaves the feedforward at the instant the gripper opens.
+            self.payload.lost(now, float(self.observer.estimate[2]))
+            self.observer.reset()
+            self._executed_as_allocated = False
+            out.append(Event(decision.kind, now, decision.reason,
+                             event_message(decision.kind, 'gripper', decision.reason), 'gripper'))
+        floor = sup.cable_floor(self.allocator.mode is Mode.HCT, self._imu_out)
+        if floor != self._cable_floor:
+            self._cable_floor = floor
+            self._apply_disabled()
+        return out
 
     def _identify_payload(self, now: float, ref: Reference, oMb: pin.SE3,
                           executed: Commands, observer_z: float) -> PayloadEstimate:
@@ -483,11 +556,27 @@ class Controller:
         prior = self._payload_kg if ref.payload_kg is None and ref.payload_fraction < 0 \
             else ref.payload_kg
         # (On a list of ints: an array's == and .any() cost 25 times more for 4 modes.)
-        locked = self.allocator.mode is Mode.HCT and cells is not None and \
-            int(WinchMode.TENSION) not in np.asarray(executed.modes).tolist()
+        modes = np.asarray(executed.modes).tolist()
+        if cells is not None and not all_finite(cells):
+            # An unread cell in tension mode pulls its command; the others are locked.
+            tensioned = np.asarray(modes) == int(WinchMode.TENSION)
+            cells = np.where(np.isfinite(cells), cells,
+                             np.where(tensioned, executed.tensions, np.nan))
+            locked = all(m != int(WinchMode.TENSION) for m, v in
+                         zip(modes, self._cells.value) if math.isfinite(v))
+        else:
+            locked = int(WinchMode.TENSION) not in modes
+        locked = locked and self.allocator.mode is Mode.HCT and cells is not None
         return self.payload.update(now, prior, ref.payload_fraction, oMb, cells,
                                    executed.thrusts if esc is None else esc, observer_z,
                                    locked)
+
+    def _unread_cells(self, now: float) -> tuple[str, ...]:
+        """The cables whose load cell reads NaN or inf now (none when the cells are stale)."""
+        cells = self._fresh(self._cells, now)
+        if cells is None or all_finite(cells):
+            return ()
+        return tuple(n for n, v in zip(self.model.cables.names, cells) if not math.isfinite(v))
 
     def _check_actuators(self, now: float) -> list[Event]:
         """The monitor judges the samples received since the last step; the allocation
@@ -495,14 +584,30 @@ class Controller:
         found: list[MonitorEvent] = self.monitor.update(now)
         if found:
             self._apply_disabled()
+        inputs = self._watch_inputs(now)
         if found and any(e.kind == 'load_lost' for e in found):
             # What pulled the vehicle down is gone: fly on no payload at once (the observer
             # would take seconds to unlearn it, and the thrusters would lift the vehicle out).
             self.payload.lost(now, float(self.observer.estimate[2]))
             self.observer.reset()
             self._executed_as_allocated = False
-        return [Event(e.kind, e.t, e.reason, monitor_message(e), e.name,
-                      'error' if e.kind == 'failure' else 'warn') for e in found]
+        return inputs + [Event(e.kind, e.t, e.reason, monitor_message(e), e.name,
+                               'error' if e.kind == 'failure' else 'warn') for e in found]
+
+    def _watch_inputs(self, now: float) -> list[Event]:
+        """A load cell that reads NaN or inf is evidence the monitor no longer has: said once
+        when it goes (`input_lost`) and once when it returns (`input_restored`), whichever
+        estimator runs."""
+        cells = self._fresh(self._cells, now)
+        if cells is None:
+            return []
+        judged = {} if all_finite(cells) else {
+            f'load_cell:{n}': load_cell_reason(n, float(v))
+            for n, v in zip(self.model.cables.names, cells) if not math.isfinite(v)}
+        kinds = {'excluded': 'input_lost', 'restored': 'input_restored'}
+        return [Event(kinds[e.kind], now, e.reason, event_message(kinds[e.kind], e.channel,
+                                                                  e.reason), e.channel, 'warn')
+                for e in self.inputs.update(now, judged)]
 
     def _check_abandon(self, now: float, result: Allocation, oMb: pin.SE3) -> list[Event]:
         """Short of the wanted wrench for health.abort_time: hold a pose. Degraded (an actuator
@@ -536,7 +641,8 @@ class Controller:
         payload = None if self._payload_out is None else replace(self._payload_out, t=now,
                                                                  weighing=False)
         return ControlOutput(now, commands, None, None, None, None, reason,
-                             self.stop_pose is not None, tuple(events), payload)
+                             self.stop_pose is not None, tuple(events), payload,
+                             gripper=self.supervisor.gripper.value)
 
     def _safe_hold(self, now: float, reason: str, error: bool = False,
                    events: Sequence[Event] = ()) -> ControlOutput:

@@ -310,14 +310,28 @@ _WORDING = {'failure': (' failed: ', '; left out of the allocation'),
             'probe': (' on trial: ', ''),
             'recovered': (' recovered: ', '; back in the allocation'),
             'load_lost': (' lost their load: ', '; the payload is taken as gone and the cables '
-                          'are taken up')}
+                          'are taken up'),
+            # The supervisor's decisions (name "gripper") and the monitor's lost evidence
+            # (name the channel, e.g. "load_cell:cable3").
+            'grasp_refused': (' grasp refused: ', '; the gripper opens, the mission flies on '
+                              'empty'),
+            'release': (' released the object: ', '; its weight leaves the feedforward, the '
+                        'mission flies on empty'),
+            'input_lost': (' lost to the monitor: ', ''),
+            'input_restored': (' back to the monitor: ', '')}
 _ABANDONED = ('mission abandoned: ', '; holding this pose, every actuator inside its limits '
               '(the clear_failures service resumes)')
 
 
 def monitor_message(event: MonitorEvent) -> str:
-    head, tail = _WORDING[event.kind]
-    return event.name + head + event.reason + tail
+    return event_message(event.kind, event.name, event.reason)
+
+
+def event_message(kind: str, name: str, reason: str) -> str:
+    """What allocator_node says on /diagnostics of an event of `kind` (a key of the wording)
+    on `name` (an actuator, "gripper" or a sensor channel), parsed back by `event_in_message`."""
+    head, tail = _WORDING[kind]
+    return name + head + reason + tail
 
 
 def failure_message(failure: ActuatorFailure) -> str:

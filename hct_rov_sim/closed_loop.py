@@ -171,6 +171,8 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
             update = feed_sensors(state, z, t, use_imu)
             response += [response_entry(f'sensor_{e.kind}', e.t, e.reason, e.channel)
                          for e in update.events]
+            if update.events:
+                controller.receive_sensors_out(tuple(state.watch.out))
             if update.usable:
                 controller.receive_state(update.oMb, update.twist, t)
             if update.oMb is not None:
@@ -185,6 +187,8 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
                 response.append(response_entry(event.kind, event.t, event.reason, event.name))
             if event.kind == 'abandon':
                 abandoned_at = t
+        if out.release:
+            hardware.release()  # the gripper opens in the tick the controller says so
         cmd = out.commands
         hardware.command_thrusters(cmd.thrusts)
         hardware.command_winches(cmd.modes, cmd.lengths, cmd.tensions)
@@ -231,6 +235,8 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
     summary = summarize(model, plan, mode, payload_kg, columns, rows, settings, violations,
                         worst_missing, first_infeasible, plant.t, time.perf_counter() - wall0)
     record_faults(summary, fault_log, response, controller.monitor.failed, abandoned_at)
+    env = plant.env
+    summary.update(speed_summary(columns, rows, faults, env.floor_z, env.walls))
     summary.update(world_summary(hardware.truth.describe(), plan, world_kg, columns, rows))
     summary['estimator'] = estimator if state is None else \
         f'kinetostatic ({"with" if use_imu else "without"} IMU and depth)'
@@ -304,24 +310,66 @@ def response_entry(kind: str, t: float, reason: str, name: str = '') -> dict[str
         action = f'sensor {name} left out of the estimate; the others carry on'
     elif kind == 'sensor_restored':
         action = f'sensor {name} back in the estimate'
+    elif kind == 'input_lost':
+        action = f'{name} lost to the actuator monitor: its cable is no longer judged'
+    elif kind == 'input_restored':
+        action = f'{name} back to the actuator monitor'
+    elif kind == 'grasp_refused':
+        action = ('grasp refused: the gripper opens before the weight comes on; the mission '
+                  'flies on empty')
+    elif kind == 'release':
+        action = ('payload released: its weight leaves the feedforward at the same instant; '
+                  'the mission flies on empty')
     else:
         action = ('mission abandoned: hold the pose of that instant with what is left, every '
                   'actuator inside its limits')
     entry = {'t': round(float(t), 6), 'kind': kind, 'action': action, 'reason': reason}
     if not name:
         return entry
-    return {**entry, 'channel' if kind.startswith('sensor_') else 'actuator': name}
+    if kind in ('grasp_refused', 'release'):
+        return entry  # (the gripper's)
+    return {**entry, 'channel' if kind.startswith(('sensor_', 'input_')) else 'actuator': name}
+
+
+#: A summary's `final_state`, and what each means (docs/faults.md).
+FINAL_STATES = {
+    'nominal': 'flown to its end within tolerance; nothing went wrong',
+    'degraded': 'flown to its end within tolerance with an actuator or a sensor out',
+    'grasp_refused': 'the object was beyond capacity at the grasp: not taken; flown home empty',
+    'released': 'a fault left the object beyond capacity while carrying: let go of; flown '
+                'home empty',
+    'dropped': 'the object fell off on its own; flown home empty',
+    'abandoned': 'short of the wrench: the pose of that instant held, the mission not flown on',
+    'failed': 'not flown to its end, and the suite did not say why: a failure of the suite',
+}
+
+#: The response kinds that end the object's part of a mission, and the final state of each.
+_GRIPPER_ENDS = {'grasp_refused': 'grasp_refused', 'release': 'released',
+                 'load_lost': 'dropped'}
 
 
 def record_faults(summary: dict[str, Any], faults: list[dict[str, Any]],
                   response: list[dict[str, Any]], failed: list[str],
                   abandoned_at: float | None) -> None:
-    """Add `faults`, `response`, `failed_actuators` and `final_state` to a summary."""
+    """Add `faults`, `response`, `failed_actuators` and `final_state` (one of FINAL_STATES) to
+    a summary. A mission whose object was refused, released or dropped is not a success,
+    however well the vehicle flew home."""
     summary['faults'] = faults
     summary['response'] = response
     summary['failed_actuators'] = list(failed)
-    summary['final_state'] = 'abandoned' if abandoned_at is not None else (
-        'degraded' if failed else 'nominal')
+    ends = [r for r in response if r['kind'] in _GRIPPER_ENDS]
+    if abandoned_at is not None:
+        state = 'abandoned'
+    elif ends:  # the first: a release that frees the cables looks like a drop after it
+        state = _GRIPPER_ENDS[ends[0]['kind']]
+    elif not summary['success']:
+        state = 'failed'
+    elif failed or any(r['kind'] not in ('recovered', 'sensor_restored', 'input_restored')
+                       for r in response):
+        state = 'degraded'
+    else:
+        state = 'nominal'
+    summary['final_state'] = state
     if abandoned_at is not None:
         summary['success'] = False  # the mission was not flown to its end
         why = next((r['reason'] for r in response if r['action'].startswith('mission abandoned')),
@@ -329,6 +377,40 @@ def record_faults(summary: dict[str, Any], faults: list[dict[str, Any]],
         summary['failure_reason'] = (f'mission abandoned at t = {abandoned_at:.2f} s'
                                      + (f' ({why})' if why else '') + '; '
                                      + summary['failure_reason']).rstrip('; ')
+    elif ends:
+        end = ends[0]
+        summary['success'] = False  # the object was not brought home
+        summary['failure_reason'] = (f'{state.replace("_", " ")} at t = {end["t"]:.2f} s '
+                                     f'({end["reason"]}); ' +
+                                     summary['failure_reason']).rstrip('; ')
+
+
+#: Faults that move a load off the vehicle or onto the others faster than any command can
+#: answer (an object falling off, a cable snapping or slipping under load): for the 0.5 s
+#: after one, physics decides the speed, not the suite.
+UNCOMMANDED_TRANSFERS = ('drop', 'cable', 'slack')
+
+
+def speed_summary(columns: list[str], rows: np.ndarray, faults: Sequence[Fault],
+                  floor_z: float, walls: Sequence[float], contact: float = 0.01,
+                  after_drop: float = 0.5) -> dict[str, float]:
+    """The vehicle's true peak speed [m/s], the same outside the `after_drop` [s] that follow
+    an uncommanded load transfer (UNCOMMANDED_TRANSFERS), and its speed where its origin is within
+    `contact` [m] of the floor or a wall (0 when it never is)."""
+    c = {name: k for k, name in enumerate(columns)}
+    t = rows[:, c['t']]
+    speed = np.linalg.norm(rows[:, [c['true_vx'], c['true_vy'], c['true_vz']]], axis=1)
+    judged = np.ones(len(t), dtype=bool)
+    for f in faults:
+        if f.kind in UNCOMMANDED_TRANSFERS:
+            judged &= ~((t >= f.t) & (t < f.t + after_drop))
+    p = rows[:, [c['true_x'], c['true_y'], c['true_z']]]
+    near = (p[:, 2] <= floor_z + contact) | (p[:, 0] <= walls[0] + contact) | \
+        (p[:, 0] >= walls[1] - contact) | (p[:, 1] <= walls[2] + contact) | \
+        (p[:, 1] >= walls[3] - contact)
+    return {'peak_speed_m_s': float(np.max(speed)),
+            'peak_speed_judged_m_s': float(np.max(speed[judged], initial=0.0)),
+            'contact_speed_m_s': float(np.max(speed[near], initial=0.0))}
 
 
 def world_summary(truth: Mapping[str, Any], plan: Plan, world_kg: float,

@@ -2,10 +2,10 @@
 
 KIND is thruster (stops: no force whatever the command), cable (breaks: no tension), slack
 (the winch's drum slips and free-spools: the cable is whole but slack, whatever the command),
-encoder or load_cell (the channel reads NaN from then on), imu (the IMU reads NaN), or drop (the
-object falls off the gripper: the world holds no payload from then on, whatever the plan says;
-a surprise, not a fault of the vehicle's). INDEX is 1-based (the n-th cable or thruster of the
-model; imu and drop take 1). TIME_S is simulated time from the mission start [s].
+encoder or load_cell (the channel reads NaN from then on), imu (the IMU reads NaN), pressure
+(the depth sensor reads NaN), or drop (the object falls off the gripper: the world holds no
+payload from then on, whatever the plan says; a surprise, not a fault of the vehicle's). INDEX is 1-based (the n-th cable or thruster of the
+model; imu, pressure and drop take 1). TIME_S is simulated time from the mission start [s].
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.model import HctRovModel
 
-KINDS = ('thruster', 'cable', 'slack', 'encoder', 'load_cell', 'imu', 'drop')
+KINDS = ('thruster', 'cable', 'slack', 'encoder', 'load_cell', 'imu', 'pressure', 'drop')
 _SPEC = re.compile(r'^(?P<kind>[a-z_]+):(?P<index>[0-9]+)@(?P<t>[^@]+)$')
 
 
@@ -44,7 +44,7 @@ class Fault:
             raise ModelError('--fault', text, f'time {match["t"]!r} is not a number') from None
         if kind not in KINDS:
             raise ModelError('--fault', text, f'unknown kind {kind!r}; known: {", ".join(KINDS)}')
-        count = {'thruster': model.p, 'imu': 1, 'drop': 1}.get(kind, model.m)
+        count = {'thruster': model.p, 'imu': 1, 'pressure': 1, 'drop': 1}.get(kind, model.m)
         if not 1 <= index <= count:
             raise ModelError('--fault', text, f'{kind} index must be in 1..{count} (1-based)')
         if not (math.isfinite(t) and t >= 0):
@@ -55,8 +55,8 @@ class Fault:
         """What fails: an actuator's name, or the sensor channel."""
         if self.kind == 'thruster':
             return model.thrusters.names[self.index - 1]
-        if self.kind in ('imu', 'drop'):
-            return 'imu' if self.kind == 'imu' else 'payload'
+        if self.kind in ('imu', 'pressure', 'drop'):
+            return {'drop': 'payload'}.get(self.kind, self.kind)
         cable = model.cables.names[self.index - 1]
         return cable if self.kind in ('cable', 'slack') else f'{self.kind}:{cable}'
 

@@ -7,6 +7,8 @@ the real-hardware contract, docs/hardware.md).
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -80,6 +82,7 @@ class SimulatedHardware:
         self.dead_encoders = np.zeros(model.m, dtype=bool)
         self.dead_load_cells = np.zeros(model.m, dtype=bool)
         self.dead_imu = False
+        self.dead_depth = False
         self.payload_dropped = False  #: a `drop` fault: the object fell off the gripper
         self._native = self._compiled(world, settings) if native else None
         n = self.sensors.s
@@ -150,8 +153,7 @@ class SimulatedHardware:
         NaN, or the object falls off the gripper."""
         k = fault.index - 1
         if fault.kind == 'drop':
-            self.set_payload(0.0)
-            self.payload_dropped = True
+            self.release()
         elif fault.kind == 'thruster':
             self.thrusters.fail(k)
         elif fault.kind == 'cable':
@@ -162,8 +164,16 @@ class SimulatedHardware:
             self.dead_encoders[k] = True
         elif fault.kind == 'load_cell':
             self.dead_load_cells[k] = True
+        elif fault.kind == 'pressure':
+            self.dead_depth = True
         else:
             self.dead_imu = True
+
+    def release(self) -> None:
+        """The gripper opens on the suite's command: the world holds no payload from now on
+        (the object stays where it was let go)."""
+        self.set_payload(0.0)
+        self.payload_dropped = True
 
     def set_payload(self, mass_in_water: float, inertial_mass: float = 0.0) -> None:
         """The mass in water at the gripper [kg], as the world has it (none once dropped)."""
@@ -215,5 +225,5 @@ class SimulatedHardware:
                 self.dead_encoders, self.dead_load_cells, self.dead_imu)
         return Measurements(
             t=p.t, encoders=encoders, load_cells=load_cells, imu_rotation=R, imu_rate=rate,
-            depth=depth, true_pose=p.oMb.copy(), true_twist=p.twist_world,
+            depth=math.nan if self.dead_depth else depth, true_pose=p.oMb.copy(), true_twist=p.twist_world,
             true_tensions=w.tension.copy(), true_thrusts=self.thrusters.force.copy())

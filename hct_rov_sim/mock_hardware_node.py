@@ -2,7 +2,8 @@
 
 Subscribes: winches/command (hct_rov_msgs/WinchCommand), thrusters/command
             (hct_rov_msgs/ThrusterCommand), payload (std_msgs/Float64, mass in water [kg]:
-            attaches or detaches the object at the gripper).
+            attaches or detaches the object at the gripper), gripper/release (std_msgs/Bool:
+            true opens the gripper; the object stays where it was let go).
 Publishes:  winches/encoders (sensor_msgs/JointState, position = paid-out length [m]),
             winches/load_cells (sensor_msgs/JointState, effort = tension [N]), imu
             (sensor_msgs/Imu), pressure (sensor_msgs/FluidPressure: absolute [Pa], at the body
@@ -46,7 +47,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import FluidPressure, Imu, JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Bool, Float64
 from visualization_msgs.msg import MarkerArray
 
 from hct_rov_control.exceptions import ModelError
@@ -178,6 +179,7 @@ class MockHardwareNode(Node):
         self.create_subscription(ThrusterCommand, 'thrusters/command', self._on_thrusters,
                                  INPUT_QOS)
         self.create_subscription(Float64, 'payload', self._on_payload, INPUT_QOS)
+        self.create_subscription(Bool, 'gripper/release', self._on_release, INPUT_QOS)
         out = output_qos(self.publish_clock)
         self.pub_encoders = self.create_publisher(JointState, 'winches/encoders', out)
         self.pub_load_cells = self.create_publisher(JointState, 'winches/load_cells', out)
@@ -307,6 +309,11 @@ class MockHardwareNode(Node):
                     f'{fault.kind} {fault.target(self.model)}')
             self.get_logger().warning(text)
             self._report(WARN, text)
+
+    def _on_release(self, msg: Bool) -> None:
+        if msg.data:  # the gripper opens: the object stays where it was let go
+            self.hw.release()
+            self._report(WARN, 'gripper/release: the object let go of')
 
     def _on_payload(self, msg: Float64) -> None:
         if self._payload_ok(msg.data, 'payload'):

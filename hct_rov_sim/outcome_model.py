@@ -13,6 +13,18 @@ capacity of the world's own actuators, holding the world's payload:
 "success" where the plan is within that capacity everywhere, else "abandoned" (the suite's
 safe end beyond capacity). The robustness matrix and the paper's scenarios take their
 expected outcomes from here.
+
+`predict_final_state` says which of the summary's final states (closed_loop.FINAL_STATES) a
+flight with faults ends in, by the supervisor's rule (hct_rov_control.supervisor) on the
+model's capacity with the disturbance box `capacity.margin`:
+
+- after an actuator fault, the first instant from the grasp on at which the object is beyond
+  what is left: before the attach ramp ends the grasp is refused ("grasp_refused"), after it
+  the object is let go of ("released"); with `safety.overload_response: hold`, "abandoned";
+- an object that falls off while held: "dropped";
+- a world the model's capacity holds but the world's own does not: "abandoned";
+- else "degraded" when a fault was injected (the suite flies through it), "nominal" when
+  none was.
 """
 
 from __future__ import annotations
@@ -112,3 +124,74 @@ def predict(params: Mapping[str, Any], mission: Path, mode: str, plan_payload: f
         if not report.feasible:
             break
     return Prediction(SUCCESS if report.feasible else ABANDONED, kg, report)
+
+
+#: The sensor faults: the capacity is the healthy one; the suite flies through them.
+SENSOR_FAULTS = ('encoder', 'load_cell', 'imu', 'pressure')
+
+
+@dataclass(frozen=True)
+class StatePrediction:
+    """The predicted final state of a flight with faults, and why."""
+
+    final_state: str
+    reason: str
+    t: float | None = None   #: when the decisive event comes [s] (None: none does)
+
+
+def predict_final_state(params: Mapping[str, Any], mission: Path, mode: str,
+                        plan_payload: float | str, faults: Sequence[Any] = ()
+                        ) -> StatePrediction:
+    """The final state (closed_loop.FINAL_STATES) a flight of `mission` in `mode` with the
+    plan's payload `plan_payload` [kg] or "unknown", in the world `params` describe, with
+    `faults` (hct_rov_sim.faults.Fault) injected, is predicted to end in."""
+    from hct_rov_control.supervisor import SupervisorSettings
+
+    model = model_from_parameters(params)
+    truth = Truth.from_parameters(params, model)
+    plan = load_mission(mission, model, Limits.from_parameters(params),
+                        'unknown' if is_unknown(plan_payload) else plan_payload)
+    kg = float(truth.payload_kg) if truth.payload_kg is not None else (
+        0.0 if is_unknown(plan_payload) else float(plan_payload))
+    attach = next((e.t for e in plan.events if e.kind == 'attach_payload'), None)
+    base: tuple[str, ...] = model.cables.names if mode == 'rov' else ()
+    margin = SupervisorSettings.from_parameters(params).margin
+    response = SupervisorSettings.from_parameters(params).overload_response
+    ordered = sorted(faults, key=lambda f: f.t)
+    ends: list[tuple[float, str, str]] = []  #: (t, state, reason) of the object's end
+    if attach is not None and kg > 0.0:
+        grasped = attach + plan.payload_ramp
+        # The actuators out from the grasp on, and their changes: (from [s], lost).
+        losses = [(f.t, getattr(model, ACTUATOR_FAULTS[f.kind]).names[f.index - 1])
+                  for f in ordered if f.kind in ACTUATOR_FAULTS]
+        starts = sorted({attach, *(t for t, _ in losses if t > attach)})
+        for k, start in enumerate(starts):
+            end = starts[k + 1] if k + 1 < len(starts) else plan.duration
+            lost = tuple(dict.fromkeys(base + tuple(n for t, n in losses if t <= start)))
+            report = check_plan(model, plan, lost, payload_kg=kg, window=(start, end),
+                                margin=margin)
+            if not report.feasible:
+                t = report.shortfall.t
+                state = 'abandoned' if response == 'hold' else (
+                    'grasp_refused' if t < grasped else 'released')
+                ends.append((t, state, report.reason()))
+                break
+        drop = next((f.t for f in ordered if f.kind == 'drop' and f.t >= attach), None)
+        if drop is not None:
+            ends.append((drop, 'dropped', f'the object falls off at t = {drop:g} s'))
+    if ends:
+        t, state, reason = min(ends)
+        return StatePrediction(state, reason, t)
+    world = predict(params, mission, mode, plan_payload, faults)
+    if world.outcome == ABANDONED:
+        return StatePrediction('abandoned', world.reason, world.report.shortfall.t
+                               if world.report.shortfall else None)
+    return StatePrediction('degraded' if faults else 'nominal',
+                           'within capacity throughout' if faults else 'no fault')
+
+
+def outcome_matches(predicted: str, actual: str) -> bool:
+    """A flight's final state meets the predicted one: the same, or a fault predicted flown
+    through ("degraded") that the suite never had to notice ("nominal": a thruster commanded
+    below what its telemetry can tell from zero, say)."""
+    return actual == predicted or (predicted, actual) == ('degraded', 'nominal')

@@ -24,9 +24,9 @@ from hct_rov_control.exceptions import ModelError
 @dataclass(frozen=True)
 class Case:
     """A named world: `truth` holds `sim.truth.*` keys (without the prefix); `payload_kg` is
-    what the plan carries (a mass or "unknown"). Its expected outcome is the capacity model's
-    (`expected_outcome`): "success", or "abandoned" (beyond the actuators' capacity, the
-    mission must end in the specified safe state)."""
+    what the plan carries (a mass or "unknown"). Its expected outcome is the final state the
+    capacity model predicts (`expected_outcome`): "nominal", or the safe end of a world beyond
+    the actuators' capacity ("grasp_refused", "released", "abandoned")."""
 
     name: str
     what: str
@@ -40,7 +40,8 @@ WORLD_AWARE = {'control.disturbance_bandwidth': 2.0, 'control.weigh_payload': Tr
 WORLD_AWARE_ESTIMATOR = {'state_filter.enabled': True}
 #: The paper's controller: the plan's payload fed forward plus PD, nothing learned
 #: (allocator_node parameters; the comparisons and the stored pre-observer references).
-PAPERS_CONTROLLER = {'control.disturbance_bandwidth': 0.0, 'control.weigh_payload': False}
+PAPERS_CONTROLLER = {'control.disturbance_bandwidth': 0.0, 'control.weigh_payload': False,
+                     'safety.proof_tension': 0.0, 'safety.overload_response': 'hold'}
 
 ANCHORS_1CM = [0.01, 0.0, 0.0, 0.0, 0.01, 0.0, -0.01, 0.0, 0.0, 0.0, -0.01, 0.0]
 
@@ -87,12 +88,15 @@ def world_of(case: Case, params: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def expected_outcome(case: Case, config: str | Path, mission: str | Path) -> str:
-    """What the capacity model predicts the case ends as (hct_rov_sim.outcome_model)."""
+    """The final state the capacity model predicts the case ends in
+    (hct_rov_sim.outcome_model.predict_final_state)."""
     from hct_rov_control.model import read_parameters_file
-    from hct_rov_sim.outcome_model import predict
+    from hct_rov_sim.outcome_model import predict_final_state
 
-    return predict(world_of(case, read_parameters_file(config)), Path(mission), 'hct',
-                   case.payload_kg).outcome
+    params = read_parameters_file(config)
+    allocator = read_parameters_file(config, 'allocator_node')
+    return predict_final_state({**world_of(case, params), **allocator, **WORLD_AWARE},
+                               Path(mission), 'hct', case.payload_kg).final_state
 
 
 def run_case(case: Case, config: str, mission: str, out: str) -> dict[str, Any]:
@@ -151,13 +155,14 @@ def fly_case_through_ros(config: Path, mission: Path, out: Path, case: Case,
 
 
 def row_of(case: Case, s: Mapping[str, Any], expected: str) -> dict[str, Any]:
-    """A case's verdict and figures from its scenario summary, against its `expected`
-    outcome ("success" or "abandoned", the capacity model's)."""
+    """A case's verdict and figures from its scenario summary, against its `expected` final
+    state (the capacity model's). No fault is injected: "nominal" is met by a successful
+    flight (a sensor left out on the way, "degraded", included)."""
     final = s['final_state']
-    # No fault is injected: every actuator declared failed, recovered or not, is a false alarm.
+    # Every actuator declared failed, recovered or not, is a false alarm.
     alarms = sorted({r['actuator'] for r in s['response'] if r['kind'] == 'failure'})
-    passed = (s['success'] and not alarms) if expected == 'success' else (
-        final == 'abandoned' and not alarms and s['limit_violations'] == 0)
+    passed = not alarms and s['limit_violations'] == 0 and (
+        s['success'] if expected == 'nominal' else final == expected)
     return {
         'case': case.name, 'differs': case.what, 'expected': expected, 'passed': bool(passed),
         'success': s['success'],
@@ -201,7 +206,7 @@ def table(rows: Sequence[Mapping[str, Any]]) -> str:
             f"{r['peak_thrust_N']:.1f} | {r['peak_tension_N']:.0f} | "
             f"{num(r['payload_estimate_error_kg'], '.2f')} | {num(r['payload_identified_s'], '.2f')} | "
             f"{', '.join(r['false_alarms']) or 'none'} | {r['final_state']}"
-            + (f" ({r['reason']})" if r['expected'] != 'success' else '') + ' |')
+            + (f" ({r['reason']})" if r['expected'] != 'nominal' else '') + ' |')
     return '\n'.join(lines) + '\n'
 
 

@@ -10,7 +10,7 @@ from hct_rov_control.exceptions import ModelError
 from hct_rov_control.model import model_from_parameters, read_parameters_file
 from hct_rov_sim.closed_loop import run_scenario
 from hct_rov_sim.faults import Fault
-from hct_rov_sim.outcome_model import predict
+from hct_rov_sim.outcome_model import outcome_matches, predict_final_state
 
 from conftest import REPO, hct_rov
 
@@ -56,16 +56,21 @@ def test_one_thruster_stops_mid_lift_and_the_mission_goes_on(setup, index):
 
 
 @pytest.mark.parametrize('index', range(1, 5))
-def test_one_cable_breaks_under_250_kg_and_the_mission_is_abandoned_within_limits(setup, index):
+def test_one_cable_breaks_under_250_kg_and_the_object_is_let_go_of_at_once(setup, index):
+    """Three cables cannot hold 250 kg: the supervisor lets go of it in the tick the monitor
+    declares the cable broken, and the vehicle flies home empty, every command within
+    limits."""
     s = fly(setup, f'cable:{index}@{FAULT_T}')
-    assert not s['success'] and s['final_state'] == 'abandoned'
+    assert not s['success'] and s['final_state'] == 'released'
     detected = s['response'][0]
-    abandoned = next(r for r in s['response'] if r['action'].startswith('mission abandoned'))
+    released = next(r for r in s['response'] if r['kind'] == 'release')
     assert detected['action'].startswith(f'cable{index} left out')
     assert FAULT_T < detected['t'] <= FAULT_T + 0.2
     assert 'load cell reads' in detected['reason']
-    assert detected['t'] < abandoned['t'] <= detected['t'] + 0.6
-    assert s['failure_reason'].startswith(f"mission abandoned at t = {abandoned['t']:.2f} s")
+    assert released['t'] == detected['t']
+    assert f'without cable{index}' in released['reason']
+    assert s['failure_reason'].startswith(f"released at t = {released['t']:.2f} s")
+    assert s['home_reached_s'] is not None
 
 
 @pytest.mark.parametrize('kind', ['cable', 'slack'])
@@ -85,7 +90,7 @@ def test_a_cable_lost_with_15_kg_leaves_three_cables_to_finish_the_mission(setup
 def test_a_slipping_winch_under_250_kg_is_handled_as_a_broken_cable(setup):
     s = fly(setup, f'slack:3@{FAULT_T}')
     assert s['faults'] == [{'kind': 'slack', 'index': 3, 'target': 'cable3', 't': FAULT_T}]
-    assert s['final_state'] == 'abandoned' and s['failed_actuators'] == ['cable3']
+    assert s['final_state'] == 'released' and s['failed_actuators'] == ['cable3']
     assert 'cable broken or slipped' in s['response'][0]['reason']
 
 
@@ -111,10 +116,12 @@ def test_a_dropped_payload_is_a_surprise_not_four_broken_cables(setup, estimator
     rises. No cable is declared broken; the payload is taken as gone and the vehicle comes
     back to its reference in the water."""
     s = fly(setup, 'drop:1@4.5', estimator=estimator)
-    assert [r['kind'] for r in s['response']] == ['load_lost'], s['response']
+    kinds = [r['kind'] for r in s['response']]
+    assert kinds[0] == 'load_lost' and set(kinds) == {'load_lost'}, s['response']
     assert FAULT_T < s['response'][0]['t'] <= FAULT_T + 0.05
     assert 'not 4 broken cables' in s['response'][0]['reason']
-    assert s['failed_actuators'] == [] and s['final_state'] == 'nominal'
+    assert s['failed_actuators'] == [] and s['final_state'] == 'dropped'
+    assert not s['success'] and s['failure_reason'].startswith('dropped at t = ')
     assert s['max_position_error_m'] < 0.15 and s['home_reached_s'] is not None
     assert s['payload_estimate_kg'] < 5.0
 
@@ -139,7 +146,7 @@ def test_scenario_cli_replays_a_fault(tmp_path):
                    '--offline', '--out', str(tmp_path / 'run'), '--fault', 'cable:2@4.5',
                    '--allow-failure')
     assert proc.returncode == 0, proc.stderr
-    assert '"final_state": "abandoned"' in proc.stdout
+    assert '"final_state": "released"' in proc.stdout
     bad = hct_rov('scenario', '--mode', 'hct', '--payload', '1', '--offline',
                   '--out', str(tmp_path / 'x'), '--fault', 'cable:7@4.5')
     assert bad.returncode == 2
@@ -168,32 +175,19 @@ def test_the_readme_fault_table_matches_what_the_suite_does(setup):
         estimator = args[args.index('--estimator') + 1] if '--estimator' in args else 'ground_truth'
         s = fly(setup, fault, payload=payload, estimator=estimator)
         assert s['final_state'] == cells[4], (row, s['final_state'], s['response'])
-        # The capacity model, from the plan and the lost actuator alone, says how it ends.
+        # The capacity model, from the plan and the fault alone, says how it ends.
         model, params, mission = setup
-        predicted = predict(params, mission, 'hct', payload, [Fault.parse(fault, model)])
-        flown = 'success' if s['success'] else 'abandoned'
-        if fault in MODEL_AHEAD_OF_THE_FLIGHT:
-            assert (predicted.outcome, flown) == ('success', 'abandoned'), (row, s)
-            continue
-        assert predicted.outcome == flown, (row, predicted.reason, s['failure_reason'])
-
-
-#: Fault-table rows where the flight does not yet end as the capacity model says, and why.
-#: The test holds the disagreement, so that the row joins the others once the suite is fixed.
-MODEL_AHEAD_OF_THE_FLIGHT = {
-    # The object falls off: the empty vehicle is well within capacity (the model says
-    # "success"), but the freed cables make the vehicle jump and the suite reports the QP's
-    # transient shortfall as "thrusters saturated, cannot lift": the supervisor that tells an
-    # uncommanded drop from a lack of capacity is still to come.
-    'drop:1@4.5',
-}
+        predicted = predict_final_state(params, mission, 'hct', payload,
+                                        [Fault.parse(fault, model)])
+        assert outcome_matches(predicted.final_state, s['final_state']), \
+            (row, predicted, s['failure_reason'])
 
 
 GRAPH_FAULTS = [
     ('thruster:5@4.5', '250', 'ground_truth', 'degraded'),
-    ('cable:2@4.5', '250', 'ground_truth', 'abandoned'),
+    ('cable:2@4.5', '250', 'ground_truth', 'released'),
     ('slack:2@4.5', '15', 'kinetostatic', 'degraded'),
-    ('drop:1@4.5', '250', 'kinetostatic', 'nominal'),
+    ('drop:1@4.5', '250', 'kinetostatic', 'dropped'),
 ]
 
 

@@ -42,20 +42,23 @@ def matrix(tmp_path_factory, mission) -> dict[str, dict]:
 
 def test_the_capacity_model_predicts_both_outcomes_of_the_matrix(matrix, mission):
     """The expected outcomes are the capacity model's, not a label: it tells the heavy world
-    (300 kg against 296 kg at home) from every other, which hold their payload with room."""
+    (300 kg against 296 kg at home, less the disturbance box on the way) from every other,
+    which hold their payload with room."""
     from hct_rov_sim.robustness import expected_outcome
 
     predicted = {c.name: expected_outcome(c, CONFIG, mission) for c in CASES}
     assert {name: row['expected'] for name, row in matrix.items()} == predicted
-    assert [n for n, o in predicted.items() if o == 'abandoned'] == ['beyond_capacity_300kg']
+    assert {n: o for n, o in predicted.items() if o != 'nominal'} == \
+        {'beyond_capacity_300kg': 'released'}
 
 
 @pytest.mark.parametrize('case', CASES, ids=lambda c: c.name)
 def test_every_case_ends_as_the_capacity_model_predicts(matrix, case: Case):
     row = matrix[case.name]
     assert row['passed'], row
-    if row['expected'] != 'success':
-        assert row['final_state'] == 'abandoned' and 'beyond capacity' in row['reason'], row
+    if row['expected'] != 'nominal':
+        assert row['final_state'] == row['expected'], row
+        assert 'beyond the capacity' in row['reason'], row
         return
     assert row['success'], row
     assert row['false_alarms'] == [] and row['final_state'] == 'nominal'
@@ -73,10 +76,13 @@ def test_an_unknown_payload_is_weighed_within_2_percent_within_2_s(matrix):
     assert abs(row['payload_estimate_error_kg']) <= 0.02 * 250.0
 
 
-def test_a_payload_beyond_capacity_ends_abandoned_naming_the_missing_wrench(matrix):
+def test_a_payload_beyond_capacity_is_let_go_of_where_the_capacity_model_says(matrix):
+    """The weigh finds 300 kg; where the capacity (less the disturbance box) falls below it on
+    the way home, the supervisor lets go of it, and the vehicle flies home empty."""
     row = matrix['beyond_capacity_300kg']
-    assert row['passed'] and row['final_state'] == 'abandoned' and row['false_alarms'] == []
-    assert 'beyond capacity' in row['reason'] and 'missing [' in row['reason'], row
+    assert row['passed'] and row['final_state'] == 'released' and row['false_alarms'] == []
+    assert 'beyond the capacity here with every actuator' in row['reason'], row
+    assert 'ends' not in row['reason'], row  # home reached
     assert row['peak_tension_N'] <= 1000.0 + 1.0
 
 

@@ -1,13 +1,16 @@
 """allocator_node: the control side of the pipeline (hct_rov_control.controller.Controller).
 
 Subscribes:  winches/load_cells and thrusters/state (sensor_msgs/JointState: the actuator
-             monitor's evidence), winches/encoders (the lengths a hold command carries), reference (hct_rov_msgs/TrajectorySetpoint), payload
-             (std_msgs/Float64, mass in water [kg]), odom (nav_msgs/Odometry: the state
-             estimate, pose and world-axes twist in one message, as estimator_node or any
-             other estimator publishes it).
+             monitor's evidence), winches/encoders (the lengths a hold command carries),
+             reference (hct_rov_msgs/TrajectorySetpoint), payload (std_msgs/Float64, mass in
+             water [kg]), odom (nav_msgs/Odometry: the state estimate, pose and world-axes
+             twist in one message, as estimator_node or any other estimator publishes it),
+             imu (sensor_msgs/Imu: whether a valid orientation still comes; without one the
+             cables are kept taut, hct_rov_control.supervisor).
 Publishes:   thrusters/command, winches/command, allocation, wrench_command,
-             payload_estimate (hct_rov_msgs/PayloadEstimate), markers,
-             /diagnostics.
+             payload_estimate (hct_rov_msgs/PayloadEstimate), markers, capacity,
+             gripper/release (std_msgs/Bool, true once: the supervisor refused or let go of
+             the object, and the gripper opens), /diagnostics.
 Serves:      clear_failures (std_srvs/Trigger): the operator takes back every actuator the
              monitor declared failed, and an abandoned mission resumes.
 
@@ -32,8 +35,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Bool, Float64
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -110,6 +113,10 @@ class AllocatorNode(Node):
                 (Float64, 'payload', self._on_payload),
                 (Odometry, 'odom', self._on_estimate)):
             self.create_subscription(kind, topic, self._guarded(topic, handler), INPUT_QOS)
+        #: the stamp of the last valid IMU orientation [ns] (-1: none heard)
+        self._imu_ok_ns = -1
+        self._imu_heard = False
+        self.create_subscription(Imu, 'imu', self._on_imu, INPUT_QOS)
         self._simulated_time = bool(self.get_parameter('use_sim_time').value)
         #: stepping on estimates (the lockstep chain) or on a simulated clock
         self._lockstep = self.step_on == 'estimate' or self._simulated_time
@@ -126,6 +133,8 @@ class AllocatorNode(Node):
         self.pub_payload = self.create_publisher(PayloadEstimate, 'payload_estimate', out)
         self.pub_markers = self.create_publisher(MarkerArray, 'markers', 10)
         self.pub_capacity = self.create_publisher(Capacity, 'capacity', 10)
+        self.pub_gripper = self.create_publisher(Bool, 'gripper/release', out)
+        self._released = False  #: the release went out
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
         self.create_service(Trigger, 'clear_failures', self._clear_failures)
         self._last_state = ''
@@ -232,6 +241,13 @@ class AllocatorNode(Node):
         # A ramp sends one a step: say it once a second at most.
         self.get_logger().info(f'payload now {msg.data:g} kg in water', throttle_duration_sec=1.0)
 
+    def _on_imu(self, msg: Imu) -> None:
+        q = msg.orientation
+        norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
+        self._imu_heard = True
+        if math.isfinite(norm) and norm > 0.5:
+            self._imu_ok_ns = max(self._imu_ok_ns, stamp_ns(msg.header.stamp))
+
     def _on_estimate(self, msg: Odometry, now_ns: int) -> None:
         # Pose and twist in one message: a step never pairs one estimate's pose with
         # another's twist.
@@ -287,7 +303,14 @@ class AllocatorNode(Node):
         now_ns = self.get_clock().now().nanoseconds  # one clock read a step
         self._stepped_at = now_ns * 1e-9
         t_ns = self._step_ns(now_ns)
+        if self._imu_heard:
+            imu_out = (t_ns - self._imu_ok_ns) * 1e-9 > self.controller.input_timeout
+            self.controller.receive_sensors_out(('imu',) if imu_out else ())
         out = self.controller.step(t_ns * 1e-9)
+        if out.release != self._released:
+            self._released = out.release
+            if out.release:  # before the commands that no longer carry the object
+                self.pub_gripper.publish(Bool(data=True))
         stamp = stamp_msg(t_ns)
         for event in out.events:
             if event.kind != 'safe_hold':
