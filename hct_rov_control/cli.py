@@ -1001,16 +1001,66 @@ def _configure_robustness(p: argparse.ArgumentParser) -> None:
                    help='also fly a subset (nominal, payload_unknown, trim_+2kg; or the '
                         '--case ones) through the node graph in lockstep, and check that it '
                         'gives the offline verdicts')
+    p.add_argument('--monte-carlo', type=int, metavar='N',
+                   help='fly N seeded random worlds within the documented ranges '
+                        '(docs/faults.md) instead of the named cases; --case K flies world K '
+                        'alone')
+    p.add_argument('--seed', type=int, default=1, help='the Monte Carlo seed (default 1)')
+    p.add_argument('--address', help='the Dask scheduler to run on (tcp://host:8786); '
+                                     'default: local worker processes')
 
 
-def cmd_robustness(args: argparse.Namespace) -> int:
+def _sweep_inputs(args: argparse.Namespace) -> tuple[Path, Path]:
     from hct_rov_control.model import default_config_path
-    from hct_rov_sim.robustness import CASES, case_named, run_matrix
 
     if args.jobs < 1:
         raise CliError(f'--jobs: expected a count >= 1, got {args.jobs}')
     config = Path(args.config or default_config_path())
     mission = Path(args.mission or default_config_path().parent / 'missions' / 'paper.yaml')
+    return config.resolve(), mission.resolve()
+
+
+def _print_progress(row: dict, done: int, total: int) -> None:
+    verdict = 'ok' if row.get('passed', row.get('success')) else 'FAILED'
+    print(f'[{done}/{total}] {row["key"]}: {row["final_state"]} ({verdict})', file=sys.stderr)
+
+
+def cmd_monte_carlo(args: argparse.Namespace) -> int:
+    from hct_rov_control.provenance import header
+    from hct_rov_sim import monte_carlo
+    from hct_rov_sim.sweep import run_sweep
+
+    if args.monte_carlo < 1:
+        raise CliError(f'--monte-carlo: expected a count >= 1, got {args.monte_carlo}')
+    config, mission = _sweep_inputs(args)
+    cases = None
+    if args.case:
+        try:
+            cases = [int(c) for c in args.case]
+        except ValueError:
+            raise CliError(f'--case: with --monte-carlo, world numbers 0..'
+                           f'{args.monte_carlo - 1}, got {args.case}') from None
+        bad = [c for c in cases if not 0 <= c < args.monte_carlo]
+        if bad:
+            raise CliError(f'--case: world {bad[0]} is not in 0..{args.monte_carlo - 1}')
+    out = Path(args.out)
+    load = list(os.getloadavg())
+    rows = run_sweep(monte_carlo.fly_task,
+                     monte_carlo.tasks(args.seed, args.monte_carlo, config, mission, cases),
+                     out, args.jobs, args.address, _print_progress)
+    command = 'hct-rov robustness ' + ' '.join(sys.argv[2:]) if sys.argv[1:2] == \
+        ['robustness'] else f'hct-rov robustness --monte-carlo {args.monte_carlo}'
+    summary = monte_carlo.write(rows, out, args.seed, header(command, load))
+    print((out / 'monte_carlo.md').read_text())
+    return 0 if summary['successes'] == summary['worlds'] else 1
+
+
+def cmd_robustness(args: argparse.Namespace) -> int:
+    from hct_rov_sim.robustness import CASES, case_named, run_matrix
+
+    if args.monte_carlo is not None:
+        return cmd_monte_carlo(args)
+    config, mission = _sweep_inputs(args)
     cases = [case_named(n) for n in args.case] if args.case else list(CASES)
     out = Path(args.out)
     rows = run_matrix(config, mission, out, args.jobs, cases)
@@ -1033,6 +1083,60 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     print(f'wrote {out / "robustness.md"}, {out / "robustness.json"}, {out / "robustness.png"} '
           f'and a folder per case', file=sys.stderr)
     return 0 if ok else 1
+
+
+def _configure_faults(p: argparse.ArgumentParser) -> None:
+    _add_config(p)
+    p.add_argument('--mission', type=Path, help='mission file (default: config/missions/paper.yaml)')
+    p.add_argument('--out', required=True, help='output directory (faults.json, faults.md, '
+                                                'faults.png, and runs/ to resume from)')
+    p.add_argument('--jobs', type=int, default=os.cpu_count() or 2,
+                   help='local worker processes (default: the CPU count)')
+    p.add_argument('--address', help='the Dask scheduler to run on (tcp://host:8786); '
+                                     'default: local worker processes')
+    p.add_argument('--phase', action='append', default=[], help='only this phase (repeatable)')
+    p.add_argument('--payload', action='append', default=[], type=payload_value,
+                   help='only this payload (repeatable): 15, 250 or unknown')
+    p.add_argument('--kind', action='append', default=[], metavar='KIND:INDEX',
+                   help='only this fault (repeatable), e.g. cable:2')
+    p.add_argument('--write', metavar='DIR', help='also write faults.md and faults.png, with '
+                                                  'their provenance, into DIR (docs/results)')
+
+
+def cmd_faults(args: argparse.Namespace) -> int:
+    from hct_rov_control.model import model_from_parameters, read_parameters_file
+    from hct_rov_control.provenance import header
+    from hct_rov_control.trajectory import Limits, load_mission
+    from hct_rov_sim import fault_matrix
+    from hct_rov_sim.sweep import run_sweep
+
+    config, mission = _sweep_inputs(args)
+    params = read_parameters_file(config)
+    model = model_from_parameters(params)
+    plan = load_mission(mission, model, Limits.from_parameters(params))
+    bad = [p for p in args.phase if p not in fault_matrix.PHASES]
+    if bad:
+        raise CliError(f'--phase: {bad[0]!r} is not one of {", ".join(fault_matrix.PHASES)}')
+    kinds = fault_matrix.fault_kinds(model)
+    bad = [k for k in args.kind if k not in kinds]
+    if bad:
+        raise CliError(f'--kind: {bad[0]!r} is not one of {", ".join(kinds)}')
+    try:
+        tasks = fault_matrix.tasks(model, plan, config, mission,
+                                   args.phase or fault_matrix.PHASES,
+                                   args.payload or fault_matrix.PAYLOADS, args.kind or None)
+    except ValueError as exc:
+        raise CliError(f'--mission: {exc}') from None
+    out = Path(args.out)
+    load = list(os.getloadavg())
+    rows = run_sweep(fault_matrix.fly_task, tasks, out, args.jobs, args.address,
+                     _print_progress)
+    provenance = header('hct-rov faults ' + ' '.join(sys.argv[2:]), load)
+    fault_matrix.write(rows, out, provenance)
+    if args.write:
+        fault_matrix.write(rows, Path(args.write), provenance, with_json=False)
+    print((out / 'faults.md').read_text())
+    return 0 if all(r['passed'] for r in rows) else 1
 
 
 def cmd_check_driver(args: argparse.Namespace) -> int:
@@ -1125,6 +1229,9 @@ COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
     'robustness': ('the mission in worlds unlike the model (payload, trim, thrusters, '
                    'sensors, survey): a table of verdicts', _configure_robustness,
                    cmd_robustness),
+    'faults': ('every fault at every phase of the mission, each run against the outcome the '
+               'capacity model predicts: faults.md, faults.json, faults.png', _configure_faults,
+               cmd_faults),
     'check-driver': ('check a live winch/ESC driver (the mock, or yours) against the '
                      'real-hardware contract: a pass/fail table', _configure_check_driver,
                      cmd_check_driver),

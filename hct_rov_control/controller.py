@@ -535,8 +535,10 @@ class Controller:
                             object_kg)
         out = []
         if decision is not None:
-            # The object leaves the feedforward at the instant the gripper opens.
+            # The object leaves the feedforward at the instant the gripper opens; the cables
+            # bounce as its weight goes, which is not evidence of a fault (the monitor re-arms).
             self.payload.lost(now, float(self.observer.estimate[2]))
+            self.monitor.hold(now)
             self.observer.reset()
             self._executed_as_allocated = False
             out.append(Event(decision.kind, now, decision.reason,

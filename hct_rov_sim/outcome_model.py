@@ -164,10 +164,12 @@ def predict_final_state(params: Mapping[str, Any], mission: Path, mode: str,
         # The actuators out from the grasp on, and their changes: (from [s], lost).
         losses = [(f.t, getattr(model, ACTUATOR_FAULTS[f.kind]).names[f.index - 1])
                   for f in ordered if f.kind in ACTUATOR_FAULTS]
-        starts = sorted({attach, *(t for t, _ in losses if t > attach)})
+        # (A loss after the plan's end is checked at its last pose, where the vehicle holds.)
+        starts = sorted({attach, *(min(t, plan.duration) for t, _ in losses if t > attach)})
         for k, start in enumerate(starts):
             end = starts[k + 1] if k + 1 < len(starts) else plan.duration
-            lost = tuple(dict.fromkeys(base + tuple(n for t, n in losses if t <= start)))
+            lost = tuple(dict.fromkeys(base + tuple(n for t, n in losses
+                                                    if min(t, plan.duration) <= start)))
             report = check_plan(model, plan, lost, payload_kg=kg, window=(start, end),
                                 margin=margin)
             if not report.feasible:

@@ -46,12 +46,12 @@ def test_summaries_have_every_key_and_no_limit_violation(outcomes):
         assert REQUIRED <= set(summary)
         assert summary['limit_violations'] == 0
         assert summary['sim_time_s'] == pytest.approx(85.0, abs=0.05)
-        # No false alarm from the actuator monitor on a healthy vehicle, saturated or not;
-        # beyond capacity (rov, 250 kg) the mission is abandoned, no actuator blamed.
+        # No false alarm from the actuator monitor on a healthy vehicle; beyond capacity
+        # (rov, 250 kg) the grasp is refused, no actuator blamed.
         if key == ('rov', 250.0):
-            assert summary['final_state'] == 'abandoned' and summary['failed_actuators'] == []
-            assert [r['action'].split(':')[0] for r in summary['response']] == \
-                ['mission abandoned']
+            assert summary['final_state'] == 'grasp_refused'
+            assert summary['failed_actuators'] == []
+            assert [r['kind'] for r in summary['response']] == ['grasp_refused']
         else:
             assert summary['final_state'] == 'nominal' and summary['response'] == []
     hct, rov = outcomes[('hct', 15.0)], outcomes[('rov', 15.0)]
@@ -67,33 +67,48 @@ def test_rov_15kg_succeeds_on_thrusters_alone(outcomes):
 
 
 def test_rov_250kg_fails_and_says_why(outcomes):
+    """The thrusters alone hold 23 kg at the grasp: the supervisor refuses the 250 kg object
+    at the first instant of its ramp, says what the thrusters hold, and flies home empty."""
     s = outcomes[('rov', 250.0)]
     assert not s['success']
-    # Beyond capacity: abandoned half a second into the shortfall, holding the last pose the
-    # actuators could hold, and the reason gives the missing wrench.
-    assert s['failure_reason'].startswith('mission abandoned at t = 40.')
-    assert 'beyond capacity' in s['failure_reason'] and 'missing [' in s['failure_reason']
-    assert 'thrusters saturated, cannot lift: from t = 40.' in s['failure_reason']
-    assert s['max_abs_thrust_N'] == pytest.approx(60.0)
-    assert s['home_reached_s'] is None
-    assert s['saturation_fraction'] > 0.4
+    assert s['failure_reason'].startswith('grasp refused at t = 40.0')
+    assert 'beyond the capacity here without cable1, cable2, cable3, cable4' in \
+        s['failure_reason']
+    assert s['home_reached_s'] is not None and s['max_position_error_m'] < 0.05
+    assert s['max_abs_thrust_N'] < 60.0 and s['limit_violations'] == 0
+
+
+def proof_thrust(model) -> float:
+    """The largest thrust [N] each of the four vertical thrusters needs to hold down the
+    empty vehicle's cables at the supervisor's proof tension (25 N), home or 1 m deeper."""
+    from hct_rov_control.kinematics import wrench_matrices
+
+    pull = []
+    for z in (0.0, 1.0):
+        _, W_c, _ = wrench_matrices(model, np.array([1.6, 2.211, z, 0.0, 0.0, -0.322645]))
+        pull.append(float(np.sum(W_c[2])) * 25.0)
+    return max(pull) / 4
 
 
 @pytest.mark.parametrize('kg', [15.0, 250.0])
-def test_hct_succeeds_with_both_payloads(outcomes, kg):
+def test_hct_succeeds_with_both_payloads(outcomes, params, kg):
     s = outcomes[('hct', kg)]
     assert s['success'], s['failure_reason']
     assert s['max_position_error_m'] < 0.05
     assert s['rms_position_error_m'] < 0.005
     assert s['max_tension_N'] <= 1000.0
-    assert s['max_abs_thrust_N'] < 15.0
+    # Empty, the thrusters hold the cables down at their proof tension; carrying, the
+    # cables take the load.
+    assert s['max_abs_thrust_N'] <= proof_thrust(model_from_parameters(params)) + 1.0
+    assert s['max_abs_thrust_carrying_N'] < 15.0
 
 
 def test_hct_cuts_the_peak_thrust_of_the_15kg_mission(outcomes):
+    """Carrying, the load sharing the paper is about; over the whole mission the empty
+    vehicle's proof tension sets the HCT peak."""
     rov, hct = outcomes[('rov', 15.0)], outcomes[('hct', 15.0)]
-    reduction = 1 - hct['max_abs_thrust_N'] / rov['max_abs_thrust_N']
-    # 5 N minimum tension on four cables needs ~3.3 N of downward thrust before the grasp.
-    assert reduction > 0.85
+    assert 1 - hct['max_abs_thrust_carrying_N'] / rov['max_abs_thrust_carrying_N'] > 0.85
+    assert 1 - hct['max_abs_thrust_N'] / rov['max_abs_thrust_N'] > 0.4
 
 
 def test_runs_repeat_exactly(params, tmp_path):
@@ -148,21 +163,19 @@ def test_paper_command_writes_the_comparison(tmp_path):
     assert set(comparison['scenarios']) == {'rov_15kg', 'rov_250kg', 'hct_15kg', 'hct_250kg'}
     runs = comparison['scenarios']
     assert not runs['rov_250kg']['success']
-    assert 'beyond capacity' in runs['rov_250kg']['failure_reason']
-    assert 'thrusters saturated, cannot lift' in runs['rov_250kg']['failure_reason']
+    assert runs['rov_250kg']['final_state'] == 'grasp_refused'
+    assert 'beyond the capacity here' in runs['rov_250kg']['failure_reason']
     assert runs['hct_250kg']['success'] and runs['rov_15kg']['success']
     expected = 1 - runs['hct_15kg']['max_abs_thrust_N'] / runs['rov_15kg']['max_abs_thrust_N']
     assert comparison['thrust_reduction_15kg'] == expected
     assert '| hct_250kg | yes |' in (out / 'comparison.md').read_text()
     # Each of the four ends as the capacity model predicts from the plan alone.
     from hct_rov_control.model import default_config_path, read_parameters_file
-    from hct_rov_sim.outcome_model import predict
+    from hct_rov_sim.outcome_model import predict_final_state
 
     params = read_parameters_file(default_config_path())
     for name, run in runs.items():
         mode, kg = name.split('_')
-        predicted = predict(params, mission, mode, float(kg[:-2]))
-        assert predicted.outcome == ('success' if run['success'] else 'abandoned'), name
-        if not run['success']:
-            assert run['final_state'] == 'abandoned', run
+        predicted = predict_final_state(params, mission, mode, float(kg[:-2]))
+        assert predicted.final_state == run['final_state'], (name, predicted, run)
     assert (out / 'hct_250kg' / 'plots' / 'pose.png').is_file()

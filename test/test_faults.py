@@ -123,7 +123,9 @@ def test_a_dropped_payload_is_a_surprise_not_four_broken_cables(setup, estimator
     assert s['failed_actuators'] == [] and s['final_state'] == 'dropped'
     assert not s['success'] and s['failure_reason'].startswith('dropped at t = ')
     assert s['max_position_error_m'] < 0.15 and s['home_reached_s'] is not None
-    assert s['payload_estimate_kg'] < 5.0
+    # What is left is the observer's drift in the 1.5 s since (the cables back at their
+    # proof tension): under 4 % of the object.
+    assert s['payload_estimate_kg'] < 10.0
 
 
 @pytest.mark.parametrize('text, message', [

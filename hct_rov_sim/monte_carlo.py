@@ -1,0 +1,187 @@
+"""Monte Carlo over the world: seeded random worlds within documented ranges, flown offline
+with the estimator in the loop, judged against the capacity model (no rclpy).
+
+World `k` of a sweep seeded `S` is drawn from `numpy.random.default_rng([S, k])` alone, so
+any world can be flown again by itself (`--case k`), on any worker, bit for bit. The ranges
+(`RANGES`, in docs/faults.md), each drawn uniformly:
+
+- payload: the plan's +-20 %, or (one world in four) unknown to the plan at 50-300 kg;
+- trim: displaced mass +-3 kg; COM within 2 cm, COB within 1 cm of the model's (each axis);
+- each thruster's efficiency 0.7-1.0;
+- a steady disturbance of up to 40 N (each force axis) and 5 N m (each moment axis), a
+  current of up to 0.15 m/s (each horizontal axis);
+- waves of up to 2 cm of height. The plant takes a wave as a sinusoidal force
+  (`wave_amplitude` [N]): a wave of height H and period T moves the water by
+  a = (H / 2) (2 pi / T)^2, which pushes the vehicle with (1 + C_a) rho V a (Froude-Krylov
+  plus added mass, C_a = 1 for a bluff body): 2 cm at 4 s is 3.8 N on the 76 kg vehicle,
+  given on x and z;
+- the sensors' noise seed.
+
+A world beyond the capacity model's limit succeeds when it ends as predicted
+(outcome_model.predict_final_state).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+RANGES = {
+    'payload_fraction': (-0.2, 0.2), 'unknown_payload_kg': (50.0, 300.0),
+    'unknown_share': 0.25, 'trim_kg': 3.0, 'com_m': 0.02, 'cob_m': 0.01,
+    'thruster_efficiency': (0.7, 1.0), 'disturbance_N': 40.0, 'disturbance_Nm': 5.0,
+    'current_m_s': 0.15, 'wave_height_m': 0.02, 'wave_period_s': 4.0,
+}
+ADDED_MASS_COEFFICIENT = 1.0
+
+
+def wave_force(height: float, period: float, displaced_mass: float) -> float:
+    """The force amplitude [N] of a wave of `height` [m] and `period` [s] on a body of
+    `displaced_mass` [kg] (module docstring)."""
+    return (1.0 + ADDED_MASS_COEFFICIENT) * displaced_mass * 0.5 * height * \
+        (2.0 * math.pi / period) ** 2
+
+
+def draw_world(seed: int, k: int, plan_kg: float, displaced_mass: float, thrusters: int
+               ) -> dict[str, Any]:
+    """World `k` of the sweep seeded `seed`: the plan's payload (a mass or "unknown") and the
+    `sim.truth.*` keys (without the prefix), with the noise seed."""
+    rng = np.random.default_rng([seed, k])
+    r = RANGES
+    unknown = bool(rng.random() < r['unknown_share'])
+    world_kg = float(rng.uniform(*r['unknown_payload_kg'])) if unknown else \
+        plan_kg * (1.0 + float(rng.uniform(*r['payload_fraction'])))
+    force = rng.uniform(-1.0, 1.0, 3) * r['disturbance_N']
+    moment = rng.uniform(-1.0, 1.0, 3) * r['disturbance_Nm']
+    wave = wave_force(float(rng.uniform(0.0, r['wave_height_m'])), r['wave_period_s'],
+                      displaced_mass)
+    truth = {
+        'payload_kg': round(world_kg, 6),
+        'displaced_mass': round(displaced_mass + float(rng.uniform(-1, 1)) * r['trim_kg'], 6),
+        'com': np.round(rng.uniform(-1, 1, 3) * r['com_m'], 6).tolist(),
+        'cob': np.round(rng.uniform(-1, 1, 3) * r['cob_m'], 6).tolist(),
+        'thruster_efficiency': np.round(rng.uniform(*r['thruster_efficiency'], thrusters),
+                                        6).tolist(),
+        'disturbance': np.round(np.r_[force, moment], 6).tolist(),
+        'current': np.round(np.r_[rng.uniform(-1, 1, 2) * r['current_m_s'], 0.0], 6).tolist(),
+        'wave_amplitude': [round(wave, 6), 0.0, round(wave, 6), 0.0, 0.0, 0.0],
+    }
+    return {'plan_payload': 'unknown' if unknown else plan_kg, 'truth': truth,
+            'noise_seed': int(rng.integers(1, 2**31 - 1))}
+
+
+def tasks(seed: int, count: int, config: Path, mission: Path,
+          cases: Sequence[int] | None = None) -> list[dict[str, Any]]:
+    """The sweep's worlds as tasks for `fly_task` (only `cases`, when given)."""
+    from hct_rov_control.model import model_from_parameters, read_parameters_file
+    from hct_rov_control.trajectory import Limits, load_mission
+
+    params = read_parameters_file(config)
+    model = model_from_parameters(params)
+    plan = load_mission(mission, model, Limits.from_parameters(params))
+    plan_kg = next((e.mass_in_water for e in plan.events if e.kind == 'attach_payload'), 0.0)
+    chosen = range(count) if cases is None else cases
+    return [{'key': f'world{k:05d}', 'seed': seed, 'k': k, 'config': str(config),
+             'mission': str(mission),
+             **draw_world(seed, k, plan_kg or 0.0, model.vehicle.displaced_mass, model.p)}
+            for k in chosen]
+
+
+def fly_task(task: Mapping[str, Any]) -> dict[str, Any]:
+    """One world, flown and judged."""
+    from hct_rov_control.model import model_from_parameters, read_parameters_file
+    from hct_rov_sim.closed_loop import run_scenario
+    from hct_rov_sim.outcome_model import outcome_matches, predict_final_state
+
+    config, mission = Path(task['config']), Path(task['mission'])
+    params = read_parameters_file(config)
+    model = model_from_parameters(params)
+    world = {**params, **{f'sim.truth.{k}': v for k, v in task['truth'].items()},
+             'sim.noise.seed': task['noise_seed']}
+    node_params = {node: read_parameters_file(config, node)
+                   for node in ('estimator_node', 'allocator_node')}
+    s = run_scenario(model, world, 'hct', task['plan_payload'], mission, 'kinetostatic',
+                     node_params=node_params).summary
+    predicted = predict_final_state({**world, **node_params['allocator_node']}, mission, 'hct',
+                                    task['plan_payload'])
+    alarms = sorted({r['actuator'] for r in s['response'] if r['kind'] == 'failure'})
+    expected_nominal = predicted.final_state == 'nominal'
+    ok = not alarms and s['limit_violations'] == 0 and (
+        s['success'] if expected_nominal else outcome_matches(predicted.final_state,
+                                                              s['final_state']))
+    return {'key': task['key'], 'k': task['k'], 'seed': task['seed'],
+            'plan_payload': task['plan_payload'], 'truth': task['truth'],
+            'predicted': predicted.final_state, 'final_state': s['final_state'],
+            'success': bool(ok), 'false_alarms': alarms,
+            'rms_error_mm': 1e3 * s['rms_position_error_m'],
+            'max_error_mm': 1e3 * s['max_position_error_m'],
+            'peak_speed_m_s': s['peak_speed_judged_m_s'],
+            'failure_reason': s['failure_reason']}
+
+
+def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """The Wilson score interval of a success rate (95 % by default)."""
+    if n == 0:
+        return 0.0, 1.0
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def summarize(rows: Sequence[Mapping[str, Any]], worst: int = 5) -> dict[str, Any]:
+    """The success rate with its Wilson interval, p50/p95/p99 of the errors, the worst cases."""
+    n = len(rows)
+    ok = sum(r['success'] for r in rows)
+    low, high = wilson(ok, n)
+    rms = np.array([r['rms_error_mm'] for r in rows]) if rows else np.zeros(1)
+    top = np.array([r['max_error_mm'] for r in rows]) if rows else np.zeros(1)
+    pct = {q: (float(np.percentile(rms, q)), float(np.percentile(top, q))) for q in (50, 95, 99)}
+    ranked = sorted(rows, key=lambda r: (r['success'], -r['max_error_mm']))[:worst]
+    return {'worlds': n, 'successes': ok, 'success_rate': ok / n if n else 0.0,
+            'wilson_95': [low, high],
+            'rms_error_mm': {f'p{q}': v[0] for q, v in pct.items()},
+            'max_error_mm': {f'p{q}': v[1] for q, v in pct.items()},
+            'final_states': {s: sum(r['final_state'] == s for r in rows)
+                             for s in sorted({r['final_state'] for r in rows})},
+            'worst': [{'k': r['k'], 'success': r['success'], 'predicted': r['predicted'],
+                       'final_state': r['final_state'], 'max_error_mm': r['max_error_mm'],
+                       'failure_reason': r['failure_reason']} for r in ranked]}
+
+
+def report(summary: Mapping[str, Any], seed: int) -> str:
+    """monte_carlo.md."""
+    low, high = summary['wilson_95']
+    lines = [f"{summary['successes']} of {summary['worlds']} worlds (seed {seed}) succeed: "
+             f"{100 * summary['success_rate']:.1f} % (Wilson 95 %: {100 * low:.1f}-"
+             f"{100 * high:.1f} %).", '',
+             '| error [mm] | p50 | p95 | p99 |', '| --- | ---: | ---: | ---: |']
+    for name in ('rms_error_mm', 'max_error_mm'):
+        v = summary[name]
+        lines.append(f"| {name[:3]} | {v['p50']:.2f} | {v['p95']:.2f} | {v['p99']:.2f} |")
+    lines += ['', 'Final states: ' + ', '.join(f'{k} {v}' for k, v in
+                                               summary['final_states'].items()), '',
+              '| world (`--case`) | passed | predicted | final state | max error [mm] | why |',
+              '| ---: | --- | --- | --- | ---: | --- |']
+    for w in summary['worst']:
+        lines.append(f"| {w['k']} | {'yes' if w['success'] else '**no**'} | {w['predicted']} | "
+                     f"{w['final_state']} | {w['max_error_mm']:.1f} | "
+                     f"{w['failure_reason'] or '-'} |")
+    return '\n'.join(lines) + '\n'
+
+
+def write(rows: Sequence[Mapping[str, Any]], out: Path, seed: int, provenance: str = ''
+          ) -> dict[str, Any]:
+    """monte_carlo.json (the summary and every world) and monte_carlo.md."""
+    summary = summarize(rows)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'monte_carlo.json').write_text(json.dumps({'seed': seed, 'summary': summary,
+                                                      'worlds': list(rows)}, indent=1) + '\n')
+    (out / 'monte_carlo.md').write_text((provenance + '\n' if provenance else '') +
+                                        report(summary, seed))
+    return summary
