@@ -109,6 +109,22 @@
       # every corner of it besides the payload (docs/capacity.md).  # assumed
       margin: [10.0, 10.0, 10.0, 2.0, 2.0, 2.0]
 
+    safety:
+      # The supervisor (docs/faults.md), on the capacity model with `capacity.margin`: an
+      # object beyond the capacity of the healthy actuators is refused at the grasp and let
+      # go of while carrying ("release"); "hold" never does: the mission is abandoned and
+      # the pose held with what is left (the paper's controller).
+      overload_response: release
+      # Cable floor while the vehicle is empty [N], above health.cable_min_command, so that
+      # a cable that breaks on the way down is found before the grasp (at 5 N it is not:
+      # its load cell reads noise).
+      proof_tension: 25.0
+      # Cable floor while the IMU is out of the estimate [N]: taut cables give the
+      # kinetostatics the orientation.
+      imu_out_tension: 50.0
+      # While an object is held, its capacity is re-checked this often, and on a fault [s].
+      check_period: 1.0
+
     control:
       # PD on the SE(3) pose error, acceleration gains per world axis [x y z rx ry rz]:
       # critically damped at 3 rad/s.  # assumed

@@ -8,6 +8,8 @@ stream carries (`TrajectorySetpoint.time_from_start`).
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,8 +25,8 @@ from hct_rov_control.model import HctRovModel
 from hct_rov_control.recording import typestore
 from hct_rov_control.trajectory import Plan
 from hct_rov_sim.closed_loop import (ScenarioResult, ScenarioSettings, columns_of,
-                                     limit_violations, record_faults, response_entry, summarize,
-                                     world_summary)
+                                     limit_violations, record_faults, response_entry,
+                                     speed_summary, summarize, world_summary)
 
 FloatArray = np.ndarray
 
@@ -114,7 +116,10 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str,
                       namespace: str = '/hct_rov', wall_time: float = 0.0,
                       faults: list[dict[str, Any]] | None = None,
                       truth: dict[str, Any] | None = None,
-                      world_kg: float | None = None) -> ScenarioResult:
+                      world_kg: float | None = None,
+                      contacts: tuple[float, Sequence[float]] = (-0.5, (-math.inf, math.inf,
+                                                                      -math.inf, math.inf))
+                      ) -> ScenarioResult:
     """Rebuild the scenario's time series and summary from what the nodes published.
 
     `plan` is the mission as loaded (starting at 0); `truth` and `world_kg` what the mock's
@@ -207,6 +212,8 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str,
     summary.update(_estimation_errors(streams, t0, end))
     response.sort(key=lambda entry: entry['t'])
     record_faults(summary, faults or [], response, failed, abandoned_at)
+    summary.update(speed_summary(columns, rows, [(f['kind'], f['t']) for f in faults or []],
+                                 *contacts))
     return ScenarioResult(columns, rows, summary)
 
 

@@ -236,7 +236,8 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
                         worst_missing, first_infeasible, plant.t, time.perf_counter() - wall0)
     record_faults(summary, fault_log, response, controller.monitor.failed, abandoned_at)
     env = plant.env
-    summary.update(speed_summary(columns, rows, faults, env.floor_z, env.walls))
+    summary.update(speed_summary(columns, rows, [(f.kind, f.t) for f in faults], env.floor_z,
+                                 env.walls))
     summary.update(world_summary(hardware.truth.describe(), plan, world_kg, columns, rows))
     summary['estimator'] = estimator if state is None else \
         f'kinetostatic ({"with" if use_imu else "without"} IMU and depth)'
@@ -391,7 +392,7 @@ def record_faults(summary: dict[str, Any], faults: list[dict[str, Any]],
 UNCOMMANDED_TRANSFERS = ('drop', 'cable', 'slack')
 
 
-def speed_summary(columns: list[str], rows: np.ndarray, faults: Sequence[Fault],
+def speed_summary(columns: list[str], rows: np.ndarray, faults: Sequence[tuple[str, float]],
                   floor_z: float, walls: Sequence[float], contact: float = 0.01,
                   after_drop: float = 0.5) -> dict[str, float]:
     """The vehicle's true peak speed [m/s], the same outside the `after_drop` [s] that follow
@@ -401,9 +402,9 @@ def speed_summary(columns: list[str], rows: np.ndarray, faults: Sequence[Fault],
     t = rows[:, c['t']]
     speed = np.linalg.norm(rows[:, [c['true_vx'], c['true_vy'], c['true_vz']]], axis=1)
     judged = np.ones(len(t), dtype=bool)
-    for f in faults:
-        if f.kind in UNCOMMANDED_TRANSFERS:
-            judged &= ~((t >= f.t) & (t < f.t + after_drop))
+    for kind, at in faults:  # (kind, time [s]) of each fault injected
+        if kind in UNCOMMANDED_TRANSFERS:
+            judged &= ~((t >= at) & (t < at + after_drop))
     p = rows[:, [c['true_x'], c['true_y'], c['true_z']]]
     near = (p[:, 2] <= floor_z + contact) | (p[:, 0] <= walls[0] + contact) | \
         (p[:, 0] >= walls[1] - contact) | (p[:, 1] <= walls[2] + contact) | \

@@ -25,6 +25,7 @@ from hct_rov_sim.bag_series import scenario_from_bag
 from hct_rov_sim.closed_loop import (ScenarioResult, ScenarioSettings, checked_payload,
                                      world_payload)
 from hct_rov_sim.faults import Fault
+from hct_rov_sim.plant import Environment
 from hct_rov_sim.truth import PREFIX as TRUTH_PREFIX
 from hct_rov_sim.truth import Truth
 
@@ -125,8 +126,10 @@ def run_through_ros(model: HctRovModel, config: Path, params: Mapping[str, Any],
                             f'time; see {out / "launch.log"}')
     truth_seen = dict(truth.describe(), **({'payload_kg': world_kg}
                                            if is_unknown(payload_kg) else {}))
+    env = Environment.from_parameters(params)
     result = scenario_from_bag(bag, model, plan, mode, payload_kg, settings, NAMESPACE, wall,
-                               [f.describe(model) for f in faults], truth_seen, world_kg)
+                               [f.describe(model) for f in faults], truth_seen, world_kg,
+                               (env.floor_z, env.walls))
     result.summary['estimator'] = ('kinetostatic (estimator_node: encoders, load cells, IMU and '
                                    'depth)' if estimator == 'kinetostatic' else
                                    'ground_truth (mock positioning)')

@@ -40,8 +40,11 @@ def test_paper_through_ros_gives_the_four_outcomes(processes, tmp_path):
     assert runs['rov_15kg']['success'] and runs['hct_15kg']['success']
     assert runs['hct_250kg']['success']
     assert not runs['rov_250kg']['success']
-    assert 'beyond capacity' in runs['rov_250kg']['failure_reason']
-    assert 'thrusters saturated, cannot lift' in runs['rov_250kg']['failure_reason']
+    # The supervisor refuses the object at the grasp, through the graph as offline: the
+    # gripper opens on allocator_node's gripper/release.
+    assert runs['rov_250kg']['final_state'] == 'grasp_refused'
+    assert 'beyond the capacity here without cable1, cable2, cable3, cable4' in \
+        runs['rov_250kg']['failure_reason']
     for name in runs:
         assert (out / name / 'bag' / 'metadata.yaml').is_file()
         assert runs[name]['limit_violations'] == 0
