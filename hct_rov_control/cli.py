@@ -336,13 +336,9 @@ def fly(args: argparse.Namespace, mode: str, payload: float | str, out: Path,
         result = run_through_ros(model, config, params, mode, payload, mission, out, domain,
                                  estimator, faults=injected, real_time=real_time)
     else:
-        from hct_rov_sim.closed_loop import run_scenario
+        from hct_rov_sim.closed_loop import node_parameters, run_scenario
 
-        from hct_rov_control.model import read_parameters_file
-
-        # The node blocks too, as the graph's nodes read them: a parameter means one thing.
-        node_params = {node: read_parameters_file(config, node)
-                       for node in ('estimator_node', 'allocator_node')}
+        node_params = node_parameters(config)
         result = run_scenario(model, params, mode, payload, mission,
                               'ground_truth' if estimator == 'ground_truth' else 'kinetostatic',
                               use_imu=estimator != 'kinetostatic_no_imu', faults=injected,
@@ -1048,9 +1044,8 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
     rows = run_sweep(monte_carlo.fly_task,
                      monte_carlo.tasks(args.seed, args.monte_carlo, config, mission, cases),
                      out, args.jobs, args.address, _print_progress)
-    command = 'hct-rov robustness ' + ' '.join(sys.argv[2:]) if sys.argv[1:2] == \
-        ['robustness'] else f'hct-rov robustness --monte-carlo {args.monte_carlo}'
-    summary = monte_carlo.write(rows, out, args.seed, header(command, load))
+    summary = monte_carlo.write(rows, out, args.seed,
+                                header('hct-rov robustness ' + ' '.join(sys.argv[2:]), load))
     print((out / 'monte_carlo.md').read_text())
     return 0 if summary['successes'] == summary['worlds'] else 1
 

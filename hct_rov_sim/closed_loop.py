@@ -248,6 +248,16 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
     return ScenarioResult(columns, rows, summary)
 
 
+def node_parameters(config: str | Path) -> dict[str, dict[str, Any]]:
+    """The node blocks of a parameters file that `run_scenario` takes as `node_params`
+    (estimator_node's and allocator_node's), as the graph's nodes read them: a parameter
+    means one thing offline and through ROS."""
+    from hct_rov_control.model import read_parameters_file
+
+    return {node: read_parameters_file(config, node)
+            for node in ('estimator_node', 'allocator_node')}
+
+
 def checked_payload(payload_kg: float | str) -> float | str:
     """A plan's payload: a mass in water >= 0 [kg] or "unknown".
 

@@ -75,7 +75,7 @@ def tasks(model: HctRovModel, plan, config: Path, mission: Path,
 def fly_task(task: Mapping[str, Any]) -> dict[str, Any]:
     """One run of the matrix, and its verdict against the capacity model's prediction."""
     from hct_rov_control.model import model_from_parameters, read_parameters_file
-    from hct_rov_sim.closed_loop import run_scenario
+    from hct_rov_sim.closed_loop import node_parameters, run_scenario
     from hct_rov_sim.faults import Fault
     from hct_rov_sim.outcome_model import outcome_matches, predict_final_state
 
@@ -84,8 +84,7 @@ def fly_task(task: Mapping[str, Any]) -> dict[str, Any]:
     if task['payload'] == 'unknown':
         params = {**params, 'sim.truth.payload_kg': UNKNOWN_WORLD_KG}
     model = model_from_parameters(params)
-    node_params = {node: read_parameters_file(config, node)
-                   for node in ('estimator_node', 'allocator_node')}
+    node_params = node_parameters(config)
     fault = Fault.parse(task['fault'], model)
     s = run_scenario(model, params, 'hct', task['payload'], mission, 'kinetostatic',
                      faults=[fault], node_params=node_params).summary

@@ -95,7 +95,7 @@ def tasks(seed: int, count: int, config: Path, mission: Path,
 def fly_task(task: Mapping[str, Any]) -> dict[str, Any]:
     """One world, flown and judged."""
     from hct_rov_control.model import model_from_parameters, read_parameters_file
-    from hct_rov_sim.closed_loop import run_scenario
+    from hct_rov_sim.closed_loop import node_parameters, run_scenario
     from hct_rov_sim.outcome_model import outcome_matches, predict_final_state
 
     config, mission = Path(task['config']), Path(task['mission'])
@@ -103,8 +103,7 @@ def fly_task(task: Mapping[str, Any]) -> dict[str, Any]:
     model = model_from_parameters(params)
     world = {**params, **{f'sim.truth.{k}': v for k, v in task['truth'].items()},
              'sim.noise.seed': task['noise_seed']}
-    node_params = {node: read_parameters_file(config, node)
-                   for node in ('estimator_node', 'allocator_node')}
+    node_params = node_parameters(config)
     s = run_scenario(model, world, 'hct', task['plan_payload'], mission, 'kinetostatic',
                      node_params=node_params).summary
     predicted = predict_final_state({**world, **node_params['allocator_node']}, mission, 'hct',

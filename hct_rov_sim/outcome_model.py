@@ -155,8 +155,8 @@ def predict_final_state(params: Mapping[str, Any], mission: Path, mode: str,
         0.0 if is_unknown(plan_payload) else float(plan_payload))
     attach = next((e.t for e in plan.events if e.kind == 'attach_payload'), None)
     base: tuple[str, ...] = model.cables.names if mode == 'rov' else ()
-    margin = SupervisorSettings.from_parameters(params).margin
-    response = SupervisorSettings.from_parameters(params).overload_response
+    supervision = SupervisorSettings.from_parameters(params)
+    margin, response = supervision.margin, supervision.overload_response
     ordered = sorted(faults, key=lambda f: f.t)
     ends: list[tuple[float, str, str]] = []  #: (t, state, reason) of the object's end
     if attach is not None and kg > 0.0:

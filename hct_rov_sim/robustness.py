@@ -102,13 +102,12 @@ def expected_outcome(case: Case, config: str | Path, mission: str | Path) -> str
 def run_case(case: Case, config: str, mission: str, out: str) -> dict[str, Any]:
     """One case offline, estimator in the loop; its row (and its scenario files under out)."""
     from hct_rov_control.model import model_from_parameters, read_parameters_file
-    from hct_rov_sim.closed_loop import run_scenario
+    from hct_rov_sim.closed_loop import node_parameters, run_scenario
 
     params = read_parameters_file(config)
     model = model_from_parameters(params)
     world = world_of(case, params)
-    node_params = {node: read_parameters_file(config, node)
-                   for node in ('estimator_node', 'allocator_node')}
+    node_params = node_parameters(config)
     node_params['allocator_node'].update(WORLD_AWARE)
     node_params['estimator_node'].update(WORLD_AWARE_ESTIMATOR)
     result = run_scenario(model, world, 'hct', case.payload_kg, mission, 'kinetostatic',
