@@ -115,15 +115,19 @@
       # go of while carrying ("release"); "hold" never does: the mission is abandoned and
       # the pose held with what is left (the paper's controller).
       overload_response: release
-      # Cable floor while the vehicle is empty [N], above health.cable_min_command, so that
-      # a cable that breaks on the way down is found before the grasp (at 5 N it is not:
-      # its load cell reads noise).
+      # Cable floor in hct mode [N], above health.cable_min_command, so that a cable that
+      # breaks on the way down is found before the grasp (at 5 N it is not: its load cell
+      # reads noise), and one that breaks under a light object is found at once.
       proof_tension: 25.0
       # Cable floor while the IMU is out of the estimate [N]: taut cables give the
       # kinetostatics the orientation.
       imu_out_tension: 50.0
       # While an object is held, its capacity is re-checked this often, and on a fault [s].
       check_period: 1.0
+      # A held object whose estimated mass stays under this share of the expected one for
+      # drop_time [s] has fallen off (a light one leaves the cables taut).
+      drop_fraction: 0.3
+      drop_time: 1.0
 
     control:
       # PD on the SE(3) pose error, acceleration gains per world axis [x y z rx ry rz]:

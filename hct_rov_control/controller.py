@@ -256,6 +256,8 @@ class Controller:
         self._imu_out = False  #: the estimator has the IMU out (the cables' floor rises)
         self._cable_floor = 0.0  #: the least cable tension commanded now [N]
         self._weighed_in_grasp = False  #: the object of this grasp has been weighed
+        #: a cable failed in this weigh: its drums stay in tension mode until the weigh ends
+        self._weigh_broken = False
         self.inputs = SensorWatch()  #: the load cells the monitor reads, as they go and return
         self.input_timeout = self.INPUT_TIMEOUT
         self.user_disabled: list[str] = []
@@ -484,7 +486,8 @@ class Controller:
             return self._safe_hold(now, f'allocation failed: {exc}', error=True, events=events)
         # Locked drums weigh only with load cells to read them, and only under a reference
         # that stands still: a drum locked under a moving vehicle would overload its cable.
-        weighing = payload.weighing and result.mode is Mode.HCT and \
+        self._weigh_broken &= payload.weighing
+        weighing = payload.weighing and not self._weigh_broken and result.mode is Mode.HCT and \
             self._fresh(self._cells, now) is not None and \
             float(np.linalg.norm(ref.twist[:3])) <= WEIGH_MAX_SPEED and \
             float(np.linalg.norm(ref.twist[3:])) <= WEIGH_MAX_SPEED
@@ -533,12 +536,20 @@ class Controller:
             object_kg = None
         decision = sup.step(now, se3_to_pose(oMb), self.allocator.disabled, fraction,
                             object_kg)
+        if decision is None and self.weigh_payload:
+            # The plan's object, else the weighed one: the one the gripper should hold.
+            expected = ref.payload_kg / fraction if ref.payload_kg is not None and \
+                fraction > 0.0 else self.payload.object_kg
+            estimate = self._payload_out.mass_in_water if self._payload_out is not None \
+                else None
+            decision = sup.weighed(now, fraction, expected, estimate)
         out = []
         if decision is not None:
             # The object leaves the feedforward at the instant the gripper opens; the cables
-            # bounce as its weight goes, which is not evidence of a fault (the monitor re-arms).
+            # bounce as its weight goes, which is not evidence of a fault (the monitor re-arms
+            # and takes the cables up).
             self.payload.lost(now, float(self.observer.estimate[2]))
-            self.monitor.hold(now)
+            self.monitor.load_released(now)
             self.observer.reset()
             self._executed_as_allocated = False
             out.append(Event(decision.kind, now, decision.reason,
@@ -586,6 +597,13 @@ class Controller:
         found: list[MonitorEvent] = self.monitor.update(now)
         if found:
             self._apply_disabled()
+            if self.payload.estimate.weighing and any(
+                    e.kind == 'failure' and e.name in self.model.cables.names for e in found):
+                # A cable lost under locked drums throws the others slack or overloads them,
+                # and no drum can take that up: the weigh ends here (it would weigh the
+                # break), the drums follow their tensions again, the cables are taken up.
+                self._weigh_broken = True
+                self.monitor.load_released(now)
         inputs = self._watch_inputs(now)
         if found and any(e.kind == 'load_lost' for e in found):
             # What pulled the vehicle down is gone: fly on no payload at once (the observer

@@ -173,6 +173,19 @@ class ActuatorMonitor:
         self._core.hold(t)
         self._samples.clear()
 
+    def load_released(self, t: float) -> None:
+        """The gripper let go of its load at t [s] (or a weigh lost a cable): a hold, and no
+        cable judged for `take_up_time`.
+
+        The vehicle, freed of the object's weight, springs toward the anchors faster than the
+        drums reel in, and bounces on its cables as they are taken up: they read slack for
+        longer than `arming_time`, and a taut reading in a bounce says nothing of the next
+        (measured: healthy cables declared broken 1.1 and 1.2 s after a half-lifted 250 kg
+        object was let go, and the vehicle, left on two cables, fell to the floor).
+        """
+        self.hold(t)
+        self._core.take_up(t)
+
     def armed(self, t: float) -> bool:
         """Whether evidence at t [s] counts: not within `arming_time` of a hold."""
         return self._core.armed(t)
@@ -316,6 +329,8 @@ _WORDING = {'failure': (' failed: ', '; left out of the allocation'),
             'grasp_refused': (' grasp refused: ', '; the gripper opens, the mission flies on '
                               'empty'),
             'release': (' released the object: ', '; its weight leaves the feedforward, the '
+                        'mission flies on empty'),
+            'dropped': (' lost the object: ', '; its weight leaves the feedforward, the '
                         'mission flies on empty'),
             'input_lost': (' lost to the monitor: ', ''),
             'input_restored': (' back to the monitor: ', '')}

@@ -18,11 +18,17 @@ it, or keep it, with the actuators it still has, by the capacity model
 - with `safety.overload_response: hold` the supervisor neither refuses nor lets go: beyond
   capacity the mission is abandoned and the pose held with what is left (the paper's
   controller; where the rest cannot carry the object, the vehicle sinks with it);
-- an object that falls off on its own (the actuator monitor's `load_lost`) is `dropped`.
+- an object that falls off on its own is `dropped`: heavy, every cable goes slack at once
+  (the actuator monitor's `load_lost`); light, the cables stay taut, and the payload estimate
+  (the weigh, then the disturbance observer's drift) falls below `safety.drop_fraction` of
+  the object for `safety.drop_time` (the plan's object, or the weighed one when the plan has
+  none; objects under DROP_MIN_KG are not watched).
 
 A cable commanded below `health.cable_min_command` cannot be judged (its load cell reads
-noise). While the vehicle is empty in hct mode, every cable is kept at least at
-`safety.proof_tension`, so that a cable that broke on the way down is found before the grasp.
+noise). In hct mode every cable is kept at least at `safety.proof_tension`, so that a cable
+that broke on the way down is found before the grasp, and one lost under a light object is
+found at once (at 5 N its load cell reads noise, and at 20 N a cable broken in the grasp was
+mistaken for the one opposite it, thrown slack by the break).
 While the IMU is out of the estimate, every cable is kept at `safety.imu_out_tension`: the
 kinetostatics then find the orientation from the cables alone, which at a few newtons they
 cannot.
@@ -40,6 +46,7 @@ from hct_rov_control.exceptions import ModelError
 from hct_rov_control.model import HctRovModel, positive_parameter
 
 RESPONSES = ('release', 'hold')
+DROP_MIN_KG = 2.0  #: an object lighter than this in water [kg] is not watched for a drop
 
 
 class Gripper(str, Enum):
@@ -62,6 +69,8 @@ class SupervisorSettings:
     proof_tension: float = 25.0          #: cable floor while empty in hct mode [N]
     imu_out_tension: float = 50.0        #: cable floor while the IMU is out [N]
     check_period: float = 1.0            #: capacity re-checked at least this often [s]
+    drop_fraction: float = 0.3           #: the estimate's share of the object below which...
+    drop_time: float = 1.0               #: ... for this long [s], it has fallen off
     margin: tuple[float, ...] = (0.0,) * 6  #: the disturbance box [N, N m]
 
     @staticmethod
@@ -88,6 +97,8 @@ class SupervisorSettings:
             positive_parameter(params, 'safety.imu_out_tension', d.imu_out_tension,
                                allow_zero=True, maximum=500.0),
             positive_parameter(params, 'safety.check_period', d.check_period, maximum=60.0),
+            positive_parameter(params, 'safety.drop_fraction', d.drop_fraction, maximum=0.9),
+            positive_parameter(params, 'safety.drop_time', d.drop_time, maximum=60.0),
             box)
 
 
@@ -108,12 +119,17 @@ def supervisor_parameters() -> list[tuple[str, Any, str]]:
          'the healthy actuators: "release" refuses it at the grasp and lets go of it while '
          'carrying (the tensions drop at the same instant); "hold" never does, and holds the '
          'pose with what is left (the paper\'s controller).'),
-        ('safety.proof_tension', d.proof_tension, 'Cable floor while empty in hct mode, so that '
-         'a broken cable is found before the grasp [N]; 0: the model\'s tension_min.'),
+        ('safety.proof_tension', d.proof_tension, 'Cable floor in hct mode, so that a broken '
+         'cable is found before the grasp and under a light object [N]; 0: the model\'s '
+         'tension_min.'),
         ('safety.imu_out_tension', d.imu_out_tension, 'Cable floor while the IMU is out of the '
          'estimate [N]; 0: the model\'s tension_min.'),
         ('safety.check_period', d.check_period, 'The capacity is re-checked at least this often '
          'while an object is held [s], and at once on a fault.'),
+        ('safety.drop_fraction', d.drop_fraction, 'A held object whose estimated mass stays '
+         'below this share of the expected one for safety.drop_time has fallen off.'),
+        ('safety.drop_time', d.drop_time, 'How long the estimate stays low before the object '
+         'is taken as fallen off [s].'),
     ]
 
 
@@ -133,6 +149,7 @@ class Supervisor:
         self.decision: Decision | None = None   #: the last one
         self._checked: tuple[float, tuple[str, ...], float] | None = None  #: t, lost, kg
         self._fraction = 0.0
+        self._light_since: float | None = None  #: the estimate low since [s]
 
     def configure(self, settings: SupervisorSettings) -> None:
         if settings.margin != self.settings.margin:
@@ -147,9 +164,31 @@ class Supervisor:
     def cable_floor(self, hct: bool, imu_out: bool) -> float:
         """The least tension [N] every cable is commanded now (0: the model's own floor)."""
         floor = self.settings.imu_out_tension if imu_out else 0.0
-        if hct and self.gripper is not Gripper.HOLDING:
+        if hct:
             floor = max(floor, self.settings.proof_tension)
         return floor
+
+    def weighed(self, t: float, fraction: float, expected_kg: float | None,
+                estimate_kg: float | None) -> Decision | None:
+        """The payload estimate at t [s] (`estimate_kg`, mass in water [kg]) against the
+        object expected at the gripper (`expected_kg`), with the plan's share `fraction`:
+        while it is held whole, an estimate below `drop_fraction` of it for `drop_time` means
+        it fell off with the cables taut (too light to throw them slack)."""
+        if self.gripper is not Gripper.HOLDING or fraction < 1.0 or expected_kg is None or \
+                estimate_kg is None or expected_kg < DROP_MIN_KG or \
+                estimate_kg >= self.settings.drop_fraction * expected_kg:
+            self._light_since = None
+            return None
+        if self._light_since is None:
+            self._light_since = t
+        if t - self._light_since < self.settings.drop_time - 1e-9:
+            return None
+        reason = (f'the payload estimate has read {estimate_kg:.1f} kg of the {expected_kg:.1f} '
+                  f'kg object for {t - self._light_since:.1f} s: it fell off')
+        self.gripper = Gripper.DROPPED
+        self._light_since = None
+        self.decision = Decision('dropped', t, reason)
+        return self.decision
 
     def dropped(self, t: float, reason: str) -> Decision | None:
         """The monitor found the object gone at t [s] (every cable freed at once)."""

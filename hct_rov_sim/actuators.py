@@ -69,6 +69,10 @@ class Thrusters:
         return bool(np.all(self.efficiency == 1.0))
 
 
+#: The speed a loose drum may meet its taut cable at, at most [m/s].
+TAKE_UP_SPEED = 0.05
+
+
 @dataclass(frozen=True)
 class WinchSettings:
     axial_stiffness: float = 1.2e6   #: EA of the cable [N] (4 mm Dyneema-like)
@@ -203,12 +207,19 @@ class Winches:
             # torque spins it up toward full speed until the cable is taut again (without this
             # the tension loop's gain, tuned for a stretched cable, took 25 s to take up 0.2 m).
             # It slows down as the slack closes, so as to meet the taut cable nearly at rest
-            # (at 1 cm/s, which also takes up a cable that is just not taut).
+            # (at 1 cm/s, which also takes up a cable that is just not taut). It never reels
+            # in faster than it could slow to TAKE_UP_SPEED within the slack left:
+            # chasing a vehicle that rises and then stops (a load let go of) snapped the
+            # cable taut at 0.3 m/s, and each snap threw the vehicle up again; without the
+            # margin a vehicle drifting toward the anchor kept the cable just slack.
             slack = self.paid_out - self._last_geometric
             loose = tension_mode & (slack >= 0.0) & ~self.broken
             closing = np.maximum(np.sqrt(2.0 * s.max_acceleration * np.maximum(slack, 0.0)),
                                  0.01)
-            wanted = np.where(loose, self._geometric_rate - closing, wanted)
+            # (At half the drum's deceleration: the other half is the margin for the step.)
+            stoppable = np.sqrt(TAKE_UP_SPEED**2 + s.max_acceleration * np.maximum(slack, 0.0))
+            wanted = np.where(loose, np.maximum(self._geometric_rate - closing, -stoppable),
+                              wanted)
         wanted = np.minimum(np.maximum(wanted, -s.max_speed), s.max_speed)
         step = s.max_acceleration * dt
         speed = self.speed + np.minimum(np.maximum(wanted - self.speed, -step), step)

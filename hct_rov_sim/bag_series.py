@@ -194,8 +194,10 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str,
     c = {name: i for i, name in enumerate(columns)}
     violations = limit_violations(model, rows[:, [c[f'tension_cmd_{n}'] for n in cables]],
                                   rows[:, [c[f'thrust_cmd_{n}'] for n in thrusters]])
+    injected = [(f['kind'], f['t']) for f in faults or []]
     summary = summarize(model, plan, mode, payload_kg, columns, rows, settings, violations,
-                        worst_missing, first_infeasible, float(times[-1] - t0), wall_time)
+                        worst_missing, first_infeasible, float(times[-1] - t0), wall_time,
+                        injected)
     if truth and truth.get('payload_kg') is not None:
         # What the mock's world held: its object on the plan's schedule (the payload topic
         # carries the plan's belief).
@@ -212,8 +214,7 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str,
     summary.update(_estimation_errors(streams, t0, end))
     response.sort(key=lambda entry: entry['t'])
     record_faults(summary, faults or [], response, failed, abandoned_at)
-    summary.update(speed_summary(columns, rows, [(f['kind'], f['t']) for f in faults or []],
-                                 *contacts))
+    summary.update(speed_summary(columns, rows, injected, *contacts))
     return ScenarioResult(columns, rows, summary)
 
 

@@ -232,12 +232,13 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
     violations = limit_violations(
         model, rows[:, [c[f'tension_cmd_{n}'] for n in model.cables.names]],
         rows[:, [c[f'thrust_cmd_{n}'] for n in model.thrusters.names]])
+    injected = [(f.kind, f.t) for f in faults]
     summary = summarize(model, plan, mode, payload_kg, columns, rows, settings, violations,
-                        worst_missing, first_infeasible, plant.t, time.perf_counter() - wall0)
+                        worst_missing, first_infeasible, plant.t, time.perf_counter() - wall0,
+                        injected)
     record_faults(summary, fault_log, response, controller.monitor.failed, abandoned_at)
     env = plant.env
-    summary.update(speed_summary(columns, rows, [(f.kind, f.t) for f in faults], env.floor_z,
-                                 env.walls))
+    summary.update(speed_summary(columns, rows, injected, env.floor_z, env.walls))
     summary.update(world_summary(hardware.truth.describe(), plan, world_kg, columns, rows))
     summary['estimator'] = estimator if state is None else \
         f'kinetostatic ({"with" if use_imu else "without"} IMU and depth)'
@@ -331,6 +332,9 @@ def response_entry(kind: str, t: float, reason: str, name: str = '') -> dict[str
     elif kind == 'release':
         action = ('payload released: its weight leaves the feedforward at the same instant; '
                   'the mission flies on empty')
+    elif kind == 'dropped':
+        action = ('the object taken as fallen off: its weight leaves the feedforward; the '
+                  'mission flies on empty')
     else:
         action = ('mission abandoned: hold the pose of that instant with what is left, every '
                   'actuator inside its limits')
@@ -356,7 +360,7 @@ FINAL_STATES = {
 
 #: The response kinds that end the object's part of a mission, and the final state of each.
 _GRIPPER_ENDS = {'grasp_refused': 'grasp_refused', 'release': 'released',
-                 'load_lost': 'dropped'}
+                 'load_lost': 'dropped', 'dropped': 'dropped'}
 
 
 def record_faults(summary: dict[str, Any], faults: list[dict[str, Any]],
@@ -398,8 +402,21 @@ def record_faults(summary: dict[str, Any], faults: list[dict[str, Any]],
 
 #: Faults that move a load off the vehicle or onto the others faster than any command can
 #: answer (an object falling off, a cable snapping or slipping under load): for the 0.5 s
-#: after one, physics decides the speed, not the suite.
+#: after one, physics decides the speed, not the suite; for the TRANSFER_RECOVERY after it
+#: the vehicle settles, and the tracking tolerance is not judged.
 UNCOMMANDED_TRANSFERS = ('drop', 'cable', 'slack')
+TRANSFER_RECOVERY = 2.0  #: [s]
+
+
+def outside_transfers(t: np.ndarray, faults: Sequence[tuple[str, float]],
+                      window: float) -> np.ndarray:
+    """Which samples at times `t` [s] lie outside the `window` [s] after each uncommanded
+    load transfer among `faults` ((kind, time [s]) each)."""
+    judged = np.ones(len(t), dtype=bool)
+    for kind, at in faults:
+        if kind in UNCOMMANDED_TRANSFERS:
+            judged &= ~((t >= at) & (t < at + window))
+    return judged
 
 
 def speed_summary(columns: list[str], rows: np.ndarray, faults: Sequence[tuple[str, float]],
@@ -411,10 +428,7 @@ def speed_summary(columns: list[str], rows: np.ndarray, faults: Sequence[tuple[s
     c = {name: k for k, name in enumerate(columns)}
     t = rows[:, c['t']]
     speed = np.linalg.norm(rows[:, [c['true_vx'], c['true_vy'], c['true_vz']]], axis=1)
-    judged = np.ones(len(t), dtype=bool)
-    for kind, at in faults:  # (kind, time [s]) of each fault injected
-        if kind in UNCOMMANDED_TRANSFERS:
-            judged &= ~((t >= at) & (t < at + after_drop))
+    judged = outside_transfers(t, faults, after_drop)
     p = rows[:, [c['true_x'], c['true_y'], c['true_z']]]
     near = (p[:, 2] <= floor_z + contact) | (p[:, 0] <= walls[0] + contact) | \
         (p[:, 0] >= walls[1] - contact) | (p[:, 1] <= walls[2] + contact) | \
@@ -476,12 +490,19 @@ def limit_violations(model: HctRovModel, tensions: FloatArray, thrusts: FloatArr
 def summarize(model: HctRovModel, plan: Plan, mode: str, payload_kg: float,
               columns: list[str], rows: np.ndarray, settings: ScenarioSettings, violations: int,
               worst_missing: float, first_infeasible: float | None, sim_time: float,
-              wall_time: float) -> dict[str, Any]:
-    """The scenario summary from its time series (`t` from the mission start, plan unshifted)."""
+              wall_time: float, faults: Sequence[tuple[str, float]] = ()) -> dict[str, Any]:
+    """The scenario summary from its time series (`t` from the mission start, plan unshifted).
+
+    `faults`: (kind, time [s]) of each fault injected. The tracking tolerance of success is
+    judged outside the `TRANSFER_RECOVERY` that follows an uncommanded load transfer (the
+    others' cables take a lost cable's load at once, and the vehicle settles from that);
+    `max_position_error_m` is the whole flight's."""
     c = {name: k for k, name in enumerate(columns)}
     t = rows[:, c['t']]
     true_p = rows[:, [c['true_x'], c['true_y'], c['true_z']]]
     err = rows[:, c['position_error']]
+    judged_err = float(np.max(err[outside_transfers(t, faults, TRANSFER_RECOVERY)],
+                              initial=0.0))
     goal = plan.segments[0].end[:3]
     home = plan.segments[-1].end[:3]
     attach_t = next((e.t for e in plan.events if e.kind == 'attach_payload'), 0.0)
@@ -497,7 +518,7 @@ def summarize(model: HctRovModel, plan: Plan, mode: str, payload_kg: float,
     tension_cols = [c[f'tension_{n}'] for n in model.cables.names]
     status = rows[:, c['allocation_status']]
     success = bool(goal_reached is not None and home_reached is not None and final_gap <= tol
-                   and violations == 0 and float(np.max(err)) <= tol)
+                   and violations == 0 and judged_err <= tol)
     reason = ''
     if not success:
         parts = []
@@ -508,8 +529,8 @@ def summarize(model: HctRovModel, plan: Plan, mode: str, payload_kg: float,
             parts.append(f'never within {tol:g} m of the goal')
         if home_reached is None or final_gap > tol:
             parts.append(f'ends {final_gap:.3f} m from home')
-        if float(np.max(err)) > tol:
-            parts.append(f'tracking error up to {float(np.max(err)):.3f} m')
+        if judged_err > tol:
+            parts.append(f'tracking error up to {judged_err:.3f} m')
         if violations:
             parts.append(f'{violations} actuator limit violations')
         reason = '; '.join(parts)
@@ -524,6 +545,7 @@ def summarize(model: HctRovModel, plan: Plan, mode: str, payload_kg: float,
                                              else math.inf),
         'rms_position_error_m': float(np.sqrt(np.mean(err**2))),
         'max_position_error_m': float(np.max(err)),
+        'max_position_error_judged_m': judged_err,
         'goal_reached_s': goal_reached, 'home_reached_s': home_reached,
         'saturation_fraction': float(np.mean(status > 0)),
         'limit_violations': int(violations),

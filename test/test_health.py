@@ -217,6 +217,29 @@ def test_a_cable_out_of_slack_is_judged_once_taut(lirmm, nominal):
     assert bench.names() == ['cable4', 'cable1']
 
 
+@pytest.mark.parametrize('pattern', ['slack', 'bouncing', 'taut'])
+@pytest.mark.parametrize('cable', [0, 3])
+def test_after_a_load_is_let_go_no_cable_is_judged_for_the_take_up_time(lirmm, nominal,
+                                                                       pattern, cable):
+    """A release springs the vehicle toward the anchors, and it bounces on its cables: for
+    take_up_time no cable is judged (nor is every cable slack a load lost), whatever they
+    read; after it, a cable slack alone is a break again, found in the detection time."""
+    tensions, thrusts = nominal
+    bench = Bench(lirmm, HealthSettings(take_up_time=2.0)).run(0.0, 1.0, tensions, tensions,
+                                                                thrusts, thrusts)
+    bench.monitor.load_released(1.0)
+    one = tensions.copy()
+    one[cable] = 0.0
+    readings = {'slack': lambda k: np.zeros(lirmm.m), 'taut': lambda k: tensions,
+                'bouncing': lambda k: one if k % 20 < 15 else tensions}[pattern]
+    for k, t in enumerate(np.arange(1.01, 2.99, DT)):
+        bench.run(float(t), float(t), tensions, readings(k), thrusts, thrusts)
+    assert bench.found == []
+    bench.run(3.0, 3.5, tensions, one, thrusts, thrusts)
+    assert bench.names() == [lirmm.cables.names[cable]]
+    assert bench.found[0].t == pytest.approx(3.0 + 0.1, abs=0.011)
+
+
 def test_a_failed_actuator_is_probed_again_and_taken_back_when_consistent(lirmm, nominal):
     """A false alarm (here: a thruster that stalled for a moment) comes back: retest_time
     after the failure it is put on trial near its probe force, and consistent evidence for

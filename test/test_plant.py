@@ -128,6 +128,51 @@ def test_winch_tension_mode_tracks_the_command(lirmm):
     assert np.all(winches.paid_out < geometric)
 
 
+@pytest.mark.parametrize('speed', [0.1, 0.3, 0.45])
+@pytest.mark.parametrize('rise_time', [0.1, 0.3, 0.6])
+def test_a_slack_drum_meets_a_cable_end_that_stops_nearly_at_rest(lirmm, speed, rise_time):
+    """The cable end moves toward the anchor at `speed` [m/s] for `rise_time` [s] (a vehicle
+    freed of its load), then stops dead. The drum takes the slack up, but never reels in
+    faster than it could slow to TAKE_UP_SPEED within what is left: it meets the taut cable
+    at that speed at most (and a step's acceleration), whatever the vehicle did."""
+    from hct_rov_sim.actuators import TAKE_UP_SPEED
+    settings = WinchSettings()
+    geometric = cable_geometry(lirmm, lirmm.home).lengths
+    winches = Winches(lirmm, Winches.initial_lengths(geometric, np.full(4, 25.0), settings),
+                      settings)
+    winches.set_command([MODE_TENSION] * 4, geometric, [25.0] * 4)
+    distance = geometric.copy()
+    taut_at = None
+    for k in range(int(3.0 / DT)):
+        if k * DT < rise_time:
+            distance = distance - speed * DT
+        tension = winches.compute_tension(distance, DT)
+        if k * DT > rise_time and taut_at is None and np.all(tension > 0.0):
+            taut_at = k * DT
+            # The drum's closing speed on the cable end, now at rest.
+            assert np.all(-winches.speed <= TAKE_UP_SPEED + 2 * settings.max_acceleration * DT)
+        winches.step(DT)
+    assert taut_at is not None, 'the slack was never taken up'
+    np.testing.assert_allclose(winches.tension, 25.0, rtol=0.05)
+
+
+@pytest.mark.parametrize('speed', [0.005, 0.02, 0.04])
+def test_a_drum_takes_up_a_cable_end_drifting_toward_its_anchor(lirmm, speed):
+    """A vehicle drifting toward an anchor slower than TAKE_UP_SPEED: its cable is kept taut
+    near its command, not left just slack."""
+    settings = WinchSettings()
+    geometric = cable_geometry(lirmm, lirmm.home).lengths
+    winches = Winches(lirmm, Winches.initial_lengths(geometric, np.full(4, 25.0), settings),
+                      settings)
+    winches.set_command([MODE_TENSION] * 4, geometric, [25.0] * 4)
+    distance = geometric.copy()
+    for _ in range(int(2.0 / DT)):
+        distance = distance - speed * DT
+        winches.compute_tension(distance, DT)
+        winches.step(DT)
+    np.testing.assert_allclose(winches.tension, 25.0, rtol=0.2)
+
+
 def test_slack_cable_carries_nothing_and_a_broken_cable_stays_broken(lirmm):
     geometric = cable_geometry(lirmm, lirmm.home).lengths
     winches = Winches(lirmm, geometric + 0.01)  # paid out past the distance

@@ -73,16 +73,52 @@ def test_a_drop_is_noted_only_while_holding_and_a_detach_empties_the_gripper(mod
     assert sup.gripper is Gripper.EMPTY
 
 
-def test_the_cable_floor_follows_the_phase_and_the_imu(model):
+def test_the_cable_floor_follows_the_mode_and_the_imu_in_every_phase(model):
+    """Empty or holding (a light object leaves the cables near 20 N, where a break is judged
+    late): the proof tension in hct mode, the IMU's floor when it is out, none in rov."""
     sup = Supervisor(model)
     s = sup.settings
-    assert sup.cable_floor(hct=True, imu_out=False) == s.proof_tension
-    assert sup.cable_floor(hct=False, imu_out=False) == 0.0
-    assert sup.cable_floor(hct=True, imu_out=True) == max(s.proof_tension, s.imu_out_tension)
+    for t, fraction in ((0.0, 0.0), (0.1, 0.1), (1.0, 1.0)):
+        sup.step(t, DEPTH, (), fraction, 15.0)
+        assert sup.cable_floor(hct=True, imu_out=False) == s.proof_tension
+        assert sup.cable_floor(hct=False, imu_out=False) == 0.0
+        assert sup.cable_floor(hct=True, imu_out=True) == max(s.proof_tension,
+                                                               s.imu_out_tension)
+        assert sup.cable_floor(hct=False, imu_out=True) == s.imu_out_tension
+
+
+@pytest.mark.parametrize('expected_kg', [1.0, 15.0, 250.0])
+@pytest.mark.parametrize('share', [0.0, 0.2, 0.29, 0.31, 0.8, 1.0])
+@pytest.mark.parametrize('fraction', [0.5, 1.0])
+def test_a_light_drop_is_found_from_the_weight_alone(model, expected_kg, share, fraction):
+    """An estimate under drop_fraction of the expected object, held whole, for drop_time:
+    dropped, said once; a heavier estimate, an object under DROP_MIN_KG, or a grasp ramp
+    (the weight still coming on) never."""
+    from hct_rov_control.supervisor import DROP_MIN_KG
+    sup = Supervisor(model)
+    s = sup.settings
+    sup.step(0.0, DEPTH, (), 0.0, expected_kg)
+    sup.step(0.1, DEPTH, (), fraction, expected_kg)
+    found = [sup.weighed(0.1 + 0.01 * k, fraction, expected_kg, share * expected_kg)
+             for k in range(int(round((s.drop_time + 0.5) / 0.01)))]
+    decisions = [(k, d) for k, d in enumerate(found) if d is not None]
+    should = fraction >= 1.0 and share < s.drop_fraction and expected_kg >= DROP_MIN_KG
+    assert bool(decisions) is should
+    if should:
+        (k, d), = decisions
+        assert d.kind == 'dropped' and sup.gripper is Gripper.DROPPED and not sup.carrying
+        assert 0.01 * k == pytest.approx(s.drop_time, abs=0.011)
+        assert f'{expected_kg:.1f} kg object' in d.reason
+
+
+def test_a_weight_back_within_the_fraction_restarts_the_drop_clock(model):
+    sup = Supervisor(model)
     sup.step(0.0, DEPTH, (), 0.0, 15.0)
-    sup.step(0.1, DEPTH, (), 0.1, 15.0)
-    assert sup.cable_floor(hct=True, imu_out=False) == 0.0  # holding: the load keeps them taut
-    assert sup.cable_floor(hct=True, imu_out=True) == s.imu_out_tension
+    sup.step(0.1, DEPTH, (), 1.0, 15.0)
+    assert sup.weighed(0.2, 1.0, 15.0, 1.0) is None
+    assert sup.weighed(0.2 + 0.9 * sup.settings.drop_time, 1.0, 15.0, 14.0) is None
+    assert sup.weighed(0.2 + 1.1 * sup.settings.drop_time, 1.0, 15.0, 1.0) is None
+    assert sup.gripper is Gripper.HOLDING
 
 
 @pytest.mark.parametrize('key, value, message', [
@@ -90,6 +126,8 @@ def test_the_cable_floor_follows_the_phase_and_the_imu(model):
     ('safety.proof_tension', -1.0, 'safety.proof_tension'),
     ('safety.imu_out_tension', 900.0, 'safety.imu_out_tension'),
     ('safety.check_period', 0.0, 'safety.check_period'),
+    ('safety.drop_fraction', 1.5, 'safety.drop_fraction'),
+    ('safety.drop_time', -1.0, 'safety.drop_time'),
     ('capacity.margin', [1.0, 2.0], 'capacity.margin'),
 ])
 def test_bad_settings_name_the_parameter(key, value, message):

@@ -30,13 +30,17 @@ SHORT = ('payload_kg: 250\nsteps:\n  - {goto: [1.6, 2.211, 0.5, 0, 0, -0.322645]
 #: refused in the ramp, released, released at home), the IMU and a load cell before the
 #: grasp, a vertical thruster while grasping, a drop while carrying, a
 #: cable with 15 kg while carrying (three cables hold it), a slipping winch and the pressure
-#: sensor at depth.
+#: sensor at depth; and where the suite once failed between those points: a cable lost in
+#: the weigh of a light object (the drums locked), a light object falling off with the
+#: cables taut, an unknown object refused in its ramp on three cables (the bounce on them).
 SUBSET = [('cable:2', 'descending', 250.0), ('cable:2', 'before_grasp', 250.0),
           ('cable:2', 'grasp', 250.0), ('cable:2', 'carrying', 250.0),
           ('cable:2', 'home', 250.0), ('imu:1', 'before_grasp', 250.0),
           ('load_cell:1', 'before_grasp', 250.0), ('thruster:5', 'grasp', 250.0),
           ('drop:1', 'carrying', 250.0), ('cable:3', 'carrying', 15.0),
-          ('slack:1', 'before_grasp', 15.0), ('pressure:1', 'before_grasp', 250.0)]
+          ('slack:1', 'before_grasp', 15.0), ('pressure:1', 'before_grasp', 250.0),
+          ('cable:4', 'grasp', 15.0), ('drop:1', 'carrying', 15.0),
+          ('slack:1', 'descending', 'unknown')]
 
 
 @pytest.fixture(scope='module')
@@ -79,7 +83,7 @@ def test_each_run_ends_as_the_capacity_model_predicts(matrix, kind, phase, paylo
     assert row['final_state'] == row['predicted'] or \
         (row['predicted'], row['final_state']) == ('degraded', 'nominal'), row
     assert row['contact_speed_m_s'] <= fault_matrix.MAX_CONTACT_SPEED, row
-    assert 'limits' not in row['failed_checks'], row
+    assert row['passed'] and row['failed_checks'] == [], row
 
 
 def test_the_predictions_tell_the_phases_apart(matrix):

@@ -45,6 +45,8 @@ void bind_health(py::module_& mod) {
                              "The cables of the last LOAD_LOST verdict (m).")
       .def("hold", &MonitorCore::hold, py::arg("t"))
       .def("armed", &MonitorCore::armed, py::arg("t"))
+      .def("take_up", &MonitorCore::take_up, py::arg("t"),
+           "A load let go of at t [s]: no cable is judged for take_up_time.")
       .def("forget_evidence", &MonitorCore::forget_evidence)
       .def("forget_commands_before", &MonitorCore::forget_commands_before, py::arg("t"))
       .def("command",

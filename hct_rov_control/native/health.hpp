@@ -122,6 +122,13 @@ class MonitorCore {
     forget_evidence();
   }
   bool armed(double t) const { return t >= judge_from_ - 1e-9; }
+  /// A load let go of at t [s]: no cable is judged for `take_up_time` (the vehicle bounces on
+  /// them, and a taut reading in a bounce says nothing of the next slack one).
+  void take_up(double t) {
+    cables_from_ = t + s_.take_up_time;
+    since_.head(m_).setConstant(kNaN);
+    agree_.head(m_).setConstant(kNaN);
+  }
   void forget_evidence() {
     since_.setConstant(kNaN);
     agree_.setConstant(kNaN);
@@ -180,7 +187,7 @@ class MonitorCore {
         // Out of slack: judged from the first taut reading, or after the take-up time.
         if ((judged(i) && !bad(i) && finite(i)) || stamp >= take_up_until_(i))
           taking_up_(i) = false;
-        judged(i) = judged(i) && !taking_up_(i);
+        judged(i) = judged(i) && !taking_up_(i) && stamp >= cables_from_ - 1e-9;
         bad(i) = bad(i) && judged(i) && finite(i);
       }
     } else {
@@ -239,6 +246,7 @@ class MonitorCore {
   Eigen::Array<bool, Eigen::Dynamic, 1> lost_;
   Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1> modes_;  ///< the last winch modes
   Eigen::VectorXd t_low_, t_high_, f_low_, f_high_;       ///< the last sample's window
+  double cables_from_ = -std::numeric_limits<double>::infinity();  ///< see take_up
   bool common_cause_ = true;  ///< every judged cable slack at once may be a load lost
   double last_stamp_[2] = {-INFINITY, -INFINITY};   ///< per stream: cells 0, ESC 1
   double stream_from_[2] = {-INFINITY, -INFINITY};  ///< per stream: judge from this stamp

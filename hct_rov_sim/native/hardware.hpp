@@ -28,6 +28,8 @@ using Mask = Eigen::Matrix<bool, Eigen::Dynamic, 1>;
 using Modes = Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>;
 
 enum : std::int64_t { kTension = 0, kLength = 1, kHold = 2, kSlack = 3 };  // WinchCommand
+/// The speed a loose drum may meet its taut cable at, at most [m/s] (actuators.TAKE_UP_SPEED).
+constexpr double kTakeUpSpeed = 0.05;
 
 /// Water and pool (hct_rov_sim.plant.Environment) and the hull's buoyancy.
 struct Water {
@@ -205,9 +207,16 @@ class Hardware {
       if (mode == kTension) {
         wanted = s.geometric_rate(i) + (s.tension(i) - s.tension_cmd(i)) * wc / k;
         const double slack = s.paid_out(i) - s.last_geometric(i);
-        if (slack >= 0.0 && !s.broken(i))  // a loose drum spins up to take the slack in
-          wanted = s.geometric_rate(i) -
-                   std::max(std::sqrt(2.0 * r.max_acceleration * std::max(slack, 0.0)), 0.01);
+        if (slack >= 0.0 && !s.broken(i)) {  // a loose drum spins up to take the slack in,
+          // never faster than it can slow to kTakeUpSpeed within the slack left (actuators.py
+          // says why)
+          const double closing =
+              std::max(std::sqrt(2.0 * r.max_acceleration * std::max(slack, 0.0)), 0.01);
+          // (at half the drum's deceleration: the other half is the margin for the step)
+          const double stoppable = std::sqrt(kTakeUpSpeed * kTakeUpSpeed +
+                                            r.max_acceleration * std::max(slack, 0.0));
+          wanted = std::max(s.geometric_rate(i) - closing, -stoppable);
+        }
       } else if (mode == kLength) {
         wanted = wc * (s.length_cmd(i) - s.paid_out(i));
       }
