@@ -1004,6 +1004,9 @@ def _configure_robustness(p: argparse.ArgumentParser) -> None:
     p.add_argument('--seed', type=int, default=1, help='the Monte Carlo seed (default 1)')
     p.add_argument('--address', help='the Dask scheduler to run on (tcp://host:8786); '
                                      'default: local worker processes')
+    p.add_argument('--write', metavar='DIR', help='with --monte-carlo: also write '
+                                                  'monte_carlo.md, with its provenance, into '
+                                                  'DIR (docs/results)')
 
 
 def _sweep_inputs(args: argparse.Namespace) -> tuple[Path, Path]:
@@ -1024,7 +1027,7 @@ def _print_progress(row: dict, done: int, total: int) -> None:
 def cmd_monte_carlo(args: argparse.Namespace) -> int:
     from hct_rov_control.provenance import header
     from hct_rov_sim import monte_carlo
-    from hct_rov_sim.sweep import run_sweep
+    from hct_rov_sim.sweep import run_sweep, throughput
 
     if args.monte_carlo < 1:
         raise CliError(f'--monte-carlo: expected a count >= 1, got {args.monte_carlo}')
@@ -1041,11 +1044,15 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
             raise CliError(f'--case: world {bad[0]} is not in 0..{args.monte_carlo - 1}')
     out = Path(args.out)
     load = list(os.getloadavg())
+    stats: dict = {}
     rows = run_sweep(monte_carlo.fly_task,
                      monte_carlo.tasks(args.seed, args.monte_carlo, config, mission, cases),
-                     out, args.jobs, args.address, _print_progress)
-    summary = monte_carlo.write(rows, out, args.seed,
-                                header('hct-rov robustness ' + ' '.join(sys.argv[2:]), load))
+                     out, args.jobs, args.address, _print_progress, stats)
+    provenance = header('hct-rov robustness ' + ' '.join(sys.argv[2:]), load) + \
+        throughput(stats) + '\n'
+    summary = monte_carlo.write(rows, out, args.seed, provenance)
+    if args.write:
+        monte_carlo.write(rows, Path(args.write), args.seed, provenance, with_json=False)
     print((out / 'monte_carlo.md').read_text())
     return 0 if summary['successes'] == summary['worlds'] else 1
 
@@ -1055,6 +1062,8 @@ def cmd_robustness(args: argparse.Namespace) -> int:
 
     if args.monte_carlo is not None:
         return cmd_monte_carlo(args)
+    if args.write:
+        raise CliError(f'--write: only with --monte-carlo (got --write {args.write})')
     config, mission = _sweep_inputs(args)
     cases = [case_named(n) for n in args.case] if args.case else list(CASES)
     out = Path(args.out)
@@ -1103,7 +1112,7 @@ def cmd_faults(args: argparse.Namespace) -> int:
     from hct_rov_control.provenance import header
     from hct_rov_control.trajectory import Limits, load_mission
     from hct_rov_sim import fault_matrix
-    from hct_rov_sim.sweep import run_sweep
+    from hct_rov_sim.sweep import run_sweep, throughput
 
     config, mission = _sweep_inputs(args)
     params = read_parameters_file(config)
@@ -1124,9 +1133,11 @@ def cmd_faults(args: argparse.Namespace) -> int:
         raise CliError(f'--mission: {exc}') from None
     out = Path(args.out)
     load = list(os.getloadavg())
+    stats: dict = {}
     rows = run_sweep(fault_matrix.fly_task, tasks, out, args.jobs, args.address,
-                     _print_progress)
-    provenance = header('hct-rov faults ' + ' '.join(sys.argv[2:]), load)
+                     _print_progress, stats)
+    provenance = header('hct-rov faults ' + ' '.join(sys.argv[2:]), load) + \
+        throughput(stats) + '\n'
     fault_matrix.write(rows, out, provenance)
     if args.write:
         fault_matrix.write(rows, Path(args.write), provenance, with_json=False)

@@ -630,10 +630,18 @@ class Controller:
                 for e in self.inputs.update(now, judged)]
 
     def _check_abandon(self, now: float, result: Allocation, oMb: pin.SE3) -> list[Event]:
-        """Short of the wanted wrench for health.abort_time: hold a pose. Degraded (an actuator
+        """Short of the wanted wrench (beyond health.abort_force_tolerance or
+        abort_moment_tolerance) for health.abort_time: hold a pose. Degraded (an actuator
         failed), the pose of that instant; beyond capacity with every actuator healthy (a
         payload heavier than they can carry), the last pose whose wrench they could give."""
-        short = result.status is Status.INFEASIBLE_BEST_EFFORT
+        # A best effort within the tolerance is no shortage: the PD loop takes up a few
+        # newtons as tracking error (measured: heavy worlds on 70 % thrusters abandoned on
+        # misses under 3 N of a 2.5 kN wrench); a real shortage grows past it.
+        s = self.monitor.settings
+        error = result.wrench_error
+        short = result.status is Status.INFEASIBLE_BEST_EFFORT and (
+            float(np.max(np.abs(error[:3]))) > s.abort_force_tolerance or
+            float(np.max(np.abs(error[3:]))) > s.abort_moment_tolerance)
         if not short:
             self._feasible_pose = oMb
         self._short_since = (self._short_since if self._short_since is not None else now) \

@@ -56,6 +56,8 @@ _SETTINGS = {
     'thrust_settle_time': (0.1, 10.0),      # extra wait before a thruster is judged [s]
     'thruster_time_constant': (0.05, 5.0),  # spin-up lag the reported force follows [s]
     'abort_time': (0.5, 60.0),              # degraded and short of the wrench this long [s]
+    'abort_force_tolerance': (5.0, 1e4),    # short only by more than this on a force axis [N]
+    'abort_moment_tolerance': (1.0, 1e3),   # ... or on a moment axis [N m]
     'arming_time': (1.0, 60.0),             # after a safe hold or an outage, no judging [s]
     'telemetry_latency': (0.25, 2.0),       # a measurement may answer a command this old [s]
     'max_gap': (0.05, 2.0),                 # stamps further apart than this: a gap [s]
@@ -79,6 +81,8 @@ class HealthSettings:
     thrust_settle_time: float = _SETTINGS['thrust_settle_time'][0]
     thruster_time_constant: float = _SETTINGS['thruster_time_constant'][0]
     abort_time: float = _SETTINGS['abort_time'][0]
+    abort_force_tolerance: float = _SETTINGS['abort_force_tolerance'][0]
+    abort_moment_tolerance: float = _SETTINGS['abort_moment_tolerance'][0]
     arming_time: float = _SETTINGS['arming_time'][0]
     telemetry_latency: float = _SETTINGS['telemetry_latency'][0]
     max_gap: float = _SETTINGS['max_gap'][0]
@@ -287,9 +291,9 @@ class ActuatorMonitor:
                    lost: FloatArray) -> MonitorEvent:
         """Every cable judged reads slack at once: not that many breaks at one instant, but the
         vehicle freed of its load (a dropped payload) and moving toward the anchors faster
-        than the drums reel in. The core has the cables taken up (judged again once taut, or
-        after `take_up_time`, as out of MODE_SLACK) and says it once, until a cable reads
-        taut again: cables still slack after the take-up are failures."""
+        than the drums reel in. The core judges no cable for `take_up_time`, as after
+        `load_released` (the vehicle bounces on them meanwhile), and says it once, until a
+        cable reads taut again: cables still slack after the take-up are failures."""
         names = [n for n, k in zip(self.model.cables.names, lost) if k]
         reason = (f'{", ".join(names)} read {", ".join(f"{v:.1f}" for v in values[lost])} N '
                   f'under commanded {", ".join(f"{v:.0f}" for v in commanded[lost])} N at '

@@ -174,13 +174,15 @@ def report(summary: Mapping[str, Any], seed: int) -> str:
     return '\n'.join(lines) + '\n'
 
 
-def write(rows: Sequence[Mapping[str, Any]], out: Path, seed: int, provenance: str = ''
-          ) -> dict[str, Any]:
-    """monte_carlo.json (the summary and every world) and monte_carlo.md."""
+def write(rows: Sequence[Mapping[str, Any]], out: Path, seed: int, provenance: str = '',
+          with_json: bool = True) -> dict[str, Any]:
+    """monte_carlo.md, and monte_carlo.json (the summary and every world) unless not
+    `with_json` (docs/results keeps the report only)."""
     summary = summarize(rows)
     out.mkdir(parents=True, exist_ok=True)
-    (out / 'monte_carlo.json').write_text(json.dumps({'seed': seed, 'summary': summary,
-                                                      'worlds': list(rows)}, indent=1) + '\n')
+    if with_json:
+        (out / 'monte_carlo.json').write_text(json.dumps(
+            {'seed': seed, 'summary': summary, 'worlds': list(rows)}, indent=1) + '\n')
     (out / 'monte_carlo.md').write_text((provenance + '\n' if provenance else '') +
                                         report(summary, seed))
     return summary

@@ -27,6 +27,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -55,9 +56,13 @@ def _write_row(out: Path, row: Row) -> None:
 
 def run_sweep(fly: Callable[[dict[str, Any]], Row], tasks: Sequence[dict[str, Any]],
               out: Path, jobs: int = 2, address: str | None = None,
-              progress: Callable[[Row, int, int], None] | None = None) -> list[Row]:
+              progress: Callable[[Row, int, int], None] | None = None,
+              stats: dict[str, Any] | None = None) -> list[Row]:
     """Fly every task not already finished under `out`, on `jobs` local worker processes or on
-    the Dask scheduler at `address`; the rows in the tasks' order."""
+    the Dask scheduler at `address`; the rows in the tasks' order. `stats`, when given, gets
+    `flown` (the runs flown now), `seconds` (the wall time they took) and `cores` (the
+    worker threads they had)."""
+    start = time.perf_counter()
     keys = [t['key'] for t in tasks]
     if len(set(keys)) != len(keys):
         raise ValueError('sweep: task keys must be unique')
@@ -76,6 +81,8 @@ def run_sweep(fly: Callable[[dict[str, Any]], Row], tasks: Sequence[dict[str, An
                                    silence_logs=logging.ERROR)
             client = Client(cluster)
         try:
+            cores = sum(w.get('nthreads', 1) for w in
+                        client.scheduler_info()['workers'].values()) or max(1, int(jobs))
             futures = client.map(fly, pending, key=[f'hct-rov-{t["key"]}' for t in pending],
                                  pure=False)
             for done, future in enumerate(as_completed(futures), 1):
@@ -88,4 +95,18 @@ def run_sweep(fly: Callable[[dict[str, Any]], Row], tasks: Sequence[dict[str, An
             client.close()
             if cluster is not None:
                 cluster.close()
+        if stats is not None:
+            stats.update(flown=len(pending), seconds=time.perf_counter() - start, cores=cores)
+    elif stats is not None:
+        stats.update(flown=0, seconds=0.0, cores=0)
     return [rows[k] for k in keys]
+
+
+def throughput(stats: dict[str, Any]) -> str:
+    """The line a report gives of a sweep's `stats` (run_sweep's)."""
+    if not stats.get('flown'):
+        return '- throughput: every run was already finished (resumed)'
+    rate = stats['flown'] / stats['seconds']
+    return (f"- throughput: {stats['flown']} runs in {stats['seconds']:.0f} s on "
+            f"{stats['cores']} worker cores: {rate:.2f} runs/s, "
+            f"{rate / stats['cores']:.2f} runs/s per core (start-up included)")

@@ -110,21 +110,21 @@ def test_out_of_a_safe_hold_nothing_is_judged_for_the_arming_time(lirmm, nominal
 
 def test_every_cable_slack_at_once_is_a_load_lost_once_until_taut_again(lirmm, nominal):
     """A dropped payload: the freed vehicle outruns the drums and every cable reads 0 N at
-    once. Not four failures: one load_lost, and the cables are taken up; taut again, a later
-    drop is said again; one cable slack alone is still a break."""
+    once. Not four failures: one load_lost, and no cable judged for the take-up time; taut
+    again after it, a later drop is said again; one cable slack alone is still a break."""
     tensions, thrusts = nominal
     bench = Bench(lirmm).run(0.0, 1.0, tensions, tensions, thrusts, thrusts)
     slack = np.zeros(lirmm.m)
     bench.run(1.01, 1.5, tensions, slack, thrusts, thrusts)
-    bench.run(1.51, 2.5, tensions, tensions, thrusts, thrusts)  # taken up: taut again
-    bench.run(2.51, 3.0, tensions, slack, thrusts, thrusts)
+    bench.run(1.51, 3.5, tensions, tensions, thrusts, thrusts)  # taken up: taut again
+    bench.run(3.51, 4.0, tensions, slack, thrusts, thrusts)
     assert [e.kind for e in bench.found] == ['load_lost', 'load_lost']
     assert bench.found[0].name == 'cables' and 'not 4 broken cables' in bench.found[0].reason
     assert bench.monitor.failed == []
     one = tensions.copy()
     one[2] = 0.0
-    bench.run(3.01, 4.0, tensions, tensions, thrusts, thrusts)
-    bench.run(4.01, 4.5, tensions, one, thrusts, thrusts)
+    bench.run(4.01, 6.0, tensions, tensions, thrusts, thrusts)
+    bench.run(6.01, 6.5, tensions, one, thrusts, thrusts)
     assert bench.names() == ['cable3']
 
 

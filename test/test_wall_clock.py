@@ -150,3 +150,48 @@ def test_a_driver_killed_mid_move_and_restarted_3_s_later_is_resumed_with_every_
     reader.join(timeout=5)
     mock.send_signal(signal.SIGINT)
     assert mock.wait(timeout=30) == 0
+
+
+#: The fault matrix's wall-clock subset, on its short lift (test_sweeps.SHORT): a cable while
+#: carrying, the IMU and a load cell before the grasp, each with 250 kg.
+WALL_CLOCK_SUBSET = [('cable:2', 'carrying'), ('imu:1', 'before_grasp'),
+                     ('load_cell:1', 'before_grasp')]
+
+
+@pytest.mark.parametrize('kind, phase', WALL_CLOCK_SUBSET)
+def test_the_fault_matrix_gives_the_same_verdicts_on_the_wall_clock(processes, tmp_path, kind,
+                                                                    phase):
+    """The node graph in real time, the estimator in the loop, the fault at the matrix's
+    instant for the phase: the final state is the one the capacity model predicts (as
+    offline), the vehicle stays within safety.max_speed outside the physics' 0.5 s, and
+    meets no floor or wall."""
+    from hct_rov_control.model import model_from_parameters, read_parameters_file
+    from hct_rov_control.trajectory import Limits, load_mission
+    from hct_rov_sim import fault_matrix
+    from hct_rov_sim.closed_loop import node_parameters
+    from hct_rov_sim.faults import Fault
+    from hct_rov_sim.outcome_model import outcome_matches, predict_final_state
+    from test_sweeps import CONFIG, SHORT as MATRIX_SHORT
+
+    mission = tmp_path / 'short.yaml'
+    mission.write_text(MATRIX_SHORT)
+    params = read_parameters_file(CONFIG)
+    model = model_from_parameters(params)
+    plan = load_mission(mission, model, Limits.from_parameters(params))
+    spec = f'{kind}@{fault_matrix.phase_times(plan)[phase]:g}'
+    predicted = predict_final_state({**params, **node_parameters(CONFIG)['allocator_node']},
+                                    mission, 'hct', 250.0, [Fault.parse(spec, model)])
+    proc = subprocess.run(
+        [sys.executable, '-m', 'hct_rov_control.cli', 'scenario', '--mode', 'hct', '--payload',
+         '250', '--mission', str(mission), '--through-ros', '--real-time', '--estimator',
+         'kinetostatic', '--fault', spec, '--out', str(tmp_path / 'run'), '--allow-failure'],
+        cwd=REPO, env=processes.env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    s = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    log = (tmp_path / 'run' / 'launch.log').read_text()
+    assert s['clock'] == 'wall (real time)'
+    assert outcome_matches(predicted.final_state, s['final_state']), (predicted, s['response'],
+                                                                      log[-3000:])
+    assert s['peak_speed_judged_m_s'] <= fault_matrix.MAX_SPEED, s['response']
+    assert s['contact_speed_m_s'] <= fault_matrix.MAX_CONTACT_SPEED
+    assert s['limit_violations'] == 0

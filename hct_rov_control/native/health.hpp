@@ -222,18 +222,12 @@ class MonitorCore {
  private:
   static constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-  /// Every judged cable slack at once: the cables are taken up (judged again once taut, or
-  /// after `take_up_time`), said once until a cable reads taut again.
+  /// Every judged cable slack at once: a load let go of (`take_up`), said once until a cable
+  /// reads taut again.
   Verdict load_lost(double stamp, const Eigen::Array<bool, Eigen::Dynamic, 1>& lost) {
     common_cause_ = false;
     lost_ = lost;
-    for (Eigen::Index i = 0; i < m_; ++i)
-      if (lost(i)) {
-        taking_up_(i) = true;
-        take_up_until_(i) = stamp + s_.take_up_time;
-      }
-    since_.head(m_).setConstant(kNaN);
-    agree_.head(m_).setConstant(kNaN);
+    take_up(stamp);
     return Verdict::kLoadLost;
   }
 
