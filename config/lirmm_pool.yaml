@@ -166,6 +166,7 @@
       abort_time: 0.5                # degraded and short of the wrench this long: abandon [s]
       abort_force_tolerance: 5.0     # short only by more than this on a force axis [N] ...
       abort_moment_tolerance: 1.0    # ... or on a moment axis [N m]
+      abort_position_error: 0.05     # ... or by any amount this far off track [m]
       arming_time: 1.0               # after a safe hold or a driver outage, no judging [s]
       telemetry_latency: 0.25        # a sample may answer a command this old [s]
       max_gap: 0.05                  # samples or commands further apart: a gap [s] (> telemetry period)

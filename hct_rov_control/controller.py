@@ -480,7 +480,7 @@ class Controller:
                 self.law.set_payload(Payload(mass_in_water=carried))
             wrench, error = self.law.wrench(oMb, twist, oMref, ref_twist, ref_accel, learned)
             result = self.allocator.solve(oMb, wrench)
-            events += self._check_abandon(now, result, oMb)
+            events += self._check_abandon(now, result, oMb, error.position_norm)
         except (HctRovError, ValueError) as exc:
             # What the monitor found before the failure is still said.
             return self._safe_hold(now, f'allocation failed: {exc}', error=True, events=events)
@@ -522,9 +522,14 @@ class Controller:
         """The supervisor's step (hct_rov_control.supervisor): refuse or let go of an object
         beyond capacity, note one that fell off, and keep the cables' floor."""
         sup = self.supervisor
+        out = []
         lost = next((e for e in found if e.kind == 'load_lost'), None)
-        if lost is not None:
-            sup.dropped(lost.t, lost.reason)  # (the monitor's event says it already)
+        # Every cable slack at once is a drop only while an object is held (after a planned
+        # detach, or on a floor, it is the vehicle freed of a load the plan knew of).
+        dropped = sup.dropped(lost.t, lost.reason) if lost is not None else None
+        if dropped is not None:
+            out.append(Event('dropped', now, dropped.reason,
+                             event_message('dropped', 'gripper', dropped.reason), 'gripper'))
         if sup.gripper is Gripper.EMPTY:
             self._weighed_in_grasp = False
         fraction = ref.payload_fraction
@@ -543,7 +548,6 @@ class Controller:
             estimate = self._payload_out.mass_in_water if self._payload_out is not None \
                 else None
             decision = sup.weighed(now, fraction, expected, estimate)
-        out = []
         if decision is not None:
             # The object leaves the feedforward at the instant the gripper opens; the cables
             # bounce as its weight goes, which is not evidence of a fault (the monitor re-arms
@@ -629,17 +633,22 @@ class Controller:
                                                                   e.reason), e.channel, 'warn')
                 for e in self.inputs.update(now, judged)]
 
-    def _check_abandon(self, now: float, result: Allocation, oMb: pin.SE3) -> list[Event]:
-        """Short of the wanted wrench (beyond health.abort_force_tolerance or
-        abort_moment_tolerance) for health.abort_time: hold a pose. Degraded (an actuator
+    def _check_abandon(self, now: float, result: Allocation, oMb: pin.SE3,
+                       position_error: float) -> list[Event]:
+        """Short of the wanted wrench for health.abort_time: hold a pose. Degraded (an actuator
         failed), the pose of that instant; beyond capacity with every actuator healthy (a
-        payload heavier than they can carry), the last pose whose wrench they could give."""
-        # A best effort within the tolerance is no shortage: the PD loop takes up a few
-        # newtons as tracking error (measured: heavy worlds on 70 % thrusters abandoned on
-        # misses under 3 N of a 2.5 kN wrench); a real shortage grows past it.
+        payload heavier than they can carry), the last pose whose wrench they could give.
+
+        Short means beyond health.abort_force_tolerance or abort_moment_tolerance, or by any
+        amount while the tracking error [m] `position_error` exceeds
+        health.abort_position_error."""
+        # A small miss on track is no shortage: the PD loop takes it up (measured: heavy
+        # worlds on 70 % thrusters abandoned on misses under 3 N of a 2.5 kN wrench, flying
+        # within 1 cm). A small miss off track is one (a vehicle pushing on a floor).
         s = self.monitor.settings
         error = result.wrench_error
         short = result.status is Status.INFEASIBLE_BEST_EFFORT and (
+            position_error > s.abort_position_error or
             float(np.max(np.abs(error[:3]))) > s.abort_force_tolerance or
             float(np.max(np.abs(error[3:]))) > s.abort_moment_tolerance)
         if not short:

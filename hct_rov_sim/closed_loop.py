@@ -360,7 +360,7 @@ FINAL_STATES = {
 
 #: The response kinds that end the object's part of a mission, and the final state of each.
 _GRIPPER_ENDS = {'grasp_refused': 'grasp_refused', 'release': 'released',
-                 'load_lost': 'dropped', 'dropped': 'dropped'}
+                 'dropped': 'dropped'}
 
 
 def record_faults(summary: dict[str, Any], faults: list[dict[str, Any]],

@@ -117,7 +117,8 @@ def test_a_dropped_payload_is_a_surprise_not_four_broken_cables(setup, estimator
     back to its reference in the water."""
     s = fly(setup, 'drop:1@4.5', estimator=estimator)
     kinds = [r['kind'] for r in s['response']]
-    assert kinds[0] == 'load_lost' and set(kinds) == {'load_lost'}, s['response']
+    assert kinds[:2] == ['load_lost', 'dropped'] and set(kinds) == {'load_lost', 'dropped'}, \
+        s['response']
     assert FAULT_T < s['response'][0]['t'] <= FAULT_T + 0.05
     assert 'not 4 broken cables' in s['response'][0]['reason']
     assert s['failed_actuators'] == [] and s['final_state'] == 'dropped'

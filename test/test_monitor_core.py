@@ -1,7 +1,7 @@
 """The compiled judging of the actuator monitor (`_native.MonitorCore`) against its numpy
 specification (`helpers/monitor_reference.py`), on the same random streams: commands with
 winch-mode changes, samples late by up to 50 ms, gaps of up to 3 s (a stalled process, a
-restarted driver), NaN readings, broken cables, dead thrusters, holds. Every verdict, every
+restarted driver), NaN readings, broken cables, dead thrusters, holds, loads let go of. Every verdict, every
 clock and every window agree exactly, from t = 0 (lockstep) and from an epoch-sized wall
 clock (1.8e9 s, where a float loses its low bits)."""
 
@@ -48,6 +48,9 @@ def test_the_compiled_judging_agrees_exactly_with_its_numpy_specification(lirmm,
         if rng.random() < 0.005:
             ref.hold(t)
             core.hold(t)
+        if rng.random() < 0.003:  # a load let go of
+            ref.take_up(t)
+            core.take_up(t)
         lag = rng.uniform(0.0, 0.05)
         cells = tensions * rng.uniform(0.0, 1.2, m) if rng.random() < 0.2 else \
             tensions + rng.normal(0.0, 1.0, m)

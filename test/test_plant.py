@@ -128,6 +128,16 @@ def test_winch_tension_mode_tracks_the_command(lirmm):
     assert np.all(winches.paid_out < geometric)
 
 
+def winches_at_home(lirmm, tension):
+    """Winches in tension mode holding `tension` [N] at home, and their cables' distances [m]."""
+    geometric = cable_geometry(lirmm, lirmm.home).lengths
+    settings = WinchSettings()
+    winches = Winches(lirmm, Winches.initial_lengths(geometric, np.full(lirmm.m, tension),
+                                                     settings), settings)
+    winches.set_command([MODE_TENSION] * lirmm.m, geometric, [tension] * lirmm.m)
+    return winches, geometric.copy()
+
+
 @pytest.mark.parametrize('speed', [0.1, 0.3, 0.45])
 @pytest.mark.parametrize('rise_time', [0.1, 0.3, 0.6])
 def test_a_slack_drum_meets_a_cable_end_that_stops_nearly_at_rest(lirmm, speed, rise_time):
@@ -136,12 +146,8 @@ def test_a_slack_drum_meets_a_cable_end_that_stops_nearly_at_rest(lirmm, speed, 
     faster than it could slow to TAKE_UP_SPEED within what is left: it meets the taut cable
     at that speed at most (and a step's acceleration), whatever the vehicle did."""
     from hct_rov_sim.actuators import TAKE_UP_SPEED
-    settings = WinchSettings()
-    geometric = cable_geometry(lirmm, lirmm.home).lengths
-    winches = Winches(lirmm, Winches.initial_lengths(geometric, np.full(4, 25.0), settings),
-                      settings)
-    winches.set_command([MODE_TENSION] * 4, geometric, [25.0] * 4)
-    distance = geometric.copy()
+    winches, distance = winches_at_home(lirmm, 25.0)
+    settings = winches.settings
     taut_at = None
     for k in range(int(3.0 / DT)):
         if k * DT < rise_time:
@@ -160,12 +166,7 @@ def test_a_slack_drum_meets_a_cable_end_that_stops_nearly_at_rest(lirmm, speed, 
 def test_a_drum_takes_up_a_cable_end_drifting_toward_its_anchor(lirmm, speed):
     """A vehicle drifting toward an anchor slower than TAKE_UP_SPEED: its cable is kept taut
     near its command, not left just slack."""
-    settings = WinchSettings()
-    geometric = cable_geometry(lirmm, lirmm.home).lengths
-    winches = Winches(lirmm, Winches.initial_lengths(geometric, np.full(4, 25.0), settings),
-                      settings)
-    winches.set_command([MODE_TENSION] * 4, geometric, [25.0] * 4)
-    distance = geometric.copy()
+    winches, distance = winches_at_home(lirmm, 25.0)
     for _ in range(int(2.0 / DT)):
         distance = distance - speed * DT
         winches.compute_tension(distance, DT)

@@ -70,6 +70,7 @@ class ReferenceCore:
         self.stream_from = [-math.inf, -math.inf]
         self.commands_from = -math.inf
         self.judge_from = -math.inf
+        self.cables_from = -math.inf
         self.taking_up = np.zeros(m, dtype=bool)
         self.take_up_until = np.zeros(m)
         self.common_cause = True
@@ -82,6 +83,11 @@ class ReferenceCore:
 
     def armed(self, t: float) -> bool:
         return t >= self.judge_from - 1e-9
+
+    def take_up(self, t: float) -> None:
+        self.cables_from = t + self.s.take_up_time
+        self.since[:self.m] = np.nan
+        self.agree[:self.m] = np.nan
 
     def forget_evidence(self) -> None:
         self.since[:] = np.nan
@@ -132,7 +138,7 @@ class ReferenceCore:
             judged = t_low >= s.cable_min_command
             bad = judged & (values < s.cable_loss_fraction * t_low)
             self.taking_up &= ~((judged & ~bad & finite) | (stamp >= self.take_up_until))
-            judged &= ~self.taking_up
+            judged &= ~self.taking_up & (stamp >= self.cables_from - 1e-9)
             bad &= judged
         else:
             def tolerance(f):
@@ -146,10 +152,7 @@ class ReferenceCore:
                 np.array_equal(bad, judged & finite):
             self.common_cause = False
             self.lost = bad.copy()
-            self.taking_up |= bad
-            self.take_up_until = np.where(bad, stamp + s.take_up_time, self.take_up_until)
-            self.since[:m] = np.nan
-            self.agree[:m] = np.nan
+            self.take_up(stamp)
             return LOAD_LOST
         good = finite & ~bad & judged
         if stream == 0 and np.any(good):
