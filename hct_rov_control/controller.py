@@ -533,21 +533,18 @@ class Controller:
         if sup.gripper is Gripper.EMPTY:
             self._weighed_in_grasp = False
         fraction = ref.payload_fraction
-        if self._weighed_in_grasp and self.payload.object_kg is not None:
-            object_kg: float | None = self.payload.object_kg
-        elif ref.payload_kg is not None and fraction > 0.0:
-            object_kg = ref.payload_kg / fraction
-        else:
-            object_kg = None
+        planned = ref.payload_kg / fraction if ref.payload_kg is not None and fraction > 0.0 \
+            else None  #: the plan's whole object [kg]
+        weighed = self.payload.object_kg
+        object_kg = weighed if self._weighed_in_grasp and weighed is not None else planned
         decision = sup.step(now, se3_to_pose(oMb), self.allocator.disabled, fraction,
                             object_kg)
         if decision is None and self.weigh_payload:
             # The plan's object, else the weighed one: the one the gripper should hold.
-            expected = ref.payload_kg / fraction if ref.payload_kg is not None and \
-                fraction > 0.0 else self.payload.object_kg
             estimate = self._payload_out.mass_in_water if self._payload_out is not None \
                 else None
-            decision = sup.weighed(now, fraction, expected, estimate)
+            decision = sup.weighed(now, fraction, planned if planned is not None else weighed,
+                                   estimate)
         if decision is not None:
             # The object leaves the feedforward at the instant the gripper opens; the cables
             # bounce as its weight goes, which is not evidence of a fault (the monitor re-arms

@@ -341,7 +341,7 @@ def response_entry(kind: str, t: float, reason: str, name: str = '') -> dict[str
     entry = {'t': round(float(t), 6), 'kind': kind, 'action': action, 'reason': reason}
     if not name:
         return entry
-    if kind in ('grasp_refused', 'release'):
+    if kind in _GRIPPER_ENDS:
         return entry  # (the gripper's)
     return {**entry, 'channel' if kind.startswith(('sensor_', 'input_')) else 'actuator': name}
 
