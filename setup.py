@@ -88,6 +88,7 @@ setup(
     version='0.1.0',
     packages=find_packages(include=['hct_rov_control', 'hct_rov_control.*',
                                     'hct_rov_sim', 'hct_rov_sim.*']),
+    package_data={'hct_rov_control': ['parameters.json']},
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),

@@ -1,6 +1,8 @@
 # HCT-ROV prototype in LIRMM's pool (Attia, Simetti, Gouttefarde, CAMS 2024).
 # ROS 2 parameters file: `--ros-args --params-file config/lirmm_pool.yaml`.
-# The `/**` block is the shared model every node loads; node blocks follow it.
+# The `/**` block is read by every node: the shared model and each node's parameters
+# (docs/parameters.md says which node reads which). A block named after a node (e.g.
+# `allocator_node:`) may follow it, for that node alone.
 # SI units everywhere, angles in rad. Values the paper does not give are marked `# assumed`.
 #
 # Frames (REP-103): `pool` has z up, its origin on the floor under anchor A1, x along the

@@ -1206,6 +1206,55 @@ def _configure_check_mission(p: argparse.ArgumentParser) -> None:
     p.add_argument('--json', action='store_true', help='print one JSON object')
 
 
+def cmd_parameters(args: argparse.Namespace) -> int:
+    """Build each node on the shipped config, in a ROS domain of its own, and write or check
+    hct_rov_control/parameters.json and docs/parameters.md."""
+    import subprocess
+
+    from hct_rov_control import parameter_schema
+    from hct_rov_control.model import default_config_path
+    from hct_rov_control.nodes import parameter_table
+    from hct_rov_control.rosenv import fresh_domain_id, release_domain_id, ros_environment
+
+    domain = fresh_domain_id()
+    try:
+        proc = subprocess.run(
+            [sys.executable, '-m', 'hct_rov_control.nodes.parameter_table',
+             str(default_config_path())], env=ros_environment(domain), capture_output=True,
+            text=True, timeout=300)
+    finally:
+        release_domain_id(domain)
+    if proc.returncode != 0:
+        raise CliError('building the nodes failed: ' + proc.stderr.strip()[-2000:])
+    table = json.loads(proc.stdout.strip().splitlines()[-1])
+    files = {parameter_schema.TABLE:
+             json.dumps(parameter_table.known(table), indent=1) + '\n',
+             Path(args.docs): parameter_table.markdown(table)}
+    stale = [str(path) for path, text in files.items()
+             if not path.is_file() or path.read_text() != text]
+    if args.write:
+        for path, text in files.items():
+            path.write_text(text)
+        print('wrote ' + ', '.join(str(p) for p in files))
+        return 0
+    if stale:
+        print('out of date (run hct-rov parameters --write): ' + ', '.join(stale),
+              file=sys.stderr)
+        return 1
+    print(f'{sum(len(v) for v in table.values())} parameters of {len(table)} nodes: '
+          'the committed table and docs are up to date')
+    return 0
+
+
+def _configure_parameters(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--write', action='store_true',
+                   help='write hct_rov_control/parameters.json and the docs page (default: '
+                        'check them, exit 1 when out of date)')
+    p.add_argument('--docs', default=str(Path(__file__).resolve().parents[1] / 'docs' /
+                                         'parameters.md'),
+                   help='the generated docs page (default: docs/parameters.md)')
+
+
 def _configure_demo(p: argparse.ArgumentParser) -> None:
     _add_config(p)
     p.add_argument('--mission', type=Path,
@@ -1249,6 +1298,9 @@ COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
                       _configure_check_mission, cmd_check_mission),
     'bench': ('benchmarks against the alternatives, measured in the same run',
               _configure_bench, cmd_bench),
+    'parameters': ('every node\'s parameters, read from the nodes themselves: check or '
+                   'write the committed table and docs/parameters.md', _configure_parameters,
+                   cmd_parameters),
     'demo': ('the main job: the paper\'s HCT 250 kg mission through the ROS graph, with a bag, '
              'plots and a summary',
              _configure_demo, cmd_demo),

@@ -274,6 +274,7 @@ class Controller:
         self._feasible_pose: pin.SE3 | None = None  #: the last pose with a feasible wrench
         self.stop_pose: pin.SE3 | None = None  #: the pose held once the mission is abandoned
         self._executed_as_allocated = False  #: the commands since the last estimate went out as allocated
+        self._empty_disturbance: FloatArray | None = None  #: d_hat while no object was held
         self._observed: _Received | None = None  #: the state the observer last learned from
         self._payload_out: PayloadEstimate | None = None  #: the last step's payload
         self._last = self._hold(0.0, '', ()).commands  #: what the hardware executes
@@ -462,12 +463,18 @@ class Controller:
                 # the commands sent between their instants, not between their arrivals.
                 # Out of a hold the cables are taken up and the thrusters spin up: for the
                 # monitor's arming time the vehicle does not answer its commands as modelled.
+                # Nor while slack cables are taken up after a load was let go (measured: a
+                # 250 kg object dropped at home taught the observer 60 N of "lift" from the
+                # bounce, and the vehicle was driven down at 0.26 m/s once the cables held).
                 self.observer.update(self._state.stamp, twist,
                                      learn=self._executed_as_allocated and
-                                     self.monitor.armed(now))
+                                     self.monitor.armed(now) and
+                                     not self.monitor.in_take_up(now))
                 self._observed = self._state
                 self._executed_as_allocated = True
             learned = self.observer.estimate
+            if self.supervisor.gripper is Gripper.EMPTY and ref.payload_fraction <= 0.0:
+                self._empty_disturbance = learned  # the vehicle alone (a copy)
             events += self._supervise(now, ref, oMb, events)
             prior = self._payload_kg if ref.payload_kg is None else ref.payload_kg
             if self.weigh_payload:
@@ -549,10 +556,8 @@ class Controller:
             # The object leaves the feedforward at the instant the gripper opens; the cables
             # bounce as its weight goes, which is not evidence of a fault (the monitor re-arms
             # and takes the cables up).
-            self.payload.lost(now, float(self.observer.estimate[2]))
             self.monitor.load_released(now)
-            self.observer.reset()
-            self._executed_as_allocated = False
+            self._let_go(now)
             out.append(Event(decision.kind, now, decision.reason,
                              event_message(decision.kind, 'gripper', decision.reason), 'gripper'))
         floor = sup.cable_floor(self.allocator.mode is Mode.HCT, self._imu_out)
@@ -560,6 +565,21 @@ class Controller:
             self._cable_floor = floor
             self._apply_disabled()
         return out
+
+    def _let_go(self, now: float) -> None:
+        """The object is gone (let go of, or fallen off) at now [s]: nothing is carried from
+        now on, and the observer goes back to what it had learned of the vehicle alone.
+
+        What it learned with the object held (the weigh's error, the object's moment) is not
+        the empty vehicle's, and while the cables are taken up it learns nothing new
+        (measured: the stale estimate, frozen for the take-up, lifted the vehicle 6 cm over
+        its reference after a cable broke under 250 kg, until the cable opposite went slack
+        and was taken for broken)."""
+        self.observer.reset()
+        if self._empty_disturbance is not None:
+            self.observer.estimate = self._empty_disturbance
+        self.payload.lost(now, float(self.observer.estimate[2]))
+        self._executed_as_allocated = False
 
     def _identify_payload(self, now: float, ref: Reference, oMb: pin.SE3,
                           executed: Commands, observer_z: float) -> PayloadEstimate:
@@ -609,9 +629,7 @@ class Controller:
         if found and any(e.kind == 'load_lost' for e in found):
             # What pulled the vehicle down is gone: fly on no payload at once (the observer
             # would take seconds to unlearn it, and the thrusters would lift the vehicle out).
-            self.payload.lost(now, float(self.observer.estimate[2]))
-            self.observer.reset()
-            self._executed_as_allocated = False
+            self._let_go(now)
         return inputs + [Event(e.kind, e.t, e.reason, monitor_message(e), e.name,
                                'error' if e.kind == 'failure' else 'warn') for e in found]
 

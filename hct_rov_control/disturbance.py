@@ -63,6 +63,11 @@ class DisturbanceObserver:
         """d_hat (6,) [N, N m], a copy."""
         return self._core.estimate
 
+    @estimate.setter
+    def estimate(self, value: FloatArray) -> None:
+        """Start from a known d_hat (6,) [N, N m] (clipped to what the actuators can give)."""
+        self._core.estimate = np.asarray(value, dtype=float)
+
     def reset(self) -> None:
         """Forget the last sample (after a gap or a hold): the next one only starts over."""
         self._core.reset()

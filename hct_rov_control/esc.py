@@ -19,6 +19,9 @@ from hct_rov_control.exceptions import ModelError
 FloatArray = np.ndarray
 
 #: The placeholder table (assumed): force [N] -> pulse width [us].
+#: The parameters a real driver reads from the suite's parameters file (no node declares
+#: them).
+PARAMETERS = ('esc.force_N', 'esc.pwm_us')
 PLACEHOLDER_FORCE_N = (-70.0, 0.0, 0.0, 60.0)
 PLACEHOLDER_PWM_US = (1100.0, 1475.0, 1525.0, 1900.0)
 

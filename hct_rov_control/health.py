@@ -196,6 +196,12 @@ class ActuatorMonitor:
         """Whether evidence at t [s] counts: not within `arming_time` of a hold."""
         return self._core.armed(t)
 
+    def in_take_up(self, t: float) -> bool:
+        """Whether the cables are still being taken up at t [s]: within `take_up_time` of a
+        load let go of (`load_released`, or a `load_lost` the monitor found). Their tensions
+        are then not what was commanded."""
+        return self._core.in_take_up(t)
+
     def clear(self) -> list[str]:
         """Take every failed actuator back (the operator's call); returns their names."""
         names = list(self.failures)

@@ -247,11 +247,30 @@ def parse_parameters(text: str, node_name: str | None = None, path: str | Path =
                                   f'{path}: node block has no ros__parameters mapping')
         params.update(flatten(block['ros__parameters']))
         found = True
+    check_blocks(doc, path)
     if not found:
         raise ConfigFileError('config', str(path),
                               f'no "/**" block{" or " + repr(node_name) if node_name else ""} '
                               'with ros__parameters')
     return params
+
+
+def check_blocks(doc: Mapping[str, Any], path: str | Path) -> None:
+    """Refuse a key of any block of a parameters file that is not a parameter: of the node a
+    block names (one of the suite's), else of any node (`/**`, a wildcard, another node).
+
+    Raises:
+        ModelError: naming the key and the nearest known one (parameter_schema).
+    """
+    from hct_rov_control import parameter_schema
+
+    for key, block in doc.items():
+        if not isinstance(block, Mapping) or not isinstance(block.get('ros__parameters'),
+                                                            Mapping):
+            continue
+        node = str(key).rsplit('/', 1)[-1]
+        parameter_schema.check(flatten(block['ros__parameters']),
+                               None if node == '**' else node, str(path))
 
 
 def load_model(path: str | Path | None = None) -> HctRovModel:

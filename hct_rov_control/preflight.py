@@ -9,6 +9,7 @@ hold there. `hct-rov check-mission` and trajectory_node run it on every goal and
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -56,6 +57,12 @@ class Shortfall:
         return (f'beyond capacity at t = {self.t:.1f} s, pose [{pose}], case {self.case.name}: '
                 f'{self.payload_kg:g} kg planned, {held} held; missing wrench [{missing}] N, '
                 f'N m{within}')
+
+    def within(self, force: float, moment: float) -> bool:
+        """Whether the missing wrench is at most `force` [N] on each force axis and `moment`
+        [N m] on each moment axis."""
+        w = np.abs(self.missing_wrench)
+        return float(np.max(w[:3])) <= force and float(np.max(w[3:])) <= moment
 
     def to_json(self) -> dict:
         return {'t': self.t, 'pose': self.pose.tolist(), 'fault': self.case.fault,
@@ -114,7 +121,8 @@ def check_plan(model: HctRovModel, plan: Plan, disabled: Sequence[str] = (),
                margin: Sequence[float] | None = None, fault_tolerance: bool = False,
                payload_kg: float | None = None, carried_kg: float = 0.0,
                extra_wrench: FloatArray | None = None, rate: float = DEFAULT_RATE,
-               window: tuple[float, float] | None = None) -> PreflightReport:
+               window: tuple[float, float] | None = None,
+               tolerance: tuple[float, float] | None = None) -> PreflightReport:
     """Sample `plan` at `rate` [Hz] and check it against the capacity of the actuators that are
     not `disabled` (and, with `fault_tolerance`, of each single loss among them).
 
@@ -126,6 +134,9 @@ def check_plan(model: HctRovModel, plan: Plan, disabled: Sequence[str] = (),
         extra_wrench: a constant wrench the actuators must also give (world axes about the
             body origin [N, N m]; a known disturbance's opposite).
         window: only the plan's times in [start, end] [s] (default: all of it).
+        tolerance: (force [N], moment [N m]): a sample the actuators miss by no more than
+            this on every axis still flies (what the controller's abandon rule forgives,
+            `health.abort_force_tolerance` and `abort_moment_tolerance`); None: any miss.
     """
     cases = fault_cases(model, 'single' if fault_tolerance else 'none', disabled)
     capacity = Capacity(model, cases, margin)
@@ -135,8 +146,10 @@ def check_plan(model: HctRovModel, plan: Plan, disabled: Sequence[str] = (),
     known = plan.payload_known
     assumed = 0.0 if payload_kg is None else float(payload_kg)
     start, end = window or (plan.segments[0].t0, plan.duration)
-    times = np.unique(np.r_[np.arange(start, end, 1.0 / rate), end,
-                            [e.t + plan.payload_ramp for e in plan.events]])
+    # On the plan's own grid (multiples of 1 / rate), whatever the window: two checks of
+    # adjoining windows, or of one from an earlier start, sample the same instants.
+    grid = np.arange(math.ceil(start * rate - 1e-9), math.floor(end * rate + 1e-9) + 1) / rate
+    times = np.unique(np.r_[start, grid, end, [e.t + plan.payload_ramp for e in plan.events]])
     times = times[(times >= start) & (times <= end)]
     extra = np.zeros(6) if extra_wrench is None else np.asarray(extra_wrench, dtype=float)
     shortfall: Shortfall | None = None
@@ -159,9 +172,12 @@ def check_plan(model: HctRovModel, plan: Plan, disabled: Sequence[str] = (),
         for k, result in enumerate(results):
             if k in firsts or result.holds(kg):
                 continue
+            missed = _shortfall(t, sp.pose, result, kg, wanted, allocator, capacity)
+            if tolerance is not None and missed.within(*tolerance):
+                continue
             if k == 0 and nominal.max_payload_kg is None:
                 spare, spare_t = -np.inf, t
-            firsts[k] = _shortfall(t, sp.pose, result, kg, wanted, allocator, capacity)
+            firsts[k] = missed
         if 0 in firsts and shortfall is None:
             shortfall = firsts[0]
             if not fault_tolerance:

@@ -25,8 +25,8 @@ from hct_rov_control.model import HctRovModel
 from hct_rov_control.recording import typestore
 from hct_rov_control.trajectory import Plan
 from hct_rov_sim.closed_loop import (ScenarioResult, ScenarioSettings, columns_of,
-                                     limit_violations, record_faults, response_entry,
-                                     speed_summary, summarize, world_summary)
+                                     first_weigh, limit_violations, record_faults,
+                                     response_entry, speed_summary, summarize, world_summary)
 
 FloatArray = np.ndarray
 
@@ -207,6 +207,10 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str,
         attached = [e.mass_in_water for e in plan.events if e.kind == 'attach_payload']
         world_kg = (attached[0] or 0.0) if attached else 0.0
     summary.update(world_summary(truth or {}, plan, world_kg, columns, rows))
+    estimates = streams['payload_estimate']
+    summary['weighed_object_kg'] = first_weigh(
+        (m.weighing, m.mass_in_water) for t, m in zip(estimates.t, estimates.msgs)
+        if 0.0 <= t - t0 <= end + 1e-6)
     status = rows[:, c['allocation_status']]
     summary['safe_hold_s'] = float(np.sum(status == _SAFE_HOLD) / max(len(times), 1)
                                    * (times[-1] - times[0]))

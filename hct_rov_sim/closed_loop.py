@@ -11,7 +11,7 @@ from __future__ import annotations
 import csv
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -151,6 +151,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
     worst_missing = 0.0
     first_infeasible = None
     modes = released = None  #: the commands' winch modes, and the cables they release
+    weighs: list[tuple[bool, float]] = []  #: (weighing, mass in water [kg]) each tick
     for tick in range(n_ticks):
         t = tick * steps_per_tick * settings.dt
         mass = plan.payload_at(t)  # what the plan believes
@@ -182,6 +183,8 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
                                                mass if payload_known else None,
                                                fraction if plan.events else -1.0), t)
         out = controller.step(t)
+        if out.payload is not None:
+            weighs.append((out.payload.weighing, out.payload.mass_in_water))
         for event in out.events:
             if event.kind != 'safe_hold':
                 response.append(response_entry(event.kind, event.t, event.reason, event.name))
@@ -240,6 +243,7 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
     env = plant.env
     summary.update(speed_summary(columns, rows, injected, env.floor_z, env.walls))
     summary.update(world_summary(hardware.truth.describe(), plan, world_kg, columns, rows))
+    summary['weighed_object_kg'] = first_weigh(weighs)
     summary['estimator'] = estimator if state is None else \
         f'kinetostatic ({"with" if use_imu else "without"} IMU and depth)'
     if est_errors:
@@ -436,6 +440,19 @@ def speed_summary(columns: list[str], rows: np.ndarray, faults: Sequence[tuple[s
     return {'peak_speed_m_s': float(np.max(speed)),
             'peak_speed_judged_m_s': float(np.max(speed[judged], initial=0.0)),
             'contact_speed_m_s': float(np.max(speed[near], initial=0.0))}
+
+
+def first_weigh(estimates: Iterable[tuple[bool, float]]) -> float | None:
+    """The mass in water [kg] the first weigh hold found: its last estimate, of (weighing,
+    mass in water [kg]) pairs in time order (None without a weigh). The hold lasts past the
+    plan's ramp, so that is the whole object the supervisor decides on."""
+    found = None
+    for weighing, mass in estimates:
+        if weighing:
+            found = mass
+        elif found is not None:
+            break
+    return None if found is None else float(found)
 
 
 def world_summary(truth: Mapping[str, Any], plan: Plan, world_kg: float,

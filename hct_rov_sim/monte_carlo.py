@@ -96,7 +96,7 @@ def fly_task(task: Mapping[str, Any]) -> dict[str, Any]:
     """One world, flown and judged."""
     from hct_rov_control.model import model_from_parameters, read_parameters_file
     from hct_rov_sim.closed_loop import node_parameters, run_scenario
-    from hct_rov_sim.outcome_model import outcome_matches, predict_final_state
+    from hct_rov_sim.outcome_model import predict_final_state
 
     config, mission = Path(task['config']), Path(task['mission'])
     params = read_parameters_file(config)
@@ -106,16 +106,19 @@ def fly_task(task: Mapping[str, Any]) -> dict[str, Any]:
     node_params = node_parameters(config)
     s = run_scenario(model, world, 'hct', task['plan_payload'], mission, 'kinetostatic',
                      node_params=node_params).summary
+    weighed = s['weighed_object_kg']
     predicted = predict_final_state({**world, **node_params['allocator_node']}, mission, 'hct',
-                                    task['plan_payload'])
+                                    task['plan_payload'], weighed_kg=weighed)
     alarms = sorted({r['actuator'] for r in s['response'] if r['kind'] == 'failure'})
-    expected_nominal = predicted.final_state == 'nominal'
-    ok = not alarms and s['limit_violations'] == 0 and (
-        s['success'] if expected_nominal else outcome_matches(predicted.final_state,
-                                                              s['final_state']))
+    ok = not alarms and s['limit_violations'] == 0 and predicted.admits(s['final_state']) \
+        and (s['final_state'] != 'nominal' or s['success'])
     return {'key': task['key'], 'k': task['k'], 'seed': task['seed'],
             'plan_payload': task['plan_payload'], 'truth': task['truth'],
-            'predicted': predicted.final_state, 'final_state': s['final_state'],
+            'predicted': '/'.join((predicted.final_state, *predicted.also)),
+            'marginal': bool(predicted.also), 'final_state': s['final_state'],
+            'weighed_kg': weighed,
+            'weigh_error_kg': None if weighed is None else
+            weighed - float(task['truth']['payload_kg']),
             'success': bool(ok), 'false_alarms': alarms,
             'rms_error_mm': 1e3 * s['rms_position_error_m'],
             'max_error_mm': 1e3 * s['max_position_error_m'],
@@ -142,8 +145,13 @@ def summarize(rows: Sequence[Mapping[str, Any]], worst: int = 5) -> dict[str, An
     top = np.array([r['max_error_mm'] for r in rows]) if rows else np.zeros(1)
     pct = {q: (float(np.percentile(rms, q)), float(np.percentile(top, q))) for q in (50, 95, 99)}
     ranked = sorted(rows, key=lambda r: (r['success'], -r['max_error_mm']))[:worst]
+    weigh = np.abs([r['weigh_error_kg'] for r in rows if r.get('weigh_error_kg') is not None])
     return {'worlds': n, 'successes': ok, 'success_rate': ok / n if n else 0.0,
             'wilson_95': [low, high],
+            'marginal': sum(bool(r.get('marginal')) for r in rows),
+            'weigh_error_kg': {'weighed': int(weigh.size), **(
+                {f'p{q}': float(np.percentile(weigh, q)) for q in (50, 95, 99)} |
+                {'max': float(np.max(weigh))} if weigh.size else {})},
             'rms_error_mm': {f'p{q}': v[0] for q, v in pct.items()},
             'max_error_mm': {f'p{q}': v[1] for q, v in pct.items()},
             'final_states': {s: sum(r['final_state'] == s for r in rows)
@@ -158,11 +166,19 @@ def report(summary: Mapping[str, Any], seed: int) -> str:
     low, high = summary['wilson_95']
     lines = [f"{summary['successes']} of {summary['worlds']} worlds (seed {seed}) succeed: "
              f"{100 * summary['success_rate']:.1f} % (Wilson 95 %: {100 * low:.1f}-"
-             f"{100 * high:.1f} %).", '',
+             f"{100 * high:.1f} %). {summary['marginal']} of the worlds are marginal: the "
+             f"capacity model gives them more than one end (its weighed mass or a flight at "
+             f"the world's limit can tip the supervisor's decision; docs/faults.md), and any "
+             f"of those is as predicted.", '',
              '| error [mm] | p50 | p95 | p99 |', '| --- | ---: | ---: | ---: |']
     for name in ('rms_error_mm', 'max_error_mm'):
         v = summary[name]
         lines.append(f"| {name[:3]} | {v['p50']:.2f} | {v['p95']:.2f} | {v['p99']:.2f} |")
+    weigh = summary['weigh_error_kg']
+    if weigh['weighed']:
+        lines += ['', f"The weigh at the grasp, off the object's true mass in water by [kg] "
+                      f"(|error|, {weigh['weighed']} worlds): p50 {weigh['p50']:.2f}, p95 "
+                      f"{weigh['p95']:.2f}, p99 {weigh['p99']:.2f}, max {weigh['max']:.2f}."]
     lines += ['', 'Final states: ' + ', '.join(f'{k} {v}' for k, v in
                                                summary['final_states'].items()), '',
               '| world (`--case`) | passed | predicted | final state | max error [mm] | why |',

@@ -227,7 +227,11 @@ def test_after_a_load_is_let_go_no_cable_is_judged_for_the_take_up_time(lirmm, n
     tensions, thrusts = nominal
     bench = Bench(lirmm, HealthSettings(take_up_time=2.0)).run(0.0, 1.0, tensions, tensions,
                                                                 thrusts, thrusts)
+    assert not bench.monitor.in_take_up(1.0)
     bench.monitor.load_released(1.0)
+    # (The disturbance observer learns nothing while the cables are taken up.)
+    assert bench.monitor.in_take_up(1.0) and bench.monitor.in_take_up(2.99)
+    assert not bench.monitor.in_take_up(3.0)
     one = tensions.copy()
     one[cable] = 0.0
     readings = {'slack': lambda k: np.zeros(lirmm.m), 'taut': lambda k: tensions,

@@ -83,6 +83,7 @@ def test_the_compiled_judging_agrees_exactly_with_its_numpy_specification(lirmm,
                 core.since[due] = np.nan
         assert _same(core.since, ref.since) and _same(core.agree, ref.agree), (seed, k)
         assert core.armed(now) == ref.armed(now)
+        assert core.in_take_up(now) == ref.in_take_up(now)
         ref.forget_commands_before(now - 0.55)
         core.forget_commands_before(now - 0.55)
     # The streams reached every verdict: the comparison covered each branch.

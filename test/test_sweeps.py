@@ -40,7 +40,7 @@ SUBSET = [('cable:2', 'descending', 250.0), ('cable:2', 'before_grasp', 250.0),
           ('drop:1', 'carrying', 250.0), ('cable:3', 'carrying', 15.0),
           ('slack:1', 'before_grasp', 15.0), ('pressure:1', 'before_grasp', 250.0),
           ('cable:4', 'grasp', 15.0), ('drop:1', 'carrying', 15.0),
-          ('slack:1', 'descending', 'unknown')]
+          ('slack:1', 'descending', 'unknown'), ('drop:1', 'home', 250.0)]
 
 
 @pytest.fixture(scope='module')

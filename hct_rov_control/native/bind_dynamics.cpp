@@ -99,9 +99,12 @@ void bind_dynamics(py::module_& mod) {
            py::arg("limit"), py::arg("max_step"), py::arg("max_drives"))
       .def_property("bandwidth", &DisturbanceObserverCore::bandwidth,
                     &DisturbanceObserverCore::set_bandwidth)
-      .def_property_readonly("estimate", [](const DisturbanceObserverCore& o) {
-        return as_array(o.estimate());  // a copy: the caller keeps it past the next update
-      })
+      .def_property(
+          "estimate",
+          [](const DisturbanceObserverCore& o) {
+            return as_array(o.estimate());  // a copy: the caller keeps it past the next update
+          },
+          [](DisturbanceObserverCore& o, InVector6 d) { o.set_estimate(d); })
       .def("reset", &DisturbanceObserverCore::reset)
       .def("update", [](DisturbanceObserverCore& o, double t, InVector6 twist, bool learn)
                { return as_array(o.update(t, twist, learn)); },

@@ -45,6 +45,8 @@ void bind_health(py::module_& mod) {
                              "The cables of the last LOAD_LOST verdict (m).")
       .def("hold", &MonitorCore::hold, py::arg("t"))
       .def("armed", &MonitorCore::armed, py::arg("t"))
+      .def("in_take_up", &MonitorCore::in_take_up, py::arg("t"),
+           "Whether the cables are still being taken up at t [s] after a load was let go.")
       .def("take_up", &MonitorCore::take_up, py::arg("t"),
            "A load let go of at t [s]: no cable is judged for take_up_time.")
       .def("forget_evidence", &MonitorCore::forget_evidence)

@@ -23,6 +23,8 @@ class DisturbanceObserverCore {
       : bandwidth_(bandwidth), limit_(limit), max_step_(max_step), max_drives_(max_drives) {}
 
   const Vector6d& estimate() const { return estimate_; }
+  /// Start from a known d_hat (6) [N, N m], inside the actuators' limit.
+  void set_estimate(const Vector6d& d) { estimate_ = d.cwiseMax(-limit_).cwiseMin(limit_); }
   double bandwidth() const { return bandwidth_; }
   void set_bandwidth(double b) { bandwidth_ = b; }
 

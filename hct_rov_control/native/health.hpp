@@ -122,6 +122,8 @@ class MonitorCore {
     forget_evidence();
   }
   bool armed(double t) const { return t >= judge_from_ - 1e-9; }
+  /// Whether the cables are still being taken up at t [s] after a load was let go.
+  bool in_take_up(double t) const { return t < cables_from_ - 1e-9; }
   /// A load let go of at t [s]: no cable is judged for `take_up_time` (the vehicle bounces on
   /// them, and a taut reading in a bounce says nothing of the next slack one).
   void take_up(double t) {

@@ -152,6 +152,21 @@ def all_parameters(node: Node) -> dict[str, Any]:
     return {p.name: p.value for p in node.get_parameters(names)}
 
 
+def refuse_unknown_parameters(node: Node) -> None:
+    """Refuse a parameter given to `node` (by a file or `-p`) that no node of the suite
+    declares: rclpy would ignore it without a word.
+
+    Raises:
+        ModelError: naming it and the nearest known one (parameter_schema).
+    """
+    from hct_rov_control import parameter_schema
+
+    # (rclpy keeps the overrides its context gave the node here, Humble to Jazzy.)
+    given = getattr(node, '_parameter_overrides', {})
+    parameter_schema.check({name: p.value for name, p in given.items()},
+                           where='the parameters given to ' + node.get_name())
+
+
 def validated_update(node: Node, apply: Callable[[Mapping[str, Any]], Callable[[], None]]
                      ) -> None:
     """Install parameter callbacks: `apply(new values)` validates and returns a commit step.
@@ -261,6 +276,7 @@ def run(node_class: Callable[[], Node] | Sequence[Callable[[], Node]],
     try:
         for starting in classes:
             nodes.append(starting())
+            refuse_unknown_parameters(nodes[-1])
         executor = _executor(SingleThreadedExecutor)
         for node in nodes:
             executor.add_node(node)

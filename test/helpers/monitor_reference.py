@@ -84,6 +84,9 @@ class ReferenceCore:
     def armed(self, t: float) -> bool:
         return t >= self.judge_from - 1e-9
 
+    def in_take_up(self, t: float) -> bool:
+        return t < self.cables_from - 1e-9
+
     def take_up(self, t: float) -> None:
         self.cables_from = t + self.s.take_up_time
         self.since[:self.m] = np.nan

@@ -1,0 +1,97 @@
+"""One set of parameters: the nodes' own declarations, tabled, documented and enforced.
+
+A misspelt key is refused by name, with the nearest known one, wherever a parameters file is
+read: offline, by the CLI, and by every node at start (rclpy alone would ignore it)."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hct_rov_control import parameter_schema
+from hct_rov_control.exceptions import ModelError
+from hct_rov_control.model import model_from_parameters, read_parameters_file
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / 'config' / 'lirmm_pool.yaml'
+
+
+def misspelt(tmp_path: Path, old: str = 'kp: [', new: str = 'kpp: [') -> Path:
+    text = CONFIG.read_text()
+    assert old in text
+    path = tmp_path / 'misspelt.yaml'
+    path.write_text(text.replace(old, new, 1))
+    return path
+
+
+def test_the_committed_table_and_page_are_what_the_nodes_declare(ros_env):
+    """`hct-rov parameters` builds the five nodes on the shipped file and compares what they
+    declare with hct_rov_control/parameters.json and docs/parameters.md (exit 1 on a
+    difference: a parameter added, renamed or redescribed on one side only)."""
+    proc = subprocess.run([sys.executable, '-m', 'hct_rov_control.cli', 'parameters'],
+                          cwd=REPO, env=ros_env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert 'up to date' in proc.stdout
+
+
+def test_every_key_of_the_shipped_file_is_a_parameter():
+    params = read_parameters_file(CONFIG)
+    assert all(parameter_schema.is_known(k) for k in params)
+    nodes = parameter_schema.declared()
+    assert nodes['control.kp'] == ('allocator_node',)
+    assert set(nodes['cables.anchors']) >= {'allocator_node', 'estimator_node',
+                                            'trajectory_node', 'mock_hardware_node'}
+    assert nodes['esc.force_N'] == (parameter_schema.DRIVER,)
+
+
+def test_a_misspelt_key_is_refused_with_the_nearest_one(tmp_path):
+    with pytest.raises(ModelError) as caught:
+        read_parameters_file(misspelt(tmp_path))
+    text = str(caught.value)
+    assert text.startswith('control.kpp: unknown parameter; did you mean control.kp?')
+    assert 'misspelt.yaml' in text
+
+
+def test_a_node_block_takes_only_that_nodes_parameters(tmp_path):
+    path = tmp_path / 'blocks.yaml'
+    path.write_text(CONFIG.read_text() + '\ntrajectory_node:\n  ros__parameters:\n'
+                    '    control:\n      kp: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]\n')
+    with pytest.raises(ModelError, match='control.kp: not a parameter of trajectory_node '
+                                         r'\(it is one of allocator_node\)'):
+        read_parameters_file(path)
+    path.write_text(CONFIG.read_text() + '\nallocator_node:\n  ros__parameters:\n'
+                    '    control:\n      kp: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]\n')
+    assert read_parameters_file(path, 'allocator_node')['control.kp'] == [1.0] * 6
+
+
+def test_numbers_are_read_as_users_write_them(tmp_path):
+    path = misspelt(tmp_path, 'tension_max: 1000.0', 'tension_max: 1e3')
+    assert model_from_parameters(read_parameters_file(path)).cables.tension_max[0] == 1000.0
+
+
+@pytest.mark.parametrize('command', [
+    ['scenario', '--offline', '--mode', 'hct', '--payload', '250', '--out'],
+    ['launch', '--record']])
+def test_the_cli_refuses_a_misspelt_key_with_exit_2(ros_env, tmp_path, command):
+    """Before anything flies or starts."""
+    proc = subprocess.run(
+        [sys.executable, '-m', 'hct_rov_control.cli', *command, str(tmp_path / 'out'),
+         '--config', str(misspelt(tmp_path))],
+        cwd=REPO, env=ros_env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert 'control.kpp: unknown parameter; did you mean control.kp?' in proc.stderr
+    assert not (tmp_path / 'out').exists()
+
+
+@pytest.mark.parametrize('how', ['file', 'argument'])
+def test_a_node_refuses_a_misspelt_key_at_start(processes, tmp_path, how):
+    """rclpy ignores a parameter nobody declares; the node refuses it, exit 2, no traceback."""
+    args = ['--params-file', str(misspelt(tmp_path))] if how == 'file' else \
+        ['--params-file', str(CONFIG), '-p', 'control.kpp:=1.0']
+    proc = processes.python('-m', 'hct_rov_control.nodes.allocator_node', '--ros-args', *args)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2, err
+    assert 'configuration error: control.kpp: unknown parameter; did you mean control.kp?' \
+        in err + out
+    assert 'Traceback' not in err
