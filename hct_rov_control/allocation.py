@@ -37,9 +37,9 @@ FloatArray = np.ndarray
 EPS_ABS = 1e-9
 #: Bounds on the slack, which is free in the formulation; proxsuite wants finite boxes.
 _SLACK_BOX = 1e12
-#: Feasible steps converge in 2-6 iterations (99 % of random ones within 10 x 15). A wrench far out of reach makes the slack's
-#: multiplier rho*|s| ~ 1e11, which proxsuite's augmented Lagrangian needs ~1e4 iterations
-#: (50 ms) to reach. Past these caps the step goes to a second QP whose slack weight is
+#: Feasible steps converge in 2-6 iterations (99 % of random ones within 10 x 15). A wrench
+#: far out of reach makes the slack's multiplier rho*|s| ~ 1e11, which proxsuite's augmented
+#: Lagrangian needs ~1e4 iterations (50 ms) to reach. Past these caps the step goes to a second QP whose slack weight is
 #: `slack_weight_best_effort` (multipliers 1000x smaller: ~15 iterations), and to bounded
 #: least squares on the original objective when that one says the wrench is nearly achievable.
 MAX_ITER = 10
@@ -341,8 +341,8 @@ class Allocator:
             mode=self._mode, tensions=x[: self._m], thrusts=x[self._m:],
             cable_lengths=packed[n + 12:], wrench_wanted=wrench,
             wrench_achieved=packed[n:n + 6], wrench_error=packed[n + 6:n + 12], status=status,
-            saturated=saturated, disabled=self._disabled_names, solve_time=solve_time, iterations=iterations, max_bound_violation=violation,
-            solver=solver)
+            saturated=saturated, disabled=self._disabled_names, solve_time=solve_time,
+            iterations=iterations, max_bound_violation=violation, solver=solver)
 
     def _fallback(self, wrench: FloatArray) -> tuple[str, tuple, int, float]:
         """The primary QP did not converge (a wrench out of reach), or nothing is active."""

@@ -4,8 +4,9 @@ KIND is thruster (stops: no force whatever the command), cable (breaks: no tensi
 (the winch's drum slips and free-spools: the cable is whole but slack, whatever the command),
 encoder or load_cell (the channel reads NaN from then on), imu (the IMU reads NaN), pressure
 (the depth sensor reads NaN), or drop (the object falls off the gripper: the world holds no
-payload from then on, whatever the plan says; a surprise, not a fault of the vehicle's). INDEX is 1-based (the n-th cable or thruster of the
-model; imu, pressure and drop take 1). TIME_S is simulated time from the mission start [s].
+payload from then on, whatever the plan says; a surprise, not a fault of the vehicle's).
+INDEX is 1-based (the n-th cable or thruster of the model; imu, pressure and drop take 1).
+TIME_S is simulated time from the mission start [s].
 """
 
 from __future__ import annotations

@@ -60,8 +60,9 @@ NODES = ('estimator_node', 'allocator_node')
 
 # Causal order within one stamp (module docstring).
 _SENSORS, _ESTIMATE, _REFERENCE, _PARAMETERS, _STEP, _COMMANDS = range(6)
-_ORDER = {'odom': _ESTIMATE, 'filter_state': _ESTIMATE, 'winches/encoders': _SENSORS, 'winches/load_cells': _SENSORS, 'imu': _SENSORS,
-          'pressure': _SENSORS, 'thrusters/state': _SENSORS, 'reference': _REFERENCE,
+_ORDER = {'odom': _ESTIMATE, 'filter_state': _ESTIMATE, 'winches/encoders': _SENSORS,
+          'winches/load_cells': _SENSORS, 'imu': _SENSORS, 'pressure': _SENSORS,
+          'thrusters/state': _SENSORS, 'reference': _REFERENCE,
           'payload': _REFERENCE, '/parameter_events': _PARAMETERS, 'allocation': _STEP,
           'thrusters/command': _COMMANDS, 'winches/command': _COMMANDS,
           'payload_estimate': _COMMANDS}

@@ -284,7 +284,7 @@ def test_allocating_at_a_placement_is_allocating_at_its_pose(lirmm, mode):
     """The controller hands over oMb itself: the same allocation as at its roll, pitch and
     yaw, to the rounding of the angles' round trip."""
     by_pose, by_placement = Allocator(lirmm, mode=mode), Allocator(lirmm, mode=mode)
-    for trial in range(20):
+    for _ in range(20):
         pose = random_pose(lirmm)
         w = support(lirmm, pose, RNG.uniform(0, 250)) + RNG.normal(0, 20, 6)
         a = by_pose.solve(pose, w)

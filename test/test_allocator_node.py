@@ -62,7 +62,8 @@ def test_allocator_node_commands_then_safe_hold(processes, peer, lirmm):
     for _ in range(20):
         pub_payload.publish(Float64(data=15.0))
         peer.spin_for(0.05)
-    thrusters.clear(); winches.clear(); allocations.clear()
+    for received in (thrusters, winches, allocations):
+        received.clear()
     peer.spin_for(1.0)
     active = [a for a in allocations if a.status != AllocationResult.STATUS_SAFE_HOLD]
     assert len(active) > 20  # 100 Hz for 1 s, with slack for a loaded machine

@@ -43,8 +43,8 @@ def consistent(model, pose, kg=15.0, imu=True, depth=True, disabled=()):
         if alloc.status is not Status.INFEASIBLE_BEST_EFFORT:
             break
         pose[:] = random_pose(model)
-    l = cable_geometry(model, pose).lengths
-    return Measurement(lengths=l / (1.0 + alloc.tensions / EA), tensions=alloc.tensions,
+    lengths = cable_geometry(model, pose).lengths
+    return Measurement(lengths=lengths / (1.0 + alloc.tensions / EA), tensions=alloc.tensions,
                        thrusts=alloc.thrusts, payload_kg=kg,
                        imu_rpy=pose[3:] if imu else None, depth=pose[2] if depth else None)
 

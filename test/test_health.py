@@ -145,7 +145,7 @@ def test_a_sample_is_judged_against_the_commands_of_its_own_stamp(lirmm, nominal
     # stalled driver). Each still describes the old command at its stamp.
     stepped = np.full(lirmm.p, -20.0)
     found = []
-    for k, t in enumerate(np.arange(1.0, 2.0, DT)):
+    for t in np.arange(1.0, 2.0, DT):
         monitor.command(float(t) - DT, tensions, stepped, modes)
         stamp = float(t) - 0.25
         reported = steady if stamp < 1.0 else stepped

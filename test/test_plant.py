@@ -17,7 +17,8 @@ from hct_rov_sim.sensors import NoiseSettings, Sensors
 DT = 1e-3
 
 
-def run(plant, seconds, wrench=np.zeros(6)):
+def run(plant, seconds, wrench=None):
+    wrench = np.zeros(6) if wrench is None else wrench
     for _ in range(int(round(seconds / DT))):
         plant.step(DT, wrench)
 

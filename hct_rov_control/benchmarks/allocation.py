@@ -227,7 +227,9 @@ def run(model: HctRovModel, size: int = 10_000, slsqp_every: int = 10) -> dict:
 def format_table(report: dict) -> str:
     lines = [f'{report["problems"]} problems ({report["feasible"]} feasible), kinematics included',
              '',
-             '| method | problems | median [us] | p99 [us] | median / hct_rov | mission / feasible / infeasible median [us] | alone: median [us], / hct_rov | max wrench error, feasible [N] | max bound violation [N] | peak thrust [N] |',
+             '| method | problems | median [us] | p99 [us] | median / hct_rov | mission / feasible / '
+             'infeasible median [us] | alone: median [us], / hct_rov | max wrench error, feasible '
+             '[N] | max bound violation [N] | peak thrust [N] |',
              '| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |']
     for name, e in report['methods'].items():
         err = e['max_wrench_error']

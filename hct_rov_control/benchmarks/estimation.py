@@ -114,7 +114,8 @@ def run(model: HctRovModel, count: int = 200, seed: int = 0) -> dict:
 def format_table(report: dict) -> str:
     lines = [f'{report["problems"]} problems (half noise-free, half with the default sensor '
              'noise), same initial guess (2 cm, 0.02 rad off)', '',
-             '| method | median [us] | p99 [us] | median / hct_rov | max error, noise-free [m, rad] | RMS / max position error, noisy [m] |',
+             '| method | median [us] | p99 [us] | median / hct_rov | max error, noise-free [m, rad] '
+             '| RMS / max position error, noisy [m] |',
              '| --- | ---: | ---: | ---: | ---: | ---: |']
     for name, e in report['methods'].items():
         nf, ny = e['noise_free'], e['noisy']

@@ -1,0 +1,16 @@
+"""ruff over the packages, the tests and the launch file, with the rule set of ruff.toml."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_ruff_finds_nothing():
+    ruff = shutil.which('ruff', path=str(Path(sys.executable).parent))
+    assert ruff, 'ruff is pinned in requirements.txt: bootstrap .venv again (./hct-rov test)'
+    proc = subprocess.run([ruff, 'check', 'hct_rov_control', 'hct_rov_sim', 'test', 'launch',
+                           'setup.py'], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
