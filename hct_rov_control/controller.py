@@ -177,6 +177,7 @@ class ParameterSpec:
     description: str
     read_only: bool = False
     dynamic_typing: bool = False
+    bounds: tuple[float, float] | None = None  #: [low, high] of a number (the node's range)
 
 
 def controller_parameters(model: HctRovModel) -> list[ParameterSpec]:
@@ -216,7 +217,7 @@ def controller_parameters(model: HctRovModel) -> list[ParameterSpec]:
          'payload at each attach/detach, and fly on the weighed mass (the plan\'s is the '
          'prior).'))]
     specs += [ParameterSpec(f'health.{name}', default, HealthSettings.description(name),
-                            read_only=True)
+                            read_only=True, bounds=HealthSettings.bounds(name))
               for name, default in vars(HealthSettings()).items()]
     specs += [ParameterSpec(name, default, text) for name, default, text in
               supervisor_parameters()]

@@ -101,6 +101,11 @@ class HealthSettings:
         return HealthSettings(**out)
 
     @staticmethod
+    def bounds(name: str) -> tuple[float, float]:
+        """[low, high] of the setting (it must also be > 0): the node's declared range."""
+        return 0.0, float(_SETTINGS[name][1])
+
+    @staticmethod
     def description(name: str) -> str:
         """What the setting means, with its unit and range (the node's parameter text)."""
         default, top = _SETTINGS[name]

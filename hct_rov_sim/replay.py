@@ -106,6 +106,9 @@ def parse_sets(items: list[str]) -> dict[str, dict[str, Any]]:
         ModelError: naming the item.
     """
     import yaml
+
+    from hct_rov_control import parameter_schema
+
     out: dict[str, dict[str, Any]] = {}
     for item in items:
         key, sep, text = item.partition('=')
@@ -115,6 +118,8 @@ def parse_sets(items: list[str]) -> dict[str, dict[str, Any]]:
         if colon and node not in NODES:
             raise ModelError('--set', item, f'unknown node {node!r}; expected one of '
                              + ', '.join(NODES))
+        if not parameter_schema.is_known(name, node or None):
+            raise ModelError('--set', item, parameter_schema.unknown_reason(name, node or None))
         try:
             value = yaml_numbers.load(text)
         except yaml.YAMLError:

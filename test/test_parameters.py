@@ -95,3 +95,27 @@ def test_a_node_refuses_a_misspelt_key_at_start(processes, tmp_path, how):
     assert 'configuration error: control.kpp: unknown parameter; did you mean control.kp?' \
         in err + out
     assert 'Traceback' not in err
+
+
+@pytest.mark.parametrize('item, said', [
+    ('control.kpp=4.0', 'unknown parameter; did you mean control.kp?'),
+    ('estimator_node:control.kp=4.0', 'not a parameter of estimator_node'),
+])
+def test_a_replays_set_takes_only_parameters(item, said):
+    from hct_rov_sim.replay import parse_sets
+
+    with pytest.raises(ModelError, match=said):
+        parse_sets([item])
+    assert parse_sets(['allocator_node:control.kp=4.0']) == {'allocator_node':
+                                                            {'control.kp': 4.0}}
+
+
+def test_a_value_outside_a_declared_range_is_refused_by_rclpy_at_start(processes):
+    """The monitor's settings carry their range in the descriptor (docs/parameters.md's
+    range column; `ros2 param describe` shows it): rclpy itself refuses 100 s of take-up."""
+    proc = processes.python('-m', 'hct_rov_control.nodes.allocator_node', '--ros-args',
+                            '--params-file', str(CONFIG), '-p', 'health.take_up_time:=100.0')
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2, err
+    assert 'configuration error' in err + out and 'health.take_up_time' in err + out
+    assert 'Traceback' not in err

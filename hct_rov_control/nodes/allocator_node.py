@@ -85,7 +85,7 @@ class AllocatorNode(Node):
             raise ModelError('step_on', self.step_on, 'expected one of ' + ', '.join(STEP_ON))
         for spec in controller_parameters(self.model):
             declare(self, spec.name, spec.default, spec.description, read_only=spec.read_only,
-                    dynamic_typing=spec.dynamic_typing)
+                    dynamic_typing=spec.dynamic_typing, bounds=spec.bounds)
         capacity_rate = declare(self, 'capacity_rate', 2.0, 'Rate of the live capacity on '
                                 '`capacity` and /diagnostics [Hz]: the payload the actuators '
                                 'believed healthy hold at the estimated pose; 0: off.',

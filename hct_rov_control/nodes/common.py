@@ -19,7 +19,7 @@ import pinocchio as pin
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, Twist, Wrench
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -109,10 +109,17 @@ def _ros_value(value: Any) -> Any:
 
 
 def declare(node: Node, name: str, default: Any, description: str, *,
-            read_only: bool = False, dynamic_typing: bool = False) -> Any:
-    """Declare one parameter with a default and a description; return its value."""
+            read_only: bool = False, dynamic_typing: bool = False,
+            bounds: tuple[float, float] | None = None) -> Any:
+    """Declare one parameter with a default and a description; return its value. `bounds`
+    [low, high] of a floating-point one: `ros2 param describe` shows the range, and rclpy
+    refuses a value outside it (at start, from the file, too)."""
+    ranges = [] if bounds is None else [FloatingPointRange(from_value=float(bounds[0]),
+                                                           to_value=float(bounds[1]),
+                                                           step=0.0)]
     descriptor = ParameterDescriptor(description=description, read_only=read_only,
-                                     dynamic_typing=dynamic_typing)
+                                     dynamic_typing=dynamic_typing,
+                                     floating_point_range=ranges)
     return node.declare_parameter(name, _ros_value(default), descriptor).value
 
 

@@ -53,7 +53,8 @@ def declared(config: Path) -> dict[str, dict[str, dict[str, Any]]]:
                     name: {'type': param.type_.name.lower(),
                            'value': _plain(param.value),
                            'description': node.describe_parameter(name).description,
-                           'read_only': bool(node.describe_parameter(name).read_only)}
+                           'read_only': bool(node.describe_parameter(name).read_only),
+                           'range': _range(node.describe_parameter(name))}
                     for name, param in sorted(node._parameters.items())
                     if name not in BUILT_IN}
             finally:
@@ -65,6 +66,14 @@ def declared(config: Path) -> dict[str, dict[str, dict[str, Any]]]:
         if given:
             table[node_name][given[0]]['value'] = None
     return table
+
+
+def _range(descriptor: Any) -> list[float] | None:
+    """A declared [from, to] (floating-point or integer), or None."""
+    for ranges in (descriptor.floating_point_range, descriptor.integer_range):
+        if ranges:
+            return [ranges[0].from_value, ranges[0].to_value]
+    return None
 
 
 def _plain(value: Any) -> Any:
@@ -84,14 +93,16 @@ def markdown(table: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> str:
              'The value column is the shipped file\'s. A key that is none of these is refused,',
              'with the nearest known one, wherever a parameters file is read.', '']
     for node, params in table.items():
-        lines += [f'## {node}', '', '| parameter | type | value | read-only | description |',
-                  '| --- | --- | --- | --- | --- |']
+        lines += [f'## {node}', '',
+                  '| parameter | type | value | range | read-only | description |',
+                  '| --- | --- | --- | --- | --- | --- |']
         for name, p in params.items():
             value = json.dumps(p['value'])
             if len(value) > 40:
                 value = value[:37] + '...'
             text = p['description'].replace('|', '\\|').replace('\n', ' ')
-            lines.append(f"| `{name}` | {p['type']} | `{value}` | "
+            bounds = '-' if p['range'] is None else f"{p['range'][0]:g} to {p['range'][1]:g}"
+            lines.append(f"| `{name}` | {p['type']} | `{value}` | {bounds} | "
                          f"{'yes' if p['read_only'] else 'no'} | {text} |")
         lines.append('')
     return '\n'.join(lines)
