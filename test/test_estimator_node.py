@@ -209,11 +209,17 @@ def test_a_cable_flickering_slack_is_one_warning_in_the_log(processes, peer, lir
     n.create_timer(0.02, lambda: (pub_t.publish(thrust), pub_w.publish(winch)))
     assert peer.spin_until(lambda: len(steps) > 100, timeout=40), est.stderr
     peer.spin_for(8.0)
+
+    def cable4_alone() -> bool:
+        return len(slack) >= 5 and all(
+            [v.value for v in s.values if v.key == 'excluded_cables'] == ['cable4']
+            for s in slack[-5:])
+
+    # After the start's transient (other cables slack while the tensions settle; longer on a
+    # loaded machine), cable4 alone.
+    assert peer.spin_until(cable4_alone, timeout=20), slack[-5:]
     # The status flickered: slack at many steps, and not at most of them.
     assert 20 <= len(slack) <= 0.5 * len(steps), (len(slack), len(steps))
-    # After the start's transient (other cables slack while the tensions settle), cable4 alone.
-    assert all([v.value for v in s.values if v.key == 'excluded_cables'] == ['cable4']
-               for s in slack[-5:]), slack[-1].values
     est.send_signal(signal.SIGINT)
     _, err = est.communicate(timeout=30)
     assert est.returncode == 0, err
