@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import difflib
 import json
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -84,8 +84,3 @@ def check(params: Mapping[str, Any], node: str | None = None, where: str = '') -
         if not is_known(name, node):
             raise ModelError(name, value, unknown_reason(name, node) +
                              (f' (in {where})' if where else ''))
-
-
-def check_names(names: Iterable[str], node: str | None = None, where: str = '') -> None:
-    """`check` on names alone."""
-    check({name: '' for name in names}, node, where)

@@ -196,10 +196,9 @@ def predict_final_state(params: Mapping[str, Any], mission: Path, mode: str,
         # thrusters pitched 1.5 degrees and was released 8 s before the plan's poses say).
         from hct_rov_control.supervisor import SupervisorSettings
 
-        if SupervisorSettings.from_parameters(params).overload_response != 'hold':
-            states.append('grasp_refused' if strict.shortfall.t < attach + plan.payload_ramp
-                          else 'released')
-        states += ['abandoned', 'degraded' if ordered else 'nominal']
+        response = SupervisorSettings.from_parameters(params).overload_response
+        states += [_letting_go(strict.shortfall.t, attach + plan.payload_ramp, response),
+                   'abandoned', _flown_through(ordered)]
     also = tuple(dict.fromkeys(s for s in states if s != first.final_state))
     return StatePrediction(first.final_state, first.reason, first.t, also)
 
@@ -230,9 +229,7 @@ def _first_end(model: HctRovModel, params: Mapping[str, Any], plan: Any, mode: s
                                 margin=margin)
             if not report.feasible:
                 t = report.shortfall.t
-                state = 'abandoned' if response == 'hold' else (
-                    'grasp_refused' if t < grasped else 'released')
-                ends.append((t, state, report.reason()))
+                ends.append((t, _letting_go(t, grasped, response), report.reason()))
                 break
         drop = next((f.t for f in ordered if f.kind == 'drop' and f.t >= attach), None)
         if drop is not None:
@@ -243,8 +240,21 @@ def _first_end(model: HctRovModel, params: Mapping[str, Any], plan: Any, mode: s
     if ends:
         t, state, reason = min(ends)
         return StatePrediction(state, reason, t)
-    return StatePrediction('degraded' if ordered else 'nominal',
+    return StatePrediction(_flown_through(ordered),
                            'within capacity throughout' if ordered else 'no fault')
+
+
+def _letting_go(t: float, grasped: float, response: str) -> str:
+    """What the supervisor does with an object beyond capacity at t [s]: refuse it before
+    the grasp ends at `grasped` [s], let go of it after; `safety.overload_response` "hold"
+    abandons instead."""
+    return 'abandoned' if response == 'hold' else (
+        'grasp_refused' if t < grasped else 'released')
+
+
+def _flown_through(faults: Sequence[Any]) -> str:
+    """The final state of a flight within capacity: degraded with a fault, else nominal."""
+    return 'degraded' if faults else 'nominal'
 
 
 def outcome_matches(predicted: str, actual: str) -> bool:

@@ -50,11 +50,7 @@ def declared(config: Path) -> dict[str, dict[str, dict[str, Any]]]:
             node = node_class()
             try:
                 table[node_name] = {
-                    name: {'type': param.type_.name.lower(),
-                           'value': _plain(param.value),
-                           'description': node.describe_parameter(name).description,
-                           'read_only': bool(node.describe_parameter(name).read_only),
-                           'range': _range(node.describe_parameter(name))}
+                    name: _row(param, node.describe_parameter(name))
                     for name, param in sorted(node._parameters.items())
                     if name not in BUILT_IN}
             finally:
@@ -66,6 +62,13 @@ def declared(config: Path) -> dict[str, dict[str, dict[str, Any]]]:
         if given:
             table[node_name][given[0]]['value'] = None
     return table
+
+
+def _row(param: Any, descriptor: Any) -> dict[str, Any]:
+    """One parameter's entry: type, value, description, read-only, range."""
+    return {'type': param.type_.name.lower(), 'value': _plain(param.value),
+            'description': descriptor.description, 'read_only': bool(descriptor.read_only),
+            'range': _range(descriptor)}
 
 
 def _range(descriptor: Any) -> list[float] | None:
