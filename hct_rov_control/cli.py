@@ -747,14 +747,22 @@ def cmd_demo(args: argparse.Namespace) -> int:
     if (out / 'ros' / 'bag').exists():
         raise CliError(f'--out: {out / "ros" / "bag"} exists; rosbag2 will not overwrite a bag '
                        f'(remove {out} or pass another --out)')
+    from hct_rov_control.trajectory import mission_payload
     from hct_rov_sim.concurrent_runs import run_concurrently
 
-    print('HCT-ROV, 250 kg, the paper\'s mission (home -> 1 m deeper in 40 s, grasp, home by '
-          '80 s): every node as its own process on the mock hardware, in simulated time, '
+    if args.mission is None:
+        kg: float | str = 250.0
+        what = ('HCT-ROV, 250 kg, the paper\'s mission (home -> 1 m deeper in 40 s, grasp, home '
+                'by 80 s)')
+    else:  # the file's own object (scenario --payload overrides it; the demo does not)
+        kg = mission_payload(args.mission)
+        what = (f'HCT-ROV (hct mode), {args.mission} with its payload_kg '
+                f'({kg if isinstance(kg, str) else f"{kg:g} kg"})')
+    print(f'{what}: every node as its own process on the mock hardware, in simulated time, '
           'recorded; beside it, the same mission in the in-process loop, for comparison ...',
           flush=True)
     ros, offline = run_concurrently(
-        [partial(_fly_task, args, 'hct', 250.0, out / where, where == 'ros', 'kinetostatic')
+        [partial(_fly_task, args, 'hct', kg, out / where, where == 'ros', 'kinetostatic')
          for where in ('ros', 'offline')],
         min(2, os.cpu_count() or 1), int(os.environ.get('ROS_DOMAIN_ID', '0')))
     for label, s in (('ROS graph', ros), ('offline', offline)):
@@ -890,8 +898,9 @@ def _configure_scenario(p: argparse.ArgumentParser) -> None:
                        help='every node as its own process on the mock hardware, in simulated '
                             'time; also records the bag into OUT/bag')
     p.add_argument('--real-time', action='store_true',
-                   help='with --through-ros: wall-clock time, no lockstep, every node on its '
-                        'own timer, as at the pool (the same outputs)')
+                   help='with --through-ros: wall-clock time, no lockstep, as at the pool: '
+                        'the chain event-driven (an estimate per winch sample, a command per '
+                        'estimate; docs/timing.md), the same outputs')
     p.add_argument('--out', required=True, help='output directory')
     p.add_argument('--estimator', choices=('ground_truth', 'kinetostatic', 'kinetostatic_no_imu'),
                    default='ground_truth',
@@ -1145,6 +1154,30 @@ def cmd_faults(args: argparse.Namespace) -> int:
     return 0 if all(r['passed'] for r in rows) else 1
 
 
+def cmd_results(args: argparse.Namespace) -> int:
+    """Every measured result of docs/results/ (or those --only names), each written by the
+    command that measures it with its provenance."""
+    from hct_rov_sim import results
+
+    failed = results.run(args.only, Path(args.dir), Path(args.out), args.jobs, os.environ,
+                         say=lambda text: print(text, flush=True))
+    if failed:
+        print(f'failed, nothing written for them: {", ".join(failed)}', file=sys.stderr)
+    return 1 if failed else 0
+
+
+def _configure_results(p: argparse.ArgumentParser) -> None:
+    from hct_rov_sim.results import NAMES
+
+    p.add_argument('--only', action='append', default=[], choices=NAMES, metavar='NAME',
+                   help='only this result (repeatable): ' + ', '.join(NAMES))
+    p.add_argument('--dir', default='docs/results', help='where the results go (docs/results)')
+    p.add_argument('--out', default='out/results',
+                   help='the runs\' own outputs (bags, per-run folders; out/results)')
+    p.add_argument('--jobs', type=int, default=os.cpu_count() or 2,
+                   help='worker processes of the sweeps (default: the CPU count)')
+
+
 def cmd_check_driver(args: argparse.Namespace) -> int:
     from hct_rov_control.model import load_model
     from hct_rov_control.nodes.driver_check import check_driver
@@ -1258,7 +1291,8 @@ def _configure_parameters(p: argparse.ArgumentParser) -> None:
 def _configure_demo(p: argparse.ArgumentParser) -> None:
     _add_config(p)
     p.add_argument('--mission', type=Path,
-                   help='mission file (default: config/missions/paper.yaml, the paper\'s)')
+                   help='mission file, flown in hct mode with its own payload_kg (default: '
+                        'config/missions/paper.yaml with 250 kg, the paper\'s heavy lift)')
     p.add_argument('--out', default='out/demo', help='output directory (default: out/demo)')
 
 
@@ -1296,6 +1330,9 @@ COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
     'check-mission': ('pre-flight check of a mission against the capacity model (the plan\'s '
                       'accelerations, its payload, lost actuators, a disturbance margin)',
                       _configure_check_mission, cmd_check_mission),
+    'results': ('every measured result of docs/results/, each written by its command with '
+                'its provenance (an hour and more on 2 cores; --only NAME for one)',
+                _configure_results, cmd_results),
     'bench': ('benchmarks against the alternatives, measured in the same run',
               _configure_bench, cmd_bench),
     'parameters': ('every node\'s parameters, read from the nodes themselves: check or '

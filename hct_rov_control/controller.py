@@ -518,7 +518,12 @@ class Controller:
             self.observer.start(self._state.stamp, self.law.body, oMb, twist)
         if observing:
             self.observer.record(now, self.law.body, oMb, twist, result.wrench_achieved)
-        self._executed_as_allocated &= result.status is Status.OK and not weighing
+        # A saturated allocation is still executed as allocated, and learning from it is what
+        # finds thrusters weaker than their commands at the top of a lift (measured: 13 of
+        # 1000 Monte Carlo worlds, 240-294 kg on 0.71-0.81 thrusters, sank up to 1 m off
+        # track with the observer frozen there, and flew nominally learning on).
+        self._executed_as_allocated &= result.status is not Status.INFEASIBLE_BEST_EFFORT and \
+            not weighing
         self._payload_out = payload
         self._weighed_in_grasp |= payload.source == 'load_cells'
         return ControlOutput(now, self._last, oMb, result, wrench, error, '',
@@ -657,13 +662,18 @@ class Controller:
 
         Short means beyond health.abort_force_tolerance or abort_moment_tolerance, or by any
         amount while the tracking error [m] `position_error` exceeds
-        health.abort_position_error."""
+        health.abort_position_error. Nothing is short while the cables are taken up after a
+        load was let go of (`health.take_up_time`): the vehicle, freed of the object, springs
+        toward the anchors faster than anything can push it down, which is the release's
+        transient, not a want of capacity: judged as one, a release would end in an
+        abandoned hold 0.5 s after it, wherever the vehicle had sprung to."""
         # A small miss on track is no shortage: the PD loop takes it up (measured: heavy
         # worlds on 70 % thrusters abandoned on misses under 3 N of a 2.5 kN wrench, flying
         # within 1 cm). A small miss off track is one (a vehicle pushing on a floor).
         s = self.monitor.settings
         error = result.wrench_error
-        short = result.status is Status.INFEASIBLE_BEST_EFFORT and (
+        short = result.status is Status.INFEASIBLE_BEST_EFFORT and \
+            not self.monitor.in_take_up(now) and (
             position_error > s.abort_position_error or
             float(np.max(np.abs(error[:3]))) > s.abort_force_tolerance or
             float(np.max(np.abs(error[3:]))) > s.abort_moment_tolerance)

@@ -72,9 +72,7 @@ class EstimatorSettings:
     def from_parameters(params: Mapping[str, Any]) -> 'EstimatorSettings':
         d = EstimatorSettings()
         values = {}
-        for name in ('encoder_sigma', 'load_cell_sigma', 'thrust_sigma', 'force_sigma',
-                     'moment_sigma', 'imu_sigma', 'depth_sigma', 'axial_stiffness',
-                     'slack_tension', 'tolerance', 'ill_conditioned', 'max_position_sigma'):
+        for name in ESTIMATOR_FIGURES:
             key = f'estimator.{name}'
             value = params.get(key, getattr(d, name))
             if isinstance(value, bool) or not isinstance(value, (int, float)) or \
@@ -85,6 +83,13 @@ class EstimatorSettings:
         if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
             raise ModelError('estimator.max_iterations', iterations, 'expected an integer >= 1')
         return EstimatorSettings(**values, max_iterations=iterations)
+
+
+#: The settings `estimator.<name>` that are numbers > 0 (and `max_iterations`, an integer):
+#: what estimator_node declares and `EstimatorSettings.from_parameters` reads.
+ESTIMATOR_FIGURES = ('encoder_sigma', 'load_cell_sigma', 'thrust_sigma', 'force_sigma',
+                     'moment_sigma', 'imu_sigma', 'depth_sigma', 'axial_stiffness',
+                     'slack_tension', 'tolerance', 'ill_conditioned', 'max_position_sigma')
 
 
 @fast_init

@@ -348,6 +348,25 @@ class Plan:
 
 
 EVENT_KINDS = ('attach_payload', 'detach_payload')
+#: The keys a mission file may have, and each kind of step (by its first key).
+MISSION_KEYS = ('name', 'payload_kg', 'payload_ramp_s', 'steps')
+STEP_KEYS = {'goto': ('goto', 'duration', 'until'), 'dwell': ('dwell',), 'event': ('event',)}
+
+
+def _refuse_unknown_keys(where: str, given: Mapping[str, Any], known: Sequence[str]) -> None:
+    """A key no mission has (a misspelt `until` would fly the shortest duration without a
+    word) is refused by name, with the nearest known one.
+
+    Raises:
+        ModelError: naming the first unknown key.
+    """
+    import difflib
+
+    for key in given:
+        if key not in known:
+            close = difflib.get_close_matches(str(key), known, n=1, cutoff=0.6)
+            hint = f'; did you mean {close[0]}?' if close else f'; known: {", ".join(known)}'
+            raise ModelError(f'{where}.{key}', given[key], f'unknown key{hint}')
 #: A mission's (or `--payload`'s) word for a payload whose mass nobody knows in advance.
 UNKNOWN = 'unknown'
 
@@ -355,6 +374,48 @@ UNKNOWN = 'unknown'
 def is_unknown(value: Any) -> bool:
     """A payload declared "unknown" (any case)."""
     return isinstance(value, str) and value.strip().lower() == UNKNOWN
+
+
+def _read_mission(path: Path) -> Mapping[str, Any]:
+    """A mission file's mapping, its keys checked.
+
+    Raises:
+        ModelError: unreadable, no "steps" list, or a key no mission has.
+    """
+    try:
+        doc = yaml_numbers.load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ModelError('mission', str(path), f'cannot read mission file: {exc}') from exc
+    if not isinstance(doc, Mapping) or not isinstance(doc.get('steps'), list):
+        raise ModelError('mission.steps', None, f'{path}: expected a mapping with a "steps" list')
+    _refuse_unknown_keys('mission', doc, MISSION_KEYS)
+    return doc
+
+
+def _payload_of(mass: Any) -> float | None:
+    """A mission's payload [kg] in water, None for "unknown".
+
+    Raises:
+        ModelError: neither a mass >= 0 nor "unknown".
+    """
+    if is_unknown(mass):
+        return None
+    if isinstance(mass, bool) or not isinstance(mass, (int, float)) or \
+            not math.isfinite(mass) or mass < 0:
+        raise ModelError('mission.payload_kg', mass,
+                         'expected a mass in water >= 0 [kg] or "unknown"')
+    return float(mass)
+
+
+def mission_payload(path: str | Path) -> float | str:
+    """The mass in water [kg] a mission file's object has (`payload_kg`, 0 when absent), or
+    "unknown".
+
+    Raises:
+        ModelError: the file is not a mission, or its payload_kg is neither.
+    """
+    mass = _payload_of(_read_mission(Path(path)).get('payload_kg', 0.0))
+    return UNKNOWN if mass is None else mass
 
 
 def load_mission(path: str | Path, model: HctRovModel, limits: Limits,
@@ -372,24 +433,12 @@ def load_mission(path: str | Path, model: HctRovModel, limits: Limits,
         ModelError: naming the step and field that is wrong.
         GoalRejected: a waypoint outside the workspace or tilt limits.
     """
-    path = Path(path)
-    try:
-        doc = yaml_numbers.load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise ModelError('mission', str(path), f'cannot read mission file: {exc}') from exc
-    if not isinstance(doc, Mapping) or not isinstance(doc.get('steps'), list):
-        raise ModelError('mission.steps', None, f'{path}: expected a mapping with a "steps" list')
-    mass = doc.get('payload_kg', 0.0) if payload_kg is None else payload_kg
+    doc = _read_mission(Path(path))
+    mass = _payload_of(doc.get('payload_kg', 0.0) if payload_kg is None else payload_kg)
     ramp = doc.get('payload_ramp_s', 1.0)
     if isinstance(ramp, bool) or not isinstance(ramp, (int, float)) or not math.isfinite(ramp) \
             or ramp < 0:
         raise ModelError('mission.payload_ramp_s', ramp, 'expected a time >= 0 [s]')
-    if is_unknown(mass):
-        mass = None
-    elif isinstance(mass, bool) or not isinstance(mass, (int, float)) or \
-            not math.isfinite(mass) or mass < 0:
-        raise ModelError('mission.payload_kg', mass,
-                         'expected a mass in water >= 0 [kg] or "unknown"')
     pose = model.home.copy()
     t = 0.0
     segments: list[Segment] = []
@@ -398,6 +447,12 @@ def load_mission(path: str | Path, model: HctRovModel, limits: Limits,
         where = f'mission.steps[{k}]'
         if not isinstance(step, Mapping):
             raise ModelError(where, step, 'expected a mapping')
+        kind = next((k for k in STEP_KEYS if k in step), None)
+        if kind is not None:
+            _refuse_unknown_keys(where, step, STEP_KEYS[kind])
+        if 'duration' in step and 'until' in step:
+            raise ModelError(f'{where}.until', step['until'], 'a goto takes duration or until, '
+                             'not both')
         if 'goto' in step:
             target = model.home.copy() if step['goto'] == 'home' else step['goto']
             if not isinstance(target, (list, tuple, np.ndarray)) or len(target) != 6:

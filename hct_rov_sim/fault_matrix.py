@@ -11,7 +11,7 @@ world. Each run flies offline with the estimator in the loop.
 
 A run passes when its final state meets the prediction
 (outcome_model.predict_final_state, `outcome_matches`), its true speed stays within
-`safety.max_speed` (outside the 0.5 s after an uncommanded load transfer, where physics
+`MAX_SPEED` (outside the 0.5 s after an uncommanded load transfer, where physics
 decides), it meets no floor or wall faster than 0.1 m/s, and no command leaves its limits.
 """
 
@@ -27,7 +27,7 @@ from hct_rov_control.model import HctRovModel
 PHASES = ('descending', 'before_grasp', 'grasp', 'carrying', 'home')
 PAYLOADS: tuple[float | str, ...] = (15.0, 250.0, 'unknown')
 UNKNOWN_WORLD_KG = 250.0   #: the world's object when the plan does not know it [kg]
-MAX_SPEED = 0.25           #: default safety.max_speed [m/s]: 2.5 times the planner's limit
+MAX_SPEED = 0.25           #: the judged speed bound [m/s]: 2.5 times the planner's limit
 MAX_CONTACT_SPEED = 0.1    #: the fastest a floor or wall may be met [m/s]
 
 
@@ -90,10 +90,9 @@ def fly_task(task: Mapping[str, Any]) -> dict[str, Any]:
                      faults=[fault], node_params=node_params).summary
     predicted = predict_final_state({**params, **node_params['allocator_node']}, mission,
                                     'hct', task['payload'], [fault])
-    max_speed = float(params.get('safety.max_speed', MAX_SPEED))
     checks = {
         'outcome': outcome_matches(predicted.final_state, s['final_state']),
-        'speed': s['peak_speed_judged_m_s'] <= max_speed,
+        'speed': s['peak_speed_judged_m_s'] <= MAX_SPEED,
         'contact': s['contact_speed_m_s'] <= MAX_CONTACT_SPEED,
         'limits': s['limit_violations'] == 0,
     }

@@ -132,16 +132,21 @@ def test_allocator_node_rejects_bad_parameters_and_keeps_running(processes, peer
     assert node.poll() is None
 
 
-def test_allocator_node_refuses_a_bad_config(processes, tmp_path):
+@pytest.mark.parametrize('mass, said', [
+    # Outside the declared range: rclpy refuses it, naming the field, the value and the range.
+    ('-76.35', 'Parameter vehicle.mass out of range Min: 0.0, Max: 100000.0, value: -76.35'),
+    # Inside the range, refused by the model's own rule.
+    ('0.0', 'vehicle.mass: must be > 0')])
+def test_allocator_node_refuses_a_bad_config(processes, tmp_path, mass, said):
     text = (REPO / 'config' / 'lirmm_pool.yaml').read_text().replace(
-        'mass: 76.35', 'mass: -76.35')
+        'mass: 76.35', f'mass: {mass}')
     bad = tmp_path / 'bad.yaml'
     bad.write_text(text)
     proc = processes.python('-m', 'hct_rov_control.nodes.allocator_node', '--ros-args',
                             '--params-file', str(bad))
     out, err = proc.communicate(timeout=30)
     assert proc.returncode == 2
-    assert 'vehicle.mass: must be > 0' in err + out
+    assert 'configuration error' in err + out and said in err + out
     assert 'Traceback' not in err
 
 

@@ -58,11 +58,15 @@ def test_every_interface_is_listed():
             assert f'`{kind}/{path.stem}`' in nodes, f'{kind}/{path.stem} is not in docs/nodes.md'
 
 
+#: The provenance header's fields (hct_rov_control.provenance.header).
+PROVENANCE_FIELDS = ('- command: `hct-rov ', '- commit: ', '- date: ', '- CPU: ', '- Python: ',
+                     '- load average (1, 5, 15 min) before: ')
+
+
 @pytest.mark.parametrize('path', sorted((DOCS / 'results').glob('*.md')), ids=lambda p: p.name)
 def test_every_results_file_carries_its_provenance(path):
     text = path.read_text()
-    for field in ('- command: `hct-rov ', '- commit: ', '- date: ', '- CPU: ', '- Python: ',
-                  '- load average (1, 5, 15 min) before: '):
+    for field in PROVENANCE_FIELDS:
         assert field in text, (path.name, field)
 
 
@@ -77,3 +81,34 @@ def test_no_page_keeps_history():
             assert not re.search(r'\b[0-9a-f]{7,40}\b', line) or not re.search(
                 r'\b(?=[0-9a-f]*[a-f])(?=[0-9a-f]*[0-9])[0-9a-f]{7,40}\b', line), \
                 (path.name, k, line)
+
+
+#: The parameter prefixes of the suite (parameter_schema); a dotted name under one of them,
+#: in backticks, names a parameter.
+_PREFIXES = ('allocation', 'control', 'health', 'safety', 'estimator', 'state_filter',
+             'trajectory', 'workspace', 'mission', 'sim', 'vehicle', 'cables', 'thrusters',
+             'environment', 'capacity', 'frames', 'esc')
+#: Dotted names under those prefixes that are not parameters: message fields, functions, a
+#: prefix alone, the misspelling the docs show being refused.
+_NOT_PARAMETERS = {'allocation.disabled', 'allocation.status_text', 'capacity.lp_payload',
+                   'control.kpp', 'sim.truth', 'esc.force_'}
+
+
+def test_every_parameter_the_docs_name_exists():
+    """A parameter renamed in the code and not in the docs (or named wrong in them) fails
+    here: each `prefix.name` of the pages is a parameter some node declares, a driver key or a
+    world key (`sim.truth.*`)."""
+    from hct_rov_control import parameter_schema
+
+    pattern = re.compile(r'`((?:%s)\.[a-z0-9_.]+\*?)' % '|'.join(_PREFIXES))
+    named, unknown = 0, []
+    for path, text in TEXTS.items():
+        for name in pattern.findall(text):
+            name = name.rstrip('.')
+            if name.endswith('*') or name in _NOT_PARAMETERS or name.endswith(('.py', '.hpp', '.cpp')):
+                continue
+            named += 1
+            if not parameter_schema.is_known(name):
+                unknown.append(f'{path.name}: {name}')
+    assert unknown == []
+    assert named > 100

@@ -119,3 +119,44 @@ def test_a_value_outside_a_declared_range_is_refused_by_rclpy_at_start(processes
     assert proc.returncode == 2, err
     assert 'configuration error' in err + out and 'health.take_up_time' in err + out
     assert 'Traceback' not in err
+
+
+def test_every_scalar_number_of_the_nodes_has_a_range_that_holds_its_value():
+    """What `ros2 param describe` shows for each node, built on the shipped file: every
+    double and integer has a range, and the shipped value lies in it.
+    A number declared without one does not start (nodes.common.declare)."""
+    from hct_rov_control.nodes.parameter_table import declared
+
+    numbers = {(node, name): row for node, rows in declared(CONFIG).items()
+               for name, row in rows.items() if row['type'] in ('double', 'integer')}
+    assert len(numbers) > 100
+    without = sorted(f'{node}: {name}' for (node, name), row in numbers.items()
+                     if row['range'] is None)
+    assert without == []
+    outside = sorted(f'{node}: {name} = {row["value"]} not in {row["range"]}'
+                     for (node, name), row in numbers.items()
+                     if not row['range'][0] <= row['value'] <= row['range'][1])
+    assert outside == []
+
+
+def test_a_number_declared_without_a_range_is_refused(ros_env):
+    """The rule that keeps the table complete: a new numeric parameter cannot ship without
+    its range."""
+    import rclpy
+    from rclpy.node import Node
+
+    from hct_rov_control.nodes.common import declare
+
+    rclpy.init(args=[])
+    try:
+        node = Node('range_check')
+        try:
+            with pytest.raises(ModelError, match='no_such_gain: a number declared without a '
+                                                 'range'):
+                declare(node, 'no_such_gain', 1.0, 'A gain nobody ranged.')
+            assert declare(node, 'rate', 100.0, 'Rate [Hz].') == 100.0
+            assert node.describe_parameter('rate').floating_point_range[0].to_value == 2000.0
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()

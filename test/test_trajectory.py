@@ -220,6 +220,10 @@ def test_paper_mission_file(lirmm):
     ('steps: [{fly: home}]', 'mission.steps[0]'),
     ('payload_kg: -3\nsteps: [{goto: home}]', 'mission.payload_kg'),
     ('nothing: here', 'mission.steps'),
+    ('payload: 15\nsteps: [{goto: home}]', 'mission.payload'),
+    ('steps: [{goto: home, util: 80}]', 'mission.steps[0].util'),
+    ('steps: [{goto: home, duration: 5, until: 80}]', 'mission.steps[0].until'),
+    ('steps: [{goto: home}, {dwell: 2, duration: 3}]', 'mission.steps[1].duration'),
 ])
 def test_bad_mission_files_name_the_step(lirmm, tmp_path, text, name):
     path = tmp_path / 'm.yaml'
@@ -227,6 +231,17 @@ def test_bad_mission_files_name_the_step(lirmm, tmp_path, text, name):
     with pytest.raises(ModelError) as err:
         load_mission(path, lirmm, LIMITS)
     assert err.value.parameter == name
+
+
+def test_a_misspelt_mission_key_is_refused_with_the_nearest_one(lirmm, tmp_path):
+    """`util: 80` would otherwise fly the shortest duration, and `payload: 250` no object."""
+    path = tmp_path / 'm.yaml'
+    for text, said in (('steps: [{goto: home, util: 80}]', 'unknown key; did you mean until?'),
+                       ('payload: 250\nsteps: [{goto: home}]',
+                        'unknown key; did you mean payload_kg?')):
+        path.write_text(text)
+        with pytest.raises(ModelError, match=said):
+            load_mission(path, lirmm, LIMITS)
 
 
 def test_limits_parameters_are_validated():

@@ -54,10 +54,14 @@ def test_a_mission_in_wall_clock_time_under_cpu_load_has_no_false_alarm(processe
     assert proc.returncode == 0, proc.stderr[-3000:]
     s = json.loads((tmp_path / 'run' / 'summary.json').read_text())
     log = (tmp_path / 'run' / 'launch.log').read_text()
+    # On failure: what the suite did and said, then the end of the log.
+    said = json.dumps({k: s.get(k) for k in ('final_state', 'failure_reason', 'response',
+                                             'weighed_object_kg', 'max_position_error_m')},
+                      default=str)[:3000] + '\n' + log[-3000:]
     assert s['clock'] == 'wall (real time)'
-    assert [r for r in s['response'] if r['kind'] == 'failure'] == [], log[-4000:]
-    assert s['failed_actuators'] == [] and s['limit_violations'] == 0
-    assert s['goal_reached_s'] is not None and s['home_reached_s'] is not None, log[-4000:]
+    assert [r for r in s['response'] if r['kind'] == 'failure'] == [], said
+    assert s['failed_actuators'] == [] and s['limit_violations'] == 0, said
+    assert s['goal_reached_s'] is not None and s['home_reached_s'] is not None, said
     assert s['max_position_error_m'] < 1.0, s['failure_reason']
     # The control side ran on the wall clock, the hogs notwithstanding (measured 78-97 Hz of
     # its 100 Hz: starved steps are late, not lost).

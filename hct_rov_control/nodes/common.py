@@ -19,7 +19,8 @@ import pinocchio as pin
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, Twist, Wrench
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
 import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -30,6 +31,7 @@ from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.nodes import callback_cpu, stop
 from hct_rov_control.rosenv import die_with_parent
 from hct_rov_control.kinematics import quaternion_from_rotation, se3_from_pose_message
+from hct_rov_control.parameter_ranges import range_of
 from hct_rov_control.model import (MODEL_PARAMETERS, HctRovModel, default_config_path,
                                    model_from_parameters)
 
@@ -111,15 +113,29 @@ def _ros_value(value: Any) -> Any:
 def declare(node: Node, name: str, default: Any, description: str, *,
             read_only: bool = False, dynamic_typing: bool = False,
             bounds: tuple[float, float] | None = None) -> Any:
-    """Declare one parameter with a default and a description; return its value. `bounds`
-    [low, high] of a floating-point one: `ros2 param describe` shows the range, and rclpy
-    refuses a value outside it (at start, from the file, too)."""
-    ranges = [] if bounds is None else [FloatingPointRange(from_value=float(bounds[0]),
-                                                           to_value=float(bounds[1]),
-                                                           step=0.0)]
+    """Declare one parameter with a default and a description; return its value. A scalar
+    number has a range, `bounds` [low, high] or its entry in `parameter_ranges.RANGES`:
+    `ros2 param describe` shows it, and rclpy refuses a value outside it (at start, from the
+    file, too).
+
+    Raises:
+        ModelError: a scalar number with no range (a parameter added without one).
+    """
+    number = isinstance(default, (int, float)) and not isinstance(default, bool)
+    if bounds is None and number:
+        bounds = range_of(name)
+        if bounds is None:
+            raise ModelError(name, default, 'a number declared without a range: add one to '
+                             'hct_rov_control/parameter_ranges.py')
+    floats, ints = [], []
+    if bounds is not None and isinstance(default, int) and not isinstance(default, bool):
+        ints = [IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]), step=0)]
+    elif bounds is not None:
+        floats = [FloatingPointRange(from_value=float(bounds[0]), to_value=float(bounds[1]),
+                                     step=0.0)]
     descriptor = ParameterDescriptor(description=description, read_only=read_only,
                                      dynamic_typing=dynamic_typing,
-                                     floating_point_range=ranges)
+                                     floating_point_range=floats, integer_range=ints)
     return node.declare_parameter(name, _ros_value(default), descriptor).value
 
 
@@ -133,8 +149,11 @@ def declare_model(node: Node) -> HctRovModel:
     """
     values = {}
     for spec in MODEL_PARAMETERS:
-        descriptor = ParameterDescriptor(description=spec.description, read_only=True,
-                                         dynamic_typing=True)
+        bounds = range_of(spec.name)
+        descriptor = ParameterDescriptor(
+            description=spec.description, read_only=True, dynamic_typing=True,
+            floating_point_range=[] if bounds is None else [
+                FloatingPointRange(from_value=bounds[0], to_value=bounds[1], step=0.0)])
         value = node.declare_parameter(spec.name, None, descriptor).value
         if value is not None:
             values[spec.name] = value

@@ -33,7 +33,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, Imu, JointState
 from std_msgs.msg import Float64
 
-from hct_rov_control.estimation import EstimatorSettings
+from hct_rov_control.estimation import ESTIMATOR_FIGURES, EstimatorSettings
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.kinematics import finite_or
 from hct_rov_control.messages import (PAYLOAD_CHANNELS, STATE_CHANNELS, fill_filter_state,
@@ -83,9 +83,7 @@ class EstimatorNode(Node):
                 'used [s].', read_only=True)
         declare(self, 'twist_cutoff', SETTINGS.twist_cutoff, 'Low-pass cutoff of the '
                 'differenced twist [Hz].', read_only=True)
-        for name in ('encoder_sigma', 'load_cell_sigma', 'thrust_sigma', 'force_sigma',
-                     'moment_sigma', 'imu_sigma', 'depth_sigma', 'axial_stiffness',
-                     'slack_tension', 'max_position_sigma'):
+        for name in (*ESTIMATOR_FIGURES, 'max_iterations'):
             declare(self, f'estimator.{name}', getattr(SETTINGS.estimator, name),
                     f'Estimator noise/model figure {name} (docs/estimation.md).',
                     read_only=True)

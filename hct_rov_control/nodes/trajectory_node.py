@@ -95,7 +95,7 @@ class TrajectoryNode(Node):
         declare(self, 'mission_file', '', 'Mission YAML to fly at start ("" for none).',
                 read_only=True)
         declare(self, 'mission_payload_kg', -1.0, 'Override of the mission file\'s payload_kg '
-                '[kg]; < 0 keeps the file\'s.', read_only=True)
+                '[kg]; -1 keeps the file\'s.', read_only=True)
         declare(self, 'mission_payload_unknown', False, 'Fly the mission with no payload '
                 'planned (its mass "unknown"): the allocator weighs it.', read_only=True)
         self.mission_delay = declare(
@@ -106,7 +106,7 @@ class TrajectoryNode(Node):
             raise ModelError('mission_start_delay', self.mission_delay, 'expected a time >= 0 [s]')
         self.exit_after_mission = declare(
             self, 'exit_after_mission', -1.0, 'Exit (code 0) this long after the mission ends, '
-            'which ends a launch that flies one mission [s]; < 0 for never.', read_only=True)
+            'which ends a launch that flies one mission [s]; -1 for never.', read_only=True)
         if not (isinstance(self.exit_after_mission, float) and
                 math.isfinite(self.exit_after_mission)):
             raise ModelError('exit_after_mission', self.exit_after_mission, 'expected a time [s]')
