@@ -61,6 +61,11 @@ FloatArray = np.ndarray
 WEIGH_MAX_SPEED = 5e-3
 
 
+#: A vehicle moving faster than this many times `control.max_approach_speed` in a take-up
+#: springs on its cables: the take-up goes on (ActuatorMonitor.prolong_take_up).
+SPRINGING_SPEED = 2.0
+
+
 class WinchMode(IntEnum):
     """As hct_rov_msgs/WinchCommand's MODE_* constants."""
 
@@ -621,6 +626,13 @@ class Controller:
     def _check_actuators(self, now: float) -> list[Event]:
         """The monitor judges the samples received since the last step; the allocation
         follows what it has out of service and on trial."""
+        state = self._state
+        if state is not None and self.monitor.in_take_up(now) and \
+                float(np.linalg.norm(state.value[1][:3])) > \
+                SPRINGING_SPEED * self.law.gains.max_approach_speed:
+            # Faster than it is ever commanded to: the vehicle still springs on the cables
+            # after a load was let go of, and their slack is not yet evidence.
+            self.monitor.prolong_take_up(now)
         found: list[MonitorEvent] = self.monitor.update(now)
         if found:
             self._apply_disabled()

@@ -41,6 +41,9 @@ from hct_rov_control.model import HctRovModel, positive_parameter
 
 FloatArray = np.ndarray
 
+#: A take-up goes on while the vehicle springs on its cables, up to this many take-up times
+#: after the load was let go of (`ActuatorMonitor.prolong_take_up`).
+TAKE_UP_PROLONGATION = 4.0
 #: The physical range of each setting: (default, largest accepted).
 #: A sample's (stamp, stream): the order it is judged in.
 _STAMP_AND_STREAM = operator.itemgetter(0, 1)
@@ -155,6 +158,7 @@ class ActuatorMonitor:
         self._retest_at: dict[str, float] = {}
         self.probing: dict[str, float] = {}  # actuator on trial -> since [s]
         self.failures.clear()
+        self._let_go_at = -np.inf  #: when the last load was let go of (a take-up began) [s]
 
     @property
     def failed(self) -> list[str]:
@@ -196,6 +200,26 @@ class ActuatorMonitor:
         """
         self.hold(t)
         self._core.take_up(t)
+        self._let_go_at = t
+
+    def prolong_take_up(self, t: float) -> bool:
+        """The vehicle still springs on its cables at t [s] (the caller's judgement: it moves
+        faster than it is ever commanded to): the take-up goes on, `take_up_time` from t, for
+        at most TAKE_UP_PROLONGATION take-up times after the load was let go. Returns whether
+        it did.
+
+        A cable the vehicle runs toward faster than its drum reels in reads slack under its
+        command, and a bounce's taut reading says nothing of the next (measured on the wall
+        clock under CPU load: after a cable broke under 250 kg and the object was released,
+        the vehicle bounced at the surface at up to 0.7 m/s, and two healthy cables read 0 N
+        under 600 N once the 2 s take-up was over; declared broken, they left the vehicle on
+        one cable, and it fell to the floor)."""
+        s = self.settings
+        if not self._core.in_take_up(t) or \
+                t - self._let_go_at >= TAKE_UP_PROLONGATION * s.take_up_time:
+            return False
+        self._core.take_up(t)
+        return True
 
     def armed(self, t: float) -> bool:
         """Whether evidence at t [s] counts: not within `arming_time` of a hold."""
@@ -267,6 +291,7 @@ class ActuatorMonitor:
         if verdict == _NOTHING:
             return []
         if verdict == _LOAD_LOST:
+            self._let_go_at = stamp
             return [self._load_lost(stamp, values, core.t_low, core.lost)]
         s = self.settings
         first = 0 if stream == 0 else self.model.m

@@ -244,6 +244,33 @@ def test_after_a_load_is_let_go_no_cable_is_judged_for_the_take_up_time(lirmm, n
     assert bench.found[0].t == pytest.approx(3.0 + 0.1, abs=0.011)
 
 
+@pytest.mark.parametrize('springing_until', [2.5, 5.0, 20.0])
+def test_a_take_up_goes_on_while_the_vehicle_springs_and_for_at_most_four_of_them(
+        lirmm, nominal, springing_until):
+    """While the caller says the vehicle still springs on its cables, no cable is judged
+    from then for take_up_time more; at most 4 take-up times after the release, when a slack
+    cable is a break again however fast the vehicle moves."""
+    tensions, thrusts = nominal
+    bench = Bench(lirmm, HealthSettings(take_up_time=2.0)).run(0.0, 1.0, tensions, tensions,
+                                                                thrusts, thrusts)
+    bench.monitor.load_released(1.0)
+    one = tensions.copy()
+    one[2] = 0.0
+    last = None
+    for t in np.arange(1.01, 12.0, DT):
+        t = float(t)
+        if t < springing_until and bench.monitor.prolong_take_up(t):
+            last = t
+        bench.run(t, t, tensions, one, thrusts, thrusts)
+        if bench.found:
+            break
+    ends = 3.0 if last is None else last + 2.0
+    assert last is None or last <= 1.0 + 8.0
+    assert bench.names() == [lirmm.cables.names[2]]
+    assert bench.found[0].t == pytest.approx(ends + 0.1, abs=0.021)
+    assert not bench.monitor.prolong_take_up(bench.found[0].t)
+
+
 def test_a_failed_actuator_is_probed_again_and_taken_back_when_consistent(lirmm, nominal):
     """A false alarm (here: a thruster that stalled for a moment) comes back: retest_time
     after the failure it is put on trial near its probe force, and consistent evidence for
