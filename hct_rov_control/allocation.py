@@ -17,7 +17,7 @@ runs in the compiled core, native/allocation.hpp, on proxsuite's C++ API: around
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from enum import Enum
 from typing import Any
@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import lsq_linear
 
+from hct_rov_control.arrays import Vector
 from hct_rov_control import _native
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.model import HctRovModel
@@ -206,12 +207,12 @@ class Allocator:
         self._n = self._m + self._p
         self._names = model.cables.names + model.thrusters.names
         self._mode = Mode(mode)
-        self._enabled = np.ones(self._n, dtype=bool)
+        self._enabled: np.ndarray = np.ones(self._n, dtype=bool)
         self._limits: dict[str, tuple[float, float]] = {}
         self._x_min_model = np.r_[model.cables.tension_min, model.thrusters.force_min]
         self._x_max_model = np.r_[model.cables.tension_max, model.thrusters.force_max]
-        self._core: _native.AllocationCore | None = None
-        self._x_prev = np.zeros(self._n)
+        self._core: _native.AllocationCore = None  # (built by _rebuild, below)
+        self._x_prev: np.ndarray = np.zeros(self._n)
         self._rebuild()
 
     # -- configuration ------------------------------------------------------------------------
@@ -307,8 +308,8 @@ class Allocator:
 
     # -- solving ------------------------------------------------------------------------------
 
-    def solve(self, pose: Sequence[float] | FloatArray | pin.SE3,
-              wrench: Sequence[float] | FloatArray) -> Allocation:
+    def solve(self, pose: Vector | FloatArray | pin.SE3,
+              wrench: Vector | FloatArray) -> Allocation:
         """Allocate `wrench` (world axes, moment about the body origin [N, N m]) at `pose`: (6,)
         [X, Y, Z, roll, pitch, yaw], or the placement oMb itself (no round trip through
         the angles)."""

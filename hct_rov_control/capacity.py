@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hct_rov_control.arrays import Vector
 from hct_rov_control import _native
 from hct_rov_control.dynamics import NO_PAYLOAD, Payload, static_load
 from hct_rov_control.exceptions import ModelError
@@ -158,7 +159,7 @@ def static_wrenches(model: HctRovModel, R: FloatArray) -> tuple[FloatArray, Floa
     return w0, d
 
 
-def margin_box(values: Sequence[float] | None) -> FloatArray:
+def margin_box(values: Vector | None) -> FloatArray:
     """The disturbance box's half widths [FX, FY, FZ, MX, MY, MZ] [N, N m] (6,), each >= 0.
 
     Raises:
@@ -166,7 +167,7 @@ def margin_box(values: Sequence[float] | None) -> FloatArray:
     """
     r = np.zeros(6) if values is None else np.asarray(values, dtype=float).reshape(-1)
     if r.size != 6 or not np.all(np.isfinite(r)) or np.any(r < 0):
-        raise ModelError('margin', list(np.atleast_1d(values)),
+        raise ModelError('margin', r.tolist(),
                          'expected 6 finite half widths >= 0 [N, N, N, N m, N m, N m]')
     return r
 
@@ -181,7 +182,7 @@ class Capacity:
     """
 
     def __init__(self, model: HctRovModel, cases: Sequence[FaultCase] | None = None,
-                 margin: Sequence[float] | None = None) -> None:
+                 margin: Vector | None = None) -> None:
         self.model = model
         self.cases = list(cases) if cases else [FaultCase()]
         self.margin = margin_box(margin)
@@ -194,7 +195,7 @@ class Capacity:
 
     # -- one pose -----------------------------------------------------------------------------
 
-    def at_pose(self, pose: Sequence[float], payload_kg: float = 0.0,
+    def at_pose(self, pose: Vector, payload_kg: float = 0.0,
                 extra_wrench: FloatArray | None = None) -> list[CaseCapacity]:
         """Every case's capacity at `pose` [m, rad] (6,), the margin at `payload_kg` [kg], with
         `extra_wrench` (6,) [N, N m] (e.g. a plan's inertial terms) added to the static one."""
@@ -226,7 +227,7 @@ class Capacity:
 
     # -- a grid -------------------------------------------------------------------------------
 
-    def grid(self, axes: Sequence[FloatArray], rpy: Sequence[float], threads: int = 1
+    def grid(self, axes: Sequence[FloatArray], rpy: Vector, threads: int = 1
              ) -> tuple[FloatArray, int]:
         """max_payload_kg (cases, nx, ny, nz) [kg] over the grid of positions `axes` (x, y, z
         [m]) at the fixed orientation `rpy` [rad], NaN where no payload is held, and the count
@@ -251,13 +252,13 @@ class LiveCapacity:
     """The capacity at the vehicle's pose for the actuators believed healthy, as a node asks it
     each time: the core is rebuilt only when the lost set changes."""
 
-    def __init__(self, model: HctRovModel, margin: Sequence[float] | None = None) -> None:
+    def __init__(self, model: HctRovModel, margin: Vector | None = None) -> None:
         self.model = model
         self.margin = margin_box(margin)
         self._lost: tuple[str, ...] | None = None
         self._capacity: Capacity | None = None
 
-    def at(self, pose: Sequence[float], lost: Sequence[str], payload_kg: float) -> CaseCapacity:
+    def at(self, pose: Vector, lost: Sequence[str], payload_kg: float) -> CaseCapacity:
         """The capacity at `pose` [m, rad] without the `lost` actuators, its margin at
         `payload_kg` [kg]."""
         lost = tuple(lost)
@@ -277,8 +278,8 @@ def _at_bounds(x: FloatArray | None, x_min: FloatArray, x_max: FloatArray,
             for j in range(len(x))]
 
 
-def lp_payload(model: HctRovModel, pose: Sequence[float], lost: Sequence[str],
-               margin: Sequence[float] | None, w0: FloatArray | None = None,
+def lp_payload(model: HctRovModel, pose: Vector, lost: Sequence[str],
+               margin: Vector | None, w0: FloatArray | None = None,
                d: FloatArray | None = None) -> tuple[float, float, FloatArray | None]:
     """The payload interval by linear programming (scipy's HiGHS): the independent reference.
 

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from hct_rov_control.arrays import Vector
 from hct_rov_control.capacity import NOMINAL, Capacity, FaultCase
 
 FloatArray = np.ndarray
@@ -57,8 +57,8 @@ class CapacityMap:
             return float(np.count_nonzero(np.nan_to_num(capacity, nan=-np.inf) >= kg)) * self.step ** 3
 
 
-def compute(capacity: Capacity, lower: Sequence[float], upper: Sequence[float], step: float,
-            rpy: Sequence[float], threads: int) -> CapacityMap:
+def compute(capacity: Capacity, lower: Vector, upper: Vector, step: float,
+            rpy: Vector, threads: int) -> CapacityMap:
     """The map of the box [lower, upper] [m] at `step` [m] and orientation `rpy` [rad]."""
     axes = [np.arange(lo, hi + 1e-9, step) for lo, hi in zip(lower, upper)]
     start = time.perf_counter()

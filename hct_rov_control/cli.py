@@ -16,6 +16,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+from hct_rov_control.arrays import Vector
 from hct_rov_control.exceptions import HctRovError
 
 EXIT_USAGE = 2
@@ -56,7 +57,7 @@ def _rows(a: Any) -> list[list[float]]:
 # model
 
 
-def model_report(config: Path | None, pose: Sequence[float] | None) -> dict[str, Any]:
+def model_report(config: Path | None, pose: Vector | None) -> dict[str, Any]:
     """Cable lengths, unit vectors, W_c, W_t and dl/dgamma at a pose (default: home)."""
     import numpy as np
 
@@ -133,7 +134,7 @@ def run_batch(source: Path, handle: Callable[[dict], dict]) -> int:
     return 0
 
 
-def allocate_one(allocators: dict[str, Any], pose: Sequence[float], wrench: Sequence[float],
+def allocate_one(allocators: dict[str, Any], pose: Vector, wrench: Vector,
                  payload_kg: float, mode: str) -> dict[str, Any]:
     """One allocation: `wrench` plus the support of `payload_kg` (in water) at the gripper."""
     import numpy as np
@@ -246,12 +247,14 @@ def _measurement(item: dict, m: int, p: int) -> Any:
     for key in ('lengths', 'tensions', 'thrusts'):
         if key not in item:
             raise CliError(f'{key}: missing')
+    import numpy as np
+
     imu = item.get('imu_rpy')
-    return Measurement(lengths=_vector(item['lengths'], m, 'lengths'),
-                       tensions=_vector(item['tensions'], m, 'tensions'),
-                       thrusts=_vector(item['thrusts'], p, 'thrusts'),
+    return Measurement(lengths=np.array(_vector(item['lengths'], m, 'lengths')),
+                       tensions=np.array(_vector(item['tensions'], m, 'tensions')),
+                       thrusts=np.array(_vector(item['thrusts'], p, 'thrusts')),
                        payload_kg=float(item.get('payload', 0.0)),
-                       imu_rpy=None if imu is None else _vector(imu, 3, 'imu_rpy'),
+                       imu_rpy=None if imu is None else np.array(_vector(imu, 3, 'imu_rpy')),
                        depth=None if item.get('depth') is None else float(item['depth']))
 
 
@@ -319,7 +322,7 @@ def fly(args: argparse.Namespace, mode: str, payload: float | str, out: Path,
 
     from hct_rov_sim.truth import parse_assignment
 
-    if payload != 'unknown' and (not math.isfinite(payload) or payload < 0):
+    if not isinstance(payload, str) and (not math.isfinite(payload) or payload < 0):
         raise CliError(f'--payload: expected a mass in water >= 0 [kg] or "unknown", got {payload}')
     config, params, model, mission = _scenario_inputs(args)
     params = {**params, **dict(parse_assignment(text) for text in truth)}
@@ -460,7 +463,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
-def _fly_task(args: argparse.Namespace, mode: str, kg: float, out: Path, through_ros: bool,
+def _fly_task(args: argparse.Namespace, mode: str, kg: float | str, out: Path, through_ros: bool,
               estimator: str, domain_id: int) -> dict[str, Any]:
     """`fly`, as a task of `run_concurrently` (the domain last)."""
     return fly(args, mode, kg, out, through_ros, estimator, domain_id=domain_id)
@@ -550,13 +553,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     model = load_model(args.config)
     if args.target in ('allocation', 'estimation'):
+        from hct_rov_control.benchmarks import allocation as qp, estimation as fk
+
         if args.target == 'allocation':
-            from hct_rov_control.benchmarks import allocation as bench
-            report = bench.run(model, size=args.problems or 10_000)
+            report, table = qp.run(model, size=args.problems or 10_000), qp.format_table
         else:
-            from hct_rov_control.benchmarks import estimation as bench
-            report = bench.run(model, count=args.problems or 200)
-        print(json.dumps(report) if args.json else bench.format_table(report))
+            report, table = fk.run(model, count=args.problems or 200), fk.format_table
+        print(json.dumps(report) if args.json else table(report))
         return 0
     if args.target == 'capacity':
         from hct_rov_control.benchmarks import capacity as bench_capacity

@@ -436,15 +436,17 @@ class Controller:
         if reason:
             return self._safe_hold(now, reason)
         events: list[Event] = []
+        state, received = self._state, self._reference
+        assert state is not None and received is not None  # (stale_input: both fresh)
         try:
             events += self._check_actuators(now)
-            oMb, twist = self._state.value
-            ref: Reference = self._reference.value
+            oMb, twist = state.value
+            ref: Reference = received.value
             # On the wall clock the latest reference is older than the estimate, and older
             # still than the instant these commands start to act: the pose is taken at the
             # estimate's instant, the payload's ramp at now (0 in lockstep and offline).
-            lead = self._state.stamp - self._reference.stamp
-            payload_lead = now - self._reference.stamp
+            lead = state.stamp - received.stamp
+            payload_lead = now - received.stamp
             if (lead != 0.0 or payload_lead != 0.0) and \
                     max(abs(lead), abs(payload_lead)) <= self.input_timeout:
                 ref = ref.advanced(lead, payload_lead)
@@ -472,7 +474,7 @@ class Controller:
                 # Nor while slack cables are taken up after a load was let go (measured: a
                 # 250 kg object dropped at home taught the observer 60 N of "lift" from the
                 # bounce, and the vehicle was driven down at 0.26 m/s once the cables held).
-                self.observer.update(self._state.stamp, twist,
+                self.observer.update(state.stamp, twist,
                                      learn=self._executed_as_allocated and
                                      self.monitor.armed(now) and
                                      not self.monitor.in_take_up(now))
@@ -520,7 +522,7 @@ class Controller:
         self._last = Commands(result.thrusts, modes, lengths, result.tensions)
         self._hold_lengths = result.cable_lengths
         if new_state:
-            self.observer.start(self._state.stamp, self.law.body, oMb, twist)
+            self.observer.start(state.stamp, self.law.body, oMb, twist)
         if observing:
             self.observer.record(now, self.law.body, oMb, twist, result.wrench_achieved)
         # A saturated allocation is still executed as allocated, and learning from it is what
@@ -603,12 +605,13 @@ class Controller:
         # (On a list of ints: an array's == and .any() cost 25 times more for 4 modes.)
         modes = np.asarray(executed.modes).tolist()
         if cells is not None and not all_finite(cells):
+            read = cells
             # An unread cell in tension mode pulls its command; the others are locked.
             tensioned = np.asarray(modes) == int(WinchMode.TENSION)
             cells = np.where(np.isfinite(cells), cells,
                              np.where(tensioned, executed.tensions, np.nan))
             locked = all(m != int(WinchMode.TENSION) for m, v in
-                         zip(modes, self._cells.value) if math.isfinite(v))
+                         zip(modes, read) if math.isfinite(v))
         else:
             locked = int(WinchMode.TENSION) not in modes
         locked = locked and self.allocator.mode is Mode.HCT and cells is not None

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from hct_rov_control.arrays import Vector
 from hct_rov_control import _native
 from hct_rov_control.dynamics import RigidBody, static_load_holding
 from hct_rov_control.exceptions import ModelError
@@ -177,7 +178,7 @@ class Estimator:
     """Levenberg-Marquardt on the kinetostatic residuals, warm-started from the last pose."""
 
     def __init__(self, model: HctRovModel, settings: EstimatorSettings | None = None,
-                 initial_pose: Sequence[float] | None = None) -> None:
+                 initial_pose: Vector | None = None) -> None:
         self.model = model
         self.s = s = settings or EstimatorSettings()
         m = model.m
@@ -201,7 +202,7 @@ class Estimator:
         self._static = static_load_holding(model)
         self._bodies: dict[float, _native.Body] = {}
 
-    def reset(self, pose: Sequence[float]) -> None:
+    def reset(self, pose: Vector) -> None:
         self.oMb = pose_to_se3(pose)
 
     def native_body(self, kg: float) -> _native.Body:

@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from hct_rov_control import _native
+from hct_rov_control.arrays import Vector
 from hct_rov_control.model import HctRovModel
 
 FloatArray = np.ndarray
@@ -41,7 +42,7 @@ def placement(R: FloatArray, p: FloatArray) -> pin.SE3:
     return oMb
 
 
-def pose_to_se3(pose: FloatArray) -> pin.SE3:
+def pose_to_se3(pose: Vector) -> pin.SE3:
     """oMb, the body placement in the world, from gamma (6,)."""
     pose = np.asarray(pose, dtype=float)
     return placement(pin.rpy.rpyToMatrix(pose[3:6]), pose[0:3])

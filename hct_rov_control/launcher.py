@@ -193,6 +193,7 @@ class Launcher:
         self.say('launcher', f'started {spec.executable} (pid {proc.pid})')
 
     def _pump(self, name: str, proc: subprocess.Popen) -> None:
+        assert proc.stdout is not None  # (started with stdout=PIPE)
         for line in proc.stdout:
             if name == RECORDER.executable and 'recording ' in line:
                 self._recording.set()

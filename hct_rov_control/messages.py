@@ -87,7 +87,8 @@ def payload_rates(reference) -> tuple[float, float]:
     finite, or absent: a bag recorded before the fields existed)."""
     rates = (getattr(reference, 'payload_kg_rate', 0.0),
              getattr(reference, 'payload_fraction_rate', 0.0))
-    return tuple(float(v) if math.isfinite(v) else 0.0 for v in rates)
+    kg, fraction = (float(v) if math.isfinite(v) else 0.0 for v in rates)
+    return kg, fraction
 
 
 def planned_payload(reference) -> float | None:

@@ -389,7 +389,7 @@ def _added_mass(params: Mapping[str, Any]) -> FloatArray:
     value = _get(params, 'vehicle.added_mass')
     size = len(value) if isinstance(value, Sequence) else -1
     if size == 36:
-        ma = _vector(params, 'vehicle.added_mass', 36).reshape(6, 6)
+        ma: np.ndarray = _vector(params, 'vehicle.added_mass', 36).reshape(6, 6)
     else:
         ma = np.diag(_vector(params, 'vehicle.added_mass', 6, ' (diagonal) or 36 (row-major 6x6)'))
     if not np.allclose(ma, ma.T, atol=1e-9):

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hct_rov_control.arrays import Vector
 from hct_rov_control.allocation import Allocator
 from hct_rov_control.capacity import Capacity, CaseCapacity, FaultCase, fault_cases, static_wrenches
 from hct_rov_control.dynamics import Payload, RigidBody, required_wrench
@@ -118,7 +119,7 @@ class PreflightReport:
 
 
 def check_plan(model: HctRovModel, plan: Plan, disabled: Sequence[str] = (),
-               margin: Sequence[float] | None = None, fault_tolerance: bool = False,
+               margin: Vector | None = None, fault_tolerance: bool = False,
                payload_kg: float | None = None, carried_kg: float = 0.0,
                extra_wrench: FloatArray | None = None, rate: float = DEFAULT_RATE,
                window: tuple[float, float] | None = None,

@@ -24,12 +24,15 @@ def cpu_model() -> str:
 
 
 def commit() -> str:
-    """The checkout's commit, with "+changes" when the work tree differs from it."""
+    """The checkout's commit, with "+changes" when the work tree differs from it (outside
+    docs/results, which the measurements themselves write)."""
     def git(*args: str) -> str:
         return subprocess.run(['git', '-C', str(REPO), *args], capture_output=True, text=True,
                               check=False).stdout.strip()
     head = git('rev-parse', '--short=12', 'HEAD') or 'unknown'
-    return head + ('+changes' if git('status', '--porcelain', '--untracked-files=no') else '')
+    changed = git('status', '--porcelain', '--untracked-files=no', '--', '.',
+                  ':(exclude)docs/results')
+    return head + ('+changes' if changed else '')
 
 
 def header(command: str, load_before: list[float]) -> str:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 from rosbags.rosbag2 import StoragePlugin, Writer
 
@@ -60,7 +61,7 @@ class BagWriter:
         self.store = typestore()
         self.writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.open()
-        self.connections: dict[str, object] = {}
+        self.connections: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
 
     def add_topic(self, topic: str, msgtype: str) -> None:
@@ -83,7 +84,7 @@ class BagWriter:
 
         rosbags (pinned) keeps the pending chunk in memory until it reaches 1 MiB; this closes
         it early through its MCAP storage writer."""
-        storage = self.writer.storage
+        storage: Any = self.writer.storage  # (rosbags' MCAP writer: its chunk is not public)
         if storage.chunk.bio.tell():
             storage.close_chunk()
         storage.bio.flush()
@@ -114,6 +115,8 @@ def recover(damaged: Path, out: Path) -> dict[str, int]:
             try:
                 for schema, channel, message in NonSeekingReader(f).iter_messages(
                         log_time_order=False):
+                    if schema is None:  # (a channel without a type cannot be replayed)
+                        continue
                     bag.add_topic(channel.topic, schema.name)
                     bag.write(channel.topic, message.log_time, message.data)
             except (McapError, EOFError, ValueError):

@@ -34,7 +34,7 @@ def fast_init(cls: type[T]) -> type[T]:
            'not frozen' if not params.frozen else
            'has __slots__' if '__slots__' in cls.__dict__ else
            'has __post_init__' if hasattr(cls, '__post_init__') else '')
-    fields = dataclasses.fields(cls) if params is not None else ()
+    fields = dataclasses.fields(cls) if params is not None else ()  # type: ignore[arg-type]
     for f in fields:
         if not why and (not f.init or f.kw_only or
                         f.default_factory is not dataclasses.MISSING):
@@ -51,5 +51,5 @@ def fast_init(cls: type[T]) -> type[T]:
          namespace)
     init = namespace['__init__']
     init.__qualname__ = f'{cls.__qualname__}.__init__'
-    cls.__init__ = init
+    cls.__init__ = init  # type: ignore[method-assign]
     return cls

@@ -34,7 +34,7 @@ class SensorWatch:
         """`judged`: the channels out at the instant t [s], with why; `evaluated`: the
         channels this estimate could judge (default: all; a step without encoders cannot say
         anything of the IMU, and leaves it as it was)."""
-        events = []
+        events: list[SensorEvent] = []
         if not self.out and not judged:  # nothing was out, nothing is: the usual estimate
             return events
         for channel in sorted(set(self.out) | set(judged)):

@@ -26,13 +26,14 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
+from hct_rov_control.arrays import Vector
 from hct_rov_control.estimation import (Estimate, EstimateStatus, Estimator, EstimatorSettings,
                                         Measurement)
 from hct_rov_control.exceptions import HctRovError, ModelError
@@ -143,28 +144,29 @@ class StateEstimator:
     """Forward kinetostatics, channel exclusion, released cables, usability and the twist."""
 
     def __init__(self, model: HctRovModel, settings: StateSettings | None = None,
-                 initial_pose: Sequence[float] | None = None) -> None:
+                 initial_pose: Vector | None = None) -> None:
         self.model = model
         self.settings = settings or StateSettings(EstimatorSettings())
         self.estimator = Estimator(model, self.settings.estimator, initial_pose)
         self._inputs: dict[str, deque[_Input]] = {c: deque(maxlen=_HISTORY) for c in CHANNELS}
         self.oMb: pin.SE3 | None = None   #: the last usable pose
         self.quaternion: tuple[float, float, float, float] | None = None  #: its orientation
-        self.twist = np.zeros(6)
+        self.twist: np.ndarray = np.zeros(6)
         self._t: float | None = None      #: its instant [s]
         self.filter = StateFilter(self.settings.filter) if self.settings.use_filter else None
         self._measured_pose: FloatArray | None = None  #: the filter's warm start (checkpoint)
         self.watch = SensorWatch()
         self._first_sample: float | None = None  #: the first winch sample's instant [s]
 
-    def seed(self, position: FloatArray, quaternion: Sequence[float], twist: FloatArray,
+    def seed(self, position: FloatArray, quaternion: Vector, twist: FloatArray,
              t: float, checkpoint: FilterCheckpoint | None = None) -> None:
         """Start from a published state: position [m] (3,) and orientation (x, y, z, w) at the
         instant t [s] (the warm start), moving at twist [m/s, rad/s] (6,), with the state
         filter's `checkpoint` of that estimate (without it the filter starts afresh).
         `hct-rov replay` starts from a bag's first estimate (with the filter: its first
         checkpoint)."""
-        oMb = self._set_pose(np.asarray(position, dtype=float), tuple(map(float, quaternion)))
+        x, y, z, w = (float(v) for v in quaternion)
+        oMb = self._set_pose(np.asarray(position, dtype=float), (x, y, z, w))
         self._t = t
         self.twist = np.asarray(twist, dtype=float).copy()
         if self.filter is None:
@@ -184,8 +186,13 @@ class StateEstimator:
         return FilterCheckpoint(self.filter.bias.copy(), self.filter.P.ravel().copy(),
                                 self._measured_pose.copy())
 
-    def _set_pose(self, position: FloatArray, quaternion: tuple[float, ...]) -> pin.SE3:
-        oMb = placement(rotation_from_quaternion(*quaternion), position)
+    def _set_pose(self, position: FloatArray, quaternion: tuple[float, float, float, float]
+                  ) -> pin.SE3:
+        R = rotation_from_quaternion(*quaternion)
+        if R is None:
+            raise ModelError('quaternion', list(quaternion), 'not a rotation (not finite, or '
+                             'of norm under 1e-6)')
+        oMb = placement(R, position)
         self.estimator.oMb = oMb.copy()
         self.oMb, self.quaternion = oMb, quaternion
         return oMb

@@ -48,7 +48,7 @@ class StateFilter:
         self._noise = _native.FilterNoise(self.s.accel_noise, self.s.bias_noise,
                                           self.s.min_sigma, self.s.rate_sigma)
         self.oMb: pin.SE3 | None = None
-        self.twist = np.zeros(6)
+        self.twist: np.ndarray = np.zeros(6)
         self.bias = np.zeros(6)
         self.t: float | None = None
         self.P = np.zeros((6, 3, 3))
@@ -84,6 +84,7 @@ class StateFilter:
             self.reset(oMb_meas, self.twist if self.oMb is not None else np.zeros(6), t, sigma)
             return self.oMb, self.twist
         rate = _usable(rate)
+        assert self.oMb is not None and self.t is not None  # (continues: both set)
         R, p = _native.filter_step(self._noise, t - self.t, self.oMb.rotation,
                                    self.oMb.translation, self.twist, self.bias,
                                    self.P.reshape(18, 3), oMb_meas.rotation,
@@ -107,6 +108,7 @@ class StateFilter:
 
         Returns (the measured oMb, the filtered oMb as published, its quaternion)."""
         rate = _usable(rate)
+        assert self.oMb is not None and self.t is not None  # (only when continues)
         R_meas, p, quaternion, R = _native.filter_step_on_estimate(
             self._noise, body, geometry, t - self.t, self.oMb.rotation, self.oMb.translation,
             self.twist, self.bias, self.P.reshape(18, 3), pose, covariance, tensions, thrusts,

@@ -41,6 +41,7 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import Any
 
+from hct_rov_control.arrays import Vector
 from hct_rov_control.capacity import LiveCapacity, margin_box
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.model import HctRovModel, positive_parameter
@@ -198,7 +199,7 @@ class Supervisor:
         self.decision = Decision('dropped', t, reason)
         return self.decision
 
-    def step(self, t: float, pose: Sequence[float], lost: Sequence[str], fraction: float,
+    def step(self, t: float, pose: Vector, lost: Sequence[str], fraction: float,
              object_kg: float | None) -> Decision | None:
         """One step at t [s]: the controlled pose [m, rad] (6,), the actuators out (`lost`),
         the plan's share of the object at the gripper (negative: the plan has no object), and

@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
+from hct_rov_control.arrays import Vector
 from hct_rov_control import _native, yaml_numbers
 from hct_rov_control.exceptions import GoalRejected, ModelError
 from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
@@ -84,7 +85,7 @@ def quintic(tau: float) -> tuple[float, float, float]:
             60 * t * (1 - t) * (1 - 2 * t))
 
 
-def shortest_duration(start: FloatArray, end: FloatArray, limits: Limits) -> float:
+def shortest_duration(start: Vector, end: Vector, limits: Limits) -> float:
     """The shortest rest-to-rest duration within the limits [s], in closed form.
 
     Peak speed is distance * 15/8 / T and peak acceleration distance * 10/sqrt(3) / T^2, for
@@ -134,9 +135,9 @@ class Segment:
     otherwise it is the rest-to-rest segment of the paper.
     """
 
-    def __init__(self, start: Sequence[float], end: Sequence[float], duration: float,
-                 t0: float = 0.0, start_twist: Sequence[float] | None = None,
-                 start_accel: Sequence[float] | None = None, index: int = 0) -> None:
+    def __init__(self, start: Vector, end: Vector, duration: float,
+                 t0: float = 0.0, start_twist: Vector | None = None,
+                 start_accel: Vector | None = None, index: int = 0) -> None:
         if not (math.isfinite(duration) and duration > 0):
             raise ValueError(f'duration must be finite and > 0, got {duration}')
         self.start = np.asarray(start, dtype=float)
@@ -201,7 +202,7 @@ def within_limits(segment: Segment, limits: Limits, samples: int = 201) -> bool:
     return True
 
 
-def segment_from(current: Setpoint, goal: Sequence[float], limits: Limits,
+def segment_from(current: Setpoint, goal: Vector, limits: Limits,
                  duration: float | None = None, index: int = 0) -> Segment:
     """A segment that leaves the reference `current` (possibly moving) for `goal`.
 
@@ -225,7 +226,7 @@ def segment_from(current: Setpoint, goal: Sequence[float], limits: Limits,
 # Goal checks
 
 
-def check_goal(pose: Sequence[float], frame_id: str, model: HctRovModel, limits: Limits) -> FloatArray:
+def check_goal(pose: Vector, frame_id: str, model: HctRovModel, limits: Limits) -> FloatArray:
     """Validate a goal pose; return it as an array.
 
     Raises:
@@ -253,7 +254,7 @@ def check_goal(pose: Sequence[float], frame_id: str, model: HctRovModel, limits:
     return goal
 
 
-def goal_from_quaternion_pose(position: Sequence[float], quaternion_xyzw: Sequence[float]) -> FloatArray:
+def goal_from_quaternion_pose(position: Vector, quaternion_xyzw: Vector) -> FloatArray:
     """[x, y, z, roll, pitch, yaw] from a position and an (x, y, z, w) quaternion."""
     values = [*position, *quaternion_xyzw]
     if not all(math.isfinite(v) for v in values):

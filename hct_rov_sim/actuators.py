@@ -113,15 +113,15 @@ class Winches:
         self.settings = settings or WinchSettings()
         self.paid_out = np.asarray(lengths, dtype=float).copy()
         self.speed = np.zeros(model.m)
-        self.mode = np.full(model.m, MODE_HOLD)
+        self.mode: np.ndarray = np.full(model.m, MODE_HOLD)
         self.length_cmd = self.paid_out.copy()
-        self.tension_cmd = np.zeros(model.m)
-        self.tension = np.zeros(model.m)
+        self.tension_cmd: np.ndarray = np.zeros(model.m)
+        self.tension: np.ndarray = np.zeros(model.m)
         self.broken = np.zeros(model.m, dtype=bool)
         self.slipped = np.zeros(model.m, dtype=bool)  #: drum free-spools whatever the command
         self._geometric_rate = np.zeros(model.m)
         self._last_geometric: FloatArray | None = None
-        self._masks = None
+        self._masks: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def set_command(self, modes, lengths, tensions) -> None:
         modes = np.asarray(modes, dtype=int)

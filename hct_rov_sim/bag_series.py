@@ -9,7 +9,6 @@ stream carries (`TrajectorySetpoint.time_from_start`).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 from rosbags.highlevel import AnyReader
 
+from hct_rov_control.arrays import Vector
 from hct_rov_control.health import event_in_message
 from hct_rov_control.sensor_watch import sensor_event_in_message
 from hct_rov_control.kinematics import se3_to_pose
@@ -117,7 +117,7 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str,
                       faults: list[dict[str, Any]] | None = None,
                       truth: dict[str, Any] | None = None,
                       world_kg: float | None = None,
-                      contacts: tuple[float, Sequence[float]] = (-0.5, (-math.inf, math.inf,
+                      contacts: tuple[float, Vector] = (-0.5, (-math.inf, math.inf,
                                                                       -math.inf, math.inf))
                       ) -> ScenarioResult:
     """Rebuild the scenario's time series and summary from what the nodes published.

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from hct_rov_control.arrays import Vector
 from hct_rov_control.allocation import Allocator, Mode, Status
 from hct_rov_control.control import ControlLaw
 from hct_rov_control.controller import Controller, Reference
@@ -287,14 +288,15 @@ def world_payload(plan: Plan, mission: str | Path, model: HctRovModel,
     """
     if truth_kg is not None:
         return truth_kg
-    attached = [e.mass_in_water for e in plan.events if e.kind == 'attach_payload']
+    attached = [e.mass_in_water or 0.0 for e in plan.events if e.kind == 'attach_payload']
     if plan.payload_known:
         return attached[0] if attached else 0.0
     file_plan = load_mission(mission, model, Limits.from_parameters(params))
     if not file_plan.payload_known:
         raise ModelError('sim.truth.payload_kg', None, 'the payload is unknown to the plan and '
                          'to the mission file: say the world\'s with --truth payload_kg=KG')
-    return next((e.mass_in_water for e in file_plan.events if e.kind == 'attach_payload'), 0.0)
+    return next((e.mass_in_water or 0.0 for e in file_plan.events
+                 if e.kind == 'attach_payload'), 0.0)
 
 
 def feed_sensors(state: StateEstimator, z: Measurements, t: float, use_imu: bool = True
@@ -424,7 +426,7 @@ def outside_transfers(t: np.ndarray, faults: Sequence[tuple[str, float]],
 
 
 def speed_summary(columns: list[str], rows: np.ndarray, faults: Sequence[tuple[str, float]],
-                  floor_z: float, walls: Sequence[float], contact: float = 0.01,
+                  floor_z: float, walls: Vector, contact: float = 0.01,
                   after_drop: float = 0.5) -> dict[str, float]:
     """The vehicle's true peak speed [m/s], the same outside the `after_drop` [s] that follow
     an uncommanded load transfer (UNCOMMANDED_TRANSFERS), and its speed where its origin is within
@@ -504,7 +506,7 @@ def limit_violations(model: HctRovModel, tensions: FloatArray, thrusts: FloatArr
         int(inside_t.size - np.count_nonzero(inside_t))
 
 
-def summarize(model: HctRovModel, plan: Plan, mode: str, payload_kg: float,
+def summarize(model: HctRovModel, plan: Plan, mode: str, payload_kg: float | str,
               columns: list[str], rows: np.ndarray, settings: ScenarioSettings, violations: int,
               worst_missing: float, first_infeasible: float | None, sim_time: float,
               wall_time: float, faults: Sequence[tuple[str, float]] = ()) -> dict[str, Any]:

@@ -83,7 +83,8 @@ def run_concurrently(tasks: Sequence[Callable[[int], T]], jobs: int, domain_id: 
 
 
 def _claim_domains(count: int, avoid: int) -> list[int]:
-    claimed, skipped = [], []
+    claimed: list[int] = []
+    skipped: list[int] = []
     while len(claimed) < count:
         d = fresh_domain_id()
         (skipped if d == avoid or d in claimed else claimed).append(d)
@@ -101,7 +102,8 @@ def _stop_workers(limit: float = 30.0) -> None:
     while multiprocessing.active_children() and time.monotonic() < end:
         for child in multiprocessing.active_children():
             try:
-                os.kill(child.pid, signal.SIGTERM)
+                if child.pid is not None:
+                    os.kill(child.pid, signal.SIGTERM)
             except ProcessLookupError:
                 pass
         time.sleep(0.5)

@@ -550,7 +550,7 @@ class MockHardwareNode(Node):
         self.pub_odom.publish(self._truth)  # before the pose, as estimator_node does
         self.pub_pose.publish(pose)
 
-    def _report(self, level: int, message: str, values: dict | None = None) -> None:
+    def _report(self, level: bytes, message: str, values: dict | None = None) -> None:
         if not listened(self.pub_diagnostics):
             return
         diag = diagnostic(self, level, message, values)

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-RANGES = {
+RANGES: dict[str, Any] = {
     'payload_fraction': (-0.2, 0.2), 'unknown_payload_kg': (50.0, 300.0),
     'unknown_share': 0.25, 'trim_kg': 3.0, 'com_m': 0.02, 'cob_m': 0.01,
     'thruster_efficiency': (0.7, 1.0), 'disturbance_N': 40.0, 'disturbance_Nm': 5.0,
@@ -60,13 +60,13 @@ def draw_world(seed: int, k: int, plan_kg: float, displaced_mass: float, thruste
     moment = rng.uniform(-1.0, 1.0, 3) * r['disturbance_Nm']
     wave = wave_force(float(rng.uniform(0.0, r['wave_height_m'])), r['wave_period_s'],
                       displaced_mass)
+    low, high = r['thruster_efficiency']
     truth = {
         'payload_kg': round(world_kg, 6),
         'displaced_mass': round(displaced_mass + float(rng.uniform(-1, 1)) * r['trim_kg'], 6),
         'com': np.round(rng.uniform(-1, 1, 3) * r['com_m'], 6).tolist(),
         'cob': np.round(rng.uniform(-1, 1, 3) * r['cob_m'], 6).tolist(),
-        'thruster_efficiency': np.round(rng.uniform(*r['thruster_efficiency'], thrusters),
-                                        6).tolist(),
+        'thruster_efficiency': np.round(rng.uniform(low, high, thrusters), 6).tolist(),
         'disturbance': np.round(np.r_[force, moment], 6).tolist(),
         'current': np.round(np.r_[rng.uniform(-1, 1, 2) * r['current_m_s'], 0.0], 6).tolist(),
         'wave_amplitude': [round(wave, 6), 0.0, round(wave, 6), 0.0, 0.0, 0.0],

@@ -124,13 +124,14 @@ def predict(params: Mapping[str, Any], mission: Path, mode: str, plan_payload: f
     # predicted abandoned on 0.1 N m flew the mission nominally).
     tolerance = (health.abort_force_tolerance, health.abort_moment_tolerance) \
         if forgiving else None
-    report = None
+    report: PreflightReport | None = None
     for start, end in zip(edges[:-1], edges[1:]):
         lost = tuple(dict.fromkeys(base + tuple(n for t, n in losses if t <= start)))
         report = check_plan(world, plan, lost, payload_kg=0.0 if start >= dropped else kg,
                             extra_wrench=extra, window=(start, end), tolerance=tolerance)
         if not report.feasible:
             break
+    assert report is not None  # (edges has the plan's start and end: one window at least)
     return Prediction(SUCCESS if report.feasible else ABANDONED, kg, report)
 
 
@@ -227,7 +228,7 @@ def _first_end(model: HctRovModel, params: Mapping[str, Any], plan: Any, mode: s
                                                     if min(t, plan.duration) <= start)))
             report = check_plan(model, plan, lost, payload_kg=kg, window=(start, end),
                                 margin=margin)
-            if not report.feasible:
+            if not report.feasible and report.shortfall is not None:
                 t = report.shortfall.t
                 ends.append((t, _letting_go(t, grasped, response), report.reason()))
                 break

@@ -115,7 +115,7 @@ class Plant:
         self.env = environment or Environment()
         self.set_payload(NO_PAYLOAD)
         self.oMb = pose_to_se3(model.home if pose is None else pose)
-        self.nu = np.zeros(6)
+        self.nu: np.ndarray = np.zeros(6)
         self.t = 0.0
         self.nu_dot = np.zeros(6)
 

@@ -255,7 +255,8 @@ class _Run:
         self.sample: dict[str, int] = {}  # latest stamp of each topic of the estimator's sample
         self.estimated = -1
         self.recorded: dict[int, dict[str, Any]] = {}  # stamp -> the recorded commands then
-        self.last_thrust = self.last_winch = None
+        self.last_thrust: np.ndarray | None = None
+        self.last_winch: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.truth = self.reference = self.t0 = None
         self.steps: list[tuple] = []
         self.events: list[dict[str, Any]] = []
@@ -316,7 +317,7 @@ class _Run:
             if stamp == self.first_estimate:
                 p, q = msg.pose.pose.position, msg.pose.pose.orientation
                 checkpoint = self.checkpoints.get(stamp)
-                state.seed([p.x, p.y, p.z], (q.x, q.y, q.z, q.w), twist, t,
+                state.seed(np.array([p.x, p.y, p.z]), (q.x, q.y, q.z, q.w), twist, t,
                            None if checkpoint is None else filter_checkpoint(checkpoint))
                 self.estimated = stamp
         elif topic == 'ground_truth':
@@ -393,7 +394,7 @@ def _report(model: HctRovModel, steps, recorded, event_log, t0, tolerance, bag) 
             (np.nan if ref is None or planned_payload(ref) is None else planned_payload(ref),
              3 if result is None else {'ok': 0, 'saturated': 1}.get(result.status.value, 2),
              float(np.linalg.norm(ref_pose[:3] - actual[:3])))]))
-    rows = np.array(rows) if rows else np.zeros((0, len(columns)))
+    table = np.array(rows) if rows else np.zeros((0, len(columns)))
     differing = {n: {'max_abs_difference': worst[n], 'first_difference_t': first[n]}
                  for n in channels}
     firsts = [v for v in first.values() if v is not None]
@@ -402,9 +403,9 @@ def _report(model: HctRovModel, steps, recorded, event_log, t0, tolerance, bag) 
         'identical': not firsts, 'first_difference_t': min(firsts) if firsts else None,
         'max_abs_difference': max(worst.values(), default=0.0), 'channels': differing}
     c = {name: k for k, name in enumerate(columns)}
-    err = rows[:, c['position_error']] if len(rows) else np.zeros(1)
-    thrust = rows[:, [c[f'thrust_cmd_{n}'] for n in thrusters]] if len(rows) else np.zeros((1, 1))
-    tension = rows[:, [c[f'tension_cmd_{n}'] for n in cables]] if len(rows) else np.zeros((1, 1))
+    err = table[:, c['position_error']] if len(table) else np.zeros(1)
+    thrust = table[:, [c[f'thrust_cmd_{n}'] for n in thrusters]] if len(table) else np.zeros((1, 1))
+    tension = table[:, [c[f'tension_cmd_{n}'] for n in cables]] if len(table) else np.zeros((1, 1))
     # The sensors are the recorded ones: the vehicle went where the recorded commands took it,
     # so the tracking figures are the recorded run's, whatever the replayed commands.
     summary = {
@@ -416,17 +417,17 @@ def _report(model: HctRovModel, steps, recorded, event_log, t0, tolerance, bag) 
         'max_abs_thrust_N': float(np.max(np.abs(thrust))),
         'max_tension_N': float(np.max(tension)),
         'limit_violations': int(limit_violations(model, tension, thrust)),
-        'safe_hold_steps': int(np.sum(rows[:, c['allocation_status']] == 3)) if len(rows) else 0,
+        'safe_hold_steps': int(np.sum(table[:, c['allocation_status']] == 3)) if len(table) else 0,
         # Steps the bag gives no reference for yet: the recorder had not heard trajectory_node.
         'steps_without_reference': sum(1 for step in steps if step[2] is None),
         'events': event_log,
         'identical_to_recorded': comparison['identical'],
     }
     if has_truth:
-        e = np.linalg.norm(rows[:, [c['est_x'], c['est_y'], c['est_z']]]
-                           - rows[:, [c['true_x'], c['true_y'], c['true_z']]], axis=1)
+        e = np.linalg.norm(table[:, [c['est_x'], c['est_y'], c['est_z']]]
+                           - table[:, [c['true_x'], c['true_y'], c['true_z']]], axis=1)
         summary['estimation_rms_position_error_m'] = float(np.sqrt(np.nanmean(e ** 2)))
-    return Replay(columns, rows, summary, comparison)
+    return Replay(columns, table, summary, comparison)
 
 
 def write_replay_plots(result: Replay, out: Path, title: str) -> list[Path]:

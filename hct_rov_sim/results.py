@@ -6,6 +6,9 @@ Each job is one `hct-rov` command. The ones that write their own file with its p
 for the others the report they print (or the table they write into their output directory)
 becomes DIR/<job>.md under the provenance header of `hct_rov_control.provenance`. A job that
 fails writes nothing, so a results file is always a complete run; the others still run.
+Exit 1 is not a failure: it is the command's verdict on what it measured (a world that did
+not end as predicted, a driver check that failed), which the file then shows; exit 2 and
+over (refused input, a crash) is.
 check-driver runs against the bundled mock, started for it in the job's ROS domain.
 """
 
@@ -72,7 +75,7 @@ def run_job(job: Job, directory: Path, scratch: Path, jobs: int, env: Mapping[st
         if mock is not None:
             mock.terminate()
             mock.wait(timeout=30)
-    if proc.returncode != 0:
+    if proc.returncode not in (0, 1):
         say(f'{job.name}: FAILED (exit {proc.returncode}); nothing written\n'
             + (proc.stdout + proc.stderr)[-2000:])
         return False
@@ -80,7 +83,8 @@ def run_job(job: Job, directory: Path, scratch: Path, jobs: int, env: Mapping[st
         body = proc.stdout if job.report == 'stdout' else (out / job.report).read_text()
         text = header(command, load) + '\n\n' + _as_markdown(body)
         (directory / f'{job.name}.md').write_text(text)
-    say(f'{job.name}: written')
+    say(f'{job.name}: written' + (' (the command reports a failure among its figures)'
+                                   if proc.returncode else ''))
     return True
 
 

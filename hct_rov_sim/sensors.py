@@ -60,7 +60,7 @@ class Sensors:
     def __init__(self, settings: NoiseSettings) -> None:
         self.s = settings
         self.rng = np.random.default_rng(settings.seed)
-        self._normals = np.empty(0)
+        self._normals: np.ndarray = np.empty(0)
         self._next = 0
 
     def standard_normals(self, n: int) -> FloatArray:

@@ -194,13 +194,14 @@ def run(model: HctRovModel, size: int = 10_000, slsqp_every: int = 10) -> dict:
             list(range(len(problems)))
         subset = [problems[i] for i in idx]
         X = np.array(res.x)
-        W_err, viol = [], []
+        errors: list[float] = []
+        viol: list[float] = []
         for pr, x in zip(subset, X):
             _, W_c, W_t = wrench_matrices(model, pr.pose)
-            W_err.append(np.max(np.abs(np.hstack([W_c, W_t]) @ x - pr.wrench)))
+            errors.append(np.max(np.abs(np.hstack([W_c, W_t]) @ x - pr.wrench)))
             lo, hi = (x_lo, x_hi) if name != 'pinv_clip_thrusters' else (thr_lo, thr_hi)
             viol.append(max(np.max(lo - x), np.max(x - hi), 0.0))
-        W_err = np.array(W_err)
+        W_err = np.array(errors)
         feas = feasible[idx]
         t_us = np.array(res.times) * 1e6
         by_kind = {kind: float(np.median(t_us[kinds[idx] == kind])) for kind in

@@ -9,6 +9,7 @@ does by default). Accuracy is against the true pose, with noise-free and noisy m
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -25,7 +26,7 @@ def _problems(model: HctRovModel, count: int, seed: int):
     """(truth, measurement, initial guess, noisy) tuples; half noise-free, half noisy."""
     rng = np.random.default_rng(seed)
     settings = EstimatorSettings()
-    out = []
+    out: list[tuple[Any, ...]] = []
     while len(out) < count:
         truth = model.home.copy()
         truth[:3] += rng.uniform([-0.5, -0.7, -0.9], [0.5, 0.7, 0.0])
@@ -84,7 +85,7 @@ def run(model: HctRovModel, count: int = 200, seed: int = 0) -> dict:
     ours = Estimator(model)
     reference = Estimator(model)  # its residuals, for scipy
     report: dict = {'problems': len(problems), 'methods': {}}
-    results = {'hct_rov': [], 'scipy_least_squares': []}
+    results: dict[str, list[tuple[float, ...]]] = {'hct_rov': [], 'scipy_least_squares': []}
     for truth, z, guess, noisy in problems:
         ours.reset(guess)
         t0 = time.perf_counter()
@@ -96,7 +97,7 @@ def run(model: HctRovModel, count: int = 200, seed: int = 0) -> dict:
                                                noisy))
     for name, rows in results.items():
         a = np.array(rows)
-        entry = {'median_us': float(np.median(a[:, 0]) * 1e6),
+        entry: dict[str, Any] = {'median_us': float(np.median(a[:, 0]) * 1e6),
                  'p99_us': float(np.percentile(a[:, 0], 99) * 1e6),
                  'max_position_error_m': float(a[:, 1].max()),
                  'max_angle_error_rad': float(a[:, 2].max())}

@@ -31,12 +31,13 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from hct_rov_control.arrays import Vector
 from hct_rov_control.exceptions import HctRovError
 from hct_rov_control.rosenv import ros_environment
 
@@ -51,7 +52,7 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def percentiles(values_ms: Sequence[float]) -> dict[str, float]:
+def percentiles(values_ms: Vector) -> dict[str, float]:
     v = np.asarray(values_ms, dtype=float)
     if v.size == 0:
         return {'p50': float('nan'), 'p99': float('nan'), 'max': float('nan'), 'count': 0}
@@ -190,7 +191,7 @@ def run_suite(config: Path, mission: Path, domain_id: int, rate: float, duration
     from hct_rov_control.nodes import callback_cpu
 
     estimator_on, allocator_on = ('arrival', 'arrival') if chain == 'arrival' else ('timer', 'timer')
-    overrides = {'mock_hardware_node': {'publish_rate': float(rate)},
+    overrides: dict[str, dict[str, object]] = {'mock_hardware_node': {'publish_rate': float(rate)},
                  'estimator_node': {'rate': float(rate), 'step_on': estimator_on},
                  'allocator_node': {'rate': float(rate), 'step_on': allocator_on},
                  'trajectory_node': {'mission_start_delay': 1.0}}

@@ -333,7 +333,8 @@ class AllocatorNode(Node):
         if out.safe_hold:
             self._report(_LEVEL[out.events[-1].level], f'safe hold: {out.hold_reason}')
             return
-        result = out.allocation
+        result, error = out.allocation, out.error
+        assert result is not None and error is not None and out.wrench is not None  # (no hold)
         if listened(self.pub_wrench):
             ws = WrenchStamped()
             ws.header.stamp = stamp
@@ -349,7 +350,7 @@ class AllocatorNode(Node):
         level = OK if result.status is Status.OK else WARN
         self._report(level, f'{result.status.value} ({result.mode.value})', {
             **self._capacity_values,
-            'position_error_m': f'{out.error.position_norm:.4f}',
+            'position_error_m': f'{error.position_norm:.4f}',
             'max_thrust_N': f'{np.max(np.abs(result.thrusts)):.2f}',
             'max_tension_N': f'{np.max(result.tensions, initial=0.0):.1f}',
             'wrench_error': f'{np.max(np.abs(result.wrench_error)):.3g}',
@@ -361,6 +362,7 @@ class AllocatorNode(Node):
         """The live capacity at the pose controlled on, for the actuators the allocation has
         (those not failed, disabled, or slack in rov mode), and its /diagnostics values."""
         kg = float(out.payload.mass_in_water) if out.payload is not None else 0.0
+        assert out.allocation is not None and out.oMb is not None  # (called out of a hold)
         lost = out.allocation.disabled
         c = self.live_capacity.at(se3_to_pose(out.oMb), lost, kg)
         nan = math.nan
@@ -377,11 +379,11 @@ class AllocatorNode(Node):
                                  'capacity_margin': f'{msg.margin:.1f}',
                                  'capacity_limiting': ','.join(msg.limiting)}
 
-    def _reporting(self, level: int) -> bool:
+    def _reporting(self, level: bytes) -> bool:
         return reporting(self.pub_diagnostics, level, self._ticks, 10)
 
-    def _report(self, level: int, message: str, values: dict | None = None) -> None:
-        state = f'{level}:{message.split(" (")[0]}'
+    def _report(self, level: bytes, message: str, values: dict | None = None) -> None:
+        state = f'{level!r}:{message.split(" (")[0]}'
         if state != self._last_state:
             log_at(self, level, message)
             self._last_state = state

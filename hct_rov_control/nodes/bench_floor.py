@@ -29,6 +29,7 @@ import importlib
 import json
 import sys
 import time
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +49,10 @@ def _sample() -> JointState:
     return JointState(name=['cable1', 'cable2', 'cable3', 'cable4'],
                       position=[3.0, 3.1, 3.2, 3.3], effort=[150.0, 160.0, 170.0, 180.0])
 
+
+
+def _ignore(_message: object) -> None:
+    """A listener that does nothing with what it gets (a subscription that only costs)."""
 
 class FloorPublisher(Node):
     def __init__(self, rate: float) -> None:
@@ -123,7 +128,7 @@ class FloorMimic(Node):
         for topic in subscriptions:
             # The probe takes its messages serialized, as bench_probe does.
             self.create_subscription(message_type(topic), f'mimic/{topic}',
-                                     self._tick if topic == trigger else (lambda _m: None), QOS,
+                                     self._tick if topic == trigger else _ignore, QOS,
                                      raw=role == 'probe')
         if trigger == 'timer':
             self.create_timer(1.0 / rate, self._tick)
@@ -151,7 +156,8 @@ class FloorReceiver(Node):
         def receive(data: bytes) -> None:
             # As the suite's probe records its arrivals: serialized, the stamp read from the
             # bytes, on the system clock.
-            seen.append((time.time_ns(), *stamps_of(data, answers=False)))
+            sent, *_ = stamps_of(data, answers=False)
+            seen.append((time.time_ns(), sent))
         return receive
 
     def destroy_node(self) -> None:
@@ -181,7 +187,7 @@ def main(argv: list[str] | None = None) -> None:
         if not roles or unknown:
             parser.error(f'mimic --as {args.mimic!r}: expected one or more of '
                          f'{", ".join(MIMICS)}')
-        run([lambda r=r: FloorMimic(r, args.reference_rate if r == 'trajectory' else args.rate)
+        run([partial(FloorMimic, r, args.reference_rate if r == 'trajectory' else args.rate)
              for r in roles])
     else:
         if args.out is None:

@@ -49,7 +49,7 @@ class CallbackCpu:
             return every(node, period,
                          timed(f'{node.get_name()}: timer {name} ({period:g} s)', callback),
                          *args, **kwargs)
-        Node.create_subscription, Node.create_timer = create_subscription, create_timer
+        Node.create_subscription, Node.create_timer = create_subscription, create_timer  # type: ignore[method-assign,assignment]
 
     def _timed(self, label: str, callback: Callable) -> Callable:
         entry = self.totals.setdefault(label, [0, 0.0])
@@ -68,7 +68,7 @@ class CallbackCpu:
 
     def write(self, node: str) -> Path:
         """Stop timing new callbacks and write the figures so far; returns the file."""
-        Node.create_subscription, Node.create_timer = self._originals
+        Node.create_subscription, Node.create_timer = self._originals  # type: ignore[method-assign]
         self.out.mkdir(parents=True, exist_ok=True)
         path = self.out / f'{node}-{os.getpid()}.json'
         path.write_text(json.dumps({

@@ -27,6 +27,7 @@ from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from hct_rov_control.arrays import Vector
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.nodes import callback_cpu, stop
 from hct_rov_control.rosenv import die_with_parent
@@ -169,7 +170,8 @@ def declare_model(node: Node) -> HctRovModel:
 
 def parameter_values(node: Node, prefix: str) -> dict[str, Any]:
     """Every declared parameter under `prefix.` as {dotted name: value}."""
-    return {f'{prefix}.{k}': v.value for k, v in node.get_parameters_by_prefix(prefix).items()}
+    return {f'{prefix}.{k}': v.value for k, v in  # type: ignore[union-attr]
+            node.get_parameters_by_prefix(prefix).items()}
 
 
 def all_parameters(node: Node) -> dict[str, Any]:
@@ -348,7 +350,7 @@ def run(node_class: Callable[[], Node] | Sequence[Callable[[], Node]],
 # -- conversions -----------------------------------------------------------------------------
 
 
-def float64s(values: Sequence[float]) -> array.array:
+def float64s(values: Vector) -> array.array:
     """`values` as the array.array('d') a float64[] message field holds, the very doubles:
     assigned as it is, where a list is checked value by value and then converted."""
     return array.array('d', np.ascontiguousarray(values, dtype=float).tobytes())
@@ -373,7 +375,7 @@ def twist_to_array(msg: Twist) -> FloatArray:
                      msg.angular.x, msg.angular.y, msg.angular.z])
 
 
-def array_to_twist(v: Sequence[float], msg: Any | None = None) -> Any:
+def array_to_twist(v: Vector, msg: Any | None = None) -> Any:
     """Fill a Twist or Accel (same field names) from [linear; angular]."""
     msg = msg if msg is not None else Twist()
     msg.linear.x, msg.linear.y, msg.linear.z = (float(x) for x in v[:3])
@@ -381,7 +383,7 @@ def array_to_twist(v: Sequence[float], msg: Any | None = None) -> Any:
     return msg
 
 
-def array_to_wrench(w: Sequence[float], msg: Wrench | None = None) -> Wrench:
+def array_to_wrench(w: Vector, msg: Wrench | None = None) -> Wrench:
     msg = msg or Wrench()
     msg.force.x, msg.force.y, msg.force.z = (float(x) for x in w[:3])
     msg.torque.x, msg.torque.y, msg.torque.z = (float(x) for x in w[3:6])
@@ -461,7 +463,7 @@ class StampGuard:
 # -- diagnostics -----------------------------------------------------------------------------
 
 
-def diagnostic(node: Node, level: int, message: str,
+def diagnostic(node: Node, level: bytes, message: str,
                values: Mapping[str, Any] | None = None) -> DiagnosticArray:
     """A one-status DiagnosticArray named after the node."""
     status = DiagnosticStatus(level=level, name=node.get_fully_qualified_name(),

@@ -236,12 +236,12 @@ class DriverCheck:
                          f'load cells read {worst:.1f} N on average after 0.8 s',
                          f'<= {contract.SLACK_TENSION:g} N (drum free-spooling)'))
         seen = self._phase(TAKE_UP_TIME + 0.2, TENSION, T, until=lambda s: s[2] is not None
-                           and np.all(s[2] >= 0.5 * T))
+                           and bool(np.all(s[2] >= 0.5 * T)))
         # Each cable's first taut reading (the monitor's own test: half the command or more).
         firsts = [next((s[0] for s in seen if s[2] is not None and s[2][k] >= 0.5 * T), None)
                   for k in range(len(self.cables))]
         never = [n for n, f in zip(self.cables, firsts) if f is None]
-        taut = None if never else max(firsts)
+        taut = None if never else max(f for f in firsts if f is not None)
         out.append(Check('slack -> taut', verdict(taut is not None and taut <= TAKE_UP_TIME),
                          f'never taut: {", ".join(never)}' if never else
                          f'the last cable taut after {taut:.2f} s',

@@ -240,6 +240,9 @@ class EstimatorNode(Node):
     def _publish(self, t_ns: int, update: StateUpdate) -> None:
         odom = self._odom  # refilled (publishing copies it): one fewer message built a step
         odom.header.stamp = stamp_msg(t_ns)
+        # (A usable update: its pose, orientation and estimate are set.)
+        assert update.oMb is not None and update.quaternion is not None and \
+            update.estimate is not None
         p, q = odom.pose.pose.position, odom.pose.pose.orientation
         p.x, p.y, p.z = (float(v) for v in update.oMb.translation)
         q.x, q.y, q.z, q.w = update.quaternion  # the state's own: read back, it is oMb exactly
@@ -256,7 +259,7 @@ class EstimatorNode(Node):
             # (No filter, no checkpoint and no publisher.)
             checkpoint = self.state.checkpoint() if self.pub_filter is not None and \
                 listened(self.pub_filter) else None
-            if checkpoint is not None:
+            if checkpoint is not None and self.pub_filter is not None:
                 state = FilterState()
                 state.header = msg.header
                 fill_filter_state(state, checkpoint)
@@ -283,7 +286,7 @@ class EstimatorNode(Node):
         if self._reporting(level):
             self.pub_diagnostics.publish(diagnostic(self, level, message, values))
 
-    def _reporting(self, level: int) -> bool:
+    def _reporting(self, level: bytes) -> bool:
         return reporting(self.pub_diagnostics, level, self._ticks, 50)
 
 

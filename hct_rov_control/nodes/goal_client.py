@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Sequence
 
 import rclpy
 from geometry_msgs.msg import PoseStamped
 from rclpy.action import ActionClient
 from rclpy.node import Node
 
+from hct_rov_control.arrays import Vector
 from hct_rov_control.kinematics import pose_to_se3
 from hct_rov_control.nodes.common import se3_to_pose_msg
 from hct_rov_msgs.action import MoveTo
@@ -18,7 +18,7 @@ from hct_rov_msgs.action import MoveTo
 EXIT_ARRIVED, EXIT_FAILED, EXIT_NO_GRAPH = 0, 1, 3
 
 
-def send_goal(pose: Sequence[float], duration: float, wait: bool, timeout: float,
+def send_goal(pose: Vector, duration: float, wait: bool, timeout: float,
               namespace: str, frame_id: str) -> int:
     """Send `pose` [m, rad]; with `wait`, follow the action to its end. Returns the exit code."""
     rclpy.init()

@@ -211,9 +211,11 @@ class TrajectoryNode(Node):
 
     def _start_mission(self, now: float) -> None:
         start = now + self.mission_delay
-        self._install(self.mission.shifted(start), start)
+        assert self.mission is not None  # (called with one loaded)
+        plan = self.mission.shifted(start)
+        self._install(plan, start)
         self.mission = None
-        self.mission_end = self.plan.duration
+        self.mission_end = plan.duration
         self.get_logger().info(f'flying the mission from t = {start:.2f} s')
 
     # -- parameters ---------------------------------------------------------------------------
@@ -409,18 +411,20 @@ class TrajectoryNode(Node):
             self.mission_end = None
             rclpy.try_shutdown(context=self.context)
             return
-        sp = self.plan.sample(now)
-        due = [e for e in self.plan.events[self._events_done:] if e.t <= now]
+        plan = self.plan
+        assert plan is not None  # (installed above, or returned)
+        sp = plan.sample(now)
+        due = [e for e in plan.events[self._events_done:] if e.t <= now]
         self._events_done += len(due)
-        mass = self.plan.payload_at(now) if self.plan.events else None
-        fraction = self.plan.payload_fraction_at(now) if self.plan.events else -1.0
-        kg_rate, fraction_rate = self.plan.payload_rates_at(now) if self.plan.events \
+        mass = plan.payload_at(now) if plan.events else None
+        fraction = plan.payload_fraction_at(now) if plan.events else -1.0
+        kg_rate, fraction_rate = plan.payload_rates_at(now) if plan.events \
             else (0.0, 0.0)
         for event in due:
             kg = 'unknown mass' if event.mass_in_water is None else \
                 f'{event.mass_in_water:g} kg in water'
             self.get_logger().info(f'mission event {event.kind} ({kg}, over '
-                                   f'{self.plan.payload_ramp:g} s)')
+                                   f'{plan.payload_ramp:g} s)')
         if mass is not None and mass != self.payload.mass_in_water:
             # The mission's payload profile, ramps included, is the one everyone follows.
             self.payload = Payload(mass_in_water=mass)
@@ -428,9 +432,9 @@ class TrajectoryNode(Node):
         msg = TrajectorySetpoint(progress=float(sp.progress), segment=int(sp.segment),
                                  holding=bool(sp.holding),
                                  time_from_start=float(now - self.plan_start),
-                                 payload_kg=-1.0 if mass is None or not self.plan.payload_known
+                                 payload_kg=-1.0 if mass is None or not plan.payload_known
                                  else float(mass), payload_fraction=float(fraction),
-                                 payload_kg_rate=float(kg_rate) if self.plan.payload_known
+                                 payload_kg_rate=float(kg_rate) if plan.payload_known
                                  else 0.0, payload_fraction_rate=float(fraction_rate))
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = self.model.frame_id
@@ -465,10 +469,13 @@ class TrajectoryNode(Node):
         path.header.stamp = self.get_clock().now().to_msg()
         path.header.frame_id = self.model.frame_id
         n = self.get_parameter('path_points').value
-        for t in np.linspace(self.plan.segments[0].t0, self.plan.duration, n):
+        plan = self.plan
+        if plan is None:
+            return
+        for t in np.linspace(plan.segments[0].t0, plan.duration, n):
             ps = PoseStamped()
             ps.header = path.header
-            se3_to_pose_msg(self.plan.sample(float(t)).oMb, ps.pose)
+            se3_to_pose_msg(plan.sample(float(t)).oMb, ps.pose)
             path.poses.append(ps)
         self.pub_path.publish(path)
 
