@@ -1,4 +1,5 @@
-"""ruff over the packages, the tests and the launch file, with the rule set of ruff.toml."""
+"""ruff over the packages, the tests and the launch file, with the rule set of ruff.toml; mypy
+over the two packages, with mypy.ini."""
 
 import shutil
 import subprocess
@@ -14,3 +15,13 @@ def test_ruff_finds_nothing():
     proc = subprocess.run([ruff, 'check', 'hct_rov_control', 'hct_rov_sim', 'test', 'launch',
                            'setup.py'], cwd=REPO, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_mypy_finds_nothing():
+    """numpy's own types, the compiled cores typed Any by their stubs (_native.pyi), the ROS
+    packages untyped: a signature or a call changed on one side only fails here."""
+    proc = subprocess.run([sys.executable, '-m', 'mypy', '--config-file', 'mypy.ini',
+                           '--cache-dir', str(REPO / '.cache' / 'mypy')], cwd=REPO,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
+    assert 'Success: no issues found' in proc.stdout
