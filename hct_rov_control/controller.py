@@ -59,6 +59,11 @@ FloatArray = np.ndarray
 
 #: A weigh hold locks the drums only while the reference moves slower than this [m/s, rad/s].
 WEIGH_MAX_SPEED = 5e-3
+#: ... and begins only while the estimated vehicle moves slower than this [m/s, rad/s]: a
+#: drum locked under a moving vehicle stops it as a spring, v sqrt(k m) (k about 1e6 N/m
+#: vertically over the four cables, m about 400 kg with a 250 kg object): 0.4 kN at this
+#: speed, shared by the cables. (The kinetostatic estimate at rest reads 8-9 mm/s.)
+LOCK_MAX_SPEED = 0.02
 
 
 #: A vehicle moving faster than this many times `control.max_approach_speed` in a take-up
@@ -264,6 +269,7 @@ class Controller:
         self._weighed_in_grasp = False  #: the object of this grasp has been weighed
         #: a cable failed in this weigh: its drums stay in tension mode until the weigh ends
         self._weigh_broken = False
+        self._drums_locked = False  #: this weigh has locked the drums (until it ends)
         self.inputs = SensorWatch()  #: the load cells the monitor reads, as they go and return
         self.input_timeout = self.INPUT_TIMEOUT
         self.user_disabled: list[str] = []
@@ -501,11 +507,19 @@ class Controller:
             return self._safe_hold(now, f'allocation failed: {exc}', error=True, events=events)
         # Locked drums weigh only with load cells to read them, and only under a reference
         # that stands still: a drum locked under a moving vehicle would overload its cable.
+        # Nor do they lock on a vehicle still moving (late commands on a loaded machine let a
+        # 250 kg grasp sag at 0.19 m/s): the stiff, barely damped cables then stop it as a
+        # spring, about v sqrt(k m) = 4 kN over the four, and the rebound threw every cable
+        # slack at once, which the monitor took for the object lost. Once locked, the drums
+        # stay so through the weigh: the vehicle's speed on locked cables is that ringing.
         self._weigh_broken &= payload.weighing
         weighing = payload.weighing and not self._weigh_broken and result.mode is Mode.HCT and \
             self._fresh(self._cells, now) is not None and \
             float(np.linalg.norm(ref.twist[:3])) <= WEIGH_MAX_SPEED and \
-            float(np.linalg.norm(ref.twist[3:])) <= WEIGH_MAX_SPEED
+            float(np.linalg.norm(ref.twist[3:])) <= WEIGH_MAX_SPEED and \
+            (self._drums_locked or (float(np.linalg.norm(twist[:3])) <= LOCK_MAX_SPEED and
+                                    float(np.linalg.norm(twist[3:])) <= LOCK_MAX_SPEED))
+        self._drums_locked = weighing
         # A cable whose load cell is out stays in tension mode through a weigh: its command
         # is then what it pulls, and stands in for the missing reading.
         unread = self._unread_cells(now) if weighing else ()

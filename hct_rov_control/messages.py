@@ -17,6 +17,14 @@ from hct_rov_control.kinematics import rotation_from_quaternion
 
 FloatArray = np.ndarray
 
+#: The tilt beyond which an IMU attitude is no reading of this vehicle [rad]: hung by its top
+#: from its cables, it cannot turn past its side (a valid quaternion at roll pi was taken for
+#: the attitude, and the estimate diverged).
+MAX_PLAUSIBLE_TILT = math.pi / 2
+#: How far above the water's surface, or below the pool floor (the world's z = 0), a pressure
+#: may put its sensor [m] (0 Pa read as 11.3 m high, and the estimate diverged).
+PRESSURE_HEIGHT_MARGIN = 2.0
+
 #: The node graph's topics (relative to its namespace, or absolute) and their types: what a
 #: recorder subscribes to before the nodes start, so that a bag holds a run from its first
 #: message (`hct-rov replay` needs the estimator's first inputs).
@@ -97,6 +105,33 @@ def planned_payload(reference) -> float | None:
     return float(kg) if math.isfinite(kg) and kg >= 0 else None
 
 
+def implausible_attitude(R: FloatArray) -> str:
+    """Why the rotation oRb is no attitude of this vehicle (tilted beyond
+    MAX_PLAUSIBLE_TILT), or ''."""
+    tilt = math.acos(max(-1.0, min(1.0, float(R[2, 2]))))
+    if tilt <= MAX_PLAUSIBLE_TILT:
+        return ''
+    return (f'imu: an attitude tilted {math.degrees(tilt):.0f} deg, beyond the '
+            f'{math.degrees(MAX_PLAUSIBLE_TILT):.0f} deg a hung vehicle can reach: implausible')
+
+
+def plausible_height(model, pressure: float) -> float:
+    """The height [m] of an absolute `pressure` [Pa] (NaN stays NaN: the estimator leaves it
+    out).
+
+    Raises:
+        ValueError: the height is more than PRESSURE_HEIGHT_MARGIN above the surface or below
+            the floor.
+    """
+    height = model.water.height(pressure)
+    top = model.water.surface_height + PRESSURE_HEIGHT_MARGIN
+    if math.isfinite(height) and not -PRESSURE_HEIGHT_MARGIN <= height <= top:
+        raise ValueError(f'pressure: {pressure:g} Pa puts the sensor at z = {height:.2f} m, '
+                         f'outside the pool ({-PRESSURE_HEIGHT_MARGIN:g} to {top:g} m): '
+                         'implausible')
+    return height
+
+
 def state_input(model, topic: str, msg) -> Any:
     """The value a message of `topic` gives its StateEstimator channel (`STATE_CHANNELS`):
     lengths [m], tensions [N], oRb (None: no rotation), the height of a pressure [m], thrusts
@@ -104,6 +139,8 @@ def state_input(model, topic: str, msg) -> Any:
 
     Raises:
         ModelError: the message's names are not the model's (names the topic).
+        ValueError: an implausible IMU attitude or pressure (`implausible_attitude`,
+            `plausible_height`): the caller drops the sample.
     """
     cables, thrusters = model.cables.names, model.thrusters.names
     if topic == 'winches/encoders':
@@ -113,12 +150,15 @@ def state_input(model, topic: str, msg) -> Any:
     if topic == 'imu':
         q = msg.orientation
         R = rotation_from_quaternion(q.x, q.y, q.z, q.w)
+        reason = '' if R is None else implausible_attitude(R)
+        if reason:
+            raise ValueError(reason)
         if R is None or msg.angular_velocity_covariance[0] < 0:  # REP 145: -1 = no rate
             return R
         w = msg.angular_velocity
         return R, np.array([w.x, w.y, w.z])
     if topic == 'pressure':
-        return model.water.height(msg.fluid_pressure)
+        return plausible_height(model, msg.fluid_pressure)
     if topic == 'thrusters/command':
         return by_name(msg, 'force', thrusters, topic)
     if topic == 'winches/command':

@@ -73,7 +73,6 @@ class PayloadIdentifier:
         self._changed_at = -math.inf            #: when the plan's fraction last moved [s]
         #: (A_z [N], mass [kg], plan's share) when the weigh began
         self._base: tuple[float, float, float] | None = None
-        self._fraction_before = 0.0   #: the plan's share before the current weigh
         self._share = 0.0             #: the plan's share, low-passed as the force is
         self._observer_z0 = 0.0   #: the observer's vertical force at the last weigh [N]
         self.object_kg: float | None = None  #: the whole object, as weighed [kg]
@@ -114,9 +113,9 @@ class PayloadIdentifier:
             self._share += alpha * (share - self._share)
             self._last_t = t
         if weighing and cables_locked and self._force is not None:
-            if self._base is None:  # the weight held, and the plan's share, as the weigh began
-                self._base = (self._force, self.feedforward(prior_kg, self._fraction_before),
-                              self._share)
+            if self._base is None:  # the weight held, and the plan's share, as the lock began
+                # (the drums may lock late in the ramp, the vehicle still moving before)
+                self._base = (self._force, self.feedforward(prior_kg, self._share), self._share)
             force0, mass0, share0 = self._base
             mass = max(0.0, mass0 + (self._force - force0) / g)
             if abs(self._share - share0) >= MIN_SHARE:
@@ -129,8 +128,6 @@ class PayloadIdentifier:
             self.estimate = PayloadEstimate(t, mass, sigma, 'load_cells', True)
             return self.estimate
         self._base = None
-        if not weighing:
-            self._fraction_before = max(fraction, 0.0)
         if self.object_kg is None and fraction <= 0.0:
             # Before any weight moved, what the observer finds is the vehicle's, not the object's.
             self._observer_z0 = observer_z

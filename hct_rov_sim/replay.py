@@ -266,7 +266,11 @@ class _Run:
         t = stamp * 1e-9
         state, controller = self.state, self.controller
         if topic in STATE_CHANNELS:
-            value = state_input(self.model, topic, msg)  # as estimator_node reads it
+            try:
+                value = state_input(self.model, topic, msg)  # as estimator_node reads it
+            except ValueError:
+                self.dropped += 1  # and drops it
+                return
             if value is not None or STATE_CHANNELS[topic] not in PAYLOAD_CHANNELS:
                 state.receive(STATE_CHANNELS[topic], value, t, t)
         if topic in ('winches/encoders', 'winches/load_cells', 'imu', 'pressure'):

@@ -48,6 +48,23 @@ def hct_rov_concurrently(runs, jobs: int = 2, timeout: float = 600) -> list:
         return list(pool.map(one, runs))
 
 
+#: mypy's run, started in the background when test_lint's test of it is collected.
+MYPY = pytest.StashKey[subprocess.Popen]()
+
+
+def pytest_collection_finish(session):
+    if any(item.nodeid.endswith('test_lint.py::test_mypy_finds_nothing')
+           for item in session.items):
+        from test_lint import start_mypy
+        session.config.stash[MYPY] = start_mypy()
+
+
+def pytest_sessionfinish(session):
+    proc = session.config.stash.get(MYPY, None)
+    if proc is not None and proc.poll() is None:  # its test did not run (-x, a deselection)
+        proc.kill()
+        proc.communicate()
+
 @pytest.fixture(scope='session')
 def lirmm() -> HctRovModel:
     return load_model(REPO / 'config' / 'lirmm_pool.yaml')

@@ -220,19 +220,18 @@ def test_allocator_node_steps_once_per_new_estimate_as_it_arrives(processes, pee
     assert thrusters[-1].sample_stamp.sec == 0 and thrusters[-1].sample_stamp.nanosec == 0
 
 
-def test_estimates_stamped_in_the_past_hold_safely_then_recover(processes, peer, lirmm):
-    """The estimator's stamps jump 10 s back and stay there (a restarted clock): the allocator
-    drops them and says so, holds safely when the last good one goes stale, then follows the
-    new timeline once it has been refused for twice input_timeout."""
+def allocator_fed_at_home(processes, peer, lirmm, offset):
+    """allocator_node (input_timeout 0.3 s) fed a reference and an estimate at home at 50 Hz,
+    the estimate stamped offset['s'] [s] back (changed at will), once it allocates: the node,
+    its allocations and /diagnostics, and the peer's estimate publisher."""
     node = processes.node('hct_rov_control.nodes.allocator_node', '-r', '__ns:=/hct_rov',
                           '-p', 'input_timeout:=0.3')
     n = peer.node
     allocations, diagnostics = [], []
-    n.create_subscription(AllocationResult, '/hct_rov/allocation', allocations.append, 100)
+    n.create_subscription(AllocationResult, '/hct_rov/allocation', allocations.append, 200)
     n.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 200)
     pub_ref, pub_pose = input_publishers(n)
     ref, est = home_inputs(lirmm)
-    offset = {'s': 0}
 
     def feed():
         ref.header.stamp = n.get_clock().now().to_msg()
@@ -242,8 +241,19 @@ def test_estimates_stamped_in_the_past_hold_safely_then_recover(processes, peer,
         pub_pose.publish(est)
 
     n.create_timer(0.02, feed)
+    assert peer.spin_until(lambda: allocations and
+                           allocations[-1].status == AllocationResult.STATUS_OK,
+                           timeout=30), node.stderr
+    return node, allocations, diagnostics, pub_pose
+
+
+def test_estimates_stamped_in_the_past_hold_safely_then_recover(processes, peer, lirmm):
+    """The estimator's stamps jump 10 s back and stay there (a restarted clock): the allocator
+    drops them and says so, holds safely when the last good one goes stale, then follows the
+    new timeline once it has been refused for twice input_timeout."""
+    offset = {'s': 0}
+    node, allocations, diagnostics, _ = allocator_fed_at_home(processes, peer, lirmm, offset)
     ok = lambda: allocations and allocations[-1].status == AllocationResult.STATUS_OK  # noqa: E731
-    assert peer.spin_until(ok, timeout=30), node.stderr
     offset['s'] = 10
     seen = len(allocations)
     holds = lambda: [a for a in allocations[seen:]  # noqa: E731
@@ -253,6 +263,38 @@ def test_estimates_stamped_in_the_past_hold_safely_then_recover(processes, peer,
     assert any('odom: stamp went back' in s.message for d in diagnostics
                for s in d.status)
     assert peer.spin_until(ok, timeout=5)  # the new timeline, accepted
+    assert node.poll() is None
+
+
+@pytest.mark.parametrize('bad', ['future', 'nan'])
+def test_one_estimate_stamped_in_the_future_or_not_finite_is_dropped_and_said(
+        processes, peer, lirmm, bad):
+    """One `odom` stamped 1000 s ahead (a stranger, a driver's clock gone wrong), or one with a
+    NaN position, among genuine ones at 50 Hz: dropped and said on /diagnostics. The future
+    stamp is not adopted as the new timeline (it was: the allocator flew on that one pose for
+    a second and dropped the genuine estimates), and neither holds a step."""
+    node, allocations, diagnostics, pub_pose = allocator_fed_at_home(processes, peer, lirmm,
+                                                                     {'s': 0})
+    n = peer.node
+    odd = Odometry()
+    odd.header.frame_id = 'pool'
+    se3_to_pose_msg(pose_to_se3(lirmm.home), odd.pose.pose)
+    odd.header.stamp = n.get_clock().now().to_msg()
+    if bad == 'future':
+        odd.header.stamp.sec += 1000
+    else:
+        odd.pose.pose.position.z = float('nan')
+    seen = len(allocations)
+    pub_pose.publish(odd)
+    peer.spin_for(1.5)
+    said = [s.message for d in diagnostics for s in d.status]
+    expected = 'ahead of this node\'s clock (beyond 0.1 s); sample dropped' if bad == 'future' \
+        else 'odom: sample dropped: not finite'
+    assert any(expected in m for m in said), said
+    assert not any('stamp went back' in m for m in said), said
+    after = allocations[seen:]
+    assert len(after) > 50 and all(a.status == AllocationResult.STATUS_OK for a in after), \
+        sorted({a.status_text for a in after})
     assert node.poll() is None
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import signal
 
 import numpy as np
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
@@ -55,9 +56,9 @@ def test_estimator_says_what_is_missing_and_keeps_running(processes, peer):
     assert est.poll() is None
 
 
-def test_a_sample_stamped_in_the_past_is_dropped_and_reported(processes, peer, lirmm):
-    """A stray encoder message stamped 1 s back (a replayed bag, a confused driver) is refused
-    with the reason; the estimate keeps following the good samples."""
+def estimator_beside_the_mock(processes, peer):
+    """The mock and estimator_node, once the estimate follows: both processes, and what the
+    peer heard of estimated_pose, ground_truth, /diagnostics and the encoders."""
     from sensor_msgs.msg import JointState
 
     hw = processes.node('hct_rov_sim.mock_hardware_node', '-r', '__ns:=/hct_rov')
@@ -68,10 +69,20 @@ def test_a_sample_stamped_in_the_past_is_dropped_and_reported(processes, peer, l
     n.create_subscription(Odometry, '/hct_rov/ground_truth', truth.append, 50)
     n.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 200)
     n.create_subscription(JointState, '/hct_rov/winches/encoders', encoders.append, 50)
-    pub = n.create_publisher(JointState, '/hct_rov/winches/encoders', 10)
     # Both streams it reads: the peer may hear one topic a while before the other.
     assert peer.spin_until(lambda: len(poses) > 20 and encoders and truth, timeout=40), \
         est.stderr
+    return hw, est, poses, truth, diags, encoders
+
+
+def test_a_sample_stamped_in_the_past_is_dropped_and_reported(processes, peer, lirmm):
+    """A stray encoder message stamped 1 s back (a replayed bag, a confused driver) is refused
+    with the reason; the estimate keeps following the good samples."""
+    from sensor_msgs.msg import JointState
+
+    hw, est, poses, truth, diags, encoders = estimator_beside_the_mock(processes, peer)
+    n = peer.node
+    pub = n.create_publisher(JointState, '/hct_rov/winches/encoders', 10)
     stale = encoders[-1]
     stale.header.stamp.sec -= 1
     stale.position = [v + 0.5 for v in stale.position]  # half a metre off: it would show
@@ -80,6 +91,43 @@ def test_a_sample_stamped_in_the_past_is_dropped_and_reported(processes, peer, l
         peer.spin_for(0.02)
     assert peer.spin_until(lambda: any('winches/encoders: stamp went back' in s.message
                                        for d in diags for s in d.status), timeout=10)
+    peer.spin_for(0.5)
+    p, q = poses[-1].pose.pose.position, truth[-1].pose.pose.position
+    assert np.linalg.norm([p.x - q.x, p.y - q.y, p.z - q.z]) < 0.01
+    assert hw.poll() is None and est.poll() is None
+
+
+@pytest.mark.parametrize('bad', ['pressure 0 Pa', 'imu at roll pi', 'encoders from the future'])
+def test_an_implausible_or_future_sample_is_dropped_and_reported(processes, peer, lirmm, bad):
+    """A stranger on the sensor topics, beside the mock: a pressure of 0 Pa (11.3 m high), a
+    valid IMU quaternion at roll pi, encoders stamped 1000 s ahead with the lengths half a
+    metre off. Each is refused with its reason, and the estimate keeps following the truth
+    within 1 cm (either made it diverge 0.4-1.4 m)."""
+    from sensor_msgs.msg import FluidPressure, Imu, JointState
+
+    hw, est, poses, truth, diags, encoders = estimator_beside_the_mock(processes, peer)
+    n = peer.node
+    if bad == 'pressure 0 Pa':
+        pub, msg, said = n.create_publisher(FluidPressure, '/hct_rov/pressure', 10), \
+            FluidPressure(fluid_pressure=0.0), 'pressure: sample dropped: pressure: 0 Pa'
+    elif bad == 'imu at roll pi':
+        msg = Imu()
+        msg.orientation.x, msg.orientation.w = 1.0, 0.0  # roll pi
+        pub, said = n.create_publisher(Imu, '/hct_rov/imu', 10), 'attitude tilted 180 deg'
+    else:
+        msg = encoders[-1]
+        msg.position = [v + 0.5 for v in msg.position]
+        pub, said = n.create_publisher(JointState, '/hct_rov/winches/encoders', 10), \
+            "ahead of this node's clock (beyond 0.1 s); sample dropped"
+    for _ in range(20):
+        msg.header.stamp = n.get_clock().now().to_msg()
+        if bad == 'encoders from the future':
+            msg.header.stamp.sec += 1000
+        pub.publish(msg)
+        peer.spin_for(0.02)
+    messages = lambda: [s.message for d in diags for s in d.status]  # noqa: E731
+    assert peer.spin_until(lambda: any(said in m for m in messages()), timeout=10), messages()
+    assert not any('stamp went back' in m for m in messages()), messages()
     peer.spin_for(0.5)
     p, q = poses[-1].pose.pose.position, truth[-1].pose.pose.position
     assert np.linalg.norm([p.x - q.x, p.y - q.y, p.z - q.z]) < 0.01

@@ -10,7 +10,7 @@ from hct_rov_control.exceptions import ModelError
 from hct_rov_control.health import ActuatorMonitor, HealthSettings
 
 DT = 0.01
-TENSION, SLACK = 0, 3
+TENSION, HOLD, SLACK = 0, 2, 3
 
 
 class Bench:
@@ -126,6 +126,30 @@ def test_every_cable_slack_at_once_is_a_load_lost_once_until_taut_again(lirmm, n
     bench.run(4.01, 6.0, tensions, tensions, thrusts, thrusts)
     bench.run(6.01, 6.5, tensions, one, thrusts, thrusts)
     assert bench.names() == ['cable3']
+
+
+@pytest.mark.parametrize('slack_for', [0.02, 0.05, 0.09, 0.1, 0.11, 0.2, 1.0])
+@pytest.mark.parametrize('mode', [TENSION, HOLD])
+def test_every_cable_slack_on_locked_drums_is_a_load_lost_only_once_it_lasts(lirmm, nominal,
+                                                                           mode, slack_for):
+    """A vehicle that bounces on locked drums (a weigh) throws every cable slack for tens of
+    milliseconds (a grasp that sagged before the lock: 70-90 ms). On locked drums that is a
+    load lost once it has lasted `detection_time` (0.1 s), not before; on drums that follow
+    their tensions, at once."""
+    tensions, thrusts = nominal
+    modes = np.full(lirmm.m, mode)
+    bench = Bench(lirmm).run(0.0, 1.0, tensions, tensions, thrusts, thrusts, modes=modes)
+    slack = np.zeros(lirmm.m)
+    bench.run(1.01, 1.0 + slack_for, tensions, slack, thrusts, thrusts, modes=modes)
+    bench.run(1.01 + slack_for, 1.5 + slack_for, tensions, tensions, thrusts, thrusts,
+              modes=modes)
+    # (the slack samples are stamped 1.01 to 1.0 + slack_for)
+    wait = HealthSettings().detection_time
+    lasting = mode == TENSION or slack_for - 0.01 >= wait - 1e-9
+    assert [e.kind for e in bench.found] == (['load_lost'] if lasting else [])
+    if lasting:
+        assert bench.found[0].t == pytest.approx(1.01 + (0.0 if mode == TENSION else wait),
+                                                 abs=1e-6)
 
 
 def test_a_sample_is_judged_against_the_commands_of_its_own_stamp(lirmm, nominal):

@@ -17,11 +17,19 @@ def test_ruff_finds_nothing():
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
-def test_mypy_finds_nothing():
+def start_mypy() -> subprocess.Popen:
+    """mypy over the packages, started at the lowest CPU priority (conftest starts it once the
+    tests are collected: its 45 s of a core then fill what the ROS tests leave idle)."""
+    return subprocess.Popen(['nice', '-n', '19', sys.executable, '-m', 'mypy', '--config-file',
+                             'mypy.ini', '--cache-dir', str(REPO / '.cache' / 'mypy')],
+                            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_mypy_finds_nothing(request):
     """numpy's own types, the compiled cores typed Any by their stubs (_native.pyi), the ROS
     packages untyped: a signature or a call changed on one side only fails here."""
-    proc = subprocess.run([sys.executable, '-m', 'mypy', '--config-file', 'mypy.ini',
-                           '--cache-dir', str(REPO / '.cache' / 'mypy')], cwd=REPO,
-                          capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
-    assert 'Success: no issues found' in proc.stdout
+    from conftest import MYPY
+    proc = request.config.stash.get(MYPY, None) or start_mypy()
+    stdout, stderr = proc.communicate(timeout=600)
+    assert proc.returncode == 0, stdout[-4000:] + stderr[-2000:]
+    assert 'Success: no issues found' in stdout

@@ -21,6 +21,7 @@ struct MonitorSettings {
       telemetry_latency, max_gap, sample_timeout, take_up_time, thruster_probe_force;
 };
 
+constexpr std::int64_t kModeHold = 2;   // hct_rov_msgs/WinchCommand.MODE_HOLD
 constexpr std::int64_t kModeSlack = 3;  // hct_rov_msgs/WinchCommand.MODE_SLACK
 
 /// What one sample asks of the caller.
@@ -128,12 +129,14 @@ class MonitorCore {
   /// them, and a taut reading in a bounce says nothing of the next slack one).
   void take_up(double t) {
     cables_from_ = t + s_.take_up_time;
+    slack_since_ = kNaN;
     since_.head(m_).setConstant(kNaN);
     agree_.head(m_).setConstant(kNaN);
   }
   void forget_evidence() {
     since_.setConstant(kNaN);
     agree_.setConstant(kNaN);
+    slack_since_ = kNaN;
   }
   void forget_commands_before(double t) { history_.forget_before(t); }
 
@@ -207,8 +210,19 @@ class MonitorCore {
         bad(j) = bad(j) && finite(j);
       }
     }
-    if (stream == 0 && common_cause_ && bad.count() >= 2 && (bad == (judged && finite)).all())
-      return load_lost(stamp, bad);
+    if (stream == 0 && common_cause_ && bad.count() >= 2 && (bad == (judged && finite)).all()) {
+      // Slack on tension-controlled drums is a load let go of: they reel in at once. Locked
+      // drums (a weigh) throw every cable slack for tens of milliseconds when the vehicle
+      // bounces on them (a 250 kg grasp that sagged before the lock: 70-90 ms), so there it
+      // is a load lost only once it has lasted `detection_time`; until then, no evidence.
+      bool locked = true;
+      for (Eigen::Index i = 0; i < n; ++i) locked = locked && (!bad(i) || modes_(i) == kModeHold);
+      if (!locked) return load_lost(stamp, bad);
+      if (std::isnan(slack_since_)) slack_since_ = stamp;
+      if (stamp - slack_since_ >= s_.detection_time - 1e-9) return load_lost(stamp, bad);
+      return Verdict::kNothing;
+    }
+    if (stream == 0) slack_since_ = kNaN;
     const Eigen::Array<bool, Eigen::Dynamic, 1> good = finite && !bad && judged;
     if (stream == 0 && good.any()) common_cause_ = true;  // taut again: the next is a new event
     bool due = probing;
@@ -228,6 +242,7 @@ class MonitorCore {
   /// reads taut again.
   Verdict load_lost(double stamp, const Eigen::Array<bool, Eigen::Dynamic, 1>& lost) {
     common_cause_ = false;
+    slack_since_ = kNaN;
     lost_ = lost;
     take_up(stamp);
     return Verdict::kLoadLost;
@@ -244,6 +259,7 @@ class MonitorCore {
   Eigen::VectorXd t_low_, t_high_, f_low_, f_high_;       ///< the last sample's window
   double cables_from_ = -std::numeric_limits<double>::infinity();  ///< see take_up
   bool common_cause_ = true;  ///< every judged cable slack at once may be a load lost
+  double slack_since_ = kNaN;  ///< every judged cable slack on locked drums since this stamp
   double last_stamp_[2] = {-INFINITY, -INFINITY};   ///< per stream: cells 0, ESC 1
   double stream_from_[2] = {-INFINITY, -INFINITY};  ///< per stream: judge from this stamp
   double commands_from_ = -INFINITY;                ///< after a gap in the commands

@@ -45,9 +45,11 @@ from hct_rov_control.capacity import LiveCapacity
 from hct_rov_control.controller import (Controller, ControlOutput, Reference,
                                         controller_parameters)
 from hct_rov_control.exceptions import HctRovError, ModelError
-from hct_rov_control.kinematics import se3_to_pose
-from hct_rov_control.messages import by_name, payload_fraction, payload_rates, planned_payload
+from hct_rov_control.kinematics import all_finite, rotation_from_quaternion, se3_to_pose
+from hct_rov_control.messages import (by_name, payload_fraction, payload_rates, planned_payload,
+                                      implausible_attitude)
 from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard, all_parameters,
+                                          future_tolerance,
                                           array_to_wrench, declare, declare_model, diagnostic,
                                           float64s, listened, log_at, output_qos, pose_msg_to_se3,
                                           reporting, run, stamp_msg, stamp_ns, twist_to_array,
@@ -99,7 +101,7 @@ class AllocatorNode(Node):
             'MY, MZ] [N, N m] every corner of which the live capacity must hold.',
             read_only=True))
         self.controller = Controller(self.model, all_parameters(self))
-        self.stamps = StampGuard(self.controller.input_timeout)
+        self.stamps = StampGuard(self.controller.input_timeout, future_tolerance(self))
         validated_update(self, self._configure)
 
         self._pose_ns = self._reference_ns = self._stepped_ns = -1
@@ -171,8 +173,9 @@ class AllocatorNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _guarded(self, topic: str, handler):
-        """Drop samples stamped in the past, and malformed ones, saying why; the handler gets
-        the message and the node time it arrived at [ns]."""
+        """Drop samples stamped in the past or the future, and malformed ones (the handler
+        raises), saying why; the handler gets the message and the node time it arrived at
+        [ns]."""
         def receive(msg) -> None:
             now_ns = self.get_clock().now().nanoseconds
             dropped = self.stamps.check(topic, msg, now_ns)
@@ -183,6 +186,8 @@ class AllocatorNode(Node):
                 handler(msg, now_ns)
             except (HctRovError, ValueError) as exc:
                 self._report(WARN, f'{topic}: sample dropped: {exc}')
+                return
+            self.stamps.accept(topic, msg)
         return receive
 
     @staticmethod
@@ -242,19 +247,24 @@ class AllocatorNode(Node):
         self.get_logger().info(f'payload now {msg.data:g} kg in water', throttle_duration_sec=1.0)
 
     def _on_imu(self, msg: Imu) -> None:
+        # The IMU is in when estimator_node takes its attitude: by the same rules.
         q = msg.orientation
-        norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
+        R = rotation_from_quaternion(q.x, q.y, q.z, q.w)
         self._imu_heard = True
-        if math.isfinite(norm) and norm > 0.5:
+        if R is not None and not implausible_attitude(R):
             self._imu_ok_ns = max(self._imu_ok_ns, stamp_ns(msg.header.stamp))
 
     def _on_estimate(self, msg: Odometry, now_ns: int) -> None:
         # Pose and twist in one message: a step never pairs one estimate's pose with
         # another's twist.
         pose_ns = stamp_ns(msg.header.stamp)
-        self.controller.receive_state(pose_msg_to_se3(msg.pose.pose),
-                                      twist_to_array(msg.twist.twist),
-                                      self._received(now_ns, pose_ns), pose_ns * 1e-9)
+        oMb, twist = pose_msg_to_se3(msg.pose.pose), twist_to_array(msg.twist.twist)
+        if not (all_finite(oMb.translation) and all_finite(twist)):
+            # Malformed, as any sample: dropped (the step would fail on it, and hold).
+            raise ValueError(f'not finite: position {oMb.translation.tolist()}, twist '
+                             f'{twist.tolist()}')
+        self.controller.receive_state(oMb, twist, self._received(now_ns, pose_ns),
+                                      pose_ns * 1e-9)
         self._pose_ns = pose_ns
         if self.step_on == 'estimate':
             self._step_on_inputs()

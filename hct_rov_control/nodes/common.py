@@ -430,34 +430,60 @@ def stamp_msg(ns: int) -> TimeMsg:
     return TimeMsg(sec=sec, nanosec=nanosec)
 
 
+#: How far ahead of a node's wall clock a sample may be stamped [s]. The graph's machines are
+#: synchronised within 1 ms (docs/hardware.md); a stamp further ahead is not the sample's time,
+#: and adopting it would make every genuine sample after it look old.
+FUTURE_TOLERANCE = 0.1
+
+
+def future_tolerance(node: Node) -> float | None:
+    """FUTURE_TOLERANCE on the wall clock, None with use_sim_time (for StampGuard)."""
+    return None if node.get_parameter('use_sim_time').value else FUTURE_TOLERANCE
+
+
 class StampGuard:
-    """Drops messages stamped before the last accepted one of their topic.
+    """Drops messages stamped before the last accepted one of their topic, and (with
+    `future_tolerance` [s], on the wall clock) those stamped further ahead of the node's clock.
 
     A stray old sample (a replayed bag, a confused driver) must not pass for news. When such
     samples keep coming for twice `timeout` [s] of node time, the sender has restarted its
     clock: its new timeline is accepted from then on. Twice, so that a node whose inputs time
-    out after `timeout` has held safely before it follows the new clock.
+    out after `timeout` has held safely before it follows the new clock. A sample from the
+    future is never a new timeline: one such `odom` was adopted, and the allocator flew on it
+    for a second while it dropped the genuine estimates. (With use_sim_time a step's samples
+    come before its /clock, and there is no future check.)
     """
 
-    def __init__(self, timeout: float) -> None:
+    def __init__(self, timeout: float, future_tolerance: float | None = None) -> None:
         self.timeout = timeout
+        self.future_tolerance = future_tolerance
         self._last: dict[str, int] = {}        # last accepted header stamp per topic [ns]
         self._refused_since: dict[str, int] = {}  # node time of the first refused one [ns]
 
     def check(self, topic: str, msg, now_ns: int) -> str:
-        """'' to accept `msg`; else why it is dropped (for the log and /diagnostics)."""
+        """'' when `msg` may be taken; else why it is dropped (for the log and /diagnostics).
+        A message taken is `accept`ed: one dropped after this (malformed, implausible) leaves
+        the topic's timeline as it was."""
         header = getattr(msg, 'header', None)
         if header is None:
             return ''
         stamp = stamp_ns(header.stamp)
+        if self.future_tolerance is not None and stamp - now_ns > self.future_tolerance * 1e9:
+            return (f'{topic}: stamped {(stamp - now_ns) * 1e-9:.3f} s ahead of this node\'s '
+                    f'clock (beyond {self.future_tolerance:g} s); sample dropped')
         last = self._last.get(topic)
         if last is None or stamp >= last or \
                 now_ns - self._refused_since.setdefault(topic, now_ns) > 2.0 * self.timeout * 1e9:
-            self._last[topic] = stamp
-            self._refused_since.pop(topic, None)
             return ''
         return (f'{topic}: stamp went back from {last * 1e-9:.3f} s to {stamp * 1e-9:.3f} s; '
                 'sample dropped')
+
+    def accept(self, topic: str, msg) -> None:
+        """`msg` passed `check` and was taken: its stamp is now the topic's latest."""
+        header = getattr(msg, 'header', None)
+        if header is not None:
+            self._last[topic] = stamp_ns(header.stamp)
+            self._refused_since.pop(topic, None)
 
 
 # -- diagnostics -----------------------------------------------------------------------------

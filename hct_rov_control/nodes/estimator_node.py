@@ -39,6 +39,7 @@ from hct_rov_control.kinematics import finite_or
 from hct_rov_control.messages import (PAYLOAD_CHANNELS, STATE_CHANNELS, fill_filter_state,
                                       state_input)
 from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard, all_parameters,
+                                          future_tolerance,
                                           array_to_twist, declare, declare_model, diagnostic,
                                           listened, log_at, output_qos, reporting, run,
                                           stamp_msg, stamp_ns)
@@ -113,7 +114,7 @@ class EstimatorNode(Node):
         self._pose_published_ns = -(1 << 62)  # ... and of the last estimated_pose
         self._pending_ns = -1    # a complete sample waiting for the answers
 
-        self.stamps = StampGuard(self.state.settings.input_timeout)
+        self.stamps = StampGuard(self.state.settings.input_timeout, future_tolerance(self))
         for topic, kind in (('thrusters/command', ThrusterCommand), ('winches/command', WinchCommand),
                             ('reference', TrajectorySetpoint),
                             ('payload_estimate', PayloadEstimate), ('winches/encoders', JointState),
@@ -157,6 +158,7 @@ class EstimatorNode(Node):
             except (HctRovError, ValueError) as exc:
                 self._report(WARN, f'{topic}: sample dropped: {exc}')
                 return
+            self.stamps.accept(topic, msg)
             stamp = stamp_ns(msg.header.stamp)
             if value is not None or channel not in PAYLOAD_CHANNELS:  # else: none said
                 # Arrived now, or at its stamp when the clock is behind it (lockstep).

@@ -1,7 +1,7 @@
 """The actuator monitor's judging written out in numpy: the specification the compiled core
 (`hct_rov_control/native/health.hpp`, `_native.MonitorCore`) is held to in
-`test_monitor_core.py`. It is the Python judging the monitor ran until the core replaced it
-(commit c746195), with the core's interface: `command`, `judge` (a verdict: 0 nothing due,
+`test_monitor_core.py`. It is the Python judging the monitor ran before the core replaced it, with the core's
+interface: `command`, `judge` (a verdict: 0 nothing due,
 1 every judged cable slack at once, 2 a clock may have run out), `hold`, `armed`, the clocks
 `since` and `agree`, and the last window."""
 
@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-SLACK = 3  #: hct_rov_msgs/WinchCommand.MODE_SLACK
+HOLD, SLACK = 2, 3  #: hct_rov_msgs/WinchCommand.MODE_HOLD, MODE_SLACK
 NOTHING, LOAD_LOST, DUE = 0, 1, 2
 
 
@@ -75,6 +75,7 @@ class ReferenceCore:
         self.take_up_until = np.zeros(m)
         self.common_cause = True
         self.lost = np.zeros(m, dtype=bool)
+        self.slack_since = math.nan  #: every judged cable slack on locked drums since
         self.t_low = self.f_low = self.f_high = None
 
     def hold(self, t: float) -> None:
@@ -89,12 +90,14 @@ class ReferenceCore:
 
     def take_up(self, t: float) -> None:
         self.cables_from = t + self.s.take_up_time
+        self.slack_since = math.nan
         self.since[:self.m] = np.nan
         self.agree[:self.m] = np.nan
 
     def forget_evidence(self) -> None:
         self.since[:] = np.nan
         self.agree[:] = np.nan
+        self.slack_since = math.nan
 
     def forget_commands_before(self, t: float) -> None:
         self.history.forget_before(t)
@@ -153,10 +156,17 @@ class ReferenceCore:
         bad &= finite
         if stream == 0 and self.common_cause and np.count_nonzero(bad) >= 2 and \
                 np.array_equal(bad, judged & finite):
+            if np.all(self.modes[bad] == HOLD):  # locked drums: lasting detection_time
+                if math.isnan(self.slack_since):
+                    self.slack_since = stamp
+                if stamp - self.slack_since < s.detection_time - 1e-9:
+                    return NOTHING
             self.common_cause = False
             self.lost = bad.copy()
             self.take_up(stamp)
             return LOAD_LOST
+        if stream == 0:
+            self.slack_since = math.nan
         good = finite & ~bad & judged
         if stream == 0 and np.any(good):
             self.common_cause = True
