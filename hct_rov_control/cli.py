@@ -43,8 +43,47 @@ def finite_float(text: str) -> float:
     return x
 
 
+#: The longest duration a command takes [s] (a day): beyond it a number is a typo.
+MAX_DURATION = 86400.0
+
+
+def positive_seconds(text: str) -> float:
+    """A duration [s] in (0, MAX_DURATION]."""
+    x = finite_float(text)
+    if not 0.0 < x <= MAX_DURATION:
+        raise argparse.ArgumentTypeError(f'expected a duration in (0, {MAX_DURATION:g}] s, '
+                                         f'got {text!r}')
+    return x
+
+
+def existing_file(text: str) -> Path:
+    """A file that exists ("-" for stdin where the help says so)."""
+    path = Path(text)
+    if text != '-' and not path.is_file():
+        raise argparse.ArgumentTypeError(f'{text}: ' + ('a directory, expected a file'
+                                                        if path.is_dir() else 'no such file'))
+    return path
+
+
+def existing_dir(text: str) -> Path:
+    """A directory that exists (a bag)."""
+    path = Path(text)
+    if not path.is_dir():
+        raise argparse.ArgumentTypeError(f'{text}: ' + ('a file, expected a directory'
+                                                        if path.exists() else 'no such directory'))
+    return path
+
+
+def output_dir(text: str) -> Path:
+    """A directory to write into: anything but an existing file."""
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f'{text}: a file, expected a directory to write into')
+    return path
+
+
 def _add_config(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument('--config', type=Path, default=None,
+    parser.add_argument('--config', type=existing_file, default=None,
                         help='ROS parameters file with the shared model '
                              '(default: the bundled config/lirmm_pool.yaml)')
 
@@ -821,7 +860,7 @@ def _configure_allocate(p: argparse.ArgumentParser) -> None:
     p.add_argument('--mode', choices=('hct', 'rov'), default='hct')
     p.add_argument('--payload', type=finite_float, default=0.0, metavar='KG',
                    help='also support a payload of this mass in water at the gripper [kg]')
-    p.add_argument('--batch', type=Path, metavar='FILE.jsonl',
+    p.add_argument('--batch', type=existing_file, metavar='FILE.jsonl',
                    help='one {"pose", "wrench", "payload", "mode"} object per line ("-": stdin)')
     p.add_argument('--json', action='store_true', help='print one JSON object')
 
@@ -874,7 +913,7 @@ def _configure_estimate(p: argparse.ArgumentParser) -> None:
     p.add_argument('--depth', type=finite_float, help='height of the body origin [m]')
     _six(p, '--initial-pose', 'initial_pose', 'starting guess [m, rad] (default: mission.home)',
          False)
-    p.add_argument('--batch', type=Path, metavar='FILE.jsonl',
+    p.add_argument('--batch', type=existing_file, metavar='FILE.jsonl',
                    help='one {"lengths", "tensions", "thrusts", "payload", "imu_rpy", "depth", '
                         '"initial_pose"} object per line ("-": stdin); each warm-starts the next')
     p.add_argument('--json', action='store_true', help='print one JSON object')
@@ -893,7 +932,7 @@ def _configure_scenario(p: argparse.ArgumentParser) -> None:
                         'cable_axial_stiffness, anchor_offsets, disturbance, current, '
                         'wave_amplitude; e.g. --truth payload_kg=200 --truth '
                         'disturbance=[4,-3,-15,0,0,1.5]')
-    p.add_argument('--mission', type=Path, help='mission file (default: config/missions/paper.yaml)')
+    p.add_argument('--mission', type=existing_file, help='mission file (default: config/missions/paper.yaml)')
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument('--offline', action='store_true',
                        help='the in-process loop: planner, control law, allocator and plant, no ROS')
@@ -904,7 +943,7 @@ def _configure_scenario(p: argparse.ArgumentParser) -> None:
                    help='with --through-ros: wall-clock time, no lockstep, as at the pool: '
                         'the chain event-driven (an estimate per winch sample, a command per '
                         'estimate; docs/timing.md), the same outputs')
-    p.add_argument('--out', required=True, help='output directory')
+    p.add_argument('--out', type=output_dir, required=True, help='output directory')
     p.add_argument('--estimator', choices=('ground_truth', 'kinetostatic', 'kinetostatic_no_imu'),
                    default='ground_truth',
                    help='what the control law sees: the true state (default, fastest; through '
@@ -922,7 +961,7 @@ def _configure_scenario(p: argparse.ArgumentParser) -> None:
 def _configure_launch(p: argparse.ArgumentParser) -> None:
     _add_config(p)
     p.add_argument('--namespace', default='/hct_rov', help='graph namespace (/hct_rov)')
-    p.add_argument('--mission', type=Path, help='mission file for trajectory_node to fly')
+    p.add_argument('--mission', type=existing_file, help='mission file for trajectory_node to fly')
     p.add_argument('--use-sim-time', action='store_true', help='nodes follow /clock')
     p.add_argument('--network', action='store_true',
                    help='discover beyond this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET)')
@@ -932,14 +971,15 @@ def _configure_launch(p: argparse.ArgumentParser) -> None:
     p.add_argument('--compose', action='store_true',
                    help='estimator, allocator and trajectory nodes in one process '
                         '(control_container): a fraction of the CPU and latency')
-    p.add_argument('--duration', type=finite_float, help='stop after this long [s]')
-    p.add_argument('--record', type=Path, metavar='DIR',
+    p.add_argument('--duration', type=positive_seconds, help='stop after this long [s]')
+    p.add_argument('--record', type=output_dir, metavar='DIR',
                    help='also record every topic into this rosbag2 MCAP bag')
 
 
 def _configure_record(p: argparse.ArgumentParser) -> None:
-    p.add_argument('--out', required=True, help='bag directory to create (rosbag2, MCAP)')
-    p.add_argument('--recover', type=Path, metavar='DAMAGED',
+    p.add_argument('--out', type=output_dir, required=True,
+                   help='bag directory to create (rosbag2, MCAP)')
+    p.add_argument('--recover', type=existing_dir, metavar='DAMAGED',
                    help='instead of recording: rebuild a complete bag at --out from the bag '
                         'DAMAGED whose recorder died before closing it')
     p.add_argument('topics', nargs='*', metavar='TOPIC', help='topics to record (default: all)')
@@ -947,10 +987,10 @@ def _configure_record(p: argparse.ArgumentParser) -> None:
 
 def _configure_paper(p: argparse.ArgumentParser) -> None:
     _add_config(p)
-    p.add_argument('--mission', type=Path, help='mission file (default: config/missions/paper.yaml)')
+    p.add_argument('--mission', type=existing_file, help='mission file (default: config/missions/paper.yaml)')
     p.add_argument('--through-ros', action='store_true',
                    help='through the ROS graph on the mock hardware (a bag per scenario)')
-    p.add_argument('--out', required=True, help='output directory')
+    p.add_argument('--out', type=output_dir, required=True, help='output directory')
     p.add_argument('--jobs', type=int, default=min(4, os.cpu_count() or 1),
                    help='scenarios flown at once, each graph in a ROS domain of its own '
                         '(default: the CPU count, at most 4)')
@@ -968,7 +1008,7 @@ def _configure_bench(p: argparse.ArgumentParser) -> None:
                    help='problem count (allocation 10000, estimation 200, capacity 200 poses '
                         'for the LP)')
     p.add_argument('--json', action='store_true', help='print one JSON object')
-    p.add_argument('--duration', type=float, default=20.0,
+    p.add_argument('--duration', type=positive_seconds, default=20.0,
                    help='graph: seconds measured per run (floor, burst floor, suite twice)')
     p.add_argument('--rate', type=float, default=100.0,
                    help='graph: the sensors\' and the control side\'s rate [Hz]')
@@ -981,10 +1021,11 @@ def _configure_bench(p: argparse.ArgumentParser) -> None:
 
 
 def _configure_replay(p: argparse.ArgumentParser) -> None:
-    p.add_argument('bag', metavar='BAG', help='rosbag2 bag directory (a `hct-rov launch '
+    p.add_argument('bag', type=existing_dir, metavar='BAG',
+                   help='rosbag2 bag directory (a `hct-rov launch '
                    '--record`, `scenario --through-ros` or `ros2 bag record` bag)')
-    p.add_argument('--out', required=True, help='output directory')
-    p.add_argument('--config', type=Path, default=None,
+    p.add_argument('--out', type=output_dir, required=True, help='output directory')
+    p.add_argument('--config', type=existing_file, default=None,
                    help='ROS parameters file (default: the configuration the bag recorded, '
                         'else the bundled config/lirmm_pool.yaml)')
     p.add_argument('--set', action='append', default=[], metavar='[NODE:]KEY=VALUE',
@@ -998,8 +1039,8 @@ def _configure_replay(p: argparse.ArgumentParser) -> None:
 
 def _configure_robustness(p: argparse.ArgumentParser) -> None:
     _add_config(p)
-    p.add_argument('--mission', type=Path, help='mission file (default: config/missions/paper.yaml)')
-    p.add_argument('--out', required=True, help='output directory')
+    p.add_argument('--mission', type=existing_file, help='mission file (default: config/missions/paper.yaml)')
+    p.add_argument('--out', type=output_dir, required=True, help='output directory')
     p.add_argument('--jobs', type=int, default=os.cpu_count() or 2,
                    help='cases run in parallel, offline and through the graph (each graph in a '
                         'ROS domain of its own; default: the CPU count)')
@@ -1103,8 +1144,9 @@ def cmd_robustness(args: argparse.Namespace) -> int:
 
 def _configure_faults(p: argparse.ArgumentParser) -> None:
     _add_config(p)
-    p.add_argument('--mission', type=Path, help='mission file (default: config/missions/paper.yaml)')
-    p.add_argument('--out', required=True, help='output directory (faults.json, faults.md, '
+    p.add_argument('--mission', type=existing_file, help='mission file (default: config/missions/paper.yaml)')
+    p.add_argument('--out', type=output_dir, required=True,
+                   help='output directory (faults.json, faults.md, '
                                                 'faults.png, and runs/ to resume from)')
     p.add_argument('--jobs', type=int, default=os.cpu_count() or 2,
                    help='local worker processes (default: the CPU count)')
@@ -1175,7 +1217,7 @@ def _configure_results(p: argparse.ArgumentParser) -> None:
     p.add_argument('--only', action='append', default=[], choices=NAMES, metavar='NAME',
                    help='only this result (repeatable): ' + ', '.join(NAMES))
     p.add_argument('--dir', default='docs/results', help='where the results go (docs/results)')
-    p.add_argument('--out', default='out/results',
+    p.add_argument('--out', type=output_dir, default=Path('out/results'),
                    help='the runs\' own outputs (bags, per-run folders; out/results)')
     p.add_argument('--jobs', type=int, default=os.cpu_count() or 2,
                    help='worker processes of the sweeps (default: the CPU count)')
@@ -1185,15 +1227,18 @@ def cmd_check_driver(args: argparse.Namespace) -> int:
     from hct_rov_control.model import load_model
     from hct_rov_control.nodes.driver_check import check_driver
 
-    return check_driver(load_model(args.config), args.namespace, args.duration)
+    return check_driver(load_model(args.config), args.namespace, args.duration, args.force)
 
 
 def _configure_check_driver(p: argparse.ArgumentParser) -> None:
     _add_config(p)
     p.add_argument('--namespace', default='/hct_rov', help='the driver\'s namespace (/hct_rov)')
-    p.add_argument('--duration', type=finite_float, default=2.0,
+    p.add_argument('--duration', type=positive_seconds, default=2.0,
                    help='how long to listen to the driver\'s start-up state before '
                         'commanding it [s] (2); the whole check takes about 10 s more')
+    p.add_argument('--force', action='store_true',
+                   help='command the driver even while another node (a suite) commands it: '
+                        'without it the check refuses to run beside one (exit 3)')
 
 
 def _configure_capacity(p: argparse.ArgumentParser) -> None:
@@ -1213,13 +1258,13 @@ def _configure_capacity(p: argparse.ArgumentParser) -> None:
     p.add_argument('--json', action='store_true', help='--pose: print one JSON object')
     p.add_argument('--grid', type=finite_float, default=None, metavar='STEP',
                    help='map the workspace box (workspace.min/max) at this step [m]')
-    p.add_argument('--out', default=None, help='--grid: output directory')
+    p.add_argument('--out', type=output_dir, default=None, help='--grid: output directory')
     p.add_argument('--yaw', type=finite_float, default=None,
                    help='--grid: the fixed yaw [rad] (default: mission.home\'s); roll = pitch = 0')
     p.add_argument('--faults', choices=('none', 'single', 'pairs'), default=None,
                    help='--grid: the fault cases beside nominal (default single: each actuator '
                         'lost alone; pairs: also each pair)')
-    p.add_argument('--mission', type=Path, default=None,
+    p.add_argument('--mission', type=existing_file, default=None,
                    help='--grid: the mission whose path the heat maps draw (default: the paper\'s)')
     p.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
                    help='--grid: threads (default: the CPU count)')
@@ -1293,10 +1338,11 @@ def _configure_parameters(p: argparse.ArgumentParser) -> None:
 
 def _configure_demo(p: argparse.ArgumentParser) -> None:
     _add_config(p)
-    p.add_argument('--mission', type=Path,
+    p.add_argument('--mission', type=existing_file,
                    help='mission file, flown in hct mode with its own payload_kg (default: '
                         'config/missions/paper.yaml with 250 kg, the paper\'s heavy lift)')
-    p.add_argument('--out', default='out/demo', help='output directory (default: out/demo)')
+    p.add_argument('--out', type=output_dir, default=Path('out/demo'),
+                   help='output directory (default: out/demo)')
 
 
 #: name -> (help, add the arguments, run).

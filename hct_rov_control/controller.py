@@ -40,7 +40,7 @@ import pinocchio as pin
 from hct_rov_control.allocation import Allocation, AllocationSettings, Allocator, Mode, Status
 from hct_rov_control.control import ControlLaw, Gains, TrackingError
 from hct_rov_control.disturbance import DisturbanceObserver
-from hct_rov_control.dynamics import MAX_PAYLOAD_KG, Payload
+from hct_rov_control.dynamics import MAX_PAYLOAD_KG, Payload, max_lift_kg
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.health import (ActuatorMonitor, HealthSettings, MonitorEvent,
                                     abandon_message, abandon_reason, event_message,
@@ -397,15 +397,26 @@ class Controller:
         """What the winch encoders read [m] (m,): the lengths a hold command carries."""
         self._encoders = _Received(np.asarray(lengths, dtype=float), received)
 
+    def other_commander(self, now: float) -> None:
+        """Another node commands the actuators at `now` [s]: what the hardware does answers
+        its commands as much as ours, so nothing is judged (until `health.arming_time` after
+        the last call) and the observer learns nothing from this step."""
+        self.monitor.hold(now)
+        self._executed_as_allocated = False
+
     def receive_payload(self, kg: float) -> None:
         """The mass in water at the gripper [kg], for references that carry no plan's payload.
 
         Raises:
-            ModelError: not a finite mass >= 0.
+            ModelError: not a finite mass >= 0, or beyond `max_lift_kg`.
         """
         if not (math.isfinite(kg) and 0.0 <= kg <= MAX_PAYLOAD_KG):
             raise ModelError('payload', kg, f'mass in water must be in [0, {MAX_PAYLOAD_KG:g}] '
                              '[kg]')
+        lift = max_lift_kg(self.model)
+        if kg > lift:
+            raise ModelError('payload', kg, f'beyond the {lift:.0f} kg every actuator could '
+                             'lift pulling straight up: no object this vehicle holds')
         self._payload_kg = float(kg)
 
     def _fresh(self, item: _Received | None, now: float) -> Any:

@@ -37,6 +37,16 @@ _ZERO6 = np.zeros(6)
 #: to NaN) is not.
 MAX_PAYLOAD_KG = 1.0e4
 
+
+def max_lift_kg(model) -> float:
+    """The most mass in water any pose could carry [kg]: every cable at its rating and every
+    thruster at its largest thrust, all pulling straight up (no pose reaches it). A payload
+    beyond it is no object this vehicle could be holding: a reading to refuse, not a case
+    for the capacity model (5000 kg on the `payload` topic took the simulated cables to
+    34.8 kN)."""
+    thrust = np.maximum(np.abs(model.thrusters.force_min), np.abs(model.thrusters.force_max))
+    return float(np.sum(model.cables.tension_max) + np.sum(thrust)) / model.gravity
+
 @fast_init
 @dataclass(frozen=True)
 class Payload:

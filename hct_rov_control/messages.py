@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from hct_rov_control.dynamics import max_lift_kg
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.kinematics import rotation_from_quaternion
 
@@ -139,8 +140,9 @@ def state_input(model, topic: str, msg) -> Any:
 
     Raises:
         ModelError: the message's names are not the model's (names the topic).
-        ValueError: an implausible IMU attitude or pressure (`implausible_attitude`,
-            `plausible_height`): the caller drops the sample.
+        ValueError: an implausible IMU attitude, pressure or payload estimate
+            (`implausible_attitude`, `plausible_height`, `max_lift_kg`): the caller drops the
+            sample.
     """
     cables, thrusters = model.cables.names, model.thrusters.names
     if topic == 'winches/encoders':
@@ -167,7 +169,12 @@ def state_input(model, topic: str, msg) -> Any:
         return planned_payload(msg)
     if topic == 'payload_estimate':
         kg = msg.mass_in_water
-        return float(kg) if math.isfinite(kg) and kg >= 0 else None
+        if not (math.isfinite(kg) and kg >= 0):
+            return None
+        if kg > max_lift_kg(model):
+            raise ValueError(f'payload_estimate: {kg:g} kg, beyond the {max_lift_kg(model):.0f} '
+                             'kg every actuator could lift pulling straight up: implausible')
+        return float(kg)
     raise ModelError('topic', topic, 'no estimator input; expected one of '
                      + ', '.join(STATE_CHANNELS))
 

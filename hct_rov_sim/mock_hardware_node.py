@@ -55,10 +55,11 @@ from hct_rov_control.messages import payload_fraction
 from hct_rov_control.dynamics import MAX_PAYLOAD_KG
 from hct_rov_control.model import (default_config_path, positive_parameter,
                                    read_parameters_file)
-from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StartGate,
-                                          array_to_twist, declare, declare_model, diagnostic,
-                                          float64s, listened, output_qos, run, se3_to_pose_msg,
-                                          stamp_msg, stamp_ns)
+from hct_rov_control.nodes.common import (ERROR, GRAPH_WATCH_PERIOD, INPUT_QOS, OK, WARN,
+                                          StartGate, array_to_twist, declare, declare_model,
+                                          diagnostic, float64s, listened, output_qos, run,
+                                          se3_to_pose_msg, second_commanders, stamp_msg,
+                                          stamp_ns)
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint, WinchCommand
 from hct_rov_sim.faults import Fault
@@ -206,6 +207,9 @@ class MockHardwareNode(Node):
         self._pending = 0.0
         self._last_command: dict[str, float | None] = {'winches': None, 'thrusters': None}
         self._holding_reason = 'no command received yet'
+        self._commanders = ''  #: which command topic has two commanders, and who ('' none)
+        self.create_timer(GRAPH_WATCH_PERIOD, self._watch_commanders,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._ticks = 0
         if self.publish_clock:
             # The first step is one period in, not 0: a node's timers on the ROS clock were
@@ -252,7 +256,12 @@ class MockHardwareNode(Node):
 
     def _on_winches(self, msg: WinchCommand) -> None:
         order = self._order(msg.names, self.model.cables.names, 'winches/command')
-        if order is None or not (len(msg.mode) == len(msg.length) == len(msg.tension) == len(order)):
+        if order is None:
+            return
+        if not len(msg.mode) == len(msg.length) == len(msg.tension) == len(order):
+            self._report(WARN, f'winches/command ignored: {len(order)} names but '
+                               f'{len(msg.mode)} modes, {len(msg.length)} lengths and '
+                               f'{len(msg.tension)} tensions')
             return
         self.hw.command_winches(np.asarray(msg.mode)[order], np.asarray(msg.length)[order],
                                 np.asarray(msg.tension)[order])
@@ -260,7 +269,11 @@ class MockHardwareNode(Node):
 
     def _on_thrusters(self, msg: ThrusterCommand) -> None:
         order = self._order(msg.names, self.model.thrusters.names, 'thrusters/command')
-        if order is None or len(msg.force) != len(order):
+        if order is None:
+            return
+        if len(msg.force) != len(order):
+            self._report(WARN, f'thrusters/command ignored: {len(order)} names but '
+                               f'{len(msg.force)} forces')
             return
         self.hw.command_thrusters(np.asarray(msg.force)[order])
         self._commanded('thrusters', 'thrusters/command', msg)
@@ -457,7 +470,11 @@ class MockHardwareNode(Node):
         stale = [name for name, t in self._last_command.items()
                  if t is None or now - t > self.command_timeout]
         reason = ''
-        if stale:
+        if self._commanders:
+            # Two nodes command the actuators: neither's commands are the vehicle's, and a
+            # driver cannot tell them apart message by message. Hold until one is left.
+            reason = f'two commanders: {self._commanders}'
+        elif stale:
             reason = ('no command received yet' if all(self._last_command[n] is None for n in stale)
                       else f'{" and ".join(stale)} commands older than {self.command_timeout:g} s')
         if reason:
@@ -466,8 +483,13 @@ class MockHardwareNode(Node):
             self._holding_reason = reason
             if reason:
                 self.get_logger().warning(f'holding: {reason}')
+                if self._commanders:
+                    self._report(ERROR, f'holding: {reason}')
             else:
                 self.get_logger().info('commands flowing: following them')
+
+    def _watch_commanders(self) -> None:
+        self._commanders = second_commanders(self)
 
     def _publish(self) -> None:
         self._ticks += 1

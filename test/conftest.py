@@ -133,6 +133,22 @@ class Processes:
         self.started.append(proc)
         return proc
 
+    def launch(self, *args: str):
+        """`hct-rov launch ARGS`, the lines it prints, read as they come, and the thread that
+        reads them (joined once the launcher has exited, every line is in)."""
+        import threading
+
+        proc = subprocess.Popen([sys.executable, '-m', 'hct_rov_control.cli', 'launch', *args],
+                                env=self.env, cwd=REPO, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True)
+        self.started.append(proc)
+        lines: list[str] = []
+        # A thread with blocking reads hands over whole lines only; a non-blocking readline
+        # can return half a line, which then matches nothing (a flaky CI failure).
+        reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+        reader.start()
+        return proc, lines, reader
+
     def helper(self, name: str, *args: str) -> subprocess.Popen:
         return self.python(str(HELPERS / name), *args)
 

@@ -33,13 +33,48 @@ def test_model_defaults_to_home_and_a_readable_table():
 @pytest.mark.parametrize('args, message', [
     (['--pose', '1', '2', '3'], 'expected 6 argument'),
     (['--pose', '1', '2', 'nan', '0', '0', '0'], "not finite: 'nan'"),
-    (['--config', 'does/not/exist.yaml'], 'config: cannot read file'),
+    (['--config', 'does/not/exist.yaml'], 'argument --config: does/not/exist.yaml: no such file'),
 ])
 def test_model_errors_are_one_line_without_traceback(args, message):
     proc = hct_rov('model', *args)
     assert proc.returncode == 2
     assert message in proc.stderr
     assert 'Traceback' not in proc.stderr
+
+
+SCENARIO = ['scenario', '--mode', 'hct', '--payload', '250', '--offline']
+
+
+@pytest.mark.parametrize('args, message', [
+    (['launch', '--duration', '0'], "argument --duration: expected a duration in (0, 86400] s"),
+    (['launch', '--mission', 'missing.yaml'], 'argument --mission: missing.yaml: no such file'),
+    (['launch', '--mission', 'config'], 'argument --mission: config: a directory, expected a '
+                                        'file'),
+    (['launch', '--record', 'README.md'], 'argument --record: README.md: a file'),
+    (['bench', 'graph', '--duration', '1e308'], 'argument --duration: expected a duration'),
+    (['check-driver', '--duration', '-1'], 'argument --duration: expected a duration'),
+    ([*SCENARIO, '--out', 'README.md'], 'argument --out: README.md: a file, expected a '
+                                        'directory to write into'),
+    ([*SCENARIO, '--out', 'x', '--config', 'nope.yaml'], 'argument --config: nope.yaml: no '
+                                                         'such file'),
+    ([*SCENARIO, '--out', 'x', '--mission', 'nope.yaml'], 'argument --mission: nope.yaml: no '
+                                                          'such file'),
+    (['replay', 'no/such/bag', '--out', 'x'], 'argument BAG: no/such/bag: no such directory'),
+    (['replay', 'README.md', '--out', 'x'], 'argument BAG: README.md: a file, expected a '
+                                            'directory'),
+    (['record', '--recover', 'no/such/bag', '--out', 'x'], 'argument --recover: no/such/bag: '
+                                                           'no such directory'),
+    (['demo', '--out', 'README.md'], 'argument --out: README.md: a file'),
+    (['estimate', '--batch', 'nope.jsonl'], 'argument --batch: nope.jsonl: no such file'),
+])
+def test_a_bad_path_or_duration_is_refused_by_name_before_anything_runs(args, message):
+    """A missing mission or config, a bag that is not there, `--out` on a file, a duration of
+    0 or 1e308: exit 2 with the argument named on the last line, nothing started, no
+    traceback."""
+    proc = hct_rov(*args, timeout=60)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert message in proc.stderr.strip().splitlines()[-1], proc.stderr
+    assert 'Traceback' not in proc.stderr and proc.stdout == ''
 
 
 def test_bad_config_value_names_the_parameter(tmp_path):

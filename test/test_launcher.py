@@ -42,15 +42,7 @@ def test_launch_runs_the_graph_respawns_and_stops_cleanly(processes, peer, lirmm
                                   poses.append, 50)
     peer.node.create_subscription(TrajectorySetpoint, '/hct_rov/reference', refs.append, 50)
     peer.node.create_subscription(Odometry, '/hct_rov/ground_truth', truth.append, 50)
-    launcher = subprocess.Popen([sys.executable, '-m', 'hct_rov_control.cli', 'launch'],
-                                env=processes.env, cwd=REPO, stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True)
-    processes.started.append(launcher)
-    lines: list[str] = []
-    # A thread with blocking reads hands over whole lines only; a non-blocking readline can
-    # return half a line, which then matches nothing (a flaky CI failure).
-    reader = threading.Thread(target=lambda: lines.extend(launcher.stdout), daemon=True)
-    reader.start()
+    launcher, lines, reader = processes.launch()
 
     def pids():
         found = {}

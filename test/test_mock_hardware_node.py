@@ -79,15 +79,23 @@ def test_mock_hardware_ignores_a_command_with_unknown_names(processes, peer, lir
                           '-p', 'sim.damping_linear:=[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]',
                           '-p', 'sim.damping_quadratic:=[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]',
                           '-p', 'sim.hull_center:=[0.0, 0.0, -10.0]')
-    truth = []
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    truth, diags = [], []
     peer.node.create_subscription(Odometry, '/hct_rov/ground_truth', truth.append, 50)
+    peer.node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 100)
     pub = peer.node.create_publisher(ThrusterCommand, '/hct_rov/thrusters/command', 10)
     assert peer.spin_until(lambda: len(truth) > 5, timeout=30), node.stderr
-    bad = ThrusterCommand(names=['a'] * 8, force=[60.0] * 8)
-    for _ in range(20):
-        pub.publish(bad)
-        peer.spin_for(0.05)
+    # Unknown names, and the right names with 7 forces: each ignored, and said.
+    for bad in (ThrusterCommand(names=['a'] * 8, force=[60.0] * 8),
+                ThrusterCommand(names=list(lirmm.thrusters.names), force=[60.0] * 7)):
+        for _ in range(10):
+            pub.publish(bad)
+            peer.spin_for(0.05)
     assert abs(truth[-1].twist.twist.linear.z) < 1e-3
+    said = [s.message for d in diags for s in d.status]
+    assert any('thrusters/command ignored: names' in m for m in said), said
+    assert any('thrusters/command ignored: 8 names but 7 forces' in m for m in said), said
     assert node.poll() is None
 
 

@@ -114,6 +114,11 @@ def test_a_bad_parameter_is_refused_by_name_and_nothing_changes(lirmm):
     assert c.allocator.mode.value == 'hct' and c.input_timeout == Controller.INPUT_TIMEOUT
     with pytest.raises(ModelError, match=r'payload: mass in water must be in \[0, 10000\]'):
         c.receive_payload(1e9)
+    # Beyond what every actuator could lift straight up (465 kg here): no object it holds.
+    with pytest.raises(ModelError, match=r'payload: beyond the 465 kg every actuator could '
+                                         r'lift pulling straight up: .*got 5000'):
+        c.receive_payload(5000.0)
+    c.receive_payload(460.0)  # beyond capacity at most poses: the supervisor's to judge
 
 
 def test_a_goal_quaternion_whose_norm_overflows_is_refused():

@@ -57,3 +57,21 @@ def test_zero_pascal_and_nan_pressure(lirmm):
     with pytest.raises(ValueError, match='0 Pa'):
         state_input(lirmm, 'pressure', SimpleNamespace(fluid_pressure=0.0))
     assert math.isnan(state_input(lirmm, 'pressure', SimpleNamespace(fluid_pressure=math.nan)))
+
+
+@pytest.mark.parametrize('kg', [0.0, 250.0, 464.0, 466.0, 5000.0, 1e9])
+def test_a_payload_estimate_beyond_what_every_actuator_could_lift_is_refused(lirmm, kg):
+    """A stranger's `payload_estimate` of 1e9 kg made the estimate diverge. The bound is the
+    model's: every cable at its rating and every thruster at its largest thrust, straight up
+    (465 kg here), not a constant."""
+    from hct_rov_control.dynamics import max_lift_kg
+
+    lift = max_lift_kg(lirmm)
+    assert lift == pytest.approx((4 * 1000.0 + float(np.sum(np.maximum(
+        np.abs(lirmm.thrusters.force_min), lirmm.thrusters.force_max)))) / lirmm.gravity)
+    msg = SimpleNamespace(mass_in_water=kg)
+    if kg <= lift:
+        assert state_input(lirmm, 'payload_estimate', msg) == kg
+    else:
+        with pytest.raises(ValueError, match=r'payload_estimate: .* kg, beyond the 465 kg'):
+            state_input(lirmm, 'payload_estimate', msg)

@@ -111,8 +111,13 @@ def test_a_driver_killed_mid_move_and_restarted_3_s_later_is_resumed_with_every_
     mock.send_signal(signal.SIGKILL)
     mock.wait(timeout=10)
     peer.spin_for(3.0)
-    # Meanwhile: the safe hold, and no verdict on the dead driver's samples.
-    assert any(a.status == AllocationResult.STATUS_SAFE_HOLD for a in allocations[-20:])
+    # Meanwhile: the safe hold, and no verdict on the dead driver's samples. (Under the hogs
+    # the allocations of the outage can reach this peer late: it waits a little more for
+    # them before the driver comes back, the outage then longer than 3 s.)
+    held = lambda: any(a.status == AllocationResult.STATUS_SAFE_HOLD  # noqa: E731
+                       for a in allocations[-20:])
+    assert peer.spin_until(held, timeout=10), (
+        [(a.status, a.status_text) for a in allocations[-5:]], ''.join(lines[before_kill:])[-2000:])
     mock = driver()
     allocations.clear()
     assert peer.spin_until(lambda: client.poll() is not None, timeout=90), ''.join(lines[-30:])
@@ -206,3 +211,52 @@ def test_the_fault_matrix_gives_the_same_verdicts_on_the_wall_clock(processes, t
                                                                       log[-3000:])
     assert s['contact_speed_m_s'] <= fault_matrix.MAX_CONTACT_SPEED
     assert s['limit_violations'] == 0
+
+
+def test_a_second_commander_is_named_held_against_and_refused_by_check_driver(
+        processes, peer, lirmm):
+    """`hct-rov launch` flies; a stranger starts publishing `thrusters/command` (a second
+    laptop, a teleop). Within 2 s the mock driver holds and says who commands it, the
+    allocator names the stranger and judges no actuator meanwhile (both look every
+    GRAPH_WATCH_PERIOD, 0.5 s) (such a commander made it
+    declare 8 healthy thrusters failed); `check-driver` refuses to run beside the suite (exit
+    3, naming the allocator). The stranger gone, the driver follows the suite again, with
+    every actuator."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from hct_rov_msgs.msg import ThrusterCommand
+
+    allocations, diags = [], []
+    peer.node.create_subscription(AllocationResult, '/hct_rov/allocation', allocations.append, 50)
+    peer.node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 200)
+    launcher, lines, _ = processes.launch()
+    ok = lambda: any(a.status == AllocationResult.STATUS_OK for a in allocations[-5:])  # noqa: E731
+    assert peer.spin_until(ok, timeout=90), ''.join(lines[-30:])
+    said = lambda text: [m for d in diags for s in d.status for m in [s.message]  # noqa: E731
+                         if text in m]
+    check = processes.python('-m', 'hct_rov_control.cli', 'check-driver', '--duration', '0.5')
+    out, err = check.communicate(timeout=60)
+    assert check.returncode == 3 and 'no other commander' in out and \
+        '/hct_rov/allocator_node' in out, out + err
+    # (check-driver's own publishers were a second commander while it ran: that was said
+    # too. From here on, the stranger's.)
+    assert peer.spin_until(lambda: said('the only commander again'), timeout=10)
+    diags.clear()
+    stranger = peer.node.create_publisher(ThrusterCommand, '/hct_rov/thrusters/command', 10)
+    command = ThrusterCommand(names=list(lirmm.thrusters.names), force=[0.0] * lirmm.p)
+    timer = peer.node.create_timer(0.05, lambda: stranger.publish(command))
+    me = peer.node.get_fully_qualified_name()
+    assert peer.spin_until(lambda: any(me in m for m in said('holding: two commanders: '
+                                                             'thrusters/command is published by'))
+                           and any(me in m for m in said('another commander')),
+                           timeout=10), said('commander')
+    peer.spin_for(3.0)
+    assert not said(' failed: '), said(' failed: ')
+    timer.cancel()
+    peer.node.destroy_publisher(stranger)
+    assert peer.spin_until(lambda: said('the only commander again'), timeout=10)
+    allocations.clear()
+    assert peer.spin_until(lambda: len(allocations) > 50, timeout=20)
+    assert all(a.disabled == [] for a in allocations[-20:])
+    assert allocations[-1].status == AllocationResult.STATUS_OK, allocations[-1].status_text
+    assert launcher.poll() is None

@@ -34,6 +34,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Bool, Float64
@@ -48,8 +49,9 @@ from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.kinematics import all_finite, rotation_from_quaternion, se3_to_pose
 from hct_rov_control.messages import (by_name, payload_fraction, payload_rates, planned_payload,
                                       implausible_attitude)
-from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard, all_parameters,
-                                          future_tolerance,
+from hct_rov_control.nodes.common import (ERROR, GRAPH_WATCH_PERIOD, INPUT_QOS, OK, WARN,
+                                          StampGuard, all_parameters, future_tolerance,
+                                          second_commanders,
                                           array_to_wrench, declare, declare_model, diagnostic,
                                           float64s, listened, log_at, output_qos, pose_msg_to_se3,
                                           reporting, run, stamp_msg, stamp_ns, twist_to_array,
@@ -139,6 +141,9 @@ class AllocatorNode(Node):
         self._released = False  #: the release went out
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
         self.create_service(Trigger, 'clear_failures', self._clear_failures)
+        self._commanders = ''  #: who else commands the actuators ('' nobody)
+        self.create_timer(GRAPH_WATCH_PERIOD, self._watch_commanders,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._last_state = ''
         self._capacity_values: dict[str, str] = {}
         self._ticks = 0
@@ -308,11 +313,27 @@ class AllocatorNode(Node):
         with now: a driver's clock ahead of ours does not put our commands in the future."""
         return max(now, self._pose_ns) if self._lockstep else now
 
+    def _watch_commanders(self) -> None:
+        """Another node on the command topics (a second laptop, `check-driver` beside the
+        suite) is said at once, by name, and again when it is gone. Meanwhile the hardware
+        answers its commands too: nothing is judged or learned from them (it made the monitor
+        declare 8 healthy thrusters failed)."""
+        found = second_commanders(self, self.get_fully_qualified_name())
+        if found != self._commanders:
+            self._commanders = found
+            level, message = (ERROR, f'another commander: {found}; the actuators are not '
+                                     'judged while it is there') if found else \
+                (OK, 'the only commander again')
+            log_at(self, level, message)  # (each change once, whatever the reporting rate)
+            self.pub_diagnostics.publish(diagnostic(self, level, message))
+
     def _step(self) -> None:
         self._ticks += 1
         now_ns = self.get_clock().now().nanoseconds  # one clock read a step
         self._stepped_at = now_ns * 1e-9
         t_ns = self._step_ns(now_ns)
+        if self._commanders:
+            self.controller.other_commander(t_ns * 1e-9)
         if self._imu_heard:
             imu_out = (t_ns - self._imu_ok_ns) * 1e-9 > self.controller.input_timeout
             self.controller.receive_sensors_out(('imu',) if imu_out else ())

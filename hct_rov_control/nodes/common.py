@@ -486,6 +486,35 @@ class StampGuard:
             self._refused_since.pop(topic, None)
 
 
+#: The actuators' command topics: one commander each (the allocator, or a driver check).
+COMMAND_TOPICS = ('thrusters/command', 'winches/command')
+#: How often a node looks at who publishes the topics it acts on [s, steady clock].
+GRAPH_WATCH_PERIOD = 0.5
+
+
+def publishers_of(node: Node, topic: str) -> list[str]:
+    """The nodes that publish `topic` (resolved in `node`'s namespace), by fully qualified
+    name, each once: a respawned node whose dead predecessor lingers in the graph until its
+    lease runs out is still one commander. A publisher whose node is not known yet (DDS
+    finds an endpoint before the name that goes with it) is left for the next look."""
+    found = {f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+             for i in node.get_publishers_info_by_topic(node.resolve_topic_name(topic))
+             if i.node_name != '_NODE_NAME_UNKNOWN_'}
+    return sorted(found)
+
+
+def second_commanders(node: Node, own: str | None = None) -> str:
+    """'' when each command topic has one commander at most (besides `own`, the fully
+    qualified name of the node that commands them); else which topic has whom."""
+    said = []
+    for topic in COMMAND_TOPICS:
+        names = publishers_of(node, topic)
+        others = [n for n in names if n != own]
+        if (own is None and len(names) > 1) or (own is not None and others):
+            said.append(f'{topic} is published by {", ".join(names)}')
+    return '; '.join(said)
+
+
 # -- diagnostics -----------------------------------------------------------------------------
 
 

@@ -23,11 +23,11 @@ from sensor_msgs.msg import FluidPressure, Imu, JointState
 from hct_rov_control import contract
 from hct_rov_control.contract import Check, Stream, verdict
 from hct_rov_control.model import HctRovModel
-from hct_rov_control.nodes.common import stamp_ns
+from hct_rov_control.nodes.common import second_commanders, stamp_ns
 from hct_rov_msgs.msg import ThrusterCommand, WinchCommand
 
 TENSION, LENGTH, HOLD, SLACK = 0, 1, 2, 3
-EXIT_PASSED, EXIT_FAILED, EXIT_NO_DRIVER = 0, 1, 3
+EXIT_PASSED, EXIT_FAILED, EXIT_NO_DRIVER = 0, 1, 3  # 3: no check ran (no driver, a suite)
 
 #: topic -> (type, the type's name as the graph lists it).
 TOPICS = {'winches/encoders': (JointState, 'sensor_msgs/msg/JointState'),
@@ -145,11 +145,17 @@ class DriverCheck:
 
     # -- the checks ---------------------------------------------------------------------------
 
-    def run(self, discovery_timeout: float = 10.0) -> list[Check]:
+    def run(self, discovery_timeout: float = 10.0, force: bool = False) -> list[Check]:
         checks = self._discovery(discovery_timeout)
         if any(c.failed for c in checks):
             return checks
-        checks += self._start_up()
+        checks += self._start_up()  # (listening only: time for the graph to be known)
+        others = second_commanders(self.node, self.node.get_fully_qualified_name())
+        if others and not force:
+            # A suite flying: our commands would fight its, and its monitor would take the
+            # driver's answers to ours for failures.
+            return [Check('no other commander', 'FAIL', others,
+                          'nobody else on the command topics (stop the suite, or --force)')]
         checks += self._modes()
         checks += self._thruster_check()
         checks += self._watchdogs()
@@ -299,12 +305,13 @@ class DriverCheck:
         return out
 
 
-def check_driver(model: HctRovModel, namespace: str, listen: float) -> int:
-    """Run the checks, print the table; the exit code says whether the driver passed."""
+def check_driver(model: HctRovModel, namespace: str, listen: float, force: bool = False) -> int:
+    """Run the checks, print the table; the exit code says whether the driver passed (3: no
+    check ran, for no driver or another commander on its topics, unless `force`)."""
     rclpy.init()
     check = DriverCheck(model, namespace, listen)
     try:
-        checks = check.run()
+        checks = check.run(force=force)
     finally:
         check.executor.shutdown()
         check.node.destroy_node()
