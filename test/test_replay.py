@@ -163,7 +163,11 @@ def test_bad_replay_arguments_are_refused_by_name(graph_bag, tmp_path):
         proc, _ = replay(graph_bag, tmp_path / 'x', *args)
         assert proc.returncode == 2 and message in proc.stderr, (args, proc.stderr)
     proc, _ = replay(tmp_path / 'nothing', tmp_path / 'y')
-    assert proc.returncode == 2 and 'is not a rosbag2 bag directory' in proc.stderr
+    assert proc.returncode == 2 and 'argument BAG:' in proc.stderr and \
+        'nothing: no such directory' in proc.stderr, proc.stderr
+    (tmp_path / 'empty').mkdir()
+    proc, _ = replay(tmp_path / 'empty', tmp_path / 'y')
+    assert proc.returncode == 2 and 'is not a rosbag2 bag directory' in proc.stderr, proc.stderr
 
 
 def test_a_parameter_change_the_bag_recorded_is_replayed_at_its_stamp(graph_bag, tmp_path):
