@@ -14,9 +14,9 @@ driver restart, when the hardware may be executing commands late) until `telemet
 after the stream resumes (`arming_time` after an outage longer than `sample_timeout`);
 anything within `arming_time` of a safe hold; a cable coming out of slack until it first reads
 taut (or `take_up_time` has passed); NaN readings. Every judged cable slack at once is not
-four breaks but a load let go of (`load_lost`); on drums locked for a weigh it must last
-`detection_time` first (a vehicle bouncing on locked drums throws them all slack for tens of
-milliseconds).
+four breaks but a load let go of (`load_lost`); within 0.3 s of drums locking for a weigh it
+must last `detection_time` first (drums that lock under a moving vehicle ring, every cable
+slack for tens of milliseconds).
 
 A failed actuator is left out of the allocation. A failed thruster is probed `retest_time`
 later (doubling with each failure, at most 16 times): back in the allocation, held within a

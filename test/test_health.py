@@ -129,27 +129,33 @@ def test_every_cable_slack_at_once_is_a_load_lost_once_until_taut_again(lirmm, n
 
 
 @pytest.mark.parametrize('slack_for', [0.02, 0.05, 0.09, 0.1, 0.11, 0.2, 1.0])
-@pytest.mark.parametrize('mode', [TENSION, HOLD])
-def test_every_cable_slack_on_locked_drums_is_a_load_lost_only_once_it_lasts(lirmm, nominal,
-                                                                           mode, slack_for):
-    """A vehicle that bounces on locked drums (a weigh) throws every cable slack for tens of
-    milliseconds (a grasp that sagged before the lock: 70-90 ms). On locked drums that is a
-    load lost once it has lasted `detection_time` (0.1 s), not before; on drums that follow
-    their tensions, at once."""
+@pytest.mark.parametrize('drums', ['tension', 'just locked', 'locked 0.5 s before'])
+def test_every_cable_slack_on_ringing_drums_is_a_load_lost_only_once_it_lasts(lirmm, nominal,
+                                                                            drums, slack_for):
+    """Drums that lock under a moving vehicle (a weigh) stop it as a spring, and the barely
+    damped cables ring: every cable slack for tens of milliseconds (a grasp that sagged
+    before the lock: 70-90 ms). Within 0.3 s of the lock that is a load lost once it has
+    lasted `detection_time` (0.1 s), not before; on drums that follow their tensions, or
+    locked for longer (an object dropped in the weigh), at once."""
     tensions, thrusts = nominal
-    modes = np.full(lirmm.m, mode)
-    bench = Bench(lirmm).run(0.0, 1.0, tensions, tensions, thrusts, thrusts, modes=modes)
+    locked = np.full(lirmm.m, HOLD)
+    before = locked if drums == 'locked 0.5 s before' else np.full(lirmm.m, TENSION)
+    modes = np.full(lirmm.m, TENSION) if drums == 'tension' else locked
+    bench = Bench(lirmm).run(0.0, 0.5, tensions, tensions, thrusts, thrusts, modes=before)
+    bench.run(0.51, 1.0, tensions, tensions, thrusts, thrusts,
+              modes=modes if drums == 'locked 0.5 s before' else before)
     slack = np.zeros(lirmm.m)
+    # (the lock, for 'just locked': the command stamped 1.0, in force from the step at 1.01)
     bench.run(1.01, 1.0 + slack_for, tensions, slack, thrusts, thrusts, modes=modes)
     bench.run(1.01 + slack_for, 1.5 + slack_for, tensions, tensions, thrusts, thrusts,
               modes=modes)
     # (the slack samples are stamped 1.01 to 1.0 + slack_for)
     wait = HealthSettings().detection_time
-    lasting = mode == TENSION or slack_for - 0.01 >= wait - 1e-9
+    ringing = drums == 'just locked'
+    lasting = not ringing or slack_for - 0.01 >= wait - 1e-9
     assert [e.kind for e in bench.found] == (['load_lost'] if lasting else [])
     if lasting:
-        assert bench.found[0].t == pytest.approx(1.01 + (0.0 if mode == TENSION else wait),
-                                                 abs=1e-6)
+        assert bench.found[0].t == pytest.approx(1.01 + (wait if ringing else 0.0), abs=1e-6)
 
 
 def test_a_sample_is_judged_against_the_commands_of_its_own_stamp(lirmm, nominal):

@@ -22,6 +22,10 @@ struct MonitorSettings {
 };
 
 constexpr std::int64_t kModeHold = 2;   // hct_rov_msgs/WinchCommand.MODE_HOLD
+/// How long drums ring after they lock [s]: a lock stops a moving vehicle as a spring, and
+/// the barely damped cables ring for a few tenths of a second (slack throughout 70-90 ms of
+/// it, on a starved machine). A slack reading in that time waits `detection_time`.
+constexpr double kLockRinging = 0.3;
 constexpr std::int64_t kModeSlack = 3;  // hct_rov_msgs/WinchCommand.MODE_SLACK
 
 /// What one sample asks of the caller.
@@ -107,7 +111,9 @@ class MonitorCore {
       : m_(m), p_(p), s_(s), history_(m, p, s.thruster_time_constant),
         since_(Eigen::VectorXd::Constant(m + p, kNaN)), agree_(since_),
         taking_up_(Eigen::Array<bool, Eigen::Dynamic, 1>::Zero(m)),
-        take_up_until_(Eigen::VectorXd::Zero(m)), lost_(taking_up_),
+        take_up_until_(Eigen::VectorXd::Zero(m)),
+        locked_at_(Eigen::VectorXd::Constant(m, -std::numeric_limits<double>::infinity())),
+        lost_(taking_up_),
         modes_(Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>::Zero(m)) {}
 
   Eigen::VectorXd& since() { return since_; }
@@ -150,11 +156,16 @@ class MonitorCore {
         commands_from_ = stamp + s_.telemetry_latency;
         since_.setConstant(kNaN);
       }
-      for (Eigen::Index i = 0; i < m_; ++i)
+      for (Eigen::Index i = 0; i < m_; ++i) {
         if (modes_(i) == kModeSlack && modes(i) != kModeSlack) {  // out of slack: taken up
           taking_up_(i) = true;
           take_up_until_(i) = stamp + s_.take_up_time;
         }
+        if (modes_(i) != kModeHold && modes(i) == kModeHold) locked_at_(i) = stamp;
+      }
+    } else {
+      for (Eigen::Index i = 0; i < m_; ++i)
+        if (modes(i) == kModeHold) locked_at_(i) = stamp;
     }
     history_.add(stamp, tensions, thrusts);
     modes_ = modes;
@@ -211,13 +222,17 @@ class MonitorCore {
       }
     }
     if (stream == 0 && common_cause_ && bad.count() >= 2 && (bad == (judged && finite)).all()) {
-      // Slack on tension-controlled drums is a load let go of: they reel in at once. Locked
-      // drums (a weigh) throw every cable slack for tens of milliseconds when the vehicle
-      // bounces on them (a 250 kg grasp that sagged before the lock: 70-90 ms), so there it
-      // is a load lost only once it has lasted `detection_time`; until then, no evidence.
-      bool locked = true;
-      for (Eigen::Index i = 0; i < n; ++i) locked = locked && (!bad(i) || modes_(i) == kModeHold);
-      if (!locked) return load_lost(stamp, bad);
+      // Slack on tension-controlled drums is a load let go of: they reel in at once. Drums
+      // that have just locked (a weigh) throw every cable slack for tens of milliseconds when
+      // the vehicle bounces on them (a 250 kg grasp that sagged before the lock: 70-90 ms),
+      // so there it is a load lost only once it has lasted `detection_time`; until then, no
+      // evidence. Once the ringing is over, slack on locked drums is as sudden as any: an
+      // object dropped in the weigh frees the vehicle, and each tenth of a second costs speed.
+      bool ringing = true;
+      for (Eigen::Index i = 0; i < n; ++i)
+        ringing = ringing && (!bad(i) || (modes_(i) == kModeHold &&
+                                          stamp - locked_at_(i) < kLockRinging));
+      if (!ringing) return load_lost(stamp, bad);
       if (std::isnan(slack_since_)) slack_since_ = stamp;
       if (stamp - slack_since_ >= s_.detection_time - 1e-9) return load_lost(stamp, bad);
       return Verdict::kNothing;
@@ -254,12 +269,13 @@ class MonitorCore {
   Eigen::VectorXd since_, agree_;
   Eigen::Array<bool, Eigen::Dynamic, 1> taking_up_;  ///< cables out of slack, not yet taut
   Eigen::VectorXd take_up_until_;
+  Eigen::VectorXd locked_at_;  ///< per cable: the stamp of the command that locked its drum
   Eigen::Array<bool, Eigen::Dynamic, 1> lost_;
   Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1> modes_;  ///< the last winch modes
   Eigen::VectorXd t_low_, t_high_, f_low_, f_high_;       ///< the last sample's window
   double cables_from_ = -std::numeric_limits<double>::infinity();  ///< see take_up
   bool common_cause_ = true;  ///< every judged cable slack at once may be a load lost
-  double slack_since_ = kNaN;  ///< every judged cable slack on locked drums since this stamp
+  double slack_since_ = kNaN;  ///< every judged cable slack on ringing drums since this stamp
   double last_stamp_[2] = {-INFINITY, -INFINITY};   ///< per stream: cells 0, ESC 1
   double stream_from_[2] = {-INFINITY, -INFINITY};  ///< per stream: judge from this stamp
   double commands_from_ = -INFINITY;                ///< after a gap in the commands

@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 HOLD, SLACK = 2, 3  #: hct_rov_msgs/WinchCommand.MODE_HOLD, MODE_SLACK
+LOCK_RINGING = 0.3  #: after a drum locks, how long all-slack waits detection_time [s]
 NOTHING, LOAD_LOST, DUE = 0, 1, 2
 
 
@@ -75,7 +76,8 @@ class ReferenceCore:
         self.take_up_until = np.zeros(m)
         self.common_cause = True
         self.lost = np.zeros(m, dtype=bool)
-        self.slack_since = math.nan  #: every judged cable slack on locked drums since
+        self.slack_since = math.nan  #: every judged cable slack on ringing drums since
+        self.locked_at = np.full(m, -math.inf)  #: the stamp of the command that locked it
         self.t_low = self.f_low = self.f_high = None
 
     def hold(self, t: float) -> None:
@@ -115,6 +117,10 @@ class ReferenceCore:
             self.taking_up |= out_of_slack
             self.take_up_until = np.where(out_of_slack, stamp + s.take_up_time,
                                           self.take_up_until)
+            self.locked_at = np.where((self.modes != HOLD) & (modes == HOLD), stamp,
+                                      self.locked_at)
+        else:
+            self.locked_at = np.where(modes == HOLD, stamp, self.locked_at)
         h.add(stamp, np.asarray(tensions, dtype=float), np.asarray(thrusts, dtype=float))
         self.modes = modes
         return True
@@ -156,7 +162,8 @@ class ReferenceCore:
         bad &= finite
         if stream == 0 and self.common_cause and np.count_nonzero(bad) >= 2 and \
                 np.array_equal(bad, judged & finite):
-            if np.all(self.modes[bad] == HOLD):  # locked drums: lasting detection_time
+            if np.all((self.modes[bad] == HOLD) & (stamp - self.locked_at[bad] < LOCK_RINGING)):
+                # drums ringing after they locked: lasting detection_time
                 if math.isnan(self.slack_since):
                     self.slack_since = stamp
                 if stamp - self.slack_since < s.detection_time - 1e-9:
