@@ -171,9 +171,10 @@ def state_input(model, topic: str, msg) -> Any:
         kg = msg.mass_in_water
         if not (math.isfinite(kg) and kg >= 0):
             return None
-        if kg > max_lift_kg(model):
-            raise ValueError(f'payload_estimate: {kg:g} kg, beyond the {max_lift_kg(model):.0f} '
-                             'kg every actuator could lift pulling straight up: implausible')
+        lift = max_lift_kg(model)
+        if kg > lift:
+            raise ValueError(f'payload_estimate: {kg:g} kg, beyond the {lift:.0f} kg every '
+                             'actuator could lift pulling straight up: implausible')
         return float(kg)
     raise ModelError('topic', topic, 'no estimator input; expected one of '
                      + ', '.join(STATE_CHANNELS))
