@@ -30,6 +30,7 @@ from hct_rov_control.arrays import Vector
 from hct_rov_control import _native
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.model import HctRovModel
+from hct_rov_control.parameter_ranges import MAX_WEIGHT, upper
 from hct_rov_control.records import fast_init
 
 FloatArray = np.ndarray
@@ -74,9 +75,6 @@ class SolverError(HctRovError):
         return type(self), (self.status, self.iterations)
 
 
-#: The largest QP weight accepted: beyond it the QP's conditioning (with weights of 1 next to
-#: it) no longer gives a usable solution in double precision.
-MAX_WEIGHT = 1e12
 
 
 @dataclass(frozen=True)
@@ -108,7 +106,10 @@ class AllocationSettings:
         """Read `allocation.*` parameters (scalars or per-actuator lists); defaults as in the paper."""
         def weights(name: str, count: int, default: float) -> FloatArray:
             value = params.get(name, default)
-            arr = np.atleast_1d(np.asarray(value, dtype=float))
+            try:
+                arr = np.atleast_1d(np.asarray(value, dtype=float))
+            except (TypeError, ValueError):
+                raise ModelError(name, value, 'expected a scalar or a list of weights') from None
             if arr.size == 1:
                 arr = np.full(count, arr[0])
             if arr.size != count:
@@ -130,7 +131,8 @@ class AllocationSettings:
             slack_weight=scalar('allocation.slack_weight', 1e8, 1.0),
             slack_weight_best_effort=scalar('allocation.slack_weight_best_effort', 1e5, 1.0),
             smoothing_weight=scalar('allocation.smoothing_weight', 0.0, 0.0),
-            wrench_tolerance=scalar('allocation.wrench_tolerance', 1e-3, 0.0, 100.0),
+            wrench_tolerance=scalar('allocation.wrench_tolerance', 1e-3, 0.0,
+                                    upper('allocation.wrench_tolerance')),
         )
 
 

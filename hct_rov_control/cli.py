@@ -638,6 +638,17 @@ def cmd_bench(args: argparse.Namespace) -> int:
                            callbacks=args.callbacks)
         print(json.dumps(report) if args.json else graph.format_table(report))
         return 0
+    if args.target == 'wall-clock':
+        from hct_rov_control.benchmarks import wall_clock
+        from hct_rov_control.rosenv import REPO
+
+        if not (1 <= args.runs <= 100 and 0 <= args.hogs <= 64):
+            raise CliError(f'--runs {args.runs} / --hogs {args.hogs}: expected 1 to 100 runs '
+                           'and 0 to 64 hogs')
+        report = wall_clock.run(REPO / 'build' / 'bench_wall_clock', args.runs, args.hogs,
+                                args.config)
+        print(json.dumps(report) if args.json else wall_clock.format_table(report))
+        return 0
     # scenario: the in-process loop against real time, the compiled simulator against Python.
     from hct_rov_control.model import default_config_path, read_parameters_file
     from hct_rov_sim import loop_benchmark
@@ -997,12 +1008,15 @@ def _configure_paper(p: argparse.ArgumentParser) -> None:
 
 
 def _configure_bench(p: argparse.ArgumentParser) -> None:
-    p.add_argument('target', choices=('allocation', 'estimation', 'scenario', 'graph', 'capacity'),
+    p.add_argument('target', choices=('allocation', 'estimation', 'scenario', 'graph', 'capacity',
+                                      'wall-clock'),
                    help='allocation: the QP against the alternatives; estimation: ours against '
                         'scipy least_squares; scenario: the in-process loop against real time, '
                         'with the compiled simulator and its Python specification; graph: the '
                         'node graph in wall-clock time against an rclpy floor; capacity: '
-                        'hyperplane shifting against the LP, and the 5 cm map x 13 cases')
+                        'hyperplane shifting against the LP, and the 5 cm map x 13 cases; '
+                        'wall-clock: the paper\'s HCT 250 kg mission through the graph in '
+                        'wall-clock time, quiet and with CPU hogs, against its lockstep run')
     _add_config(p)
     p.add_argument('--problems', type=int, default=None,
                    help='problem count (allocation 10000, estimation 200, capacity 200 poses '
@@ -1015,6 +1029,10 @@ def _configure_bench(p: argparse.ArgumentParser) -> None:
     p.add_argument('--write', default=None, metavar='DIR',
                    help='capacity: also write DIR/capacity.md (with its provenance) and '
                         'DIR/capacity.png, e.g. docs/results')
+    p.add_argument('--runs', type=int, default=3,
+                   help='wall-clock: runs per condition (quiet, and with the hogs)')
+    p.add_argument('--hogs', type=int, default=2,
+                   help='wall-clock: CPU-bound processes competing for the cores')
     p.add_argument('--callbacks', action='store_true',
                    help='graph: also the CPU of each callback of the event-driven suite\'s '
                         'processes (HCT_ROV_CALLBACK_CPU), and where the rest goes')

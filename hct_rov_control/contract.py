@@ -16,8 +16,15 @@ import numpy as np
 #: The rates a driver's topics must keep at least [Hz] (None: optional topic).
 MIN_RATE = {'winches/encoders': 50.0, 'winches/load_cells': 50.0, 'thrusters/state': 50.0,
             'imu': 50.0, 'pressure': 10.0}
-#: Topics a driver set must publish; the others are checked when present.
-REQUIRED = ('winches/encoders', 'winches/load_cells')
+#: The topics that say a driver is there (check-driver waits for them).
+DISCOVERY = ('winches/encoders', 'winches/load_cells')
+#: Topics a driver set must publish: the estimator fuses the IMU and the depth with the
+#: cables, and without them runs degraded for as long as they are missing. The others are
+#: checked when present.
+REQUIRED = (*DISCOVERY, 'imu', 'pressure')
+#: What a missing optional topic costs.
+OPTIONAL_COST = {'thrusters/state': 'without it a dead thruster is not detected, only '
+                                    'declared (disabled_actuators)'}
 #: A sample may be at most this old on arrival [s] (clock sync plus transport), judged at the
 #: AGE_PERCENTILE-th percentile of a stream's ages: a clock offset or a driver that sends its
 #: samples in bursts moves most of them, while a stall of the checking process itself (a
@@ -25,6 +32,11 @@ REQUIRED = ('winches/encoders', 'winches/load_cells')
 #: moves only the few that arrive during it.
 MAX_AGE = 0.05
 AGE_PERCENTILE = 90
+#: A sample may arrive at most this long before its own stamp [s], judged at the
+#: (100 - AGE_PERCENTILE)-th percentile: more means the driver's clock runs ahead of the
+#: suite's (the nodes drop a sample stamped 0.1 s ahead; in between, every estimate and
+#: watchdog would be judged on a skewed clock).
+MAX_AHEAD = 0.01
 #: The watchdog: no command for WATCHDOG_TIMEOUT and the driver holds and stops; the check
 #: allows a sample period, transport and the thrusters' spin-down (a T200 takes about 0.1 s
 #: from 4 N to under 0.5 N) [s].
@@ -114,12 +126,14 @@ def stream_checks(stream: Stream, expected_names: Sequence[str] | None) -> list[
                      f'largest gap {1e3 * stream.largest_gap:.0f} ms',
                      'every message stamped with its sample time, increasing'))
     if stream.unstamped == 0:
-        p50, judged, p99 = (stream.age(q) for q in (50, AGE_PERCENTILE, 99))
-        out.append(Check(f'{topic}: sample age', verdict(judged <= MAX_AGE),
-                         f'p50 {1e3 * p50:.1f} ms, p{AGE_PERCENTILE} {1e3 * judged:.1f} ms, '
-                         f'p99 {1e3 * p99:.1f} ms',
-                         f'p{AGE_PERCENTILE} <= {1e3 * MAX_AGE:.0f} ms (clocks in sync, '
-                         'stamped at sampling)'))
+        low = 100 - AGE_PERCENTILE
+        early, p50, judged, p99 = (stream.age(q) for q in (low, 50, AGE_PERCENTILE, 99))
+        out.append(Check(f'{topic}: sample age', verdict(-MAX_AHEAD <= early and
+                                                         judged <= MAX_AGE),
+                         f'p{low} {1e3 * early:.1f} ms, p50 {1e3 * p50:.1f} ms, '
+                         f'p{AGE_PERCENTILE} {1e3 * judged:.1f} ms, p99 {1e3 * p99:.1f} ms',
+                         f'p{low} >= {-1e3 * MAX_AHEAD:.0f} ms and p{AGE_PERCENTILE} <= '
+                         f'{1e3 * MAX_AGE:.0f} ms (clocks in sync, stamped at sampling)'))
     if expected_names is not None:
         wrong = [n for n in stream.names if sorted(n) != sorted(expected_names)]
         sizes = [s for s, n in zip(stream.sizes, stream.names) if any(k != len(n) for k in s)]

@@ -77,11 +77,9 @@ class Gains:
                              'velocity loop is what the pose error drives')
         return Gains(kp=six('control.kp', 9.0, MAX_KP), kd=kd,
                      max_approach_speed=positive_parameter(
-                         params, 'control.max_approach_speed', Gains.max_approach_speed,
-                         maximum=2.0),
+                         params, 'control.max_approach_speed', Gains.max_approach_speed),
                      max_approach_rate=positive_parameter(
-                         params, 'control.max_approach_rate', Gains.max_approach_rate,
-                         maximum=3.0))
+                         params, 'control.max_approach_rate', Gains.max_approach_rate))
 
 
 @fast_init

@@ -29,7 +29,7 @@ an input's `received` time is when it arrived, which staleness is judged on.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from enum import IntEnum
 from typing import Any, NamedTuple
@@ -40,7 +40,7 @@ import pinocchio as pin
 from hct_rov_control.allocation import Allocation, AllocationSettings, Allocator, Mode, Status
 from hct_rov_control.control import ControlLaw, Gains, TrackingError
 from hct_rov_control.disturbance import DisturbanceObserver
-from hct_rov_control.dynamics import MAX_PAYLOAD_KG, Payload, max_lift_kg
+from hct_rov_control.dynamics import Payload, max_lift_kg
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.health import (ActuatorMonitor, HealthSettings, MonitorEvent,
                                     abandon_message, abandon_reason, event_message,
@@ -48,6 +48,7 @@ from hct_rov_control.health import (ActuatorMonitor, HealthSettings, MonitorEven
 from hct_rov_control.kinematics import (all_finite, fill_wrench_matrix_at, finite_or, placement,
                                         se3_to_pose)
 from hct_rov_control.model import HctRovModel, positive_parameter
+from hct_rov_control.parameter_ranges import MAX_PAYLOAD_KG
 from hct_rov_control.payload import PayloadEstimate, PayloadIdentifier
 from hct_rov_control.records import fast_init
 from hct_rov_control.sensor_watch import SensorWatch, load_cell_reason
@@ -227,11 +228,64 @@ def controller_parameters(model: HctRovModel) -> list[ParameterSpec]:
          'payload at each attach/detach, and fly on the weighed mass (the plan\'s is the '
          'prior).'))]
     specs += [ParameterSpec(f'health.{name}', default, HealthSettings.description(name),
-                            read_only=True, bounds=HealthSettings.bounds(name))
+                            read_only=True)
               for name, default in vars(HealthSettings()).items()]
     specs += [ParameterSpec(name, default, text) for name, default, text in
               supervisor_parameters()]
     return specs
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """The controller's parameters, parsed and checked: what `Controller` and its `configure`
+    take (`ControllerSettings.from_parameters` is the one place that reads them from a
+    parameter dict: the nodes' parameters, the YAML file, a replayed parameter event).
+    `health` is read once, at construction (the node declares it read-only)."""
+
+    mode: Mode
+    disabled: tuple[str, ...]          #: actuator names left out by the operator
+    input_timeout: float               #: [s]
+    allocation: AllocationSettings
+    gains: Gains
+    disturbance_bandwidth: float       #: [rad/s]; 0: off
+    weigh_settle: float                #: [s]
+    weigh_payload: bool
+    supervision: SupervisorSettings
+    health: HealthSettings
+
+    @staticmethod
+    def from_parameters(model: HctRovModel, params: Mapping[str, Any]) -> 'ControllerSettings':
+        """`mode`, `disabled_actuators`, `input_timeout`, `allocation.*`, `control.*`,
+        `health.*`, `safety.*` and `capacity.margin`; absent ones take their defaults.
+
+        Raises:
+            ModelError: naming the first bad parameter and its value.
+        """
+        mode = params.get('mode', 'hct')
+        if mode not in ('hct', 'rov'):
+            raise ModelError('mode', mode, 'expected "hct" or "rov"')
+        disabled = tuple(n for n in params.get('disabled_actuators', []) if n)
+        known = model.cables.names + model.thrusters.names
+        unknown = [n for n in disabled if n not in known]
+        if unknown:
+            raise ModelError('disabled_actuators', unknown, 'unknown actuator; known: '
+                             + ', '.join(known))
+        weigh = params.get('control.weigh_payload', Controller.WEIGH_PAYLOAD)
+        if not isinstance(weigh, bool):
+            raise ModelError('control.weigh_payload', weigh, 'expected true or false')
+        return ControllerSettings(
+            mode=Mode(mode), disabled=disabled,
+            input_timeout=positive_parameter(params, 'input_timeout', Controller.INPUT_TIMEOUT),
+            allocation=AllocationSettings.from_parameters(model, params),
+            gains=Gains.from_parameters(params),
+            disturbance_bandwidth=positive_parameter(
+                params, 'control.disturbance_bandwidth', Controller.DISTURBANCE_BANDWIDTH,
+                allow_zero=True),
+            weigh_settle=positive_parameter(params, 'control.weigh_settle',
+                                            Controller.WEIGH_SETTLE, allow_zero=True),
+            weigh_payload=weigh,
+            supervision=SupervisorSettings.from_parameters(params),
+            health=HealthSettings.from_parameters(params))
 
 
 class _Received(NamedTuple):  # (a frozen dataclass costs twice as much: five a step)
@@ -245,8 +299,7 @@ class Controller:
 
     Args:
         model: the vehicle and pool.
-        params: the allocator's parameters (`mode`, `disabled_actuators`, `input_timeout`,
-            `allocation.*`, `control.*`, `health.*`); absent ones take their defaults.
+        settings: its parameters (default: every one at its default).
     """
 
     INPUT_TIMEOUT = 0.5  #: default [s]
@@ -254,10 +307,10 @@ class Controller:
     WEIGH_PAYLOAD = True  #: default: weigh holds at each attach/detach
     WEIGH_SETTLE = 0.5  #: default [s]
 
-    def __init__(self, model: HctRovModel, params: Mapping[str, Any] | None = None) -> None:
-        params = params or {}
+    def __init__(self, model: HctRovModel, settings: ControllerSettings | None = None) -> None:
+        settings = settings or ControllerSettings.from_parameters(model, {})
         self.model = model
-        self.monitor = ActuatorMonitor(model, HealthSettings.from_parameters(params))
+        self.monitor = ActuatorMonitor(model, settings.health)
         self.allocator = Allocator(model)
         self.law = ControlLaw(model)
         self.observer = DisturbanceObserver(model, self.DISTURBANCE_BANDWIDTH)
@@ -272,7 +325,7 @@ class Controller:
         self._drums_locked = False  #: this weigh has locked the drums (until it ends)
         self.inputs = SensorWatch()  #: the load cells the monitor reads, as they go and return
         self.input_timeout = self.INPUT_TIMEOUT
-        self.user_disabled: list[str] = []
+        self.user_disabled: tuple[str, ...] = ()
         self._payload_kg = 0.0  #: the `payload` input, when the reference carries none
         self._state: _Received | None = None
         self._reference: _Received | None = None
@@ -291,50 +344,23 @@ class Controller:
         self._payload_out: PayloadEstimate | None = None  #: the last step's payload
         self._last = self._hold(0.0, '', ()).commands  #: what the hardware executes
         self._last_t: float | None = None  #: when `_last` was sent [s]
-        self.configure(params)()
+        self.configure(settings)
 
     # -- configuration ------------------------------------------------------------------------
 
-    def configure(self, values: Mapping[str, Any]) -> Callable[[], None]:
-        """Validate the run-time parameters and return the step that applies them.
-
-        Raises:
-            ModelError: naming the first bad parameter; nothing has changed.
-        """
-        mode = values.get('mode', 'hct')
-        if mode not in ('hct', 'rov'):
-            raise ModelError('mode', mode, 'expected "hct" or "rov"')
-        disabled = [n for n in values.get('disabled_actuators', []) if n]
-        known = self.model.cables.names + self.model.thrusters.names
-        unknown = [n for n in disabled if n not in known]
-        if unknown:
-            raise ModelError('disabled_actuators', unknown, 'unknown actuator; known: '
-                             + ', '.join(known))
-        timeout = positive_parameter(values, 'input_timeout', self.INPUT_TIMEOUT, maximum=10.0)
-        settings = AllocationSettings.from_parameters(self.model, values)
-        gains = Gains.from_parameters(values)
-        bandwidth = positive_parameter(values, 'control.disturbance_bandwidth',
-                                       self.DISTURBANCE_BANDWIDTH, allow_zero=True, maximum=50.0)
-        settle = positive_parameter(values, 'control.weigh_settle', self.WEIGH_SETTLE,
-                                    allow_zero=True, maximum=60.0)
-        weigh = values.get('control.weigh_payload', self.WEIGH_PAYLOAD)
-        if not isinstance(weigh, bool):
-            raise ModelError('control.weigh_payload', weigh, 'expected true or false')
-        supervision = SupervisorSettings.from_parameters(
-            {'capacity.margin': self.supervisor.settings.margin, **values})
-
-        def commit() -> None:
-            self.input_timeout = timeout
-            self.observer.bandwidth = bandwidth
-            self.payload.settle = settle
-            self.weigh_payload = weigh
-            self.law.gains = gains
-            self.allocator.set_settings(settings)
-            self.allocator.set_mode(Mode(mode))
-            self.user_disabled = disabled
-            self.supervisor.configure(supervision)
-            self._apply_disabled()
-        return commit
+    def configure(self, settings: ControllerSettings) -> None:
+        """Apply the run-time parameters (all but `health`, which is the monitor's from the
+        start)."""
+        self.input_timeout = settings.input_timeout
+        self.observer.bandwidth = settings.disturbance_bandwidth
+        self.payload.settle = settings.weigh_settle
+        self.weigh_payload = settings.weigh_payload
+        self.law.gains = settings.gains
+        self.allocator.set_settings(settings.allocation)
+        self.allocator.set_mode(settings.mode)
+        self.user_disabled = settings.disabled
+        self.supervisor.configure(settings.supervision)
+        self._apply_disabled()
 
     def _apply_disabled(self) -> None:
         """The operator's masks plus what the monitor has out of service; the actuators on

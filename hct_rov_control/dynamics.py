@@ -31,11 +31,6 @@ _Z = np.array([0.0, 0.0, 1.0])
 _ZERO6 = np.zeros(6)
 
 
-#: The largest mass in water at the gripper the suite takes [kg]: ten times what the four
-#: 1 kN cables can lift, so every physical payload (one beyond capacity included, which the
-#: controller abandons safely) is accepted and nonsense (1e9 kg, which turned the simulation
-#: to NaN) is not.
-MAX_PAYLOAD_KG = 1.0e4
 
 
 def max_lift_kg(model) -> float:

@@ -35,7 +35,7 @@ from hct_rov_control import _native
 from hct_rov_control.dynamics import RigidBody, static_load_holding
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.kinematics import all_finite, placement, pose_to_se3
-from hct_rov_control.model import HctRovModel
+from hct_rov_control.model import HctRovModel, positive_parameter, ranged_number
 from hct_rov_control.records import fast_init
 
 FloatArray = np.ndarray
@@ -60,7 +60,7 @@ class EstimatorSettings:
     moment_sigma: float = 5.0            #: [N m] unmodelled moment
     imu_sigma: float = 1.75e-3           #: [rad]
     depth_sigma: float = 2e-3            #: [m]
-    axial_stiffness: float = 1.2e6       #: cable EA [N]; inf ignores the stretch
+    axial_stiffness: float = 1.2e6       #: cable EA [N]; inf (built in code) ignores the stretch
     slack_tension: float = 0.5           #: below this load-cell reading a cable is slack [N]
     max_iterations: int = 20
     tolerance: float = 1e-9              #: on the step's norm, relative to the unknowns'
@@ -72,17 +72,10 @@ class EstimatorSettings:
     @staticmethod
     def from_parameters(params: Mapping[str, Any]) -> 'EstimatorSettings':
         d = EstimatorSettings()
-        values = {}
-        for name in ESTIMATOR_FIGURES:
-            key = f'estimator.{name}'
-            value = params.get(key, getattr(d, name))
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                    math.isnan(value) or value <= 0:
-                raise ModelError(key, value, 'expected a number > 0')
-            values[name] = float(value)
-        iterations = params.get('estimator.max_iterations', d.max_iterations)
-        if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
-            raise ModelError('estimator.max_iterations', iterations, 'expected an integer >= 1')
+        values = {name: positive_parameter(params, f'estimator.{name}', getattr(d, name))
+                  for name in ESTIMATOR_FIGURES}
+        iterations = int(ranged_number(params, 'estimator.max_iterations', d.max_iterations,
+                                       integer=True))
         return EstimatorSettings(**values, max_iterations=iterations)
 
 

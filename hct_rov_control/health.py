@@ -41,81 +41,76 @@ import numpy as np
 
 from hct_rov_control import _native
 from hct_rov_control.model import HctRovModel, positive_parameter
+from hct_rov_control.parameter_ranges import upper
 
 FloatArray = np.ndarray
 
 #: A take-up goes on while the vehicle springs on its cables, up to this many take-up times
 #: after the load was let go of (`ActuatorMonitor.prolong_take_up`).
 TAKE_UP_PROLONGATION = 4.0
-#: The physical range of each setting: (default, largest accepted).
 #: A sample's (stamp, stream): the order it is judged in.
 _STAMP_AND_STREAM = operator.itemgetter(0, 1)
 #: MonitorCore.judge's verdicts, as the ints it returns.
 _NOTHING, _LOAD_LOST = int(_native.Verdict.NOTHING), int(_native.Verdict.LOAD_LOST)
 
-_SETTINGS = {
-    'detection_time': (0.1, 10.0),          # disagreement that long declares a failure [s]
-    'cable_min_command': (20.0, 1e4),       # below this commanded tension a cable is not judged [N]
-    'cable_loss_fraction': (0.2, 0.99),     # measured under this fraction of the command: lost
-    'thrust_tolerance': (1.5, 100.0),       # thrust disagreement tolerated, plus ... [N]
-    'thrust_tolerance_fraction': (0.2, 1.0),  # ... this fraction of the command
-    'thrust_settle_time': (0.1, 10.0),      # extra wait before a thruster is judged [s]
-    'thruster_time_constant': (0.05, 5.0),  # spin-up lag the reported force follows [s]
-    'abort_time': (0.5, 60.0),              # degraded and short of the wrench this long [s]
-    'abort_force_tolerance': (5.0, 1e4),    # short only by more than this on a force axis [N]
-    'abort_moment_tolerance': (1.0, 1e3),   # ... or on a moment axis [N m]
-    'abort_position_error': (0.05, 10.0),   # ... or by any amount this far off track [m]
-    'arming_time': (1.0, 60.0),             # after a safe hold or an outage, no judging [s]
-    'telemetry_latency': (0.25, 2.0),       # a measurement may answer a command this old [s]
-    'max_gap': (0.05, 2.0),                 # stamps further apart than this: a gap [s]
-    'sample_timeout': (0.3, 10.0),          # a sample older than this is no evidence [s]
-    'take_up_time': (2.0, 60.0),            # a cable out of slack is judged after this at the latest [s]
-    'retest_time': (5.0, 3600.0),           # a failed actuator is probed after this (doubling) [s]
-    'recovery_time': (1.0, 60.0),           # consistent that long under the probe: recovered [s]
-    'thruster_probe_force': (4.0, 100.0),   # a probed thruster is held near this force [N]
+_DEFAULTS = {
+    'detection_time': 0.1,           # disagreement that long declares a failure [s]
+    'cable_min_command': 20.0,       # below this commanded tension a cable is not judged [N]
+    'cable_loss_fraction': 0.2,      # measured under this fraction of the command: lost
+    'thrust_tolerance': 1.5,         # thrust disagreement tolerated, plus ... [N]
+    'thrust_tolerance_fraction': 0.2,# ... this fraction of the command
+    'thrust_settle_time': 0.1,       # extra wait before a thruster is judged [s]
+    'thruster_time_constant': 0.05,  # spin-up lag the reported force follows [s]
+    'abort_time': 0.5,               # degraded and short of the wrench this long [s]
+    'abort_force_tolerance': 5.0,    # short only by more than this on a force axis [N]
+    'abort_moment_tolerance': 1.0,   # ... or on a moment axis [N m]
+    'abort_position_error': 0.05,    # ... or by any amount this far off track [m]
+    'arming_time': 1.0,              # after a safe hold or an outage, no judging [s]
+    'telemetry_latency': 0.25,       # a measurement may answer a command this old [s]
+    'max_gap': 0.05,                 # stamps further apart than this: a gap [s]
+    'sample_timeout': 0.3,           # a sample older than this is no evidence [s]
+    'take_up_time': 2.0,             # a cable out of slack is judged after this at the latest [s]
+    'retest_time': 5.0,              # a failed actuator is probed after this (doubling) [s]
+    'recovery_time': 1.0,            # consistent that long under the probe: recovered [s]
+    'thruster_probe_force': 4.0,     # a probed thruster is held near this force [N]
 }
 
 
 @dataclass(frozen=True)
 class HealthSettings:
-    """The monitor's settings (`health.*`); each one's default, range and meaning: `_SETTINGS`."""
+    """The monitor's settings (`health.*`); each one's default and meaning: `_DEFAULTS`; its
+    range: `parameter_ranges`."""
 
-    detection_time: float = _SETTINGS['detection_time'][0]
-    cable_min_command: float = _SETTINGS['cable_min_command'][0]
-    cable_loss_fraction: float = _SETTINGS['cable_loss_fraction'][0]
-    thrust_tolerance: float = _SETTINGS['thrust_tolerance'][0]
-    thrust_tolerance_fraction: float = _SETTINGS['thrust_tolerance_fraction'][0]
-    thrust_settle_time: float = _SETTINGS['thrust_settle_time'][0]
-    thruster_time_constant: float = _SETTINGS['thruster_time_constant'][0]
-    abort_time: float = _SETTINGS['abort_time'][0]
-    abort_force_tolerance: float = _SETTINGS['abort_force_tolerance'][0]
-    abort_moment_tolerance: float = _SETTINGS['abort_moment_tolerance'][0]
-    abort_position_error: float = _SETTINGS['abort_position_error'][0]
-    arming_time: float = _SETTINGS['arming_time'][0]
-    telemetry_latency: float = _SETTINGS['telemetry_latency'][0]
-    max_gap: float = _SETTINGS['max_gap'][0]
-    sample_timeout: float = _SETTINGS['sample_timeout'][0]
-    take_up_time: float = _SETTINGS['take_up_time'][0]
-    retest_time: float = _SETTINGS['retest_time'][0]
-    recovery_time: float = _SETTINGS['recovery_time'][0]
-    thruster_probe_force: float = _SETTINGS['thruster_probe_force'][0]
+    detection_time: float = _DEFAULTS['detection_time']
+    cable_min_command: float = _DEFAULTS['cable_min_command']
+    cable_loss_fraction: float = _DEFAULTS['cable_loss_fraction']
+    thrust_tolerance: float = _DEFAULTS['thrust_tolerance']
+    thrust_tolerance_fraction: float = _DEFAULTS['thrust_tolerance_fraction']
+    thrust_settle_time: float = _DEFAULTS['thrust_settle_time']
+    thruster_time_constant: float = _DEFAULTS['thruster_time_constant']
+    abort_time: float = _DEFAULTS['abort_time']
+    abort_force_tolerance: float = _DEFAULTS['abort_force_tolerance']
+    abort_moment_tolerance: float = _DEFAULTS['abort_moment_tolerance']
+    abort_position_error: float = _DEFAULTS['abort_position_error']
+    arming_time: float = _DEFAULTS['arming_time']
+    telemetry_latency: float = _DEFAULTS['telemetry_latency']
+    max_gap: float = _DEFAULTS['max_gap']
+    sample_timeout: float = _DEFAULTS['sample_timeout']
+    take_up_time: float = _DEFAULTS['take_up_time']
+    retest_time: float = _DEFAULTS['retest_time']
+    recovery_time: float = _DEFAULTS['recovery_time']
+    thruster_probe_force: float = _DEFAULTS['thruster_probe_force']
 
     @staticmethod
     def from_parameters(params: Mapping[str, Any]) -> 'HealthSettings':
-        out = {name: positive_parameter(params, f'health.{name}', default, maximum=top)
-               for name, (default, top) in _SETTINGS.items()}
-        return HealthSettings(**out)
-
-    @staticmethod
-    def bounds(name: str) -> tuple[float, float]:
-        """[low, high] of the setting (it must also be > 0): the node's declared range."""
-        return 0.0, float(_SETTINGS[name][1])
+        return HealthSettings(**{name: positive_parameter(params, f'health.{name}', default)
+                                 for name, default in _DEFAULTS.items()})
 
     @staticmethod
     def description(name: str) -> str:
         """What the setting means, with its unit and range (the node's parameter text)."""
-        default, top = _SETTINGS[name]
-        return f'Actuator monitor: {name} (default {default:g}, at most {top:g}; docs/faults.md).'
+        return (f'Actuator monitor: {name} (default {_DEFAULTS[name]:g}, at most '
+                f'{upper("health." + name):g}; docs/faults.md).')
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ import yaml
 
 from hct_rov_control import _native, yaml_numbers
 from hct_rov_control.exceptions import ConfigFileError, ModelError
+from hct_rov_control.parameter_ranges import RANGES, upper
 
 FloatArray = np.ndarray
 
@@ -283,19 +284,40 @@ def load_model(path: str | Path | None = None) -> HctRovModel:
 
 
 def positive_parameter(params: Mapping[str, Any], name: str, default: float,
-                       allow_zero: bool = False, maximum: float = math.inf) -> float:
+                       allow_zero: bool = False, maximum: float | None = None) -> float:
     """An optional setting `name` (`default` when absent) that must be a finite number > 0
-    (>= 0 with `allow_zero`) and at most `maximum` (its physical range).
+    (>= 0 with `allow_zero`) and at most `maximum` (default: the high end of its range in
+    `parameter_ranges`, the one the nodes declare).
 
     Raises:
         ModelError: naming the parameter and the value.
     """
     value = params.get(name, default)
+    if maximum is None:
+        maximum = upper(name)
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
             or value < 0 or (value == 0 and not allow_zero) or value > maximum:
         raise ModelError(name, value, 'expected a finite number ' + ('>= 0' if allow_zero else '> 0')
                          + (f' and <= {maximum:g}' if math.isfinite(maximum) else ''))
     return float(value)
+
+
+def ranged_number(params: Mapping[str, Any], name: str, default: float,
+                  integer: bool = False) -> float:
+    """An optional number `name` (`default` when absent) within its declared range
+    (`parameter_ranges`, the one the nodes declare; any finite number when it has none).
+
+    Raises:
+        ModelError: naming the parameter and the value.
+    """
+    value = params.get(name, default)
+    low, high = RANGES.get(name, (-math.inf, math.inf))
+    kind = int if integer else (int, float)
+    if isinstance(value, bool) or not isinstance(value, kind) or not math.isfinite(value) \
+            or not low <= value <= high:
+        raise ModelError(name, value, f'expected {"an integer" if integer else "a finite number"}'
+                         f' in [{low:g}, {high:g}]')
+    return value if integer else float(value)
 
 
 def _number(params: Mapping[str, Any], name: str, *, positive: bool = False,

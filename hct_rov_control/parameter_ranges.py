@@ -1,20 +1,27 @@
 """The range of every scalar number a node declares: what `ros2 param describe` shows, and
 what rclpy refuses outside of (from the file at start too, or from `ros2 param set`).
 
-`nodes.common.declare` looks a number's range up here, and refuses to declare one that has
-none: a new numeric parameter cannot ship without its range. The core's own checks (a
-ModelError naming the field and the value) stay the rule where rclpy is not in the way (the
-offline loader, `--set`); each range here is the one that check applies, or, where the check
-only asks for a positive number, the physical range of the quantity. A parameter whose value
-is "-1 for none" has -1 as its low end. Arrays have no range in ROS 2; the core checks them.
+This table is the one place a bound is written. `nodes.common.declare` looks a number's
+range up here, and refuses to declare one that has none: a new numeric parameter cannot ship
+without its range. The core's own checks (a ModelError naming the field and the value), which
+are the rule where rclpy is not in the way (the offline loader, `--set`), take their upper
+bound from here too (`model.positive_parameter`), so the two cannot drift apart. A parameter
+whose value is "-1 for none" has -1 as its low end. Arrays have no range in ROS 2; the core
+checks them.
 
-No rclpy here.
+No rclpy, and no import of the suite's own modules: every core may read it.
 """
 
 from __future__ import annotations
 
-from hct_rov_control.allocation import MAX_WEIGHT
-from hct_rov_control.dynamics import MAX_PAYLOAD_KG
+#: The largest QP weight accepted: beyond it the QP's conditioning (with weights of 1 next to
+#: it) no longer gives a usable solution in double precision.
+MAX_WEIGHT = 1e12
+#: The largest mass in water at the gripper the suite takes [kg]: ten times what the four
+#: 1 kN cables can lift, so every physical payload (one beyond capacity included, which the
+#: controller abandons safely) is accepted and nonsense (1e9 kg, which turned the simulation
+#: to NaN) is not.
+MAX_PAYLOAD_KG = 1.0e4
 
 #: The largest time a node waits for or runs anything [s] (a day).
 DAY = 86400.0
@@ -50,6 +57,26 @@ RANGES: dict[str, tuple[float, float]] = {
     'safety.check_period': (0.0, 60.0),         # [s]
     'safety.drop_fraction': (0.0, 0.9),         # [-]
     'safety.drop_time': (0.0, 60.0),            # [s]
+    # allocator_node's actuator monitor (read-only)
+    'health.detection_time': (0.0, 10.0),       # [s]
+    'health.cable_min_command': (0.0, 1e4),     # [N]
+    'health.cable_loss_fraction': (0.0, 0.99),  # [-]
+    'health.thrust_tolerance': (0.0, 100.0),    # [N]
+    'health.thrust_tolerance_fraction': (0.0, 1.0),  # [-]
+    'health.thrust_settle_time': (0.0, 10.0),   # [s]
+    'health.thruster_time_constant': (0.0, 5.0),  # [s]
+    'health.abort_time': (0.0, 60.0),           # [s]
+    'health.abort_force_tolerance': (0.0, 1e4),  # [N]
+    'health.abort_moment_tolerance': (0.0, 1e3),  # [N m]
+    'health.abort_position_error': (0.0, 10.0),  # [m]
+    'health.arming_time': (0.0, 60.0),          # [s]
+    'health.telemetry_latency': (0.0, 2.0),     # [s]
+    'health.max_gap': (0.0, 2.0),               # [s]
+    'health.sample_timeout': (0.0, 10.0),       # [s]
+    'health.take_up_time': (0.0, 60.0),         # [s]
+    'health.retest_time': (0.0, 3600.0),        # [s]
+    'health.recovery_time': (0.0, 60.0),        # [s]
+    'health.thruster_probe_force': (0.0, 100.0),  # [N]
     # estimator_node
     'pose_rate': (0.0, 2000.0),                 # [Hz]
     'twist_cutoff': (0.0, 1000.0),              # [Hz]
@@ -120,3 +147,9 @@ RANGES: dict[str, tuple[float, float]] = {
 def range_of(name: str) -> tuple[float, float] | None:
     """[low, high] of the scalar number `name` (None: not one of the nodes' numbers)."""
     return RANGES.get(name)
+
+
+def upper(name: str) -> float:
+    """The high end of `name`'s range (inf: it has none)."""
+    bounds = RANGES.get(name)
+    return float(bounds[1]) if bounds else float('inf')

@@ -80,8 +80,7 @@ class StateSettings:
             raise ModelError('state_filter.enabled', use, 'expected true or false')
         return StateSettings(
             estimator=EstimatorSettings.from_parameters(params),
-            input_timeout=positive_parameter(params, 'input_timeout', d.input_timeout,
-                                             maximum=10.0),
+            input_timeout=positive_parameter(params, 'input_timeout', d.input_timeout),
             twist_cutoff=positive_parameter(params, 'twist_cutoff', d.twist_cutoff),
             use_filter=use,
             filter=FilterSettings(*(positive_parameter(params, f'state_filter.{name}',

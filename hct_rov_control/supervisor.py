@@ -94,12 +94,12 @@ class SupervisorSettings:
         return SupervisorSettings(
             response,
             positive_parameter(params, 'safety.proof_tension', d.proof_tension,
-                               allow_zero=True, maximum=500.0),
+                               allow_zero=True),
             positive_parameter(params, 'safety.imu_out_tension', d.imu_out_tension,
-                               allow_zero=True, maximum=500.0),
-            positive_parameter(params, 'safety.check_period', d.check_period, maximum=60.0),
-            positive_parameter(params, 'safety.drop_fraction', d.drop_fraction, maximum=0.9),
-            positive_parameter(params, 'safety.drop_time', d.drop_time, maximum=60.0),
+                               allow_zero=True),
+            positive_parameter(params, 'safety.check_period', d.check_period),
+            positive_parameter(params, 'safety.drop_fraction', d.drop_fraction),
+            positive_parameter(params, 'safety.drop_time', d.drop_time),
             box)
 
 

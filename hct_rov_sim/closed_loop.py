@@ -21,7 +21,7 @@ import numpy as np
 from hct_rov_control.arrays import Vector
 from hct_rov_control.allocation import Allocator, Mode, Status
 from hct_rov_control.control import ControlLaw
-from hct_rov_control.controller import Controller, Reference
+from hct_rov_control.controller import Controller, ControllerSettings, Reference
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.kinematics import all_finite
 from hct_rov_control.model import HctRovModel, positive_parameter
@@ -124,8 +124,8 @@ def run_scenario(model: HctRovModel, params: Mapping[str, Any], mode: str,
     settings = ScenarioSettings.from_parameters(params)
     plan: Plan = load_mission(mission, model, Limits.from_parameters(params),
                               checked_payload(payload_kg))
-    controller = Controller(model, {**params, **node_params.get('allocator_node', {}),
-                                    'mode': mode})
+    controller = Controller(model, ControllerSettings.from_parameters(
+        model, {**params, **node_params.get('allocator_node', {}), 'mode': mode}))
     start = plan.sample(0.0)
     # Start as after homing: pre-tensioned at the first allocation (rov: slack).
     first = Allocator(model, controller.allocator.settings, Mode(mode)).solve(

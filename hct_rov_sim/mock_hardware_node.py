@@ -52,9 +52,9 @@ from visualization_msgs.msg import MarkerArray
 
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.messages import payload_fraction
-from hct_rov_control.dynamics import MAX_PAYLOAD_KG
 from hct_rov_control.model import (default_config_path, positive_parameter,
                                    read_parameters_file)
+from hct_rov_control.parameter_ranges import MAX_PAYLOAD_KG
 from hct_rov_control.nodes.common import (ERROR, GRAPH_WATCH_PERIOD, INPUT_QOS, OK, WARN,
                                           StartGate, array_to_twist, declare, declare_model,
                                           diagnostic, float64s, listened, output_qos, run,
@@ -164,7 +164,7 @@ class MockHardwareNode(Node):
         if len(pose) != 6 or not all(math.isfinite(v) for v in pose):
             raise ModelError('initial_pose', pose, 'expected 6 finite numbers')
         # The plant's step: stiff cables (EA 1.2 MN over a few metres) need 1 ms or less.
-        self.dt = positive_parameter(sim, 'sim.dt', 1e-3, maximum=0.01)
+        self.dt = positive_parameter(sim, 'sim.dt', 1e-3)
         self.steps_per_period = int(round(1.0 / (self.publish_rate * self.dt)))
         if self.publish_clock and (self.steps_per_period < 1 or abs(
                 self.steps_per_period * self.dt * self.publish_rate - 1.0) > 1e-9):

@@ -72,18 +72,18 @@ def world_capacity_model(model: HctRovModel, truth: Truth) -> HctRovModel:
     return model_from_parameters(params)
 
 
-def steady_wrench(model: HctRovModel, params: Mapping[str, Any], truth: Truth) -> np.ndarray:
+def steady_wrench(world: HctRovModel, truth: Truth) -> np.ndarray:
     """The constant wrench the actuators must give against the world [N, N m] (6,): minus the
-    disturbance, and minus the current's drag on the vehicle at rest at the home yaw."""
+    disturbance, and minus the current's drag (the world's vehicle damping, `sim.damping_*`) on
+    the vehicle at rest at the home yaw."""
     extra = np.zeros(6)
     if truth.disturbance is not None:
         extra -= truth.disturbance
     if truth.current is not None and np.any(truth.current):
-        R = rotation(model.home[3:6])
+        R = rotation(world.home[3:6])
         v = R.T @ np.asarray(truth.current, dtype=float)   # water past the hull, body axes
-        linear = np.asarray(params.get('sim.damping_linear', [0.0] * 6), dtype=float)[:3]
-        quadratic = np.asarray(params.get('sim.damping_quadratic', [0.0] * 6), dtype=float)[:3]
-        extra[:3] -= R @ ((linear + quadratic * np.abs(v)) * v)
+        vehicle = world.vehicle
+        extra[:3] -= R @ ((vehicle.damping_linear[:3] + vehicle.damping_quadratic[:3] * np.abs(v)) * v)
     return extra
 
 
@@ -112,7 +112,7 @@ def predict(params: Mapping[str, Any], mission: Path, mode: str, plan_payload: f
     else:
         kg = 0.0 if is_unknown(plan_payload) else float(plan_payload)
     base: tuple[str, ...] = model.cables.names if mode == 'rov' else ()
-    extra = steady_wrench(model, params, truth)
+    extra = steady_wrench(world, truth)
     dropped = min((f.t for f in faults if f.kind == 'drop'), default=math.inf)
     losses = [(f.t, getattr(model, ACTUATOR_FAULTS[f.kind]).names[f.index - 1])
               for f in faults if f.kind in ACTUATOR_FAULTS]

@@ -24,7 +24,7 @@ import pinocchio as pin
 from hct_rov_control.dynamics import NO_PAYLOAD, Payload, RigidBody, configuration
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.kinematics import pose_to_se3, rotate_wrench, se3_to_pose
-from hct_rov_control.model import HctRovModel
+from hct_rov_control.model import HctRovModel, ranged_number
 
 FloatArray = np.ndarray
 _NO_WRENCH = np.zeros(6)
@@ -73,11 +73,10 @@ class Environment:
             return arr
 
         def num(name: str, default: float, positive: bool = False) -> float:
-            value = params.get(name, default)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                    not math.isfinite(value) or (positive and value <= 0):
-                raise ModelError(name, value, 'expected a finite number' + (' > 0' if positive else ''))
-            return float(value)
+            value = ranged_number(params, name, default)
+            if positive and value <= 0:
+                raise ModelError(name, value, 'expected a finite number > 0')
+            return value
 
         return Environment(
             current=vec('sim.current', d.current),

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from rosbags.highlevel import AnyReader
 
-from hct_rov_control.controller import Commands, Controller, Reference
+from hct_rov_control.controller import Commands, Controller, ControllerSettings, Reference
 from hct_rov_control import yaml_numbers
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.kinematics import se3_from_pose_message, se3_to_pose
@@ -239,7 +239,8 @@ class _Run:
         self.model = model
         self.cables, self.thrusters = list(model.cables.names), list(model.thrusters.names)
         self.state = StateEstimator(model, StateSettings.from_parameters(params['estimator_node']))
-        self.controller = Controller(model, params['allocator_node'])
+        self.controller = Controller(model, ControllerSettings.from_parameters(
+            model, params['allocator_node']))
         self.allocator_params = dict(params['allocator_node'])
         #: The estimate the replay's estimator goes on from: estimator_node's first one in the
         #: bag (before it the node was not running, or had nothing usable, or the recorder had
@@ -303,7 +304,8 @@ class _Run:
             changed = {p.name: _parameter_value(p.value) for p in msg.changed_parameters}
             if msg.node.endswith('/allocator_node') and changed:
                 self.allocator_params.update(changed)
-                controller.configure(self.allocator_params)()
+                controller.configure(ControllerSettings.from_parameters(self.model,
+                                                                     self.allocator_params))
                 self.events.append({'t': t, 'parameters': changed})
         elif topic == 'thrusters/command':
             self.last_thrust = by_name(msg, 'force', self.thrusters, topic)

@@ -42,6 +42,7 @@ JOBS: tuple[Job, ...] = (
     Job('bench_estimation', ('bench', 'estimation')),
     Job('bench_scenario', ('bench', 'scenario')),
     Job('bench_graph', ('bench', 'graph')),
+    Job('bench_wall_clock', ('bench', 'wall-clock')),
     Job('capacity', ('bench', 'capacity', '--write', '{dir}'), report='self'),
     Job('paper', ('paper', '--out', '{out}', '--jobs', '{jobs}'), report='comparison.md'),
     Job('robustness', ('robustness', '--out', '{out}', '--jobs', '{jobs}'),

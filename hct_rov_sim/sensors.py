@@ -8,7 +8,6 @@ degree and a Bar30-class depth sensor at 2 mm.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -16,7 +15,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from hct_rov_control.exceptions import ModelError
+from hct_rov_control.model import ranged_number
 
 FloatArray = np.ndarray
 
@@ -35,18 +34,11 @@ class NoiseSettings:
     @staticmethod
     def from_parameters(params: Mapping[str, Any]) -> 'NoiseSettings':
         d = NoiseSettings()
-        values = {}
-        for name in ('encoder_resolution', 'encoder_noise', 'load_cell_noise', 'load_cell_bias',
-                     'imu_angle_noise', 'imu_rate_noise', 'depth_noise'):
-            key = f'sim.noise.{name}'
-            value = params.get(key, getattr(d, name))
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                    not math.isfinite(value) or (value < 0 and name != 'load_cell_bias'):
-                raise ModelError(key, value, 'expected a finite number >= 0')
-            values[name] = float(value)
-        seed = params.get('sim.noise.seed', d.seed)
-        if isinstance(seed, bool) or not isinstance(seed, int):
-            raise ModelError('sim.noise.seed', seed, 'expected an integer')
+        values = {name: ranged_number(params, f'sim.noise.{name}', getattr(d, name))
+                  for name in ('encoder_resolution', 'encoder_noise', 'load_cell_noise',
+                               'load_cell_bias', 'imu_angle_noise', 'imu_rate_noise',
+                               'depth_noise')}
+        seed = int(ranged_number(params, 'sim.noise.seed', d.seed, integer=True))
         return NoiseSettings(**values, seed=seed)
 
     @staticmethod

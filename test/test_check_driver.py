@@ -45,7 +45,31 @@ def test_a_driver_written_from_the_contract_passes(processes):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     found = verdicts(proc.stdout)
     assert 'FAIL' not in found.values(), proc.stdout
-    assert found['imu: published'] == 'warn'  # optional, and said
+    assert found['imu: sample age'] == found['pressure: sample age'] == 'pass', proc.stdout
+
+
+def _p10_ms(row: str) -> float:
+    return float(re.search(r'p10 (-?\d+\.\d) ms', row).group(1))
+
+
+@pytest.mark.parametrize('flags, failing, measured', [
+    # Ahead: most samples arrive about 50 ms before their stamps.
+    (('--clock-offset', '0.05'), 'winches/encoders: sample age', lambda row: _p10_ms(row) < -40),
+    # Behind: even the freshest tenth are 50 ms old.
+    (('--clock-offset', '-0.05'), 'winches/encoders: sample age', lambda row: _p10_ms(row) > 45),
+    (('--no-pressure',), 'pressure: published', lambda row: '| no message | required |' in row)])
+def test_a_driver_off_the_clock_or_without_pressure_fails(processes, flags, failing, measured):
+    """The sample age is judged both ways: a driver clock 50 ms ahead stamps its samples
+    in the suite's future, one 50 ms behind ages them past the bound. The pressure, which the
+    estimator fuses with the cables, is required."""
+    proc = check(processes, str(HELPERS / 'toy_driver.py'), *flags)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    found = verdicts(proc.stdout)
+    assert found[failing] == 'FAIL', proc.stdout
+    row = next(line for line in proc.stdout.splitlines() if line.startswith(f'| {failing} |'))
+    assert measured(row), row
+    # The clock and the missing topic break no mode: the commands are still executed.
+    assert found['MODE_TENSION'] == found['MODE_HOLD'] == 'pass', proc.stdout
 
 
 def test_a_driver_that_breaks_rules_fails_on_each_with_the_figure(processes):
@@ -91,10 +115,14 @@ def _ages_stream(age_of) -> Stream:
     ('a stall of the checker', lambda k: 0.003 + (0.01 * (215 - k) if 200 <= k < 215 else 0.0),
      False),
     ('a clock 80 ms behind', lambda k: 0.08, True),
+    # Stamped in the future: the driver's clock runs 20 ms ahead of the suite's.
+    ('a clock 20 ms ahead', lambda k: -0.02 + 0.001, True),
+    ('a clock 5 ms ahead (within the sync bound)', lambda k: -0.005 + 0.001, False),
     # Sent ten at a time every 100 ms: ages 0 to 90 ms.
     ('bursts of ten', lambda k: 0.01 * (9 - (k - 1) % 10) + 0.001, True)])
 def test_the_sample_age_is_judged_on_most_samples_not_on_a_stall(what, age_of, fails):
     found = {c.name: c for c in stream_checks(_ages_stream(age_of), ['cable1'])}
     age = found['winches/encoders: sample age']
     assert age.failed is fails, (what, age.measured)
-    assert re.fullmatch(r'p50 \d+\.\d ms, p90 \d+\.\d ms, p99 \d+\.\d ms', age.measured)
+    assert re.fullmatch(r'p10 -?\d+\.\d ms, p50 -?\d+\.\d ms, p90 -?\d+\.\d ms, '
+                        r'p99 -?\d+\.\d ms', age.measured), age.measured

@@ -160,3 +160,61 @@ def test_a_number_declared_without_a_range_is_refused(ros_env):
             node.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def _offline_readers():
+    """Every core settings parser, as the offline edges (the YAML file, `--set`) call it."""
+    from hct_rov_control.controller import ControllerSettings
+    from hct_rov_control.state import StateSettings
+    from hct_rov_control.trajectory import Limits
+    from hct_rov_sim.actuators import ThrusterSettings, WinchSettings
+    from hct_rov_sim.closed_loop import ScenarioSettings
+    from hct_rov_sim.plant import Environment
+    from hct_rov_sim.sensors import NoiseSettings
+
+    model = model_from_parameters(read_parameters_file(CONFIG))
+    return {'ControllerSettings': lambda p: ControllerSettings.from_parameters(model, p),
+            'StateSettings': StateSettings.from_parameters, 'Limits': Limits.from_parameters,
+            'ThrusterSettings': ThrusterSettings.from_parameters,
+            'WinchSettings': WinchSettings.from_parameters,
+            'ScenarioSettings': ScenarioSettings.from_parameters,
+            'Environment': Environment.from_parameters, 'NoiseSettings': NoiseSettings.from_parameters}
+
+
+def test_the_core_checks_and_the_declared_ranges_have_the_same_high_end():
+    """One table of bounds (`parameter_ranges`): for every ranged number a core parser reads,
+    the high end is accepted and anything above it refused by name, offline as by rclpy. A
+    bound changed on one side only fails here."""
+    from hct_rov_control.parameter_ranges import RANGES
+
+    readers = _offline_readers()
+    checked: list[str] = []
+    problems: list[str] = []
+    for name, (_, high) in RANGES.items():
+        for what, read in readers.items():
+            try:
+                read({name: 'not a number'})
+            except ModelError as exc:
+                if exc.parameter != name:
+                    continue
+            else:
+                continue  # this parser does not read it
+            value = int(high) if isinstance(high, int) else float(high)
+            above = value + 1 if isinstance(value, int) else value * 1.01 + 1e-9
+            try:
+                read({name: value})
+            except ModelError as exc:
+                problems.append(f'{what} refuses {name} = {value}, its declared high end: {exc}')
+                continue
+            try:
+                read({name: above})
+            except ModelError as exc:
+                if exc.parameter != name:
+                    problems.append(f'{what}: {name} = {above} refused as {exc.parameter}')
+            else:
+                problems.append(f'{what} takes {name} = {above:g}, above its declared {value:g}')
+            checked.append(name)
+    assert problems == [], "\n".join(problems)
+    # The monitor's, the supervisor's, the gains', the estimator's, the planner's and the
+    # plant's numbers at least.
+    assert len(set(checked)) > 60, sorted(set(checked))

@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hct_rov_control.controller import Commands, Controller, Reference, WinchMode
+from hct_rov_control.controller import Commands, Controller, ControllerSettings, Reference, WinchMode
 from hct_rov_control.estimation import Estimator
 from hct_rov_control.exceptions import ModelError
 from hct_rov_control.kinematics import cable_geometry, pose_to_se3, rotation_from_quaternion
@@ -87,7 +87,7 @@ def test_the_payload_input_holds_only_while_the_reference_carries_none(lirmm):
 
 
 def test_rov_mode_slackens_every_cable(lirmm):
-    c = Controller(lirmm, {'mode': 'rov'})
+    c = Controller(lirmm, ControllerSettings.from_parameters(lirmm, {'mode': 'rov'}))
     out = fly(c, lirmm, 0.0, 0.05)[-1]
     assert list(out.commands.modes) == [WinchMode.SLACK] * lirmm.m
     assert np.all(out.commands.released)
@@ -110,7 +110,7 @@ def test_a_bad_parameter_is_refused_by_name_and_nothing_changes(lirmm):
                          ({'control.disturbance_bandwidth': 1e308},
                           'control.disturbance_bandwidth')):
         with pytest.raises(ModelError, match=name):
-            c.configure(values)
+            c.configure(ControllerSettings.from_parameters(lirmm, values))
     assert c.allocator.mode.value == 'hct' and c.input_timeout == Controller.INPUT_TIMEOUT
     with pytest.raises(ModelError, match=r'payload: mass in water must be in \[0, 10000\]'):
         c.receive_payload(1e9)
@@ -384,7 +384,7 @@ def test_a_reference_older_than_the_estimate_is_advanced_to_its_instant(lirmm):
     out = []
     for ref, ref_stamp in ((Reference(a.oMb, a.twist, a.accel, 0.0), 20.0),
                            (Reference(b.oMb, b.twist, b.accel, 0.0), 20.01)):
-        c = Controller(lirmm, {'mode': 'hct'})
+        c = Controller(lirmm, ControllerSettings.from_parameters(lirmm, {'mode': 'hct'}))
         c.receive_state(b.oMb, b.twist, 20.01, 20.01)
         c.receive_reference(ref, 20.01, ref_stamp)
         out.append(c.step(20.01))

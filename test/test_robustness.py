@@ -203,13 +203,13 @@ def test_sensor_truth_biases_the_readings_and_anchor_truth_moves_the_world():
 def test_a_vehicle_far_off_its_reference_comes_back_at_the_planners_speed():
     """An allocator restarted 0.5 m from the reference: the approach speed is capped, the
     cables stay taut, and the vehicle arrives."""
-    from hct_rov_control.controller import Controller, Reference
+    from hct_rov_control.controller import Controller, ControllerSettings, Reference
     from hct_rov_control.kinematics import pose_to_se3
     from hct_rov_sim.hardware import SimulatedHardware
 
     params = read_parameters_file(CONFIG)
     model = _model()
-    controller = Controller(model, params)
+    controller = Controller(model, ControllerSettings.from_parameters(model, params))
     start = model.home.copy()
     start[2] -= 0.5
     hw = SimulatedHardware(model, params, start)

@@ -43,7 +43,7 @@ from visualization_msgs.msg import MarkerArray
 
 from hct_rov_control.allocation import Status
 from hct_rov_control.capacity import LiveCapacity
-from hct_rov_control.controller import (Controller, ControlOutput, Reference,
+from hct_rov_control.controller import (Controller, ControllerSettings, ControlOutput, Reference,
                                         controller_parameters)
 from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.kinematics import all_finite, rotation_from_quaternion, se3_to_pose
@@ -102,7 +102,8 @@ class AllocatorNode(Node):
             self, 'capacity.margin', [0.0] * 6, 'Disturbance box half widths [FX, FY, FZ, MX, '
             'MY, MZ] [N, N m] every corner of which the live capacity must hold.',
             read_only=True))
-        self.controller = Controller(self.model, all_parameters(self))
+        self.controller = Controller(self.model, ControllerSettings.from_parameters(
+            self.model, all_parameters(self)))
         self.stamps = StampGuard(self.controller.input_timeout, future_tolerance(self))
         validated_update(self, self._configure)
 
@@ -164,12 +165,13 @@ class AllocatorNode(Node):
                                f'at {rate:g} Hz, mode {self.controller.allocator.mode.value}')
 
     def _configure(self, values):
-        """The controller validates; its commit also gives the stamp guard the new timeout."""
-        commit = self.controller.configure(values)
+        """The settings are checked here; the commit gives them to the controller and the
+        new timeout to the stamp guard."""
+        settings = ControllerSettings.from_parameters(self.model, values)
 
         def apply() -> None:
-            commit()
-            self.stamps.timeout = self.controller.input_timeout
+            self.controller.configure(settings)
+            self.stamps.timeout = settings.input_timeout
         return apply
 
     # -- inputs -------------------------------------------------------------------------------

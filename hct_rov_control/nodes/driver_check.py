@@ -168,9 +168,9 @@ class DriverCheck:
             elif topic in contract.REQUIRED:
                 checks.append(Check(f'{topic}: published', 'FAIL', 'no message', 'required'))
             else:
-                checks.append(Check(f'{topic}: published', 'warn', 'no message', 'optional' + (
-                    ': without it a dead thruster is not detected'
-                    if topic == 'thrusters/state' else '')))
+                cost = contract.OPTIONAL_COST.get(topic)
+                checks.append(Check(f'{topic}: published', 'warn', 'no message',
+                                    'optional' + (f': {cost}' if cost else '')))
         return checks
 
     def _discovery(self, timeout: float) -> list[Check]:
@@ -178,15 +178,15 @@ class DriverCheck:
         on their own line)."""
         end = time.monotonic() + timeout
         while time.monotonic() < end and not all(
-                self.streams[topic].arrivals for topic in contract.REQUIRED):
+                self.streams[topic].arrivals for topic in contract.DISCOVERY):
             self.executor.spin_once(timeout_sec=0.05)
-        missing = [t for t in contract.REQUIRED if not self.streams[t].arrivals]
+        missing = [t for t in contract.DISCOVERY if not self.streams[t].arrivals]
         # What queued up before the first spin arrives late by construction: measure from here.
         for topic in TOPICS:
             self.streams[topic] = Stream(topic)
         return [Check('driver found', verdict(not missing),
                       'nothing on ' + ', '.join(missing) if missing else 'encoders and load cells',
-                      f'{", ".join(contract.REQUIRED)} within {timeout:g} s')]
+                      f'{", ".join(contract.DISCOVERY)} within {timeout:g} s')]
 
     def _types(self) -> list[Check]:
         """The type each publisher of a contract topic offers (the check's own subscriptions

@@ -228,8 +228,8 @@ class TrajectoryNode(Node):
         points = values['path_points']
         if not isinstance(points, int) or not 2 <= points <= 10000:
             raise ModelError('path_points', points, 'expected an integer in [2, 10000]')
-        tolerance = positive_parameter(values, 'mission.tolerance', 0.05, maximum=1.0)
-        arrival = positive_parameter(values, 'arrival_timeout', 10.0, maximum=600.0)
+        tolerance = positive_parameter(values, 'mission.tolerance', 0.05)
+        arrival = positive_parameter(values, 'arrival_timeout', 10.0)
         disabled = check_actuators(self.model, [n for n in values['disabled_actuators'] if n],
                                    'disabled_actuators')
         margin = margin_box(values['capacity.margin']).tolist()

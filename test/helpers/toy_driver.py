@@ -2,11 +2,13 @@
 code), with switches that break one rule each, for `hct-rov check-driver`'s tests.
 
     python toy_driver.py [--rate HZ] [--unstamped] [--no-watchdog] [--no-slack]
-                         [--wrong-names]
+                         [--wrong-names] [--no-pressure] [--clock-offset S]
 
 Kinematic: no vehicle. A tension-mode cable's tension follows its command; a held drum keeps
 its length; a slack cable pays out 0.2 m and carries nothing, and is taken up in 0.4 s when
-commanded taut again; a thruster's force follows its command with the T200's 0.05 s lag.
+commanded taut again; a thruster's force follows its command with the T200's 0.05 s lag. The
+vehicle's sensors say it rests level at home. `--clock-offset` stamps every sample S seconds
+off the node's clock (a driver whose clock is not in sync).
 """
 
 import argparse
@@ -14,10 +16,11 @@ import math
 
 import numpy as np
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import FluidPressure, Imu, JointState
 
 from hct_rov_control.model import load_model
 from hct_rov_msgs.msg import ThrusterCommand, WinchCommand
@@ -50,6 +53,9 @@ class ToyDriver(Node):
         self.pub_enc = self.create_publisher(JointState, 'winches/encoders', qos)
         self.pub_cells = self.create_publisher(JointState, 'winches/load_cells', qos)
         self.pub_esc = self.create_publisher(JointState, 'thrusters/state', qos)
+        self.pub_imu = self.create_publisher(Imu, 'imu', qos)
+        self.pub_pressure = self.create_publisher(FluidPressure, 'pressure', qos)
+        self.home_pressure = model.water.pressure(float(model.home[2]))
         self.dt = 1.0 / args.rate
         self.create_timer(self.dt, self.tick)
 
@@ -96,7 +102,8 @@ class ToyDriver(Node):
                 self.length[k] += a * (self.length_cmd[k] - self.length[k])
                 self.taut_length[k] = self.length[k]
         self.force += a * (self.force_cmd - self.force)
-        stamp = self.get_clock().now().to_msg()
+        stamp = (self.get_clock().now() + Duration(nanoseconds=int(self.args.clock_offset * 1e9))
+                 ).to_msg()
         if self.args.unstamped:
             stamp.sec, stamp.nanosec = 0, 0
         for pub, names, position, effort in (
@@ -107,12 +114,22 @@ class ToyDriver(Node):
                              effort=[float(v) for v in effort])
             msg.header.stamp = stamp
             pub.publish(msg)
+        imu = Imu()
+        imu.header.stamp, imu.header.frame_id = stamp, 'base_link'
+        imu.orientation.w = 1.0
+        imu.linear_acceleration_covariance[0] = -1.0
+        self.pub_imu.publish(imu)
+        if not self.args.no_pressure:
+            pressure = FluidPressure(fluid_pressure=self.home_pressure)
+            pressure.header.stamp, pressure.header.frame_id = stamp, 'base_link'
+            self.pub_pressure.publish(pressure)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument('--rate', type=float, default=100.0)
-    for flag in ('--unstamped', '--no-watchdog', '--no-slack', '--wrong-names'):
+    parser.add_argument('--clock-offset', type=float, default=0.0)
+    for flag in ('--unstamped', '--no-watchdog', '--no-slack', '--wrong-names', '--no-pressure'):
         parser.add_argument(flag, action='store_true')
     args = parser.parse_args()
     rclpy.init()
