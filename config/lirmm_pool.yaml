@@ -101,6 +101,10 @@
       home: [1.6, 2.211, 1.0, 0.0, 0.0, -0.322645]
       # A scenario succeeds when the vehicle gets this close to the goal and home [m].
       tolerance: 0.05
+      # A goal (MoveTo, `hct-rov goal --wait`) is reached once the estimate has stayed within
+      # the tolerance, moving slower than settle_speed [m/s], for settle_time [s].
+      settle_speed: 0.02
+      settle_time: 0.5
       # trajectory_node also refuses a goal or mission on which the loss of any single
       # actuator would leave the payload beyond capacity (docs/capacity.md).
       require_fault_tolerance: false

@@ -101,6 +101,8 @@ RANGES: dict[str, tuple[float, float]] = {
     'arrival_timeout': (0.0, 600.0),            # [s]
     'exit_after_mission': (-1.0, DAY),          # [s]; -1: never
     'mission.tolerance': (0.0, 1.0),            # [m]
+    'mission.settle_speed': (0.0, 1.0),         # [m/s]
+    'mission.settle_time': (0.0, 60.0),         # [s]
     'mission_payload_kg': (-1.0, MAX_PAYLOAD_KG),  # [kg]; -1: the file's
     'mission_start_delay': (0.0, DAY),          # [s]
     'path_points': (2, 10000),

@@ -485,3 +485,44 @@ def load_mission(path: str | Path, model: HctRovModel, limits: Limits,
     if not segments:
         raise ModelError('mission.steps', doc['steps'], 'the mission has no goto step')
     return Plan(segments, events, float(ramp))
+
+
+@dataclass(frozen=True)
+class Settling:
+    """When a goal counts as reached: the estimated position within `tolerance` [m] of it,
+    moving slower than `max_speed` [m/s], both held for `hold` [s]."""
+
+    tolerance: float = 0.05
+    max_speed: float = 0.02
+    hold: float = 0.5
+
+    def unsettled(self, track: Sequence[tuple[float, Vector]], goal: Vector) -> str | None:
+        """Why the estimates `track` [(stamp [s], position [m] (3,)), oldest first] do not say
+        the vehicle has arrived at the position `goal` [m]; None once they do.
+
+        The speed is the displacement over the held window divided by its length: the
+        estimate's own noise, differentiated sample by sample, would read a vehicle at rest
+        as moving."""
+        if not track:
+            return 'no estimated pose to confirm it'
+        goal = np.asarray(goal, dtype=float)
+        t_end, p_end = track[-1]
+        error = float(np.linalg.norm(np.asarray(p_end) - goal))
+        if error > self.tolerance:
+            return f'the estimate is {error:.3f} m from it, over mission.tolerance {self.tolerance:g} m'
+        start = t_end - self.hold
+        if track[0][0] > start:
+            return f'the estimate has been within mission.tolerance for under {self.hold:g} s'
+        window = [(t, np.asarray(p)) for t, p in track if t >= start]
+        # The sample at or before the window's start anchors it (the window then spans `hold`).
+        anchor = next((t, np.asarray(p)) for t, p in reversed(track) if t <= start)
+        worst = max(float(np.linalg.norm(p - goal)) for _, p in window)
+        if worst > self.tolerance:
+            return (f'the estimate left mission.tolerance ({worst:.3f} m) within the last '
+                    f'{self.hold:g} s')
+        span = t_end - anchor[0]
+        speed = float(np.linalg.norm(np.asarray(p_end) - anchor[1])) / span if span > 0 else 0.0
+        if speed > self.max_speed:
+            return (f'the vehicle is still moving: {speed:.3f} m/s over the last {span:.2f} s, '
+                    f'over mission.settle_speed {self.max_speed:g} m/s')
+        return None

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -216,10 +216,13 @@ def replay(bag: Path, model: HctRovModel, params: Mapping[str, Mapping[str, Any]
     """Feed the bag's inputs through the core; compare its commands with the recorded ones.
 
     Raises:
-        ReplayError: the bag lacks a needed topic or has one of another type.
+        ReplayError: the bag lacks a needed topic or has one of another type; its actuators
+            are not the configuration's (another rig's bag, or another config); no recorded
+            command could be compared.
         ModelError: a parameter is bad (names it).
     """
     items = read_inputs(bag, namespace)
+    _check_actuators(items, model)
     run = _Run(model, params, items)
     for stamp, _, _, topic, msg in items:
         try:
@@ -228,7 +231,35 @@ def replay(bag: Path, model: HctRovModel, params: Mapping[str, Mapping[str, Any]
             run.dropped += 1  # malformed (names that are not the model's): the nodes drop it too
     result = _report(model, run.steps, run.recorded, run.events, run.t0, tolerance, bag)
     result.summary['malformed_messages_dropped'] = run.dropped
+    if not result.comparison['steps_compared']:
+        raise ReplayError(f'{bag}: none of the {result.comparison["steps"]} replayed steps has a '
+                          'recorded command to compare with')
     return result
+
+
+#: The topics whose names are the actuators', and the field that holds them.
+_NAMED = {'winches/encoders': ('name', 'cables'), 'winches/load_cells': ('name', 'cables'),
+          'winches/command': ('names', 'cables'), 'thrusters/command': ('names', 'thrusters'),
+          'thrusters/state': ('name', 'thrusters')}
+
+
+def _check_actuators(items: Sequence[tuple[int, int, int, str, Any]], model: HctRovModel) -> None:
+    """The first message of each named topic names the configuration's actuators (any order).
+
+    Raises:
+        ReplayError: naming the topic, the bag's names and the configuration's.
+    """
+    seen: set[str] = set()
+    for _, _, _, topic, msg in items:
+        if topic not in _NAMED or topic in seen:
+            continue
+        seen.add(topic)
+        field, kind = _NAMED[topic]
+        names = list(getattr(msg, field))
+        expected = list(getattr(model, kind).names)
+        if sorted(names) != sorted(expected):
+            raise ReplayError(f'{topic}: the bag\'s {kind} are {names}, the configuration\'s '
+                              f'{expected}: a bag of another rig or configuration (--config)')
 
 
 class _Run:

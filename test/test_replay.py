@@ -15,7 +15,7 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from hct_rov_control.recording import typestore
 from hct_rov_control.rosenv import fresh_domain_id, release_domain_id, ros_environment
 
-from conftest import hct_rov
+from conftest import REPO, hct_rov
 
 SHORT = ('payload_kg: 250\nsteps:\n  - {goto: [1.6, 2.211, 0.8, 0, 0, -0.322645], duration: 3}\n'
          '  - {event: attach_payload}\n  - {goto: home, until: 6}\n')
@@ -152,6 +152,23 @@ def test_a_bag_without_what_the_replay_needs_is_refused_by_topic(graph_bag, tmp_
     proc, _ = replay(bag, tmp_path / 'out')
     assert proc.returncode == 2
     assert message in proc.stderr, proc.stderr
+    assert not (tmp_path / 'out' / 'comparison.json').exists()
+
+
+def test_a_bag_of_another_configuration_is_refused_by_name(graph_bag, tmp_path):
+    """Replayed with a configuration whose cables are named otherwise, nothing would match:
+    the replay names the topic and both sets of names, and writes nothing."""
+    config = REPO / 'config' / 'lirmm_pool.yaml'
+    text = config.read_text()
+    assert 'names: [cable1, cable2, cable3, cable4]' in text
+    other = tmp_path / 'other.yaml'
+    other.write_text(text.replace('names: [cable1, cable2, cable3, cable4]',
+                                  'names: [w1, w2, w3, w4]', 1))
+    proc, _ = replay(graph_bag, tmp_path / 'out', '--config', str(other))
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "winches/encoders: the bag's cables are ['cable1', 'cable2', 'cable3', 'cable4'], " \
+           "the configuration's ['w1', 'w2', 'w3', 'w4']" in proc.stderr, proc.stderr
+    assert 'Traceback' not in proc.stderr
     assert not (tmp_path / 'out' / 'comparison.json').exists()
 
 

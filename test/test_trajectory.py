@@ -249,3 +249,43 @@ def test_limits_parameters_are_validated():
         Limits.from_parameters({'trajectory.max_linear_velocity': 0.0})
     with pytest.raises(ModelError, match='workspace.min'):
         Limits.from_parameters({'workspace.min': [0, 0, 2.0]})
+
+
+def _track(speed: float, duration: float, start: float = 0.0, rate: float = 50.0,
+           offset: float = 0.0):
+    """Estimates at `rate` [Hz] for `duration` [s], moving along x at `speed` [m/s] and
+    arriving at x = `offset` [m] at the end."""
+    times = start + np.arange(0.0, duration + 1e-9, 1.0 / rate)
+    end = times[-1]
+    return [(float(t), np.array([offset - speed * (end - t), 0.0, 0.0])) for t in times]
+
+
+@pytest.mark.parametrize('speed', [0.0, 0.005, 0.015, 0.025, 0.05, 0.1])
+@pytest.mark.parametrize('duration', [0.2, 0.49, 0.52, 1.0, 3.0])
+@pytest.mark.parametrize('offset', [0.0, 0.03, 0.049, 0.06])
+def test_a_goal_is_reached_only_within_the_tolerance_slow_and_held(speed, duration, offset):
+    """The space of arrivals: within 5 cm, under 2 cm/s, for 0.5 s; the expected verdict is
+    the rule's, from the track's own figures (the speed held, how long it was in tolerance)."""
+    from hct_rov_control.trajectory import Settling
+
+    rule = Settling(tolerance=0.05, max_speed=0.02, hold=0.5)
+    track = _track(speed, duration, offset=offset)
+    in_tolerance = [abs(p[0]) <= rule.tolerance for _, p in track]
+    held = track[-1][0] - track[0][0] >= rule.hold and all(
+        ok for (t, _), ok in zip(track, in_tolerance) if t >= track[-1][0] - rule.hold)
+    expected = bool(in_tolerance[-1] and held and speed <= rule.max_speed)
+    said = rule.unsettled(track, np.zeros(3))
+    assert (said is None) is expected, said
+    if not expected:
+        assert said  # and says why
+
+
+def test_noise_at_rest_is_no_motion_and_an_empty_track_no_arrival():
+    from hct_rov_control.trajectory import Settling
+
+    rng = np.random.default_rng(3)
+    track = [(0.02 * k, rng.normal(0.0, 1e-3, 3)) for k in range(100)]  # 1 mm noise, 50 Hz
+    assert Settling().unsettled(track, np.zeros(3)) is None
+    assert Settling().unsettled([], np.zeros(3)) == 'no estimated pose to confirm it'
+    moving = _track(0.1, 2.0)
+    assert 'still moving: 0.100 m/s' in Settling().unsettled(moving, np.zeros(3))

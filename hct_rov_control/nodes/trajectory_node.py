@@ -18,6 +18,7 @@ from hct_rov_control.nodes.stop import catch_stop_signals_early
 catch_stop_signals_early(__name__, 'trajectory_node')
 
 import math
+from collections import deque
 
 import numpy as np
 import pinocchio as pin
@@ -38,10 +39,12 @@ from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
 from hct_rov_control.model import positive_parameter
 from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, all_parameters, array_to_twist,
                                           declare, declare_model, diagnostic, listened, output_qos,
-                                          pose_msg_to_se3, run, se3_to_pose_msg, validated_update)
+                                          pose_msg_to_se3, run, se3_to_pose_msg, stamp_ns,
+                                          validated_update)
 from hct_rov_control.preflight import check_plan
-from hct_rov_control.trajectory import (UNKNOWN, Limits, Plan, Segment, Setpoint, check_goal,
-                                        goal_from_quaternion_pose, load_mission, segment_from)
+from hct_rov_control.trajectory import (UNKNOWN, Limits, Plan, Segment, Setpoint, Settling,
+                                        check_goal, goal_from_quaternion_pose, load_mission,
+                                        segment_from)
 from hct_rov_msgs.action import MoveTo
 from hct_rov_msgs.msg import TrajectorySetpoint
 
@@ -123,7 +126,12 @@ class TrajectoryNode(Node):
                 'capacity.')
         declare(self, 'path_points', 50, 'Poses in the published path.')
         declare(self, 'mission.tolerance', 0.05, 'A goal is reached when the estimated pose is '
-                'this close to it [m] (the MoveTo result\'s success).')
+                'this close to it [m], and settled (the MoveTo result\'s success).')
+        declare(self, 'mission.settle_speed', Settling.max_speed, 'A goal is reached once the '
+                'estimated position moves slower than this [m/s] over mission.settle_time.')
+        declare(self, 'mission.settle_time', Settling.hold, 'How long the estimate must stay '
+                'within mission.tolerance, and slower than mission.settle_speed, before a goal '
+                'is reached [s].')
         declare(self, 'arrival_timeout', 10.0, 'After the reference arrives, how long the '
                 'estimate may take to come within mission.tolerance before MoveTo fails [s].')
         self._configure(all_parameters(self))()
@@ -151,8 +159,10 @@ class TrajectoryNode(Node):
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal_pose, INPUT_QOS)
         self.create_subscription(Float64, 'payload', self._on_payload, INPUT_QOS)
+        #: the recent estimated positions [(stamp [s], position [m])], for the settling
+        self._track: deque[tuple[float, np.ndarray]] = deque()
         self.create_subscription(PoseWithCovarianceStamped, 'estimated_pose',
-                                 lambda m: setattr(self, 'estimated', m), INPUT_QOS)
+                                 self._on_estimate, INPUT_QOS)
         self.action = ActionServer(self, MoveTo, 'move_to', self._execute,
                                    goal_callback=lambda _g: GoalResponse.ACCEPT,
                                    cancel_callback=lambda _g: CancelResponse.ACCEPT)
@@ -228,7 +238,11 @@ class TrajectoryNode(Node):
         points = values['path_points']
         if not isinstance(points, int) or not 2 <= points <= 10000:
             raise ModelError('path_points', points, 'expected an integer in [2, 10000]')
-        tolerance = positive_parameter(values, 'mission.tolerance', 0.05)
+        settling = Settling(positive_parameter(values, 'mission.tolerance', Settling.tolerance),
+                            positive_parameter(values, 'mission.settle_speed',
+                                               Settling.max_speed),
+                            positive_parameter(values, 'mission.settle_time', Settling.hold,
+                                               allow_zero=True))
         arrival = positive_parameter(values, 'arrival_timeout', 10.0)
         disabled = check_actuators(self.model, [n for n in values['disabled_actuators'] if n],
                                    'disabled_actuators')
@@ -241,7 +255,7 @@ class TrajectoryNode(Node):
             self.limits = limits
             self.feasibility_mode = mode
             self.disabled, self.margin, self.require_fault_tolerance = disabled, margin, tolerant
-            self.tolerance, self.arrival_timeout = tolerance, arrival
+            self.settling, self.arrival_timeout = settling, arrival
         return commit
 
     # -- time ---------------------------------------------------------------------------------
@@ -354,11 +368,10 @@ class TrajectoryNode(Node):
             if sp.holding:
                 break
             await self._sleep(0.1)
-        # The reference is there; the vehicle is there when its estimate says so.
+        # The reference is there; the vehicle is there when its estimate says it has settled.
         arrived_ref = self._now()
         while rclpy.ok(context=self.context):
-            error = self._estimated_error(oMgoal)
-            if error is not None and error <= self.tolerance:
+            if self.settling.unsettled(self._track, oMgoal.translation) is None:
                 handle.succeed()
                 return self._result(oMgoal, True, 'arrived')
             if self._now() - arrived_ref >= self.arrival_timeout or \
@@ -371,17 +384,20 @@ class TrajectoryNode(Node):
         handle.abort()
         if serial != self._goal_serial:
             return self._result(oMgoal, False, 'pre-empted by a newer goal')
-        error = self._estimated_error(oMgoal)
-        said = 'no estimated pose to confirm it' if error is None else (
-            f'the estimate is {error:.3f} m from it, over mission.tolerance {self.tolerance:g} m')
+        said = self.settling.unsettled(self._track, oMgoal.translation)
         return self._result(oMgoal, False, f'not arrived: the reference reached the goal but '
                             f'{said} {self.arrival_timeout:g} s later')
 
-    def _estimated_error(self, oMgoal) -> float | None:
-        """The estimated pose's distance to the goal [m]; None without an estimate."""
-        if self.estimated is None:
-            return None
-        return distance_to_goal(pose_msg_to_se3(self.estimated.pose.pose), oMgoal)[0]
+    def _on_estimate(self, msg: PoseWithCovarianceStamped) -> None:
+        self.estimated = msg
+        p = msg.pose.pose.position
+        t = stamp_ns(msg.header.stamp) * 1e-9
+        if self._track and t <= self._track[-1][0]:
+            self._track.clear()  # the estimates' clock went back: a new timeline
+        self._track.append((t, np.array([p.x, p.y, p.z])))
+        # Kept: the settling window and one sample before it.
+        while len(self._track) > 2 and self._track[1][0] < t - self.settling.hold:
+            self._track.popleft()
 
     def _result(self, oMgoal, success: bool, message: str) -> MoveTo.Result:
         # The final error is the estimate's when there is one, else the reference's.
