@@ -5,6 +5,9 @@ in-process loop and `hct-rov replay` feed it the same inputs and take the same o
 `step(now)` does, in order:
 
 1. staleness: without a reference and a state no older than `input_timeout`, the safe hold;
+   and the safe hold too while the state answers a sample older than `command_max_age` (a
+   starved estimator catching up: a command computed from it would act on a vehicle that
+   has moved since);
 2. the actuator monitor: the commands the hardware is executing against what the load cells
    and the ESCs report; a failed actuator leaves the allocation;
 3. on a new estimate, the disturbance observer learns (`control.disturbance_bandwidth`; 0,
@@ -199,6 +202,9 @@ def controller_parameters(model: HctRovModel) -> list[ParameterSpec]:
     specs = [
         ParameterSpec('input_timeout', Controller.INPUT_TIMEOUT, 'Reference or estimate older '
                       'than this commands the safe hold [s].'),
+        ParameterSpec('command_max_age', Controller.COMMAND_MAX_AGE, 'No command answers a '
+                      'sample older than this: an estimate whose sample is older when the step '
+                      'runs commands the safe hold instead [s].'),
         ParameterSpec('mode', 'hct', 'Actuation: "hct" (cables + thrusters) or "rov" '
                       '(thrusters only, cables slack).'),
         ParameterSpec('disabled_actuators', [''], 'Cable or thruster names to leave out of the '
@@ -245,6 +251,7 @@ class ControllerSettings:
     mode: Mode
     disabled: tuple[str, ...]          #: actuator names left out by the operator
     input_timeout: float               #: [s]
+    command_max_age: float             #: [s]
     allocation: AllocationSettings
     gains: Gains
     disturbance_bandwidth: float       #: [rad/s]; 0: off
@@ -276,6 +283,8 @@ class ControllerSettings:
         return ControllerSettings(
             mode=Mode(mode), disabled=disabled,
             input_timeout=positive_parameter(params, 'input_timeout', Controller.INPUT_TIMEOUT),
+            command_max_age=positive_parameter(params, 'command_max_age',
+                                               Controller.COMMAND_MAX_AGE),
             allocation=AllocationSettings.from_parameters(model, params),
             gains=Gains.from_parameters(params),
             disturbance_bandwidth=positive_parameter(
@@ -303,6 +312,7 @@ class Controller:
     """
 
     INPUT_TIMEOUT = 0.5  #: default [s]
+    COMMAND_MAX_AGE = 0.1  #: default [s]
     DISTURBANCE_BANDWIDTH = 2.0  #: default [rad/s] (docs/simulation.md)
     WEIGH_PAYLOAD = True  #: default: weigh holds at each attach/detach
     WEIGH_SETTLE = 0.5  #: default [s]
@@ -325,6 +335,7 @@ class Controller:
         self._drums_locked = False  #: this weigh has locked the drums (until it ends)
         self.inputs = SensorWatch()  #: the load cells the monitor reads, as they go and return
         self.input_timeout = self.INPUT_TIMEOUT
+        self.command_max_age = self.COMMAND_MAX_AGE
         self.user_disabled: tuple[str, ...] = ()
         self._payload_kg = 0.0  #: the `payload` input, when the reference carries none
         self._state: _Received | None = None
@@ -352,6 +363,7 @@ class Controller:
         """Apply the run-time parameters (all but `health`, which is the monitor's from the
         start)."""
         self.input_timeout = settings.input_timeout
+        self.command_max_age = settings.command_max_age
         self.observer.bandwidth = settings.disturbance_bandwidth
         self.payload.settle = settings.weigh_settle
         self.weigh_payload = settings.weigh_payload
@@ -379,15 +391,41 @@ class Controller:
         `load_cell:<cable>`, ...): with the IMU out the cables are kept taut."""
         self._imu_out = 'imu' in channels
 
-    def clear_failures(self) -> str:
+    def clear_failures(self) -> tuple[bool, str]:
         """The operator's reset: every actuator the monitor declared failed is taken back, and
-        an abandoned mission resumes (the reference is followed again). Returns what it did."""
+        an abandoned mission resumes (the reference is followed again). Returns whether it
+        did, and what.
+
+        Refused, with nothing changed, when even with every actuator back the payload flown
+        on now is beyond the capacity at the estimated pose: the mission would be abandoned
+        again at once (the capacity model, with the disturbance box `capacity.margin`)."""
+        refusal = self._clear_refusal()
+        if refusal:
+            return False, f'refused: {refusal}; nothing changed'
         names = self.monitor.clear()
         resumed = self.stop_pose is not None
         self.stop_pose, self._short_since = None, None
         self._apply_disabled()
         said = f'cleared: {", ".join(names)}' if names else 'no actuator was failed'
-        return said + ('; the abandoned mission resumes' if resumed else '')
+        return True, said + ('; the abandoned mission resumes' if resumed else '')
+
+    def _clear_refusal(self) -> str:
+        """Why clearing the failures would not give a flyable state ('' when it would)."""
+        if self._state is None:
+            return ''
+        kg = float(self._payload_out.mass_in_water) if self._payload_out is not None \
+            else self._payload_kg
+        failed = set(self.monitor.failed)
+        lost = [n for n in self.allocator.disabled if n not in failed]
+        pose = se3_to_pose(self._state.value[0])
+        capacity = self.supervisor.capacity.at(pose, lost, kg)
+        if capacity.holds(kg):
+            return ''
+        top = 'nothing' if capacity.max_payload_kg is None else \
+            f'at most {capacity.max_payload_kg:.0f} kg'
+        without = f' without {", ".join(lost)}' if lost else ''
+        return (f'{kg:.0f} kg in water is beyond the capacity at the estimated pose with every '
+                f'failed actuator back{without} ({top})')
 
     # -- inputs -------------------------------------------------------------------------------
 
@@ -451,8 +489,9 @@ class Controller:
     def stale_input(self, now: float) -> str:
         """Why the controller cannot control at `now` [s]: '' when it can."""
         ref, state, timeout = self._reference, self._state, self.input_timeout
+        # (`not >`: a state without a stamp, NaN, answers no sample it could be too old for)
         if ref is not None and state is not None and now - ref.received <= timeout and \
-                now - state.received <= timeout:
+                now - state.received <= timeout and not now - state.stamp > self.command_max_age:
             return ''  # (the usual step, without the loop that words the other cases)
         for item, label in ((self._reference, 'reference'), (self._state, 'estimate')):
             if item is None:
@@ -460,6 +499,11 @@ class Controller:
             age = now - item.received
             if age > self.input_timeout:
                 return f'{label} is stale ({age:.2f} s old, timeout {self.input_timeout:g} s)'
+        assert state is not None  # (the loop returned without one)
+        age = now - state.stamp
+        if age > self.command_max_age:
+            return (f'estimate answers a sample {1e3 * age:.0f} ms old (command_max_age '
+                    f'{1e3 * self.command_max_age:.0f} ms)')
         return ''
 
     # -- the step -----------------------------------------------------------------------------

@@ -41,6 +41,7 @@ RANGES: dict[str, tuple[float, float]] = {
     # allocator_node
     'rate': (0.0, 2000.0),                      # [Hz] (trajectory_node: at most 1000)
     'input_timeout': (0.0, 10.0),               # [s]
+    'command_max_age': (0.0, 10.0),             # [s]
     'capacity_rate': (0.0, 100.0),              # [Hz]; 0: not published
     'allocation.cable_weight': (0.0, MAX_WEIGHT),
     'allocation.thruster_weight': (0.0, MAX_WEIGHT),

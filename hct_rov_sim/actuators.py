@@ -102,7 +102,8 @@ class Winches:
     (l_i > L_i, l_i the anchor-attachment distance) and exactly zero otherwise: a cable paid
     out past the geometric distance goes slack. Modes, as in hct_rov_msgs/WinchCommand:
     tension (track the commanded tension within the bandwidth), length (servo L to the
-    commanded length), hold (lock the drum; the brake slips at the cable's `tension_max`),
+    commanded length), hold (lock the drum). In every mode the drum yields at the cable's
+    `tension_max` (the brake slips, the torque-limited drum is back-driven),
     slack (free-spool: `slack_margin` of cable beyond the distance, so the cable carries
     nothing).
     """
@@ -177,11 +178,14 @@ class Winches:
         # Damping as a fraction of the critical value for the vehicle's mass on this spring.
         c = 2.0 * s.damping_ratio * np.sqrt(k * self.model.vehicle.mass)
         tension = np.where(stretch > 0.0, np.maximum(k * stretch + c * rate, 0.0), 0.0)
-        # Hold: the brake locks the drum but slips at the cable's rated tension, so a vehicle
-        # moving when the drums lock is stopped without overloading a cable (a rigid lock
-        # took a cable to 1.5 kN on its 1 kN rating: 250 kg moving at 0.3 m/s).
+        # The drum yields at the cable's rated tension in every mode: a holding brake slips,
+        # and a torque-limited drum is back-driven past its reel speed limit. A vehicle moving
+        # when the drums lock is stopped without overloading a cable (a rigid lock took a
+        # cable to 1.5 kN on its 1 kN rating: 250 kg moving at 0.3 m/s), and one driven
+        # faster than the winches pay out does not overload them either (a fuzzed run
+        # measured 3.9 kN in tension mode).
         rating = self.model.cables.tension_max
-        slipping = self._mode_masks()[3] & (tension > rating)
+        slipping = tension > rating
         if slipping.any():
             tension = np.where(slipping, rating, tension)
             self.paid_out = np.where(slipping, np.maximum(

@@ -26,7 +26,8 @@ from hct_rov_control.recording import typestore
 from hct_rov_control.trajectory import Plan
 from hct_rov_sim.closed_loop import (ScenarioResult, ScenarioSettings, columns_of,
                                      first_weigh, limit_violations, record_faults,
-                                     response_entry, speed_summary, summarize, world_summary)
+                                     response_entry, speed_summary, summarize,
+                                     tension_over_rating, world_summary)
 
 FloatArray = np.ndarray
 
@@ -127,7 +128,8 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str,
     is missing or the mission never started.
     """
     streams = read_streams(bag, namespace, [*REQUIRED, 'payload', 'odom',
-                                            '/diagnostics', 'payload_estimate'])
+                                            '/diagnostics', 'payload_estimate',
+                                            'thrusters/command', 'winches/load_cells'])
     said = _monitor_events(streams['/diagnostics'])
     for topic in REQUIRED:
         if not streams[topic].msgs:
@@ -215,11 +217,32 @@ def scenario_from_bag(bag: Path, model: HctRovModel, plan: Plan, mode: str,
     summary['safe_hold_s'] = float(np.sum(status == _SAFE_HOLD) / max(len(times), 1)
                                    * (times[-1] - times[0]))
     summary['control_rate_hz'] = float((len(times) - 1) / max(times[-1] - times[0], 1e-9))
+    summary['command_age_ms'] = _command_ages(streams['thrusters/command'], t0, end)
+    cells = streams['winches/load_cells']
+    cell_msgs = [m for t, m in zip(cells.t, cells.msgs) if 0.0 <= t - t0 <= end + 1e-6]
+    if cell_msgs:
+        measured = np.array([_ordered(m.name, m.effort, cables) for m in cell_msgs])
+        summary['tension_over_rating'] = tension_over_rating(
+            model, rows[:, [c[f'tension_cmd_{n}'] for n in cables]],
+            rows[:, [c[f'tension_{n}'] for n in cables]], measured)
     summary.update(_estimation_errors(streams, t0, end))
     response.sort(key=lambda entry: entry['t'])
     record_faults(summary, faults or [], response, failed, abandoned_at)
     summary.update(speed_summary(columns, rows, injected, *contacts))
     return ScenarioResult(columns, rows, summary)
+
+
+def _command_ages(commands: Stream, t0: float, end: float) -> dict[str, float]:
+    """The age of the sample each command answered when it went out (its stamp minus its
+    `sample_stamp`; holds answer none) [ms]: p50, p99, max and count."""
+    ages = [1e3 * t - 1e-6 * (m.sample_stamp.sec * 1_000_000_000 + m.sample_stamp.nanosec)
+            for t, m in zip(commands.t, commands.msgs)
+            if 0.0 <= t - t0 <= end + 1e-6 and (m.sample_stamp.sec or m.sample_stamp.nanosec)]
+    if not ages:
+        return {'p50': math.nan, 'p99': math.nan, 'max': math.nan, 'count': 0}
+    a = np.asarray(ages)
+    return {'p50': float(np.percentile(a, 50)), 'p99': float(np.percentile(a, 99)),
+            'max': float(a.max()), 'count': int(a.size)}
 
 
 def _estimation_errors(streams: dict[str, Stream], t0: float, end: float) -> dict[str, float]:

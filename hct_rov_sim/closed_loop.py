@@ -506,6 +506,23 @@ def limit_violations(model: HctRovModel, tensions: FloatArray, thrusts: FloatArr
         int(inside_t.size - np.count_nonzero(inside_t))
 
 
+def tension_over_rating(model: HctRovModel, commanded: FloatArray, true: FloatArray,
+                        measured: FloatArray | None = None) -> dict[str, Any]:
+    """How many cable samples [rows x cables] were above the cable's `tension_max`: commanded,
+    true (the simulated cable's), and measured (the load cells', when given), and by how much
+    at most [N]. The commands are bounded by the QP; the true tension is what a winch that
+    pays out too slowly, or a drum locked under a moving vehicle, does to the cable."""
+    rating = np.asarray(model.cables.tension_max, dtype=float)
+    out: dict[str, Any] = {'rating_N': rating.tolist()}
+    for name, values in (('commanded', commanded), ('true', true), ('measured', measured)):
+        if values is None:
+            continue
+        over = np.asarray(values, dtype=float) - rating
+        out[name] = int(np.count_nonzero(over > 1e-9))
+        out[f'{name}_max_over_N'] = float(np.max(over, initial=0.0))
+    return out
+
+
 def summarize(model: HctRovModel, plan: Plan, mode: str, payload_kg: float | str,
               columns: list[str], rows: np.ndarray, settings: ScenarioSettings, violations: int,
               worst_missing: float, first_infeasible: float | None, sim_time: float,
@@ -568,6 +585,9 @@ def summarize(model: HctRovModel, plan: Plan, mode: str, payload_kg: float | str
         'goal_reached_s': goal_reached, 'home_reached_s': home_reached,
         'saturation_fraction': float(np.mean(status > 0)),
         'limit_violations': int(violations),
+        'tension_over_rating': tension_over_rating(
+            model, rows[:, [c[f'tension_cmd_{n}'] for n in model.cables.names]],
+            rows[:, tension_cols]),
         'sim_time_s': float(sim_time), 'wall_time_s': float(wall_time),
         'estimator': 'ground_truth',
     }

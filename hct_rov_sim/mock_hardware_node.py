@@ -110,6 +110,10 @@ class MockHardwareNode(Node):
                                     'with publish_clock, the simulated-time step.', read_only=True)
         self.command_timeout = declare(self, 'command_timeout', 0.5, 'Commands older than this '
                                        'make the hardware hold [s].', read_only=True)
+        self.command_max_age = declare(self, 'command_max_age', 0.1, 'A command answering a '
+                                       'sample older than this on arrival (by its '
+                                       'sample_stamp) is ignored [s]; a hold (sample_stamp 0) '
+                                       'never is.', read_only=True)
         pose = declare(self, 'initial_pose', self.model.home.tolist(), 'Start pose [x, y, z, '
                        'roll, pitch, yaw] [m, rad].', read_only=True)
         self.publish_clock = declare(self, 'publish_clock', False, 'Be the /clock source, in '
@@ -151,6 +155,7 @@ class MockHardwareNode(Node):
                                            'external positioning system).', read_only=True)
         for name, value, low in (('publish_rate', self.publish_rate, 0.0),
                                  ('command_timeout', self.command_timeout, 0.0),
+                                 ('command_max_age', self.command_max_age, 0.0),
                                  ('lockstep_timeout', self.lockstep_timeout, 0.0)):
             if not (isinstance(value, float) and math.isfinite(value) and value > low):
                 raise ModelError(name, value, 'expected a finite number > 0')
@@ -254,9 +259,21 @@ class MockHardwareNode(Node):
             return self._sim_ns * 1e-9
         return self.get_clock().now().nanoseconds * 1e-9
 
+    def _too_old(self, topic: str, msg) -> bool:
+        """Whether the command answers a sample older than command_max_age (said)."""
+        sample = stamp_ns(msg.sample_stamp)
+        if sample <= 0:
+            return False  # a hold, answering no sample
+        age = self._now() - sample * 1e-9
+        if age <= self.command_max_age:
+            return False
+        self._report(WARN, f'{topic} ignored: it answers a sample {1e3 * age:.0f} ms old '
+                           f'(command_max_age {1e3 * self.command_max_age:.0f} ms)')
+        return True
+
     def _on_winches(self, msg: WinchCommand) -> None:
         order = self._order(msg.names, self.model.cables.names, 'winches/command')
-        if order is None:
+        if order is None or self._too_old('winches/command', msg):
             return
         if not len(msg.mode) == len(msg.length) == len(msg.tension) == len(order):
             self._report(WARN, f'winches/command ignored: {len(order)} names but '
@@ -269,7 +286,7 @@ class MockHardwareNode(Node):
 
     def _on_thrusters(self, msg: ThrusterCommand) -> None:
         order = self._order(msg.names, self.model.thrusters.names, 'thrusters/command')
-        if order is None:
+        if order is None or self._too_old('thrusters/command', msg):
             return
         if len(msg.force) != len(order):
             self._report(WARN, f'thrusters/command ignored: {len(order)} names but '

@@ -61,6 +61,67 @@ def test_without_fresh_inputs_the_controller_holds_safely_and_says_why(lirmm):
                                atol=1e-9)
 
 
+@pytest.mark.parametrize('max_age', [0.05, 0.1, 0.2])
+@pytest.mark.parametrize('age', [0.0, 0.04, 0.09, 0.11, 0.19, 0.3, 0.45])
+def test_no_command_answers_a_sample_older_than_command_max_age(lirmm, max_age, age):
+    """An estimate that arrives on time but answers an old sample (a starved estimator
+    catching up), or an estimate the step keeps using while none comes: the step holds once
+    its sample is older than command_max_age, whatever input_timeout (0.5 s) allows, and says
+    how old; the next fresh estimate flies again."""
+    c = Controller(lirmm, ControllerSettings.from_parameters(lirmm, {'command_max_age': max_age}))
+    fly(c, lirmm, 0.0, 1.5)
+    t = 1.6
+    c.receive_state(pose_to_se3(lirmm.home), np.zeros(6), t, t - age)  # arrived now, sample older
+    c.receive_reference(at_home(lirmm), t)
+    out = c.step(t)
+    assert out.safe_hold is (age > max_age), out.hold_reason
+    if out.safe_hold:
+        assert out.hold_reason == (f'estimate answers a sample {1e3 * age:.0f} ms old '
+                                   f'(command_max_age {1e3 * max_age:.0f} ms)')
+        assert [e.kind for e in out.events] == ['safe_hold']
+    assert not fly(c, lirmm, t + 0.01, t + 0.02)[-1].safe_hold
+
+
+def test_command_max_age_is_bounded_by_name(lirmm):
+    for value in (0.0, -0.1, 1e308, 'soon'):
+        with pytest.raises(ModelError, match='command_max_age'):
+            ControllerSettings.from_parameters(lirmm, {'command_max_age': value})
+
+
+@pytest.mark.parametrize('kg', [0.0, 150.0, 250.0, 320.0, 400.0, 460.0])
+def test_clear_failures_resumes_only_into_what_the_capacity_model_can_fly(lirmm, kg):
+    """The operator's reset takes failed actuators back and resumes an abandoned mission,
+    unless even with every actuator the payload flown on is beyond the capacity at the
+    estimated pose: then it is refused, says why, and changes nothing. The expected verdict
+    is the capacity model's, not picked by hand."""
+    from hct_rov_control.capacity import LiveCapacity
+
+    c = Controller(lirmm)
+    fly(c, lirmm, 0.0, 0.3, kg=kg)
+    flyable = LiveCapacity(lirmm).at(lirmm.home, [], kg).holds(kg)
+    ok, said = c.clear_failures()
+    assert ok is flyable, said
+    if flyable:
+        assert said == 'no actuator was failed'
+    else:
+        assert said.startswith(f'refused: {kg:.0f} kg in water is beyond the capacity at the '
+                               'estimated pose with every failed actuator back (at most '), said
+        assert said.endswith('; nothing changed')
+
+
+def test_clear_failures_takes_a_failed_cable_back(lirmm):
+    c = Controller(lirmm)
+    fly(c, lirmm, 0.0, 1.5, kg=15.0)
+    broken = np.array([0.0, 1.0, 1.0, 1.0])  # cable1's load cell reads nothing
+    for k in range(60):
+        t = 1.51 + 0.01 * k
+        out = fly(c, lirmm, t, t, kg=15.0,
+                  tensions=_LAST[id(c)].tensions * broken)[-1]
+    assert 'cable1' in c.monitor.failed, out.allocation.disabled
+    ok, said = c.clear_failures()
+    assert ok and said == 'cleared: cable1' and c.monitor.failed == []
+
+
 def test_commands_carry_the_allocation_and_the_reference_lengths(lirmm):
     c = Controller(lirmm)
     out = fly(c, lirmm, 0.0, 0.1, kg=15.0)[-1]

@@ -9,8 +9,8 @@ import pytest
 from hct_rov_control.dynamics import Payload
 from hct_rov_control.kinematics import cable_geometry
 from hct_rov_control.model import model_from_parameters
-from hct_rov_sim.actuators import (MODE_HOLD, MODE_SLACK, MODE_TENSION, ThrusterSettings,
-                                   Thrusters, Winches, WinchSettings)
+from hct_rov_sim.actuators import (MODE_HOLD, MODE_LENGTH, MODE_SLACK, MODE_TENSION,
+                                   ThrusterSettings, Thrusters, Winches, WinchSettings)
 from hct_rov_sim.plant import Environment, Plant
 from hct_rov_sim.sensors import NoiseSettings, Sensors
 
@@ -289,3 +289,37 @@ def test_drums_locked_under_a_moving_loaded_vehicle_slip_at_the_rating(lirmm):
     assert peak <= 1.0 + 1e-9
     assert z0 - lowest < 0.1
     assert np.linalg.norm(hw.plant.twist_world[:3]) < 0.02  # stopped
+
+
+@pytest.mark.parametrize('native', [True, False], ids=['compiled', 'python'])
+@pytest.mark.parametrize('mode', [MODE_TENSION, MODE_LENGTH, MODE_HOLD],
+                         ids=['tension', 'length', 'hold'])
+@pytest.mark.parametrize('speed', [0.3, 0.8, 1.5])
+def test_no_drum_lets_its_cable_exceed_the_rating_whatever_drives_the_vehicle(
+        lirmm, native, mode, speed):
+    """250 kg hanging on the cables, then thrown away from the anchors at `speed` [m/s]
+    (faster than the winches' 0.5 m/s pay-out from 0.8 m/s), in each winch mode: the drums
+    yield at tension_max, so the true tension never exceeds the rating, compiled simulator
+    and its Python specification alike."""
+    from hct_rov_control.allocation import Allocator
+    from hct_rov_control.dynamics import RigidBody, required_wrench
+    from hct_rov_sim.hardware import SimulatedHardware
+
+    pose = lirmm.home.copy()
+    pose[2] = 0.6
+    hw = SimulatedHardware(lirmm, {}, pose, native=native)
+    hw.set_payload(250.0)
+    allocator, body = Allocator(lirmm), RigidBody(lirmm, Payload(mass_in_water=250.0))
+    for _ in range(1500):  # hanging still, in tension mode on the static allocation
+        r = allocator.solve(hw.plant.pose, required_wrench(body, hw.plant.oMb, np.zeros(6),
+                                                           np.zeros(6)))
+        hw.command_winches(np.full(lirmm.m, MODE_TENSION), r.cable_lengths, r.tensions)
+        hw.command_thrusters(r.thrusts)
+        hw.step(1e-3)
+    hw.command_winches(np.full(lirmm.m, mode), r.cable_lengths, r.tensions)
+    hw.plant.nu[:3] = hw.plant.oMb.rotation.T @ np.array([0.0, 0.0, -speed])
+    peak = 0.0
+    for _ in range(1500):
+        hw.step(1e-3)
+        peak = max(peak, float(np.max(hw.winches.tension / lirmm.cables.tension_max)))
+    assert peak <= 1.0 + 1e-9, peak

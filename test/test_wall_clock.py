@@ -5,6 +5,7 @@ here on the wall clock, with two CPU-bound processes competing for the cores."""
 from __future__ import annotations
 
 import json
+import os
 import re
 import signal
 import subprocess
@@ -260,3 +261,68 @@ def test_a_second_commander_is_named_held_against_and_refused_by_check_driver(
     assert all(a.disabled == [] for a in allocations[-20:])
     assert allocations[-1].status == AllocationResult.STATUS_OK, allocations[-1].status_text
     assert launcher.poll() is None
+
+
+def _child_running(parent: int, module: str) -> int:
+    """The PID of `parent`'s child process whose command line names `module` (Linux /proc)."""
+    from pathlib import Path
+
+    for tid in Path(f'/proc/{parent}/task').iterdir():
+        for pid in (tid / 'children').read_text().split():
+            if module in Path(f'/proc/{pid}/cmdline').read_bytes().decode(errors='replace'):
+                return int(pid)
+    raise AssertionError(f'no child of {parent} runs {module}')
+
+
+def test_an_estimator_stalled_half_a_second_under_load_sends_no_old_command(
+        processes, hogs, peer, lirmm, tmp_path):
+    """The graph carries 250 kg on the wall clock with two hogs; estimator_node is stopped
+    (SIGSTOP) for 0.5 s. Its estimates then answer old samples, and the steps meanwhile have
+    only the last one: no command answering a sample older than command_max_age (0.1 s) goes
+    out. The allocator holds and says how old, the mock refuses any that arrives too old,
+    no actuator is declared failed, and the flight goes on to home."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from hct_rov_msgs.msg import ThrusterCommand
+
+    commands, diags, refs, truth = [], [], [], []
+    peer.node.create_subscription(ThrusterCommand, '/hct_rov/thrusters/command',
+                                  commands.append, 200)
+    peer.node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 200)
+    peer.node.create_subscription(TrajectorySetpoint, '/hct_rov/reference', refs.append, 50)
+    peer.node.create_subscription(Odometry, '/hct_rov/ground_truth', truth.append, 50)
+    mission = tmp_path / 'short.yaml'
+    mission.write_text(SHORT)
+    launcher, lines, _ = processes.launch('--mission', str(mission))
+    # Carrying: after the attach (3 s) and its 1 s ramp.
+    assert peer.spin_until(lambda: refs and refs[-1].time_from_start >= 4.3, timeout=120), \
+        ''.join(lines[-30:])
+    estimator = _child_running(launcher.pid, 'estimator_node')
+    stalled_at = time.time()
+    os.kill(estimator, signal.SIGSTOP)
+    try:
+        peer.spin_for(0.5)
+    finally:
+        os.kill(estimator, signal.SIGCONT)
+    assert peer.spin_until(lambda: refs and refs[-1].time_from_start >= 8.0, timeout=60)
+    peer.spin_for(2.0)
+    launcher.send_signal(signal.SIGINT)
+    assert launcher.wait(timeout=30) == 0
+
+    def seconds(stamp) -> float:
+        return stamp.sec + stamp.nanosec * 1e-9
+    answering = [c for c in commands if c.sample_stamp.sec or c.sample_stamp.nanosec]
+    ages = np.array([seconds(c.header.stamp) - seconds(c.sample_stamp) for c in answering])
+    assert len(ages) > 500 and ages.max() <= 0.1 + 1e-9, np.sort(ages)[-10:]
+    said = [(seconds(d.header.stamp), s.name, s.message) for d in diags for s in d.status]
+    holds = [m for t, n, m in said if n.endswith('allocator_node') and t >= stalled_at - 0.5
+             and re.search(r'safe hold: estimate (answers a sample \d+ ms old|is stale)', m)]
+    assert holds, [m for _, n, m in said if n.endswith('allocator_node')][-20:]
+    failed = [m for _, _, m in said if re.search(r'\b(t\d|cable\d) failed: ', m)]
+    assert failed == [], failed
+    # Flying again after the stall, to home.
+    after = [c for c in answering if seconds(c.header.stamp) > stalled_at + 1.5]
+    assert len(after) > 100
+    p = truth[-1].pose.pose.position
+    home = lirmm.home[:3]
+    assert np.linalg.norm([p.x - home[0], p.y - home[1], p.z - home[2]]) < 0.1

@@ -29,6 +29,7 @@ from hct_rov_control.nodes.stop import catch_stop_signals_early
 catch_stop_signals_early(__name__, 'allocator_node')
 
 import math
+from collections import deque
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -66,6 +67,10 @@ _LEVEL = {'warn': WARN, 'error': ERROR}
 
 
 STEP_ON = ('arrival', 'estimate', 'timer')
+
+
+#: Commands the command age percentiles on /diagnostics are taken over (10 s at 100 Hz).
+COMMAND_AGE_WINDOW = 1000
 
 
 class AllocatorNode(Node):
@@ -143,10 +148,14 @@ class AllocatorNode(Node):
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
         self.create_service(Trigger, 'clear_failures', self._clear_failures)
         self._commanders = ''  #: who else commands the actuators ('' nobody)
+        #: when the last other commander was seen gone [ns of node time]; None: never seen
+        self._commanders_left_ns: int | None = None
         self.create_timer(GRAPH_WATCH_PERIOD, self._watch_commanders,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._last_state = ''
         self._capacity_values: dict[str, str] = {}
+        #: the age of the sample each recent command answered, when it went out [ms]
+        self._command_ages: deque[float] = deque(maxlen=COMMAND_AGE_WINDOW)
         self._ticks = 0
         self._period = 1.0 / rate
         self._stepped_at = -math.inf  # node time of the last step [s]
@@ -233,8 +242,7 @@ class AllocatorNode(Node):
 
     def _clear_failures(self, request: Trigger.Request, response: Trigger.Response
                         ) -> Trigger.Response:
-        response.message = self.controller.clear_failures()
-        response.success = True
+        response.success, response.message = self.controller.clear_failures()
         self.get_logger().warning(f'clear_failures: {response.message}')
         self.pub_diagnostics.publish(diagnostic(self, WARN, f'clear_failures: {response.message}'))
         return response
@@ -322,6 +330,8 @@ class AllocatorNode(Node):
         declare 8 healthy thrusters failed)."""
         found = second_commanders(self, self.get_fully_qualified_name())
         if found != self._commanders:
+            if not found:
+                self._commanders_left_ns = self.get_clock().now().nanoseconds
             self._commanders = found
             level, message = (ERROR, f'another commander: {found}; the actuators are not '
                                      'judged while it is there') if found else \
@@ -334,7 +344,11 @@ class AllocatorNode(Node):
         now_ns = self.get_clock().now().nanoseconds  # one clock read a step
         self._stepped_at = now_ns * 1e-9
         t_ns = self._step_ns(now_ns)
-        if self._commanders:
+        # The driver watches the graph on its own period, and may go on holding for one more
+        # after this node saw the other commander leave: nothing is judged meanwhile either
+        # (measured: an actuator taken for failed on a driver still holding).
+        if self._commanders or (self._commanders_left_ns is not None and
+                                now_ns - self._commanders_left_ns < GRAPH_WATCH_PERIOD * 2e9):
             self.controller.other_commander(t_ns * 1e-9)
         if self._imu_heard:
             imu_out = (t_ns - self._imu_ok_ns) * 1e-9 > self.controller.input_timeout
@@ -352,6 +366,8 @@ class AllocatorNode(Node):
                                                         event.message))
         # The sensor sample behind the estimate these commands answer (none in a safe hold).
         sample = stamp_msg(0 if out.safe_hold else max(self._pose_ns, 0))
+        if not out.safe_hold and self._pose_ns >= 0:
+            self._command_ages.append((t_ns - self._pose_ns) * 1e-6)
         # In lockstep the payload estimate goes before the commands: estimator_node's next
         # estimate uses it (an answer it waits for), so it must not trail the sample the
         # commands bring about. On the wall clock nothing waits for it, and the commands go
@@ -382,7 +398,7 @@ class AllocatorNode(Node):
             self._publish_capacity(stamp, out)
         level = OK if result.status is Status.OK else WARN
         self._report(level, f'{result.status.value} ({result.mode.value})', {
-            **self._capacity_values,
+            **self._capacity_values, **self._age_values(),
             'position_error_m': f'{error.position_norm:.4f}',
             'max_thrust_N': f'{np.max(np.abs(result.thrusts)):.2f}',
             'max_tension_N': f'{np.max(result.tensions, initial=0.0):.1f}',
@@ -411,6 +427,14 @@ class AllocatorNode(Node):
                                  'spare_payload_kg': f'{msg.spare_kg:.1f}',
                                  'capacity_margin': f'{msg.margin:.1f}',
                                  'capacity_limiting': ','.join(msg.limiting)}
+
+    def _age_values(self) -> dict[str, str]:
+        """The command age (a command's stamp minus its sample's) over the last
+        COMMAND_AGE_WINDOW commands [ms]."""
+        if not self._command_ages:
+            return {}
+        p50, p99 = np.percentile(np.fromiter(self._command_ages, float), (50, 99))
+        return {'command_age_p50_ms': f'{p50:.1f}', 'command_age_p99_ms': f'{p99:.1f}'}
 
     def _reporting(self, level: bytes) -> bool:
         return reporting(self.pub_diagnostics, level, self._ticks, 10)

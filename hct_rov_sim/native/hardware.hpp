@@ -49,7 +49,7 @@ struct Water {
 /// Winch and cable figures (hct_rov_sim.actuators.WinchSettings and the rating).
 struct Reels {
   double axial_stiffness, damping_ratio, bandwidth, max_speed, max_acceleration, slack_margin;
-  VectorXd tension_max;  ///< per cable [N]: where a holding brake slips
+  VectorXd tension_max;  ///< per cable [N]: where a drum yields, in every mode
   double vehicle_mass;  ///< [kg]: sets the cable damping's critical value
 };
 
@@ -141,7 +141,7 @@ class Hardware {
       const double c = 2.0 * r.damping_ratio * std::sqrt(k * r.vehicle_mass);
       double tension = stretch > 0.0 ? std::max(k * stretch + c * rate, 0.0) : 0.0;
       const double rating = r.tension_max(i);
-      if (effective_mode(s, i) == kHold && tension > rating) {  // the brake slips
+      if (tension > rating) {  // the brake, or the torque-limited drum, yields
         tension = rating;
         s.paid_out(i) = std::max(
             s.paid_out(i), geometric(i) * r.axial_stiffness / (r.axial_stiffness + rating));
