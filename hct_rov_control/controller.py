@@ -5,9 +5,10 @@ in-process loop and `hct-rov replay` feed it the same inputs and take the same o
 `step(now)` does, in order:
 
 1. staleness: without a reference and a state no older than `input_timeout`, the safe hold;
-   and the safe hold too while the state answers a sample older than `command_max_age` (a
-   starved estimator catching up: a command computed from it would act on a vehicle that
-   has moved since);
+   while the state answers a sample older than `command_max_age` (a starved estimator
+   catching up, or estimates that stopped), no command at all: one computed from it would
+   act on a vehicle that has moved since. The hardware goes on with the last commands until
+   the hold, and the monitor goes on judging them;
 2. the actuator monitor: the commands the hardware is executing against what the load cells
    and the ESCs report; a failed actuator leaves the allocation;
 3. on a new estimate, the disturbance observer learns (`control.disturbance_bandwidth`; 0,
@@ -171,6 +172,9 @@ class ControlOutput:
     #: the gripper as the supervisor has it (hct_rov_control.supervisor.Gripper's values):
     #: "grasp_refused" and "released" command it open
     gripper: str = 'empty'
+    #: why no command goes out this step ('' when they do): the hardware goes on executing
+    #: the last ones (`commands`), until its watchdog or the next step
+    withheld: str = ''
 
     @property
     def release(self) -> bool:
@@ -179,7 +183,7 @@ class ControlOutput:
 
     @property
     def safe_hold(self) -> bool:
-        return self.allocation is None
+        return self.allocation is None and not self.withheld
 
 
 @dataclass(frozen=True)
@@ -489,9 +493,8 @@ class Controller:
     def stale_input(self, now: float) -> str:
         """Why the controller cannot control at `now` [s]: '' when it can."""
         ref, state, timeout = self._reference, self._state, self.input_timeout
-        # (`not >`: a state without a stamp, NaN, answers no sample it could be too old for)
         if ref is not None and state is not None and now - ref.received <= timeout and \
-                now - state.received <= timeout and not now - state.stamp > self.command_max_age:
+                now - state.received <= timeout:
             return ''  # (the usual step, without the loop that words the other cases)
         for item, label in ((self._reference, 'reference'), (self._state, 'estimate')):
             if item is None:
@@ -499,12 +502,17 @@ class Controller:
             age = now - item.received
             if age > self.input_timeout:
                 return f'{label} is stale ({age:.2f} s old, timeout {self.input_timeout:g} s)'
-        assert state is not None  # (the loop returned without one)
-        age = now - state.stamp
-        if age > self.command_max_age:
-            return (f'estimate answers a sample {1e3 * age:.0f} ms old (command_max_age '
-                    f'{1e3 * self.command_max_age:.0f} ms)')
         return ''
+
+    def old_sample(self, now: float) -> str:
+        """Why a command at `now` [s] would answer too old a sample ('' when it would not):
+        the state's instant is more than `command_max_age` before now."""
+        state = self._state
+        # (`not <=`: a state without a stamp, NaN, answers no sample it could be too old for)
+        if state is None or not now - state.stamp > self.command_max_age:
+            return ''
+        return (f'estimate answers a sample {1e3 * (now - state.stamp):.0f} ms old '
+                f'(command_max_age {1e3 * self.command_max_age:.0f} ms)')
 
     # -- the step -----------------------------------------------------------------------------
 
@@ -522,6 +530,16 @@ class Controller:
         reason = self.stale_input(now)
         if reason:
             return self._safe_hold(now, reason)
+        old = self.old_sample(now)
+        if old:
+            # No command answers so old a sample: none goes out, and the hardware goes on with
+            # the last ones until the input_timeout hold (or its own watchdog). The monitor
+            # goes on judging them: a cable that broke as the estimates stopped is found in
+            # its detection time (a hold would have put the evidence off until re-armed).
+            return ControlOutput(now, self._last, None, None, None, None, old,
+                                 self.stop_pose is not None, tuple(self._check_actuators(now)),
+                                 self._payload_out, gripper=self.supervisor.gripper.value,
+                                 withheld=old)
         events: list[Event] = []
         state, received = self._state, self._reference
         assert state is not None and received is not None  # (stale_input: both fresh)

@@ -54,7 +54,7 @@ from hct_rov_control.exceptions import ModelError
 from hct_rov_control.messages import payload_fraction
 from hct_rov_control.model import (default_config_path, positive_parameter,
                                    read_parameters_file)
-from hct_rov_control.parameter_ranges import MAX_PAYLOAD_KG
+from hct_rov_control.dynamics import max_lift_kg
 from hct_rov_control.nodes.common import (ERROR, GRAPH_WATCH_PERIOD, INPUT_QOS, OK, WARN,
                                           StartGate, array_to_twist, declare, declare_model,
                                           diagnostic, float64s, listened, output_qos, run,
@@ -184,6 +184,7 @@ class MockHardwareNode(Node):
         self.create_subscription(WinchCommand, 'winches/command', self._on_winches, INPUT_QOS)
         self.create_subscription(ThrusterCommand, 'thrusters/command', self._on_thrusters,
                                  INPUT_QOS)
+        self._max_lift_kg = max_lift_kg(self.model)
         self.create_subscription(Float64, 'payload', self._on_payload, INPUT_QOS)
         self.create_subscription(Bool, 'gripper/release', self._on_release, INPUT_QOS)
         out = output_qos(self.publish_clock)
@@ -350,12 +351,15 @@ class MockHardwareNode(Node):
             self.hw.set_payload(float(msg.data))
 
     def _payload_ok(self, kg: float, topic: str) -> bool:
-        """A mass in water the world can hold; else the message is refused, and said."""
-        if math.isfinite(kg) and 0.0 <= kg <= MAX_PAYLOAD_KG:
+        """A mass in water this vehicle could hold at all (what every actuator lifts pulling
+        straight up, `dynamics.max_lift_kg`); else the message is refused, and said: a
+        stranger's 5000 kg put the world's cables at 34.8 kN."""
+        if math.isfinite(kg) and 0.0 <= kg <= self._max_lift_kg:
             return True
         if kg != -1.0:  # -1: a reference without a plan's payload
             self._report(WARN, f'{topic}: payload {kg:g} kg refused: expected a mass in water '
-                               f'in [0, {MAX_PAYLOAD_KG:g}] kg')
+                               f'in [0, {self._max_lift_kg:.0f}] kg, what every actuator could '
+                               'lift pulling straight up')
         return False
 
     # -- the loop, following the node clock -----------------------------------------------------

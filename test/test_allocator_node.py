@@ -39,7 +39,7 @@ def home_inputs(lirmm):
 
 
 def test_allocator_node_commands_then_safe_hold(processes, peer, lirmm):
-    # On its timer: the same estimate message (one stamp) is fed again and again.
+    # On its timer: the same estimate (one pose), stamped as it is sent.
     node = processes.node('hct_rov_control.nodes.allocator_node', '-r', '__ns:=/hct_rov',
                           '-p', 'input_timeout:=0.3', '-p', 'step_on:=timer')
     n = peer.node
@@ -55,6 +55,7 @@ def test_allocator_node_commands_then_safe_hold(processes, peer, lirmm):
     ref, est = home_inputs(lirmm)
 
     def feed():
+        ref.header.stamp = est.header.stamp = n.get_clock().now().to_msg()
         pub_ref.publish(ref)
         pub_pose.publish(est)
 
@@ -251,9 +252,11 @@ def allocator_fed_at_home(processes, peer, lirmm, offset):
 
 
 def test_estimates_stamped_in_the_past_hold_safely_then_recover(processes, peer, lirmm):
-    """The estimator's stamps jump 10 s back and stay there (a restarted clock): the allocator
-    drops them and says so, holds safely when the last good one goes stale, then follows the
-    new timeline once it has been refused for twice input_timeout."""
+    """The estimator's stamps jump 10 s back and stay there (its clock restarted, now 10 s off
+    the allocator's): the allocator drops them and says so, holds safely when the last good
+    one goes stale, takes the new timeline once it has been refused for twice input_timeout,
+    and then holds on because every estimate answers a sample 10 s old by its clock. Back in
+    sync, it flies again."""
     offset = {'s': 0}
     node, allocations, diagnostics, _ = allocator_fed_at_home(processes, peer, lirmm, offset)
     ok = lambda: allocations and allocations[-1].status == AllocationResult.STATUS_OK  # noqa: E731
@@ -265,7 +268,13 @@ def test_estimates_stamped_in_the_past_hold_safely_then_recover(processes, peer,
     assert 'estimate is stale' in holds()[0].status_text
     assert any('odom: stamp went back' in s.message for d in diagnostics
                for s in d.status)
-    assert peer.spin_until(ok, timeout=5)  # the new timeline, accepted
+    # The new timeline, accepted, answers samples 10 s old: no command goes out.
+    said = lambda: [s.message for d in diagnostics for s in d.status]  # noqa: E731
+    assert peer.spin_until(lambda: any(re.search(r'commands withheld: estimate answers a '
+                                                 r'sample 10\d\d\d ms old', m) for m in said()),
+                           timeout=5), said()[-5:]
+    offset['s'] = 0
+    assert peer.spin_until(ok, timeout=5), allocations[-1].status_text
     assert node.poll() is None
 
 
@@ -368,6 +377,7 @@ def test_the_live_capacity_follows_the_actuators_believed_healthy(processes, pee
     ref, est = home_inputs(lirmm)
 
     def feed():
+        ref.header.stamp = est.header.stamp = n.get_clock().now().to_msg()
         pub_ref.publish(ref)
         pub_pose.publish(est)
         pub_payload.publish(Float64(data=15.0))

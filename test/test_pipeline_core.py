@@ -65,21 +65,24 @@ def test_without_fresh_inputs_the_controller_holds_safely_and_says_why(lirmm):
 @pytest.mark.parametrize('age', [0.0, 0.04, 0.09, 0.11, 0.19, 0.3, 0.45])
 def test_no_command_answers_a_sample_older_than_command_max_age(lirmm, max_age, age):
     """An estimate that arrives on time but answers an old sample (a starved estimator
-    catching up), or an estimate the step keeps using while none comes: the step holds once
-    its sample is older than command_max_age, whatever input_timeout (0.5 s) allows, and says
-    how old; the next fresh estimate flies again."""
+    catching up), or an estimate the step keeps using while none comes: once its sample is
+    older than command_max_age, whatever input_timeout (0.5 s) allows, the step sends no
+    command and says how old; the hardware keeps the last ones, which stay the monitor's
+    commands in force. The next fresh estimate flies again."""
     c = Controller(lirmm, ControllerSettings.from_parameters(lirmm, {'command_max_age': max_age}))
-    fly(c, lirmm, 0.0, 1.5)
+    before = fly(c, lirmm, 0.0, 1.5)[-1].commands
     t = 1.6
     c.receive_state(pose_to_se3(lirmm.home), np.zeros(6), t, t - age)  # arrived now, sample older
     c.receive_reference(at_home(lirmm), t)
     out = c.step(t)
-    assert out.safe_hold is (age > max_age), out.hold_reason
-    if out.safe_hold:
-        assert out.hold_reason == (f'estimate answers a sample {1e3 * age:.0f} ms old '
-                                   f'(command_max_age {1e3 * max_age:.0f} ms)')
-        assert [e.kind for e in out.events] == ['safe_hold']
-    assert not fly(c, lirmm, t + 0.01, t + 0.02)[-1].safe_hold
+    assert bool(out.withheld) is (age > max_age), out.withheld
+    assert not out.safe_hold
+    if out.withheld:
+        assert out.withheld == (f'estimate answers a sample {1e3 * age:.0f} ms old '
+                                f'(command_max_age {1e3 * max_age:.0f} ms)')
+        assert out.commands is before and out.events == ()
+    after = fly(c, lirmm, t + 0.01, t + 0.02)[-1]
+    assert not after.safe_hold and not after.withheld
 
 
 def test_command_max_age_is_bounded_by_name(lirmm):

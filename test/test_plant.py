@@ -259,25 +259,33 @@ def test_plant_gravity_shortcut_matches_the_dynamics_functions(lirmm):
     np.testing.assert_allclose([0, 0, plant._vertical_force, r[1], -r[0], 0], expected, atol=1e-9)
 
 
-def test_drums_locked_under_a_moving_loaded_vehicle_slip_at_the_rating(lirmm):
-    """The safe hold (MODE_HOLD) mid-move: 250 kg going down at 0.3 m/s when the drums lock.
-    The brakes slip at tension_max, so no cable is overloaded (a rigid lock: 1.5 kN on the
-    1 kN cables), and the vehicle stops within a few centimetres."""
+def _hang(hw, lirmm, kg: float, steps: int):
+    """`kg` [kg in water] hanging still for `steps` 1 ms steps, the winches in tension mode on
+    the static allocation; returns the last allocation."""
     from hct_rov_control.allocation import Allocator
     from hct_rov_control.dynamics import RigidBody, required_wrench
-    from hct_rov_sim.hardware import SimulatedHardware
 
-    pose = lirmm.home.copy()
-    pose[2] = 0.4
-    hw = SimulatedHardware(lirmm, {}, pose)
-    hw.set_payload(250.0)
-    allocator, body = Allocator(lirmm), RigidBody(lirmm, Payload(mass_in_water=250.0))
-    for _ in range(2000):  # hanging still, in tension mode on the static allocation
+    hw.set_payload(kg)
+    allocator, body = Allocator(lirmm), RigidBody(lirmm, Payload(mass_in_water=kg))
+    for _ in range(steps):
         r = allocator.solve(hw.plant.pose, required_wrench(body, hw.plant.oMb, np.zeros(6),
                                                            np.zeros(6)))
         hw.command_winches(np.full(lirmm.m, MODE_TENSION), r.cable_lengths, r.tensions)
         hw.command_thrusters(r.thrusts)
         hw.step(1e-3)
+    return r
+
+
+def test_drums_locked_under_a_moving_loaded_vehicle_slip_at_the_rating(lirmm):
+    """The safe hold (MODE_HOLD) mid-move: 250 kg going down at 0.3 m/s when the drums lock.
+    The brakes slip at tension_max, so no cable is overloaded (a rigid lock: 1.5 kN on the
+    1 kN cables), and the vehicle stops within a few centimetres."""
+    from hct_rov_sim.hardware import SimulatedHardware
+
+    pose = lirmm.home.copy()
+    pose[2] = 0.4
+    hw = SimulatedHardware(lirmm, {}, pose)
+    _hang(hw, lirmm, 250.0, 2000)
     hw.plant.nu[:3] = hw.plant.oMb.rotation.T @ np.array([0.0, 0.0, -0.3])
     z0 = hw.plant.pose[2]
     hw.safe_state()
@@ -301,21 +309,12 @@ def test_no_drum_lets_its_cable_exceed_the_rating_whatever_drives_the_vehicle(
     (faster than the winches' 0.5 m/s pay-out from 0.8 m/s), in each winch mode: the drums
     yield at tension_max, so the true tension never exceeds the rating, compiled simulator
     and its Python specification alike."""
-    from hct_rov_control.allocation import Allocator
-    from hct_rov_control.dynamics import RigidBody, required_wrench
     from hct_rov_sim.hardware import SimulatedHardware
 
     pose = lirmm.home.copy()
     pose[2] = 0.6
     hw = SimulatedHardware(lirmm, {}, pose, native=native)
-    hw.set_payload(250.0)
-    allocator, body = Allocator(lirmm), RigidBody(lirmm, Payload(mass_in_water=250.0))
-    for _ in range(1500):  # hanging still, in tension mode on the static allocation
-        r = allocator.solve(hw.plant.pose, required_wrench(body, hw.plant.oMb, np.zeros(6),
-                                                           np.zeros(6)))
-        hw.command_winches(np.full(lirmm.m, MODE_TENSION), r.cable_lengths, r.tensions)
-        hw.command_thrusters(r.thrusts)
-        hw.step(1e-3)
+    r = _hang(hw, lirmm, 250.0, 1500)
     hw.command_winches(np.full(lirmm.m, mode), r.cable_lengths, r.tensions)
     hw.plant.nu[:3] = hw.plant.oMb.rotation.T @ np.array([0.0, 0.0, -speed])
     peak = 0.0

@@ -279,8 +279,9 @@ def test_an_estimator_stalled_half_a_second_under_load_sends_no_old_command(
     """The graph carries 250 kg on the wall clock with two hogs; estimator_node is stopped
     (SIGSTOP) for 0.5 s. Its estimates then answer old samples, and the steps meanwhile have
     only the last one: no command answering a sample older than command_max_age (0.1 s) goes
-    out. The allocator holds and says how old, the mock refuses any that arrives too old,
-    no actuator is declared failed, and the flight goes on to home."""
+    out. The allocator withholds its commands and says how old (the driver keeps the last
+    ones, then the allocator's hold at input_timeout), the mock refuses any that arrives too
+    old, no actuator is declared failed, and the flight goes on to home."""
     from diagnostic_msgs.msg import DiagnosticArray
 
     from hct_rov_msgs.msg import ThrusterCommand
@@ -316,7 +317,7 @@ def test_an_estimator_stalled_half_a_second_under_load_sends_no_old_command(
     assert len(ages) > 500 and ages.max() <= 0.1 + 1e-9, np.sort(ages)[-10:]
     said = [(seconds(d.header.stamp), s.name, s.message) for d in diags for s in d.status]
     holds = [m for t, n, m in said if n.endswith('allocator_node') and t >= stalled_at - 0.5
-             and re.search(r'safe hold: estimate (answers a sample \d+ ms old|is stale)', m)]
+             and re.search(r'commands withheld: estimate answers a sample \d+ ms old', m)]
     assert holds, [m for _, n, m in said if n.endswith('allocator_node')][-20:]
     failed = [m for _, _, m in said if re.search(r'\b(t\d|cable\d) failed: ', m)]
     assert failed == [], failed
@@ -326,3 +327,97 @@ def test_an_estimator_stalled_half_a_second_under_load_sends_no_old_command(
     p = truth[-1].pose.pose.position
     home = lirmm.home[:3]
     assert np.linalg.norm([p.x - home[0], p.y - home[1], p.z - home[2]]) < 0.1
+
+
+DWELL = ('payload_kg: 250\nsteps:\n  - {goto: [1.6, 2.211, 0.8, 0, 0, -0.322645], duration: 3}\n'
+         '  - {event: attach_payload}\n  - {dwell: 7}\n  - {goto: home, until: 14}\n')
+
+
+def test_strangers_inputs_in_flight_are_refused_by_name_and_flown_through(processes, peer, lirmm,
+                                                                           tmp_path):
+    """The graph carries 250 kg on the wall clock; while it holds the object, a stranger on
+    the domain publishes, a second apart: a payload_estimate of 1e9 kg, a payload of 5000 kg,
+    a pressure of 0 Pa (11.3 m above the pool), an IMU at roll pi, and an odom stamped 1000 s
+    ahead. Each is refused and said on /diagnostics within 2 s, naming what was wrong; no
+    actuator is declared failed, the mission is not abandoned, and the vehicle ends at home
+    within mission.tolerance."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import Quaternion
+    from rclpy.duration import Duration
+    from sensor_msgs.msg import FluidPressure, Imu
+    from std_msgs.msg import Float64
+
+    from hct_rov_msgs.msg import PayloadEstimate
+
+    diags, refs, truth, allocations = [], [], [], []
+    peer.node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 500)
+    peer.node.create_subscription(TrajectorySetpoint, '/hct_rov/reference', refs.append, 50)
+    peer.node.create_subscription(Odometry, '/hct_rov/ground_truth', truth.append, 50)
+    peer.node.create_subscription(AllocationResult, '/hct_rov/allocation', allocations.append, 50)
+    mission = tmp_path / 'dwell.yaml'
+    mission.write_text(DWELL)
+    launcher, lines, _ = processes.launch('--mission', str(mission))
+    assert peer.spin_until(lambda: refs and refs[-1].time_from_start >= 4.5, timeout=120), \
+        ''.join(lines[-30:])
+
+    def now():
+        return peer.node.get_clock().now()
+
+    def estimate():
+        msg = PayloadEstimate(mass_in_water=1e9, sigma=1.0, source='stranger', weighing=False)
+        msg.header.stamp = now().to_msg()
+        return msg
+
+    def pressure():
+        msg = FluidPressure(fluid_pressure=0.0)
+        msg.header.stamp = now().to_msg()
+        return msg
+
+    def imu():
+        msg = Imu(orientation=Quaternion(x=1.0, y=0.0, z=0.0, w=0.0))  # roll pi, a valid unit
+        msg.header.stamp = now().to_msg()
+        msg.angular_velocity_covariance[0] = -1.0
+        return msg
+
+    def future_odom():
+        msg = Odometry()
+        msg.header.stamp = (now() + Duration(seconds=1000)).to_msg()
+        msg.header.frame_id = 'pool'
+        msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = \
+            1.6, 2.211, 1.0
+        msg.pose.pose.orientation.w = 1.0
+        return msg
+    strangers = [
+        (PayloadEstimate, 'payload_estimate', estimate,
+         r'payload_estimate: 1e\+09 kg, beyond the \d+ kg every actuator could lift'),
+        (Float64, 'payload', lambda: Float64(data=5000.0),
+         r'payload: beyond the \d+ kg every actuator could lift pulling straight up'),
+        (FluidPressure, 'pressure', pressure, r'pressure: sample dropped: .*implausible'),
+        (Imu, 'imu', imu, r'imu: sample dropped: .*implausible'),
+        (Odometry, 'odom', future_odom, r'odom: stamped \d+\.\d+ s ahead'),
+    ]
+    said = lambda pattern: [s.message for d in diags for s in d.status  # noqa: E731
+                            if re.search(pattern, s.message)]
+    for kind, topic, build, pattern in strangers:
+        pub = peer.node.create_publisher(kind, f'/hct_rov/{topic}', 10)
+        assert peer.spin_until(lambda p=pub: p.get_subscription_count() > 0, timeout=10), topic
+        # Sent at 10 Hz, as a stranger would (a first message can beat the subscriber's side
+        # of discovery); each must be said within 2 s of the first.
+        timer = peer.node.create_timer(0.1, lambda p=pub, b=build: p.publish(b()))
+        pub.publish(build())
+        assert peer.spin_until(lambda p=pattern: said(p), timeout=2.0), (
+            topic, [s.message for d in diags[-40:] for s in d.status])
+        peer.node.destroy_timer(timer)
+        peer.node.destroy_publisher(pub)
+        peer.spin_for(0.5)
+    assert peer.spin_until(lambda: refs and refs[-1].time_from_start >= 14.5, timeout=60)
+    peer.spin_for(2.0)
+    launcher.send_signal(signal.SIGINT)
+    assert launcher.wait(timeout=30) == 0
+    assert said(r'\b(t\d|cable\d) failed: ') == [], said(r' failed: ')
+    assert not any(a.status_text.startswith('abandoned') for a in allocations), \
+        [a.status_text for a in allocations if a.status_text.startswith('abandoned')][:3]
+    p = truth[-1].pose.pose.position
+    home = lirmm.home[:3]
+    off = float(np.linalg.norm([p.x - home[0], p.y - home[1], p.z - home[2]]))
+    assert off < lirmm.parameters.get('mission.tolerance', 0.05), off

@@ -364,6 +364,9 @@ class AllocatorNode(Node):
                 log_at(self, _LEVEL[event.level], event.message)
                 self.pub_diagnostics.publish(diagnostic(self, _LEVEL[event.level],
                                                         event.message))
+        if out.withheld:  # nothing goes out: the hardware keeps the last commands meanwhile
+            self._report(WARN, f'commands withheld: {out.withheld}')
+            return
         # The sensor sample behind the estimate these commands answer (none in a safe hold).
         sample = stamp_msg(0 if out.safe_hold else max(self._pose_ns, 0))
         if not out.safe_hold and self._pose_ns >= 0:
