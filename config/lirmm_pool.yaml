@@ -227,6 +227,9 @@
       winch_max_speed: 0.5           # [m/s]
       winch_max_acceleration: 2.0    # [m/s^2]
       winch_slack_margin: 0.2        # [m]
+      # A driven drum (tension or length mode) yields at tension_max (1 + winch_overload),
+      # its peak torque; a holding brake slips at tension_max.
+      winch_overload: 0.25
       noise:  # standard deviations  # assumed
         encoder_resolution: 1.5e-4   # [m] per count
         encoder_noise: 1.0e-4        # [m]

@@ -133,6 +133,7 @@ RANGES: dict[str, tuple[float, float]] = {
     'sim.winch_max_speed': (0.0, 10.0),         # [m/s]
     'sim.winch_max_acceleration': (0.0, 100.0),  # [m/s^2]
     'sim.winch_slack_margin': (0.0, 10.0),      # [m]
+    'sim.winch_overload': (0.0, 10.0),          # [-] of tension_max
     'sim.noise.encoder_resolution': (0.0, 0.1),  # [m]
     'sim.noise.encoder_noise': (0.0, 0.1),      # [m]
     'sim.noise.load_cell_noise': (0.0, 1000.0),  # [N]

@@ -81,6 +81,8 @@ class WinchSettings:
     max_speed: float = 0.5           #: reel speed limit [m/s]
     max_acceleration: float = 2.0    #: reel acceleration limit [m/s^2]
     slack_margin: float = 0.2        #: cable paid out beyond the distance in slack mode [m]
+    #: a driven drum (tension or length mode) yields at tension_max (1 + overload) [-]
+    overload: float = 0.25
 
     @staticmethod
     def from_parameters(params: Mapping[str, Any]) -> 'WinchSettings':
@@ -91,7 +93,8 @@ class WinchSettings:
             positive_parameter(params, 'sim.winch_bandwidth', d.bandwidth),
             positive_parameter(params, 'sim.winch_max_speed', d.max_speed),
             positive_parameter(params, 'sim.winch_max_acceleration', d.max_acceleration),
-            positive_parameter(params, 'sim.winch_slack_margin', d.slack_margin))
+            positive_parameter(params, 'sim.winch_slack_margin', d.slack_margin),
+            positive_parameter(params, 'sim.winch_overload', d.overload, allow_zero=True))
 
 
 class Winches:
@@ -102,8 +105,8 @@ class Winches:
     (l_i > L_i, l_i the anchor-attachment distance) and exactly zero otherwise: a cable paid
     out past the geometric distance goes slack. Modes, as in hct_rov_msgs/WinchCommand:
     tension (track the commanded tension within the bandwidth), length (servo L to the
-    commanded length), hold (lock the drum). In every mode the drum yields at the cable's
-    `tension_max` (the brake slips, the torque-limited drum is back-driven),
+    commanded length), hold (lock the drum; the brake slips at the cable's `tension_max`; a
+    driven drum yields at `tension_max` (1 + `overload`)),
     slack (free-spool: `slack_margin` of cable beyond the distance, so the cable carries
     nothing).
     """
@@ -178,13 +181,14 @@ class Winches:
         # Damping as a fraction of the critical value for the vehicle's mass on this spring.
         c = 2.0 * s.damping_ratio * np.sqrt(k * self.model.vehicle.mass)
         tension = np.where(stretch > 0.0, np.maximum(k * stretch + c * rate, 0.0), 0.0)
-        # The drum yields at the cable's rated tension in every mode: a holding brake slips,
-        # and a torque-limited drum is back-driven past its reel speed limit. A vehicle moving
-        # when the drums lock is stopped without overloading a cable (a rigid lock took a
-        # cable to 1.5 kN on its 1 kN rating: 250 kg moving at 0.3 m/s), and one driven
-        # faster than the winches pay out does not overload them either (a fuzzed run
-        # measured 3.9 kN in tension mode).
-        rating = self.model.cables.tension_max
+        # Hold: the brake slips at the cable's rated tension, so a vehicle moving when the
+        # drums lock is stopped without overloading a cable (a rigid lock took a cable to
+        # 1.5 kN on its 1 kN rating: 250 kg moving at 0.3 m/s). A driven drum (tension or
+        # length mode) is back-driven at its peak torque, `overload` above the rating: a
+        # vehicle driven faster than the winches pay out is not held at any tension (a
+        # fuzzed run measured 3.9 kN, a broken cable under 250 kg 1.66 kN on the others).
+        hold = self._mode_masks()[3]
+        rating = self.model.cables.tension_max * np.where(hold, 1.0, 1.0 + s.overload)
         slipping = tension > rating
         if slipping.any():
             tension = np.where(slipping, rating, tension)

@@ -107,7 +107,7 @@ class SimulatedHardware:
                        damping_ratio=settings.damping_ratio, bandwidth=settings.bandwidth,
                        max_speed=settings.max_speed, max_acceleration=settings.max_acceleration,
                        slack_margin=settings.slack_margin,
-                       tension_max=self.model.cables.tension_max,
+                       tension_max=self.model.cables.tension_max, overload=settings.overload,
                        vehicle_mass=self.model.vehicle.mass),
             thruster_time_constant=self.thrusters.settings.time_constant)
         self._compiled_body(hw)

@@ -306,9 +306,10 @@ def test_drums_locked_under_a_moving_loaded_vehicle_slip_at_the_rating(lirmm):
 def test_no_drum_lets_its_cable_exceed_the_rating_whatever_drives_the_vehicle(
         lirmm, native, mode, speed):
     """250 kg hanging on the cables, then thrown away from the anchors at `speed` [m/s]
-    (faster than the winches' 0.5 m/s pay-out from 0.8 m/s), in each winch mode: the drums
-    yield at tension_max, so the true tension never exceeds the rating, compiled simulator
-    and its Python specification alike."""
+    (faster than the winches' 0.5 m/s pay-out from 0.8 m/s), in each winch mode: a holding
+    brake slips at tension_max, a driven drum yields `sim.winch_overload` (25 %) above it,
+    so the true tension never exceeds the rating by more than that, compiled simulator and
+    its Python specification alike."""
     from hct_rov_sim.hardware import SimulatedHardware
 
     pose = lirmm.home.copy()
@@ -321,4 +322,7 @@ def test_no_drum_lets_its_cable_exceed_the_rating_whatever_drives_the_vehicle(
     for _ in range(1500):
         hw.step(1e-3)
         peak = max(peak, float(np.max(hw.winches.tension / lirmm.cables.tension_max)))
-    assert peak <= 1.0 + 1e-9, peak
+    bound = 1.0 if mode == MODE_HOLD else 1.0 + hw.winches.settings.overload
+    assert peak <= bound + 1e-9, peak
+    if speed > 0.5:  # out-running the pay-out: the drums do yield, at their bound
+        assert peak > bound - 0.05, peak

@@ -49,7 +49,8 @@ struct Water {
 /// Winch and cable figures (hct_rov_sim.actuators.WinchSettings and the rating).
 struct Reels {
   double axial_stiffness, damping_ratio, bandwidth, max_speed, max_acceleration, slack_margin;
-  VectorXd tension_max;  ///< per cable [N]: where a drum yields, in every mode
+  VectorXd tension_max;  ///< per cable [N]: where a holding brake slips
+  double overload;       ///< a driven drum yields at tension_max (1 + overload)
   double vehicle_mass;  ///< [kg]: sets the cable damping's critical value
 };
 
@@ -140,8 +141,10 @@ class Hardware {
       const double k = r.axial_stiffness / std::max(s.paid_out(i), 1e-3);
       const double c = 2.0 * r.damping_ratio * std::sqrt(k * r.vehicle_mass);
       double tension = stretch > 0.0 ? std::max(k * stretch + c * rate, 0.0) : 0.0;
-      const double rating = r.tension_max(i);
-      if (tension > rating) {  // the brake, or the torque-limited drum, yields
+      // The holding brake slips at the rating; a driven drum yields at its peak torque.
+      const double rating =
+          r.tension_max(i) * (effective_mode(s, i) == kHold ? 1.0 : 1.0 + r.overload);
+      if (tension > rating) {
         tension = rating;
         s.paid_out(i) = std::max(
             s.paid_out(i), geometric(i) * r.axial_stiffness / (r.axial_stiffness + rating));

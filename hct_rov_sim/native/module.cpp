@@ -48,7 +48,8 @@ Hardware make_hardware(const RowMatrixX3d& anchors, const RowMatrixX3d& attachme
   Reels r{reels["axial_stiffness"].cast<double>(), reels["damping_ratio"].cast<double>(),
           reels["bandwidth"].cast<double>(),       reels["max_speed"].cast<double>(),
           reels["max_acceleration"].cast<double>(), reels["slack_margin"].cast<double>(),
-          reels["tension_max"].cast<VectorXd>(),   reels["vehicle_mass"].cast<double>()};
+          reels["tension_max"].cast<VectorXd>(),   reels["overload"].cast<double>(),
+          reels["vehicle_mass"].cast<double>()};
   if (r.tension_max.size() != anchors.rows())
     throw std::invalid_argument("tension_max: one rating per cable");
   return Hardware(Geometry{anchors.transpose(), attachments.transpose(), thruster_body}, w, r,
