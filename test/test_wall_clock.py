@@ -421,3 +421,122 @@ def test_strangers_inputs_in_flight_are_refused_by_name_and_flown_through(proces
     home = lirmm.home[:3]
     off = float(np.linalg.norm([p.x - home[0], p.y - home[1], p.z - home[2]]))
     assert off < lirmm.parameters.get('mission.tolerance', 0.05), off
+
+
+def test_a_fuzzed_flight_never_overloads_a_cable_and_no_node_dies(processes, peer, lirmm,
+                                                                  tmp_path):
+    """While the graph holds 250 kg on the wall clock, a stranger publishes seeded random
+    messages on every sensor and command topic and on odom, payload and payload_estimate for
+    3 s (finite, huge, NaN and negative values, wrong names, stamps up to 1000 s off), 50 a
+    second each. The true tension of every cable stays within `tension_max` (1 +
+    `sim.winch_overload`), every node keeps running, and once the stranger is gone the
+    allocator allocates again."""
+    from geometry_msgs.msg import Quaternion
+    from rclpy.duration import Duration
+    from sensor_msgs.msg import FluidPressure, Imu, JointState
+    from std_msgs.msg import Float64
+
+    from hct_rov_msgs.msg import PayloadEstimate, ThrusterCommand, WinchCommand
+
+    rng = np.random.default_rng(7)
+    true_tensions, refs, allocations = [], [], []
+    cables = list(lirmm.cables.names)
+
+    def on_truth(msg):
+        true_tensions.append(max(e for n, e in zip(msg.name, msg.effort) if n in cables))
+    peer.node.create_subscription(JointState, '/hct_rov/ground_truth/actuators', on_truth, 200)
+    peer.node.create_subscription(TrajectorySetpoint, '/hct_rov/reference', refs.append, 50)
+    peer.node.create_subscription(AllocationResult, '/hct_rov/allocation', allocations.append, 50)
+    mission = tmp_path / 'dwell.yaml'
+    mission.write_text(DWELL)
+    launcher, lines, _ = processes.launch('--mission', str(mission))
+    assert peer.spin_until(lambda: refs and refs[-1].time_from_start >= 4.5, timeout=120), \
+        ''.join(lines[-30:])
+
+    def value() -> float:
+        return float(rng.choice([rng.normal(0.0, 100.0), rng.uniform(-1e6, 1e6), 1e308,
+                                 float('nan'), float('inf'), -1.0, 0.0]))
+
+    def stamp():
+        offset = float(rng.choice([0.0, rng.uniform(-1.0, 1.0), rng.uniform(-1000, 1000)]))
+        return (peer.node.get_clock().now() + Duration(seconds=offset)).to_msg()
+
+    def names(real):
+        options = [real, real[::-1], real[:-1], [f'x{k}' for k in range(len(real))]]
+        return list(options[int(rng.integers(len(options)))])
+
+    thrusters = list(lirmm.thrusters.names)
+
+    def joint(real):
+        msg = JointState(name=names(real))
+        msg.position = [value() for _ in msg.name]
+        msg.effort = [value() for _ in msg.name]
+        msg.header.stamp = stamp()
+        return msg
+
+    def imu():
+        q = rng.normal(size=4)
+        msg = Imu(orientation=Quaternion(x=q[0], y=q[1], z=q[2], w=value() if rng.random() < 0.2
+                                         else q[3]))
+        msg.header.stamp = stamp()
+        return msg
+
+    def pressure():
+        msg = FluidPressure(fluid_pressure=value())
+        msg.header.stamp = stamp()
+        return msg
+
+    def odom():
+        msg = Odometry()
+        msg.header.stamp, msg.header.frame_id = stamp(), 'pool'
+        p = msg.pose.pose.position
+        p.x, p.y, p.z = value(), value(), value()
+        msg.pose.pose.orientation.w = 1.0
+        return msg
+
+    def winch_command():
+        n = names(cables)
+        msg = WinchCommand(names=n, mode=[int(rng.integers(0, 6)) for _ in n],
+                           length=[value() for _ in n], tension=[value() for _ in n])
+        msg.header.stamp = msg.sample_stamp = stamp()
+        return msg
+
+    def thruster_command():
+        n = names(thrusters)
+        msg = ThrusterCommand(names=n, force=[value() for _ in n])
+        msg.header.stamp = msg.sample_stamp = stamp()
+        return msg
+
+    def estimate():
+        msg = PayloadEstimate(mass_in_water=value(), sigma=abs(value()), source='fuzz')
+        msg.header.stamp = stamp()
+        return msg
+    topics = [(JointState, 'winches/encoders', lambda: joint(cables)),
+              (JointState, 'winches/load_cells', lambda: joint(cables)),
+              (JointState, 'thrusters/state', lambda: joint(thrusters)),
+              (Imu, 'imu', imu), (FluidPressure, 'pressure', pressure), (Odometry, 'odom', odom),
+              (Float64, 'payload', lambda: Float64(data=value())),
+              (PayloadEstimate, 'payload_estimate', estimate),
+              (WinchCommand, 'winches/command', winch_command),
+              (ThrusterCommand, 'thrusters/command', thruster_command)]
+    pubs = [(peer.node.create_publisher(kind, f'/hct_rov/{topic}', 10), build)
+            for kind, topic, build in topics]
+
+    def fuzz():
+        for pub, build in pubs:
+            pub.publish(build())
+    timer = peer.node.create_timer(0.02, fuzz)
+    peer.spin_for(3.0)
+    timer.cancel()
+    for pub, _ in pubs:
+        peer.node.destroy_publisher(pub)
+    peer.spin_for(3.0)
+    allocations.clear()
+    assert peer.spin_until(lambda: len(allocations) > 20, timeout=20), ''.join(lines[-30:])
+    assert launcher.poll() is None and not re.search(r'exited with', ''.join(lines)), \
+        ''.join(lines[-40:])
+    launcher.send_signal(signal.SIGINT)
+    assert launcher.wait(timeout=30) == 0
+    bound = float(np.max(lirmm.cables.tension_max)) * (
+        1.0 + lirmm.parameters.get('sim.winch_overload', 0.25))
+    assert len(true_tensions) > 500 and max(true_tensions) <= bound + 1e-6, max(true_tensions)
