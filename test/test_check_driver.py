@@ -57,11 +57,15 @@ def _p10_ms(row: str) -> float:
     (('--clock-offset', '0.05'), 'winches/encoders: sample age', lambda row: _p10_ms(row) < -40),
     # Behind: even the freshest tenth are 50 ms old.
     (('--clock-offset', '-0.05'), 'winches/encoders: sample age', lambda row: _p10_ms(row) > 45),
-    (('--no-pressure',), 'pressure: published', lambda row: '| no message | required |' in row)])
-def test_a_driver_off_the_clock_or_without_pressure_fails(processes, flags, failing, measured):
+    (('--no-pressure',), 'pressure: published', lambda row: '| no message | required |' in row),
+    (('--take-nan',), 'NaN tension: that winch holds', lambda row: 'not finite' in row),
+    (('--take-nan',), 'NaN force: that thruster stops', lambda row: 't1 at nan N' in row)])
+def test_a_driver_off_the_clock_without_pressure_or_taking_nan_fails(processes, flags, failing,
+                                                                     measured):
     """The sample age is judged both ways: a driver clock 50 ms ahead stamps its samples
     in the suite's future, one 50 ms behind ages them past the bound. The pressure, which the
-    estimator fuses with the cables, is required."""
+    estimator fuses with the cables, is required. A NaN setpoint must hold that winch and stop
+    that thruster, not be applied."""
     proc = check(processes, str(HELPERS / 'toy_driver.py'), *flags)
     assert proc.returncode == 1, proc.stdout + proc.stderr
     found = verdicts(proc.stdout)

@@ -258,7 +258,10 @@ def test_a_second_commander_is_named_held_against_and_refused_by_check_driver(
     assert peer.spin_until(lambda: said('the only commander again'), timeout=10)
     allocations.clear()
     assert peer.spin_until(lambda: len(allocations) > 50, timeout=20)
-    assert all(a.disabled == [] for a in allocations[-20:])
+    # On failure: what was left out, and what the nodes said once the stranger was gone.
+    assert all(a.disabled == [] for a in allocations[-20:]), (
+        [list(a.disabled) for a in allocations[-20:]][-3:], said(' failed: '),
+        said('commander'), said('holding'))
     assert allocations[-1].status == AllocationResult.STATUS_OK, allocations[-1].status_text
     assert launcher.poll() is None
 

@@ -105,21 +105,23 @@ class DriverCheck:
 
     # -- commanding ---------------------------------------------------------------------------
 
-    def _winches(self, mode: int, lengths: np.ndarray, tension: float) -> None:
+    def _winches(self, mode: int, lengths: np.ndarray, tension: float | np.ndarray) -> None:
         msg = WinchCommand(names=self.cables, mode=[mode] * len(self.cables),
                            length=[float(v) for v in lengths],
-                           tension=[float(tension)] * len(self.cables))
+                           tension=[float(v) for v in np.broadcast_to(tension,
+                                                                       (len(self.cables),))])
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.header.frame_id = self.model.frame_id
         self.pub_winches.publish(msg)
 
-    def _thrust(self, forces: np.ndarray) -> None:
-        msg = ThrusterCommand(names=self.thrusters, force=[float(f) for f in forces])
+    def _thrust(self, forces: np.ndarray, names: list[str] | None = None) -> None:
+        msg = ThrusterCommand(names=self.thrusters if names is None else names,
+                              force=[float(f) for f in forces])
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.header.frame_id = 'base_link'
         self.pub_thrusters.publish(msg)
 
-    def _phase(self, seconds: float, mode: int, tension: float = 0.0,
+    def _phase(self, seconds: float, mode: int, tension: float | np.ndarray = 0.0,
                forces: np.ndarray | None = None, lengths: np.ndarray | None = None,
                until: Callable[[tuple], bool] | None = None
                ) -> list[tuple[float, np.ndarray | None, np.ndarray | None, np.ndarray | None]]:
@@ -158,6 +160,7 @@ class DriverCheck:
                           'nobody else on the command topics (stop the suite, or --force)')]
         checks += self._modes()
         checks += self._thruster_check()
+        checks += self._setpoint_rules()
         checks += self._watchdogs()
         checks += self._types()
         for topic, stream in self.streams.items():
@@ -278,6 +281,54 @@ class DriverCheck:
         return [Check('thrusters follow the command', verdict(err <= need),
                       f'ESC within {err:.2f} N of +-{PROBE_FORCE:g} N after 0.5 s',
                       f'within {need:g} N')]
+
+    def _setpoint_rules(self) -> list[Check]:
+        """A non-finite setpoint holds that winch (a NaN tension) or stops that thruster (a NaN
+        force); a command naming other actuators (a subset) is ignored whole."""
+        out = []
+        T = self.test_tension
+        self._phase(0.6, TENSION, T)
+        tensions = np.full(len(self.cables), T)
+        tensions[0] = np.nan
+        forces = PROBE_FORCE * np.array([(-1.0) ** k for k in range(len(self.thrusters))])
+        forces[0] = np.nan
+        seen = self._phase(0.8, TENSION, tensions, forces=forces)
+        lengths = np.array([s[1][0] for s in seen if s[0] >= 0.2 and s[1] is not None])
+        moved = float(np.ptp(lengths)) if len(lengths) else float('inf')
+        finite = all(np.all(np.isfinite(v)) for s in seen for v in s[1:] if v is not None)
+        out.append(Check('NaN tension: that winch holds', verdict(
+            moved <= contract.HOLD_TOLERANCE and finite),
+            f'{self.cables[0]} moved {1e3 * moved:.1f} mm in 0.6 s'
+            + ('' if finite else '; a reading was not finite'),
+            f'<= {1e3 * contract.HOLD_TOLERANCE:g} mm, every reading finite'))
+        esc = [s[3] for s in seen if s[0] >= 0.5 and s[3] is not None]
+        if esc:
+            worst = float(np.max(np.abs(np.array(esc)[:, 0])))
+            out.append(Check('NaN force: that thruster stops', verdict(worst <= 0.5),
+                             f'{self.thrusters[0]} at {worst:.2f} N', '<= 0.5 N'))
+        # The others named, not the first: ignored whole, the last valid command kept.
+        self._phase(0.6, HOLD)
+        start, seen2 = time.monotonic(), []
+        held = self._value('winches/encoders')
+        hold_at = np.full(len(self.cables), np.nan) if held is None else held
+
+        def command() -> None:
+            self._winches(HOLD, hold_at, 0.0)
+            self._thrust(np.full(len(self.thrusters) - 1, PROBE_FORCE), self.thrusters[1:])
+
+        def record() -> bool:
+            seen2.append((time.monotonic() - start, self._value('thrusters/state')))
+            return False
+        self._spin_for(0.45, command, record)
+        esc2 = [f for t, f in seen2 if t >= 0.2 and f is not None]
+        if esc2:
+            worst = float(np.max(np.abs(esc2)))
+            out.append(Check('names: a subset is ignored', verdict(worst <= 0.5),
+                             f'thrusters at {worst:.2f} N under a command naming '
+                             f'{len(self.thrusters) - 1} of {len(self.thrusters)}',
+                             '<= 0.5 N (the last valid command, 0 N, kept)'))
+        self._phase(0.3, HOLD)
+        return out
 
     def _watchdogs(self) -> list[Check]:
         """Command a pull and a thrust, then nothing: the driver must hold and stop."""

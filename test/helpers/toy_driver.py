@@ -2,13 +2,14 @@
 code), with switches that break one rule each, for `hct-rov check-driver`'s tests.
 
     python toy_driver.py [--rate HZ] [--unstamped] [--no-watchdog] [--no-slack]
-                         [--wrong-names] [--no-pressure] [--clock-offset S]
+                         [--wrong-names] [--no-pressure] [--clock-offset S] [--take-nan]
 
 Kinematic: no vehicle. A tension-mode cable's tension follows its command; a held drum keeps
 its length; a slack cable pays out 0.2 m and carries nothing, and is taken up in 0.4 s when
 commanded taut again; a thruster's force follows its command with the T200's 0.05 s lag. The
 vehicle's sensors say it rests level at home. `--clock-offset` stamps every sample S seconds
-off the node's clock (a driver whose clock is not in sync).
+off the node's clock (a driver whose clock is not in sync). A non-finite setpoint holds that
+winch or stops that thruster; `--take-nan` applies it instead (a driver that trusts its input).
 """
 
 import argparse
@@ -67,14 +68,19 @@ class ToyDriver(Node):
             self.get_logger().warning(f'winches/command ignored: names {list(msg.names)}')
             return
         self.mode = np.array(msg.mode)
-        self.tension_cmd = np.array(msg.tension)
-        self.length_cmd = np.array(msg.length)
+        self.tension_cmd = np.array(msg.tension, dtype=float)
+        self.length_cmd = np.array(msg.length, dtype=float)
+        if not self.args.take_nan:
+            bad = ~np.isfinite(self.tension_cmd) | (self.mode > SLACK)
+            self.mode = np.where(bad, HOLD, self.mode)
         self.last_command = self.steady()
 
     def on_thrusters(self, msg: ThrusterCommand) -> None:
         if list(msg.names) != list(self.thrusters):
             return
-        self.force_cmd = np.array(msg.force)
+        self.force_cmd = np.array(msg.force, dtype=float)
+        if not self.args.take_nan:
+            self.force_cmd = np.where(np.isfinite(self.force_cmd), self.force_cmd, 0.0)
         self.last_command = self.steady()
 
     def tick(self) -> None:
@@ -129,7 +135,8 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument('--rate', type=float, default=100.0)
     parser.add_argument('--clock-offset', type=float, default=0.0)
-    for flag in ('--unstamped', '--no-watchdog', '--no-slack', '--wrong-names', '--no-pressure'):
+    for flag in ('--unstamped', '--no-watchdog', '--no-slack', '--wrong-names', '--no-pressure',
+                 '--take-nan'):
         parser.add_argument(flag, action='store_true')
     args = parser.parse_args()
     rclpy.init()
