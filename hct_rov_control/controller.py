@@ -532,14 +532,7 @@ class Controller:
             return self._safe_hold(now, reason)
         old = self.old_sample(now)
         if old:
-            # No command answers so old a sample: none goes out, and the hardware goes on with
-            # the last ones until the input_timeout hold (or its own watchdog). The monitor
-            # goes on judging them: a cable that broke as the estimates stopped is found in
-            # its detection time (a hold would have put the evidence off until re-armed).
-            return ControlOutput(now, self._last, None, None, None, None, old,
-                                 self.stop_pose is not None, tuple(self._check_actuators(now)),
-                                 self._payload_out, gripper=self.supervisor.gripper.value,
-                                 withheld=old)
+            return self._withheld(now, old)
         events: list[Event] = []
         state, received = self._state, self._reference
         assert state is not None and received is not None  # (stale_input: both fresh)
@@ -649,6 +642,22 @@ class Controller:
         return ControlOutput(now, self._last, oMb, result, wrench, error, '',
                              self.stop_pose is not None, tuple(events), payload,
                              learned.copy(), self.supervisor.gripper.value)
+
+    def _withheld(self, now: float, reason: str) -> ControlOutput:
+        """No command answers so old a sample: none goes out, and the hardware goes on with
+        the last ones until the input_timeout hold (or its own watchdog). The monitor goes on
+        judging them, and the supervisor deciding on what it finds, at the last estimated pose:
+        a cable that broke as the estimates stopped (an estimator that cannot fix the pose on
+        three cables) is found in its detection time, and an object it leaves beyond capacity
+        let go of at once (a hold would have put the evidence off until re-armed; withholding
+        the supervisor too let go of 250 kg 0.5 s late, the vehicle thrown at 1.7 m/s)."""
+        events = self._check_actuators(now)
+        state, received = self._state, self._reference
+        if state is not None and received is not None:
+            events += self._supervise(now, received.value, state.value[0], events)
+        return ControlOutput(now, self._last, None, None, None, None, reason,
+                             self.stop_pose is not None, tuple(events), self._payload_out,
+                             gripper=self.supervisor.gripper.value, withheld=reason)
 
     def _supervise(self, now: float, ref: Reference, oMb: pin.SE3,
                    found: Sequence[Event]) -> list[Event]:
