@@ -239,9 +239,10 @@ def test_a_second_commander_is_named_held_against_and_refused_by_check_driver(
     out, err = check.communicate(timeout=60)
     assert check.returncode == 3 and 'no other commander' in out and \
         '/hct_rov/allocator_node' in out, out + err
-    # (check-driver's own publishers were a second commander while it ran: that was said
-    # too. From here on, the stranger's.)
-    assert peer.spin_until(lambda: said('the only commander again'), timeout=10)
+    # Refusing, check-driver never commanded: it was no second commander to anyone (it was
+    # one, and the driver's hold against it had four thrusters taken for failed).
+    peer.spin_for(1.0)
+    assert not said('hct_rov_check_driver'), said('hct_rov_check_driver')
     diags.clear()
     stranger = peer.node.create_publisher(ThrusterCommand, '/hct_rov/thrusters/command', 10)
     command = ThrusterCommand(names=list(lirmm.thrusters.names), force=[0.0] * lirmm.p)

@@ -17,6 +17,7 @@ import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import FluidPressure, Imu, JointState
 
@@ -55,8 +56,12 @@ class DriverCheck:
         qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
         for topic, (kind, _) in TOPICS.items():
             self.node.create_subscription(kind, topic, self._receiver(topic), qos)
-        self.pub_winches = self.node.create_publisher(WinchCommand, 'winches/command', qos)
-        self.pub_thrusters = self.node.create_publisher(ThrusterCommand, 'thrusters/command', qos)
+        self._qos = qos
+        # The command publishers come once nobody else commands (`run`): a check that refuses
+        # must not itself be a second commander, which the driver would hold against and the
+        # suite's monitor misjudge (measured: four thrusters taken for failed).
+        self.pub_winches: Publisher | None = None
+        self.pub_thrusters: Publisher | None = None
         # Gentle: a floating vehicle pulled harder outruns the winches (4 x 25 N on the mock's
         # neutral vehicle: up at 1 m/s within a second, and the tension falls behind).
         self.test_tension = float(np.max(model.cables.tension_min)) + 5.0
@@ -112,6 +117,7 @@ class DriverCheck:
                                                                        (len(self.cables),))])
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.header.frame_id = self.model.frame_id
+        assert self.pub_winches is not None  # (created once nobody else commands)
         self.pub_winches.publish(msg)
 
     def _thrust(self, forces: np.ndarray, names: list[str] | None = None) -> None:
@@ -119,6 +125,7 @@ class DriverCheck:
                               force=[float(f) for f in forces])
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.header.frame_id = 'base_link'
+        assert self.pub_thrusters is not None  # (created once nobody else commands)
         self.pub_thrusters.publish(msg)
 
     def _phase(self, seconds: float, mode: int, tension: float | np.ndarray = 0.0,
@@ -158,6 +165,9 @@ class DriverCheck:
             # driver's answers to ours for failures.
             return [Check('no other commander', 'FAIL', others,
                           'nobody else on the command topics (stop the suite, or --force)')]
+        self.pub_winches = self.node.create_publisher(WinchCommand, 'winches/command', self._qos)
+        self.pub_thrusters = self.node.create_publisher(ThrusterCommand, 'thrusters/command',
+                                                        self._qos)
         checks += self._modes()
         checks += self._thruster_check()
         checks += self._setpoint_rules()
