@@ -278,6 +278,19 @@ def _child_running(parent: int, module: str) -> int:
     raise AssertionError(f'no child of {parent} runs {module}')
 
 
+def _launched_carrying(processes, peer, tmp_path, mission_text: str, refs: list,
+                       carrying_from: float):
+    """`hct-rov launch --mission` on `mission_text`, once the reference (the peer's
+    subscription filling `refs`) is `carrying_from` [s] into the mission: (launcher, its
+    lines)."""
+    mission = tmp_path / 'mission.yaml'
+    mission.write_text(mission_text)
+    launcher, lines, _ = processes.launch('--mission', str(mission))
+    assert peer.spin_until(lambda: refs and refs[-1].time_from_start >= carrying_from,
+                           timeout=120), ''.join(lines[-30:])
+    return launcher, lines
+
+
 def test_an_estimator_stalled_half_a_second_under_load_sends_no_old_command(
         processes, hogs, peer, lirmm, tmp_path):
     """The graph carries 250 kg on the wall clock with two hogs; estimator_node is stopped
@@ -296,12 +309,8 @@ def test_an_estimator_stalled_half_a_second_under_load_sends_no_old_command(
     peer.node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 200)
     peer.node.create_subscription(TrajectorySetpoint, '/hct_rov/reference', refs.append, 50)
     peer.node.create_subscription(Odometry, '/hct_rov/ground_truth', truth.append, 50)
-    mission = tmp_path / 'short.yaml'
-    mission.write_text(SHORT)
-    launcher, lines, _ = processes.launch('--mission', str(mission))
     # Carrying: after the attach (3 s) and its 1 s ramp.
-    assert peer.spin_until(lambda: refs and refs[-1].time_from_start >= 4.3, timeout=120), \
-        ''.join(lines[-30:])
+    launcher, lines = _launched_carrying(processes, peer, tmp_path, SHORT, refs, 4.3)
     estimator = _child_running(launcher.pid, 'estimator_node')
     stalled_at = time.time()
     os.kill(estimator, signal.SIGSTOP)
@@ -358,11 +367,7 @@ def test_strangers_inputs_in_flight_are_refused_by_name_and_flown_through(proces
     peer.node.create_subscription(TrajectorySetpoint, '/hct_rov/reference', refs.append, 50)
     peer.node.create_subscription(Odometry, '/hct_rov/ground_truth', truth.append, 50)
     peer.node.create_subscription(AllocationResult, '/hct_rov/allocation', allocations.append, 50)
-    mission = tmp_path / 'dwell.yaml'
-    mission.write_text(DWELL)
-    launcher, lines, _ = processes.launch('--mission', str(mission))
-    assert peer.spin_until(lambda: refs and refs[-1].time_from_start >= 4.5, timeout=120), \
-        ''.join(lines[-30:])
+    launcher, lines = _launched_carrying(processes, peer, tmp_path, DWELL, refs, 4.5)
 
     def now():
         return peer.node.get_clock().now()
@@ -451,11 +456,7 @@ def test_a_fuzzed_flight_never_overloads_a_cable_and_no_node_dies(processes, pee
     peer.node.create_subscription(JointState, '/hct_rov/ground_truth/actuators', on_truth, 200)
     peer.node.create_subscription(TrajectorySetpoint, '/hct_rov/reference', refs.append, 50)
     peer.node.create_subscription(AllocationResult, '/hct_rov/allocation', allocations.append, 50)
-    mission = tmp_path / 'dwell.yaml'
-    mission.write_text(DWELL)
-    launcher, lines, _ = processes.launch('--mission', str(mission))
-    assert peer.spin_until(lambda: refs and refs[-1].time_from_start >= 4.5, timeout=120), \
-        ''.join(lines[-30:])
+    launcher, lines = _launched_carrying(processes, peer, tmp_path, DWELL, refs, 4.5)
 
     def value() -> float:
         return float(rng.choice([rng.normal(0.0, 100.0), rng.uniform(-1e6, 1e6), 1e308,
