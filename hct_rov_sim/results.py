@@ -60,7 +60,9 @@ def run_job(job: Job, directory: Path, scratch: Path, jobs: int, env: Mapping[st
             say: Callable[[str], None] = print) -> bool:
     """Run one job; on success write (or let it write) directory/<name>.md. Returns whether
     it succeeded; a failure is said with the end of the command's output."""
-    out = scratch / job.name
+    # Absolute: the command runs in the checkout, whatever directory `scratch` is relative to
+    # (relative, it emptied one folder and resumed from another's old runs).
+    out = (scratch / job.name).resolve()
     # (From nothing: the sweeps resume from what their output directory holds.)
     shutil.rmtree(out, ignore_errors=True)
     args = [a.format(out=out, dir=directory, jobs=jobs) for a in job.args]

@@ -214,17 +214,14 @@ def test_the_fault_matrix_gives_the_same_verdicts_on_the_wall_clock(processes, t
     assert s['limit_violations'] == 0
 
 
-@pytest.mark.xfail(strict=False, reason='known defect, open: on a loaded machine the '
-                   'allocator can still judge thrusters the mock holds against a second '
-                   'commander (t5-t8 taken for failed in 3 of 6 fresh-clone runs)')
 def test_a_second_commander_is_named_held_against_and_refused_by_check_driver(
         processes, peer, lirmm):
     """`hct-rov launch` flies; a stranger starts publishing `thrusters/command` (a second
     laptop, a teleop). Within 2 s the mock driver holds and says who commands it, the
-    allocator names the stranger and judges no actuator meanwhile (both look every
-    GRAPH_WATCH_PERIOD, 0.5 s) (such a commander made it
-    declare 8 healthy thrusters failed); `check-driver` refuses to run beside the suite (exit
-    3, naming the allocator). The stranger gone, the driver follows the suite again, with
+    allocator names the stranger and judges no actuator meanwhile (it hears the stranger's
+    first command, and looks at the graph five times as often as the driver: the driver
+    holding while it judged had two thrusters taken for failed); `check-driver` refuses to
+    run beside the suite (exit 3, naming the allocator). The stranger gone, the driver follows the suite again, with
     every actuator."""
     from diagnostic_msgs.msg import DiagnosticArray
 
@@ -255,6 +252,8 @@ def test_a_second_commander_is_named_held_against_and_refused_by_check_driver(
                                                              'thrusters/command is published by'))
                            and any(me in m for m in said('another commander')),
                            timeout=10), said('commander')
+    # The allocator knew from the stranger's first commands, not only from the graph.
+    assert said('a thrusters/command message that is not ours'), said('commander')
     peer.spin_for(3.0)
     assert not said(' failed: '), said(' failed: ')
     timer.cancel()

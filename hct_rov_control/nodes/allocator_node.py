@@ -52,7 +52,7 @@ from hct_rov_control.messages import (by_name, payload_fraction, payload_rates, 
                                       implausible_attitude)
 from hct_rov_control.nodes.common import (ERROR, GRAPH_WATCH_PERIOD, INPUT_QOS, OK, WARN,
                                           StampGuard, all_parameters, future_tolerance,
-                                          second_commanders,
+                                          publishers_of, second_commanders,
                                           array_to_wrench, declare, declare_model, diagnostic,
                                           float64s, listened, log_at, output_qos, pose_msg_to_se3,
                                           reporting, run, stamp_msg, stamp_ns, twist_to_array,
@@ -71,6 +71,14 @@ STEP_ON = ('arrival', 'estimate', 'timer')
 
 #: Commands the command age percentiles on /diagnostics are taken over (10 s at 100 Hz).
 COMMAND_AGE_WINDOW = 1000
+#: How often the allocator looks at who publishes the command topics [s, steady clock]: five
+#: times as often as a driver does (GRAPH_WATCH_PERIOD), so that the judge of the actuators
+#: knows of a second commander before the driver holds against it (a driver holding while the
+#: monitor judged had two thrusters taken for failed). A look costs 50 us.
+COMMANDER_WATCH_PERIOD = 0.1
+#: The stamps of the commands this node sent that a message heard back may carry (2 s at
+#: 100 Hz): a command message heard with none of them is another node's.
+OWN_COMMANDS_KEPT = 200
 
 
 class AllocatorNode(Node):
@@ -148,10 +156,19 @@ class AllocatorNode(Node):
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
         self.create_service(Trigger, 'clear_failures', self._clear_failures)
         self._commanders = ''  #: who else commands the actuators ('' nobody)
-        #: when the last other commander was seen gone [ns of node time]; None: never seen
+        #: when the last other commander was seen gone, or its last command heard [ns of node
+        #: time]; None: never
         self._commanders_left_ns: int | None = None
-        self.create_timer(GRAPH_WATCH_PERIOD, self._watch_commanders,
+        self.create_timer(COMMANDER_WATCH_PERIOD, self._watch_commanders,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # The command topics heard back: a stranger's command reaches the driver and this node
+        # at the same instant, while the graph may name it only a watch period later.
+        self._own_stamps: deque[int] = deque(maxlen=OWN_COMMANDS_KEPT)
+        self._own_set: set[int] = set()
+        self._stranger_said_ns = -1  #: when a stranger's command was last said [ns]
+        for kind, topic in ((ThrusterCommand, 'thrusters/command'),
+                            (WinchCommand, 'winches/command')):
+            self.create_subscription(kind, topic, self._heard_command(topic), INPUT_QOS)
         self._last_state = ''
         self._capacity_values: dict[str, str] = {}
         #: the age of the sample each recent command answered, when it went out [ms]
@@ -339,14 +356,45 @@ class AllocatorNode(Node):
             log_at(self, level, message)  # (each change once, whatever the reporting rate)
             self.pub_diagnostics.publish(diagnostic(self, level, message))
 
+    def _heard_command(self, topic: str):
+        """A command message on `topic` heard back: one stamped as none of ours is another
+        node's. It is said at once (at most once a watch period), and nothing is judged
+        until two driver watch periods after the last one."""
+        def heard(msg) -> None:
+            if stamp_ns(msg.header.stamp) in self._own_set:
+                return
+            now_ns = self.get_clock().now().nanoseconds
+            self._commanders_left_ns = now_ns
+            if now_ns - self._stranger_said_ns >= GRAPH_WATCH_PERIOD * 1e9:
+                self._stranger_said_ns = now_ns
+                who = ', '.join(n for n in publishers_of(self, topic)
+                                if n != self.get_fully_qualified_name()) or \
+                    'a node the graph does not name yet'
+                message = (f'another commander: a {topic} message that is not ours, from '
+                           f'{who}; the actuators are not judged while it commands')
+                log_at(self, ERROR, message)
+                self.pub_diagnostics.publish(diagnostic(self, ERROR, message))
+        return heard
+
+    def _sent(self, stamp) -> None:
+        """Remember the stamp of a command about to go out (`_heard_command`)."""
+        ns = stamp_ns(stamp)
+        if ns in self._own_set:
+            return
+        if len(self._own_stamps) == OWN_COMMANDS_KEPT:
+            self._own_set.discard(self._own_stamps[0])
+        self._own_stamps.append(ns)
+        self._own_set.add(ns)
+
     def _step(self) -> None:
         self._ticks += 1
         now_ns = self.get_clock().now().nanoseconds  # one clock read a step
         self._stepped_at = now_ns * 1e-9
         t_ns = self._step_ns(now_ns)
         # The driver watches the graph on its own period, and may go on holding for one more
-        # after this node saw the other commander leave: nothing is judged meanwhile either
-        # (measured: an actuator taken for failed on a driver still holding).
+        # after this node saw the other commander leave or heard its last command: nothing is
+        # judged meanwhile either (measured: an actuator taken for failed on a driver still
+        # holding).
         if self._commanders or (self._commanders_left_ns is not None and
                                 now_ns - self._commanders_left_ns < GRAPH_WATCH_PERIOD * 2e9):
             self.controller.other_commander(t_ns * 1e-9)
@@ -464,6 +512,7 @@ class AllocatorNode(Node):
 
     def _publish_commands(self, stamp, sample, out: ControlOutput) -> None:
         cmd = out.commands
+        self._sent(stamp)
         thrusters = self._thrusters_msg
         thrusters.header.stamp, thrusters.sample_stamp = stamp, sample
         thrusters.force = float64s(cmd.thrusts)
