@@ -144,6 +144,9 @@
       # mid-move) the vehicle comes back at the planner's limits.  # assumed
       max_approach_speed: 0.1                # [m/s]
       max_approach_rate: 0.2                 # [rad/s]
+      # The winches' pay-out speed: a reference twist that would move a cable faster (the
+      # approach's speeds added) is scaled down to it (the mock's sim.winch_max_speed).
+      max_cable_speed: 0.5                   # [m/s]
       # The world-aware controller (docs/simulation.md).
       # Disturbance observer (the wrench the model does not explain, fed forward).
       disturbance_bandwidth: 2.0             # [rad/s]; 0: off (the paper's PD alone)

@@ -15,12 +15,19 @@ instead of a kick that outruns the winches and slackens the cables. Unlike a cap
 itself, the limit leaves the steady pull to the observer, which holds any wrench the actuators
 can give: the P term no longer has to fight a mismatched payload.
 
+The reference's own speed is bounded too, by what the winches pay out: a cable's rate is at
+most |v| + |w| r (r: the farthest attachment from the body origin), so a reference twist
+whose bound plus the approach's passes `max_cable_speed` is scaled down to it, its
+acceleration with it. A reference from a stranger or a faulty planner (a fuzzed 50 m/s) no
+longer drives the vehicle faster than the drums turn, which loaded a 1 kN cable to 3.9 kN.
+
 The law is compiled (`native/control_law.hpp`, on the compiled rigid body of
 `hct_rov_control.dynamics`): in numpy it was a tenth of a control step.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -45,12 +52,15 @@ MAX_KP, MAX_KD = 2500.0, 100.0
 class Gains:
     """PD gains per world axis [x, y, z, rx, ry, rz]: kp [1/s^2], kd [1/s] (> 0); the speeds
     the pose error asks for are capped at max_approach_speed [m/s] and max_approach_rate
-    [rad/s] (the planner's default limits)."""
+    [rad/s] (the planner's default limits), and the reference's twist at what leaves every
+    cable under max_cable_speed [m/s]."""
 
     kp: FloatArray
     kd: FloatArray
     max_approach_speed: float = 0.1
     max_approach_rate: float = 0.2
+    #: the winches' pay-out speed the reference's twist is held within [m/s]
+    max_cable_speed: float = 0.5
 
     @staticmethod
     def from_parameters(params: Mapping[str, Any]) -> 'Gains':
@@ -79,7 +89,9 @@ class Gains:
                      max_approach_speed=positive_parameter(
                          params, 'control.max_approach_speed', Gains.max_approach_speed),
                      max_approach_rate=positive_parameter(
-                         params, 'control.max_approach_rate', Gains.max_approach_rate))
+                         params, 'control.max_approach_rate', Gains.max_approach_rate),
+                     max_cable_speed=positive_parameter(
+                         params, 'control.max_cable_speed', Gains.max_cable_speed))
 
 
 @fast_init
@@ -115,6 +127,8 @@ class ControlLaw:
     def __init__(self, model: HctRovModel, gains: Gains | None = None,
                  payload: Payload = NO_PAYLOAD) -> None:
         self.model = model
+        #: the farthest cable attachment from the body origin [m]
+        self._reach = float(np.max(np.linalg.norm(model.cables.attachments, axis=1)))
         self.gains = gains or Gains.from_parameters({})
         self.body = RigidBody(model, payload)
 
@@ -127,6 +141,17 @@ class ControlLaw:
         self._gains = gains
         self._native_gains = _native.LawGains(gains.kp, gains.kd, gains.max_approach_speed,
                                               gains.max_approach_rate)
+        #: the cable rate the reference's twist may take: the approach can add its own
+        self._reference_budget = max(gains.max_cable_speed - gains.max_approach_speed
+                                     - gains.max_approach_rate * self._reach, 0.0)
+
+    def cable_speed_scale(self, ref_twist: FloatArray) -> float:
+        """The factor in (0, 1] that holds the reference's twist (world axes) [m/s, rad/s]
+        within the winches' pay-out (1: within already; 0: no budget left)."""
+        v, w = ref_twist[:3], ref_twist[3:]
+        bound = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) + self._reach * math.sqrt(
+            w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+        return 1.0 if bound <= self._reference_budget else self._reference_budget / bound
 
     @property
     def payload(self) -> Payload:
@@ -139,7 +164,12 @@ class ControlLaw:
                ref_accel: FloatArray, disturbance: FloatArray | None = None
                ) -> tuple[FloatArray, TrackingError]:
         """tau_a (6,) [N, N m] and the tracking error at this instant; `disturbance`: the
-        unmodelled wrench to cancel (world axes, about the body origin) [N, N m]."""
+        unmodelled wrench to cancel (world axes, about the body origin) [N, N m]. A reference
+        twist beyond the winches' pay-out is scaled down (`cable_speed_scale`), its
+        acceleration with it."""
+        scale = self.cable_speed_scale(ref_twist)
+        if scale < 1.0:
+            ref_twist, ref_accel = ref_twist * scale, ref_accel * scale
         wrench, e, de = _native.law_wrench(
             self.body.native, self._native_gains, oMb.rotation, oMb.translation, twist,
             oMref.rotation, oMref.translation, ref_twist, ref_accel,

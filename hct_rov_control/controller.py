@@ -230,6 +230,9 @@ def controller_parameters(model: HctRovModel) -> list[ParameterSpec]:
          'Speed the position error asks for, at most [m/s].'),
         ('control.max_approach_rate', gains.max_approach_rate,
          'Angular rate the rotation error asks for, at most [rad/s].'),
+        ('control.max_cable_speed', gains.max_cable_speed,
+         'The winches\' pay-out speed [m/s]: a reference twist that would move a cable '
+         'faster, with the approach, is scaled down to it.'),
         ('control.disturbance_bandwidth', Controller.DISTURBANCE_BANDWIDTH,
          'Disturbance observer bandwidth [rad/s]; 0 turns it off.'),
         ('control.weigh_settle', Controller.WEIGH_SETTLE,

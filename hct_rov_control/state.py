@@ -7,6 +7,14 @@ in-process loop and `hct-rov replay` feed it the same inputs and take the same o
 - channel exclusion: a stale IMU, depth or thruster command is left out and the estimate is
   reported degraded; a NaN or out-of-range encoder or load cell is left out by the estimator;
 - the released cables: a cable the winches were commanded to slacken says nothing of the pose;
+- the innovation gate: an IMU attitude or a depth that the state cannot have reached since
+  its last instant (further from the state's prediction than `imu_gate` or `depth_gate`,
+  widened by what an acceleration of GATE_ACCEL could have done meanwhile) is left out of
+  that estimate and said, the rest fixing the pose; with no state to predict from (the first
+  estimate, or after an outage), the prediction is the cables' own estimate without them.
+  Left out, the sensor is judged against a state the cables fix, and comes back once it
+  agrees (a valid quaternion at a wrong attitude, a pressure off by metres, a stranger's
+  samples among the driver's);
 - usability: a diverged or ill-conditioned estimate is not for control, and the warm start,
   the twist filter and the last good pose are left as they were;
 - the state: a Kalman filter (`state_filter.StateFilter`) fusing the kinetostatic pose and
@@ -58,6 +66,15 @@ _EVENTS = ('payload', 'weighed_payload', 'declared_payload')
 _WINCH_TOPICS = (('winches/encoders', 'encoders'), ('winches/load_cells', 'load_cells'))
 #: Entries kept per channel: enough to pick "the latest before S" when the next ones are in.
 _HISTORY = 4
+#: What the gate allows the vehicle's motion to change by [m/s^2, rad/s^2]: 0.5 a dt^2 widens
+#: it over the time since the state's instant (a 250 kg object let go of throws the vehicle up
+#: at about 15 m/s^2; 10 ms later it is 1 mm off the prediction, 0.3 s later 0.7 m).
+GATE_ACCEL = 20.0
+#: A state older than this [s] predicts nothing: the gate's reference is then the cables' own.
+GATE_HORIZON = 0.5
+#: The gated channels: (what `degraded` says, the topic the sensor watch names).
+_GATED = {'imu': ('IMU disagrees with the cables', 'imu'),
+          'depth': ('depth disagrees with the cables', 'pressure')}
 
 
 @dataclass(frozen=True)
@@ -70,6 +87,8 @@ class StateSettings:
     twist_cutoff: float = 3.0
     use_filter: bool = True  #: the Kalman filter (docs/simulation.md)
     filter: FilterSettings = FilterSettings()
+    imu_gate: float = 0.1    #: an IMU attitude this far from the prediction is left out [rad]
+    depth_gate: float = 0.1  #: a depth this far from the prediction is left out [m]
 
     @staticmethod
     def from_parameters(params: Mapping[str, Any]) -> 'StateSettings':
@@ -83,6 +102,8 @@ class StateSettings:
             input_timeout=positive_parameter(params, 'input_timeout', d.input_timeout),
             twist_cutoff=positive_parameter(params, 'twist_cutoff', d.twist_cutoff),
             use_filter=use,
+            imu_gate=positive_parameter(params, 'estimator.imu_gate', d.imu_gate),
+            depth_gate=positive_parameter(params, 'estimator.depth_gate', d.depth_gate),
             filter=FilterSettings(*(positive_parameter(params, f'state_filter.{name}',
                                                        getattr(f, name))
                                     for name in ('accel_noise', 'bias_noise', 'min_sigma',
@@ -156,6 +177,8 @@ class StateEstimator:
         self._measured_pose: FloatArray | None = None  #: the filter's warm start (checkpoint)
         self.watch = SensorWatch()
         self._first_sample: float | None = None  #: the first winch sample's instant [s]
+        self._gated: dict[str, str] = {}  #: the channels the last estimate's gate left out, why
+        self._held_out: set[str] = set()  #: those the last gate that could judge left out
 
     def seed(self, position: FloatArray, quaternion: Vector, twist: FloatArray,
              t: float, checkpoint: FilterCheckpoint | None = None) -> None:
@@ -260,6 +283,8 @@ class StateEstimator:
             else:
                 judged[channel] = f'reads {enc.value[k]:.4g} m (NaN or out of range)'
         if update.degraded:  # (worded only then: a healthy estimate is most of them)
+            for channel, reason in self._gated.items():
+                judged[_GATED[channel][1]] = reason
             stale = f'no valid sample within {self.settings.input_timeout:g} s'
             for text, channel in (('no IMU', 'imu'), ('IMU orientation invalid', 'imu'),
                                   ('no depth', 'pressure')):
@@ -310,15 +335,24 @@ class StateEstimator:
         depth = self._pick('depth', now, t)
         if depth is None or not math.isfinite(depth.value):
             degraded.append('no depth')
+        z = None if depth is None or not math.isfinite(depth.value) else float(depth.value)
         payload = self._payload(now, t)
+        measurement = Measurement(
+            lengths=enc.value, tensions=cells.value,
+            thrusts=np.zeros(self.model.p) if thrusts is None else thrusts.value,
+            payload_kg=0.0 if payload is None else float(payload.value),
+            imu_rotation=R_imu, depth=z,
+            released=None if released is None else released.value)
         try:
-            est = self.estimator.estimate(Measurement(
-                lengths=enc.value, tensions=cells.value,
-                thrusts=np.zeros(self.model.p) if thrusts is None else thrusts.value,
-                payload_kg=0.0 if payload is None else float(payload.value),
-                imu_rotation=R_imu,
-                depth=None if depth is None or not math.isfinite(depth.value) else depth.value,
-                released=None if released is None else released.value))
+            self._gated = {}
+            if R_imu is not None or z is not None:
+                measurement = self._gate(t, measurement)
+                if self._gated:
+                    degraded += [_GATED[channel][0] for channel in self._gated]
+                    if 'imu' in self._gated:
+                        rate = None  # (a wrong attitude's rate is no better)
+                    R_imu = measurement.imu_rotation
+            est = self.estimator.estimate(measurement)
         except HctRovError as exc:
             return self._no_estimate(t, f'no estimate: {exc}')
         if not est.usable:
@@ -362,6 +396,78 @@ class StateEstimator:
         return StateUpdate(t, est, True, self.oMb, self.quaternion, self.twist, tuple(degraded),
                            message, level)
 
+    def _gate(self, t: float, z: Measurement) -> Measurement:
+        """The measurement without the IMU attitude or the depth that the cables disagree
+        with (`self._gated` says which, and why).
+
+        Each is judged as three standard deviations: a disagreement e is too much when
+        e' (S + (g/3)^2 I)^-1 e > 9, g the gate and S the reference's own covariance. The
+        first reference is the last usable state moved on by its twist (S = 0, g widened by
+        0.5 GATE_ACCEL dt^2): nearly every sample agrees with it, and costs nothing more. One
+        that does not is judged again against the cables' own estimate of this sample without
+        the IMU and the depth (one more solve; S its covariance, which leaves the yaw they fix
+        poorly a wider gate than the roll and pitch), and is left out only if it disagrees with
+        that too: a state gone wrong (the vehicle thrown up by a load let go of, its cables
+        slack) must not turn a good sensor out. With no usable state within GATE_HORIZON the
+        cables' estimate is the only reference. When it is unusable, a sensor is kept (it is
+        the estimate's best chance), unless the last gate that could judge left it out (a
+        wrong IMU at low tension, the estimate lost without it, must not come back for the
+        state having gone stale).
+
+        Raises:
+            HctRovError: the measurement is malformed (as `Estimator.estimate`).
+        """
+        if self.oMb is not None and self._t is not None and 0.0 <= t - self._t <= GATE_HORIZON:
+            dt = t - self._t
+            suspects = self._judge(z, predicted_attitude(self.oMb.rotation, self.twist[3:], dt),
+                                   float(self.oMb.translation[2] + self.twist[2] * dt),
+                                   gate_widening(dt), None)
+            if not suspects:
+                self._held_out = set()
+                return z
+        else:
+            suspects = None
+        alone = self.estimator.estimate(replace(z, imu_rotation=None, imu_rpy=None, depth=None))
+        if not alone.usable:
+            return self._still_out(z)
+        out = self._judge(z, rotation(alone.pose[3:]), float(alone.pose[2]), 0.0,
+                          alone.covariance)
+        if suspects is not None:
+            out = {channel: why for channel, why in out.items() if channel in suspects}
+        self._gated, self._held_out = out, set(out)
+        return self._without(z, out)
+
+    def _judge(self, z: Measurement, R_ref: FloatArray, z_ref: float, widen: float,
+               S: FloatArray | None) -> dict[str, str]:
+        """The channels of z beyond their gate from the reference attitude R_ref and height
+        z_ref [m] (covariance S (6, 6), or none), each with why."""
+        s, out = self.settings, {}
+        if z.imu_rotation is not None:
+            e = pin.log3(z.imu_rotation.dot(R_ref.T))
+            g = s.imu_gate + widen
+            if _beyond(e, g, None if S is None else S[3:, 3:]):
+                out['imu'] = attitude_disagreement(e, g)
+        if z.depth is not None:
+            off = z.depth - z_ref
+            g = s.depth_gate + widen
+            if _beyond(np.array([off]), g, None if S is None else S[2:3, 2:3]):
+                out['depth'] = (f'depth {z.depth:.3f} m, {off:+.3f} m from what the cables '
+                                f'give (gate {g:.3f} m): left out')
+        return out
+
+    def _still_out(self, z: Measurement) -> Measurement:
+        """z without the channels the last judging gate left out, said so."""
+        self._gated = {channel: 'left out since it disagreed with the cables: no estimate to '
+                                'take it back against yet' for channel in self._held_out}
+        return self._without(z, self._gated)
+
+    @staticmethod
+    def _without(z: Measurement, channels: Mapping[str, str]) -> Measurement:
+        changes: dict[str, Any] = {
+            field: None for channel, field in (('imu', 'imu_rotation'), ('depth', 'depth'))
+            if channel in channels and getattr(z, field) is not None}
+        return replace(z, **changes) if changes else z
+
     def _payload(self, now: float, t: float) -> _Input | None:
         """The mass at the gripper: the controller's (weighed) one, unless the plan's is newer
         (a controller that stopped saying it); else the plan's, else the declared one."""
@@ -385,6 +491,47 @@ class StateEstimator:
             alpha = 1.0 - math.exp(-2.0 * math.pi * self.settings.twist_cutoff * dt)
             self.twist = self.twist + alpha * (raw - self.twist)
         self._t = t
+
+
+def predicted_attitude(R: FloatArray, rate: FloatArray, dt: float) -> FloatArray:
+    """The attitude oRb (3, 3) turning at the world-axes `rate` [rad/s] reaches dt [s] later
+    (or earlier)."""
+    return pin.exp3(rate * dt).dot(R)
+
+
+def gate_widening(dt: float) -> float:
+    """What the vehicle's motion can have changed by over dt [s] at GATE_ACCEL [m, rad]."""
+    return 0.5 * GATE_ACCEL * dt * dt
+
+
+def attitude_disagreement(e: FloatArray, gate: float) -> str:
+    """Why an IMU attitude e [rad] (rotation vector, world axes) from the prediction is left
+    out, against the `gate` [rad]."""
+    return (f'attitude {math.degrees(float(np.linalg.norm(e))):.1f} deg from what the cables '
+            f'give (gate {math.degrees(gate):.1f} deg): left out')
+
+
+def imu_disagrees(R_imu: FloatArray, R_state: FloatArray, rate: FloatArray, dt: float,
+                  gate: float) -> str:
+    """Why the IMU attitude R_imu of an instant dt [s] after the state's (R_state, turning at
+    the world-axes `rate` [rad/s]) is one the state cannot have reached, or '': the
+    StateEstimator's gate in flight, for a node that has the state (allocator_node, from
+    `odom`: the IMU is out for it when it is out of the estimate). A state more than
+    GATE_HORIZON away judges nothing."""
+    if not abs(dt) <= GATE_HORIZON:
+        return ''
+    e = pin.log3(R_imu.dot(predicted_attitude(R_state, rate, dt).T))
+    g = gate + gate_widening(dt)
+    return attitude_disagreement(e, g) if float(np.linalg.norm(e)) > g else ''
+
+
+def _beyond(e: FloatArray, gate: float, S: FloatArray | None) -> bool:
+    """Whether the disagreement e (n,) is more than three standard deviations, each the
+    gate's third, plus the prediction's covariance S (n, n) when it has one."""
+    if S is None:
+        return float(np.linalg.norm(e)) > gate
+    C = S + (gate / 3.0) ** 2 * np.eye(len(e))
+    return float(e.dot(np.linalg.solve(C, e))) > 9.0
 
 
 def _imu_parts(value: Any) -> tuple[FloatArray | None, FloatArray | None]:

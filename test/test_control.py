@@ -145,7 +145,8 @@ def test_the_compiled_law_is_its_equations(lirmm, trial):
     from it (both caps active): the compiled law gives the docstring's equations to 1e-9."""
     rng = np.random.default_rng(trial)
     gains = Gains(kp=rng.uniform(0.5, 50.0, 6), kd=rng.uniform(0.5, 20.0, 6),
-                  max_approach_speed=rng.uniform(0.05, 0.5), max_approach_rate=rng.uniform(0.05, 1.0))
+                  max_approach_speed=rng.uniform(0.05, 0.5), max_approach_rate=rng.uniform(0.05, 1.0),
+                  max_cable_speed=100.0)  # (the reference's cap: its own test)
     law = ControlLaw(lirmm, gains, Payload(float(rng.uniform(0.0, 250.0))))
     oMb = pin.SE3.Random()
     far = trial % 2 == 0
@@ -171,3 +172,34 @@ def test_far_from_the_reference_the_law_asks_for_the_approach_speed(lirmm):
     accel = 6.0 * 0.1  # kd * max_approach_speed
     assert w[0] == pytest.approx(mass_x * accel, rel=1e-9)
     np.testing.assert_allclose(w[1:3], 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize('trial', range(6))
+def test_a_reference_twist_beyond_the_winches_pay_out_is_scaled_down_to_it(lirmm, trial):
+    """Random poses and reference twists from 0.01 to 50 m/s: no cable's rate under the
+    reference's twist exceeds what `max_cable_speed` leaves after the approach's speeds, and
+    the law then gives what it gives on that twist (its acceleration scaled alike); a twist
+    within the budget is left as it is."""
+    from hct_rov_control.kinematics import length_jacobian_twist, wrench_matrices
+
+    rng = np.random.default_rng(trial)
+    gains = Gains(kp=np.full(6, 9.0), kd=np.full(6, 6.0), max_cable_speed=0.5)
+    law = ControlLaw(lirmm, gains)
+    reach = np.max(np.linalg.norm(lirmm.cables.attachments, axis=1))
+    budget = 0.5 - gains.max_approach_speed - gains.max_approach_rate * reach
+    for _ in range(50):
+        pose = lirmm.home + np.r_[rng.uniform(-0.3, 0.3, 3), rng.uniform(-0.2, 0.2, 3)]
+        oMb = pose_to_se3(pose)
+        direction = rng.normal(size=6)
+        ref_twist = direction / np.linalg.norm(direction) * 10 ** rng.uniform(-2, np.log10(50))
+        ref_accel = rng.normal(0, 1.0, 6)
+        scale = law.cable_speed_scale(ref_twist)
+        _, W_c, _ = wrench_matrices(lirmm, pose)
+        rates = length_jacobian_twist(W_c) @ (scale * ref_twist)
+        assert np.max(np.abs(rates)) <= budget + 1e-12
+        bound = np.linalg.norm(ref_twist[:3]) + reach * np.linalg.norm(ref_twist[3:])
+        assert scale == (1.0 if bound <= budget else pytest.approx(budget / bound, rel=1e-12))
+        wrench, _ = law.wrench(oMb, ZERO, oMb, ref_twist, ref_accel)
+        uncapped = ControlLaw(lirmm, Gains(kp=gains.kp, kd=gains.kd, max_cable_speed=100.0))
+        expected, _ = uncapped.wrench(oMb, ZERO, oMb, scale * ref_twist, scale * ref_accel)
+        np.testing.assert_allclose(wrench, expected, rtol=1e-12, atol=1e-9)

@@ -366,3 +366,75 @@ def test_bench_estimation_json_schema_and_equal_accuracy():
     assert ours['noise_free']['max_position_error_m'] < 1e-6
     assert ours['noise_free']['max_angle_error_rad'] < 1e-6
     assert ours['noisy']['max_position_error_m'] <= scipy['noisy']['max_position_error_m'] + 1e-6
+
+
+def _fed(state, z, t, rng, imu=None, depth=None, invalid=''):
+    """One noisy sample of the noise-free measurement z at t [s] into the StateEstimator
+    `state` (as estimator_node passes its topics), the IMU's attitude `imu` and the `depth`
+    instead of z's when given; the sensor `invalid` ("imu", "depth") as its driver says it
+    has no reading (no orientation, NaN). The estimate of that instant."""
+    state.receive('encoders', z.lengths + rng.normal(0, 1e-4, len(z.lengths)), t)
+    state.receive('load_cells', z.tensions + rng.normal(0, 2.0, len(z.tensions)), t)
+    state.receive('thrusts', z.thrusts, t - 1e-3)
+    state.receive('payload', z.payload_kg, t - 1e-3)
+    R = (rotation(z.imu_rpy) if imu is None else imu) @ pin.exp3(rng.normal(0, 1.75e-3, 3))
+    state.receive('imu', None if invalid == 'imu' else R, t)
+    h = (z.depth if depth is None else depth) + rng.normal(0, 2e-3)
+    state.receive('depth', np.nan if invalid == 'depth' else h, t)
+    return state.step(t)
+
+
+GATE_CASES = [('imu', 0.03), ('imu', 0.3), ('imu', 1.2), ('imu', 2.5),
+              ('depth', 0.04), ('depth', 0.4), ('depth', 3.0)]
+
+
+@pytest.mark.parametrize('from_the_start', [False, True], ids=['in_flight', 'from_the_start'])
+@pytest.mark.parametrize('sensor, offset', GATE_CASES,
+                         ids=[f'{s}_{o:g}' for s, o in GATE_CASES])
+def test_an_imu_or_depth_the_cables_disagree_with_is_left_out_said_and_taken_back(
+        lirmm, sensor, offset, from_the_start):
+    """A vehicle held on taut cables; the IMU's attitude turned by `offset` [rad] about a
+    random axis (a valid quaternion at a wrong attitude), or the depth shifted by `offset`
+    [m], for 1 s, in flight or from the very first sample (then the gate's reference is the
+    cables' own estimate). The verdict is the gate's, `estimator.imu_gate` or
+    `estimator.depth_gate`: beyond it the sensor is left out at once, said (the sensor watch
+    names it and the disagreement), the state flown on is as good as with that sensor
+    saying it has no reading (the same noise, its twin run), and the sensor is taken back
+    once it agrees again; within it, it is kept."""
+    from hct_rov_control.state import StateEstimator, StateSettings
+
+    truth = lirmm.home + np.array([0.05, -0.03, -0.2, 0.02, -0.01, 0.05])
+    z = consistent(lirmm, truth)
+    settings = StateSettings.from_parameters({})
+    axis = np.random.default_rng(3).normal(size=3)
+    wrong = {'imu': pin.exp3(offset * axis / np.linalg.norm(axis)) @ rotation(truth[3:])} \
+        if sensor == 'imu' else {'depth': truth[2] + offset}
+    gate = settings.imu_gate if sensor == 'imu' else settings.depth_gate
+    topic = 'imu' if sensor == 'imu' else 'pressure'
+    runs = {}
+    for run in ('wrong', 'invalid'):
+        rng = np.random.default_rng(int(offset * 1000) + from_the_start)
+        state = StateEstimator(lirmm, settings, lirmm.home)
+        t, events, errors = 0.0, [], []
+        for k in range(300):
+            t += 0.01
+            bad = 100 <= k < 200 or (from_the_start and k < 100)
+            given = (wrong if run == 'wrong' else {'invalid': sensor}) if bad else {}
+            update = _fed(state, z, t, rng, **given)
+            events += [(k, e.kind, e.channel, e.reason) for e in update.events]
+            if bad and k >= 20 and update.usable:
+                errors.append(pose_error(truth, se3_to_pose(update.oMb)))
+        runs[run] = events, np.max(errors, axis=0)
+    events, worst = runs['wrong']
+    out = [e for e in events if e[2] == topic and e[1] == 'excluded']
+    back = [e for e in events if e[2] == topic and e[1] == 'restored']
+    if offset <= gate:
+        assert not out, out
+        return
+    first = 0 if from_the_start else 100
+    assert out and out[0][0] == first, events
+    assert 'from what the cables give' in out[0][3] and 'left out' in out[0][3], out
+    assert back and back[-1][0] == 200, events
+    # Without the IMU the cables fix the attitude to about 2 deg, the position to 3 mm.
+    twin = runs['invalid'][1]
+    assert worst[0] <= 1.2 * twin[0] + 1e-3 and worst[1] <= 1.2 * twin[1] + 2e-3, (worst, twin)

@@ -352,8 +352,10 @@ def test_strangers_inputs_in_flight_are_refused_by_name_and_flown_through(proces
                                                                            tmp_path):
     """The graph carries 250 kg on the wall clock; while it holds the object, a stranger on
     the domain publishes, a second apart: a payload_estimate of 1e9 kg, a payload of 5000 kg,
-    a pressure of 0 Pa (11.3 m above the pool), an IMU at roll pi, and an odom stamped 1000 s
-    ahead. Each is refused and said on /diagnostics within 2 s, naming what was wrong; no
+    a pressure of 0 Pa (11.3 m above the pool), an IMU at roll pi, an odom stamped 1000 s
+    ahead, and two plausible but wrong: an IMU at roll 0.4 rad and a pressure 0.6 m deep of
+    the vehicle (each among the driver's own samples, which the estimator goes on taking).
+    Each is refused and said on /diagnostics within 2 s, naming what was wrong; no
     actuator is declared failed, the mission is not abandoned, and the vehicle ends at home
     within mission.tolerance."""
     from diagnostic_msgs.msg import DiagnosticArray
@@ -390,6 +392,18 @@ def test_strangers_inputs_in_flight_are_refused_by_name_and_flown_through(proces
         msg.angular_velocity_covariance[0] = -1.0
         return msg
 
+    def tilted_imu():
+        msg = Imu(orientation=Quaternion(x=float(np.sin(0.2)), y=0.0, z=0.0,
+                                         w=float(np.cos(0.2))))  # roll 0.4 rad: plausible
+        msg.header.stamp = now().to_msg()
+        msg.angular_velocity_covariance[0] = -1.0
+        return msg
+
+    def deep_pressure():
+        msg = FluidPressure(fluid_pressure=lirmm.water.pressure(lirmm.home[2] - 0.6))
+        msg.header.stamp = now().to_msg()
+        return msg
+
     def future_odom():
         msg = Odometry()
         msg.header.stamp = (now() + Duration(seconds=1000)).to_msg()
@@ -406,6 +420,10 @@ def test_strangers_inputs_in_flight_are_refused_by_name_and_flown_through(proces
         (FluidPressure, 'pressure', pressure, r'pressure: sample dropped: .*implausible'),
         (Imu, 'imu', imu, r'imu: sample dropped: .*implausible'),
         (Odometry, 'odom', future_odom, r'odom: stamped \d+\.\d+ s ahead'),
+        (Imu, 'imu', tilted_imu, r'sensor imu left out of the estimate: attitude \d+\.\d '
+                                 r'deg from what the cables give'),
+        (FluidPressure, 'pressure', deep_pressure, r'sensor pressure left out of the estimate: '
+                                                   r'depth \d\.\d+ m, -0\.\d+ m from what'),
     ]
     said = lambda pattern: [s.message for d in diags for s in d.status  # noqa: E731
                             if re.search(pattern, s.message)]

@@ -58,6 +58,7 @@ from hct_rov_control.nodes.common import (ERROR, GRAPH_WATCH_PERIOD, INPUT_QOS, 
                                           reporting, run, stamp_msg, stamp_ns, twist_to_array,
                                           validated_update)
 from hct_rov_control.nodes.markers import actuator_markers
+from hct_rov_control.state import GATE_HORIZON, StateSettings, imu_disagrees
 from hct_rov_msgs.msg import (AllocationResult, Capacity, PayloadEstimate, ThrusterCommand,
                               TrajectorySetpoint, WinchCommand)
 
@@ -134,6 +135,13 @@ class AllocatorNode(Node):
         #: the stamp of the last valid IMU orientation [ns] (-1: none heard)
         self._imu_ok_ns = -1
         self._imu_heard = False
+        self._imu_gate = declare(self, 'estimator.imu_gate', StateSettings.imu_gate,
+                                 'estimator_node\'s IMU gate [rad]: an IMU attitude the '
+                                 'state (odom) cannot have reached is out here too, and the '
+                                 'cables are kept taut as without an IMU.', read_only=True)
+        #: the state the IMU is judged against: (oRb, world-axes rate [rad/s], stamp [ns])
+        self._gate_state: tuple[np.ndarray, np.ndarray, int] | None = None
+        self._imu_disagrees = False  #: the last verdict of the gate
         self.create_subscription(Imu, 'imu', self._on_imu, INPUT_QOS)
         self._simulated_time = bool(self.get_parameter('use_sim_time').value)
         #: stepping on estimates (the lockstep chain) or on a simulated clock
@@ -279,12 +287,23 @@ class AllocatorNode(Node):
         self.get_logger().info(f'payload now {msg.data:g} kg in water', throttle_duration_sec=1.0)
 
     def _on_imu(self, msg: Imu) -> None:
-        # The IMU is in when estimator_node takes its attitude: by the same rules.
+        # The IMU is in when estimator_node takes its attitude: by the same rules, its gate
+        # on the state the estimate gives (`odom`) included. With no state near its stamp the
+        # last verdict holds: a wrong IMU left out does not come back for the estimate having
+        # been lost without it.
         q = msg.orientation
         R = rotation_from_quaternion(q.x, q.y, q.z, q.w)
         self._imu_heard = True
-        if R is not None and not implausible_attitude(R):
-            self._imu_ok_ns = max(self._imu_ok_ns, stamp_ns(msg.header.stamp))
+        if R is None or implausible_attitude(R):
+            return
+        stamp = stamp_ns(msg.header.stamp)
+        if self._gate_state is not None:
+            R_state, rate, state_ns = self._gate_state
+            dt = (stamp - state_ns) * 1e-9
+            if abs(dt) <= GATE_HORIZON:
+                self._imu_disagrees = bool(imu_disagrees(R, R_state, rate, dt, self._imu_gate))
+        if not self._imu_disagrees:
+            self._imu_ok_ns = max(self._imu_ok_ns, stamp)
 
     def _on_estimate(self, msg: Odometry, now_ns: int) -> None:
         # Pose and twist in one message: a step never pairs one estimate's pose with
@@ -298,6 +317,7 @@ class AllocatorNode(Node):
         self.controller.receive_state(oMb, twist, self._received(now_ns, pose_ns),
                                       pose_ns * 1e-9)
         self._pose_ns = pose_ns
+        self._gate_state = (oMb.rotation, twist[3:], pose_ns)
         if self.step_on == 'estimate':
             self._step_on_inputs()
         elif self.step_on == 'arrival' and pose_ns != self._stepped_ns:

@@ -88,6 +88,13 @@ class EstimatorNode(Node):
             declare(self, f'estimator.{name}', getattr(SETTINGS.estimator, name),
                     f'Estimator noise/model figure {name} (docs/estimation.md).',
                     read_only=True)
+        declare(self, 'estimator.imu_gate', SETTINGS.imu_gate, 'An IMU attitude further than '
+                'this (3 sigma) from what the state predicts, or from the cables\' own estimate '
+                'when there is no state, is left out of that estimate and said [rad].',
+                read_only=True)
+        declare(self, 'estimator.depth_gate', SETTINGS.depth_gate, 'A depth further than this '
+                '(3 sigma) from what the state predicts, or from the cables\' own estimate, is '
+                'left out of that estimate and said [m].', read_only=True)
         declare(self, 'state_filter.enabled', SETTINGS.use_filter, 'Fly on the Kalman-filtered '
                 'pose and twist (docs/simulation.md); false: the '
                 'kinetostatic pose and its low-passed difference.', read_only=True)
