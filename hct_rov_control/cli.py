@@ -940,7 +940,8 @@ def _configure_scenario(p: argparse.ArgumentParser) -> None:
                    help='make the simulated world differ from the model (repeatable; VALUE a '
                         'YAML scalar or flow list): payload_kg, mass, displaced_mass, com, cob, '
                         'thruster_efficiency, load_cell_bias, load_cell_scale, encoder_offset, '
-                        'cable_axial_stiffness, anchor_offsets, disturbance, current, '
+                        'cable_axial_stiffness, anchor_offsets, attachment_offsets, '
+                        'disturbance, current, '
                         'wave_amplitude; e.g. --truth payload_kg=200 --truth '
                         'disturbance=[4,-3,-15,0,0,1.5]')
     p.add_argument('--mission', type=existing_file, help='mission file (default: config/missions/paper.yaml)')
@@ -1072,12 +1073,17 @@ def _configure_robustness(p: argparse.ArgumentParser) -> None:
                    help='fly N seeded random worlds within the documented ranges '
                         '(docs/faults.md) instead of the named cases; --case K flies world K '
                         'alone')
+    p.add_argument('--rigs', type=int, metavar='N',
+                   help='fly N seeded random rigs that differ from the model by a survey\'s '
+                        'errors alone (anchors, attachments, drum zeros, load cells; '
+                        'hct_rov_sim/monte_carlo.py, SURVEY), uncalibrated, on the plan\'s '
+                        'payload; --case K flies rig K alone')
     p.add_argument('--seed', type=int, default=1, help='the Monte Carlo seed (default 1)')
     p.add_argument('--address', help='the Dask scheduler to run on (tcp://host:8786); '
                                      'default: local worker processes')
-    p.add_argument('--write', metavar='DIR', help='with --monte-carlo: also write '
-                                                  'monte_carlo.md, with its provenance, into '
-                                                  'DIR (docs/results)')
+    p.add_argument('--write', metavar='DIR', help='with --monte-carlo or --rigs: also write '
+                                                  'monte_carlo.md (uncalibrated.md), with its '
+                                                  'provenance, into DIR (docs/results)')
 
 
 def _sweep_inputs(args: argparse.Namespace) -> tuple[Path, Path]:
@@ -1100,27 +1106,37 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
     from hct_rov_sim import monte_carlo
     from hct_rov_sim.sweep import run_sweep, throughput
 
-    if args.monte_carlo < 1:
-        raise CliError(f'--monte-carlo: expected a count >= 1, got {args.monte_carlo}')
+    rigs = args.rigs is not None
+    flag, count = ('--rigs', args.rigs) if rigs else ('--monte-carlo', args.monte_carlo)
+    if count < 1:
+        raise CliError(f'{flag}: expected a count >= 1, got {count}')
     config, mission = _sweep_inputs(args)
     cases = None
+    what = 'rig' if rigs else 'world'
     if args.case:
         try:
             cases = [int(c) for c in args.case]
         except ValueError:
-            raise CliError(f'--case: with --monte-carlo, world numbers 0..'
-                           f'{args.monte_carlo - 1}, got {args.case}') from None
-        bad = [c for c in cases if not 0 <= c < args.monte_carlo]
+            raise CliError(f'--case: with {flag}, {what} numbers 0..{count - 1}, got '
+                           f'{args.case}') from None
+        bad = [c for c in cases if not 0 <= c < count]
         if bad:
-            raise CliError(f'--case: world {bad[0]} is not in 0..{args.monte_carlo - 1}')
+            raise CliError(f'--case: {what} {bad[0]} is not in 0..{count - 1}')
     out = Path(args.out)
     load = list(os.getloadavg())
     stats: dict = {}
     rows = run_sweep(monte_carlo.fly_task,
-                     monte_carlo.tasks(args.seed, args.monte_carlo, config, mission, cases),
+                     monte_carlo.tasks(args.seed, count, config, mission, cases, rigs=rigs),
                      out, args.jobs, args.address, _print_progress, stats)
     provenance = header('hct-rov robustness ' + ' '.join(sys.argv[2:]), load) + \
         throughput(stats) + '\n'
+    if rigs:
+        passed = monte_carlo.write_rigs(rows, out, args.seed, provenance)
+        if args.write:
+            monte_carlo.write_rigs(rows, Path(args.write), args.seed, provenance,
+                                   with_json=False)
+        print((out / 'uncalibrated.md').read_text())
+        return 0 if passed == len(rows) else 1
     summary = monte_carlo.write(rows, out, args.seed, provenance)
     if args.write:
         monte_carlo.write(rows, Path(args.write), args.seed, provenance, with_json=False)
@@ -1131,10 +1147,12 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
 def cmd_robustness(args: argparse.Namespace) -> int:
     from hct_rov_sim.robustness import CASES, case_named, run_matrix
 
-    if args.monte_carlo is not None:
+    if args.monte_carlo is not None and args.rigs is not None:
+        raise CliError('--rigs: not with --monte-carlo (one sweep at a time)')
+    if args.monte_carlo is not None or args.rigs is not None:
         return cmd_monte_carlo(args)
     if args.write:
-        raise CliError(f'--write: only with --monte-carlo (got --write {args.write})')
+        raise CliError(f'--write: only with --monte-carlo or --rigs (got --write {args.write})')
     config, mission = _sweep_inputs(args)
     cases = [case_named(n) for n in args.case] if args.case else list(CASES)
     out = Path(args.out)

@@ -54,6 +54,16 @@ class EstimatorSettings:
     """Noise (one standard deviation) of each residual, and solver settings."""
 
     encoder_sigma: float = 1.2e-4        #: [m] noise and quantisation of the encoders
+    #: [m] the length error the rig's geometry adds to the encoders' (the survey of the
+    #: anchors and attachments, the drums' zero offsets): a length residual's sigma is
+    #: hypot(encoder_sigma, geometry_sigma). Weighted by the encoders' noise alone, a survey's
+    #: millimetres were resolved by tilting and shifting the pose against the equilibrium,
+    #: which fed back through the allocation (thrusters fighting at 60 N, cables at their
+    #: rating): of 30 rigs surveyed to +-1 cm, 14 let go of their 250 kg object, 3 refused it
+    #: and 4 abandoned the mission.
+    #: At 0.3 mm all 30 fly; from 0.5 mm the equilibrium outweighs the three cables left when
+    #: a winch slips under 15 kg, and the slip's transient is lost (docs/estimation.md).
+    geometry_sigma: float = 3e-4
     load_cell_sigma: float = 2.0         #: [N]
     thrust_sigma: float = 1.0            #: [N] commanded vs produced thrust
     force_sigma: float = 20.0            #: [N] unmodelled force (dynamics, lag) in the equilibrium
@@ -72,18 +82,23 @@ class EstimatorSettings:
     @staticmethod
     def from_parameters(params: Mapping[str, Any]) -> 'EstimatorSettings':
         d = EstimatorSettings()
-        values = {name: positive_parameter(params, f'estimator.{name}', getattr(d, name))
+        values = {name: positive_parameter(params, f'estimator.{name}', getattr(d, name),
+                                           allow_zero=name in _MAY_BE_ZERO)
                   for name in ESTIMATOR_FIGURES}
         iterations = int(ranged_number(params, 'estimator.max_iterations', d.max_iterations,
                                        integer=True))
         return EstimatorSettings(**values, max_iterations=iterations)
 
 
-#: The settings `estimator.<name>` that are numbers > 0 (and `max_iterations`, an integer):
+#: The settings `estimator.<name>` that are numbers > 0 (`_MAY_BE_ZERO`: >= 0; and
+#: `max_iterations`, an integer):
 #: what estimator_node declares and `EstimatorSettings.from_parameters` reads.
-ESTIMATOR_FIGURES = ('encoder_sigma', 'load_cell_sigma', 'thrust_sigma', 'force_sigma',
-                     'moment_sigma', 'imu_sigma', 'depth_sigma', 'axial_stiffness',
-                     'slack_tension', 'tolerance', 'ill_conditioned', 'max_position_sigma')
+ESTIMATOR_FIGURES = ('encoder_sigma', 'geometry_sigma', 'load_cell_sigma', 'thrust_sigma',
+                     'force_sigma', 'moment_sigma', 'imu_sigma', 'depth_sigma',
+                     'axial_stiffness', 'slack_tension', 'tolerance', 'ill_conditioned',
+                     'max_position_sigma')
+#: Of those, the ones that may be 0 (a rig known exactly).
+_MAY_BE_ZERO = ('geometry_sigma',)
 
 
 @fast_init
@@ -177,7 +192,8 @@ class Estimator:
         m = model.m
         self._native = _native.KinetostaticSolver(
             model.geometry,
-            _native.Noise(encoder=s.encoder_sigma, load_cell=s.load_cell_sigma,
+            _native.Noise(encoder=math.hypot(s.encoder_sigma, s.geometry_sigma),
+                          load_cell=s.load_cell_sigma,
                           thrust=s.thrust_sigma, force=s.force_sigma, moment=s.moment_sigma,
                           imu=s.imu_sigma, depth=s.depth_sigma),
             max_iterations=s.max_iterations, tolerance=s.tolerance)

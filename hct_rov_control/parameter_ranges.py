@@ -83,6 +83,7 @@ RANGES: dict[str, tuple[float, float]] = {
     'pose_rate': (0.0, 2000.0),                 # [Hz]
     'twist_cutoff': (0.0, 1000.0),              # [Hz]
     'estimator.encoder_sigma': (0.0, 0.1),      # [m]
+    'estimator.geometry_sigma': (0.0, 0.1),     # [m]
     'estimator.load_cell_sigma': (0.0, 1000.0),  # [N]
     'estimator.thrust_sigma': (0.0, 100.0),     # [N]
     'estimator.force_sigma': (0.0, 1e4),        # [N]

@@ -15,7 +15,14 @@ any world can be flown again by itself (`--case k`), on any worker, bit for bit.
   a = (H / 2) (2 pi / T)^2, which pushes the vehicle with (1 + C_a) rho V a (Froude-Krylov
   plus added mass, C_a = 1 for a bluff body): 2 cm at 4 s is 3.8 N on the 76 kg vehicle,
   given on x and z;
+- a tape-and-level survey (`SURVEY`): each anchor coordinate within +-10 mm, each cable
+  attachment coordinate within +-5 mm, each drum's zero offset within +-5 mm, each load
+  cell's bias within +-5 N and its scale within +-3 %, all independent;
 - the sensors' noise seed.
+
+`--rigs N` flies N rigs that differ from the model by the survey alone, on the plan's payload:
+what the vehicle must fly uncalibrated (docs/results/uncalibrated.md), each rig ending nominal
+with no true tension above the rating.
 
 A world beyond the capacity model's limit succeeds when it ends as predicted
 (outcome_model.predict_final_state).
@@ -38,6 +45,24 @@ RANGES: dict[str, Any] = {
     'current_m_s': 0.15, 'wave_height_m': 0.02, 'wave_period_s': 4.0,
 }
 ADDED_MASS_COEFFICIENT = 1.0
+#: A tape-and-level survey's errors, each drawn uniformly within +-: anchor and attachment
+#: coordinates [m], the drums' zero offsets [m], the load cells' bias [N] and scale [-].
+SURVEY: dict[str, float] = {'anchor_m': 0.01, 'attachment_m': 0.005, 'encoder_offset_m': 0.005,
+                            'load_cell_bias_N': 5.0, 'load_cell_scale': 0.03}
+
+
+def survey_errors(rng: np.random.Generator, cables: int) -> dict[str, Any]:
+    """The `sim.truth.*` keys of one rig's survey and sensor errors (`SURVEY`), independent
+    per anchor, attachment, encoder and load cell."""
+    r = SURVEY
+
+    def within(half: float, size: int) -> list[float]:
+        return np.round(rng.uniform(-half, half, size), 6).tolist()
+    return {'anchor_offsets': within(r['anchor_m'], 3 * cables),
+            'attachment_offsets': within(r['attachment_m'], 3 * cables),
+            'encoder_offset': within(r['encoder_offset_m'], cables),
+            'load_cell_bias': within(r['load_cell_bias_N'], cables),
+            'load_cell_scale': (1.0 + np.asarray(within(r['load_cell_scale'], cables))).tolist()}
 
 
 def wave_force(height: float, period: float, displaced_mass: float) -> float:
@@ -47,8 +72,8 @@ def wave_force(height: float, period: float, displaced_mass: float) -> float:
         (2.0 * math.pi / period) ** 2
 
 
-def draw_world(seed: int, k: int, plan_kg: float, displaced_mass: float, thrusters: int
-               ) -> dict[str, Any]:
+def draw_world(seed: int, k: int, plan_kg: float, displaced_mass: float, thrusters: int,
+               cables: int) -> dict[str, Any]:
     """World `k` of the sweep seeded `seed`: the plan's payload (a mass or "unknown") and the
     `sim.truth.*` keys (without the prefix), with the noise seed."""
     rng = np.random.default_rng([seed, k])
@@ -71,13 +96,25 @@ def draw_world(seed: int, k: int, plan_kg: float, displaced_mass: float, thruste
         'current': np.round(np.r_[rng.uniform(-1, 1, 2) * r['current_m_s'], 0.0], 6).tolist(),
         'wave_amplitude': [round(wave, 6), 0.0, round(wave, 6), 0.0, 0.0, 0.0],
     }
+    noise_seed = int(rng.integers(1, 2**31 - 1))
+    truth.update(survey_errors(rng, cables))  # (drawn last: the draws above are as they were)
     return {'plan_payload': 'unknown' if unknown else plan_kg, 'truth': truth,
+            'noise_seed': noise_seed}
+
+
+def draw_rig(seed: int, k: int, plan_kg: float, cables: int) -> dict[str, Any]:
+    """Rig `k` of the sweep seeded `seed`: the model's world but for a survey's errors
+    (`survey_errors`), carrying the plan's payload, with the noise seed."""
+    rng = np.random.default_rng([seed, k])
+    truth = {'payload_kg': plan_kg, **survey_errors(rng, cables)}
+    return {'plan_payload': plan_kg, 'truth': truth, 'must_fly': True,
             'noise_seed': int(rng.integers(1, 2**31 - 1))}
 
 
 def tasks(seed: int, count: int, config: Path, mission: Path,
-          cases: Sequence[int] | None = None) -> list[dict[str, Any]]:
-    """The sweep's worlds as tasks for `fly_task` (only `cases`, when given)."""
+          cases: Sequence[int] | None = None, rigs: bool = False) -> list[dict[str, Any]]:
+    """The sweep's worlds (`rigs`: the survey's rigs) as tasks for `fly_task` (only
+    `cases`, when given)."""
     from hct_rov_control.model import model_from_parameters, read_parameters_file
     from hct_rov_control.trajectory import Limits, load_mission
 
@@ -86,9 +123,11 @@ def tasks(seed: int, count: int, config: Path, mission: Path,
     plan = load_mission(mission, model, Limits.from_parameters(params))
     plan_kg = next((e.mass_in_water for e in plan.events if e.kind == 'attach_payload'), 0.0)
     chosen = range(count) if cases is None else cases
-    return [{'key': f'world{k:05d}', 'seed': seed, 'k': k, 'config': str(config),
-             'mission': str(mission),
-             **draw_world(seed, k, plan_kg or 0.0, model.vehicle.displaced_mass, model.p)}
+    return [{'key': f'{"rig" if rigs else "world"}{k:05d}', 'seed': seed, 'k': k,
+             'config': str(config), 'mission': str(mission),
+             **(draw_rig(seed, k, plan_kg or 0.0, model.m) if rigs else
+                draw_world(seed, k, plan_kg or 0.0, model.vehicle.displaced_mass, model.p,
+                           model.m))}
             for k in chosen]
 
 
@@ -110,8 +149,12 @@ def fly_task(task: Mapping[str, Any]) -> dict[str, Any]:
     predicted = predict_final_state({**world, **node_params['allocator_node']}, mission, 'hct',
                                     task['plan_payload'], weighed_kg=weighed)
     alarms = sorted({r['actuator'] for r in s['response'] if r['kind'] == 'failure'})
+    overload = s['tension_over_rating']
     ok = not alarms and s['limit_violations'] == 0 and predicted.admits(s['final_state']) \
         and (s['final_state'] != 'nominal' or s['success'])
+    if task.get('must_fly'):  # a rig the model should fly: nominal, and no true overload
+        ok = ok and s['final_state'] == 'nominal' and bool(s['success']) and \
+            not overload['true']
     return {'key': task['key'], 'k': task['k'], 'seed': task['seed'],
             'plan_payload': task['plan_payload'], 'truth': task['truth'],
             'predicted': '/'.join((predicted.final_state, *predicted.also)),
@@ -123,6 +166,8 @@ def fly_task(task: Mapping[str, Any]) -> dict[str, Any]:
             'rms_error_mm': 1e3 * s['rms_position_error_m'],
             'max_error_mm': 1e3 * s['max_position_error_m'],
             'peak_speed_m_s': s['peak_speed_judged_m_s'],
+            'true_over_rating': overload['true'],
+            'true_max_over_N': overload['true_max_over_N'],
             'failure_reason': s['failure_reason']}
 
 
@@ -202,3 +247,50 @@ def write(rows: Sequence[Mapping[str, Any]], out: Path, seed: int, provenance: s
     (out / 'monte_carlo.md').write_text((provenance + '\n' if provenance else '') +
                                         report(summary, seed))
     return summary
+
+
+def rigs_report(rows: Sequence[Mapping[str, Any]], seed: int) -> str:
+    """uncalibrated.md: every rig, its survey's largest errors and how it flew."""
+    ok = sum(r['success'] for r in rows)
+    overloaded = sum(bool(r['true_over_rating']) for r in rows)
+    r = SURVEY
+    lines = [f"{ok} of {len(rows)} rigs (seed {seed}) fly the mission uncalibrated, with the "
+             f"estimator in the loop, to its end within `mission.tolerance` (nominal), with no "
+             f"false alarm; {overloaded or 'none'} with a true tension above the rating. Each "
+             f"rig differs from the model by a survey's errors, independent and uniform: "
+             f"anchor coordinates +-{1e3 * r['anchor_m']:g} mm, attachment coordinates "
+             f"+-{1e3 * r['attachment_m']:g} mm, drum zero offsets "
+             f"+-{1e3 * r['encoder_offset_m']:g} mm, load-cell bias +-{r['load_cell_bias_N']:g} N "
+             f"and scale +-{100 * r['load_cell_scale']:g} %.", '',
+             '| rig (`--case`) | anchor [mm] | attachment [mm] | drum zero [mm] | bias [N] | '
+             'scale [%] | final state | rms / max error [mm] | true tension over the rating '
+             '| passed |',
+             '| ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | --- | --- |']
+    def largest(truth: Mapping[str, Any], key: str, scale: float = 1.0,
+                less: float = 0.0) -> float:
+        return scale * float(np.max(np.abs(np.asarray(truth[key], dtype=float) - less)))
+    for row in rows:
+        t = row['truth']
+        over = (f"{row['true_over_rating']} samples, up to {row['true_max_over_N']:.0f} N"
+                if row['true_over_rating'] else 'none')
+        lines.append(
+            f"| {row['k']} | {largest(t, 'anchor_offsets', 1e3):.1f} | "
+            f"{largest(t, 'attachment_offsets', 1e3):.1f} | "
+            f"{largest(t, 'encoder_offset', 1e3):.1f} | {largest(t, 'load_cell_bias'):.1f} | "
+            f"{largest(t, 'load_cell_scale', 100, 1.0):.1f} | "
+            f"{row['final_state']} | {row['rms_error_mm']:.1f} / {row['max_error_mm']:.1f} | "
+            f"{over} | {'yes' if row['success'] else '**no**'} |")
+    return '\n'.join(lines) + '\n'
+
+
+def write_rigs(rows: Sequence[Mapping[str, Any]], out: Path, seed: int, provenance: str = '',
+               with_json: bool = True) -> int:
+    """uncalibrated.md (and uncalibrated.json, every rig, unless not `with_json`); returns how
+    many rigs passed."""
+    out.mkdir(parents=True, exist_ok=True)
+    if with_json:
+        (out / 'uncalibrated.json').write_text(json.dumps(
+            {'seed': seed, 'rigs': list(rows)}, indent=1) + '\n')
+    (out / 'uncalibrated.md').write_text((provenance + '\n' if provenance else '') +
+                                         rigs_report(rows, seed))
+    return sum(r['success'] for r in rows)

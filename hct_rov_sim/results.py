@@ -50,6 +50,8 @@ JOBS: tuple[Job, ...] = (
     Job('check_driver', ('check-driver',), needs_mock=True),
     Job('faults', ('faults', '--out', '{out}', '--jobs', '{jobs}', '--write', '{dir}'),
         report='self'),
+    Job('uncalibrated', ('robustness', '--rigs', '30', '--seed', '1', '--out', '{out}',
+                         '--jobs', '{jobs}', '--write', '{dir}'), report='self'),
     Job('monte_carlo', ('robustness', '--monte-carlo', '1000', '--seed', '1', '--out', '{out}',
                         '--jobs', '{jobs}', '--write', '{dir}'), report='self'),
 )

@@ -18,7 +18,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from hct_rov_control.exceptions import ModelError
+from hct_rov_sim.monte_carlo import survey_errors
 
 
 @dataclass(frozen=True)
@@ -43,7 +46,11 @@ WORLD_AWARE_ESTIMATOR = {'state_filter.enabled': True}
 PAPERS_CONTROLLER = {'control.disturbance_bandwidth': 0.0, 'control.weigh_payload': False,
                      'safety.proof_tension': 0.0, 'safety.overload_response': 'hold'}
 
+#: Each anchor 1 cm off in a pattern that nearly rotates the frame: benign, the estimate
+#: moves with it.
 ANCHORS_1CM = [0.01, 0.0, 0.0, 0.0, 0.01, 0.0, -0.01, 0.0, 0.0, 0.0, -0.01, 0.0]
+#: A survey's anchors, each coordinate off on its own (`monte_carlo.survey_errors`, seed 35).
+ANCHORS_INDEPENDENT = survey_errors(np.random.default_rng(35), 4)['anchor_offsets']
 
 CASES: tuple[Case, ...] = (
     Case('nominal', 'the world is the model'),
@@ -62,7 +69,12 @@ CASES: tuple[Case, ...] = (
          {'thruster_efficiency': [1.0, 1.0, 1.0, 1.0, 0.5, 1.0, 1.0, 1.0]}),
     Case('load_cell_bias_+5N', 'every load cell reads 5 N high', {'load_cell_bias': 5.0}),
     Case('EA_-30pct', 'cables 30 % softer (EA 8.4e5 N)', {'cable_axial_stiffness': 8.4e5}),
-    Case('anchors_1cm', 'each anchor 1 cm off its survey', {'anchor_offsets': ANCHORS_1CM}),
+    Case('anchors_1cm', 'each anchor 1 cm off its survey, the frame nearly rotated',
+         {'anchor_offsets': ANCHORS_1CM}),
+    Case('anchor_high_1cm', 'anchor 2 surveyed 1 cm low (the true one 1 cm higher)',
+         {'anchor_offsets': [0.0] * 5 + [0.01] + [0.0] * 6}),
+    Case('anchors_independent', 'every anchor coordinate off by up to 1 cm, independently',
+         {'anchor_offsets': ANCHORS_INDEPENDENT}),
     Case('combined', 'payload 240 kg, trim +1 kg, COM 5 mm, current 0.05 m/s, thrusters 90 %',
          {'payload_kg': 240.0, 'displaced_mass': 77.35, 'com': [0.005, 0.0, 0.0],
           'current': [0.05, 0.0, 0.0], 'thruster_efficiency': 0.9}),

@@ -14,6 +14,8 @@ thrusters, a biased load cell, a mis-surveyed anchor. Keys (absent: as the model
     encoder_offset          added to each paid-out length read [m] (scalar or one per cable)
     cable_axial_stiffness   EA [N]
     anchor_offsets          true anchors minus the surveyed ones [m], flat x,y,z per cable
+    attachment_offsets      true cable attachments minus the model's, in base_link [m],
+                            flat x,y,z per cable
     disturbance             constant wrench, world axes about the body origin [N, N m] (6,)
     current                 water velocity, world [m/s] (3,)
     wave_amplitude          sinusoidal wrench amplitude [N, N m] (6,)
@@ -53,6 +55,7 @@ class Truth:
     encoder_offset: FloatArray | None = None
     cable_axial_stiffness: float | None = None
     anchor_offsets: FloatArray | None = None
+    attachment_offsets: FloatArray | None = None
     disturbance: FloatArray | None = None
     current: FloatArray | None = None
     wave_amplitude: FloatArray | None = None
@@ -81,7 +84,8 @@ class Truth:
             'thruster_efficiency': ((1, p), 'efficiency'), 'load_cell_bias': ((1, m), ''),
             'load_cell_scale': ((1, m), 'positive'), 'encoder_offset': ((1, m), ''),
             'cable_axial_stiffness': ((1,), 'positive'), 'anchor_offsets': ((3 * m,), ''),
-            'disturbance': ((6,), ''), 'current': ((3,), ''), 'wave_amplitude': ((6,), '')}
+            'attachment_offsets': ((3 * m,), ''), 'disturbance': ((6,), ''),
+            'current': ((3,), ''), 'wave_amplitude': ((6,), '')}
         values: dict[str, Any] = {}
         for key, value in given.items():
             sizes, rule = shapes[key]
@@ -117,9 +121,11 @@ class Truth:
         for axis in ('linear', 'quadratic'):  # the plant's damping is the water's, not the model's
             if f'sim.damping_{axis}' in params:
                 out[f'vehicle.damping_{axis}'] = params[f'sim.damping_{axis}']
-        if self.anchor_offsets is not None:
-            anchors = np.asarray(params['cables.anchors'], dtype=float)
-            out['cables.anchors'] = (anchors + self.anchor_offsets).tolist()
+        for key, name in (('anchor_offsets', 'cables.anchors'),
+                          ('attachment_offsets', 'cables.attachments')):
+            offsets = getattr(self, key)
+            if offsets is not None:
+                out[name] = (np.asarray(params[name], dtype=float) + offsets).tolist()
         return out
 
     def world_model(self, model: HctRovModel,

@@ -63,8 +63,11 @@ def test_every_case_ends_as_the_capacity_model_predicts(matrix, case: Case):
     assert row['success'], row
     assert row['false_alarms'] == [] and row['final_state'] == 'nominal'
     assert row['thrust_step_rms_N'] <= 1.0, row
-    sensed = not ({'load_cell_bias', 'cable_axial_stiffness', 'anchor_offsets'} & set(case.truth))
-    if case.payload_kg == 'unknown':
+    sensed = not ({'load_cell_bias', 'load_cell_scale', 'cable_axial_stiffness',
+                   'anchor_offsets', 'attachment_offsets', 'encoder_offset'} & set(case.truth))
+    if case.payload_kg == 'unknown' or not sensed:
+        # (A geometry the model does not know biases the estimate: the vehicle flies where
+        # the wrong geometry says, within the tolerance.)
         assert row['max_error_mm'] <= 50.0, row
     elif sensed:
         assert row['rms_error_mm'] <= 5.0 and row['max_error_mm'] <= 30.0, row
@@ -168,6 +171,26 @@ def test_truth_keys_are_checked_by_name():
         ('sim.truth.disturbance', [4, -3, -15, 0, 0, 1.5])
     with pytest.raises(ModelError, match='--truth'):
         parse_assignment('payload_kg')
+
+
+def test_attachment_truth_moves_the_worlds_attachments_in_base_link():
+    """`attachment_offsets` (per cable, base_link) move the plant's attachments, not the
+    model's; the cables the world pays out follow."""
+    from hct_rov_control.kinematics import cable_geometry
+
+    params = read_parameters_file(CONFIG)
+    model = _model()
+    offsets = np.random.default_rng(4).uniform(-0.005, 0.005, 3 * model.m)
+    world = SimulatedHardware(model, {**params, 'sim.truth.attachment_offsets':
+                                      offsets.tolist()}, model.home)
+    np.testing.assert_allclose(world.world.cables.attachments,
+                               model.cables.attachments + offsets.reshape(-1, 3))
+    np.testing.assert_array_equal(world.world.cables.anchors, model.cables.anchors)
+    longer = cable_geometry(world.world, model.home).lengths - \
+        cable_geometry(model, model.home).lengths
+    assert np.all(np.abs(longer) > 1e-5) and np.all(np.abs(longer) < 0.009)
+    with pytest.raises(ModelError, match='sim.truth.attachment_offsets.*12'):
+        Truth.from_parameters({'sim.truth.attachment_offsets': [0.01]}, model)
 
 
 def test_sensor_truth_biases_the_readings_and_anchor_truth_moves_the_world():

@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hct_rov_control.model import model_from_parameters, read_parameters_file
@@ -124,9 +125,9 @@ def test_a_killed_sweep_resumes_without_flying_the_finished_runs(matrix, tmp_pat
 
 
 def test_world_draws_repeat_and_stay_in_their_ranges():
-    worlds = [monte_carlo.draw_world(7, k, 250.0, 76.35, 8) for k in range(200)]
-    assert worlds == [monte_carlo.draw_world(7, k, 250.0, 76.35, 8) for k in range(200)]
-    assert worlds[0] != monte_carlo.draw_world(8, 0, 250.0, 76.35, 8)
+    worlds = [monte_carlo.draw_world(7, k, 250.0, 76.35, 8, 4) for k in range(200)]
+    assert worlds == [monte_carlo.draw_world(7, k, 250.0, 76.35, 8, 4) for k in range(200)]
+    assert worlds[0] != monte_carlo.draw_world(8, 0, 250.0, 76.35, 8, 4)
     r = monte_carlo.RANGES
     for w in worlds:
         t = w['truth']
@@ -140,8 +141,55 @@ def test_world_draws_repeat_and_stay_in_their_ranges():
         assert max(map(abs, t['disturbance'][:3])) <= 40 and max(map(abs, t['disturbance'][3:])) <= 5
         assert max(map(abs, t['current'])) <= 0.15
         assert 0.0 <= t['wave_amplitude'][2] <= monte_carlo.wave_force(0.02, 4.0, 76.35)
+        _within_the_survey(t)
     unknown = sum(w['plan_payload'] == 'unknown' for w in worlds)
     assert 30 <= unknown <= 70  # one in four
+
+
+def _within_the_survey(truth):
+    """The survey's errors of a drawn world or rig are within SURVEY, one per coordinate."""
+    r = monte_carlo.SURVEY
+    for key, size, half, centre in (('anchor_offsets', 12, r['anchor_m'], 0.0),
+                                    ('attachment_offsets', 12, r['attachment_m'], 0.0),
+                                    ('encoder_offset', 4, r['encoder_offset_m'], 0.0),
+                                    ('load_cell_bias', 4, r['load_cell_bias_N'], 0.0),
+                                    ('load_cell_scale', 4, r['load_cell_scale'], 1.0)):
+        values = np.asarray(truth[key])
+        assert values.shape == (size,) and np.all(np.abs(values - centre) <= half + 1e-9), key
+
+
+def test_rigs_differ_by_independent_survey_errors_alone():
+    """A rig is the model's world but for its survey, every anchor, attachment, drum and
+    load cell drawn on its own (no common offset: the benign pattern that nearly rotates the
+    frame), the same for the same seed."""
+    rigs = [monte_carlo.draw_rig(1, k, 250.0, 4) for k in range(100)]
+    assert rigs == [monte_carlo.draw_rig(1, k, 250.0, 4) for k in range(100)]
+    anchors = np.array([r['truth']['anchor_offsets'] for r in rigs])
+    for r in rigs:
+        assert set(r['truth']) == {'payload_kg', 'anchor_offsets', 'attachment_offsets',
+                                   'encoder_offset', 'load_cell_bias', 'load_cell_scale'}
+        assert r['truth']['payload_kg'] == 250.0 and r['plan_payload'] == 250.0
+        _within_the_survey(r['truth'])
+    # Independent coordinates: their correlations are those of independent draws.
+    corr = np.corrcoef(anchors.T)
+    assert np.max(np.abs(corr - np.eye(12))) < 0.35
+    assert np.all(anchors.std(axis=0) > 0.004)  # uniform +-10 mm: 5.8 mm
+
+
+@pytest.mark.parametrize('k', [0, 1])
+def test_an_uncalibrated_rig_flies_the_250_kg_mission(k):
+    """Rigs surveyed to +-1 cm (anchors), +-5 mm (attachments, drum zeros), +-5 N and
+    +-3 % (load cells) fly the paper's 250 kg mission with the estimator in the loop to its end
+    within mission.tolerance, no false alarm, no true tension above the rating (the whole
+    sample of 30: docs/results/uncalibrated.md). With the length residuals weighted by the
+    encoders' noise alone (estimator.geometry_sigma 0), 14 of those 30 let go of the object, 3
+    refused it and 4 abandoned the mission."""
+    mission = REPO / 'config' / 'missions' / 'paper.yaml'
+    row = monte_carlo.fly_task(monte_carlo.tasks(1, 30, CONFIG.resolve(), mission, [k],
+                                                 rigs=True)[0])
+    assert row['success'], row
+    assert row['final_state'] == 'nominal' and row['true_over_rating'] == 0
+    assert row['max_error_mm'] < 50.0
 
 
 def test_a_2_cm_wave_pushes_with_3_8_newtons():
