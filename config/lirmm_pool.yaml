@@ -231,8 +231,11 @@
       winch_max_acceleration: 2.0    # [m/s^2]
       winch_slack_margin: 0.2        # [m]
       # A driven drum (tension or length mode) yields at tension_max (1 + winch_overload),
-      # its peak torque; a holding brake slips at tension_max.
-      winch_overload: 0.25
+      # its peak torque; a holding brake slips at tension_max. These drives are current-
+      # limited at the cable's rating, as the brakes are: no true tension passes it. (With
+      # 25 % of headroom, a winch slipping under 250 kg let the other three yield at
+      # 1.25 kN and drop the vehicle 0.27 m, which then rose at 0.44 m/s once let go of.)
+      winch_overload: 0.0
       noise:  # standard deviations  # assumed
         encoder_resolution: 1.5e-4   # [m] per count
         encoder_noise: 1.0e-4        # [m]
