@@ -82,6 +82,16 @@ def output_dir(text: str) -> Path:
     return path
 
 
+def output_file(text: str) -> Path:
+    """A file to write: not a directory, in a directory that exists."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f'{text}: a directory, expected a file to write')
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f'{text}: no such directory {path.parent}')
+    return path
+
+
 def _add_config(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--config', type=existing_file, default=None,
                         help='ROS parameters file with the shared model '
@@ -1372,6 +1382,24 @@ def _configure_parameters(p: argparse.ArgumentParser) -> None:
                    help='the generated docs page (default: docs/parameters.md)')
 
 
+def _configure_urdf(p: argparse.ArgumentParser) -> None:
+    _add_config(p)
+    p.add_argument('--out', type=output_file, help='write it to this file (default: print it)')
+
+
+def cmd_urdf(args: argparse.Namespace) -> int:
+    from hct_rov_control.model import load_model
+    from hct_rov_control.urdf import urdf
+
+    text = urdf(load_model(args.config))
+    if args.out is None:
+        print(text, end='')
+        return 0
+    args.out.write_text(text)
+    print(f'wrote {args.out}', file=sys.stderr)
+    return 0
+
+
 def _configure_demo(p: argparse.ArgumentParser) -> None:
     _add_config(p)
     p.add_argument('--mission', type=existing_file,
@@ -1423,6 +1451,8 @@ COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
     'parameters': ('every node\'s parameters, read from the nodes themselves: check or '
                    'write the committed table and docs/parameters.md', _configure_parameters,
                    cmd_parameters),
+    'urdf': ('the vehicle as a URDF, from the model (what robot_description carries)',
+             _configure_urdf, cmd_urdf),
     'demo': ('the main job: the paper\'s HCT 250 kg mission through the ROS graph, with a bag, '
              'plots and a summary',
              _configure_demo, cmd_demo),

@@ -47,6 +47,7 @@ GRAPH_TOPICS: dict[str, str] = {
     'wrench_command': 'geometry_msgs/msg/WrenchStamped',
     'ground_truth': 'nav_msgs/msg/Odometry',
     'ground_truth/actuators': 'sensor_msgs/msg/JointState',
+    'robot_description': 'std_msgs/msg/String',
     '/parameter_events': 'rcl_interfaces/msg/ParameterEvent',
     '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
     '/clock': 'rosgraph_msgs/msg/Clock',

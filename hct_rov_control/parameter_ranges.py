@@ -117,6 +117,7 @@ RANGES: dict[str, tuple[float, float]] = {
     'trajectory.max_angular_acceleration': (0.0, 20.0),  # [rad/s^2]
     'trajectory.min_duration': (0.0, DAY),      # [s]
     'workspace.max_roll_pitch': (0.0, 1.5708),  # [rad]
+    'goal_2d.depth': (-1.0, 100.0),             # [m]; negative: keep the current
     # mock_hardware_node
     'publish_rate': (0.0, 10000.0),             # [Hz]
     'command_timeout': (0.0, 60.0),             # [s]

@@ -270,6 +270,24 @@ def goal_from_quaternion_pose(position: Vector, quaternion_xyzw: Vector) -> Floa
     return se3_to_pose(pin.SE3(quat.matrix(), np.asarray(position, dtype=float)))
 
 
+def goal_from_2d_click(position: Vector, quaternion_xyzw: Vector, current: Vector,
+                       depth: float | None = None) -> FloatArray:
+    """A 6-DOF goal [x, y, z, roll, pitch, yaw] from a 2-D click (RViz's "2D Goal Pose": a
+    position on the fixed frame's z = 0 and a rotation about z): x, y and yaw from the click;
+    z from `depth` [m] (a height in the world frame), or the `current` pose's (6,) when None;
+    roll and pitch the current pose's (z = 0 is the pool's floor, not a depth asked for).
+
+    Raises:
+        GoalRejected: the click is not finite, or its quaternion has no norm.
+    """
+    click = goal_from_quaternion_pose(position, quaternion_xyzw)
+    goal = np.array(current, dtype=float)
+    goal[0], goal[1], goal[5] = click[0], click[1], click[5]
+    if depth is not None:
+        goal[2] = depth
+    return goal
+
+
 # --------------------------------------------------------------------------------------------
 # Missions
 

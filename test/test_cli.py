@@ -66,6 +66,9 @@ SCENARIO = ['scenario', '--mode', 'hct', '--payload', '250', '--offline']
                                                            'no such directory'),
     (['demo', '--out', 'README.md'], 'argument --out: README.md: a file'),
     (['estimate', '--batch', 'nope.jsonl'], 'argument --batch: nope.jsonl: no such file'),
+    (['urdf', '--out', 'config'], 'argument --out: config: a directory, expected a file'),
+    (['urdf', '--out', 'no/such/dir/x.urdf'], 'argument --out: no/such/dir/x.urdf: no such '
+                                              'directory'),
 ])
 def test_a_bad_path_or_duration_is_refused_by_name_before_anything_runs(args, message):
     """A missing mission or config, a bag that is not there, `--out` on a file, a duration of

@@ -58,6 +58,32 @@ def test_estimator_says_what_is_missing_and_keeps_running(processes, peer):
     assert est.poll() is None
 
 
+def test_a_late_subscriber_gets_the_robot_description_within_a_second(processes, peer, lirmm):
+    """robot_description is latched (transient local, as robot_state_publisher has it): a
+    subscriber that joins after estimator_node published it gets the model's URDF within
+    1 s of matching."""
+    import time
+
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    from hct_rov_control.urdf import urdf
+
+    est = processes.node('hct_rov_control.nodes.estimator_node', '-r', '__ns:=/hct_rov')
+    diags = []
+    peer.node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 100)
+    assert peer.spin_until(lambda: diags, timeout=30), est.stderr  # it runs: published
+    got = []
+    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    sub = peer.node.create_subscription(String, '/hct_rov/robot_description', got.append, qos)
+    assert peer.spin_until(lambda: sub.get_publisher_count() > 0, timeout=20)
+    matched = time.monotonic()
+    assert peer.spin_until(lambda: got, timeout=1.0)
+    assert time.monotonic() - matched <= 1.0
+    assert got[0].data == urdf(lirmm)
+
+
 def estimator_beside_the_mock(processes, peer):
     """The mock and estimator_node, once the estimate follows: both processes, and what the
     peer heard of estimated_pose, ground_truth, /diagnostics and the encoders."""

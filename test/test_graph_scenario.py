@@ -109,3 +109,5 @@ def test_the_main_job_through_ros_agrees_with_offline(processes, tmp_path):
                   '/hct_rov/thrusters/state'):
         assert counts.get(topic, 0) > 0, topic
     assert np.all(np.diff(stamps) >= 0)  # recorded in simulated time
+    # The vehicle's URDF, latched and published once at the start: the bag shows the vehicle.
+    assert counts.get('/hct_rov/robot_description') == 1, counts

@@ -289,3 +289,20 @@ def test_noise_at_rest_is_no_motion_and_an_empty_track_no_arrival():
     assert Settling().unsettled([], np.zeros(3)) == 'no estimated pose to confirm it'
     moving = _track(0.1, 2.0)
     assert 'still moving: 0.100 m/s' in Settling().unsettled(moving, np.zeros(3))
+
+
+@pytest.mark.parametrize('depth', [None, 0.4])
+def test_a_2d_click_sets_x_y_and_yaw_and_keeps_the_rest(depth):
+    """x, y and yaw from the click (its z, on the floor, ignored), roll and pitch from the
+    current pose, z from it or from the configured depth; a click without a rotation is
+    refused by name."""
+    from hct_rov_control.trajectory import goal_from_2d_click
+
+    current = np.array([1.6, 2.2, 0.9, 0.05, -0.02, 1.0])
+    yaw = -2.5
+    goal = goal_from_2d_click([1.1, 2.7, 0.0], [0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)],
+                              current, depth)
+    np.testing.assert_allclose(goal, [1.1, 2.7, 0.9 if depth is None else depth, 0.05, -0.02,
+                                      yaw], atol=1e-12)
+    with pytest.raises(GoalRejected, match='orientation'):
+        goal_from_2d_click([1.0, 2.0, 0.0], [0.0, 0.0, 0.0, 0.0], current)

@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 
@@ -159,7 +160,6 @@ def test_mission_file_emits_the_payload_event(processes, peer, tmp_path):
     assert peer.spin_until(lambda: refs[-1].holding and refs[-1].segment == 1, timeout=10)
 
 
-import pytest  # noqa: E402
 
 PAPER = Path(__file__).resolve().parent.parent / 'config' / 'missions' / 'paper.yaml'
 
@@ -282,3 +282,29 @@ def test_the_reference_starts_where_the_estimate_says_the_vehicle_is(processes, 
     assert peer.spin_until(lambda: refs and refs[-1].holding, timeout=20)
     assert all(np.linalg.norm(position(r) - away[:3]) < 1e-9 for r in refs)
     assert node.poll() is None
+
+
+def test_rvizs_2d_goal_moves_x_y_and_yaw_at_the_current_depth(processes, peer, lirmm):
+    """RViz's "2D Goal Pose" tool publishes a PoseStamped on /goal_pose in the fixed frame,
+    at z = 0 (the pool's floor) and with a yaw only: the reference goes to the click's x, y
+    and yaw and keeps the depth, roll and pitch it had; a 6-DOF goal on the node's own
+    goal_pose still sets all six."""
+    _, refs = start_node(processes, peer)
+    pub = peer.node.create_publisher(PoseStamped, '/goal_pose', 10)
+    assert peer.spin_until(lambda: pub.get_subscription_count() > 0, timeout=20)
+    before = position(refs[-1])
+    msg = PoseStamped()
+    msg.header.frame_id = 'pool'
+    msg.pose.position.x, msg.pose.position.y = 1.5, 2.3
+    msg.pose.orientation.z, msg.pose.orientation.w = math.sin(0.1), math.cos(0.1)  # yaw 0.2
+    pub.publish(msg)
+    def arrived() -> bool:  # (the quintic's end: no velocity left)
+        t = refs[-1].twist
+        return np.linalg.norm(position(refs[-1])[:2] - [1.5, 2.3]) < 1e-3 and \
+            np.linalg.norm([t.linear.x, t.linear.y, t.angular.z]) < 1e-9
+    assert peer.spin_until(arrived, timeout=60), position(refs[-1])
+    last = refs[-1]
+    assert abs(position(last)[2] - before[2]) < 1e-9  # the depth it had, not the floor
+    R = pose_msg_to_se3(last.pose).rotation
+    assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(0.2, abs=1e-6)
+    assert abs(R[2, 0]) < 1e-9 and abs(R[2, 1]) < 1e-9  # level, as it was

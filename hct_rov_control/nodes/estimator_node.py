@@ -10,7 +10,9 @@ Subscribes: thrusters/command (hct_rov_msgs/ThrusterCommand), winches/command
 Publishes:  odom (nav_msgs/Odometry, the twist in world axes: every estimate),
             estimated_pose (geometry_msgs/PoseWithCovarianceStamped, the same pose at
             `pose_rate`), with the state filter on filter_state (hct_rov_msgs/FilterState,
-            with estimated_pose: what a replay goes on from), /diagnostics.
+            with estimated_pose: what a replay goes on from), robot_description
+            (std_msgs/String, latched: the model's vehicle as a URDF, hct_rov_control.urdf),
+            /diagnostics.
 
 The node converts messages to the estimator's inputs and publishes what it returns; what an
 estimate uses, leaves out or refuses is the estimator's. Commands and the payload are
@@ -31,7 +33,8 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, Imu, JointState
-from std_msgs.msg import Float64
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64, String
 
 from hct_rov_control.estimation import ESTIMATOR_FIGURES, EstimatorSettings
 from hct_rov_control.exceptions import HctRovError, ModelError
@@ -46,6 +49,7 @@ from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard
 from hct_rov_control.nodes.status_log import SettledStatus
 from hct_rov_control.sensor_watch import sensor_message
 from hct_rov_control.state import StateEstimator, StateSettings, StateUpdate
+from hct_rov_control.urdf import urdf
 from hct_rov_msgs.msg import (FilterState, PayloadEstimate, ThrusterCommand, TrajectorySetpoint,
                               WinchCommand)
 
@@ -137,6 +141,12 @@ class EstimatorNode(Node):
         self.pub_filter = None if self.state.filter is None else \
             self.create_publisher(FilterState, 'filter_state', out)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
+        # Latched, as robot_state_publisher has it: RViz's RobotModel and a late recorder
+        # get it whenever they join.
+        self.pub_description = self.create_publisher(String, 'robot_description', QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.pub_description.publish(String(data=urdf(self.model)))
         self._ticks = 0
         self._status_log = SettledStatus(settle=_STATUS_SETTLE)
         self._events_log = SettledStatus(settle=0.0)

@@ -1,6 +1,8 @@
 """trajectory_node: quintic plans to goal poses, published as a reference stream.
 
-Goals:      goal_pose (geometry_msgs/PoseStamped, as RViz's tool sends), the MoveTo action
+Goals:      goal_pose (geometry_msgs/PoseStamped, a 6-DOF goal), RViz's "2D Goal Pose" on
+            /goal_pose (`goal_2d.topic`: x, y and yaw from the click, the current depth,
+            roll and pitch, or `goal_2d.depth`), the MoveTo action
             (hct_rov_msgs/action/MoveTo), or a mission file (parameter `mission_file`).
 Publishes:  reference (hct_rov_msgs/TrajectorySetpoint) at `rate`, path (nav_msgs/Path),
             payload (std_msgs/Float64) at mission events, /diagnostics.
@@ -43,8 +45,8 @@ from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, all_parame
                                           validated_update)
 from hct_rov_control.preflight import check_plan
 from hct_rov_control.trajectory import (UNKNOWN, Limits, Plan, Segment, Setpoint, Settling,
-                                        check_goal, goal_from_quaternion_pose, load_mission,
-                                        segment_from)
+                                        check_goal, goal_from_2d_click, goal_from_quaternion_pose,
+                                        load_mission, segment_from)
 from hct_rov_msgs.action import MoveTo
 from hct_rov_msgs.msg import TrajectorySetpoint
 
@@ -158,6 +160,15 @@ class TrajectoryNode(Node):
         self.pub_payload = self.create_publisher(Float64, 'payload', latched)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal_pose, INPUT_QOS)
+        goal_2d = declare(self, 'goal_2d.topic', '/goal_pose', 'Where 2-D goals come from (RViz\'s '
+                          '"2D Goal Pose" tool publishes on /goal_pose in the fixed frame, at '
+                          'z = 0): x, y and yaw are taken from the click, the rest from the '
+                          'current reference; "" ignores them.', read_only=True)
+        self._goal_2d_depth = declare(self, 'goal_2d.depth', -1.0, 'The height a 2-D goal goes '
+                                      'to [m, world frame]; negative: the current reference\'s.',
+                                      read_only=True)
+        if goal_2d:
+            self.create_subscription(PoseStamped, goal_2d, self._on_goal_2d, INPUT_QOS)
         self.create_subscription(Float64, 'payload', self._on_payload, INPUT_QOS)
         #: the recent estimated positions [(stamp [s], position [m])], for the settling
         self._track: deque[tuple[float, np.ndarray]] = deque()
@@ -316,6 +327,17 @@ class TrajectoryNode(Node):
         except HctRovError as exc:
             self.get_logger().warning(str(exc))
             self.pub_diagnostics.publish(diagnostic(self, WARN, str(exc)))
+
+    def _on_goal_2d(self, msg: PoseStamped) -> None:
+        p, q = msg.pose.position, msg.pose.orientation
+        try:
+            depth = self._goal_2d_depth if self._goal_2d_depth >= 0.0 else None
+            goal = goal_from_2d_click([p.x, p.y, p.z], [q.x, q.y, q.z, q.w],
+                                      se3_to_pose(self._current().oMb), depth)
+            self.plan_to(goal, msg.header.frame_id)
+        except HctRovError as exc:
+            self.get_logger().warning(f'2-D goal: {exc}')
+            self.pub_diagnostics.publish(diagnostic(self, WARN, f'2-D goal: {exc}'))
 
     async def _sleep(self, seconds: float) -> None:
         """Yield to the executor for `seconds` of node time (the node is single-threaded),
