@@ -32,7 +32,7 @@ HULL_MARGIN = 0.05
 THRUSTER_RADIUS, THRUSTER_LENGTH = 0.05, 0.11
 
 
-def _vector(v: FloatArray) -> str:
+def _vector(v: FloatArray | list[float]) -> str:
     return ' '.join(f'{float(x):.9g}' for x in v)
 
 
