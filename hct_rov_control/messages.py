@@ -48,10 +48,23 @@ GRAPH_TOPICS: dict[str, str] = {
     'ground_truth': 'nav_msgs/msg/Odometry',
     'ground_truth/actuators': 'sensor_msgs/msg/JointState',
     'robot_description': 'std_msgs/msg/String',
+    '/tf': 'tf2_msgs/msg/TFMessage',
+    '/tf_static': 'tf2_msgs/msg/TFMessage',
     '/parameter_events': 'rcl_interfaces/msg/ParameterEvent',
     '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
     '/clock': 'rosgraph_msgs/msg/Clock',
 }
+
+
+#: The graph's latched topics (reliable, transient local: published once, kept for late
+#: joiners): a recorder subscribes to them alike, or it misses what went out before it
+#: matched (rosbag2 adapts to the offered QoS the same way).
+LATCHED_TOPICS = ('robot_description', '/tf_static')
+
+
+def is_latched(topic: str) -> bool:
+    """Whether an absolute `topic` is one of LATCHED_TOPICS (in any namespace)."""
+    return any(topic == name or topic.endswith('/' + name) for name in LATCHED_TOPICS)
 
 
 def absolute_topic(topic: str, namespace: str) -> str:

@@ -36,7 +36,7 @@ def _vector(v: FloatArray | list[float]) -> str:
     return ' '.join(f'{float(x):.9g}' for x in v)
 
 
-def _frame_along(direction: FloatArray) -> FloatArray:
+def frame_along(direction: FloatArray) -> FloatArray:
     """A rotation (3, 3) whose x axis is `direction` (any roll about it: the first of y, z
     that is not parallel to it completes the frame)."""
     x = np.asarray(direction, dtype=float)
@@ -87,7 +87,7 @@ def urdf(model: HctRovModel, name: str = 'hct_rov') -> str:
         _fixed_child(robot, f'{cable}_attachment', point)
     for thruster, position, direction in zip(model.thrusters.names, model.thrusters.positions,
                                              model.thrusters.directions):
-        rpy = pin.rpy.matrixToRpy(_frame_along(direction))
+        rpy = pin.rpy.matrixToRpy(frame_along(direction))
         link = _fixed_child(robot, thruster, position, rpy)
         shape = ET.SubElement(link, 'visual', name=f'{thruster}_body')
         # A URDF cylinder runs along its z axis: turned onto the thrust's x axis.

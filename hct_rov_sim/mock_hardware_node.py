@@ -11,7 +11,8 @@ Publishes:  winches/encoders (sensor_msgs/JointState, position = paid-out length
             thrusters/state (sensor_msgs/JointState, effort = the force each ESC reports [N]),
             ground_truth (nav_msgs/Odometry, evaluation only), ground_truth/actuators
             (sensor_msgs/JointState, effort = the true tension [N] of each cable and force [N]
-            of each thruster, evaluation only), markers, /diagnostics; with `publish_clock`,
+            of each thruster, evaluation only), /tf (pool -> base_link_truth, the truth,
+            evaluation only), markers, /diagnostics; with `publish_clock`,
             /clock; with `publish_positioning`, estimated_pose and odom from the truth (a
             perfect external positioning system: motion capture, USBL) for graphs without
             estimator_node.
@@ -42,12 +43,13 @@ import pinocchio as pin
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
-from geometry_msgs.msg import PoseWithCovarianceStamped
+from geometry_msgs.msg import PoseWithCovarianceStamped, TransformStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import FluidPressure, Imu, JointState
 from std_msgs.msg import Bool, Float64
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
 from hct_rov_control.exceptions import ModelError
@@ -60,6 +62,7 @@ from hct_rov_control.nodes.common import (ERROR, GRAPH_WATCH_PERIOD, INPUT_QOS, 
                                           diagnostic, float64s, listened, output_qos, run,
                                           se3_to_pose_msg, second_commanders, stamp_msg,
                                           stamp_ns)
+from hct_rov_control.nodes.frames import TF_QOS, fill_transform
 from hct_rov_control.nodes.markers import actuator_markers
 from hct_rov_msgs.msg import ThrusterCommand, TrajectorySetpoint, WinchCommand
 from hct_rov_sim.faults import Fault
@@ -194,6 +197,9 @@ class MockHardwareNode(Node):
         self.pub_pressure = self.create_publisher(FluidPressure, 'pressure', out)
         self.pub_truth = self.create_publisher(Odometry, 'ground_truth', out)
         self.pub_actuators = self.create_publisher(JointState, 'ground_truth/actuators', out)
+        self.pub_tf = self.create_publisher(TFMessage, '/tf', TF_QOS)
+        self._tf_msg = TFMessage(transforms=[TransformStamped(child_frame_id='base_link_truth')])
+        self._tf_msg.transforms[0].header.frame_id = self.model.frame_id
         self.pub_esc = self.create_publisher(JointState, 'thrusters/state', out)
         self.create_subscription(TrajectorySetpoint, 'reference', self._on_reference, INPUT_QOS)
         if self.publish_positioning:
@@ -564,6 +570,13 @@ class MockHardwareNode(Node):
             array_to_twist(m.true_twist, truth.twist.twist)  # world axes, as the suite's twists
             self.pub_truth.publish(truth)
             self._truth = truth
+        if listened(self.pub_tf):
+            # The truth beside the estimate in RViz and Foxglove (`base_link` is the suite's).
+            tf = self._tf_msg.transforms[0]
+            tf.header.stamp = stamp
+            p = m.true_pose
+            fill_transform(tf, p.translation, pin.Quaternion(p.rotation).coeffs())
+            self.pub_tf.publish(self._tf_msg)
         if listened(self.pub_actuators):
             actuators = JointState(name=list(self.model.cables.names + self.model.thrusters.names),
                                    effort=float64s(np.concatenate([m.true_tensions,

@@ -84,6 +84,51 @@ def test_a_late_subscriber_gets_the_robot_description_within_a_second(processes,
     assert got[0].data == urdf(lirmm)
 
 
+def test_the_frames_reach_a_late_subscriber_as_tf2_sends_them(processes, peer, lirmm):
+    """Beside the mock, a subscriber that joins late gets /tf_static within 1 s (latched:
+    each anchor in `pool`, each attachment, thruster and the gripper on `base_link`, at the
+    model's places), and `pool -> base_link` on /tf for 99 % or more of the estimates, each
+    the estimate's pose at the estimate's stamp; the mock adds the truth as
+    `base_link_truth`."""
+    import time
+
+    from tf2_msgs.msg import TFMessage
+
+    from hct_rov_control.nodes.frames import TF_QOS, TF_STATIC_QOS
+
+    hw, est, poses, truth, diags, encoders = estimator_beside_the_mock(processes, peer)
+    static, tf, odom = [], [], []
+    sub = peer.node.create_subscription(TFMessage, '/tf_static', static.append, TF_STATIC_QOS)
+    assert peer.spin_until(lambda: sub.get_publisher_count() > 0, timeout=20)
+    matched = time.monotonic()
+    assert peer.spin_until(lambda: static, timeout=1.0)
+    assert time.monotonic() - matched <= 1.0
+    placed = {t.child_frame_id: (t.header.frame_id, t.transform.translation)
+              for t in static[0].transforms}
+    for cable, anchor, point in zip(lirmm.cables.names, lirmm.cables.anchors,
+                                    lirmm.cables.attachments):
+        parent, p = placed[f'{cable}_anchor']
+        assert parent == 'pool' and np.allclose([p.x, p.y, p.z], anchor)
+        parent, p = placed[f'{cable}_attachment']
+        assert parent == 'base_link' and np.allclose([p.x, p.y, p.z], point)
+    for name, position in zip(lirmm.thrusters.names, lirmm.thrusters.positions):
+        parent, p = placed[name]
+        assert parent == 'base_link' and np.allclose([p.x, p.y, p.z], position)
+    assert placed['gripper'][0] == 'base_link'
+    peer.node.create_subscription(TFMessage, '/tf', tf.append, TF_QOS)
+    peer.node.create_subscription(Odometry, '/hct_rov/odom', odom.append, 200)
+    peer.spin_for(3.0)
+    ours = {(t.header.stamp.sec, t.header.stamp.nanosec): t for m in tf for t in m.transforms
+            if t.child_frame_id == 'base_link' and t.header.frame_id == 'pool'}
+    both = [o for o in odom[10:-10] if (o.header.stamp.sec, o.header.stamp.nanosec) in ours]
+    assert len(odom) > 200 and len(both) >= 0.99 * len(odom[10:-10]), (len(both), len(odom))
+    for o in both[::20]:
+        t = ours[(o.header.stamp.sec, o.header.stamp.nanosec)].transform
+        p = o.pose.pose.position
+        assert (t.translation.x, t.translation.y, t.translation.z) == (p.x, p.y, p.z)
+    assert any(t.child_frame_id == 'base_link_truth' for m in tf for t in m.transforms)
+
+
 def estimator_beside_the_mock(processes, peer):
     """The mock and estimator_node, once the estimate follows: both processes, and what the
     peer heard of estimated_pose, ground_truth, /diagnostics and the encoders."""

@@ -111,3 +111,7 @@ def test_the_main_job_through_ros_agrees_with_offline(processes, tmp_path):
     assert np.all(np.diff(stamps) >= 0)  # recorded in simulated time
     # The vehicle's URDF, latched and published once at the start: the bag shows the vehicle.
     assert counts.get('/hct_rov/robot_description') == 1, counts
+    # The frames: the fixed ones once, latched; pool -> base_link at every estimate, and the
+    # truth's beside it.
+    assert counts.get('/tf_static') == 1, counts
+    assert counts.get('/tf', 0) >= counts['/hct_rov/odom'], counts

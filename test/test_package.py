@@ -79,3 +79,24 @@ def test_console_scripts_point_at_real_mains():
     for name, target in scripts.items():
         module, func = target.split(':')
         assert callable(getattr(importlib.import_module(module), func)), name
+
+
+#: tf2_msgs/msg/TFMessage's type hash in ROS 2 Jazzy: what RViz, Foxglove and ros2 topic check.
+JAZZY_TFMESSAGE_HASH = 'RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087'
+
+
+def test_tf2_msgs_is_jazzys_tfmessage():
+    """The TFMessage the suite publishes /tf with is Jazzy's: a real install's, or the one the
+    bootstrap builds from tools/tf2_msgs where the wheels have none (the same name and type
+    hash, so real tools read it)."""
+    import json
+    from pathlib import Path
+
+    import tf2_msgs
+
+    # PREFIX/lib/pythonX.Y/site-packages/tf2_msgs: its interfaces are in PREFIX/share.
+    prefix = Path(tf2_msgs.__file__).resolve().parents[4]
+    description = prefix / 'share' / 'tf2_msgs' / 'msg' / 'TFMessage.json'
+    hashes = json.loads(description.read_text())['type_hashes']
+    assert {h['type_name']: h['hash_string'] for h in hashes}['tf2_msgs/msg/TFMessage'] == \
+        JAZZY_TFMESSAGE_HASH

@@ -7,7 +7,8 @@ Steps, each skipped when its stamp says it is up to date:
 2. deps      pip-install the pinned `requirements.txt`;
 3. cmake     rewrite the `/opt/python/cp3XX-cp3XX/...` paths that the ROS wheels' exported
              CMake files carry from their build machine, so CMake can consume them here;
-4. msgs      build `msg_defs` (the `hct_rov_msgs` interfaces) with rosidl into the venv;
+4. msgs      build `msg_defs` (the `hct_rov_msgs` interfaces) with rosidl into the venv, and
+             `tools/tf2_msgs` (TFMessage, as Jazzy defines it) where no tf2_msgs is installed;
 5. package   editable install of `hct_rov` itself (console scripts in `.venv/bin`), which
              compiles its native core (`hct_rov_control/native`, pybind11) in place.
 
@@ -163,27 +164,40 @@ def step_cmake_paths(deps_key: str) -> None:
 
 
 def step_msgs(deps_key: str) -> None:
-    key = digest(ROOT / 'msg_defs', deps_key)
-    if up_to_date('msgs', key):
+    build_interfaces('msgs', 'hct_rov_msgs', ROOT / 'msg_defs', deps_key)
+    # The ROS wheels have no tf2_msgs: /tf needs TFMessage, built from a definition equal to
+    # Jazzy's (the same type name and type hash, so real tools read it). A tf2_msgs that is
+    # not ours (a real install's, on the Python path) is left alone.
+    ours = up_to_date('tf2_msgs', digest(ROOT / 'tools' / 'tf2_msgs', deps_key))
+    if ours or venv_query('import importlib.util; '
+                          'print(importlib.util.find_spec("tf2_msgs") is None)') == 'True':
+        build_interfaces('tf2_msgs', 'tf2_msgs', ROOT / 'tools' / 'tf2_msgs', deps_key)
+
+
+def build_interfaces(step: str, name: str, source: Path, deps_key: str) -> None:
+    """Build the rosidl package at `source` (its interfaces `name`) into the venv."""
+    key = digest(source, deps_key)
+    if up_to_date(step, key):
         return
-    say('building msg_defs (hct_rov_msgs) into .venv')
+    say(f'building {source.relative_to(ROOT)} ({name}) into .venv')
     if shutil.which('cmake') is None:
-        raise StepFailed('step "msgs" failed: cmake is not on PATH (Debian: apt-get install cmake).')
-    build = BUILD / 'msg_defs'
+        raise StepFailed(f'step "{step}" failed: cmake is not on PATH (Debian: apt-get install '
+                         'cmake).')
+    build = BUILD / source.name
     shutil.rmtree(build, ignore_errors=True)
     gen = ['-G', 'Ninja'] if shutil.which('ninja') else []
     env = dict(os.environ, _ROS_WHEELS_BOOTSTRAP_COMPLETE='1',
                PATH=f'{VENV / "bin"}{os.pathsep}{os.environ.get("PATH", "")}',
                LD_LIBRARY_PATH=f'{VENV / "lib"}{os.pathsep}{os.environ.get("LD_LIBRARY_PATH", "")}',
                AMENT_PREFIX_PATH=str(VENV), CMAKE_PREFIX_PATH=str(VENV))
-    run('msgs-configure', ['cmake', '-S', str(ROOT / 'msg_defs'), '-B', str(build), *gen,
-                           f'-DCMAKE_PREFIX_PATH={VENV}', f'-DCMAKE_INSTALL_PREFIX={VENV}',
-                           f'-DPython3_EXECUTABLE={venv_python()}', '-DBUILD_TESTING=OFF',
-                           '-DCMAKE_BUILD_TYPE=Release'], env=env)
-    run('msgs-build', ['cmake', '--build', str(build), '--parallel', str(os.cpu_count() or 2)],
+    run(f'{step}-configure', ['cmake', '-S', str(source), '-B', str(build), *gen,
+                              f'-DCMAKE_PREFIX_PATH={VENV}', f'-DCMAKE_INSTALL_PREFIX={VENV}',
+                              f'-DPython3_EXECUTABLE={venv_python()}', '-DBUILD_TESTING=OFF',
+                              '-DCMAKE_BUILD_TYPE=Release'], env=env)
+    run(f'{step}-build', ['cmake', '--build', str(build), '--parallel', str(os.cpu_count() or 2)],
         env=env)
-    run('msgs-install', ['cmake', '--install', str(build)], env=env)
-    mark('msgs', key)
+    run(f'{step}-install', ['cmake', '--install', str(build)], env=env)
+    mark(step, key)
 
 
 def step_package() -> None:

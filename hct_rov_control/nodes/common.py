@@ -25,7 +25,7 @@ import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from hct_rov_control.arrays import Vector
 from hct_rov_control.exceptions import HctRovError, ModelError
@@ -81,6 +81,10 @@ def reporting(publisher: Publisher, level: bytes, tick: int, every: int) -> bool
 #: What a recorder subscribes with: every sample kept until taken, so that the resent backlog
 #: of a stall is not overwritten before the recorder has written it.
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+#: A latched topic's (messages.LATCHED_TOPICS): what was published before the recorder joined.
+LATCHED_RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                                reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
                           DiagnosticStatus.STALE)

@@ -12,6 +12,8 @@ Publishes:  odom (nav_msgs/Odometry, the twist in world axes: every estimate),
             `pose_rate`), with the state filter on filter_state (hct_rov_msgs/FilterState,
             with estimated_pose: what a replay goes on from), robot_description
             (std_msgs/String, latched: the model's vehicle as a URDF, hct_rov_control.urdf),
+            /tf (pool -> base_link, every estimate) and /tf_static (the anchors, and the
+            attachments, thrusters and gripper on base_link; hct_rov_control.nodes.frames),
             /diagnostics.
 
 The node converts messages to the estimator's inputs and publishes what it returns; what an
@@ -29,12 +31,13 @@ catch_stop_signals_early(__name__, 'estimator_node')
 import math
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseWithCovarianceStamped
+from geometry_msgs.msg import PoseWithCovarianceStamped, TransformStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, Imu, JointState
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64, String
+from tf2_msgs.msg import TFMessage
 
 from hct_rov_control.estimation import ESTIMATOR_FIGURES, EstimatorSettings
 from hct_rov_control.exceptions import HctRovError, ModelError
@@ -46,6 +49,7 @@ from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard
                                           array_to_twist, declare, declare_model, diagnostic,
                                           listened, log_at, output_qos, reporting, run,
                                           stamp_msg, stamp_ns)
+from hct_rov_control.nodes.frames import TF_QOS, TF_STATIC_QOS, fill_transform, static_transforms
 from hct_rov_control.nodes.status_log import SettledStatus
 from hct_rov_control.sensor_watch import sensor_message
 from hct_rov_control.state import StateEstimator, StateSettings, StateUpdate
@@ -147,6 +151,11 @@ class EstimatorNode(Node):
             depth=1, reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.pub_description.publish(String(data=urdf(self.model)))
+        self.pub_tf_static = self.create_publisher(TFMessage, '/tf_static', TF_STATIC_QOS)
+        self.pub_tf_static.publish(static_transforms(self.model, self.get_clock().now().to_msg()))
+        self.pub_tf = self.create_publisher(TFMessage, '/tf', TF_QOS)
+        self._tf_msg = TFMessage(transforms=[TransformStamped(child_frame_id='base_link')])
+        self._tf_msg.transforms[0].header.frame_id = self.model.frame_id
         self._ticks = 0
         self._status_log = SettledStatus(settle=_STATUS_SETTLE)
         self._events_log = SettledStatus(settle=0.0)
@@ -270,6 +279,11 @@ class EstimatorNode(Node):
         odom.pose.covariance = finite_or(cov, 1e6).ravel()
         array_to_twist(update.twist, odom.twist.twist)
         self.pub_odom.publish(odom)
+        if listened(self.pub_tf):  # (after odom: the control path first)
+            tf = self._tf_msg.transforms[0]
+            tf.header.stamp = odom.header.stamp
+            fill_transform(tf, update.oMb.translation, update.quaternion)
+            self.pub_tf.publish(self._tf_msg)
         # The same pose for RViz and trajectory_node, at a few Hz: off the control path.
         if t_ns - self._pose_published_ns >= self._pose_period_ns - 1000:
             msg = PoseWithCovarianceStamped(header=odom.header, pose=odom.pose)

@@ -28,7 +28,9 @@ from rclpy.node import Node
 from rclpy.subscription import Subscription
 
 from hct_rov_control.exceptions import ModelError
-from hct_rov_control.nodes.common import RECORD_QOS, StartGate, declare, run
+from hct_rov_control.messages import is_latched
+from hct_rov_control.nodes.common import (LATCHED_RECORD_QOS, RECORD_QOS, StartGate, declare,
+                                          run)
 from hct_rov_control.recording import LAUNCH_METADATA_KEY, BagWriter, decode_metadata
 
 CLOCK, CLOCK_TYPE = '/clock', 'rosgraph_msgs/msg/Clock'
@@ -142,7 +144,8 @@ class RecorderNode(Node):
             self.get_logger().warning(f'not recording {topic} ({msgtype}): {exc}')
             return
         self.subscriptions_by_topic[topic] = self.create_subscription(
-            kind, topic, self._writer(topic), RECORD_QOS, raw=True)
+            kind, topic, self._writer(topic),
+            LATCHED_RECORD_QOS if is_latched(topic) else RECORD_QOS, raw=True)
 
     def _writer(self, topic: str):
         def write(data: bytes) -> None:
