@@ -1146,7 +1146,7 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
             monte_carlo.write_rigs(rows, Path(args.write), args.seed, provenance,
                                    with_json=False)
         print((out / 'uncalibrated.md').read_text())
-        return 0 if passed == len(rows) else 1
+        return 0 if passed == sum(not r.get('baseline') for r in rows) else 1
     summary = monte_carlo.write(rows, out, args.seed, provenance)
     if args.write:
         monte_carlo.write(rows, Path(args.write), args.seed, provenance, with_json=False)

@@ -59,10 +59,10 @@ class EstimatorSettings:
     #: hypot(encoder_sigma, geometry_sigma). Weighted by the encoders' noise alone, a survey's
     #: millimetres were resolved by tilting and shifting the pose against the equilibrium,
     #: which fed back through the allocation (thrusters fighting at 60 N, cables at their
-    #: rating): of 30 rigs surveyed to +-1 cm, 14 let go of their 250 kg object, 3 refused it
-    #: and 4 abandoned the mission.
-    #: At 0.3 mm all 30 fly; from 0.5 mm the equilibrium outweighs the three cables left when
-    #: a winch slips under 15 kg, and the slip's transient is lost (docs/estimation.md).
+    #: rating), and rigs surveyed to +-1 cm let go of their 250 kg object (the rigs flown both
+    #: ways: docs/results/uncalibrated.md). From 0.5 mm the equilibrium outweighs the three
+    #: cables left when a winch slips under 15 kg, and the slip's transient is lost
+    #: (docs/estimation.md).
     geometry_sigma: float = 3e-4
     load_cell_sigma: float = 2.0         #: [N]
     thrust_sigma: float = 1.0            #: [N] commanded vs produced thrust

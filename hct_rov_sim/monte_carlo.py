@@ -22,7 +22,9 @@ any world can be flown again by itself (`--case k`), on any worker, bit for bit.
 
 `--rigs N` flies N rigs that differ from the model by the survey alone, on the plan's payload:
 what the vehicle must fly uncalibrated (docs/results/uncalibrated.md), each rig ending nominal
-with no true tension above the rating.
+with no true tension above the rating. Each rig is flown again with the length residuals
+weighted by the encoders' noise alone (`estimator.geometry_sigma` 0, `BASELINE`): the report
+shows what the geometry's sigma changes.
 
 A world beyond the capacity model's limit succeeds when it ends as predicted
 (outcome_model.predict_final_state).
@@ -49,6 +51,11 @@ ADDED_MASS_COEFFICIENT = 1.0
 #: coordinates [m], the drums' zero offsets [m], the load cells' bias [N] and scale [-].
 SURVEY: dict[str, float] = {'anchor_m': 0.01, 'attachment_m': 0.005, 'encoder_offset_m': 0.005,
                             'load_cell_bias_N': 5.0, 'load_cell_scale': 0.03}
+
+
+#: The estimator's settings a rig is flown again with, for comparison: the length residuals
+#: weighted by the encoders' noise alone.
+BASELINE: dict[str, Any] = {'estimator.geometry_sigma': 0.0}
 
 
 def survey_errors(rng: np.random.Generator, cables: int) -> dict[str, Any]:
@@ -123,12 +130,15 @@ def tasks(seed: int, count: int, config: Path, mission: Path,
     plan = load_mission(mission, model, Limits.from_parameters(params))
     plan_kg = next((e.mass_in_water for e in plan.events if e.kind == 'attach_payload'), 0.0)
     chosen = range(count) if cases is None else cases
-    return [{'key': f'{"rig" if rigs else "world"}{k:05d}', 'seed': seed, 'k': k,
-             'config': str(config), 'mission': str(mission),
-             **(draw_rig(seed, k, plan_kg or 0.0, model.m) if rigs else
-                draw_world(seed, k, plan_kg or 0.0, model.vehicle.displaced_mass, model.p,
-                           model.m))}
-            for k in chosen]
+    worlds = [{'key': f'{"rig" if rigs else "world"}{k:05d}', 'seed': seed, 'k': k,
+               'config': str(config), 'mission': str(mission),
+               **(draw_rig(seed, k, plan_kg or 0.0, model.m) if rigs else
+                  draw_world(seed, k, plan_kg or 0.0, model.vehicle.displaced_mass, model.p,
+                             model.m))}
+              for k in chosen]
+    if rigs:  # each again on the baseline estimator (BASELINE), for the comparison
+        worlds += [{**w, 'key': w['key'] + '-baseline', 'estimator': BASELINE} for w in worlds]
+    return worlds
 
 
 def fly_task(task: Mapping[str, Any]) -> dict[str, Any]:
@@ -143,6 +153,8 @@ def fly_task(task: Mapping[str, Any]) -> dict[str, Any]:
     world = {**params, **{f'sim.truth.{k}': v for k, v in task['truth'].items()},
              'sim.noise.seed': task['noise_seed']}
     node_params = node_parameters(config)
+    if task.get('estimator'):
+        node_params['estimator_node'] = {**node_params['estimator_node'], **task['estimator']}
     s = run_scenario(model, world, 'hct', task['plan_payload'], mission, 'kinetostatic',
                      node_params=node_params).summary
     weighed = s['weighed_object_kg']
@@ -156,6 +168,7 @@ def fly_task(task: Mapping[str, Any]) -> dict[str, Any]:
         ok = ok and s['final_state'] == 'nominal' and bool(s['success']) and \
             not overload['true']
     return {'key': task['key'], 'k': task['k'], 'seed': task['seed'],
+            'baseline': bool(task.get('estimator')),
             'plan_payload': task['plan_payload'], 'truth': task['truth'],
             'predicted': '/'.join((predicted.final_state, *predicted.also)),
             'marginal': bool(predicted.also), 'final_state': s['final_state'],
@@ -249,8 +262,11 @@ def write(rows: Sequence[Mapping[str, Any]], out: Path, seed: int, provenance: s
     return summary
 
 
-def rigs_report(rows: Sequence[Mapping[str, Any]], seed: int) -> str:
-    """uncalibrated.md: every rig, its survey's largest errors and how it flew."""
+def rigs_report(all_rows: Sequence[Mapping[str, Any]], seed: int) -> str:
+    """uncalibrated.md: every rig, its survey's largest errors and how it flew, and how it
+    flew on the baseline estimator."""
+    rows = [r for r in all_rows if not r.get('baseline')]
+    baseline = {r['k']: r for r in all_rows if r.get('baseline')}
     ok = sum(r['success'] for r in rows)
     overloaded = sum(bool(r['true_over_rating']) for r in rows)
     r = SURVEY
@@ -261,11 +277,19 @@ def rigs_report(rows: Sequence[Mapping[str, Any]], seed: int) -> str:
              f"anchor coordinates +-{1e3 * r['anchor_m']:g} mm, attachment coordinates "
              f"+-{1e3 * r['attachment_m']:g} mm, drum zero offsets "
              f"+-{1e3 * r['encoder_offset_m']:g} mm, load-cell bias +-{r['load_cell_bias_N']:g} N "
-             f"and scale +-{100 * r['load_cell_scale']:g} %.", '',
-             '| rig (`--case`) | anchor [mm] | attachment [mm] | drum zero [mm] | bias [N] | '
-             'scale [%] | final state | rms / max error [mm] | true tension over the rating '
-             '| passed |',
-             '| ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | --- | --- |']
+             f"and scale +-{100 * r['load_cell_scale']:g} %."]
+    if baseline:
+        flown = sum(b['success'] for b in baseline.values())
+        ends = sorted({b['final_state'] for b in baseline.values()})
+        lines += ['', f"With the length residuals weighted by the encoders' noise alone "
+                      f"({', '.join(f'`{k}` {v:g}' for k, v in BASELINE.items())}), "
+                      f"{flown} of {len(baseline)} fly: "
+                      + ', '.join(f"{sum(b['final_state'] == e for b in baseline.values())} "
+                                  f"{e}" for e in ends) + '.']
+    lines += ['', '| rig (`--case`) | anchor [mm] | attachment [mm] | drum zero [mm] | '
+                  'bias [N] | scale [%] | final state | rms / max error [mm] | true tension '
+                  'over the rating | passed | baseline estimator |',
+              '| ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | --- | --- | --- |']
     def largest(truth: Mapping[str, Any], key: str, scale: float = 1.0,
                 less: float = 0.0) -> float:
         return scale * float(np.max(np.abs(np.asarray(truth[key], dtype=float) - less)))
@@ -279,7 +303,8 @@ def rigs_report(rows: Sequence[Mapping[str, Any]], seed: int) -> str:
             f"{largest(t, 'encoder_offset', 1e3):.1f} | {largest(t, 'load_cell_bias'):.1f} | "
             f"{largest(t, 'load_cell_scale', 100, 1.0):.1f} | "
             f"{row['final_state']} | {row['rms_error_mm']:.1f} / {row['max_error_mm']:.1f} | "
-            f"{over} | {'yes' if row['success'] else '**no**'} |")
+            f"{over} | {'yes' if row['success'] else '**no**'} | "
+            f"{baseline[row['k']]['final_state'] if row['k'] in baseline else '-'} |")
     return '\n'.join(lines) + '\n'
 
 
@@ -293,4 +318,4 @@ def write_rigs(rows: Sequence[Mapping[str, Any]], out: Path, seed: int, provenan
             {'seed': seed, 'rigs': list(rows)}, indent=1) + '\n')
     (out / 'uncalibrated.md').write_text((provenance + '\n' if provenance else '') +
                                          rigs_report(rows, seed))
-    return sum(r['success'] for r in rows)
+    return sum(r['success'] for r in rows if not r.get('baseline'))

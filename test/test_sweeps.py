@@ -181,9 +181,8 @@ def test_an_uncalibrated_rig_flies_the_250_kg_mission(k):
     """Rigs surveyed to +-1 cm (anchors), +-5 mm (attachments, drum zeros), +-5 N and
     +-3 % (load cells) fly the paper's 250 kg mission with the estimator in the loop to its end
     within mission.tolerance, no false alarm, no true tension above the rating (the whole
-    sample of 30: docs/results/uncalibrated.md). With the length residuals weighted by the
-    encoders' noise alone (estimator.geometry_sigma 0), 14 of those 30 let go of the object, 3
-    refused it and 4 abandoned the mission."""
+    sample of 30, each flown again with the length residuals weighted by the encoders' noise
+    alone: docs/results/uncalibrated.md)."""
     mission = REPO / 'config' / 'missions' / 'paper.yaml'
     row = monte_carlo.fly_task(monte_carlo.tasks(1, 30, CONFIG.resolve(), mission, [k],
                                                  rigs=True)[0])
