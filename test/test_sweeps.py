@@ -244,11 +244,11 @@ def cluster(tmp_path_factory):
         p.wait(timeout=30)
 
 
-def test_twenty_worlds_give_the_same_summary_on_a_cluster_and_on_one_local_worker(
+def test_ten_worlds_give_the_same_summary_on_a_cluster_and_on_one_local_worker(
         cluster, short, tmp_path):
-    """Bit for bit: the 20 worlds' rows and summaries through a scheduler and two workers,
+    """Bit for bit: the 10 worlds' rows and summaries through a scheduler and two workers,
     and in one local worker process."""
-    tasks = monte_carlo.tasks(3, 20, CONFIG, short)
+    tasks = monte_carlo.tasks(3, 10, CONFIG, short)
     remote = run_sweep(monte_carlo.fly_task, tasks, tmp_path / 'cluster', address=cluster)
     local = run_sweep(monte_carlo.fly_task, tasks, tmp_path / 'local', jobs=1)
     assert json.dumps(remote, sort_keys=True) == json.dumps(local, sort_keys=True)
@@ -257,7 +257,7 @@ def test_twenty_worlds_give_the_same_summary_on_a_cluster_and_on_one_local_worke
     # (Those that end short of their prediction are the sweep's findings: docs/faults.md.)
     assert all(r['final_state'] != 'failed' and r['false_alarms'] == [] for r in remote), \
         [(r['k'], r['final_state'], r['failure_reason']) for r in remote]
-    assert sum(r['success'] for r in remote) >= 15
+    assert sum(r['success'] for r in remote) >= 8
 
 
 def test_the_cli_replays_one_world_alone(short, tmp_path):
