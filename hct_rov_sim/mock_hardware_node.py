@@ -57,6 +57,7 @@ from hct_rov_control.messages import payload_fraction
 from hct_rov_control.model import (default_config_path, positive_parameter,
                                    read_parameters_file)
 from hct_rov_control.dynamics import max_lift_kg
+from hct_rov_control.kinematics import quaternion_from_rotation
 from hct_rov_control.nodes.common import (ERROR, GRAPH_WATCH_PERIOD, INPUT_QOS, OK, WARN,
                                           StartGate, array_to_twist, declare, declare_model,
                                           diagnostic, float64s, listened, output_qos, run,
@@ -575,7 +576,7 @@ class MockHardwareNode(Node):
             tf = self._tf_msg.transforms[0]
             tf.header.stamp = stamp
             p = m.true_pose
-            fill_transform(tf, p.translation, pin.Quaternion(p.rotation).coeffs())
+            fill_transform(tf, p.translation, quaternion_from_rotation(p.rotation))
             self.pub_tf.publish(self._tf_msg)
         if listened(self.pub_actuators):
             actuators = JointState(name=list(self.model.cables.names + self.model.thrusters.names),

@@ -35,7 +35,6 @@ from geometry_msgs.msg import PoseWithCovarianceStamped, TransformStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, Imu, JointState
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64, String
 from tf2_msgs.msg import TFMessage
 
@@ -44,7 +43,8 @@ from hct_rov_control.exceptions import HctRovError, ModelError
 from hct_rov_control.kinematics import finite_or
 from hct_rov_control.messages import (PAYLOAD_CHANNELS, STATE_CHANNELS, fill_filter_state,
                                       state_input)
-from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, StampGuard, all_parameters,
+from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, LATCHED_QOS, OK, WARN, StampGuard,
+                                          all_parameters,
                                           future_tolerance,
                                           array_to_twist, declare, declare_model, diagnostic,
                                           listened, log_at, output_qos, reporting, run,
@@ -147,9 +147,7 @@ class EstimatorNode(Node):
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
         # Latched, as robot_state_publisher has it: RViz's RobotModel and a late recorder
         # get it whenever they join.
-        self.pub_description = self.create_publisher(String, 'robot_description', QoSProfile(
-            depth=1, reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.pub_description = self.create_publisher(String, 'robot_description', LATCHED_QOS)
         self.pub_description.publish(String(data=urdf(self.model)))
         self.pub_tf_static = self.create_publisher(TFMessage, '/tf_static', TF_STATIC_QOS)
         self.pub_tf_static.publish(static_transforms(self.model, self.get_clock().now().to_msg()))

@@ -14,20 +14,19 @@ topics are absolute, as tf2 has them; two vehicles on one domain need frame pref
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 from geometry_msgs.msg import TransformStamped
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tf2_msgs.msg import TFMessage
 
+from hct_rov_control.kinematics import quaternion_from_rotation
 from hct_rov_control.model import HctRovModel
+from hct_rov_control.nodes.common import LATCHED_QOS
 from hct_rov_control.urdf import frame_along
 
 #: tf2's own profiles: /tf reliable, depth 100; /tf_static latched, depth 1.
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                     history=HistoryPolicy.KEEP_LAST)
-TF_STATIC_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                           durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                           history=HistoryPolicy.KEEP_LAST)
+TF_STATIC_QOS = LATCHED_QOS
 
 
 def fill_transform(msg: TransformStamped, translation, quaternion_xyzw) -> TransformStamped:
@@ -38,11 +37,6 @@ def fill_transform(msg: TransformStamped, translation, quaternion_xyzw) -> Trans
     return msg
 
 
-def _quaternion(R: np.ndarray) -> tuple[float, float, float, float]:
-    q = pin.Quaternion(R)
-    return q.x, q.y, q.z, q.w
-
-
 def static_transforms(model: HctRovModel, stamp) -> TFMessage:
     """The model's fixed frames (module docstring), stamped `stamp` (builtin_interfaces/Time)."""
     out = []
@@ -51,7 +45,7 @@ def static_transforms(model: HctRovModel, stamp) -> TFMessage:
         msg = TransformStamped(child_frame_id=child)
         msg.header.stamp, msg.header.frame_id = stamp, parent
         out.append(fill_transform(msg, translation, (0.0, 0.0, 0.0, 1.0) if R is None
-                                  else _quaternion(R)))
+                                  else quaternion_from_rotation(R)))
     for cable, anchor, point in zip(model.cables.names, model.cables.anchors,
                                     model.cables.attachments):
         add(model.frame_id, f'{cable}_anchor', anchor)

@@ -30,7 +30,6 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Path
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from std_msgs.msg import Float64
 
@@ -39,7 +38,8 @@ from hct_rov_control.dynamics import Payload
 from hct_rov_control.exceptions import GoalRejected, HctRovError, ModelError
 from hct_rov_control.kinematics import pose_to_se3, se3_to_pose
 from hct_rov_control.model import positive_parameter
-from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, OK, WARN, all_parameters, array_to_twist,
+from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, LATCHED_QOS, OK, WARN, all_parameters,
+                                          array_to_twist,
                                           declare, declare_model, diagnostic, listened, output_qos,
                                           pose_msg_to_se3, run, se3_to_pose_msg, stamp_ns,
                                           validated_update)
@@ -152,12 +152,10 @@ class TrajectoryNode(Node):
             if self.start_at == 'home' else None
         self._events_done = 0
         self._goal_serial = 0
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
         out = output_qos(self.get_parameter('use_sim_time').value)
         self.pub_reference = self.create_publisher(TrajectorySetpoint, 'reference', out)
-        self.pub_path = self.create_publisher(Path, 'path', latched)
-        self.pub_payload = self.create_publisher(Float64, 'payload', latched)
+        self.pub_path = self.create_publisher(Path, 'path', LATCHED_QOS)
+        self.pub_payload = self.create_publisher(Float64, 'payload', LATCHED_QOS)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal_pose, INPUT_QOS)
         goal_2d = declare(self, 'goal_2d.topic', '/goal_pose', 'Where 2-D goals come from (RViz\'s '
