@@ -704,6 +704,12 @@ class Controller:
             self._apply_disabled()
         return out
 
+    def _carrying(self) -> bool:
+        """Whether an object is held, or was until lately: the gripper holds one, the law
+        feeds a payload forward, or a weigh found one (a planned detach, its ramp done)."""
+        return self.supervisor.gripper is Gripper.HOLDING or \
+            self.law.payload.mass_in_water > 0.0 or (self.payload.object_kg or 0.0) > 0.0
+
     def _let_go(self, now: float) -> None:
         """The object is gone (let go of, or fallen off) at now [s]: nothing is carried from
         now on, and the observer goes back to what it had learned of the vehicle alone.
@@ -772,9 +778,13 @@ class Controller:
                 self._weigh_broken = True
                 self.monitor.load_released(now)
         inputs = self._watch_inputs(now)
-        if found and any(e.kind == 'load_lost' for e in found):
+        if found and any(e.kind == 'load_lost' for e in found) and self._carrying():
             # What pulled the vehicle down is gone: fly on no payload at once (the observer
             # would take seconds to unlearn it, and the thrusters would lift the vehicle out).
+            # Before any object, every cable slack at once is the vehicle outrunning its
+            # drums (measured: a starved mock on a loaded machine, 0.9 s into a move): the
+            # cables are taken up, but nothing is let go of, or the grasp to come would be
+            # flown as 0 kg (it was, and the 250 kg object sank the vehicle 1.5 m).
             self._let_go(now)
         return inputs + [Event(e.kind, e.t, e.reason, monitor_message(e), e.name,
                                'error' if e.kind == 'failure' else 'warn') for e in found]

@@ -362,7 +362,7 @@ def abandon_reason(failed: list[str], wrench_error: FloatArray, abort_time: floa
 _WORDING = {'failure': (' failed: ', '; left out of the allocation'),
             'probe': (' on trial: ', ''),
             'recovered': (' recovered: ', '; back in the allocation'),
-            'load_lost': (' lost their load: ', '; the payload is taken as gone and the cables '
+            'load_lost': (' lost their load: ', '; any payload held is taken as gone, the cables '
                           'are taken up'),
             # The supervisor's decisions (name "gripper") and the monitor's lost evidence
             # (name the channel, e.g. "load_cell:cable3").

@@ -323,7 +323,8 @@ def response_entry(kind: str, t: float, reason: str, name: str = '') -> dict[str
     elif kind == 'recovered':
         action = f'{name} back in the allocation'
     elif kind == 'load_lost':
-        action = 'the payload taken as gone; the cables taken up, none declared broken'
+        action = ('any payload held taken as gone; the cables taken up, none declared '
+                  'broken')
     elif kind == 'sensor_excluded':
         action = f'sensor {name} left out of the estimate; the others carry on'
     elif kind == 'sensor_restored':

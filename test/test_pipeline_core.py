@@ -504,3 +504,43 @@ def test_a_non_finite_esc_reading_is_no_force_sample_for_the_payload(lirmm):
         assert np.isfinite(ident.estimate.mass_in_water)
     ident.update(22 * DT, 0.0, -1.0, oMb, tensions * 1.1, thrusts, 0.0, False)
     assert np.isfinite(ident._force) and ident._force != force
+
+
+def test_every_cable_slack_before_any_grasp_lets_go_of_nothing(lirmm):
+    """Every load cell slack at once before the grasp (the vehicle outrunning its drums on a
+    loaded machine) is the monitor's load_lost, and the cables are taken up; but nothing was
+    held, so nothing is let go of: the grasp that follows is weighed and carried exactly as by
+    a twin controller that never saw the slack cables."""
+    slack, twin = Controller(lirmm), Controller(lirmm)
+    grasp, ramp, kg = 2.0, 1.0, 250.0
+    lost, base = [], None
+    #: per cable [N] per kg at the gripper: the object's weight shared alike over the
+    #: cables' vertical pulls (the drums locked, the cells read it on top of the hold)
+    per_kg = lirmm.gravity / float(np.sum(cable_geometry(lirmm, lirmm.home).units[:, 2]))
+    for k in range(int(round(4.0 / DT)) + 1):
+        t = round(k * DT, 9)
+        fraction = min(max((t - grasp) / ramp, 0.0), 1.0)
+        ref = Reference(pose_to_se3(lirmm.home), np.zeros(6), np.zeros(6), kg * fraction,
+                        fraction)
+        last = _LAST.get(id(twin))
+        if fraction == 0.0 or base is None:
+            base = last.tensions if last else np.zeros(lirmm.m)
+        cells = base + fraction * kg * per_kg
+        thrusts = last.thrusts if last else np.zeros(lirmm.p)
+        outs = []
+        for c in (slack, twin):
+            c.receive_state(pose_to_se3(lirmm.home), np.zeros(6), t)
+            c.receive_reference(ref, t)
+            c.receive_load_cells(np.full(lirmm.m, -2.0) if c is slack and 1.0 <= t < 1.3
+                                 else cells, t)
+            c.receive_esc(thrusts, t)
+            outs.append(c.step(t))
+        _LAST[id(twin)] = outs[1].commands
+        lost += [e.kind for e in outs[0].events if e.kind == 'load_lost']
+    assert lost == ['load_lost']
+    assert slack.payload.object_kg == pytest.approx(twin.payload.object_kg, abs=0.5)
+    # (The ESCs report the thrust the weigh's feedforward adds: this plant is only nearly one.)
+    assert twin.payload.object_kg == pytest.approx(kg, rel=0.1)
+    assert outs[0].payload.source == outs[1].payload.source != 'lost'
+    np.testing.assert_allclose(outs[0].allocation.wrench_wanted,
+                               outs[1].allocation.wrench_wanted, atol=1.0)
