@@ -29,6 +29,12 @@
       # Tension limits [N]. The paper gives 0..1000 N; t_min > 0 keeps the cables taut.
       tension_min: 5.0  # assumed
       tension_max: 1000.0
+      # The sensors' calibration: what each encoder reads beyond the paid-out length [m], and
+      # what each load cell reads at no tension [N] and per newton (docs/estimation.md).
+      # Scalars or one per cable; these are an uncalibrated rig's.
+      encoder_offsets: 0.0
+      load_cell_bias: 0.0
+      load_cell_scale: 1.0
 
     thrusters:
       names: [t1, t2, t3, t4, t5, t6, t7, t8]

@@ -454,7 +454,8 @@ class Controller:
                            stamp: float | None = None) -> None:
         """What the load cells read [N] (m,) at `stamp` [s] (default: `received`): the
         monitor's evidence on the cables."""
-        self._cells = _Received(np.asarray(tensions, dtype=float), received)
+        self._cells = _Received(self.model.cables.tensions_read(
+            np.asarray(tensions, dtype=float)), received)
         self.monitor.cells(received if stamp is None else stamp, self._cells.value)
 
     def receive_esc(self, thrusts: FloatArray, received: float,
@@ -465,8 +466,10 @@ class Controller:
         self.monitor.esc(received if stamp is None else stamp, self._esc.value)
 
     def receive_encoders(self, lengths: FloatArray, received: float) -> None:
-        """What the winch encoders read [m] (m,): the lengths a hold command carries."""
-        self._encoders = _Received(np.asarray(lengths, dtype=float), received)
+        """What the winch encoders read [m] (m,): the paid-out lengths they stand for are what
+        a hold command carries."""
+        self._encoders = _Received(self.model.cables.lengths_read(
+            np.asarray(lengths, dtype=float)), received)
 
     def other_commander(self, now: float) -> None:
         """Another node commands the actuators at `now` [s]: what the hardware does answers

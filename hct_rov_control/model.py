@@ -42,6 +42,12 @@ MODEL_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec('cables.attachments', 'Attachment points B_i in base_link, flat x,y,z per cable [m].'),
     ParameterSpec('cables.tension_min', 'Minimum tension, scalar or one per cable [N]; > 0 keeps cables taut.'),
     ParameterSpec('cables.tension_max', 'Maximum tension, scalar or one per cable [N].'),
+    ParameterSpec('cables.encoder_offsets', 'What each encoder reads beyond the paid-out '
+                  'length, scalar or one per cable [m].', True),
+    ParameterSpec('cables.load_cell_bias', 'What each load cell reads at no tension, scalar '
+                  'or one per cable [N].', True),
+    ParameterSpec('cables.load_cell_scale', 'Load-cell reading per newton of tension, scalar '
+                  'or one per cable.', True),
     ParameterSpec('thrusters.names', 'Thruster names; p = their count.'),
     ParameterSpec('thrusters.positions', 'Thruster positions C_j in base_link, flat x,y,z per thruster [m].'),
     ParameterSpec('thrusters.directions', 'Unit thrust directions in base_link, flat x,y,z per thruster.'),
@@ -64,6 +70,9 @@ MODEL_PARAMETERS: tuple[ParameterSpec, ...] = (
 )
 
 _OPTIONAL_DEFAULTS: dict[str, Any] = {
+    'cables.encoder_offsets': 0.0,
+    'cables.load_cell_bias': 0.0,
+    'cables.load_cell_scale': 1.0,
     'vehicle.com': [0.0, 0.0, 0.0],
     'vehicle.cob': [0.0, 0.0, 0.0],
     'vehicle.added_mass': [0.0] * 6,
@@ -88,10 +97,26 @@ class CableSet:
     attachments: FloatArray    #: (m, 3) B_i, body [m]
     tension_min: FloatArray    #: (m,) [N]
     tension_max: FloatArray    #: (m,) [N]
+    #: (m,) what each encoder reads beyond the paid-out length [m]
+    encoder_offsets: FloatArray = field(default_factory=lambda: np.zeros(0))
+    #: (m,) what each load cell reads at no tension [N], and per newton of tension
+    load_cell_bias: FloatArray = field(default_factory=lambda: np.zeros(0))
+    load_cell_scale: FloatArray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def count(self) -> int:
         return len(self.names)
+
+    def lengths_read(self, encoders: FloatArray) -> FloatArray:
+        """The paid-out lengths [m] (m,) the encoders' readings [m] (m,) stand for."""
+        offsets = self.encoder_offsets
+        return np.asarray(encoders, dtype=float) - offsets if offsets.any() else encoders
+
+    def tensions_read(self, cells: FloatArray) -> FloatArray:
+        """The tensions [N] (m,) the load cells' readings [N] (m,) stand for."""
+        if not (self.load_cell_bias.any() or (self.load_cell_scale != 1.0).any()):
+            return cells  # (the common case, on the hot path: no copy)
+        return (np.asarray(cells, dtype=float) - self.load_cell_bias) / self.load_cell_scale
 
 
 @dataclass(frozen=True)
@@ -369,6 +394,21 @@ def _points(params: Mapping[str, Any], name: str, count: int, owner: str) -> Flo
                    f' (x,y,z for each of the {count} {owner})').reshape(count, 3)
 
 
+def _per_cable(params: Mapping[str, Any], name: str, count: int) -> FloatArray:
+    """A scalar or one value per cable (count), within its range (parameter_ranges)."""
+    value = _get(params, name)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        values = np.full(count, _number(params, name))
+    else:
+        values = _vector(params, name, count, ' (a scalar or one per cable)')
+    low, high = RANGES[name]
+    outside = np.flatnonzero((values < low) | (values > high))
+    if outside.size:
+        raise ModelError(name, values.tolist(), f'cable {outside[0] + 1} is outside '
+                         f'[{low:g}, {high:g}]')
+    return values
+
+
 def _limits(params: Mapping[str, Any], lo: str, hi: str, count: int,
             owner: str) -> tuple[FloatArray, FloatArray]:
     def one(name: str) -> FloatArray:
@@ -507,7 +547,10 @@ def model_from_parameters(params: Mapping[str, Any]) -> HctRovModel:
 
     model = HctRovModel(
         frame_id=frame_id,
-        cables=CableSet(cable_names, anchors, attachments, t_min, t_max),
+        cables=CableSet(cable_names, anchors, attachments, t_min, t_max,
+                        _per_cable(params, 'cables.encoder_offsets', m),
+                        _per_cable(params, 'cables.load_cell_bias', m),
+                        _per_cable(params, 'cables.load_cell_scale', m)),
         thrusters=ThrusterSet(thruster_names, positions, directions, f_min, f_max, wt),
         vehicle=vehicle,
         gravity=_number(params, 'environment.gravity', nonnegative=True),

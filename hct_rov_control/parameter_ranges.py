@@ -32,6 +32,10 @@ RANGES: dict[str, tuple[float, float]] = {
     'vehicle.displaced_mass': (0.0, 1e5),       # [kg]
     'cables.tension_min': (0.0, 1e5),           # [N]
     'cables.tension_max': (0.0, 1e5),           # [N]
+    # (a calibration's: within what any survey, drum or load cell could be off by)
+    'cables.encoder_offsets': (-1.0, 1.0),      # [m]
+    'cables.load_cell_bias': (-1e3, 1e3),       # [N]
+    'cables.load_cell_scale': (0.5, 2.0),       # [-]
     'thrusters.force_min': (-1e4, 0.0),         # [N]
     'thrusters.force_max': (0.0, 1e4),          # [N]
     'environment.gravity': (0.0, 30.0),         # [m/s^2]

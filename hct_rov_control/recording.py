@@ -8,14 +8,18 @@ from __future__ import annotations
 
 import os
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from hct_rov_control.exceptions import ModelError
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+FloatArray = np.ndarray
 REPO_MSGS = Path(__file__).resolve().parent.parent / 'msg_defs' / 'msg'
 
 
@@ -28,6 +32,36 @@ def typestore():
         types.update(get_types_from_msg(path.read_text(), f'hct_rov_msgs/msg/{path.stem}'))
     store.register(types)
     return store
+
+
+@dataclass
+class Stream:
+    """One topic: stamps [s] (header stamp, else the recording time) and messages, in order."""
+
+    t: FloatArray
+    msgs: list
+
+    def at(self, times: FloatArray) -> np.ndarray:
+        """Index of the latest message at or before each time (-1: none yet)."""
+        return np.searchsorted(self.t, times, side='right') - 1
+
+
+def read_streams(bag: Path, namespace: str, topics: list[str]) -> dict[str, Stream]:
+    """Decode `topics` (relative to `namespace`, or absolute) from the bag, sorted by stamp."""
+    wanted = {t if t.startswith('/') else f'{namespace.rstrip("/")}/{t}': t for t in topics}
+    found: dict[str, list[tuple[float, Any]]] = {t: [] for t in topics}
+    with AnyReader([Path(bag)], default_typestore=typestore()) as reader:
+        connections = [c for c in reader.connections if c.topic in wanted]
+        for conn, recorded_ns, raw in reader.messages(connections=connections):
+            msg = reader.deserialize(raw, conn.msgtype)
+            header = getattr(msg, 'header', None)
+            ns = header.stamp.sec * 1_000_000_000 + header.stamp.nanosec if header else recorded_ns
+            found[wanted[conn.topic]].append((ns * 1e-9, msg))
+    out = {}
+    for topic, items in found.items():
+        items.sort(key=lambda item: item[0])
+        out[topic] = Stream(np.array([t for t, _ in items]), [m for _, m in items])
+    return out
 
 
 #: The metadata.yaml custom_data key under which the launcher keeps its configuration.

@@ -232,6 +232,11 @@ class StateEstimator:
         payload has come)."""
         if channel not in self._inputs:
             raise ModelError('channel', channel, 'expected one of ' + ', '.join(CHANNELS))
+        # What the sensors read, as the calibration says it stands for.
+        if channel == 'encoders':
+            value = self.model.cables.lengths_read(value)
+        elif channel == 'load_cells':
+            value = self.model.cables.tensions_read(value)
         self._inputs[channel].append(_Input(stamp, stamp if received is None else received,
                                             value))
 

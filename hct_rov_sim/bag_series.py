@@ -9,20 +9,18 @@ stream carries (`TrajectorySetpoint.time_from_start`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from rosbags.highlevel import AnyReader
 
 from hct_rov_control.arrays import Vector
 from hct_rov_control.health import event_in_message
 from hct_rov_control.sensor_watch import sensor_event_in_message
 from hct_rov_control.kinematics import se3_to_pose
 from hct_rov_control.model import HctRovModel
-from hct_rov_control.recording import typestore
+from hct_rov_control.recording import Stream, read_streams
 from hct_rov_control.trajectory import Plan
 from hct_rov_sim.closed_loop import (ScenarioResult, ScenarioSettings, columns_of,
                                      first_weigh, limit_violations, record_faults,
@@ -37,36 +35,6 @@ _INFEASIBLE, _SAFE_HOLD = 2, 3
 
 class BagError(ValueError):
     """The bag lacks what a scenario summary needs (names the topic)."""
-
-
-@dataclass
-class Stream:
-    """One topic: stamps [s] (header stamp, else the recording time) and messages, in order."""
-
-    t: FloatArray
-    msgs: list
-
-    def at(self, times: FloatArray) -> np.ndarray:
-        """Index of the latest message at or before each time (-1: none yet)."""
-        return np.searchsorted(self.t, times, side='right') - 1
-
-
-def read_streams(bag: Path, namespace: str, topics: list[str]) -> dict[str, Stream]:
-    """Decode `topics` (relative to `namespace`, or absolute) from the bag, sorted by stamp."""
-    wanted = {t if t.startswith('/') else f'{namespace.rstrip("/")}/{t}': t for t in topics}
-    found: dict[str, list[tuple[float, Any]]] = {t: [] for t in topics}
-    with AnyReader([Path(bag)], default_typestore=typestore()) as reader:
-        connections = [c for c in reader.connections if c.topic in wanted]
-        for conn, recorded_ns, raw in reader.messages(connections=connections):
-            msg = reader.deserialize(raw, conn.msgtype)
-            header = getattr(msg, 'header', None)
-            ns = header.stamp.sec * 1_000_000_000 + header.stamp.nanosec if header else recorded_ns
-            found[wanted[conn.topic]].append((ns * 1e-9, msg))
-    out = {}
-    for topic, items in found.items():
-        items.sort(key=lambda item: item[0])
-        out[topic] = Stream(np.array([t for t, _ in items]), [m for _, m in items])
-    return out
 
 
 def _pose(p) -> FloatArray:
