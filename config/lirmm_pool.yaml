@@ -36,6 +36,11 @@
       load_cell_bias: 0.0
       load_cell_scale: 1.0
 
+    imu:
+      # The heading the IMU reads when base_link's x is along the pool's x [rad]
+      # (docs/estimation.md).
+      heading_offset: 0.0
+
     thrusters:
       names: [t1, t2, t3, t4, t5, t6, t7, t8]
       # Thruster positions C_j in `base_link` [m].  # assumed (BlueROV2-Heavy-like layout)

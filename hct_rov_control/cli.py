@@ -1400,6 +1400,102 @@ def cmd_urdf(args: argparse.Namespace) -> int:
     return 0
 
 
+def calibration_items(text: str) -> tuple[str, ...]:
+    """--what: a comma-separated subset of anchors, attachments, encoders, load_cells."""
+    from hct_rov_control.calibration import WHAT
+
+    items = tuple(dict.fromkeys(t.strip() for t in text.split(',') if t.strip()))
+    unknown = [t for t in items if t not in WHAT]
+    if unknown or not items:
+        raise argparse.ArgumentTypeError(f'{text!r}: expected a comma-separated subset of '
+                                         f'{",".join(WHAT)}')
+    return items
+
+
+def _configure_calibrate(p: argparse.ArgumentParser) -> None:
+    p.add_argument('bag', type=existing_dir, nargs='?', help='a rosbag2 of a flight (the '
+                   'calibration mission\'s: config/missions/calibration.yaml)')
+    p.add_argument('--out', type=Path, required=True,
+                   help='the calibrated parameters file to write (the input\'s, but for the '
+                        'identified values); its report goes beside it as OUT.md. With '
+                        '--fly: the output directory')
+    _add_config(p)
+    p.add_argument('--what', type=calibration_items, default=None,
+                   help='what to identify (default: anchors,attachments,encoders,load_cells)')
+    p.add_argument('--namespace', default='/hct_rov', help='the topics\' namespace in the bag')
+    p.add_argument('--fly', action='store_true',
+                   help='in simulation, the whole recipe: a rig off its model by a survey\'s '
+                        'errors (--seed), its calibration flight through the ROS graph, the '
+                        'calibration, and the 250 kg paper mission before and after')
+    p.add_argument('--seed', type=int, default=7, help='with --fly: the rig\'s seed')
+    p.add_argument('--mission', type=existing_file, default=None,
+                   help='with --fly: the calibration flight (default: '
+                        'config/missions/calibration.yaml)')
+
+
+def _fly_recipe(args: argparse.Namespace) -> int:
+    from hct_rov_control.rosenv import fresh_domain_id, release_domain_id, ros_environment
+    from hct_rov_sim import calibration_flight
+
+    if args.bag is not None or args.config is not None or args.what is not None:
+        raise CliError('--fly: takes no BAG, --config or --what (it flies the bundled rig)')
+    if args.out.exists() and not args.out.is_dir():
+        raise CliError(f'--out: {args.out} is a file; with --fly, an output directory')
+    domain = fresh_domain_id()
+    try:
+        result = calibration_flight.recipe(args.seed, args.out, ros_environment(domain),
+                                           args.mission or calibration_flight.MISSION)
+    except calibration_flight.RecipeError as exc:
+        raise CliError(str(exc)) from None
+    finally:
+        release_domain_id(domain)
+    text = calibration_flight.markdown(result)
+    (args.out / 'recipe.md').write_text(text)
+    print(text, end='')
+    print(f'wrote {args.out}/recipe.md, calibrated.yaml and calibrated.md', file=sys.stderr)
+    return 0
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from hct_rov_control.calibrated_config import with_calibration
+    from hct_rov_control.calibration import WHAT, Sigmas, calibrate, report
+    from hct_rov_control.estimation import EstimatorSettings
+    from hct_rov_control.flight_samples import samples_from_bag
+    from hct_rov_control.model import (default_config_path, load_model, model_from_parameters,
+                                       parse_parameters, read_parameters_file)
+
+    if args.fly:
+        return _fly_recipe(args)
+    if args.bag is None:
+        raise CliError('BAG: a bag of the flight to calibrate from (or --fly)')
+    if args.seed != 7 or args.mission is not None:
+        raise CliError('--seed and --mission go with --fly')
+    try:
+        output_file(str(args.out))
+    except argparse.ArgumentTypeError as exc:
+        raise CliError(f'--out: {exc}') from None
+    config = args.config or default_config_path()
+    model = load_model(config)
+    settings = EstimatorSettings.from_parameters(read_parameters_file(config, 'estimator_node'))
+    # (The encoders' own noise: the geometry's error is what is identified.)
+    sigmas = Sigmas(encoder=settings.encoder_sigma, imu=settings.imu_sigma,
+                    depth=settings.depth_sigma, load_cell=settings.load_cell_sigma,
+                    thrust=settings.thrust_sigma, slack_tension=settings.slack_tension,
+                    axial_stiffness=settings.axial_stiffness)
+    samples = samples_from_bag(args.bag, model, args.namespace)
+    result = calibrate(model, samples, args.what or WHAT, sigmas)
+    text = with_calibration(Path(config).read_text(), result, model.cables.names,
+                            str(args.bag))
+    model_from_parameters(parse_parameters(text, path=args.out))  # loads as the input did
+    args.out.write_text(text)
+    said = report(result, model, str(args.bag))
+    report_path = args.out.with_suffix('.md')
+    report_path.write_text(said)
+    print(said, end='')
+    print(f'wrote {args.out} and {report_path}', file=sys.stderr)
+    return 0
+
+
 def _configure_demo(p: argparse.ArgumentParser) -> None:
     _add_config(p)
     p.add_argument('--mission', type=existing_file,
@@ -1451,6 +1547,9 @@ COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
     'parameters': ('every node\'s parameters, read from the nodes themselves: check or '
                    'write the committed table and docs/parameters.md', _configure_parameters,
                    cmd_parameters),
+    'calibrate': ('identify the anchors, attachments, encoder offsets and load cells from a '
+                  'recorded flight, and write the calibrated parameters file',
+                  _configure_calibrate, cmd_calibrate),
     'urdf': ('the vehicle as a URDF, from the model (what robot_description carries)',
              _configure_urdf, cmd_urdf),
     'demo': ('the main job: the paper\'s HCT 250 kg mission through the ROS graph, with a bag, '

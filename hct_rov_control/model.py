@@ -62,6 +62,8 @@ MODEL_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec('vehicle.added_mass', 'Added mass: 6 diagonal terms or a row-major 6x6 [kg, kg m^2].', True),
     ParameterSpec('vehicle.damping_linear', 'Linear damping per body axis [N s/m, N m s/rad].', True),
     ParameterSpec('vehicle.damping_quadratic', 'Quadratic damping per body axis [N s^2/m^2, N m s^2/rad^2].', True),
+    ParameterSpec('imu.heading_offset', 'The heading the IMU reads when base_link\'s x is along '
+                  'the world\'s x [rad].', True),
     ParameterSpec('environment.gravity', 'Gravitational acceleration [m/s^2].', True),
     ParameterSpec('environment.water_density', 'Density of the water [kg/m^3] (pressure to depth).', True),
     ParameterSpec('environment.surface_height', 'Height of the water surface in the world frame [m].', True),
@@ -73,6 +75,7 @@ _OPTIONAL_DEFAULTS: dict[str, Any] = {
     'cables.encoder_offsets': 0.0,
     'cables.load_cell_bias': 0.0,
     'cables.load_cell_scale': 1.0,
+    'imu.heading_offset': 0.0,
     'vehicle.com': [0.0, 0.0, 0.0],
     'vehicle.cob': [0.0, 0.0, 0.0],
     'vehicle.added_mass': [0.0] * 6,
@@ -182,6 +185,16 @@ class HctRovModel:
     water: 'Water'
     home: FloatArray            #: (6,) [X, Y, Z, roll, pitch, yaw] [m, rad]
     parameters: Mapping[str, Any] = field(repr=False, compare=False, default_factory=dict)
+    #: the heading the IMU reads when base_link's x is along the world's [rad]
+    imu_heading_offset: float = 0.0
+
+    def attitude_read(self, R: FloatArray) -> FloatArray:
+        """The attitude oRb (3, 3) an IMU reading R (3, 3) stands for."""
+        psi = self.imu_heading_offset
+        if psi == 0.0:
+            return R
+        c, s = math.cos(psi), math.sin(psi)
+        return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ R
 
     @property
     def m(self) -> int:
@@ -409,6 +422,15 @@ def _per_cable(params: Mapping[str, Any], name: str, count: int) -> FloatArray:
     return values
 
 
+def _imu_heading(params: Mapping[str, Any]) -> float:
+    name = 'imu.heading_offset'
+    value = _number(params, name)
+    low, high = RANGES[name]
+    if not low <= value <= high:
+        raise ModelError(name, value, f'outside [{low:g}, {high:g}] rad')
+    return value
+
+
 def _limits(params: Mapping[str, Any], lo: str, hi: str, count: int,
             owner: str) -> tuple[FloatArray, FloatArray]:
     def one(name: str) -> FloatArray:
@@ -561,6 +583,7 @@ def model_from_parameters(params: Mapping[str, Any]) -> HctRovModel:
                     gravity=_number(params, 'environment.gravity', nonnegative=True)),
         home=_vector(params, 'mission.home', 6, ' [X, Y, Z, roll, pitch, yaw]'),
         parameters=dict(params),
+        imu_heading_offset=_imu_heading(params),
     )
     home = model.home
     R = pin.rpy.rpyToMatrix(*home[3:])

@@ -36,6 +36,7 @@ RANGES: dict[str, tuple[float, float]] = {
     'cables.encoder_offsets': (-1.0, 1.0),      # [m]
     'cables.load_cell_bias': (-1e3, 1e3),       # [N]
     'cables.load_cell_scale': (0.5, 2.0),       # [-]
+    'imu.heading_offset': (-3.1416, 3.1416),    # [rad]
     'thrusters.force_min': (-1e4, 0.0),         # [N]
     'thrusters.force_max': (0.0, 1e4),          # [N]
     'environment.gravity': (0.0, 30.0),         # [m/s^2]

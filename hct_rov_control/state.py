@@ -237,6 +237,10 @@ class StateEstimator:
             value = self.model.cables.lengths_read(value)
         elif channel == 'load_cells':
             value = self.model.cables.tensions_read(value)
+        elif channel == 'imu' and value is not None:
+            R, rate = _imu_parts(value)
+            R = None if R is None else self.model.attitude_read(R)
+            value = R if rate is None else (R, rate)
         self._inputs[channel].append(_Input(stamp, stamp if received is None else received,
                                             value))
 

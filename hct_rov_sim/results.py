@@ -52,6 +52,7 @@ JOBS: tuple[Job, ...] = (
         report='self'),
     Job('uncalibrated', ('robustness', '--rigs', '30', '--seed', '1', '--out', '{out}',
                          '--jobs', '{jobs}', '--write', '{dir}'), report='self'),
+    Job('calibration', ('calibrate', '--fly', '--seed', '7', '--out', '{out}')),
     Job('monte_carlo', ('robustness', '--monte-carlo', '1000', '--seed', '1', '--out', '{out}',
                         '--jobs', '{jobs}', '--write', '{dir}'), report='self'),
 )

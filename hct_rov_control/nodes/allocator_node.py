@@ -296,6 +296,7 @@ class AllocatorNode(Node):
         self._imu_heard = True
         if R is None or implausible_attitude(R):
             return
+        R = self.model.attitude_read(R)
         stamp = stamp_ns(msg.header.stamp)
         if self._gate_state is not None:
             R_state, rate, state_ns = self._gate_state
