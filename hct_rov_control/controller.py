@@ -381,6 +381,12 @@ class Controller:
         self.supervisor.configure(settings.supervision)
         self._apply_disabled()
 
+    @property
+    def out_of_service(self) -> tuple[str, ...]:
+        """The actuators left out of the allocation: the operator's masks and what the
+        monitor has out of service (failed, or on trial)."""
+        return tuple(sorted(set(self.user_disabled) | set(self.monitor.out_of_service)))
+
     def _apply_disabled(self) -> None:
         """The operator's masks plus what the monitor has out of service; the actuators on
         trial held near their probe force, the other cables at least at the supervisor's
@@ -390,8 +396,7 @@ class Controller:
         if self._cable_floor > float(np.min(cables.tension_min)):
             for name, low, high in zip(cables.names, cables.tension_min, cables.tension_max):
                 limits.setdefault(name, (max(float(low), self._cable_floor), float(high)))
-        self.allocator.set_disabled(sorted(set(self.user_disabled) |
-                                           set(self.monitor.out_of_service)), limits)
+        self.allocator.set_disabled(list(self.out_of_service), limits)
 
     def receive_sensors_out(self, channels: Sequence[str]) -> None:
         """The sensor channels the estimator has out of the estimate now (`imu`, `pressure`,

@@ -169,6 +169,14 @@ class SimulatedHardware:
         else:
             self.dead_imu = True
 
+    @property
+    def out_of_service(self) -> tuple[str, ...]:
+        """The actuators a fault has put out: the broken or slipping cables, the stopped
+        thrusters."""
+        cables = np.asarray(self.winches.broken) | np.asarray(self.winches.slipped)
+        return tuple([n for n, k in zip(self.model.cables.names, cables) if k] +
+                     [n for n, k in zip(self.model.thrusters.names, self.thrusters.failed) if k])
+
     def release(self) -> None:
         """The gripper opens on the suite's command: the world holds no payload from now on
         (the object stays where it was let go)."""

@@ -588,9 +588,10 @@ class MockHardwareNode(Node):
             self._publish_positioning()
         if self._ticks % 10 == 0:
             if listened(self.pub_markers):
+                out = self.hw.out_of_service
                 self.pub_markers.publish(actuator_markers(
                     self.model, m.true_pose, m.true_tensions, m.true_thrusts, stamp,
-                    'mock_hardware'))
+                    'mock_hardware', out, 'truth' + (f'; out: {", ".join(out)}' if out else '')))
             self._report(WARN if self._holding_reason else OK,
                          f'holding: {self._holding_reason}' if self._holding_reason else 'running',
                          {'sim_time_s': f'{m.t:.2f}',

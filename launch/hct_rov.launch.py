@@ -1,5 +1,8 @@
 """ros2 launch hct_rov hct_rov.launch.py [use_mock_hardware:=true] [params_file:=...]
-[namespace:=/hct_rov] [mission_file:=...] [use_sim_time:=false] [compose:=false]
+[namespace:=/hct_rov] [mission_file:=...] [use_sim_time:=false] [compose:=false] [rviz:=false]
+
+rviz:=true starts RViz 2 with the shipped view (config/hct_rov.rviz) where rviz2 is
+installed, and says so where it is not.
 
 compose:=true runs estimator_node, allocator_node and trajectory_node in one process
 (control_container): the same nodes and topics, a fraction of the CPU and latency.
@@ -9,9 +12,9 @@ The node table is hct_rov_control.launcher.NODES, the one `hct-rov launch` uses.
 
 import os
 
-from ament_index_python.packages import get_package_share_directory
+from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, LogInfo, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
@@ -41,6 +44,18 @@ def _nodes(context):
     return nodes
 
 
+def _rviz(context):
+    if LaunchConfiguration('rviz').perform(context).lower() != 'true':
+        return []
+    view = os.path.join(get_package_share_directory('hct_rov'), 'config', 'hct_rov.rviz')
+    try:
+        get_package_share_directory('rviz2')
+    except PackageNotFoundError:
+        return [LogInfo(msg=f'rviz:=true, but rviz2 is not installed: open {view} in RViz 2 '
+                            'where it is')]
+    return [Node(package='rviz2', executable='rviz2', arguments=['-d', view], output='log')]
+
+
 def generate_launch_description():
     share = get_package_share_directory('hct_rov')
     return LaunchDescription([
@@ -50,5 +65,7 @@ def generate_launch_description():
         DeclareLaunchArgument('use_sim_time', default_value='false'),
         DeclareLaunchArgument('namespace', default_value='/hct_rov'),
         DeclareLaunchArgument('compose', default_value='false'),
+        DeclareLaunchArgument('rviz', default_value='false'),
         OpaqueFunction(function=_nodes),
+        OpaqueFunction(function=_rviz),
     ])

@@ -8,6 +8,7 @@ import json
 import numpy as np
 from rosbags.highlevel import AnyReader
 
+from hct_rov_control.model import load_model
 from hct_rov_control.recording import typestore
 
 from conftest import hct_rov
@@ -109,6 +110,19 @@ def test_the_main_job_through_ros_agrees_with_offline(processes, tmp_path):
                   '/hct_rov/thrusters/state'):
         assert counts.get(topic, 0) > 0, topic
     assert np.all(np.diff(stamps) >= 0)  # recorded in simulated time
+    # The markers: every actuator from both nodes that draw them, their status texts, and
+    # the pool (docs/visualization.md's namespaces).
+    with AnyReader([bag], default_typestore=typestore()) as reader:
+        markers = [c for c in reader.connections if c.topic == '/hct_rov/markers']
+        drawn = {(m.ns, m.id) for _, _, raw in reader.messages(connections=markers)
+                 for m in reader.deserialize(raw, markers[0].msgtype).markers}
+    model = load_model()
+    expected = {(f'{node}/{what}', 0) for node in ('allocator', 'mock_hardware')
+                for what in ('cables', 'status')} | \
+        {(f'{node}/thrusters', j) for node in ('allocator', 'mock_hardware')
+         for j in range(model.p)} | \
+        {(f'pool/{what}', 0) for what in ('frame', 'floor', 'surface', 'anchors')}
+    assert expected <= drawn, expected - drawn
     # The vehicle's URDF, latched and published once at the start: the bag shows the vehicle.
     assert counts.get('/hct_rov/robot_description') == 1, counts
     # The frames: the fixed ones once, latched; pool -> base_link at every estimate, and the

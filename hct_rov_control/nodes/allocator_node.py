@@ -57,7 +57,7 @@ from hct_rov_control.nodes.common import (ERROR, GRAPH_WATCH_PERIOD, INPUT_QOS, 
                                           float64s, listened, log_at, output_qos, pose_msg_to_se3,
                                           reporting, run, stamp_msg, stamp_ns, twist_to_array,
                                           validated_update)
-from hct_rov_control.nodes.markers import actuator_markers
+from hct_rov_control.nodes.markers import actuator_markers, pool_markers
 from hct_rov_control.state import GATE_HORIZON, StateSettings, imu_disagrees
 from hct_rov_msgs.msg import (AllocationResult, Capacity, PayloadEstimate, ThrusterCommand,
                               TrajectorySetpoint, WinchCommand)
@@ -463,8 +463,14 @@ class AllocatorNode(Node):
             array_to_wrench(out.wrench, ws.wrench)
             self.pub_wrench.publish(ws)
         if self._ticks % 10 == 0 and listened(self.pub_markers):
+            out_of_service = self.controller.out_of_service
+            status = f'{result.mode.value}: {result.status.value}' + (
+                f'; out: {", ".join(out_of_service)}' if out_of_service else '')
             self.pub_markers.publish(actuator_markers(self.model, out.oMb, result.tensions,
-                                                      result.thrusts, stamp, 'allocator'))
+                                                      result.thrusts, stamp, 'allocator',
+                                                      out_of_service, status))
+            if self._ticks % 100 == 0:  # the pool, once a second (it does not move)
+                self.pub_markers.publish(pool_markers(self.model, stamp))
         if t_ns * 1e-9 >= self._capacity_at + self._capacity_period:
             self._capacity_at = t_ns * 1e-9
             self._publish_capacity(stamp, out)
