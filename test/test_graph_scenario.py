@@ -114,15 +114,20 @@ def test_the_main_job_through_ros_agrees_with_offline(processes, tmp_path):
     # the pool (docs/visualization.md's namespaces).
     with AnyReader([bag], default_typestore=typestore()) as reader:
         markers = [c for c in reader.connections if c.topic == '/hct_rov/markers']
-        drawn = {(m.ns, m.id) for _, _, raw in reader.messages(connections=markers)
-                 for m in reader.deserialize(raw, markers[0].msgtype).markers}
+        every = [m for _, _, raw in reader.messages(connections=markers)
+                 for m in reader.deserialize(raw, markers[0].msgtype).markers]
+    drawn = {(m.ns, m.id) for m in every}
     model = load_model()
     expected = {(f'{node}/{what}', 0) for node in ('allocator', 'mock_hardware')
                 for what in ('cables', 'status')} | \
         {(f'{node}/thrusters', j) for node in ('allocator', 'mock_hardware')
          for j in range(model.p)} | \
-        {(f'pool/{what}', 0) for what in ('frame', 'floor', 'surface', 'anchors')}
+        {(f'pool/{what}', 0) for what in ('frame', 'floor', 'surface', 'anchors')} | \
+        {('trajectory/goal', 0), ('trajectory/phase', 0)}
     assert expected <= drawn, expected - drawn
+    phases = {m.text for m in every if m.ns == 'trajectory/phase'}
+    assert any(text.startswith('segment 2 of 2: holding; last event attach_payload at ')
+               for text in phases), phases
     # The vehicle's URDF, latched and published once at the start: the bag shows the vehicle.
     assert counts.get('/hct_rov/robot_description') == 1, counts
     # The frames: the fixed ones once, latched; pool -> base_link at every estimate, and the

@@ -10,7 +10,7 @@ from visualization_msgs.msg import Marker
 
 from hct_rov_control.kinematics import pose_to_se3
 from hct_rov_control.nodes.markers import (OUT_OF_SERVICE, SLACK, actuator_markers,
-                                           pool_markers)
+                                           plan_markers, pool_markers)
 
 
 def _by_ns(array):
@@ -49,3 +49,14 @@ def test_the_pool_is_drawn_from_the_model(lirmm):
     assert drawn[('pool/floor', 0)].pose.position.z == 0.0
     top = max(p.z for p in drawn[('pool/frame', 0)].points)
     assert top == float(np.max(lirmm.cables.anchors[:, 2]))
+
+
+def test_the_goal_and_the_phase_are_drawn_where_the_plan_ends(lirmm):
+    oMgoal = pose_to_se3([1.6, 2.211, 0.0, 0.0, 0.0, -0.322645])
+    drawn = _by_ns(plan_markers(lirmm, oMgoal, 'segment 1 of 2: moving', Time()))
+    arrow = drawn[('trajectory/goal', 0)]
+    start = np.array([arrow.points[0].x, arrow.points[0].y, arrow.points[0].z])
+    tip = np.array([arrow.points[1].x, arrow.points[1].y, arrow.points[1].z])
+    np.testing.assert_allclose(start, oMgoal.translation)
+    np.testing.assert_allclose((tip - start) / 0.3, oMgoal.rotation[:, 0], atol=1e-12)
+    assert drawn[('trajectory/phase', 0)].text == 'segment 1 of 2: moving'

@@ -4,8 +4,9 @@ pool (its frame, floor, water surface and anchors).
 
 Namespaces (docs/visualization.md): `<node>/cables`, `<node>/thrusters`, `<node>/status`
 from each node that draws the actuators (allocator_node: its commands at the estimated pose;
-mock_hardware_node: the simulated truth), and `pool/frame`, `pool/floor`, `pool/surface`,
-`pool/anchors` from allocator_node."""
+mock_hardware_node: the simulated truth), `pool/frame`, `pool/floor`, `pool/surface`,
+`pool/anchors` from allocator_node, and `trajectory/goal`, `trajectory/phase` from
+trajectory_node."""
 
 from __future__ import annotations
 
@@ -120,4 +121,23 @@ def pool_markers(model: HctRovModel, stamp: Time) -> MarkerArray:
     points.color = ColorRGBA(r=1.0, g=0.85, b=0.0, a=1.0)
     points.points = [_point(a) for a in anchors]
     out.markers.append(points)
+    return out
+
+
+def plan_markers(model: HctRovModel, oMgoal: pin.SE3, phase: str, stamp: Time) -> MarkerArray:
+    """The plan's goal (an arrow along its x axis, 0.3 m) and the mission's phase, as text
+    over it (`trajectory/goal`, `trajectory/phase`)."""
+    out = MarkerArray()
+    goal = _marker(model, 'trajectory/goal', 0, Marker.ARROW, stamp)
+    goal.scale.x, goal.scale.y, goal.scale.z = 0.03, 0.06, 0.06
+    goal.color = ColorRGBA(r=0.1, g=1.0, b=0.1, a=1.0)
+    tip = oMgoal.translation + 0.3 * oMgoal.rotation[:, 0]
+    goal.points = [_point(oMgoal.translation), _point(tip)]
+    out.markers.append(goal)
+    text = _marker(model, 'trajectory/phase', 0, Marker.TEXT_VIEW_FACING, stamp)
+    text.pose.position = _point(oMgoal.translation + np.array([0.0, 0.0, 0.35]))
+    text.scale.z = 0.1
+    text.color = ColorRGBA(r=0.6, g=1.0, b=0.6, a=1.0)
+    text.text = phase
+    out.markers.append(text)
     return out

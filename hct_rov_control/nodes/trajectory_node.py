@@ -32,6 +32,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
 from rclpy.task import Future
 from std_msgs.msg import Float64
+from visualization_msgs.msg import MarkerArray
 
 from hct_rov_control.capacity import check_actuators, margin_box
 from hct_rov_control.dynamics import Payload
@@ -43,6 +44,7 @@ from hct_rov_control.nodes.common import (ERROR, INPUT_QOS, LATCHED_QOS, OK, WAR
                                           declare, declare_model, diagnostic, listened, output_qos,
                                           pose_msg_to_se3, run, se3_to_pose_msg, stamp_ns,
                                           validated_update)
+from hct_rov_control.nodes.markers import plan_markers
 from hct_rov_control.preflight import check_plan
 from hct_rov_control.trajectory import (UNKNOWN, Limits, Plan, Segment, Setpoint, Settling,
                                         check_goal, goal_from_2d_click, goal_from_quaternion_pose,
@@ -155,6 +157,8 @@ class TrajectoryNode(Node):
         out = output_qos(self.get_parameter('use_sim_time').value)
         self.pub_reference = self.create_publisher(TrajectorySetpoint, 'reference', out)
         self.pub_path = self.create_publisher(Path, 'path', LATCHED_QOS)
+        self.pub_markers = self.create_publisher(MarkerArray, 'markers', 10)
+        self._last_event = ''  #: the mission's last event, and when, for the phase marker
         self.pub_payload = self.create_publisher(Float64, 'payload', LATCHED_QOS)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', out)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal_pose, INPUT_QOS)
@@ -461,6 +465,7 @@ class TrajectoryNode(Node):
                 f'{event.mass_in_water:g} kg in water'
             self.get_logger().info(f'mission event {event.kind} ({kg}, over '
                                    f'{plan.payload_ramp:g} s)')
+            self._last_event = f'{event.kind} at {event.t - self.plan_start:.1f} s'
         if mass is not None and mass != self.payload.mass_in_water:
             # The mission's payload profile, ramps included, is the one everyone follows.
             self.payload = Payload(mass_in_water=mass)
@@ -479,6 +484,12 @@ class TrajectoryNode(Node):
         array_to_twist(sp.accel, msg.accel)
         self.pub_reference.publish(msg)
         self._ticks += 1
+        if self._ticks % self._diagnostics_every == 0 and listened(self.pub_markers):
+            phase = (f'segment {sp.segment + 1} of {len(plan.segments)}: '
+                     f'{"holding" if sp.holding else "moving"}'
+                     + (f'; last event {self._last_event}' if self._last_event else ''))
+            self.pub_markers.publish(plan_markers(self.model, plan.sample(plan.duration).oMb,
+                                                  phase, msg.header.stamp))
         if self._ticks % self._diagnostics_every == 0 and listened(self.pub_diagnostics):
             self.pub_diagnostics.publish(diagnostic(
                 self, ERROR if self.refusal else OK,
