@@ -50,6 +50,17 @@ def _marker(model: HctRovModel, ns: str, id_: int, kind: int, stamp: Time) -> Ma
     return marker
 
 
+def _text(model: HctRovModel, ns: str, at, above: float, height: float, colour: ColorRGBA,
+          words: str, stamp: Time) -> Marker:
+    """Text facing the viewer, `above` [m] over the point `at`, `height` [m] tall."""
+    text = _marker(model, ns, 0, Marker.TEXT_VIEW_FACING, stamp)
+    text.pose.position = _point(np.asarray(at) + np.array([0.0, 0.0, above]))
+    text.scale.z = height
+    text.color = colour
+    text.text = words
+    return text
+
+
 def actuator_markers(model: HctRovModel, oMb: pin.SE3, tensions, thrusts, stamp: Time,
                      namespace: str, out_of_service: Sequence[str] = (),
                      status: str | None = None) -> MarkerArray:
@@ -80,12 +91,8 @@ def actuator_markers(model: HctRovModel, oMb: pin.SE3, tensions, thrusts, stamp:
             _heat(abs(thrusts[j]) / max(limit, 1e-9))
         out.markers.append(arrow)
     if status is not None:
-        text = _marker(model, f'{namespace}/status', 0, Marker.TEXT_VIEW_FACING, stamp)
-        text.pose.position = _point(oMb.translation + np.array([0.0, 0.0, 0.6]))
-        text.scale.z = 0.12
-        text.color = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
-        text.text = status
-        out.markers.append(text)
+        out.markers.append(_text(model, f'{namespace}/status', oMb.translation, 0.6, 0.12,
+                                 ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0), status, stamp))
     return out
 
 
@@ -134,10 +141,6 @@ def plan_markers(model: HctRovModel, oMgoal: pin.SE3, phase: str, stamp: Time) -
     tip = oMgoal.translation + 0.3 * oMgoal.rotation[:, 0]
     goal.points = [_point(oMgoal.translation), _point(tip)]
     out.markers.append(goal)
-    text = _marker(model, 'trajectory/phase', 0, Marker.TEXT_VIEW_FACING, stamp)
-    text.pose.position = _point(oMgoal.translation + np.array([0.0, 0.0, 0.35]))
-    text.scale.z = 0.1
-    text.color = ColorRGBA(r=0.6, g=1.0, b=0.6, a=1.0)
-    text.text = phase
-    out.markers.append(text)
+    out.markers.append(_text(model, 'trajectory/phase', oMgoal.translation, 0.35, 0.1,
+                             ColorRGBA(r=0.6, g=1.0, b=0.6, a=1.0), phase, stamp))
     return out
