@@ -400,7 +400,8 @@ class _Geometry:
         r0 = np.concatenate([dg / self.prior, self.gauge @ dg / GAUGE_SD])
         return Jp, Jg, r, J0, r0
 
-    def _normal(self, x: FloatArray) -> tuple[FloatArray, ...]:
+    def _normal(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray,
+                                              FloatArray, float]:
         """The normal equations with the poses eliminated (their Schur complement)."""
         Jp, Jg, r, J0, r0 = self._blocks(x)
         U = np.einsum('kri,krj->kij', Jp, Jp)
@@ -449,7 +450,7 @@ class _Geometry:
         cov *= max(self._cost / dof, 1.0)
         scale = 1.0 / np.sqrt(np.diag(S))
         eig = np.linalg.eigvalsh(S * np.outer(scale, scale))
-        condition = float(math.sqrt(eig[-1] / max(eig[0], 1e-300)))
+        condition = float(math.sqrt(eig[-1] / max(float(eig[0]), 1e-300)))
         full = np.zeros(7 * m + 1)
         full[self.free] = np.sqrt(np.diag(cov))
         sd = {'anchors': full[:3 * m].reshape(m, 3),
@@ -484,7 +485,8 @@ def _weigh_cells(model: HctRovModel, s: FlightSamples, poses: tuple[FloatArray, 
     """The load cells' bias and scale from the still samples' equilibria (module text),
     with their known payloads."""
     p, R = poses
-    at_rest = still(s.t, p, R) & np.isfinite(s.payload) & np.isfinite(s.thrusts).all(axis=1)
+    payload = np.zeros(len(s.t)) if s.payload is None else s.payload
+    at_rest = still(s.t, p, R) & np.isfinite(payload) & np.isfinite(s.thrusts).all(axis=1)
     out.still_samples = n = int(at_rest.sum())
     names = model.cables.names
     if n < MIN_STILL:
@@ -507,7 +509,7 @@ def _weigh_cells(model: HctRovModel, s: FlightSamples, poses: tuple[FloatArray, 
         c = s.load_cells[k]
         rows.append(np.hstack([Wc * c[None, :], -Wc]))                # [g | h]
         rhs.append(-(Wt @ s.thrusts[k]) - hydrostatic_wrench(model, Rk)
-                   - payload_wrench(model, Rk, Payload(mass_in_water=float(s.payload[k]))))
+                   - payload_wrench(model, Rk, Payload(mass_in_water=float(payload[k]))))
         weights.append(np.array([1 / sigma_f] * 3 + [1 / sigma_m] * 3))
     M = np.vstack(rows) * np.concatenate(weights)[:, None]
     y = np.concatenate(rhs) * np.concatenate(weights)
