@@ -31,7 +31,7 @@ most `REQUIRED`; the others keep their input values, and the report says which a
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -177,8 +177,12 @@ def calibrate(model: HctRovModel, samples: FlightSamples, what: tuple[str, ...] 
             _keep_geometry(out, geometry, x, asked_geometry, cables.names)
         if 'load_cells' not in what:
             break
-        A, B, _, _ = geometry.unpack(x)
-        _weigh_cells(model, s, geometry.poses(x), A, B, sigmas, out)
+        # The cells are weighed on the geometry as written, and on the poses it gives: the
+        # values not determined drift along what the flight does not see (centimetres on the
+        # paper's mission), and their levers and directions would bias the weigh.
+        written = _Geometry(_with_geometry(model, out), s, sigmas, (), tensions)
+        _weigh_cells(model, s, written.poses(written.solve()), out.anchors, out.attachments,
+                     sigmas, out)
         if not asked_geometry:
             break
         tensions = (s.load_cells - out.load_cell_bias) / out.load_cell_scale
@@ -186,6 +190,14 @@ def calibrate(model: HctRovModel, samples: FlightSamples, what: tuple[str, ...] 
         raise CalibrationRefused([f'{key} of {name}: {why}' for key, name, why in
                                   out.undetermined])
     return out
+
+
+def _with_geometry(model: HctRovModel, out: Calibration) -> HctRovModel:
+    """The model with the geometry and the IMU heading `out` has (written or kept)."""
+    cables = replace(model.cables, anchors=out.anchors.copy(),
+                     attachments=out.attachments.copy(),
+                     encoder_offsets=out.encoder_offsets.copy())
+    return replace(model, cables=cables, imu_heading_offset=float(out.imu_heading_offset[0]))
 
 
 def _blank(model: HctRovModel, K: int) -> Calibration:
@@ -287,7 +299,8 @@ class _Geometry:
         self.cable_of = np.concatenate([np.repeat(np.arange(m), 3), np.repeat(np.arange(m), 3),
                                         np.arange(m), [-1]])[self.free]
         # A slack cable's length is not the distance to its anchor: its reading is left out.
-        self.taut = (tensions > sigmas.slack_tension).astype(float)
+        # Slack is judged on the readings, as the samples were chosen (three taut at least).
+        self.taut = (s.load_cells > sigmas.slack_tension).astype(float)
         # The stretch, from the tensions [N] (K, m) the cells stand for: 3 % of 250 N is
         # 2e-5 m of it.
         self.stretch = 1.0 + np.maximum(tensions, 0.0) / sigmas.axial_stiffness
@@ -445,6 +458,9 @@ class _Geometry:
         m = self.m
         U, W, V = self._normal_at
         S = V - np.einsum('kia,kij,kjb->ab', W, np.linalg.inv(U), W)
+        if not (np.all(np.isfinite(S)) and np.all(np.diag(S) > 0.0)):
+            raise CalibrationRefused(['the geometry problem of this flight is singular: its '
+                                      'poses do not fix the values asked'])
         cov = np.linalg.inv(S)
         dof = max(self._rows - len(x), 1)
         cov *= max(self._cost / dof, 1.0)
