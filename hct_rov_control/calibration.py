@@ -123,15 +123,6 @@ class Calibration:
     samples: int = 0
     still_samples: int = 0
 
-    def parameters(self) -> dict[str, tuple[list[float], list[float]]]:
-        """The determined parameters: dotted name -> (flat values, flat sds)."""
-        out = {}
-        for key, name in PARAMETER_OF.items():
-            if self.determined[key].any():
-                out[name] = (np.asarray(getattr(self, key)).reshape(-1).tolist(),
-                             np.asarray(self.sd[key]).reshape(-1).tolist())
-        return out
-
 
 #: Calibration attribute -> the model parameter it writes.
 PARAMETER_OF = {'anchors': 'cables.anchors', 'attachments': 'cables.attachments',
@@ -351,28 +342,14 @@ class _Geometry:
         p, _, R = self._pose_parts(x)
         return p, R
 
-    def _parts(self, x: FloatArray) -> dict[str, FloatArray]:
-        s, sig = self.s, self.sig
-        p, delta, R = self._pose_parts(x)
-        A, B, e, _ = self.unpack(x)
-        d = A[None, :, :] - p[:, None, :] - np.einsum('kij,mj->kmi', R, B)
-        L = np.linalg.norm(d, axis=2) / self.stretch + e
-        return {'encoders': ((L - s.encoders) * self.taut / sig.encoder).reshape(-1),
-                'imu': (delta / sig.imu).reshape(-1),
-                'depth': (p[:, 2] - s.depth) / sig.depth,
-                'prior': (x[6 * self.K:] - self.g0[self.free]) / self.prior,
-                'gauge': self.gauge @ (x[6 * self.K:] - self.g0[self.free]) / GAUGE_SD}
-
-    def residuals(self, x: FloatArray) -> FloatArray:
-        return np.concatenate(list(self._parts(x).values()))
-
     def rms(self, x: FloatArray) -> dict[str, float]:
-        """RMS residual per sensor, in its own unit [m, rad, m]."""
-        parts, sig = self._parts(x), self.sig
+        """RMS residual per sensor, in its own unit [m, rad, m] (the encoders' over the taut
+        cables)."""
+        r, sig, m = self._blocks(x)[2], self.sig, self.m
         taut = max(float(self.taut.sum()), 1.0)
-        return {'encoders_m': float(np.sqrt(np.sum((parts['encoders'] * sig.encoder) ** 2) / taut)),
-                'imu_rad': float(np.sqrt(np.mean((parts['imu'] * sig.imu) ** 2))),
-                'depth_m': float(np.sqrt(np.mean((parts['depth'] * sig.depth) ** 2)))}
+        return {'encoders_m': float(np.sqrt(np.sum((r[:, :m] * sig.encoder) ** 2) / taut)),
+                'imu_rad': float(np.sqrt(np.mean((r[:, m:m + 3] * sig.imu) ** 2))),
+                'depth_m': float(np.sqrt(np.mean((r[:, m + 3] * sig.depth) ** 2)))}
 
     def _blocks(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray,
                                               FloatArray]:
